@@ -1,1 +1,59 @@
-//! placeholder
+//! The dual-stage servo controller of Zheng, Fu, Wang and Du, "Nonlinear Tracking
+//! Control for a Hard Disk Drive Dual-Stage Actuator System" (IEEE TCST 2008), as a
+//! plain library with no transport.
+//!
+//! One module per block of the paper's Fig. 3:
+//!
+//! - [`notch`]: the resonance compensators F_V, F_P (eq. 1), discretized biquads that sit
+//!   between the saturated law outputs and the actuators;
+//! - [`estimator`]: the 4-state estimator (eq. 8) of the compensated plant, implemented as
+//!   an exact discrete current estimator that models the computation delay Td;
+//! - [`ptos`]: the proximate time-optimal servo law for the VCM (eq. 9–14);
+//! - [`cnf`]: the composite nonlinear feedback law for the PZT (eq. 15–23, 35, 40);
+//! - [`schedule`]: the damping schedule ζ1(yr) (eq. 36);
+//! - [`controller`]: the whole loop, one [`Controller::step`] per 25 µs sample;
+//! - [`config`]: the TOML parameters ([`ControllerConfig`]) and their validation.
+//!
+//! The controller sees only the measured head position, as on hardware: it never
+//! depends on a plant model crate. Every gain is computed at construction (and, for
+//! the ζ1-dependent ones, at each [`Controller::seek`]); a step allocates nothing.
+//!
+//! Units: position µm, velocity µm/s, voltage V, time s.
+//!
+//! # Example
+//!
+//! ```
+//! use servo_node::{Controller, ControllerConfig, Mode};
+//!
+//! // An empty TOML file is the paper's controller.
+//! let cfg = ControllerConfig::from_toml_str("")?;
+//! assert_eq!(cfg.mode, Mode::Proposed);
+//! let mut ctl = Controller::new(&cfg)?;
+//!
+//! // A 2 µm seek: the schedule (eq. 36) picks ζ1 ≈ 0.527 for it.
+//! ctl.seek(2.0);
+//! let out = ctl.step(0.0); // measured head position at this sample, µm
+//! assert!((out.telemetry.zeta1 - 0.527).abs() < 1e-3);
+//! // Far from the target the VCM pushes at its saturation level.
+//! assert!(out.u_vcm_v > 0.0);
+//! # Ok::<(), servo_node::ControllerConfigError>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod cnf;
+pub mod config;
+pub mod controller;
+pub mod estimator;
+pub mod notch;
+pub mod ptos;
+pub mod schedule;
+
+pub use config::{
+    CnfConfig, ControllerConfig, ControllerConfigError, EstimatorConfig, Mode, NominalPlantConfig,
+    NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, TimingConfig,
+};
+pub use controller::{ControlOutput, Controller, Gains, Telemetry};
+pub use notch::{NotchDiscretization, MAX_NOTCHES};
+
+/// Complex numbers as used for poles (re-exported from nalgebra).
+pub use nalgebra::Complex;

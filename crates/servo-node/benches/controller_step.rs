@@ -1,0 +1,66 @@
+//! One `Controller::step` in proposed mode during a 2 µm seek.
+//!
+//! The measured positions are recorded beforehand from the same controller closing the
+//! loop around a nominal double integrator + second-order PZT (exact ZOH at 40 kHz,
+//! no delay: only the controller's cost matters here), so replaying them from a reset
+//! reproduces a real seek: PTOS in its nonlinear and linear regions, γ moving from 0 to 1.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use servo_node::{Controller, ControllerConfig};
+
+const SEEK_UM: f64 = 2.0;
+const SAMPLES: usize = 40; // 1 ms: the whole seek and its settling
+
+fn record_seek(cfg: &ControllerConfig) -> Vec<f64> {
+    // Forward-Euler-free, closed-form ZOH of the double integrator; the PZT is stepped
+    // with a fine explicit sub-stepping (100 per sample), accurate enough for a load.
+    let ts = cfg.timing.ts_s;
+    let (b1, a1, a2, b2) = (
+        cfg.plant.b1_um_per_v_s2,
+        cfg.plant.a1_per_s2,
+        cfg.plant.a2_per_s,
+        cfg.plant.b2_um_per_v_s2,
+    );
+    let mut ctl = Controller::new(cfg).expect("paper config");
+    ctl.seek(SEEK_UM);
+    let (mut yv, mut vv, mut yp, mut vp) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut ys = Vec::with_capacity(SAMPLES);
+    for _ in 0..SAMPLES {
+        let y = yv + yp;
+        ys.push(y);
+        let out = ctl.step(y);
+        let (u1, u2) = (out.u_vcm_v, out.u_pzt_v);
+        yv += vv * ts + 0.5 * b1 * u1 * ts * ts;
+        vv += b1 * u1 * ts;
+        let h = ts / 100.0;
+        for _ in 0..100 {
+            let acc = a1 * yp + a2 * vp + b2 * u2;
+            vp += acc * h;
+            yp += vp * h;
+        }
+    }
+    ys
+}
+
+fn bench_step(c: &mut Criterion) {
+    let cfg = ControllerConfig::default();
+    let ys = record_seek(&cfg);
+    let mut ctl = Controller::new(&cfg).expect("paper config");
+    ctl.seek(SEEK_UM);
+    let mut i = 0;
+    c.bench_function("controller_step_proposed_seek", |b| {
+        b.iter(|| {
+            if i == ys.len() {
+                i = 0;
+                ctl.reset();
+                ctl.seek(SEEK_UM);
+            }
+            let out = ctl.step(black_box(ys[i]));
+            i += 1;
+            black_box(out)
+        })
+    });
+}
+
+criterion_group!(benches, bench_step);
+criterion_main!(benches);

@@ -1,0 +1,480 @@
+//! The controller's parameters: a raw serde structure read from TOML, with the paper's
+//! values as defaults, and its validation.
+//!
+//! Every field has a default, so an empty TOML document is the paper's controller; unknown
+//! fields are rejected. [`ControllerConfig::validate`] checks every value (finite, in
+//! range, consistent with the others) and names the offending field by its dotted path;
+//! [`crate::Controller::new`] runs it and then checks what only the derived quantities
+//! reveal (an unstable estimator).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::notch::{NotchDiscretization, MAX_NOTCHES};
+
+/// Which controller runs (paper §III).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The paper's proposed control: ζ1 scheduled on the seek length (eq. 36), CNF on the
+    /// PZT with γ = exp(−β|y − yr|) (eq. 35, 40).
+    Proposed,
+    /// The paper's comparison: ζ1 = `schedule.conventional_zeta1` (0.9) for every seek,
+    /// everything else as in [`Mode::Proposed`].
+    Conventional,
+    /// Single stage: the PZT command is held at exactly 0 V (the estimator still runs,
+    /// with u2 = 0). The VCM uses ζ1 = `schedule.conventional_zeta1` on a seek, since there
+    /// is no second stage to take up an overshoot.
+    VcmOnly,
+}
+
+/// All parameters of the controller. `Default` is the paper's controller.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Which controller runs. Default [`Mode::Proposed`].
+    pub mode: Mode,
+    /// Compute the law on the state predicted at the instant the command takes effect
+    /// (t_k + Td) instead of on the estimate at t_k. Default `true`; without it the PZT
+    /// loop loses about ω·Td (18° at 5 kHz with Td = 10 µs) of phase.
+    pub predict_delay: bool,
+    /// Sampling and computation delay.
+    pub timing: TimingConfig,
+    /// Nominal compensated plant (eq. 2–7), the estimator's and the laws' model.
+    pub plant: NominalPlantConfig,
+    /// PTOS law of the VCM (eq. 9–14).
+    pub ptos: PtosConfig,
+    /// Composite nonlinear feedback of the PZT (eq. 15–23, 35, 40).
+    pub cnf: CnfConfig,
+    /// The VCM damping schedule ζ1(yr) (eq. 36).
+    pub schedule: ScheduleConfig,
+    /// State estimator (eq. 8).
+    pub estimator: EstimatorConfig,
+    /// Resonance compensators (eq. 1).
+    pub notches: NotchesConfig,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Proposed,
+            predict_delay: true,
+            timing: TimingConfig::default(),
+            plant: NominalPlantConfig::default(),
+            ptos: PtosConfig::default(),
+            cnf: CnfConfig::default(),
+            schedule: ScheduleConfig::default(),
+            estimator: EstimatorConfig::default(),
+            notches: NotchesConfig::default(),
+        }
+    }
+}
+
+/// Sampling period and computation delay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimingConfig {
+    /// Sampling period Ts [s]. Default 25e-6 (the paper's 40 kHz).
+    pub ts_s: f64,
+    /// Computation delay Td [s]: command k acts from t_k + Td; the previous command acts on
+    /// [t_k, t_k + Td). Allowed 0 ≤ Td < Ts. Default 10e-6 (RECONSTRUCTED: the paper does
+    /// not state its DSP's delay; this is the emulated drive's default).
+    pub td_s: f64,
+}
+
+impl Default for TimingConfig {
+    fn default() -> Self {
+        Self { ts_s: 25e-6, td_s: 10e-6 }
+    }
+}
+
+/// Nominal plant after resonance compensation (eq. 2–7): ÿV = b1 u1,
+/// ÿP = a1 yP + a2 ẏP + b2 u2.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NominalPlantConfig {
+    /// VCM gain b1 [µm/(V·s²)], > 0. Default 1.7e8 (eq. 6).
+    pub b1_um_per_v_s2: f64,
+    /// PZT stiffness term a1 [1/s²], < 0 and with its mode √(−a1)/2π below Nyquist.
+    /// Default −1.0e9 (eq. 6).
+    pub a1_per_s2: f64,
+    /// PZT damping term a2 [1/s], < 0 (A2 Hurwitz, eq. 18). Default −3.1e4 (eq. 6).
+    pub a2_per_s: f64,
+    /// PZT gain b2 [µm/(V·s²)], > 0. Default 4.3e8 (eq. 7).
+    pub b2_um_per_v_s2: f64,
+}
+
+impl Default for NominalPlantConfig {
+    fn default() -> Self {
+        Self { b1_um_per_v_s2: 1.7e8, a1_per_s2: -1.0e9, a2_per_s: -3.1e4, b2_um_per_v_s2: 4.3e8 }
+    }
+}
+
+/// PTOS law of the VCM (eq. 9–14).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PtosConfig {
+    /// Natural frequency ω1 of the linear VCM loop [Hz] (eq. 14), in (0, Nyquist).
+    /// Default 1200.
+    pub omega1_hz: f64,
+    /// Saturation level ū1 of the VCM law [V], > 0. Default 3 (eq. 7).
+    pub u1_max_v: f64,
+}
+
+impl Default for PtosConfig {
+    fn default() -> Self {
+        Self { omega1_hz: 1200.0, u1_max_v: 3.0 }
+    }
+}
+
+/// Composite nonlinear feedback of the PZT (eq. 15–23, 35, 40).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CnfConfig {
+    /// Lyapunov weight q1 on the PZT position (eq. 19), > 0. Default 1.3.
+    pub q1: f64,
+    /// Lyapunov weight q2 on the PZT velocity (eq. 19), ≥ 0. Default 9e-9.
+    pub q2: f64,
+    /// Saturation level ū2 of the PZT law [V], > 0. Default 1.25 (eq. 7).
+    pub u2_max_v: f64,
+    /// β of γ = exp(−β|y − yr|) for seeks of length ≤ `beta_switch_um` [1/µm], ≥ 0.
+    /// Default 0.5 (eq. 40).
+    pub beta_small_per_um: f64,
+    /// β for longer seeks [1/µm], ≥ 0. Default 5 (RECONSTRUCTED: unreadable in the paper;
+    /// 5 reproduces the trend of its Table I on the nominal model).
+    pub beta_large_per_um: f64,
+    /// Seek length at which β switches [µm], ≥ 0. Default 0.5 (eq. 40).
+    pub beta_switch_um: f64,
+}
+
+impl Default for CnfConfig {
+    fn default() -> Self {
+        Self {
+            q1: 1.3,
+            q2: 9e-9,
+            u2_max_v: 1.25,
+            beta_small_per_um: 0.5,
+            beta_large_per_um: 5.0,
+            beta_switch_um: 0.5,
+        }
+    }
+}
+
+/// The VCM damping schedule (eq. 36): ζ1 = `zeta1_small` for a seek length L ≤
+/// `switch_um`, otherwise ζ1 = factor·(ln L + offset)/√(π² + (ln L + offset)²).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScheduleConfig {
+    /// ζ1 for short seeks, > 0. Default 0.3 (eq. 36).
+    pub zeta1_small: f64,
+    /// Factor on the overshoot-matching damping, > 0. Default 1.3 (eq. 36).
+    pub overshoot_factor: f64,
+    /// Offset added to ln L [-] (ln of the stroke ratio; ln 2 ≈ 0.693). Default 0.7 (eq. 36).
+    pub log_offset: f64,
+    /// Seek length at which the schedule switches [µm]; must satisfy
+    /// ln(switch) + offset > 0 so that ζ1 > 0 above it. Default 0.5 (eq. 36).
+    pub switch_um: f64,
+    /// ζ1 of the conventional control for every seek, > 0. Default 0.9 (§III).
+    pub conventional_zeta1: f64,
+    /// ζ1 before any seek (track following at yr = 0), > 0. Default 0.9 (RECONSTRUCTED:
+    /// the paper does not say which damping its track-following run used).
+    pub track_following_zeta1: f64,
+}
+
+impl Default for ScheduleConfig {
+    fn default() -> Self {
+        Self {
+            zeta1_small: 0.3,
+            overshoot_factor: 1.3,
+            log_offset: 0.7,
+            switch_um: 0.5,
+            conventional_zeta1: 0.9,
+            track_following_zeta1: 0.9,
+        }
+    }
+}
+
+/// State estimator (eq. 8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// The paper's continuous estimator gain L = [l1, l2, l3, l4]ᵀ, units
+    /// [1/s, 1/s², 1/s, 1/s²]. Its poles (of A_D − L C_D) are placed, mapped by
+    /// z = exp(s·Ts), on the discrete current estimator. Must give a stable estimator.
+    /// Default [5.7e4, 5.1e8, 1.3e4, 3.7e8] (§III).
+    pub l_continuous: [f64; 4],
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self { l_continuous: [5.7e4, 5.1e8, 1.3e4, 3.7e8] }
+    }
+}
+
+/// One notch of a resonance compensator (eq. 1):
+/// (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), ω = 2π·freq_hz.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NotchSpec {
+    /// Centre frequency [Hz], in (0, Nyquist).
+    pub freq_hz: f64,
+    /// Damping of the zeros, 0 ≤ ζ1 < ζ2 (the mode's damping, to cancel it).
+    pub zeta1: f64,
+    /// Damping of the poles, ζ2 > ζ1 (the compensated mode's damping).
+    pub zeta2: f64,
+}
+
+/// Resonance compensators (eq. 1), one cascade per actuator.
+///
+/// The defaults are RECONSTRUCTED: the paper prints the frequencies (4.2, 6.8, 8.8 kHz)
+/// but not the modes' damping. ζ1 matches the default emulated drive of
+/// `crates/plant-node` (modes 4200 Hz ζ 0.02, 6800 Hz ζ 0.01, 8800 Hz ζ 0.01), so the
+/// notch zeros cancel its modes; ζ2 makes the compensated modes well damped, as the
+/// paper's Fig. 2 shows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NotchesConfig {
+    /// How the notches are discretized. Default [`NotchDiscretization::TustinPrewarped`].
+    pub method: NotchDiscretization,
+    /// Notches of F_V, at most [`MAX_NOTCHES`]. Default one at 4200 Hz, ζ1 0.02, ζ2 0.25.
+    pub vcm: Vec<NotchSpec>,
+    /// Notches of F_P, at most [`MAX_NOTCHES`]. Default 6800 Hz and 8800 Hz, ζ1 0.01,
+    /// ζ2 0.12.
+    pub pzt: Vec<NotchSpec>,
+}
+
+impl Default for NotchesConfig {
+    fn default() -> Self {
+        Self {
+            method: NotchDiscretization::TustinPrewarped,
+            vcm: vec![NotchSpec { freq_hz: 4200.0, zeta1: 0.02, zeta2: 0.25 }],
+            pzt: vec![
+                NotchSpec { freq_hz: 6800.0, zeta1: 0.01, zeta2: 0.12 },
+                NotchSpec { freq_hz: 8800.0, zeta1: 0.01, zeta2: 0.12 },
+            ],
+        }
+    }
+}
+
+/// Why a controller configuration was rejected. Each variant that concerns one value
+/// names it by its dotted path (`notches.pzt[1].zeta2`), gives the value and the allowed
+/// range.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerConfigError {
+    /// The file could not be read.
+    #[error("cannot read controller config {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The text is not valid TOML for [`ControllerConfig`] (syntax, wrong type, unknown
+    /// field: the message names it).
+    #[error("invalid controller config: {0}")]
+    Parse(#[from] toml::de::Error),
+    /// A value is NaN or infinite.
+    #[error("{field} = {value} is not finite (allowed: {allowed})")]
+    NotFinite {
+        /// Dotted path of the field.
+        field: String,
+        /// The value.
+        value: f64,
+        /// The allowed range.
+        allowed: String,
+    },
+    /// A finite value lies outside its allowed range.
+    #[error("{field} = {value} is out of range (allowed: {allowed})")]
+    OutOfRange {
+        /// Dotted path of the field.
+        field: String,
+        /// The value.
+        value: f64,
+        /// The allowed range.
+        allowed: String,
+    },
+    /// A list is longer than the fixed-size storage allows.
+    #[error("{field} has {count} entries (allowed: at most {max})")]
+    TooMany {
+        /// Dotted path of the list.
+        field: String,
+        /// Its length.
+        count: usize,
+        /// The largest length allowed.
+        max: usize,
+    },
+    /// The estimator gain does not give a stable estimator.
+    #[error(
+        "{field} = {value:?} gives an unstable estimator: A_D − L C_D has the pole \
+         {pole_re:.6e} {pole_im:+.6e}j (allowed: every pole with negative real part)"
+    )]
+    UnstableEstimator {
+        /// Dotted path of the gain (`estimator.l_continuous`).
+        field: String,
+        /// The gain.
+        value: [f64; 4],
+        /// Real part of the offending pole [1/s].
+        pole_re: f64,
+        /// Imaginary part of the offending pole [rad/s].
+        pole_im: f64,
+    },
+    /// The discrete estimator poles could not be placed (the sampled model is not
+    /// observable from the head position). Validation of the plant makes this
+    /// unreachable in practice; it is reported rather than producing NaN gains.
+    #[error("{field}: the discrete estimator poles cannot be placed (sampled plant not observable from y)")]
+    NotObservable {
+        /// Dotted path of the group at fault (`plant`).
+        field: String,
+    },
+}
+
+impl ControllerConfigError {
+    /// Dotted path of the offending field, where the error concerns one.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Io { .. } | Self::Parse(_) => None,
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::TooMany { field, .. }
+            | Self::UnstableEstimator { field, .. }
+            | Self::NotObservable { field } => Some(field),
+        }
+    }
+}
+
+/// Rejects a non-finite value or one for which `ok` is false.
+fn check(
+    field: &str,
+    value: f64,
+    ok: impl Fn(f64) -> bool,
+    allowed: impl Into<String>,
+) -> Result<(), ControllerConfigError> {
+    if !value.is_finite() {
+        return Err(ControllerConfigError::NotFinite {
+            field: field.to_owned(),
+            value,
+            allowed: allowed.into(),
+        });
+    }
+    if !ok(value) {
+        return Err(ControllerConfigError::OutOfRange {
+            field: field.to_owned(),
+            value,
+            allowed: allowed.into(),
+        });
+    }
+    Ok(())
+}
+
+fn positive(field: &str, value: f64) -> Result<(), ControllerConfigError> {
+    check(field, value, |v| v > 0.0, "> 0")
+}
+
+fn non_negative(field: &str, value: f64) -> Result<(), ControllerConfigError> {
+    check(field, value, |v| v >= 0.0, ">= 0")
+}
+
+impl ControllerConfig {
+    /// Parses a TOML document; missing fields take the paper's values. The result is not
+    /// validated yet ([`crate::Controller::new`] validates).
+    pub fn from_toml_str(s: &str) -> Result<Self, ControllerConfigError> {
+        Ok(toml::from_str(s)?)
+    }
+
+    /// Reads and parses a TOML file (see [`ControllerConfig::from_toml_str`]).
+    pub fn load(p: &Path) -> Result<Self, ControllerConfigError> {
+        let text = std::fs::read_to_string(p)
+            .map_err(|source| ControllerConfigError::Io { path: p.to_owned(), source })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// Checks every value on its own and against the others. The estimator's stability
+    /// depends on derived quantities and is checked by [`crate::Controller::new`].
+    pub fn validate(&self) -> Result<(), ControllerConfigError> {
+        let t = &self.timing;
+        positive("timing.ts_s", t.ts_s)?;
+        check(
+            "timing.td_s",
+            t.td_s,
+            |v| (0.0..t.ts_s).contains(&v),
+            format!("0 <= td_s < timing.ts_s = {:e}", t.ts_s),
+        )?;
+        let nyquist_hz = 0.5 / t.ts_s;
+
+        let p = &self.plant;
+        positive("plant.b1_um_per_v_s2", p.b1_um_per_v_s2)?;
+        // The nominal PZT mode must be resolvable by the sampled estimator.
+        let a1_min = -(std::f64::consts::PI * 2.0 * nyquist_hz).powi(2);
+        check(
+            "plant.a1_per_s2",
+            p.a1_per_s2,
+            |v| v < 0.0 && v > a1_min,
+            format!("{a1_min:e} < a1 < 0 (PZT mode between 0 and Nyquist {nyquist_hz} Hz)"),
+        )?;
+        check("plant.a2_per_s", p.a2_per_s, |v| v < 0.0, "< 0 (A2 Hurwitz, eq. 18)")?;
+        positive("plant.b2_um_per_v_s2", p.b2_um_per_v_s2)?;
+
+        check(
+            "ptos.omega1_hz",
+            self.ptos.omega1_hz,
+            |v| v > 0.0 && v < nyquist_hz,
+            format!("0 < omega1_hz < Nyquist {nyquist_hz} Hz"),
+        )?;
+        positive("ptos.u1_max_v", self.ptos.u1_max_v)?;
+
+        let c = &self.cnf;
+        positive("cnf.q1", c.q1)?;
+        non_negative("cnf.q2", c.q2)?;
+        positive("cnf.u2_max_v", c.u2_max_v)?;
+        non_negative("cnf.beta_small_per_um", c.beta_small_per_um)?;
+        non_negative("cnf.beta_large_per_um", c.beta_large_per_um)?;
+        non_negative("cnf.beta_switch_um", c.beta_switch_um)?;
+
+        let s = &self.schedule;
+        positive("schedule.zeta1_small", s.zeta1_small)?;
+        positive("schedule.overshoot_factor", s.overshoot_factor)?;
+        check("schedule.log_offset", s.log_offset, |_| true, "any finite number")?;
+        let switch_min = (-s.log_offset).exp();
+        check(
+            "schedule.switch_um",
+            s.switch_um,
+            |v| v.ln() + s.log_offset > 0.0,
+            format!("> exp(-schedule.log_offset) = {switch_min} (ζ1 > 0 above the switch)"),
+        )?;
+        positive("schedule.conventional_zeta1", s.conventional_zeta1)?;
+        positive("schedule.track_following_zeta1", s.track_following_zeta1)?;
+
+        for (i, l) in self.estimator.l_continuous.iter().enumerate() {
+            check(&format!("estimator.l_continuous[{i}]"), *l, |_| true, "a finite gain")?;
+        }
+
+        for (name, list) in [("vcm", &self.notches.vcm), ("pzt", &self.notches.pzt)] {
+            if list.len() > MAX_NOTCHES {
+                return Err(ControllerConfigError::TooMany {
+                    field: format!("notches.{name}"),
+                    count: list.len(),
+                    max: MAX_NOTCHES,
+                });
+            }
+            for (i, n) in list.iter().enumerate() {
+                let at = format!("notches.{name}[{i}]");
+                check(
+                    &format!("{at}.freq_hz"),
+                    n.freq_hz,
+                    |v| v > 0.0 && v < nyquist_hz,
+                    format!("0 < freq_hz < Nyquist {nyquist_hz} Hz"),
+                )?;
+                non_negative(&format!("{at}.zeta1"), n.zeta1)?;
+                check(
+                    &format!("{at}.zeta2"),
+                    n.zeta2,
+                    |v| v > n.zeta1,
+                    format!("> {at}.zeta1 = {} (eq. 1: zeta1 < zeta2)", n.zeta1),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,300 @@
+//! The whole controller of the paper's Fig. 3: estimator → PTOS (VCM) and CNF (PZT) →
+//! saturation → notches → actuators, one [`Controller::step`] per sample.
+
+use nalgebra::Complex;
+
+use crate::cnf;
+use crate::config::{ControllerConfig, ControllerConfigError, Mode};
+use crate::estimator::{Estimator, Input};
+use crate::notch::NotchCascade;
+use crate::ptos::{saturate, Ptos};
+use crate::schedule;
+
+/// The controller's current gains (they change with ζ1 at each seek), for tests and
+/// reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gains {
+    /// The VCM damping ratio ζ1 in force (eq. 36).
+    pub zeta1: f64,
+    /// PTOS k1 [V/µm] (eq. 14).
+    pub k1: f64,
+    /// PTOS k2 [V·s/µm] (eq. 14).
+    pub k2: f64,
+    /// PTOS acceleration discount factor α (eq. 12).
+    pub alpha: f64,
+    /// PTOS linear region yl [µm] (eq. 13).
+    pub yl_um: f64,
+    /// CNF linear gain F = [f1 V/µm, f2 V·s/µm] (eq. 17).
+    pub f: [f64; 2],
+    /// CNF nonlinear gain H = [h1 V/µm, h2 V·s/µm] (eq. 22).
+    pub h: [f64; 2],
+    /// β of γ in force [1/µm] (eq. 40).
+    pub beta_per_um: f64,
+    /// Discrete current-estimator gain M (x̂ = x̄ + M (y − C x̄)).
+    pub estimator_m: [f64; 4],
+    /// Its prediction form L_p = Φ M (error poles: eig(Φ − L_p C)).
+    pub estimator_lp: [f64; 4],
+    /// Continuous estimator poles, eigenvalues of A_D − L C_D [1/s].
+    pub estimator_poles_s: [Complex<f64>; 4],
+    /// Discrete estimator poles, exp(s·Ts).
+    pub estimator_poles_z: [Complex<f64>; 4],
+}
+
+/// What one sample produces: the commands to send (after the notches) and telemetry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlOutput {
+    /// VCM command F_V(z)·sat(u1) [V].
+    pub u_vcm_v: f64,
+    /// PZT command F_P(z)·sat(u2) [V]; exactly 0.0 in [`Mode::VcmOnly`].
+    pub u_pzt_v: f64,
+    /// The controller's view of this sample.
+    pub telemetry: Telemetry,
+}
+
+/// The controller's internal view of one sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Telemetry {
+    /// Reference yr [µm].
+    pub yr_um: f64,
+    /// Estimated VCM position ŷV at t_k (after the measurement update) [µm].
+    pub yv_hat_um: f64,
+    /// Estimated VCM velocity at t_k [µm/s].
+    pub vv_hat_um_per_s: f64,
+    /// Estimated PZT position ŷP at t_k [µm].
+    pub yp_hat_um: f64,
+    /// Estimated PZT velocity at t_k [µm/s].
+    pub vp_hat_um_per_s: f64,
+    /// γ used by the CNF law (eq. 35); 0 in [`Mode::VcmOnly`], where the PZT law is off.
+    pub gamma: f64,
+    /// ζ1 in force (eq. 36).
+    pub zeta1: f64,
+    /// Saturated VCM law output sat(u1), before the notch [V].
+    pub u1_law_v: f64,
+    /// Saturated PZT law output sat(u2), before the notch [V].
+    pub u2_law_v: f64,
+    /// The running mode.
+    pub mode: Mode,
+}
+
+/// Parameters fixed at construction.
+#[derive(Clone, Debug)]
+struct Fixed {
+    cfg: ControllerConfig,
+    f: [f64; 2],
+    estimator: Estimator,
+    notch_vcm: NotchCascade,
+    notch_pzt: NotchCascade,
+}
+
+/// The paper's dual-stage controller (Fig. 3).
+///
+/// Call [`Controller::seek`] to change the reference and [`Controller::step`] once per
+/// sample with the measured head position. A step allocates nothing and takes no lock.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    fixed: Fixed,
+    estimator: Estimator,
+    notch_vcm: NotchCascade,
+    notch_pzt: NotchCascade,
+    ptos: Ptos,
+    gains: Gains,
+    yr_um: f64,
+    u_prev: Input,
+    gamma_override: Option<f64>,
+}
+
+impl Controller {
+    /// Validates `cfg` (see [`ControllerConfig::validate`], plus the estimator's
+    /// stability) and builds the controller at rest, tracking yr = 0 with
+    /// ζ1 = `schedule.track_following_zeta1` and β = `cnf.beta_small_per_um`.
+    pub fn new(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
+        cfg.validate()?;
+        let p = &cfg.plant;
+        let ts = cfg.timing.ts_s;
+        let estimator = Estimator::new(p, ts, cfg.timing.td_s, cfg.estimator.l_continuous)?;
+        // Validation makes a2 < 0, so A2 is Hurwitz and the Lyapunov solution unique.
+        let f = cnf::state_feedback_f(p.a1_per_s2, p.a2_per_s, p.b2_um_per_v_s2, cfg.cnf.q1, cfg.cnf.q2)
+            .ok_or_else(|| ControllerConfigError::OutOfRange {
+                field: "plant.a2_per_s".to_owned(),
+                value: p.a2_per_s,
+                allowed: "< 0 (A2 Hurwitz, eq. 18)".to_owned(),
+            })?;
+        let method = cfg.notches.method;
+        let fixed = Fixed {
+            cfg: cfg.clone(),
+            f,
+            estimator,
+            notch_vcm: NotchCascade::new(&cfg.notches.vcm, ts, method),
+            notch_pzt: NotchCascade::new(&cfg.notches.pzt, ts, method),
+        };
+        let zeta1 = cfg.schedule.track_following_zeta1;
+        let beta = cfg.cnf.beta_small_per_um;
+        let ptos = Self::ptos_for(cfg, zeta1);
+        let gains = Self::gains_for(&fixed, &ptos, zeta1, beta);
+        Ok(Self {
+            estimator: fixed.estimator,
+            notch_vcm: fixed.notch_vcm,
+            notch_pzt: fixed.notch_pzt,
+            fixed,
+            ptos,
+            gains,
+            yr_um: 0.0,
+            u_prev: Input::zeros(),
+            gamma_override: None,
+        })
+    }
+
+    fn ptos_for(cfg: &ControllerConfig, zeta1: f64) -> Ptos {
+        Ptos::new(cfg.plant.b1_um_per_v_s2, cfg.ptos.omega1_hz, zeta1, cfg.ptos.u1_max_v)
+    }
+
+    fn gains_for(fixed: &Fixed, ptos: &Ptos, zeta1: f64, beta_per_um: f64) -> Gains {
+        let p = &fixed.cfg.plant;
+        let h = cnf::composite_gain_h(
+            p.a1_per_s2,
+            p.a2_per_s,
+            p.b1_um_per_v_s2,
+            p.b2_um_per_v_s2,
+            fixed.f,
+            ptos.k1,
+            ptos.k2,
+        );
+        let est = &fixed.estimator;
+        Gains {
+            zeta1,
+            k1: ptos.k1,
+            k2: ptos.k2,
+            alpha: ptos.alpha,
+            yl_um: ptos.yl_um,
+            f: fixed.f,
+            h,
+            beta_per_um,
+            estimator_m: est.gain_m().into(),
+            estimator_lp: est.gain_lp().into(),
+            estimator_poles_s: est.poles_continuous(),
+            estimator_poles_z: est.poles_discrete(),
+        }
+    }
+
+    /// Sets a new absolute target `yr_um`, taking effect at the next [`Controller::step`].
+    ///
+    /// The seek length |yr_new − yr_old| picks ζ1 (eq. 36, per the mode) and β (eq. 40),
+    /// which stay until the next seek; k2, α and H are recomputed for that ζ1. A
+    /// non-finite target is ignored (the reference and gains keep their values).
+    pub fn seek(&mut self, yr_um: f64) {
+        if !yr_um.is_finite() {
+            return;
+        }
+        let cfg = &self.fixed.cfg;
+        let len = (yr_um - self.yr_um).abs();
+        let zeta1 = schedule::zeta1(&cfg.schedule, cfg.mode, len);
+        let beta = schedule::beta_per_um(&cfg.cnf, len);
+        self.ptos = Self::ptos_for(cfg, zeta1);
+        self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
+        self.yr_um = yr_um;
+    }
+
+    /// One sample: the measured head position y = yV + yP [µm] in, both commands out.
+    ///
+    /// Measurement update, prediction to t_k + Td (if `predict_delay`), PTOS (eq. 9) and
+    /// CNF (eq. 23) on that state, saturation, estimator time update with the saturated
+    /// law outputs, then the notches (eq. 1).
+    pub fn step(&mut self, y_meas_um: f64) -> ControlOutput {
+        let cfg = &self.fixed.cfg;
+        let x_hat = self.estimator.measure(y_meas_um);
+        let x = if cfg.predict_delay { self.estimator.predict(&x_hat, &self.u_prev) } else { x_hat };
+        let yr = self.yr_um;
+
+        let u1 = self.ptos.law(yr - x[0], x[1]);
+        let (u2, gamma) = match cfg.mode {
+            Mode::VcmOnly => (0.0, 0.0),
+            Mode::Proposed | Mode::Conventional => {
+                // γ from the estimated head position at the prediction instant: the
+                // measured y is a sample old by then, and the law acts on the same
+                // predicted state.
+                let gamma = self
+                    .gamma_override
+                    .unwrap_or_else(|| cnf::gamma(self.gains.beta_per_um, x[0] + x[2], yr));
+                let u = cnf::law(self.gains.f, self.gains.h, gamma, [x[0], x[1]], [x[2], x[3]], yr);
+                (saturate(u, cfg.cnf.u2_max_v), gamma)
+            }
+        };
+        let u = Input::new(u1, u2);
+        self.estimator.time_update(&x_hat, &self.u_prev, &u);
+        self.u_prev = u;
+
+        let u_vcm_v = self.notch_vcm.process(u1);
+        let u_pzt_v = match cfg.mode {
+            Mode::VcmOnly => 0.0,
+            Mode::Proposed | Mode::Conventional => self.notch_pzt.process(u2),
+        };
+        ControlOutput {
+            u_vcm_v,
+            u_pzt_v,
+            telemetry: Telemetry {
+                yr_um: yr,
+                yv_hat_um: x_hat[0],
+                vv_hat_um_per_s: x_hat[1],
+                yp_hat_um: x_hat[2],
+                vp_hat_um_per_s: x_hat[3],
+                gamma,
+                zeta1: self.gains.zeta1,
+                u1_law_v: u1,
+                u2_law_v: u2,
+                mode: cfg.mode,
+            },
+        }
+    }
+
+    /// The gains in force.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// The configuration the controller was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.fixed.cfg
+    }
+
+    /// The reference in force [µm].
+    pub fn reference_um(&self) -> f64 {
+        self.yr_um
+    }
+
+    /// Returns to the state right after [`Controller::new`]: estimate, previous command
+    /// and notch memories zeroed, yr = 0, track-following gains, γ override cleared.
+    pub fn reset(&mut self) {
+        let cfg = &self.fixed.cfg;
+        let zeta1 = cfg.schedule.track_following_zeta1;
+        let beta = cfg.cnf.beta_small_per_um;
+        self.estimator = self.fixed.estimator;
+        self.notch_vcm = self.fixed.notch_vcm;
+        self.notch_pzt = self.fixed.notch_pzt;
+        self.ptos = Self::ptos_for(cfg, zeta1);
+        self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
+        self.yr_um = 0.0;
+        self.u_prev = Input::zeros();
+        self.gamma_override = None;
+    }
+
+    /// ANALYSIS HOOK, not part of the paper's controller: fixes γ of the CNF law (eq. 23)
+    /// to the given value instead of exp(−β|y − yr|), or restores the law with `None`.
+    ///
+    /// With γ = 0 the loop from yr to y is the VCM loop G1 of eq. 33, with γ = 1 the PZT
+    /// loop G2 of eq. 34 (in the linear region). Any finite value is used as given.
+    /// Cleared by [`Controller::reset`]. Has no effect in [`Mode::VcmOnly`].
+    pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
+        self.gamma_override = gamma;
+    }
+
+    /// ANALYSIS HOOK: sets the estimator's prior x̄ for the coming sample
+    /// ([yV µm, ẏV µm/s, yP µm, ẏP µm/s]), e.g. to start it from a wrong guess.
+    pub fn set_state_estimate(&mut self, x: [f64; 4]) {
+        self.estimator.set_prior(x.into());
+    }
+
+    /// The estimator's prior x̄ for the coming sample ([yV, ẏV, yP, ẏP]).
+    pub fn state_estimate(&self) -> [f64; 4] {
+        self.estimator.prior().into()
+    }
+}

@@ -1,0 +1,267 @@
+//! Resonance compensators (eq. 1): cascaded notches
+//! F(s) = Π (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), ζ1 < ζ2, as discrete biquads.
+//!
+//! They sit after the laws' saturation, between the laws and the actuators: the command
+//! sent is F(z)·sat(u). With ζ1 equal to a mode's damping the zeros cancel the mode and the
+//! poles put back a well-damped one (ζ2), which is what the paper's Fig. 2 shows.
+
+use std::f64::consts::PI;
+
+use nalgebra::Complex;
+use serde::{Deserialize, Serialize};
+
+use crate::config::NotchSpec;
+
+/// The most notches one actuator's cascade holds (fixed-size storage, no allocation).
+pub const MAX_NOTCHES: usize = 4;
+
+/// How a continuous notch is mapped to a discrete biquad.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NotchDiscretization {
+    /// Tustin (bilinear) with pre-warping at the notch centre: the discrete response at
+    /// the centre frequency equals the continuous one (depth ζ1/ζ2), and the DC gain is 1.
+    TustinPrewarped,
+    /// Matched poles and zeros, z = exp(s·Ts), numerator scaled for unit DC gain.
+    MatchedPoleZero,
+}
+
+/// A biquad H(z) = (b0 + b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²) in transposed direct
+/// form II.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Biquad {
+    b: [f64; 3],
+    a: [f64; 2],
+    state: [f64; 2],
+}
+
+impl Biquad {
+    /// The identity filter (H = 1), the content of unused cascade slots.
+    pub const IDENTITY: Biquad = Biquad { b: [1.0, 0.0, 0.0], a: [0.0, 0.0], state: [0.0; 2] };
+
+    /// Discretizes one notch of eq. 1 at the sampling period `ts_s`. The spec is
+    /// assumed validated (0 < freq < Nyquist, 0 ≤ ζ1 < ζ2), as
+    /// [`crate::ControllerConfig::validate`] does.
+    pub fn notch(spec: &NotchSpec, ts_s: f64, method: NotchDiscretization) -> Biquad {
+        let w = 2.0 * PI * spec.freq_hz;
+        match method {
+            NotchDiscretization::TustinPrewarped => {
+                // s = c (z − 1)/(z + 1) with c chosen so that s = jω at z = exp(jωTs).
+                let c = w / (0.5 * w * ts_s).tan();
+                let quad = |zeta: f64| {
+                    [
+                        c * c + 2.0 * zeta * w * c + w * w,
+                        2.0 * (w * w - c * c),
+                        c * c - 2.0 * zeta * w * c + w * w,
+                    ]
+                };
+                let n = quad(spec.zeta1);
+                let d = quad(spec.zeta2);
+                Biquad {
+                    b: [n[0] / d[0], n[1] / d[0], n[2] / d[0]],
+                    a: [d[1] / d[0], d[2] / d[0]],
+                    state: [0.0; 2],
+                }
+            }
+            NotchDiscretization::MatchedPoleZero => {
+                let n = matched_quadratic(spec.zeta1, w, ts_s);
+                let d = matched_quadratic(spec.zeta2, w, ts_s);
+                // Unit DC gain: N(1)·g = D(1).
+                let g = (1.0 + d[0] + d[1]) / (1.0 + n[0] + n[1]);
+                Biquad { b: [g, g * n[0], g * n[1]], a: d, state: [0.0; 2] }
+            }
+        }
+    }
+
+    /// One sample through the filter.
+    #[inline]
+    pub fn process(&mut self, x: f64) -> f64 {
+        let y = self.b[0] * x + self.state[0];
+        self.state[0] = self.b[1] * x - self.a[0] * y + self.state[1];
+        self.state[1] = self.b[2] * x - self.a[1] * y;
+        y
+    }
+
+    /// Clears the filter's memory.
+    pub fn reset(&mut self) {
+        self.state = [0.0; 2];
+    }
+
+    /// The discrete frequency response H(exp(jωTs)) at `freq_hz`.
+    pub fn frequency_response(&self, freq_hz: f64, ts_s: f64) -> Complex<f64> {
+        let zi = Complex::from_polar(1.0, -2.0 * PI * freq_hz * ts_s); // z⁻¹
+        let num = self.b[0] + zi * (self.b[1] + zi * self.b[2]);
+        let den = 1.0 + zi * (self.a[0] + zi * self.a[1]);
+        num / den
+    }
+}
+
+/// [c1, c0] of z² + c1 z + c0 whose roots are exp(s·Ts) for the roots s of
+/// s² + 2ζω s + ω².
+fn matched_quadratic(zeta: f64, w: f64, ts_s: f64) -> [f64; 2] {
+    let decay = (-zeta * w * ts_s).exp();
+    let disc = zeta * zeta - 1.0;
+    let sum = if disc < 0.0 {
+        2.0 * decay * (w * ts_s * (-disc).sqrt()).cos()
+    } else {
+        2.0 * decay * (w * ts_s * disc.sqrt()).cosh()
+    };
+    [-sum, decay * decay]
+}
+
+/// Up to [`MAX_NOTCHES`] biquads in series, in fixed-size storage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NotchCascade {
+    stages: [Biquad; MAX_NOTCHES],
+    len: usize,
+}
+
+impl NotchCascade {
+    /// A cascade of the given notches (at most [`MAX_NOTCHES`], validated specs). An empty
+    /// list gives the identity.
+    ///
+    /// # Panics
+    /// If `specs` holds more than [`MAX_NOTCHES`] notches (validation rejects that).
+    pub fn new(specs: &[NotchSpec], ts_s: f64, method: NotchDiscretization) -> Self {
+        assert!(specs.len() <= MAX_NOTCHES, "at most {MAX_NOTCHES} notches");
+        let mut stages = [Biquad::IDENTITY; MAX_NOTCHES];
+        for (stage, spec) in stages.iter_mut().zip(specs) {
+            *stage = Biquad::notch(spec, ts_s, method);
+        }
+        Self { stages, len: specs.len() }
+    }
+
+    /// Number of notches.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the cascade has no notch (it is then the identity).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The notches.
+    pub fn stages(&self) -> &[Biquad] {
+        &self.stages[..self.len]
+    }
+
+    /// One sample through every notch.
+    #[inline]
+    pub fn process(&mut self, x: f64) -> f64 {
+        let mut y = x;
+        for stage in &mut self.stages[..self.len] {
+            y = stage.process(y);
+        }
+        y
+    }
+
+    /// Clears every notch's memory.
+    pub fn reset(&mut self) {
+        for stage in &mut self.stages {
+            stage.reset();
+        }
+    }
+
+    /// The cascade's discrete frequency response at `freq_hz`.
+    pub fn frequency_response(&self, freq_hz: f64, ts_s: f64) -> Complex<f64> {
+        self.stages()
+            .iter()
+            .fold(Complex::new(1.0, 0.0), |h, s| h * s.frequency_response(freq_hz, ts_s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::NotchesConfig;
+
+    const TS: f64 = 25e-6;
+    const METHODS: [NotchDiscretization; 2] =
+        [NotchDiscretization::TustinPrewarped, NotchDiscretization::MatchedPoleZero];
+
+    fn db(h: Complex<f64>) -> f64 {
+        20.0 * h.norm().log10()
+    }
+
+    fn default_specs() -> Vec<NotchSpec> {
+        let n = NotchesConfig::default();
+        n.vcm.into_iter().chain(n.pzt).collect()
+    }
+
+    #[test]
+    fn each_default_notch_attenuates_its_centre_by_at_least_20_db() {
+        // The continuous notch's depth is ζ1/ζ2: 0.02/0.25 = −21.9 dB, 0.01/0.12 = −21.6 dB.
+        // Pre-warped Tustin reproduces it exactly at the centre; matched poles/zeros is
+        // within a fraction of a dB at these ωTs (≤ 1.4 rad). Both must clear 20 dB.
+        for method in METHODS {
+            for spec in default_specs() {
+                let q = Biquad::notch(&spec, TS, method);
+                let att = db(q.frequency_response(spec.freq_hz, TS));
+                assert!(att < -20.0, "{method:?} {spec:?}: {att} dB");
+            }
+        }
+    }
+
+    #[test]
+    fn prewarped_tustin_notch_depth_equals_the_continuous_zeta_ratio() {
+        // At the pre-warp frequency the bilinear map is exact: |H| = ζ1/ζ2 to rounding
+        // (1e-9 relative covers the tan and the coefficient arithmetic).
+        for spec in default_specs() {
+            let q = Biquad::notch(&spec, TS, NotchDiscretization::TustinPrewarped);
+            let h = q.frequency_response(spec.freq_hz, TS).norm();
+            approx::assert_relative_eq!(h, spec.zeta1 / spec.zeta2, max_relative = 1e-9);
+        }
+    }
+
+    #[test]
+    fn notches_have_unit_dc_gain_and_near_unit_gain_far_away() {
+        // DC: exactly 1 by construction (to rounding, 1e-12). A decade below the centre
+        // the continuous notch deviates by about 2(ζ2−ζ1)·(ω/ω0)² ≈ 0.5 %; allow 0.1 dB.
+        for method in METHODS {
+            for spec in default_specs() {
+                let q = Biquad::notch(&spec, TS, method);
+                approx::assert_relative_eq!(
+                    q.frequency_response(0.0, TS).norm(),
+                    1.0,
+                    max_relative = 1e-12
+                );
+                let low = db(q.frequency_response(spec.freq_hz / 10.0, TS));
+                assert!(low.abs() < 0.1, "{method:?} {spec:?}: {low} dB at f0/10");
+            }
+        }
+    }
+
+    #[test]
+    fn the_time_domain_filter_agrees_with_its_frequency_response() {
+        // Drive the cascade with a sinusoid at a frequency with an integer number of
+        // samples per period (5 kHz: 8 samples), let the transient die (poles at
+        // |z| = exp(−ζ2 ω Ts) ≈ 0.85 per sample: 2000 samples is far beyond), and
+        // compare the amplitude with |H|; a DFT over whole periods is exact, so 1e-9.
+        let n = NotchesConfig::default();
+        let mut cascade = NotchCascade::new(&n.pzt, TS, NotchDiscretization::TustinPrewarped);
+        let f = 5000.0;
+        let w = 2.0 * PI * f * TS;
+        let (mut re, mut im) = (0.0, 0.0);
+        let total = 2000 + 800;
+        for k in 0..total {
+            let y = cascade.process((w * k as f64).sin());
+            if k >= 2000 {
+                re += y * (w * k as f64).sin();
+                im += y * (w * k as f64).cos();
+            }
+        }
+        let amp = 2.0 * (re * re + im * im).sqrt() / 800.0;
+        let expected = cascade.frequency_response(f, TS).norm();
+        approx::assert_relative_eq!(amp, expected, max_relative = 1e-9);
+    }
+
+    #[test]
+    fn an_empty_cascade_is_the_identity() {
+        let mut c = NotchCascade::new(&[], TS, NotchDiscretization::TustinPrewarped);
+        assert!(c.is_empty());
+        for x in [0.3, -1.2, 7.0] {
+            assert_eq!(c.process(x), x);
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! The estimator on the nominal plant.
