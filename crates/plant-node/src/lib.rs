@@ -1,1 +1,55 @@
-//! placeholder
+//! `plant-node`: the emulated dual-stage hard-disk drive of Zheng, Fu, Wang and Du (IEEE
+//! TCST 2008), as a library (this crate) and the `plant-node` binary.
+//!
+//! The drive has two actuators, a voice-coil motor (VCM) and a piezo-electric
+//! micro-actuator (PZT), whose head-position contributions add: y = yV + yP (PAPER-NOTES
+//! eq. 2–7). Each actuator is a sum of parallel 2-state blocks — an optional nominal part
+//! (the paper's b1/s² and b2/(s² − a2 s − a1)) plus any number of modes
+//! κ/(s² + 2ζω s + ω²) (eq. 1; the rigid body may be a 0 Hz mode, modes may lie above the
+//! Nyquist frequency) — discretized exactly (zero-order hold through the matrix
+//! exponential). Each sample is split by the computation delay Td: the previous command
+//! acts on [t_k, t_k + Td), the new one on [t_k + Td, t_{k+1}). Commands are clipped at the
+//! amplifiers (±3.5 V VCM, ±1.5 V PZT) and optionally DAC-quantized; the sensor reports
+//! y − d + noise through an ADC, d being the track runout (RRO + NRRO). Every random number
+//! comes from ChaCha8 seeded with a `u64`, so runs repeat bit for bit.
+//!
+//! The drive is configured by a [`DriveConfig`] (TOML, `drives/paper.toml` is the default
+//! written out), validated into a [`Drive`], and run by alternating [`Drive::sample`] and
+//! [`Drive::step`]:
+//!
+//! ```
+//! use plant_node::{Actuator, Drive, DriveConfig};
+//!
+//! let cfg = DriveConfig::default().without_disturbances();
+//! let mut drive = Drive::new(&cfg, 7).unwrap();
+//! // Hold the PZT at 1 V for 20 ms: it settles at its DC gain, 0.43 µm/V.
+//! for _ in 0..800 {
+//!     let _measured = drive.sample().y_meas_um;
+//!     drive.step(0.0, 1.0);
+//! }
+//! assert!((drive.sample().yp_um - 0.43).abs() < 0.005);
+//! // The continuous model's frequency response, µm/V.
+//! let g = drive.frequency_response(100.0, Actuator::Vcm);
+//! assert!((g.norm() - 1.7e8 / (2.0 * std::f64::consts::PI * 100.0_f64).powi(2)).abs() < 0.1);
+//! ```
+
+#![deny(missing_docs)]
+
+pub mod bode;
+pub mod config;
+mod disturbance;
+mod drive;
+mod error;
+mod model;
+pub mod replay;
+mod zoh;
+
+pub use config::{
+    DacConfig, DisturbanceConfig, DriveConfig, ModeConfig, NrroConfig, NrroSectionConfig,
+    PztConfig, PztNominalConfig, RroConfig, RroHarmonicConfig, SensorConfig, TimingConfig,
+    VcmConfig, VcmForceConfig, VcmNominalConfig,
+};
+pub use drive::{Actuator, Applied, Drive, Sample};
+pub use error::DriveModelError;
+/// Complex numbers of the frequency responses (re-exported from nalgebra).
+pub use nalgebra::Complex;

@@ -1,0 +1,277 @@
+//! The discretized drive: state, disturbance generators and the per-sample step.
+
+use nalgebra::{Complex, Vector2};
+
+use crate::config::DriveConfig;
+use crate::disturbance::{Nrro, Rro, WhiteNoise};
+use crate::error::DriveModelError;
+use crate::model::{ActuatorModel, DriveModel};
+use crate::zoh::{self, Segment};
+
+/// Which actuator (input path) a frequency response refers to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Actuator {
+    /// The voice-coil motor: u_vcm_v → yV.
+    Vcm,
+    /// The piezo-electric micro-actuator: u_pzt_v → yP.
+    Pzt,
+}
+
+/// What the sensor and the truth say at one sample instant t_k.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Sample index k.
+    pub k: u64,
+    /// t_k = k · Ts, s.
+    pub t_s: f64,
+    /// Head position y = yV + yP, µm (truth).
+    pub y_um: f64,
+    /// VCM contribution yV, µm (truth).
+    pub yv_um: f64,
+    /// PZT contribution yP, µm (truth).
+    pub yp_um: f64,
+    /// Track runout d = RRO + NRRO, µm (truth).
+    pub d_um: f64,
+    /// Measured position y − d + noise, ADC-quantized, µm (what a controller sees; with a
+    /// reference of 0 it is the position error signal, PES).
+    pub y_meas_um: f64,
+}
+
+/// The inputs that actually reached the actuators in one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Applied {
+    /// VCM driver output after the amplifier clip (and DAC quantization), V.
+    pub u_vcm_v: f64,
+    /// PZT amplifier output after the clip (and DAC quantization), V.
+    pub u_pzt_v: f64,
+    /// Force disturbance added to the VCM input over this sample, equivalent V.
+    pub force_v: f64,
+}
+
+/// One plant block with its two segment transitions and its state.
+#[derive(Clone, Debug)]
+struct PlantBlock {
+    /// [t_k, t_k + Td): previous command.
+    first: Segment,
+    /// [t_k + Td, t_{k+1}): new command.
+    second: Segment,
+    x: Vector2<f64>,
+}
+
+fn blocks(actuator: &ActuatorModel, td_s: f64, ts_s: f64) -> Vec<PlantBlock> {
+    actuator
+        .blocks
+        .iter()
+        .map(|b| PlantBlock {
+            first: zoh::zoh(b, td_s),
+            second: zoh::zoh(b, ts_s - td_s),
+            x: Vector2::zeros(),
+        })
+        .collect()
+}
+
+/// Amplifier clip, then optional DAC quantization. A NaN command (a broken controller)
+/// is taken as 0 V: no amplifier outputs NaN.
+#[inline]
+fn amplify(u_v: f64, limit_v: f64, dac_bits: Option<u32>) -> f64 {
+    let u = if u_v.is_nan() {
+        0.0
+    } else {
+        u_v.clamp(-limit_v, limit_v)
+    };
+    match dac_bits {
+        None => u,
+        Some(bits) => {
+            let levels = (1u64 << bits) as f64;
+            let step = 2.0 * limit_v / levels;
+            (u / step).round().clamp(-levels / 2.0, levels / 2.0 - 1.0) * step
+        }
+    }
+}
+
+/// The emulated dual-stage drive: the exactly discretized continuous model of both
+/// actuators (PAPER-NOTES eq. 1–7, in parallel/modal form), the computation-delay split of
+/// each sample, amplifier clip and DAC, the disturbance generators and the sensor.
+///
+/// The loop is: read [`Drive::sample`] at t_k, compute a command, call [`Drive::step`].
+/// Construction discretizes everything; `sample` and `step` allocate nothing.
+#[derive(Clone, Debug)]
+pub struct Drive {
+    model: DriveModel,
+    vcm: Vec<PlantBlock>,
+    pzt: Vec<PlantBlock>,
+    /// False when Td = 0 (the first segment is the identity and is skipped).
+    split: bool,
+    /// Command held from the previous sample (after clip and DAC), V.
+    held_vcm_v: f64,
+    held_pzt_v: f64,
+    rro: Rro,
+    nrro: Nrro,
+    sensor_noise: WhiteNoise,
+    force_noise: WhiteNoise,
+    current: Sample,
+}
+
+impl Drive {
+    /// Validates `cfg` and builds the drive at rest (all plant states zero, commands held
+    /// at 0 V) at k = 0. `seed` seeds every random disturbance (ChaCha8; the NRRO starts in
+    /// its stationary distribution). Reads the RRO table if the config names one.
+    pub fn new(cfg: &DriveConfig, seed: u64) -> Result<Drive, DriveModelError> {
+        let model = DriveModel::from_config(cfg)?;
+        let (ts, td) = (model.ts_s, model.td_s);
+        let mut drive = Drive {
+            vcm: blocks(&model.vcm, td, ts),
+            pzt: blocks(&model.pzt, td, ts),
+            split: td > 0.0,
+            held_vcm_v: 0.0,
+            held_pzt_v: 0.0,
+            rro: Rro::new(&model.rro, ts),
+            nrro: Nrro::new(model.nrro.as_ref(), seed),
+            sensor_noise: WhiteNoise::sensor(model.noise_std_um, seed),
+            force_noise: WhiteNoise::force(model.force.map_or(0.0, |f| f.1), seed),
+            current: Sample {
+                k: 0,
+                t_s: 0.0,
+                y_um: 0.0,
+                yv_um: 0.0,
+                yp_um: 0.0,
+                d_um: 0.0,
+                y_meas_um: 0.0,
+            },
+            model,
+        };
+        drive.arrive(0);
+        Ok(drive)
+    }
+
+    /// Sample period Ts, s.
+    pub fn ts_s(&self) -> f64 {
+        self.model.ts_s
+    }
+
+    /// Computation delay Td, s: command k acts from t_k + Td.
+    pub fn td_s(&self) -> f64 {
+        self.model.td_s
+    }
+
+    /// The measurement and the truth at the current instant t_k. The noise of instant k
+    /// was drawn when the state arrived at k, so this is pure: calling it twice gives the
+    /// same sample.
+    #[inline]
+    pub fn sample(&self) -> Sample {
+        self.current
+    }
+
+    /// Applies the command computed for sample k and advances the drive to k + 1.
+    ///
+    /// The commands are clipped to the amplifier limits (and quantized by the DAC if
+    /// enabled); a NaN command is taken as 0 V. Over [t_k, t_k + Td) the previous command
+    /// is held, over [t_k + Td, t_{k+1}) the new one; both segments are integrated exactly
+    /// (ZOH). The VCM force disturbance of sample k is added to the VCM input over the
+    /// whole sample. Returns what reached the actuators.
+    #[inline]
+    pub fn step(&mut self, u_vcm_v: f64, u_pzt_v: f64) -> Applied {
+        let bits = self.model.dac_bits;
+        let u_vcm = amplify(u_vcm_v, self.model.vcm.limit_v, bits);
+        let u_pzt = amplify(u_pzt_v, self.model.pzt.limit_v, bits);
+        let force_v = match self.model.force {
+            Some((bias_v, _)) => bias_v + self.force_noise.draw(),
+            None => 0.0,
+        };
+        let (old_vcm, old_pzt) = (self.held_vcm_v + force_v, self.held_pzt_v);
+        let new_vcm = u_vcm + force_v;
+        let split = self.split;
+        for b in self.vcm.iter_mut() {
+            if split {
+                b.x = b.first.apply(&b.x, old_vcm);
+            }
+            b.x = b.second.apply(&b.x, new_vcm);
+        }
+        for b in self.pzt.iter_mut() {
+            if split {
+                b.x = b.first.apply(&b.x, old_pzt);
+            }
+            b.x = b.second.apply(&b.x, u_pzt);
+        }
+        self.held_vcm_v = u_vcm;
+        self.held_pzt_v = u_pzt;
+        let k = self.current.k + 1;
+        self.nrro.advance();
+        self.rro.advance_to(k);
+        self.arrive(k);
+        Applied {
+            u_vcm_v: u_vcm,
+            u_pzt_v: u_pzt,
+            force_v,
+        }
+    }
+
+    /// The state has reached t_k: evaluate truth, runout and the (noisy) measurement.
+    #[inline]
+    fn arrive(&mut self, k: u64) {
+        let yv_um: f64 = self.vcm.iter().map(|b| b.x[0]).sum();
+        let yp_um: f64 = self.pzt.iter().map(|b| b.x[0]).sum();
+        let y_um = yv_um + yp_um;
+        let d_um = self.rro.value_um(k) + self.nrro.value_um();
+        let raw = y_um - d_um + self.sensor_noise.draw();
+        let step = self.model.adc_step_um;
+        let y_meas_um = if step > 0.0 {
+            (raw / step).round() * step
+        } else {
+            raw
+        };
+        self.current = Sample {
+            k,
+            t_s: k as f64 * self.model.ts_s,
+            y_um,
+            yv_um,
+            yp_um,
+            d_um,
+            y_meas_um,
+        };
+    }
+
+    fn actuator(&self, path: Actuator) -> &ActuatorModel {
+        match path {
+            Actuator::Vcm => &self.model.vcm,
+            Actuator::Pzt => &self.model.pzt,
+        }
+    }
+
+    /// Frequency response of the continuous model (sum of the actuator's nominal part and
+    /// modes, eq. 1) from input voltage to head position, µm/V, at `freq_hz`. No clip,
+    /// sampling or delay: the plant as a control engineer would draw its Bode plot.
+    pub fn frequency_response(&self, freq_hz: f64, path: Actuator) -> Complex<f64> {
+        let s = Complex::new(0.0, std::f64::consts::TAU * freq_hz);
+        self.actuator(path)
+            .blocks
+            .iter()
+            .map(|b| b.response(s))
+            .sum()
+    }
+
+    /// Response of the resonance-compensation notches of `path` at `freq_hz` (PAPER-NOTES
+    /// §II-A): F(s) = Π (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), one notch per mode with
+    /// a non-zero frequency (not the nominal part nor a 0 Hz rigid body), ω the mode's
+    /// frequency, ζ1 the mode's damping and ζ2 the actuator's `notch_damping` (defaults
+    /// 0.25 VCM and 0.12 PZT, the controller's default notches in crates/servo-node).
+    pub fn notch_response(&self, freq_hz: f64, path: Actuator) -> Complex<f64> {
+        let s = Complex::new(0.0, std::f64::consts::TAU * freq_hz);
+        self.actuator(path)
+            .notches
+            .iter()
+            .map(|n| n.response(s))
+            .product()
+    }
+
+    /// The plant behind its notches: `frequency_response × notch_response`, µm/V (what
+    /// the controller's law sees, the shape of the paper's Fig. 2).
+    pub fn compensated_response(&self, freq_hz: f64, path: Actuator) -> Complex<f64> {
+        self.frequency_response(freq_hz, path) * self.notch_response(freq_hz, path)
+    }
+
+    /// Amplifier limit of `path`, V (commands beyond it are clipped).
+    pub fn amplifier_limit_v(&self, path: Actuator) -> f64 {
+        self.actuator(path).limit_v
+    }
+}

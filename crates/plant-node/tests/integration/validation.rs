@@ -1,0 +1,280 @@
+//! Every rejection path names the field (dotted TOML path), the value and the range.
+
+use plant_node::{Drive, DriveConfig, DriveModelError, ModeConfig};
+
+use crate::TempDir;
+
+/// Validates through both entry points (Drive::new and DriveConfig::validate) and
+/// returns the error text.
+fn reject(cfg: &DriveConfig) -> String {
+    let a = Drive::new(cfg, 0)
+        .expect_err("must be rejected")
+        .to_string();
+    let b = cfg.validate().expect_err("must be rejected").to_string();
+    assert_eq!(a, b);
+    a
+}
+
+fn assert_names(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "`{msg}` should contain `{p}`");
+    }
+}
+
+fn paper_toml() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/drives/paper.toml")).unwrap()
+}
+
+#[test]
+fn a_non_finite_number_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.vcm.nominal.as_mut().unwrap().b1 = f64::NAN;
+    assert_names(&reject(&cfg), &["vcm.nominal.b1", "NaN", "finite"]);
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.modes[0].gain = f64::INFINITY;
+    assert_names(&reject(&cfg), &["pzt.modes[0].gain", "inf", "finite"]);
+    // The same through TOML (which has nan and inf literals).
+    let text = paper_toml().replace("a2 = -3.1e4", "a2 = nan");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert_names(&e, &["pzt.nominal.a2", "NaN"]);
+}
+
+#[test]
+fn a_negative_damping_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.modes[1].damping = -0.01;
+    assert_names(&reject(&cfg), &["pzt.modes[1].damping", "-0.01", ">= 0"]);
+}
+
+#[test]
+fn a_negative_frequency_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.vcm.modes[0].freq_hz = -4200.0;
+    assert_names(&reject(&cfg), &["vcm.modes[0].freq_hz", "-4200", ">= 0"]);
+}
+
+#[test]
+fn a_zero_or_negative_amplifier_limit_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.vcm.amplifier_limit_v = 0.0;
+    assert_names(&reject(&cfg), &["vcm.amplifier_limit_v", "= 0", "> 0"]);
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.amplifier_limit_v = -1.5;
+    assert_names(&reject(&cfg), &["pzt.amplifier_limit_v", "-1.5", "> 0"]);
+}
+
+#[test]
+fn a_zero_notch_damping_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.notch_damping = 0.0;
+    assert_names(&reject(&cfg), &["pzt.notch_damping", "> 0"]);
+}
+
+#[test]
+fn td_outside_zero_to_ts_is_rejected_with_its_field() {
+    for td in [25e-6, 30e-6, -1e-6, f64::NAN] {
+        let mut cfg = DriveConfig::default();
+        cfg.timing.td_s = td;
+        assert_names(&reject(&cfg), &["timing.td_s", "0 <= td_s < ts_s"]);
+    }
+}
+
+#[test]
+fn a_non_positive_ts_is_rejected_with_its_field() {
+    for ts in [0.0, -25e-6] {
+        let mut cfg = DriveConfig::default();
+        cfg.timing.ts_s = ts;
+        assert_names(&reject(&cfg), &["timing.ts_s", "> 0"]);
+    }
+}
+
+#[test]
+fn an_actuator_without_dynamics_is_rejected_with_its_name() {
+    let mut cfg = DriveConfig::default();
+    cfg.vcm.nominal = None;
+    cfg.vcm.modes.clear();
+    assert_names(&reject(&cfg), &["vcm", "no dynamics"]);
+}
+
+#[test]
+fn an_actuator_whose_gains_are_all_zero_is_rejected_with_its_name() {
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.nominal.as_mut().unwrap().b2 = 0.0;
+    for m in &mut cfg.pzt.modes {
+        m.gain = 0.0;
+    }
+    assert_names(&reject(&cfg), &["pzt", "every gain is zero"]);
+    // One zero-gain mode among others is fine.
+    let mut cfg = DriveConfig::default();
+    cfg.vcm.modes.push(ModeConfig {
+        freq_hz: 9000.0,
+        damping: 0.01,
+        gain: 0.0,
+    });
+    assert!(cfg.validate().is_ok());
+}
+
+#[test]
+fn a_negative_standard_deviation_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.sensor.noise_std_nm = -3.0;
+    assert_names(&reject(&cfg), &["sensor.noise_std_nm", "-3", ">= 0"]);
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.nrro.std_nm = -1.0;
+    assert_names(&reject(&cfg), &["disturbance.nrro.std_nm", ">= 0"]);
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.vcm_force.std_v = -0.1;
+    assert_names(&reject(&cfg), &["disturbance.vcm_force.std_v", ">= 0"]);
+}
+
+#[test]
+fn a_negative_adc_step_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.sensor.adc_step_nm = -1.0;
+    assert_names(&reject(&cfg), &["sensor.adc_step_nm", ">= 0"]);
+}
+
+#[test]
+fn bad_nrro_sections_are_rejected_with_their_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.nrro.sections[0].damping = 0.0;
+    assert_names(
+        &reject(&cfg),
+        &["disturbance.nrro.sections[0].damping", "> 0"],
+    );
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.nrro.sections.clear();
+    assert_names(
+        &reject(&cfg),
+        &["disturbance.nrro.sections", "no shaping section"],
+    );
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.nrro.sections[0].weight = 0.0;
+    assert_names(
+        &reject(&cfg),
+        &["disturbance.nrro.sections", "zero output variance"],
+    );
+}
+
+#[test]
+fn a_bad_rpm_is_rejected_with_its_field() {
+    for rpm in [0.0, -7200.0, f64::NAN, 1e6] {
+        let mut cfg = DriveConfig::default();
+        cfg.disturbance.rro.rpm = rpm;
+        assert_names(&reject(&cfg), &["disturbance.rro.rpm", "0 < rpm <= 60000"]);
+    }
+}
+
+#[test]
+fn a_bad_rro_harmonic_is_rejected_with_its_field() {
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.rro.harmonics[2].harmonic = 0;
+    assert_names(
+        &reject(&cfg),
+        &["disturbance.rro.harmonics[2].harmonic", ">= 1"],
+    );
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.rro.harmonics[3].amplitude_nm = -5.0;
+    assert_names(
+        &reject(&cfg),
+        &["disturbance.rro.harmonics[3].amplitude_nm", ">= 0"],
+    );
+}
+
+#[test]
+fn dac_bits_outside_1_to_24_are_rejected_with_their_field() {
+    for bits in [0, 25] {
+        let mut cfg = DriveConfig::default();
+        cfg.dac.bits = bits;
+        assert_names(&reject(&cfg), &["dac.bits", &bits.to_string(), "1..=24"]);
+    }
+}
+
+fn table_config(dir: &TempDir, csv: &str) -> DriveConfig {
+    std::fs::write(dir.path("rro.csv"), csv).unwrap();
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.rro.harmonics.clear();
+    cfg.disturbance.rro.table_csv = Some(dir.path("rro.csv"));
+    cfg
+}
+
+#[test]
+fn an_rro_table_with_fewer_than_two_values_is_rejected() {
+    let dir = TempDir::new("rro-short");
+    let msg = reject(&table_config(&dir, "rro_nm\n12.5\n"));
+    assert_names(
+        &msg,
+        &[
+            "disturbance.rro.table_csv",
+            "rro.csv",
+            "line 2",
+            "at least 2",
+        ],
+    );
+    assert!(table_config(&dir, "1\n2\n").validate().is_ok());
+}
+
+#[test]
+fn an_rro_table_with_a_non_numeric_cell_is_rejected_with_its_line_number() {
+    let dir = TempDir::new("rro-nan");
+    let msg = reject(&table_config(
+        &dir,
+        "rro_nm\n1.0\n2.0\n# comment\nabc\n3.0\n",
+    ));
+    assert_names(
+        &msg,
+        &[
+            "disturbance.rro.table_csv",
+            "line 5",
+            "`abc` is not a number",
+        ],
+    );
+    let msg = reject(&table_config(&dir, "1.0\n2.0,3.0\n"));
+    assert_names(&msg, &["line 2", "one value"]);
+}
+
+#[test]
+fn an_rro_table_and_harmonics_together_are_rejected() {
+    let dir = TempDir::new("rro-both");
+    let mut cfg = table_config(&dir, "1\n2\n");
+    cfg.disturbance.rro.harmonics = DriveConfig::default().disturbance.rro.harmonics;
+    assert_names(&reject(&cfg), &["disturbance.rro", "not both"]);
+}
+
+#[test]
+fn a_missing_rro_table_file_is_an_io_error_naming_the_file() {
+    let mut cfg = DriveConfig::default();
+    cfg.disturbance.rro.harmonics.clear();
+    cfg.disturbance.rro.table_csv = Some("/nonexistent/plant-node/rro.csv".into());
+    let e = Drive::new(&cfg, 0).unwrap_err();
+    assert!(matches!(e, DriveModelError::Io { .. }));
+    assert_names(&e.to_string(), &["/nonexistent/plant-node/rro.csv"]);
+}
+
+#[test]
+fn an_unknown_field_is_rejected_with_its_name() {
+    let text = paper_toml().replace("b1 = 1.7e8", "b1 = 1.7e8\nb3 = 1.0");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err();
+    assert!(matches!(e, DriveModelError::Parse { .. }));
+    assert_names(&e.to_string(), &["unknown field", "b3"]);
+}
+
+#[test]
+fn a_missing_field_is_rejected_with_its_name() {
+    let text = paper_toml().replace("td_s = 10e-6", "");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert_names(&e, &["missing field", "td_s"]);
+}
+
+#[test]
+fn a_negative_dac_bits_in_toml_is_a_parse_error_naming_the_key() {
+    let text = paper_toml().replace("bits = 16", "bits = -3");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert_names(&e, &["bits"]);
+}
+
+#[test]
+fn load_names_the_file_it_could_not_read() {
+    let e = DriveConfig::load(std::path::Path::new("/nonexistent/drive.toml")).unwrap_err();
+    assert_names(&e.to_string(), &["/nonexistent/drive.toml"]);
+}
