@@ -12,8 +12,8 @@ const SEEK_UM: f64 = 2.0;
 const SAMPLES: usize = 40; // 1 ms: the whole seek and its settling
 
 fn record_seek(cfg: &ControllerConfig) -> Vec<f64> {
-    // Forward-Euler-free, closed-form ZOH of the double integrator; the PZT is stepped
-    // with a fine explicit sub-stepping (100 per sample), accurate enough for a load.
+    // Closed-form ZOH of the double integrator; the PZT by semi-implicit Euler with 100
+    // sub-steps per sample: only a realistic load is needed here, not accuracy.
     let ts = cfg.timing.ts_s;
     let (b1, a1, a2, b2) = (
         cfg.plant.b1_um_per_v_s2,

@@ -54,7 +54,10 @@ pub fn composite_gain_h(
     k1: f64,
     k2: f64,
 ) -> [f64; 2] {
-    [(a1 + b2 * f[0] + b1 * k1) / b2, (a2 + b2 * f[1] + b1 * k2) / b2]
+    [
+        (a1 + b2 * f[0] + b1 * k1) / b2,
+        (a2 + b2 * f[1] + b1 * k2) / b2,
+    ]
 }
 
 /// γ = exp(−β |y − yr|) (eq. 35, 40), in (0, 1].
@@ -107,7 +110,11 @@ mod tests {
         // 2ζω = −(a2 + b2 f2). Paper-notes values to 3 digits: 0.2 % and 0.005.
         let w = (-(A1 + B2 * f[0])).sqrt();
         let zeta = -(A2 + B2 * f[1]) / (2.0 * w);
-        approx::assert_relative_eq!(w / (2.0 * std::f64::consts::PI), 5330.0, max_relative = 2e-3);
+        approx::assert_relative_eq!(
+            w / (2.0 * std::f64::consts::PI),
+            5330.0,
+            max_relative = 2e-3
+        );
         assert!((zeta - 0.92).abs() < 5e-3, "ζ = {zeta}");
     }
 

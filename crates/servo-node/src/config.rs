@@ -85,7 +85,10 @@ pub struct TimingConfig {
 
 impl Default for TimingConfig {
     fn default() -> Self {
-        Self { ts_s: 25e-6, td_s: 10e-6 }
+        Self {
+            ts_s: 25e-6,
+            td_s: 10e-6,
+        }
     }
 }
 
@@ -107,7 +110,12 @@ pub struct NominalPlantConfig {
 
 impl Default for NominalPlantConfig {
     fn default() -> Self {
-        Self { b1_um_per_v_s2: 1.7e8, a1_per_s2: -1.0e9, a2_per_s: -3.1e4, b2_um_per_v_s2: 4.3e8 }
+        Self {
+            b1_um_per_v_s2: 1.7e8,
+            a1_per_s2: -1.0e9,
+            a2_per_s: -3.1e4,
+            b2_um_per_v_s2: 4.3e8,
+        }
     }
 }
 
@@ -124,7 +132,10 @@ pub struct PtosConfig {
 
 impl Default for PtosConfig {
     fn default() -> Self {
-        Self { omega1_hz: 1200.0, u1_max_v: 3.0 }
+        Self {
+            omega1_hz: 1200.0,
+            u1_max_v: 3.0,
+        }
     }
 }
 
@@ -208,7 +219,9 @@ pub struct EstimatorConfig {
 
 impl Default for EstimatorConfig {
     fn default() -> Self {
-        Self { l_continuous: [5.7e4, 5.1e8, 1.3e4, 3.7e8] }
+        Self {
+            l_continuous: [5.7e4, 5.1e8, 1.3e4, 3.7e8],
+        }
     }
 }
 
@@ -248,10 +261,22 @@ impl Default for NotchesConfig {
     fn default() -> Self {
         Self {
             method: NotchDiscretization::TustinPrewarped,
-            vcm: vec![NotchSpec { freq_hz: 4200.0, zeta1: 0.02, zeta2: 0.25 }],
+            vcm: vec![NotchSpec {
+                freq_hz: 4200.0,
+                zeta1: 0.02,
+                zeta2: 0.25,
+            }],
             pzt: vec![
-                NotchSpec { freq_hz: 6800.0, zeta1: 0.01, zeta2: 0.12 },
-                NotchSpec { freq_hz: 8800.0, zeta1: 0.01, zeta2: 0.12 },
+                NotchSpec {
+                    freq_hz: 6800.0,
+                    zeta1: 0.01,
+                    zeta2: 0.12,
+                },
+                NotchSpec {
+                    freq_hz: 8800.0,
+                    zeta1: 0.01,
+                    zeta2: 0.12,
+                },
             ],
         }
     }
@@ -385,8 +410,10 @@ impl ControllerConfig {
 
     /// Reads and parses a TOML file (see [`ControllerConfig::from_toml_str`]).
     pub fn load(p: &Path) -> Result<Self, ControllerConfigError> {
-        let text = std::fs::read_to_string(p)
-            .map_err(|source| ControllerConfigError::Io { path: p.to_owned(), source })?;
+        let text = std::fs::read_to_string(p).map_err(|source| ControllerConfigError::Io {
+            path: p.to_owned(),
+            source,
+        })?;
         Self::from_toml_str(&text)
     }
 
@@ -413,7 +440,12 @@ impl ControllerConfig {
             |v| v < 0.0 && v > a1_min,
             format!("{a1_min:e} < a1 < 0 (PZT mode between 0 and Nyquist {nyquist_hz} Hz)"),
         )?;
-        check("plant.a2_per_s", p.a2_per_s, |v| v < 0.0, "< 0 (A2 Hurwitz, eq. 18)")?;
+        check(
+            "plant.a2_per_s",
+            p.a2_per_s,
+            |v| v < 0.0,
+            "< 0 (A2 Hurwitz, eq. 18)",
+        )?;
         positive("plant.b2_um_per_v_s2", p.b2_um_per_v_s2)?;
 
         check(
@@ -435,7 +467,12 @@ impl ControllerConfig {
         let s = &self.schedule;
         positive("schedule.zeta1_small", s.zeta1_small)?;
         positive("schedule.overshoot_factor", s.overshoot_factor)?;
-        check("schedule.log_offset", s.log_offset, |_| true, "any finite number")?;
+        check(
+            "schedule.log_offset",
+            s.log_offset,
+            |_| true,
+            "any finite number",
+        )?;
         let switch_min = (-s.log_offset).exp();
         check(
             "schedule.switch_um",
@@ -447,7 +484,12 @@ impl ControllerConfig {
         positive("schedule.track_following_zeta1", s.track_following_zeta1)?;
 
         for (i, l) in self.estimator.l_continuous.iter().enumerate() {
-            check(&format!("estimator.l_continuous[{i}]"), *l, |_| true, "a finite gain")?;
+            check(
+                &format!("estimator.l_continuous[{i}]"),
+                *l,
+                |_| true,
+                "a finite gain",
+            )?;
         }
 
         for (name, list) in [("vcm", &self.notches.vcm), ("pzt", &self.notches.pzt)] {

@@ -113,12 +113,18 @@ impl Controller {
         let ts = cfg.timing.ts_s;
         let estimator = Estimator::new(p, ts, cfg.timing.td_s, cfg.estimator.l_continuous)?;
         // Validation makes a2 < 0, so A2 is Hurwitz and the Lyapunov solution unique.
-        let f = cnf::state_feedback_f(p.a1_per_s2, p.a2_per_s, p.b2_um_per_v_s2, cfg.cnf.q1, cfg.cnf.q2)
-            .ok_or_else(|| ControllerConfigError::OutOfRange {
-                field: "plant.a2_per_s".to_owned(),
-                value: p.a2_per_s,
-                allowed: "< 0 (A2 Hurwitz, eq. 18)".to_owned(),
-            })?;
+        let f = cnf::state_feedback_f(
+            p.a1_per_s2,
+            p.a2_per_s,
+            p.b2_um_per_v_s2,
+            cfg.cnf.q1,
+            cfg.cnf.q2,
+        )
+        .ok_or_else(|| ControllerConfigError::OutOfRange {
+            field: "plant.a2_per_s".to_owned(),
+            value: p.a2_per_s,
+            allowed: "< 0 (A2 Hurwitz, eq. 18)".to_owned(),
+        })?;
         let method = cfg.notches.method;
         let fixed = Fixed {
             cfg: cfg.clone(),
@@ -145,7 +151,12 @@ impl Controller {
     }
 
     fn ptos_for(cfg: &ControllerConfig, zeta1: f64) -> Ptos {
-        Ptos::new(cfg.plant.b1_um_per_v_s2, cfg.ptos.omega1_hz, zeta1, cfg.ptos.u1_max_v)
+        Ptos::new(
+            cfg.plant.b1_um_per_v_s2,
+            cfg.ptos.omega1_hz,
+            zeta1,
+            cfg.ptos.u1_max_v,
+        )
     }
 
     fn gains_for(fixed: &Fixed, ptos: &Ptos, zeta1: f64, beta_per_um: f64) -> Gains {
@@ -202,7 +213,11 @@ impl Controller {
     pub fn step(&mut self, y_meas_um: f64) -> ControlOutput {
         let cfg = &self.fixed.cfg;
         let x_hat = self.estimator.measure(y_meas_um);
-        let x = if cfg.predict_delay { self.estimator.predict(&x_hat, &self.u_prev) } else { x_hat };
+        let x = if cfg.predict_delay {
+            self.estimator.predict(&x_hat, &self.u_prev)
+        } else {
+            x_hat
+        };
         let yr = self.yr_um;
 
         let u1 = self.ptos.law(yr - x[0], x[1]);
@@ -215,7 +230,14 @@ impl Controller {
                 let gamma = self
                     .gamma_override
                     .unwrap_or_else(|| cnf::gamma(self.gains.beta_per_um, x[0] + x[2], yr));
-                let u = cnf::law(self.gains.f, self.gains.h, gamma, [x[0], x[1]], [x[2], x[3]], yr);
+                let u = cnf::law(
+                    self.gains.f,
+                    self.gains.h,
+                    gamma,
+                    [x[0], x[1]],
+                    [x[2], x[3]],
+                    yr,
+                );
                 (saturate(u, cfg.cnf.u2_max_v), gamma)
             }
         };

@@ -97,7 +97,13 @@ impl DelayedZoh {
         let scale = (-a[(3, 2)]).abs().sqrt().max(1.0);
         let (e_new, gamma_new) = zoh(a, b, ts_s - td_s, scale);
         let (e_td, gamma_td) = zoh(a, b, td_s, scale);
-        Self { phi: e_new * e_td, gamma_old: e_new * gamma_td, gamma_new, e_td, gamma_td }
+        Self {
+            phi: e_new * e_td,
+            gamma_old: e_new * gamma_td,
+            gamma_new,
+            e_td,
+            gamma_td,
+        }
     }
 }
 
@@ -121,7 +127,13 @@ pub fn place_observer(
     poles_z: &[Complex<f64>; 4],
 ) -> Option<Vector4<f64>> {
     // Coefficients of Π (z − z_i), highest power first after the leading 1.
-    let mut coeffs = [Complex::new(1.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0)];
+    let mut coeffs = [
+        Complex::new(1.0, 0.0),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+    ];
     for (n, z) in poles_z.iter().enumerate() {
         for k in (1..=n + 1).rev() {
             coeffs[k] -= z * coeffs[k - 1];
@@ -171,7 +183,7 @@ impl Estimator {
     ) -> Result<Self, ControllerConfigError> {
         let (a, b, c) = nominal_model(plant);
         let poles_s = continuous_poles(&a, &Vector4::from(l_continuous), &c);
-        if let Some(bad) = poles_s.iter().find(|p| !(p.re < 0.0)) {
+        if let Some(bad) = poles_s.iter().find(|p| p.re >= 0.0 || p.re.is_nan()) {
             return Err(ControllerConfigError::UnstableEstimator {
                 field: "estimator.l_continuous".to_owned(),
                 value: l_continuous,
@@ -181,10 +193,20 @@ impl Estimator {
         }
         let poles_z = poles_s.map(|s| (s * ts_s).exp());
         let zoh = DelayedZoh::new(&a, &b, ts_s, td_s);
-        let not_observable = || ControllerConfigError::NotObservable { field: "plant".to_owned() };
+        let not_observable = || ControllerConfigError::NotObservable {
+            field: "plant".to_owned(),
+        };
         let lp = place_observer(&zoh.phi, &c, &poles_z).ok_or_else(not_observable)?;
         let m = zoh.phi.try_inverse().ok_or_else(not_observable)? * lp;
-        Ok(Self { zoh, c, m, lp, poles_s, poles_z, x_bar: State::zeros() })
+        Ok(Self {
+            zoh,
+            c,
+            m,
+            lp,
+            poles_s,
+            poles_z,
+            x_bar: State::zeros(),
+        })
     }
 
     /// The sampled model.

@@ -37,7 +37,11 @@ pub struct Biquad {
 
 impl Biquad {
     /// The identity filter (H = 1), the content of unused cascade slots.
-    pub const IDENTITY: Biquad = Biquad { b: [1.0, 0.0, 0.0], a: [0.0, 0.0], state: [0.0; 2] };
+    pub const IDENTITY: Biquad = Biquad {
+        b: [1.0, 0.0, 0.0],
+        a: [0.0, 0.0],
+        state: [0.0; 2],
+    };
 
     /// Discretizes one notch of eq. 1 at the sampling period `ts_s`. The spec is
     /// assumed validated (0 < freq < Nyquist, 0 ≤ ζ1 < ζ2), as
@@ -68,7 +72,11 @@ impl Biquad {
                 let d = matched_quadratic(spec.zeta2, w, ts_s);
                 // Unit DC gain: N(1)·g = D(1).
                 let g = (1.0 + d[0] + d[1]) / (1.0 + n[0] + n[1]);
-                Biquad { b: [g, g * n[0], g * n[1]], a: d, state: [0.0; 2] }
+                Biquad {
+                    b: [g, g * n[0], g * n[1]],
+                    a: d,
+                    state: [0.0; 2],
+                }
             }
         }
     }
@@ -128,7 +136,10 @@ impl NotchCascade {
         for (stage, spec) in stages.iter_mut().zip(specs) {
             *stage = Biquad::notch(spec, ts_s, method);
         }
-        Self { stages, len: specs.len() }
+        Self {
+            stages,
+            len: specs.len(),
+        }
     }
 
     /// Number of notches.
@@ -165,9 +176,9 @@ impl NotchCascade {
 
     /// The cascade's discrete frequency response at `freq_hz`.
     pub fn frequency_response(&self, freq_hz: f64, ts_s: f64) -> Complex<f64> {
-        self.stages()
-            .iter()
-            .fold(Complex::new(1.0, 0.0), |h, s| h * s.frequency_response(freq_hz, ts_s))
+        self.stages().iter().fold(Complex::new(1.0, 0.0), |h, s| {
+            h * s.frequency_response(freq_hz, ts_s)
+        })
     }
 }
 
@@ -177,8 +188,10 @@ mod tests {
     use crate::config::NotchesConfig;
 
     const TS: f64 = 25e-6;
-    const METHODS: [NotchDiscretization; 2] =
-        [NotchDiscretization::TustinPrewarped, NotchDiscretization::MatchedPoleZero];
+    const METHODS: [NotchDiscretization; 2] = [
+        NotchDiscretization::TustinPrewarped,
+        NotchDiscretization::MatchedPoleZero,
+    ];
 
     fn db(h: Complex<f64>) -> f64 {
         20.0 * h.norm().log10()

@@ -17,7 +17,10 @@ pub struct Zoh2 {
 impl Zoh2 {
     /// Double integrator ÿ = b u over `t`.
     pub fn double_integrator(b: f64, t: f64) -> Self {
-        Self { e: [[1.0, t], [0.0, 1.0]], g: [0.5 * b * t * t, b * t] }
+        Self {
+            e: [[1.0, t], [0.0, 1.0]],
+            g: [0.5 * b * t * t, b * t],
+        }
     }
 
     /// ÿ = a1 y + a2 ẏ + b u (underdamped, a1 < 0) over `t`:
@@ -76,7 +79,13 @@ impl NominalSim {
             Zoh2::second_order(p.a1_per_s2, p.a2_per_s, p.b2_um_per_v_s2, td),
             Zoh2::second_order(p.a1_per_s2, p.a2_per_s, p.b2_um_per_v_s2, ts - td),
         ];
-        Self { vcm, pzt, x1: [0.0; 2], x2: [0.0; 2], u_applied: [0.0; 2] }
+        Self {
+            vcm,
+            pzt,
+            x1: [0.0; 2],
+            x2: [0.0; 2],
+            u_applied: [0.0; 2],
+        }
     }
 
     /// The head position y = yV + yP [µm] at this sample.

@@ -1,1 +1,168 @@
-//! Config.
+//! Configuration: defaults, the shipped file, and every rejection naming its field.
+
+use std::path::Path;
+
+use servo_node::{Controller, ControllerConfig, ControllerConfigError, Mode, NotchDiscretization};
+
+fn shipped() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers/paper.toml")
+}
+
+#[test]
+fn the_shipped_paper_toml_equals_the_default() {
+    let cfg = ControllerConfig::load(&shipped()).unwrap();
+    assert_eq!(cfg, ControllerConfig::default());
+}
+
+#[test]
+fn an_empty_toml_is_the_papers_controller() {
+    let cfg = ControllerConfig::from_toml_str("").unwrap();
+    assert_eq!(cfg, ControllerConfig::default());
+    assert_eq!(cfg.mode, Mode::Proposed);
+    assert!(cfg.predict_delay);
+    assert!(Controller::new(&cfg).is_ok());
+}
+
+#[test]
+fn the_default_round_trips_through_toml() {
+    let text = toml::to_string(&ControllerConfig::default()).unwrap();
+    assert_eq!(
+        ControllerConfig::from_toml_str(&text).unwrap(),
+        ControllerConfig::default()
+    );
+}
+
+#[test]
+fn modes_and_methods_parse_in_kebab_case() {
+    let cfg = ControllerConfig::from_toml_str(
+        "mode = \"vcm-only\"\npredict_delay = false\n[notches]\nmethod = \"matched-pole-zero\"",
+    )
+    .unwrap();
+    assert_eq!(cfg.mode, Mode::VcmOnly);
+    assert!(!cfg.predict_delay);
+    assert_eq!(cfg.notches.method, NotchDiscretization::MatchedPoleZero);
+    assert!(Controller::new(&cfg).is_ok());
+}
+
+#[test]
+fn unknown_fields_and_bad_values_are_rejected_by_the_parser_naming_them() {
+    for (text, name) in [
+        ("[ptos]\nomega_hz = 1200.0", "omega_hz"),
+        ("gain = 1.0", "gain"),
+        ("mode = \"fast\"", "fast"),
+        (
+            "[notches]\nvcm = [{ freq_hz = 4200.0, zeta1 = 0.02 }]",
+            "zeta2",
+        ),
+        (
+            "[notches]\nvcm = [{ freq_hz = 4200.0, zeta1 = 0.02, zeta2 = 0.2, q = 1.0 }]",
+            "q",
+        ),
+    ] {
+        let err = ControllerConfig::from_toml_str(text).unwrap_err();
+        assert!(
+            matches!(err, ControllerConfigError::Parse(_)),
+            "{text}: {err}"
+        );
+        assert!(err.to_string().contains(name), "{text}: {err}");
+    }
+}
+
+#[test]
+fn a_missing_file_is_an_io_error_naming_the_path() {
+    let err = ControllerConfig::load(Path::new("/nonexistent/servo.toml")).unwrap_err();
+    assert!(matches!(err, ControllerConfigError::Io { .. }));
+    assert!(err.to_string().contains("/nonexistent/servo.toml"));
+}
+
+/// Every validation path: the TOML that triggers it and the field it must name.
+const REJECTIONS: &[(&str, &str)] = &[
+    ("[timing]\nts_s = 0.0", "timing.ts_s"),
+    ("[timing]\nts_s = nan", "timing.ts_s"),
+    ("[timing]\ntd_s = -1e-6", "timing.td_s"),
+    ("[timing]\ntd_s = 25e-6", "timing.td_s"),
+    ("[timing]\ntd_s = inf", "timing.td_s"),
+    ("[plant]\nb1_um_per_v_s2 = -1.7e8", "plant.b1_um_per_v_s2"),
+    ("[plant]\na1_per_s2 = 1.0e9", "plant.a1_per_s2"),
+    ("[plant]\na1_per_s2 = -2.0e10", "plant.a1_per_s2"),
+    ("[plant]\na2_per_s = 0.0", "plant.a2_per_s"),
+    ("[plant]\nb2_um_per_v_s2 = 0.0", "plant.b2_um_per_v_s2"),
+    ("[ptos]\nomega1_hz = 0.0", "ptos.omega1_hz"),
+    ("[ptos]\nomega1_hz = 20000.0", "ptos.omega1_hz"),
+    ("[ptos]\nu1_max_v = 0.0", "ptos.u1_max_v"),
+    ("[cnf]\nq1 = 0.0", "cnf.q1"),
+    ("[cnf]\nq2 = -1e-9", "cnf.q2"),
+    ("[cnf]\nu2_max_v = -1.25", "cnf.u2_max_v"),
+    ("[cnf]\nbeta_small_per_um = -0.5", "cnf.beta_small_per_um"),
+    ("[cnf]\nbeta_large_per_um = nan", "cnf.beta_large_per_um"),
+    ("[cnf]\nbeta_switch_um = -0.5", "cnf.beta_switch_um"),
+    ("[schedule]\nzeta1_small = 0.0", "schedule.zeta1_small"),
+    ("[schedule]\novershoot_factor = -1.3", "schedule.overshoot_factor"),
+    ("[schedule]\nlog_offset = inf", "schedule.log_offset"),
+    ("[schedule]\nswitch_um = 0.4", "schedule.switch_um"),
+    ("[schedule]\nconventional_zeta1 = 0.0", "schedule.conventional_zeta1"),
+    ("[schedule]\ntrack_following_zeta1 = -0.9", "schedule.track_following_zeta1"),
+    ("[estimator]\nl_continuous = [5.7e4, 5.1e8, nan, 3.7e8]", "estimator.l_continuous[2]"),
+    ("[estimator]\nl_continuous = [0.0, 0.0, 0.0, 0.0]", "estimator.l_continuous"),
+    ("[estimator]\nl_continuous = [-5.7e4, 5.1e8, 1.3e4, 3.7e8]", "estimator.l_continuous"),
+    (
+        "[notches]\nvcm = [{freq_hz = 1e3, zeta1 = 0.0, zeta2 = 0.1}, {freq_hz = 2e3, zeta1 = 0.0, zeta2 = 0.1}, {freq_hz = 3e3, zeta1 = 0.0, zeta2 = 0.1}, {freq_hz = 4e3, zeta1 = 0.0, zeta2 = 0.1}, {freq_hz = 5e3, zeta1 = 0.0, zeta2 = 0.1}]",
+        "notches.vcm",
+    ),
+    ("[notches]\nvcm = [{ freq_hz = 0.0, zeta1 = 0.02, zeta2 = 0.25 }]", "notches.vcm[0].freq_hz"),
+    (
+        "[notches]\npzt = [{ freq_hz = 6800.0, zeta1 = 0.01, zeta2 = 0.12 }, { freq_hz = 20000.0, zeta1 = 0.01, zeta2 = 0.12 }]",
+        "notches.pzt[1].freq_hz",
+    ),
+    ("[notches]\nvcm = [{ freq_hz = 4200.0, zeta1 = -0.02, zeta2 = 0.25 }]", "notches.vcm[0].zeta1"),
+    ("[notches]\npzt = [{ freq_hz = 6800.0, zeta1 = 0.12, zeta2 = 0.12 }]", "notches.pzt[0].zeta2"),
+    ("[notches]\npzt = [{ freq_hz = 6800.0, zeta1 = 0.3, zeta2 = 0.12 }]", "notches.pzt[0].zeta2"),
+];
+
+#[test]
+fn every_invalid_value_is_rejected_naming_its_field_value_and_range() {
+    for (text, field) in REJECTIONS {
+        let cfg = ControllerConfig::from_toml_str(text).unwrap_or_else(|e| panic!("{text}: {e}"));
+        let err = Controller::new(&cfg).expect_err(text);
+        assert_eq!(err.field(), Some(*field), "{text}: {err}");
+        let msg = err.to_string();
+        assert!(
+            msg.contains(field),
+            "{text}: message {msg:?} does not name {field}"
+        );
+        assert!(
+            msg.contains("allowed"),
+            "{text}: message {msg:?} gives no range"
+        );
+        // validate() alone catches all but the estimator's stability.
+        if !msg.contains("unstable estimator") {
+            assert!(cfg.validate().is_err(), "{text}");
+        }
+    }
+}
+
+#[test]
+fn rejection_messages_carry_the_offending_value() {
+    let cfg = ControllerConfig::from_toml_str("[timing]\ntd_s = 3e-5").unwrap();
+    let msg = Controller::new(&cfg).unwrap_err().to_string();
+    assert!(msg.contains("0.00003") || msg.contains("3e-5"), "{msg}");
+    assert!(msg.contains("2.5e-5"), "{msg}");
+    let cfg = ControllerConfig::from_toml_str("[estimator]\nl_continuous = [0.0, 0.0, 0.0, 0.0]")
+        .unwrap();
+    let err = Controller::new(&cfg).unwrap_err();
+    assert!(
+        matches!(err, ControllerConfigError::UnstableEstimator { .. }),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_boundaries_themselves_are_accepted() {
+    // Td = 0 (no delay), ζ1 = 0 (zeros on the unit circle), q2 = 0, β = 0: all allowed.
+    let cfg = ControllerConfig::from_toml_str(
+        "[timing]\ntd_s = 0.0\n[cnf]\nq2 = 0.0\nbeta_large_per_um = 0.0\n\
+         [notches]\nvcm = [{ freq_hz = 4200.0, zeta1 = 0.0, zeta2 = 0.25 }]",
+    )
+    .unwrap();
+    assert!(Controller::new(&cfg).is_ok());
+}

@@ -11,7 +11,9 @@ type C64 = servo_node::Complex<f64>;
 /// |det(M)| relative to Hadamard's bound Π‖row_i‖ (the largest it could be): a root of
 /// the characteristic polynomial makes this vanish to rounding, ~1e-15 per term.
 fn relative_det(m: &Matrix4<C64>) -> f64 {
-    let bound: f64 = (0..4).map(|i| m.row(i).iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt()).product();
+    let bound: f64 = (0..4)
+        .map(|i| m.row(i).iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt())
+        .product();
     m.determinant().norm() / bound
 }
 
@@ -53,10 +55,17 @@ fn pzt_closed_loop_a2_plus_b2_f_sits_at_5_33_khz_with_damping_0_92() {
 
 #[test]
 fn estimator_continuous_poles_are_at_3_14_and_5_76_khz() {
-    let g = *Controller::new(&ControllerConfig::default()).unwrap().gains();
+    let g = *Controller::new(&ControllerConfig::default())
+        .unwrap()
+        .gains();
     let p = g.estimator_poles_s;
     // Sorted by modulus: the 3.14 kHz pair first. Quoted to 3 digits: 0.3 %, ±0.005.
-    for (s, (f0, z0)) in p.iter().zip([(3140.0, 0.92), (3140.0, 0.92), (5760.0, 0.89), (5760.0, 0.89)]) {
+    for (s, (f0, z0)) in p.iter().zip([
+        (3140.0, 0.92),
+        (3140.0, 0.92),
+        (5760.0, 0.89),
+        (5760.0, 0.89),
+    ]) {
         let (f, z) = freq_hz_and_zeta(*s);
         assert_relative_eq!(f, f0, max_relative = 3e-3);
         assert!((z - z0).abs() < 5e-3, "ζ = {z} for {s}");
