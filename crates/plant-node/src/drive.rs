@@ -270,6 +270,12 @@ impl Drive {
         self.frequency_response(freq_hz, path) * self.notch_response(freq_hz, path)
     }
 
+    /// The command now held (after clip and DAC), (VCM V, PZT V): what acts on
+    /// [t_k, t_k + Td). Stepping with it again is the deadline-miss case (command held).
+    pub fn held_command_v(&self) -> (f64, f64) {
+        (self.held_vcm_v, self.held_pzt_v)
+    }
+
     /// Amplifier limit of `path`, V (commands beyond it are clipped).
     pub fn amplifier_limit_v(&self, path: Actuator) -> f64 {
         self.actuator(path).limit_v

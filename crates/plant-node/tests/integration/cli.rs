@@ -92,8 +92,8 @@ fn replay_refuses_a_malformed_file_with_its_line_number_and_writes_nothing() {
     lines[7] = "0.000150,abc,0".into();
     refused(&(lines.join("\n") + "\n"), "line 8");
     let mut lines: Vec<String> = good.lines().map(String::from).collect();
-    lines[12] = "0.000275,0,0".into(); // row 11 should be at 0.000275 = line 13 ok; make it wrong:
-    lines[13] = "0.000275,0,0".into(); // repeated time on line 14
+    // Line 14 holds row 12 and should be at 0.0003; repeating row 11's time is refused.
+    lines[13] = "0.000275,0,0".into();
     refused(&(lines.join("\n") + "\n"), "line 14");
     refused(
         &good.replace("t_s,u_vcm_v,u_pzt_v", "t,u_vcm_v,u_pzt_v"),

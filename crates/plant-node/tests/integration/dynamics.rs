@@ -150,6 +150,16 @@ fn a_command_beyond_the_amplifier_limit_moves_the_head_no_further_than_the_limit
 }
 
 #[test]
+fn stepping_with_the_held_command_repeats_it_as_on_a_deadline_miss() {
+    let mut d = drive(&quiet_config());
+    d.step(9.0, 0.3);
+    assert_eq!(d.held_command_v(), (3.5, 0.3));
+    let (v, p) = d.held_command_v();
+    let a = d.step(v, p);
+    assert_eq!((a.u_vcm_v, a.u_pzt_v), (3.5, 0.3));
+}
+
+#[test]
 fn a_nan_command_is_taken_as_zero_volts() {
     let mut d = drive(&quiet_config());
     let a = d.step(f64::NAN, f64::NAN);
