@@ -84,7 +84,7 @@ pub struct PztNominalConfig {
 pub struct VcmConfig {
     /// VCM driver output limit, V (> 0); commands are clipped to ±this. Default 3.5.
     pub amplifier_limit_v: f64,
-    /// ζ2 of the compensation notches used by `bode --compensated` (> 0). Default 0.25,
+    /// ζ2 of the compensation notches used by `bode --compensated` (> 0). Default 0.05,
     /// the same as the controller's default VCM notch in crates/servo-node.
     pub notch_damping: f64,
     /// Optional nominal part b1/s².
@@ -101,7 +101,7 @@ pub struct VcmConfig {
 pub struct PztConfig {
     /// PZT amplifier output limit, V (> 0); commands are clipped to ±this. Default 1.5.
     pub amplifier_limit_v: f64,
-    /// ζ2 of the compensation notches used by `bode --compensated` (> 0). Default 0.12,
+    /// ζ2 of the compensation notches used by `bode --compensated` (> 0). Default 0.05,
     /// the same as the controller's default PZT notches in crates/servo-node.
     pub notch_damping: f64,
     /// Optional nominal part b2/(s² − a2 s − a1).
@@ -222,9 +222,9 @@ pub struct VcmForceConfig {
 }
 
 /// Modal gain of the reconstructed 8.8 kHz PZT mode: chosen so the static contributions of
-/// the two PZT modes cancel, −7.5e7 · (8800/6800)² (RECONSTRUCTED, not in the paper).
+/// the two PZT modes cancel, −1.5e7 · (8800/6800)² (RECONSTRUCTED, not in the paper).
 fn pzt_mode_2_gain() -> f64 {
-    -7.5e7 * (8800.0_f64 / 6800.0).powi(2)
+    -1.5e7 * (8800.0_f64 / 6800.0).powi(2)
 }
 
 impl Default for DriveConfig {
@@ -240,35 +240,40 @@ impl Default for DriveConfig {
             },
             vcm: VcmConfig {
                 amplifier_limit_v: 3.5,
-                notch_damping: 0.25,
+                notch_damping: 0.05,
                 nominal: Some(VcmNominalConfig { b1: 1.7e8 }),
-                // RECONSTRUCTED: 4.2 kHz is the paper's; ζ and gain give a peak of about
-                // +14 dB over the rigid-body line.
+                // RECONSTRUCTED: 4.2 kHz is the paper's; ζ and gain are not printed. The
+                // damping is light (0.4 %) so that a notch of ζ2 = 0.05 both removes the
+                // mode by 22 dB and costs the 1.2 kHz VCM loop little phase: a wide notch
+                // (ζ2 = 0.25) slowed the proposed seeks by 0.2–0.3 ms (see launch).
                 modes: vec![ModeConfig {
                     freq_hz: 4200.0,
-                    damping: 0.02,
+                    damping: 0.004,
                     gain: -3.4e7,
                 }],
             },
             pzt: PztConfig {
                 amplifier_limit_v: 1.5,
-                notch_damping: 0.12,
+                notch_damping: 0.05,
                 nominal: Some(PztNominalConfig {
                     a1: -1.0e9,
                     a2: -3.1e4,
                     b2: 4.3e8,
                 }),
                 // RECONSTRUCTED: 6.8 and 8.8 kHz are the paper's; ζ and gains are chosen
-                // so the two modes' DC contributions cancel (PZT DC gain stays 0.43 µm/V).
+                // so the two modes' DC contributions cancel (PZT DC gain stays 0.43 µm/V),
+                // the peaks stand about 11 dB and 16 dB over the nominal part, and a
+                // narrow notch (ζ2 = 0.05) removes them without costing the 5.3 kHz PZT
+                // loop the tens of degrees a wide one does.
                 modes: vec![
                     ModeConfig {
                         freq_hz: 6800.0,
-                        damping: 0.01,
-                        gain: 7.5e7,
+                        damping: 0.004,
+                        gain: 1.5e7,
                     },
                     ModeConfig {
                         freq_hz: 8800.0,
-                        damping: 0.01,
+                        damping: 0.004,
                         gain: pzt_mode_2_gain(),
                     },
                 ],
@@ -299,15 +304,28 @@ impl Default for DriveConfig {
                         .collect(),
                     table_csv: None,
                 },
-                // Calibrated against the paper's track-following PES, see launch.
+                // RECONSTRUCTED and calibrated against the paper's track following
+                // (`launch paper`): with these, VCM-only PES 3σ is 167 nm (paper 167.1) and
+                // both stages lower it by about 19 % (paper 14 %). A broadband part
+                // (Butterworth low-pass at 1.5 kHz) plus a band near 4 kHz (air-flow
+                // excitation of the arm and disk, which a real drive's NRRO shows); the
+                // 4 kHz band is above the dual-stage crossover, where the dual stage is
+                // slightly worse (the paper's waterbed), and sets the improvement.
                 nrro: NrroConfig {
                     enabled: true,
-                    std_nm: 40.0,
-                    sections: vec![NrroSectionConfig {
-                        freq_hz: 1500.0,
-                        damping: std::f64::consts::FRAC_1_SQRT_2,
-                        weight: 1.0,
-                    }],
+                    std_nm: 48.5,
+                    sections: vec![
+                        NrroSectionConfig {
+                            freq_hz: 1500.0,
+                            damping: std::f64::consts::FRAC_1_SQRT_2,
+                            weight: 1.0,
+                        },
+                        NrroSectionConfig {
+                            freq_hz: 4000.0,
+                            damping: 0.2,
+                            weight: 0.2,
+                        },
+                    ],
                 },
                 vcm_force: VcmForceConfig {
                     enabled: false,

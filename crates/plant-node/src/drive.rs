@@ -254,7 +254,7 @@ impl Drive {
     /// §II-A): F(s) = Π (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), one notch per mode with
     /// a non-zero frequency (not the nominal part nor a 0 Hz rigid body), ω the mode's
     /// frequency, ζ1 the mode's damping and ζ2 the actuator's `notch_damping` (defaults
-    /// 0.25 VCM and 0.12 PZT, the controller's default notches in crates/servo-node).
+    /// 0.05 VCM and 0.05 PZT, the controller's default notches in crates/servo-node).
     pub fn notch_response(&self, freq_hz: f64, path: Actuator) -> Complex<f64> {
         let s = Complex::new(0.0, std::f64::consts::TAU * freq_hz);
         self.actuator(path)

@@ -65,7 +65,7 @@ enum Command {
     /// With --compensated each path is multiplied by its resonance-compensation notches
     /// F(s) = Π (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), one per mode at the mode's
     /// frequency with ζ1 = the mode's damping and ζ2 the actuator's `notch_damping`
-    /// (defaults 0.25 VCM and 0.12 PZT, the controller's default notches): the plant as
+    /// (defaults 0.05 VCM and 0.05 PZT, the controller's default notches): the plant as
     /// the control law sees it (the paper's Fig. 2).
     Bode {
         /// Drive description (TOML); default: the paper's drive.

@@ -242,18 +242,19 @@ pub struct NotchSpec {
 ///
 /// The defaults are RECONSTRUCTED: the paper prints the frequencies (4.2, 6.8, 8.8 kHz)
 /// but not the modes' damping. ζ1 matches the default emulated drive of
-/// `crates/plant-node` (modes 4200 Hz ζ 0.02, 6800 Hz ζ 0.01, 8800 Hz ζ 0.01), so the
-/// notch zeros cancel its modes; ζ2 makes the compensated modes well damped, as the
-/// paper's Fig. 2 shows.
+/// `crates/plant-node` (modes 4200 Hz, 6800 Hz and 8800 Hz, all ζ 0.004), so the notch zeros cancel its
+/// modes; ζ2 = 0.05 damps the compensated modes and makes each notch 22 dB deep while
+/// keeping its phase lag at the loops' crossovers small (a ζ2 of 0.25 at 4.2 kHz costs
+/// the 1.2 kHz VCM loop about 10° and slowed the proposed seeks by 0.2–0.3 ms).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NotchesConfig {
     /// How the notches are discretized. Default [`NotchDiscretization::TustinPrewarped`].
     pub method: NotchDiscretization,
-    /// Notches of F_V, at most [`MAX_NOTCHES`]. Default one at 4200 Hz, ζ1 0.02, ζ2 0.25.
+    /// Notches of F_V, at most [`MAX_NOTCHES`]. Default one at 4200 Hz, ζ1 0.004, ζ2 0.05.
     pub vcm: Vec<NotchSpec>,
-    /// Notches of F_P, at most [`MAX_NOTCHES`]. Default 6800 Hz and 8800 Hz, ζ1 0.01,
-    /// ζ2 0.12.
+    /// Notches of F_P, at most [`MAX_NOTCHES`]. Default 6800 Hz and 8800 Hz, ζ1 0.004,
+    /// ζ2 0.05.
     pub pzt: Vec<NotchSpec>,
 }
 
@@ -263,19 +264,19 @@ impl Default for NotchesConfig {
             method: NotchDiscretization::TustinPrewarped,
             vcm: vec![NotchSpec {
                 freq_hz: 4200.0,
-                zeta1: 0.02,
-                zeta2: 0.25,
+                zeta1: 0.004,
+                zeta2: 0.05,
             }],
             pzt: vec![
                 NotchSpec {
                     freq_hz: 6800.0,
-                    zeta1: 0.01,
-                    zeta2: 0.12,
+                    zeta1: 0.004,
+                    zeta2: 0.05,
                 },
                 NotchSpec {
                     freq_hz: 8800.0,
-                    zeta1: 0.01,
-                    zeta2: 0.12,
+                    zeta1: 0.004,
+                    zeta2: 0.05,
                 },
             ],
         }

@@ -204,7 +204,7 @@ mod tests {
 
     #[test]
     fn each_default_notch_attenuates_its_centre_by_at_least_20_db() {
-        // The continuous notch's depth is ζ1/ζ2: 0.02/0.25 = −21.9 dB, 0.01/0.12 = −21.6 dB.
+        // The continuous notch's depth is ζ1/ζ2: 0.004/0.05 = −21.9 dB.
         // Pre-warped Tustin reproduces it exactly at the centre; matched poles/zeros is
         // within a fraction of a dB at these ωTs (≤ 1.4 rad). Both must clear 20 dB.
         for method in METHODS {

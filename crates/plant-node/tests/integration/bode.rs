@@ -46,17 +46,21 @@ fn each_default_mode_shows_its_resonance_peak_at_its_frequency() {
 }
 
 #[test]
-fn the_vcm_mode_peaks_about_14_db_over_the_rigid_body_line() {
-    // Closed form at the mode: |−b1/ω² + κ/(j 2ζω²)| over b1/ω²: √(1 + (κ/(2ζ b1))²) =
-    // 5.1 → 14.2 dB. The 400-point grid misses the exact peak by < 0.7 %, which costs
-    // < 1.5 dB of a ζ = 0.02 peak: 14.2 dB − 1.5 ..= + 0.5.
-    let table = bode(&default_drive(), 400, false);
-    let peak = table
-        .iter()
-        .filter(|p| (p.freq_hz / 4200.0 - 1.0).abs() < 0.05)
-        .map(|p| p.vcm_mag_db - 20.0 * (1.7e8 / (2.0 * PI * p.freq_hz).powi(2)).log10())
+fn the_vcm_mode_peaks_about_28_db_over_the_rigid_body_line() {
+    // Closed form at the mode: |−b1/ω² + κ/(j 2ζω²)| over b1/ω² = √(1 + (κ/(2ζ b1))²) =
+    // √(1 + 25²) → 27.97 dB. A ζ = 0.004 peak is 34 Hz wide, narrower than the Bode grid,
+    // so scan the model itself on a 0.01 % grid around 4.2 kHz: the scan misses the true
+    // maximum by < 0.01 dB; the rigid body and the DC offset of the mode shift it by
+    // < 0.1 dB. Hence 27.97 ± 0.2 dB.
+    let d = default_drive();
+    let peak = (-500..=500)
+        .map(|i| 4200.0 * (1.0 + 1e-4 * f64::from(i)))
+        .map(|f| {
+            let rigid = 1.7e8 / (2.0 * PI * f).powi(2);
+            20.0 * (d.frequency_response(f, Actuator::Vcm).norm() / rigid).log10()
+        })
         .fold(f64::MIN, f64::max);
-    assert!((12.7..=14.7).contains(&peak), "{peak} dB");
+    assert!((27.77..=28.17).contains(&peak), "{peak} dB");
 }
 
 #[test]
@@ -69,10 +73,10 @@ fn the_frequency_response_is_the_sum_of_the_parts() {
             let w = 2.0 * PI * f0;
             Complex::new(g, 0.0) / (s * s + s * (2.0 * z * w) + w * w)
         };
-        let vcm = Complex::new(1.7e8, 0.0) / (s * s) + mode(4200.0, 0.02, -3.4e7);
+        let vcm = Complex::new(1.7e8, 0.0) / (s * s) + mode(4200.0, 0.004, -3.4e7);
         let pzt = Complex::new(4.3e8, 0.0) / (s * s + s * 3.1e4 + 1.0e9)
-            + mode(6800.0, 0.01, 7.5e7)
-            + mode(8800.0, 0.01, -7.5e7 * (8800.0_f64 / 6800.0).powi(2));
+            + mode(6800.0, 0.004, 1.5e7)
+            + mode(8800.0, 0.004, -1.5e7 * (8800.0_f64 / 6800.0).powi(2));
         assert!((d.frequency_response(f, Actuator::Vcm) - vcm).norm() < 1e-12 * vcm.norm());
         assert!((d.frequency_response(f, Actuator::Pzt) - pzt).norm() < 1e-12 * pzt.norm());
     }
@@ -84,20 +88,41 @@ fn a_notch_at_its_own_frequency_is_the_damping_ratio_zeta1_over_zeta2() {
     // far enough that their product is checked through the closed form of each.
     let d = default_drive();
     let n = d.notch_response(4200.0, Actuator::Vcm);
-    assert!((n - Complex::new(0.02 / 0.25, 0.0)).norm() < 1e-12);
+    assert!((n - Complex::new(0.004 / 0.05, 0.0)).norm() < 1e-12);
     let s = Complex::new(0.0, 2.0 * PI * 6800.0);
     let w2 = 2.0 * PI * 8800.0;
     let other =
-        (s * s + s * (2.0 * 0.01 * w2) + w2 * w2) / (s * s + s * (2.0 * 0.12 * w2) + w2 * w2);
-    let want = other * (0.01 / 0.12);
+        (s * s + s * (2.0 * 0.004 * w2) + w2 * w2) / (s * s + s * (2.0 * 0.05 * w2) + w2 * w2);
+    let want = other * (0.004 / 0.05);
     assert!((d.notch_response(6800.0, Actuator::Pzt) - want).norm() < 1e-12);
 }
 
 #[test]
-fn the_compensated_plant_has_no_resonance_peak() {
-    // Behind its notch a parallel mode keeps its zeros but its poles become
-    // s² + 2ζ2ωs + ω² (ζ2 = 0.25 / 0.12): the compensated magnitude stays within 3 dB of
-    // the nominal part alone from 3 to 12 kHz (the uncompensated plant is 14+ dB above).
+fn behind_its_notch_each_mode_peak_drops_by_at_least_18_db() {
+    // At a mode's own frequency the notch multiplies the rest of the path by ζ1/ζ2 and the
+    // mode becomes κ/(j 2ζ2 ω²): the peak falls by about ζ2/ζ1 = 12.5 (21.9 dB) less what
+    // the nominal part adds back (VCM: |−0.08 + 2j| against 25, 22 dB; the PZT modes
+    // sit near the nominal's own roll-off, about 19 dB). 18 dB leaves 1 dB of margin.
+    let d = default_drive();
+    let cfg = DriveConfig::default();
+    for (path, modes) in [
+        (Actuator::Vcm, &cfg.vcm.modes),
+        (Actuator::Pzt, &cfg.pzt.modes),
+    ] {
+        for m in modes {
+            let open = d.frequency_response(m.freq_hz, path).norm();
+            let comp = d.compensated_response(m.freq_hz, path).norm();
+            let drop_db = 20.0 * (open / comp).log10();
+            assert!(drop_db >= 18.0, "{path:?} {} Hz: {drop_db} dB", m.freq_hz);
+        }
+    }
+}
+
+#[test]
+fn the_compensated_pzt_never_rises_3_db_over_its_nominal_part_from_3_to_12_khz() {
+    // Behind its notches a parallel mode keeps its zeros but its poles become
+    // s² + 2ζ2ωs + ω² (ζ2 = 0.05); with the reconstructed PZT gains the residue is small
+    // against the nominal part (0.6 dB above it at most; the notches dip below it), while the uncompensated plant stands 11–16 dB above it at the modes.
     let d = default_drive();
     let mut nominal_cfg = DriveConfig::default();
     nominal_cfg.vcm.modes.clear();
@@ -108,13 +133,7 @@ fn the_compensated_plant_has_no_resonance_peak() {
         .filter(|p| (3000.0..12000.0).contains(&p.freq_hz))
     {
         let f = p.freq_hz;
-        let v = 20.0 * nominal.frequency_response(f, Actuator::Vcm).norm().log10();
         let z = 20.0 * nominal.frequency_response(f, Actuator::Pzt).norm().log10();
-        assert!(
-            p.vcm_mag_db - v < 3.0,
-            "VCM {f} Hz: {} vs {v}",
-            p.vcm_mag_db
-        );
         assert!(
             p.pzt_mag_db - z < 3.0,
             "PZT {f} Hz: {} vs {z}",

@@ -149,7 +149,9 @@ fn bad_nrro_sections_are_rejected_with_their_field() {
         &["disturbance.nrro.sections", "no shaping section"],
     );
     let mut cfg = DriveConfig::default();
-    cfg.disturbance.nrro.sections[0].weight = 0.0;
+    for section in &mut cfg.disturbance.nrro.sections {
+        section.weight = 0.0;
+    }
     assert_names(
         &reject(&cfg),
         &["disturbance.nrro.sections", "zero output variance"],

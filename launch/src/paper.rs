@@ -1,0 +1,277 @@
+//! The paper's results reproduced on the emulated drive: Table I (settling times of
+//! conventional and proposed control for seeks of 0.5 to 10 µm) and the track-following
+//! comparison (PES 3σ with the VCM alone and with both stages).
+//!
+//! Everything runs in-process on the full emulated drive: its resonances, the
+//! controller's notches, the estimator, the computation delay Td and the sensor's
+//! quantization. Seeks run without runout (±5 % of a 0.5 µm seek is 25 nm, far below
+//! the runout, so the paper's settling criterion only makes sense on a quiet drive);
+//! track following runs with the drive's default runout and noise.
+
+use monitor::{pes_stats, seek_metrics, welch_psd, SeekMetrics};
+use plant_node::DriveConfig;
+use serde::Serialize;
+use servo_node::{ControllerConfig, Mode};
+
+use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
+
+/// The seek lengths of the paper's Table I, µm.
+pub const TABLE1_LENGTHS_UM: [f64; 6] = [0.5, 2.0, 3.0, 5.0, 7.0, 10.0];
+/// The paper's settling times for conventional control, ms (Table I).
+pub const PAPER_CONVENTIONAL_MS: [f64; 6] = [0.25, 0.38, 0.40, 0.42, 0.41, 0.45];
+/// The paper's settling times for the proposed control, ms (Table I).
+pub const PAPER_PROPOSED_MS: [f64; 6] = [0.25, 0.30, 0.30, 0.36, 0.40, 0.45];
+/// The paper's track-following PES 3σ with the VCM alone, nm.
+pub const PAPER_PES_3SIGMA_VCM_ONLY_NM: f64 = 167.1;
+/// The paper's track-following PES 3σ with both stages, nm.
+pub const PAPER_PES_3SIGMA_DUAL_NM: f64 = 143.4;
+
+/// Samples of quiet track following before the seek starts (the loop at rest).
+const PRE_SEEK_SAMPLES: usize = 40;
+/// Samples recorded after the seek instant: 5 ms, ten times the slowest settling time
+/// of Table I, so a late re-exit of the ±5 % band would be seen.
+const SEEK_RECORD_SAMPLES: usize = 200;
+
+/// What to run and on what.
+#[derive(Clone, Debug)]
+pub struct PaperSetup {
+    /// The drive (default: the paper's drive with its reconstructed resonances).
+    pub drive: DriveConfig,
+    /// The controller parameters (default: the paper's). Its `mode` is overridden per run.
+    pub controller: ControllerConfig,
+    /// Seed of every disturbance of the drive.
+    pub seed: u64,
+    /// Length of each track-following run, s.
+    pub track_following_s: f64,
+    /// Start-up transient left out of the track-following statistics, s.
+    pub track_following_discard_s: f64,
+}
+
+impl Default for PaperSetup {
+    fn default() -> Self {
+        Self {
+            drive: DriveConfig::default(),
+            controller: ControllerConfig::default(),
+            seed: 1,
+            // 2 s = 240 revolutions at 7200 rpm: the 3σ estimate of a PES whose
+            // correlation time is well under 1 ms is good to about 1 %.
+            track_following_s: 2.0,
+            track_following_discard_s: 0.05,
+        }
+    }
+}
+
+/// One row of Table I as reproduced.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeekRow {
+    /// Seek length, µm.
+    pub length_um: f64,
+    /// Settling time with conventional control (ζ1 = 0.9), ms; null if it never settled.
+    pub conventional_ms: Option<f64>,
+    /// Settling time with the proposed control, ms; null if it never settled.
+    pub proposed_ms: Option<f64>,
+    /// Settling time with the proposed control but without the prediction over Td, ms.
+    pub proposed_no_delay_prediction_ms: Option<f64>,
+    /// The paper's conventional settling time, ms.
+    pub paper_conventional_ms: f64,
+    /// The paper's proposed settling time, ms.
+    pub paper_proposed_ms: f64,
+    /// Full metrics of the conventional seek.
+    pub conventional: SeekMetrics,
+    /// Full metrics of the proposed seek.
+    pub proposed: SeekMetrics,
+}
+
+/// The track-following comparison as reproduced.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrackFollowing {
+    /// PES 3σ with the VCM alone, nm.
+    pub pes_3sigma_vcm_only_nm: f64,
+    /// PES 3σ with both stages (proposed control at yr = 0), nm.
+    pub pes_3sigma_dual_nm: f64,
+    /// The paper's VCM-only PES 3σ, nm.
+    pub paper_vcm_only_nm: f64,
+    /// The paper's dual-stage PES 3σ, nm.
+    pub paper_dual_nm: f64,
+    /// Largest |yP| during the dual-stage run, µm (the PZT stroke used).
+    pub pzt_stroke_used_um: f64,
+    /// Frequency below which the dual stage's PES spectrum is lower than the VCM-only
+    /// one (first crossing of the two Welch PSDs, smoothed), Hz.
+    pub dual_better_below_hz: Option<f64>,
+}
+
+/// The whole reproduction.
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperReport {
+    /// Table I.
+    pub seek: Vec<SeekRow>,
+    /// The track-following comparison.
+    pub track_following: TrackFollowing,
+}
+
+/// Runs one seek of `length_um` from rest at 0 with `mode`, returning the trace from the
+/// seek instant on and its metrics.
+pub fn run_seek(
+    setup: &PaperSetup,
+    mode: Mode,
+    predict_delay: bool,
+    length_um: f64,
+) -> Result<(Trace, SeekMetrics), ClosedLoopError> {
+    let mut ctrl = setup.controller.clone();
+    ctrl.mode = mode;
+    ctrl.predict_delay = predict_delay;
+    let drive = setup.drive.clone().without_disturbances();
+    let mut cl = ClosedLoop::new(&drive, &ctrl, setup.seed)?;
+    let mut pre = Trace::default();
+    cl.run_into(PRE_SEEK_SAMPLES, &mut pre);
+    let y_start_um = *pre.y_um.last().expect("pre-seek samples were recorded");
+    cl.seek(length_um);
+    let mut trace = Trace::default();
+    cl.run_into(SEEK_RECORD_SAMPLES, &mut trace);
+    let metrics = seek_metrics(
+        &trace.y_um,
+        Some(&trace.yp_um),
+        cl.ts_s(),
+        y_start_um,
+        length_um,
+        0.05,
+    )
+    .expect("a seek record of finite, non-empty samples has metrics");
+    Ok((trace, metrics))
+}
+
+/// Runs track following at yr = 0 with `mode` on the drive with its runout; returns the
+/// trace after the start-up transient.
+pub fn run_track_following(setup: &PaperSetup, mode: Mode) -> Result<Trace, ClosedLoopError> {
+    let mut ctrl = setup.controller.clone();
+    ctrl.mode = mode;
+    let mut cl = ClosedLoop::new(&setup.drive, &ctrl, setup.seed)?;
+    let discard = (setup.track_following_discard_s / cl.ts_s()).round() as usize;
+    let n = (setup.track_following_s / cl.ts_s()).round() as usize;
+    let mut warm = Trace::default();
+    cl.run_into(discard, &mut warm);
+    let mut trace = Trace::default();
+    cl.run_into(n, &mut trace);
+    Ok(trace)
+}
+
+fn ms(m: &SeekMetrics) -> Option<f64> {
+    m.settling_time_s.map(|s| s * 1e3)
+}
+
+/// Runs Table I and the track-following comparison.
+pub fn reproduce(setup: &PaperSetup) -> Result<PaperReport, ClosedLoopError> {
+    let mut seek = Vec::with_capacity(TABLE1_LENGTHS_UM.len());
+    for (i, &length_um) in TABLE1_LENGTHS_UM.iter().enumerate() {
+        let (_, conventional) = run_seek(setup, Mode::Conventional, true, length_um)?;
+        let (_, proposed) = run_seek(setup, Mode::Proposed, true, length_um)?;
+        let (_, no_pred) = run_seek(setup, Mode::Proposed, false, length_um)?;
+        seek.push(SeekRow {
+            length_um,
+            conventional_ms: ms(&conventional),
+            proposed_ms: ms(&proposed),
+            proposed_no_delay_prediction_ms: ms(&no_pred),
+            paper_conventional_ms: PAPER_CONVENTIONAL_MS[i],
+            paper_proposed_ms: PAPER_PROPOSED_MS[i],
+            conventional,
+            proposed,
+        });
+    }
+
+    let vcm = run_track_following(setup, Mode::VcmOnly)?;
+    let dual = run_track_following(setup, Mode::Proposed)?;
+    let pes_vcm = vcm.pes_um(0);
+    let pes_dual = dual.pes_um(0);
+    let s_vcm = pes_stats(&pes_vcm).expect("non-empty finite PES");
+    let s_dual = pes_stats(&pes_dual).expect("non-empty finite PES");
+    let stroke = dual.yp_um.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let fs_hz = 1.0 / setup.drive.timing.ts_s;
+    let crossing = psd_crossing_hz(&pes_vcm, &pes_dual, fs_hz);
+    Ok(PaperReport {
+        seek,
+        track_following: TrackFollowing {
+            pes_3sigma_vcm_only_nm: s_vcm.three_sigma * 1e3,
+            pes_3sigma_dual_nm: s_dual.three_sigma * 1e3,
+            paper_vcm_only_nm: PAPER_PES_3SIGMA_VCM_ONLY_NM,
+            paper_dual_nm: PAPER_PES_3SIGMA_DUAL_NM,
+            pzt_stroke_used_um: stroke,
+            dual_better_below_hz: crossing,
+        },
+    })
+}
+
+/// The first frequency above 100 Hz at which the dual-stage PES spectrum rises above the
+/// VCM-only one (the waterbed crossing), from Welch PSDs of 4096-sample segments
+/// (≈ 10 Hz resolution) smoothed over ±4 bins.
+fn psd_crossing_hz(pes_vcm: &[f64], pes_dual: &[f64], fs_hz: f64) -> Option<f64> {
+    let nperseg = 4096.min(pes_vcm.len()).min(pes_dual.len());
+    let a = welch_psd(pes_vcm, fs_hz, nperseg).ok()?;
+    let b = welch_psd(pes_dual, fs_hz, nperseg).ok()?;
+    let smooth = |v: &[f64], i: usize| {
+        let lo = i.saturating_sub(4);
+        let hi = (i + 5).min(v.len());
+        v[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
+    };
+    (0..a.freq_hz.len())
+        .filter(|&i| a.freq_hz[i] > 100.0)
+        .find(|&i| smooth(&b.density, i) > smooth(&a.density, i))
+        .map(|i| a.freq_hz[i])
+}
+
+fn fmt_ms(v: Option<f64>) -> String {
+    v.map_or_else(|| "never".to_string(), |x| format!("{x:.3}"))
+}
+
+/// Renders the report as the tables a reader compares with the paper.
+pub fn render_text(r: &PaperReport) -> String {
+    let mut s = String::new();
+    s.push_str("Table I: settling time (enter and stay within ±5 % of the seek length), ms\n");
+    s.push_str(
+        "seek_um  conventional  proposed  improvement | paper: conv  prop  impr | proposed w/o Td prediction\n",
+    );
+    for row in &r.seek {
+        let impr = match (row.conventional_ms, row.proposed_ms) {
+            (Some(c), Some(p)) => format!("{:>6.1} %", 100.0 * (c - p) / c),
+            _ => "     n/a".to_string(),
+        };
+        let paper_impr =
+            100.0 * (row.paper_conventional_ms - row.paper_proposed_ms) / row.paper_conventional_ms;
+        s.push_str(&format!(
+            "{:>7.1}  {:>12}  {:>8}  {:>11} | {:>11.2}  {:>4.2}  {:>4.0} % | {:>8}\n",
+            row.length_um,
+            fmt_ms(row.conventional_ms),
+            fmt_ms(row.proposed_ms),
+            impr,
+            row.paper_conventional_ms,
+            row.paper_proposed_ms,
+            paper_impr,
+            fmt_ms(row.proposed_no_delay_prediction_ms),
+        ));
+    }
+    let t = &r.track_following;
+    s.push_str("\nTrack following (yr = 0, default runout), PES = y − d, 3σ in nm\n");
+    s.push_str(&format!(
+        "VCM only    {:>7.1}   (paper {:.1})\n",
+        t.pes_3sigma_vcm_only_nm, t.paper_vcm_only_nm
+    ));
+    s.push_str(&format!(
+        "dual stage  {:>7.1}   (paper {:.1})\n",
+        t.pes_3sigma_dual_nm, t.paper_dual_nm
+    ));
+    s.push_str(&format!(
+        "improvement {:>6.1} %  (paper {:.1} %)\n",
+        100.0 * (t.pes_3sigma_vcm_only_nm - t.pes_3sigma_dual_nm) / t.pes_3sigma_vcm_only_nm,
+        100.0 * (t.paper_vcm_only_nm - t.paper_dual_nm) / t.paper_vcm_only_nm
+    ));
+    s.push_str(&format!(
+        "PZT stroke used {:.3} µm (paper: ±0.5 µm)\n",
+        t.pzt_stroke_used_um
+    ));
+    match t.dual_better_below_hz {
+        Some(f) => s.push_str(&format!(
+            "dual stage better than VCM only below {f:.0} Hz (paper: about 2.5 kHz)\n"
+        )),
+        None => s.push_str("dual stage better than VCM only at every frequency\n"),
+    }
+    s
+}
