@@ -22,7 +22,7 @@ fn closed_loop(c: &mut Criterion) {
                 // A 2 µm seek back and forth every 10 ms keeps PTOS, CNF and the
                 // schedule in play, not only the linear track-following region.
                 if k % 400 == 0 {
-                    cl.seek(if (k / 400) % 2 == 0 { 2.0 } else { 0.0 });
+                    cl.seek(if (k / 400) % 2 == 0 { 2.0 } else { 0.0 }).unwrap();
                 }
                 k += 1;
                 black_box(cl.step());

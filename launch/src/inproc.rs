@@ -8,7 +8,7 @@
 //! is deterministic for a given seed and as fast as the two libraries allow.
 
 use plant_node::{Drive, DriveConfig, DriveModelError, Sample};
-use servo_node::{ControlOutput, Controller, ControllerConfig, ControllerConfigError};
+use servo_node::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, SeekError};
 
 /// Why a closed loop could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -19,6 +19,9 @@ pub enum ClosedLoopError {
     /// The controller configuration was rejected.
     #[error("controller: {0}")]
     Controller(#[from] ControllerConfigError),
+    /// A seek request was refused.
+    #[error("seek: {0}")]
+    Seek(#[from] SeekError),
     /// Controller and drive disagree on the sample period or the computation delay.
     #[error(
         "controller timing ({ctrl_name} = {ctrl_s:e} s) differs from the drive's \
@@ -84,9 +87,10 @@ impl ClosedLoop {
     }
 
     /// A reference change (a seek to the absolute position `yr_um`), taking effect at the
-    /// next step, as a seek request reaching the servo would.
-    pub fn seek(&mut self, yr_um: f64) {
-        self.controller.seek(yr_um);
+    /// next step, as a seek request reaching the servo would. A non-finite target is
+    /// refused and changes nothing.
+    pub fn seek(&mut self, yr_um: f64) -> Result<(), SeekError> {
+        self.controller.seek(yr_um)
     }
 
     /// One sample of the loop: sample the drive, compute the command, apply it at

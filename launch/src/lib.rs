@@ -12,7 +12,7 @@
 //!
 //! let drive = DriveConfig::default().without_disturbances();
 //! let mut cl = ClosedLoop::new(&drive, &ControllerConfig::default(), 7).unwrap();
-//! cl.seek(2.0); // a 2 µm seek
+//! cl.seek(2.0).unwrap(); // a 2 µm seek
 //! let mut trace = Trace::default();
 //! cl.run_into(400, &mut trace); // 10 ms at 40 kHz
 //! assert!((trace.y_um.last().unwrap() - 2.0).abs() < 0.1);

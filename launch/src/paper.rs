@@ -125,7 +125,7 @@ pub fn run_seek(
     let mut pre = Trace::default();
     cl.run_into(PRE_SEEK_SAMPLES, &mut pre);
     let y_start_um = *pre.y_um.last().expect("pre-seek samples were recorded");
-    cl.seek(length_um);
+    cl.seek(length_um)?;
     let mut trace = Trace::default();
     cl.run_into(SEEK_RECORD_SAMPLES, &mut trace);
     let metrics = seek_metrics(

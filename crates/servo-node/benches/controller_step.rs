@@ -22,7 +22,7 @@ fn record_seek(cfg: &ControllerConfig) -> Vec<f64> {
         cfg.plant.b2_um_per_v_s2,
     );
     let mut ctl = Controller::new(cfg).expect("paper config");
-    ctl.seek(SEEK_UM);
+    ctl.seek(SEEK_UM).unwrap();
     let (mut yv, mut vv, mut yp, mut vp) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut ys = Vec::with_capacity(SAMPLES);
     for _ in 0..SAMPLES {
@@ -46,14 +46,14 @@ fn bench_step(c: &mut Criterion) {
     let cfg = ControllerConfig::default();
     let ys = record_seek(&cfg);
     let mut ctl = Controller::new(&cfg).expect("paper config");
-    ctl.seek(SEEK_UM);
+    ctl.seek(SEEK_UM).unwrap();
     let mut i = 0;
     c.bench_function("controller_step_proposed_seek", |b| {
         b.iter(|| {
             if i == ys.len() {
                 i = 0;
                 ctl.reset();
-                ctl.seek(SEEK_UM);
+                ctl.seek(SEEK_UM).unwrap();
             }
             let out = ctl.step(black_box(ys[i]));
             i += 1;

@@ -86,6 +86,19 @@ struct Fixed {
     notch_pzt: NotchCascade,
 }
 
+/// Why a reference change was refused.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum SeekError {
+    /// The target is NaN or infinite.
+    #[error(
+        "seek target yr_um = {yr_um} is not a finite position in µm (allowed: any finite value)"
+    )]
+    NotFinite {
+        /// The refused target, µm.
+        yr_um: f64,
+    },
+}
+
 /// The paper's dual-stage controller (Fig. 3).
 ///
 /// Call [`Controller::seek`] to change the reference and [`Controller::step`] once per
@@ -191,10 +204,11 @@ impl Controller {
     ///
     /// The seek length |yr_new − yr_old| picks ζ1 (eq. 36, per the mode) and β (eq. 40),
     /// which stay until the next seek; k2, α and H are recomputed for that ζ1. A
-    /// non-finite target is ignored (the reference and gains keep their values).
-    pub fn seek(&mut self, yr_um: f64) {
+    /// non-finite target is refused with [`SeekError::NotFinite`] and changes nothing
+    /// (the reference and gains keep their values), so a bad request never moves the head.
+    pub fn seek(&mut self, yr_um: f64) -> Result<(), SeekError> {
         if !yr_um.is_finite() {
-            return;
+            return Err(SeekError::NotFinite { yr_um });
         }
         let cfg = &self.fixed.cfg;
         let len = (yr_um - self.yr_um).abs();
@@ -203,6 +217,7 @@ impl Controller {
         self.ptos = Self::ptos_for(cfg, zeta1);
         self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
         self.yr_um = yr_um;
+        Ok(())
     }
 
     /// One sample: the measured head position y = yV + yP [µm] in, both commands out.

@@ -52,7 +52,7 @@ pub use config::{
     CnfConfig, ControllerConfig, ControllerConfigError, EstimatorConfig, Mode, NominalPlantConfig,
     NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, TimingConfig,
 };
-pub use controller::{ControlOutput, Controller, Gains, Telemetry};
+pub use controller::{ControlOutput, Controller, Gains, SeekError, Telemetry};
 pub use notch::{NotchDiscretization, MAX_NOTCHES};
 
 /// Complex numbers as used for poles (re-exported from nalgebra).

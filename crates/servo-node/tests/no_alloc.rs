@@ -38,7 +38,7 @@ fn steps_seeks_and_resets_allocate_nothing() {
         let mut acc = 0.0;
         for k in 0..2000 {
             if k % 400 == 10 {
-                ctl.seek((k / 400) as f64 * 3.0 - 4.0);
+                ctl.seek((k / 400) as f64 * 3.0 - 4.0).unwrap();
             }
             let y = 0.001 * (k % 97) as f64;
             let out = ctl.step(y);

@@ -27,7 +27,7 @@ fn ptos_and_cnf_gains_match_the_decoded_values_for_every_scheduled_damping() {
     let mut ctl = Controller::new(&ControllerConfig::default()).unwrap();
     for len in [0.5, 2.0, 10.0] {
         let yr = ctl.reference_um() + len;
-        ctl.seek(yr);
+        ctl.seek(yr).unwrap();
         let g = *ctl.gains();
         let z = g.zeta1;
         assert_relative_eq!(g.k1, 0.334, max_relative = 3e-3);
@@ -148,7 +148,7 @@ fn h_follows_zeta1_on_each_seek_and_track_following_uses_its_own_damping() {
     assert_eq!(ctl.gains().zeta1, cfg.schedule.track_following_zeta1);
     assert_eq!(ctl.gains().beta_per_um, cfg.cnf.beta_small_per_um);
     assert_eq!(cfg.mode, Mode::Proposed);
-    ctl.seek(2.0);
+    ctl.seek(2.0).unwrap();
     let z = ctl.gains().zeta1;
     let w = 2.0 * PI * cfg.ptos.omega1_hz;
     let p = &cfg.plant;

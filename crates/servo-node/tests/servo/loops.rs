@@ -42,7 +42,7 @@ fn closed_loop_step(gamma: f64) -> (ControllerConfig, Controller, Vec<super::com
     let mut sim = NominalSim::new(&cfg);
     let trace = run_loop(&mut ctl, &mut sim, SAMPLES, |k, c| {
         if k == 0 {
-            c.seek(STEP_UM)
+            c.seek(STEP_UM).unwrap()
         }
     });
     (cfg, ctl, trace)

@@ -15,7 +15,7 @@ fn seek_trace(cfg: &ControllerConfig, yr_um: f64) -> Vec<Sample> {
     let mut sim = NominalSim::new(cfg);
     run_loop(&mut ctl, &mut sim, 610, |k, c| {
         if k == 10 {
-            c.seek(yr_um)
+            c.seek(yr_um).unwrap()
         }
     })
 }
@@ -104,7 +104,7 @@ fn conventional_control_uses_zeta1_0_9_for_every_seek_length() {
     let cfg = with_mode(ControllerConfig::default(), Mode::Conventional);
     let mut ctl = Controller::new(&cfg).unwrap();
     for len in [0.1, 0.5, 0.6, 2.0, 3.0, 10.0, 30.0] {
-        ctl.seek(ctl.reference_um() + len);
+        ctl.seek(ctl.reference_um() + len).unwrap();
         assert_eq!(ctl.gains().zeta1, 0.9);
         assert_eq!(ctl.step(0.0).telemetry.zeta1, 0.9);
     }
@@ -122,7 +122,7 @@ fn proposed_control_schedules_zeta1_on_the_seek_length() {
         (2.5, 0.898),
         (2.0, 0.3),
     ] {
-        ctl.seek(target);
+        ctl.seek(target).unwrap();
         let z = ctl.step(target).telemetry.zeta1;
         assert!(
             (z - expected).abs() < 5e-4,
@@ -170,7 +170,7 @@ fn reset_returns_to_the_freshly_built_controller() {
     let mut fresh = Controller::new(&cfg).unwrap();
     let mut used = Controller::new(&cfg).unwrap();
     used.set_gamma_override(Some(0.5));
-    used.seek(3.0);
+    used.seek(3.0).unwrap();
     for k in 0..50 {
         used.step(0.05 * k as f64);
     }
@@ -184,12 +184,13 @@ fn reset_returns_to_the_freshly_built_controller() {
 }
 
 #[test]
-fn a_non_finite_seek_is_ignored() {
+fn a_non_finite_seek_is_refused_and_changes_nothing() {
     let mut ctl = Controller::new(&ControllerConfig::default()).unwrap();
-    ctl.seek(2.0);
+    ctl.seek(2.0).unwrap();
     let before = *ctl.gains();
-    ctl.seek(f64::NAN);
-    ctl.seek(f64::INFINITY);
+    let e = ctl.seek(f64::NAN).unwrap_err();
+    assert!(e.to_string().contains("yr_um"), "{e}");
+    assert!(ctl.seek(f64::INFINITY).is_err());
     assert_eq!(ctl.reference_um(), 2.0);
     assert_eq!(*ctl.gains(), before);
 }
