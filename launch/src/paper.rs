@@ -155,8 +155,10 @@ pub fn run_track_following(setup: &PaperSetup, mode: Mode) -> Result<Trace, Clos
     Ok(trace)
 }
 
+/// Settling time in ms, rounded to the ns so that a whole number of 25 µs samples prints
+/// as such (0.3, not 0.30000000000000004).
 fn ms(m: &SeekMetrics) -> Option<f64> {
-    m.settling_time_s.map(|s| s * 1e3)
+    m.settling_time_s.map(|s| (s * 1e6).round() / 1e3)
 }
 
 /// Runs Table I and the track-following comparison.
