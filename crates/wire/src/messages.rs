@@ -1,0 +1,306 @@
+//! The messages of the loop, as they lie in shared memory.
+//!
+//! Every message is `#[repr(C)]`, fixed size, made only of `u64`/`i64`/`f64`/`u32` fields
+//! laid out without implicit padding, and [`ZeroCopySend`]. Its iceoryx2 type name
+//! carries the contract version (`hdd-dual-stage/wire/v1/…`), so a node built from a
+//! different contract is refused when it opens the service, instead of misreading bytes
+//! (see [`crate::services`]). Field names carry their units.
+//!
+//! Timestamps named `*_ns` are `CLOCK_MONOTONIC` nanoseconds ([`crate::clock`]), one clock
+//! that every process of the machine shares, so a difference of two stamps taken in two
+//! processes is a latency.
+
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+use crate::trace::{CsvField, CsvRecord, ParseRowError};
+
+/// The version of this contract. Every message type name contains `/v{CONTRACT_VERSION}/`;
+/// bump it (and the type names) whenever a message's layout or meaning changes.
+pub const CONTRACT_VERSION: u32 = 1;
+
+/// Common to every message of the contract.
+pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
+    /// The topic (service) this message travels on.
+    const TOPIC: crate::services::Topic;
+}
+
+macro_rules! message {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident : $topic:ident {
+            $( $(#[$fmeta:meta])* pub $field:ident : $ty:ty, )*
+        }
+    ) => {
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+        $(#[$meta])*
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $ty, )*
+        }
+
+        impl Message for $name {
+            const TOPIC: crate::services::Topic = crate::services::Topic::$topic;
+        }
+
+        impl CsvRecord for $name {
+            const COLUMNS: &'static [&'static str] = &[$(stringify!($field)),*];
+
+            fn write_csv_row<W: std::io::Write>(&self, w: &mut W) -> std::io::Result<()> {
+                let mut first = true;
+                $(
+                    if !first {
+                        w.write_all(b",")?;
+                    }
+                    first = false;
+                    CsvField::write_field(&self.$field, w)?;
+                )*
+                let _ = first;
+                w.write_all(b"\n")
+            }
+
+            fn parse_csv_row(line: &str) -> Result<Self, ParseRowError> {
+                let mut cells = line.trim_end_matches(['\r', '\n']).split(',');
+                let row = Self {
+                    $(
+                        $field: {
+                            let cell = cells.next().ok_or(ParseRowError::MissingColumn {
+                                column: stringify!($field),
+                            })?;
+                            CsvField::parse_field(cell).ok_or_else(|| ParseRowError::BadValue {
+                                column: stringify!($field),
+                                value: cell.to_string(),
+                            })?
+                        },
+                    )*
+                };
+                if cells.next().is_some() {
+                    return Err(ParseRowError::ExtraColumns {
+                        expected: Self::COLUMNS.len(),
+                    });
+                }
+                Ok(row)
+            }
+        }
+    };
+}
+
+/// [`PositionSample::flags`]: the plant's last sample of the run; the servo answers it and
+/// ends.
+pub const FLAG_LAST: u32 = 1;
+/// [`PositionSample::flags`]: the plant runs in lockstep (it waits for every command).
+pub const FLAG_LOCKSTEP: u32 = 2;
+
+message! {
+    /// plant → servo, monitor: the measured head position at tick k (t_k = k·Ts).
+    #[type_name("hdd-dual-stage/wire/v1/PositionSample")]
+    pub struct PositionSample: Sample {
+        /// Tick number k, from 0, one per sample period.
+        pub seq: u64,
+        /// Simulated time t_k = k·Ts, s.
+        pub t_s: f64,
+        /// Measured position y − d + noise, quantized by the ADC, µm.
+        pub y_meas_um: f64,
+        /// When the plant published this sample, monotonic ns.
+        pub published_ns: u64,
+        /// The plant's sample period Ts, ns (the servo refuses a plant whose timing differs from its own).
+        pub ts_ns: u32,
+        /// The plant's computation delay Td, ns: command k is applied at t_k + Td.
+        pub td_ns: u32,
+        /// [`FLAG_LAST`], [`FLAG_LOCKSTEP`].
+        pub flags: u32,
+        /// Zero.
+        pub reserved: u32,
+    }
+}
+
+message! {
+    /// servo → plant, monitor: the command that answers sample `seq`.
+    #[type_name("hdd-dual-stage/wire/v1/Command")]
+    pub struct Command: Command {
+        /// The sample this command answers.
+        pub seq: u64,
+        /// VCM amplifier input, V (after the notch).
+        pub u_vcm_v: f64,
+        /// PZT amplifier input, V (after the notches).
+        pub u_pzt_v: f64,
+        /// When the servo had the sample, monotonic ns.
+        pub received_ns: u64,
+        /// When the servo sent this command, monotonic ns.
+        pub sent_ns: u64,
+        /// Samples the servo skipped so far because a newer one was already waiting.
+        pub skipped_total: u64,
+    }
+}
+
+/// [`ServoTelemetry::mode`] of `Mode::Proposed`.
+pub const MODE_PROPOSED: u32 = 0;
+/// [`ServoTelemetry::mode`] of `Mode::Conventional`.
+pub const MODE_CONVENTIONAL: u32 = 1;
+/// [`ServoTelemetry::mode`] of `Mode::VcmOnly`.
+pub const MODE_VCM_ONLY: u32 = 2;
+
+message! {
+    /// servo → monitor: what the controller did with sample `seq`.
+    #[type_name("hdd-dual-stage/wire/v1/ServoTelemetry")]
+    pub struct ServoTelemetry: Telemetry {
+        /// The sample answered.
+        pub seq: u64,
+        /// Reference position yr, µm.
+        pub yr_um: f64,
+        /// Measured position the controller used, µm.
+        pub y_meas_um: f64,
+        /// Estimated VCM position, µm.
+        pub yv_hat_um: f64,
+        /// Estimated VCM velocity, µm/s.
+        pub vv_hat_um_per_s: f64,
+        /// Estimated PZT position, µm.
+        pub yp_hat_um: f64,
+        /// Estimated PZT velocity, µm/s.
+        pub vp_hat_um_per_s: f64,
+        /// CNF weight γ (eq. 35).
+        pub gamma: f64,
+        /// Damping ratio ζ1 of the PTOS linear region in use (eq. 36).
+        pub zeta1: f64,
+        /// VCM law output before the notch, V.
+        pub u1_law_v: f64,
+        /// PZT law output before the notches, V.
+        pub u2_law_v: f64,
+        /// VCM command sent, V.
+        pub u_vcm_v: f64,
+        /// PZT command sent, V.
+        pub u_pzt_v: f64,
+        /// When the plant published the sample, monotonic ns (copied from it).
+        pub sample_published_ns: u64,
+        /// When the servo had the sample, monotonic ns.
+        pub received_ns: u64,
+        /// When the servo sent the command, monotonic ns.
+        pub sent_ns: u64,
+        /// Controller computation time for this sample (seek handling and the law), ns.
+        pub compute_ns: u64,
+        /// Samples skipped so far (a newer one was waiting; the servo never answers a stale sample).
+        pub skipped_total: u64,
+        /// Seek requests applied so far.
+        pub seeks_applied: u64,
+        /// Seek requests refused so far (non-finite target, or the queue was full).
+        pub seeks_rejected: u64,
+        /// [`MODE_PROPOSED`], [`MODE_CONVENTIONAL`] or [`MODE_VCM_ONLY`].
+        pub mode: u32,
+        /// Zero.
+        pub reserved: u32,
+    }
+}
+
+/// [`PlantTruth::clock`]: ticks paced on the wall clock at 1/Ts.
+pub const CLOCK_REALTIME: u32 = 0;
+/// [`PlantTruth::clock`]: every command awaited; simulated time only.
+pub const CLOCK_LOCKSTEP: u32 = 1;
+
+message! {
+    /// plant → monitor: what really happened at tick `seq`, which the servo never sees.
+    #[type_name("hdd-dual-stage/wire/v1/PlantTruth")]
+    pub struct PlantTruth: Truth {
+        /// Tick number k.
+        pub seq: u64,
+        /// Simulated time t_k, s.
+        pub t_s: f64,
+        /// True head position y = yV + yP at t_k, µm.
+        pub y_um: f64,
+        /// True VCM position at t_k, µm.
+        pub yv_um: f64,
+        /// True PZT position at t_k, µm.
+        pub yp_um: f64,
+        /// Track runout d at t_k, µm.
+        pub d_um: f64,
+        /// Measured position published in sample k, µm.
+        pub y_meas_um: f64,
+        /// VCM input applied from t_k + Td on (after clip and DAC), V.
+        pub u_vcm_applied_v: f64,
+        /// PZT input applied from t_k + Td on (after clip and DAC), V.
+        pub u_pzt_applied_v: f64,
+        /// The wall-clock deadline of tick k, monotonic ns (lockstep: the wake-up itself).
+        pub deadline_ns: u64,
+        /// When the plant woke for tick k, monotonic ns.
+        pub wake_ns: u64,
+        /// Wake-up minus deadline, ns, as cyclictest reports it (lockstep: 0).
+        pub lateness_ns: i64,
+        /// When sample k was published, monotonic ns.
+        pub published_ns: u64,
+        /// When command k reached the plant, monotonic ns; 0 if it did not by t_k + Td.
+        pub command_arrival_ns: u64,
+        /// Command arrival minus sample publication, ns; 0 on a miss.
+        pub round_trip_ns: u64,
+        /// Deadline misses so far, this one included.
+        pub misses_total: u64,
+        /// Commands that arrived after their deadline and were dropped, so far.
+        pub late_commands_total: u64,
+        /// 1 when command k was not there by t_k + Td and the previous command was held.
+        pub miss: u32,
+        /// [`CLOCK_REALTIME`] or [`CLOCK_LOCKSTEP`].
+        pub clock: u32,
+    }
+}
+
+message! {
+    /// anyone → servo, monitor: move the head (a seek), or change the track to follow.
+    #[type_name("hdd-dual-stage/wire/v1/SeekRequest")]
+    pub struct SeekRequest: Reference {
+        /// Chosen by the sender; echoed in nothing, for the sender's own records.
+        pub request_id: u64,
+        /// New absolute reference position yr, µm. Non-finite values are refused.
+        pub yr_um: f64,
+        /// The seek takes effect at the first sample with seq ≥ `at_seq` (0: the next sample).
+        pub at_seq: u64,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use iceoryx2::prelude::ZeroCopySend;
+
+    fn type_name<T: ZeroCopySend>() -> &'static str {
+        // SAFETY: type_name only returns the string set by the derive.
+        unsafe { <T as ZeroCopySend>::type_name() }
+    }
+
+    #[test]
+    fn every_type_name_carries_the_contract_version() {
+        let tag = format!("/v{CONTRACT_VERSION}/");
+        for name in [
+            type_name::<PositionSample>(),
+            type_name::<Command>(),
+            type_name::<ServoTelemetry>(),
+            type_name::<PlantTruth>(),
+            type_name::<SeekRequest>(),
+        ] {
+            assert!(name.contains(&tag), "{name} lacks {tag}");
+            assert_eq!(crate::services::contract_version_of(name), Some(CONTRACT_VERSION));
+        }
+    }
+
+    #[test]
+    fn layouts_have_no_implicit_padding() {
+        // Sum of the field sizes equals the struct size: no hidden bytes that a
+        // different compiler could fill differently.
+        assert_eq!(core::mem::size_of::<PositionSample>(), 4 * 8 + 4 * 4);
+        assert_eq!(core::mem::size_of::<Command>(), 6 * 8);
+        assert_eq!(core::mem::size_of::<ServoTelemetry>(), 20 * 8 + 2 * 4);
+        assert_eq!(core::mem::size_of::<PlantTruth>(), 17 * 8 + 2 * 4);
+        assert_eq!(core::mem::size_of::<SeekRequest>(), 3 * 8);
+    }
+
+    #[test]
+    fn postcard_round_trips_a_message() {
+        let t = PlantTruth {
+            seq: 7,
+            y_um: 1.25,
+            lateness_ns: -3,
+            miss: 1,
+            ..Default::default()
+        };
+        let bytes = postcard::to_stdvec(&t).unwrap();
+        let back: PlantTruth = postcard::from_bytes(&bytes).unwrap();
+        assert_eq!(back, t);
+    }
+}

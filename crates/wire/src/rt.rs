@@ -1,0 +1,269 @@
+//! Real-time knobs that every node applies before its first tick, best effort.
+//!
+//! Each knob is asked for on the command line (`--cpu`, `--lock-memory`, `--priority`);
+//! timer slack is always set to its minimum. Where the system refuses (no privilege, an
+//! offline CPU), the node says so once, loudly, and goes on; [`RtReport`] records which
+//! knobs took effect so that a run's summary can say how trustworthy its latency figures
+//! are. A SCHED_FIFO process is throttled by the kernel (`sched_rt_runtime_us` of every
+//! `sched_rt_period_us`, by default 950 ms of each second): a busy-polling node would
+//! lose 50 ms a second, so [`apply`] detects the limit and reports it.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use serde::Serialize;
+
+/// What a node was asked to do.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RtOptions {
+    /// Pin the process to this CPU.
+    pub cpu: Option<usize>,
+    /// Lock all present and future memory (mlockall) and pre-fault the stack.
+    pub lock_memory: bool,
+    /// Run under SCHED_FIFO at this priority (1–99).
+    pub priority: Option<i32>,
+}
+
+/// The lowest and highest SCHED_FIFO priority accepted.
+pub const PRIORITY_RANGE: core::ops::RangeInclusive<i32> = 1..=99;
+
+/// What became of one knob.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "state", content = "detail")]
+pub enum Knob {
+    /// Not asked for.
+    NotRequested,
+    /// In effect.
+    Applied(String),
+    /// Asked for and refused by the system; the reason.
+    Refused(String),
+}
+
+impl Knob {
+    fn refused(&self) -> bool {
+        matches!(self, Knob::Refused(_))
+    }
+}
+
+impl core::fmt::Display for Knob {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Knob::NotRequested => f.write_str("off"),
+            Knob::Applied(d) => write!(f, "{d}"),
+            Knob::Refused(d) => write!(f, "REFUSED ({d})"),
+        }
+    }
+}
+
+/// Which knobs took effect.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct RtReport {
+    /// CPU affinity.
+    pub cpu: Knob,
+    /// mlockall.
+    pub lock_memory: Knob,
+    /// SCHED_FIFO.
+    pub priority: Knob,
+    /// Timer slack (always asked for: 1 ns).
+    pub timer_slack: Knob,
+    /// Set when SCHED_FIFO is in effect and the kernel throttles real-time tasks: the
+    /// budget, e.g. "950000 us of every 1000000 us".
+    pub rt_throttle: Option<String>,
+}
+
+impl RtReport {
+    /// Whether a knob that was asked for was refused, or real-time throttling applies.
+    pub fn degraded(&self) -> bool {
+        self.cpu.refused()
+            || self.lock_memory.refused()
+            || self.priority.refused()
+            || self.timer_slack.refused()
+            || self.rt_throttle.is_some()
+    }
+
+    /// One line for a summary: `cpu=1 mlock=on fifo=REFUSED (EPERM) slack=1ns`.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "cpu={} mlock={} fifo={} slack={}",
+            self.cpu, self.lock_memory, self.priority, self.timer_slack
+        );
+        if let Some(t) = &self.rt_throttle {
+            s.push_str(&format!(" rt-throttle={t}"));
+        }
+        s
+    }
+
+    /// Says, once and loudly on stderr, what was refused.
+    pub fn warn(&self, node: &str) {
+        if self.degraded() {
+            eprintln!(
+                "{node}: not real-time: latency figures will be worse than on a tuned host ({})",
+                self.summary()
+            );
+            if let Some(t) = &self.rt_throttle {
+                eprintln!(
+                    "{node}: the kernel throttles SCHED_FIFO tasks to {t}: a busy-polling node \
+                     stalls for the rest of each period (echo -1 > /proc/sys/kernel/sched_rt_runtime_us lifts it)"
+                );
+            }
+        }
+    }
+}
+
+fn errno_text() -> String {
+    std::io::Error::last_os_error().to_string()
+}
+
+/// Number of CPUs this process may run on now.
+pub fn cpus_online() -> usize {
+    // SAFETY: sysconf is always safe to call.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    if n < 1 {
+        1
+    } else {
+        n as usize
+    }
+}
+
+/// Applies what `opts` asks, best effort, and says what took effect.
+pub fn apply(opts: &RtOptions) -> RtReport {
+    let cpu = match opts.cpu {
+        None => Knob::NotRequested,
+        Some(c) if c >= cpus_online() || c >= libc::CPU_SETSIZE as usize => Knob::Refused(
+            format!("cpu {c} does not exist: this machine has cpus 0..{}", cpus_online() - 1),
+        ),
+        Some(c) => {
+            // SAFETY: set is a plain bitset, zeroed and filled by libc's macros.
+            let r = unsafe {
+                let mut set: libc::cpu_set_t = core::mem::zeroed();
+                libc::CPU_SET(c, &mut set);
+                libc::sched_setaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &set)
+            };
+            if r == 0 {
+                Knob::Applied(format!("{c}"))
+            } else {
+                Knob::Refused(errno_text())
+            }
+        }
+    };
+    let lock_memory = if opts.lock_memory {
+        // SAFETY: mlockall has no memory-safety preconditions.
+        let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if r == 0 {
+            prefault_stack();
+            Knob::Applied("on".into())
+        } else {
+            Knob::Refused(errno_text())
+        }
+    } else {
+        Knob::NotRequested
+    };
+    let priority = match opts.priority {
+        None => Knob::NotRequested,
+        Some(p) if !PRIORITY_RANGE.contains(&p) => Knob::Refused(format!(
+            "priority {p} is outside {}..={}",
+            PRIORITY_RANGE.start(),
+            PRIORITY_RANGE.end()
+        )),
+        Some(p) => {
+            let param = libc::sched_param { sched_priority: p };
+            // SAFETY: param is a valid sched_param.
+            let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+            if r == 0 {
+                Knob::Applied(format!("SCHED_FIFO {p}"))
+            } else {
+                Knob::Refused(errno_text())
+            }
+        }
+    };
+    // SAFETY: PR_SET_TIMERSLACK takes an unsigned long; 1 ns is the minimum.
+    let r = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
+    let timer_slack = if r == 0 {
+        Knob::Applied("1ns".into())
+    } else {
+        Knob::Refused(errno_text())
+    };
+    let rt_throttle = match priority {
+        Knob::Applied(_) => rt_throttle_budget(),
+        _ => None,
+    };
+    RtReport {
+        cpu,
+        lock_memory,
+        priority,
+        timer_slack,
+        rt_throttle,
+    }
+}
+
+/// The kernel's real-time budget, when it throttles: "950000 us of every 1000000 us".
+pub fn rt_throttle_budget() -> Option<String> {
+    let read = |p: &str| -> Option<i64> { std::fs::read_to_string(p).ok()?.trim().parse().ok() };
+    let runtime = read("/proc/sys/kernel/sched_rt_runtime_us")?;
+    let period = read("/proc/sys/kernel/sched_rt_period_us")?;
+    (runtime >= 0 && runtime < period).then(|| format!("{runtime} us of every {period} us"))
+}
+
+/// Touches 256 KiB of stack so that its pages are resident before the first tick.
+#[inline(never)]
+pub fn prefault_stack() {
+    let mut buf = [0u8; 256 * 1024];
+    for i in (0..buf.len()).step_by(4096) {
+        buf[i] = 1;
+    }
+    std::hint::black_box(&buf);
+}
+
+/// Installs a SIGINT/SIGTERM handler that sets the returned flag; the node checks it at
+/// sample boundaries and ends cleanly (its ports and services are released on drop).
+pub fn stop_flag() -> Result<Arc<AtomicBool>, String> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || f.store(true, Ordering::Relaxed))
+        .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
+    Ok(flag)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nothing_asked_changes_only_the_timer_slack() {
+        let r = apply(&RtOptions::default());
+        assert_eq!(r.cpu, Knob::NotRequested);
+        assert_eq!(r.lock_memory, Knob::NotRequested);
+        assert_eq!(r.priority, Knob::NotRequested);
+        assert_eq!(r.timer_slack, Knob::Applied("1ns".into()));
+        assert!(!r.degraded());
+    }
+
+    #[test]
+    fn impossible_requests_are_refused_with_a_reason_not_a_crash() {
+        let r = apply(&RtOptions {
+            cpu: Some(100_000),
+            lock_memory: false,
+            priority: Some(0),
+        });
+        match &r.cpu {
+            Knob::Refused(why) => assert!(why.contains("does not exist"), "{why}"),
+            k => panic!("{k:?}"),
+        }
+        match &r.priority {
+            Knob::Refused(why) => assert!(why.contains("1..=99"), "{why}"),
+            k => panic!("{k:?}"),
+        }
+        assert!(r.degraded());
+        assert!(r.summary().contains("REFUSED"));
+    }
+
+    #[test]
+    fn pinning_to_cpu_0_takes_effect() {
+        // Every machine has cpu 0, and changing one's own affinity needs no privilege.
+        let r = apply(&RtOptions {
+            cpu: Some(0),
+            ..Default::default()
+        });
+        assert_eq!(r.cpu, Knob::Applied("0".into()));
+    }
+}

@@ -1,0 +1,405 @@
+//! Services: names per instance, quality of service, and the version check.
+//!
+//! Every setup (a plant, a servo, a monitor) runs under an [`Instance`] name, and each of
+//! its services is named `hdd-servo/{instance}/{topic}`, so two setups on one machine
+//! never see each other. All parties open their services through this module, so they
+//! agree on the quality of service that iceoryx2 checks on open:
+//!
+//! | topic | publisher | subscribers | overflow |
+//! |-------|-----------|-------------|----------|
+//! | `sample` ([`PositionSample`](crate::PositionSample)) | plant (1) | servo, monitor | safe (oldest dropped) |
+//! | `command` ([`Command`](crate::Command)) | servo (1) | plant, monitor | safe |
+//! | `telemetry` ([`ServoTelemetry`](crate::ServoTelemetry)) | servo (1) | monitor | safe |
+//! | `truth` ([`PlantTruth`](crate::PlantTruth)) | plant (1) | monitor | safe |
+//! | `reference` ([`SeekRequest`](crate::SeekRequest)) | launcher, CLI, tests (up to 8) | servo, monitor | safe |
+//!
+//! Safe overflow everywhere: a slow reader loses its oldest messages (and sees a gap in
+//! `seq`) but never stalls a writer; the loop never waits for the monitor. The `sample`
+//! and `command` topics also have an event service of the same name, which a node
+//! that does not busy-poll waits on.
+//!
+//! A node built from a different contract version opens a service whose type name differs
+//! (`…/v1/…` against `…/v2/…`); iceoryx2 refuses it as incompatible, and
+//! [`open_pubsub`] turns that into [`WireError::ContractMismatch`], which names both
+//! versions.
+
+use core::time::Duration;
+
+use iceoryx2::node::Node;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+
+use crate::messages::{Message, CONTRACT_VERSION};
+
+/// The iceoryx2 service flavour of every node: inter-process, shared memory.
+pub type Ipc = ipc::Service;
+/// A publish-subscribe service of message `T`.
+pub type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
+/// An event service (wake-ups for nodes that do not busy-poll).
+pub type Event = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
+
+/// Subscriber buffer of the loop itself (servo on `sample`, plant on `command`): deep
+/// enough that a servo that fell behind can skip to the newest sample.
+pub const LOOP_BUFFER: usize = 16;
+/// Subscriber buffer of a recorder (the monitor): it drains in batches; 4096 samples is
+/// about 100 ms at 40 kHz.
+pub const RECORDER_BUFFER: usize = 4096;
+/// Most seek requests a subscriber holds before the oldest is dropped.
+pub const REFERENCE_BUFFER: usize = 256;
+
+/// What travels on a service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// Position samples, plant → servo.
+    Sample,
+    /// Commands, servo → plant.
+    Command,
+    /// Servo telemetry, servo → monitor.
+    Telemetry,
+    /// Plant truth, plant → monitor.
+    Truth,
+    /// Seek requests, anyone → servo.
+    Reference,
+}
+
+impl Topic {
+    /// The last part of the service name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Topic::Sample => "sample",
+            Topic::Command => "command",
+            Topic::Telemetry => "telemetry",
+            Topic::Truth => "truth",
+            Topic::Reference => "reference",
+        }
+    }
+
+    fn max_publishers(self) -> usize {
+        match self {
+            Topic::Reference => 8,
+            _ => 1,
+        }
+    }
+
+    fn max_buffer(self) -> usize {
+        match self {
+            Topic::Reference => REFERENCE_BUFFER,
+            _ => RECORDER_BUFFER,
+        }
+    }
+}
+
+/// Subscribers per service: the loop's reader, a monitor, and two more (a test, a CLI).
+pub const MAX_SUBSCRIBERS: usize = 4;
+/// Nodes per service.
+pub const MAX_NODES: usize = 16;
+
+/// The name of one setup. 1 to 64 characters of `A–Z a–z 0–9 . _ -`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Instance(String);
+
+/// The longest instance name.
+pub const INSTANCE_MAX_LEN: usize = 64;
+
+impl Instance {
+    /// Checks and takes an instance name.
+    pub fn new(name: &str) -> Result<Self, WireError> {
+        let ok_char = |c: char| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-');
+        if name.is_empty() || name.len() > INSTANCE_MAX_LEN || !name.chars().all(ok_char) {
+            return Err(WireError::BadInstance {
+                name: name.to_string(),
+            });
+        }
+        Ok(Self(name.to_string()))
+    }
+
+    /// The instance name.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The full service name of `topic` for this instance.
+    pub fn service_name(&self, topic: Topic) -> String {
+        format!("hdd-servo/{}/{}", self.0, topic.as_str())
+    }
+}
+
+impl core::fmt::Display for Instance {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl core::str::FromStr for Instance {
+    type Err = WireError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Instance::new(s)
+    }
+}
+
+/// What failed when a node set up its side of the contract.
+#[derive(Debug, thiserror::Error)]
+pub enum WireError {
+    /// The instance name is not allowed.
+    #[error(
+        "instance name `{name}` is not allowed: use 1 to {INSTANCE_MAX_LEN} characters of A-Z a-z 0-9 . _ -"
+    )]
+    BadInstance {
+        /// The name given.
+        name: String,
+    },
+    /// The service exists with messages of another contract version.
+    #[error(
+        "contract mismatch on `{service}`: this node speaks contract v{ours} ({our_type}), \
+         the service was created by a node speaking {theirs} ({their_type}); \
+         build every node from the same `wire` crate"
+    )]
+    ContractMismatch {
+        /// The service.
+        service: String,
+        /// This node's contract version.
+        ours: u32,
+        /// The other side's contract version, as found in its type name ("v2", or
+        /// "an unversioned contract").
+        theirs: String,
+        /// This node's type name.
+        our_type: String,
+        /// The type name the service was created with.
+        their_type: String,
+    },
+    /// iceoryx2 refused to create or open a service.
+    #[error("cannot open service `{service}`: {reason}")]
+    Service {
+        /// The service.
+        service: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// iceoryx2 refused to create a port (publisher, subscriber, notifier, listener).
+    #[error("cannot create the {port} of `{service}`: {reason}")]
+    Port {
+        /// The service.
+        service: String,
+        /// Which port.
+        port: &'static str,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// iceoryx2 refused to create the node.
+    #[error("cannot create the iceoryx2 node `{node}`: {reason}")]
+    Node {
+        /// The node name.
+        node: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+}
+
+/// The contract version encoded in a type name (`…/v7/…` → 7).
+pub fn contract_version_of(type_name: &str) -> Option<u32> {
+    type_name
+        .split('/')
+        .find_map(|part| part.strip_prefix('v').and_then(|n| n.parse().ok()))
+}
+
+/// Creates the iceoryx2 node of a process: `{role}.{instance}`. iceoryx2's own signal
+/// handling is off: each binary handles SIGINT/SIGTERM itself (ctrlc) and stops its
+/// loop at a sample boundary. Dead nodes left by crashed processes are cleaned here.
+pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireError> {
+    let name = format!("{role}.{instance}");
+    let err = |reason: String| WireError::Node {
+        node: name.clone(),
+        reason,
+    };
+    let node_name: NodeName = name.as_str().try_into().map_err(|e| err(format!("{e:?}")))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| err(format!("{e:?}")))?;
+    let _ = node.try_cleanup_dead_nodes();
+    Ok(node)
+}
+
+fn service_name(name: &str) -> Result<ServiceName, WireError> {
+    name.try_into().map_err(|e| WireError::Service {
+        service: name.to_string(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// Opens (or creates) the publish-subscribe service of message `T` for `instance`, with
+/// the contract's quality of service. A service of another contract version is refused
+/// with [`WireError::ContractMismatch`].
+pub fn open_pubsub<T: Message>(node: &Node<Ipc>, instance: &Instance) -> Result<PubSub<T>, WireError> {
+    let name = instance.service_name(T::TOPIC);
+    let sname = service_name(&name)?;
+    let topic = T::TOPIC;
+    // Two processes opening at once can race; iceoryx2 reports that as transient.
+    let mut tries = 0;
+    loop {
+        let r = node
+            .service_builder(&sname)
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(true)
+            .history_size(0)
+            .subscriber_max_buffer_size(topic.max_buffer())
+            .subscriber_max_borrowed_samples(2)
+            .max_publishers(topic.max_publishers())
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create();
+        match r {
+            Ok(s) => return Ok(s),
+            Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleTypes,
+            )) => return Err(mismatch::<T>(&name, &sname, node)),
+            Err(
+                e @ (PublishSubscribeOpenOrCreateError::SystemInFlux
+                | PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::DoesNotExist
+                    | PublishSubscribeOpenError::InternalFailure,
+                )
+                | PublishSubscribeOpenOrCreateError::PublishSubscribeCreateError(
+                    PublishSubscribeCreateError::AlreadyExists
+                    | PublishSubscribeCreateError::IsBeingCreatedByAnotherInstance,
+                )),
+            ) if tries < 100 => {
+                tries += 1;
+                let _ = e;
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(e) => {
+                return Err(WireError::Service {
+                    service: name,
+                    reason: format!("{e:?}"),
+                })
+            }
+        }
+    }
+}
+
+fn mismatch<T: Message>(name: &str, sname: &ServiceName, node: &Node<Ipc>) -> WireError {
+    // SAFETY: type_name only returns the string set by the derive.
+    let our_type = unsafe { <T as ZeroCopySend>::type_name() }.to_string();
+    let their_type = Ipc::details(sname, node.config(), MessagingPattern::PublishSubscribe)
+        .ok()
+        .flatten()
+        .map(|d| {
+            d.static_details
+                .publish_subscribe()
+                .message_type_details()
+                .payload
+                .type_name()
+                .to_string()
+        })
+        .unwrap_or_else(|| "an unreadable type".to_string());
+    let theirs = match contract_version_of(&their_type) {
+        Some(v) => format!("v{v}"),
+        None => "an unversioned contract".to_string(),
+    };
+    WireError::ContractMismatch {
+        service: name.to_string(),
+        ours: contract_version_of(&our_type).unwrap_or(CONTRACT_VERSION),
+        theirs,
+        our_type,
+        their_type,
+    }
+}
+
+/// Opens (or creates) the event service that goes with `topic` (same name): the
+/// publisher notifies after each send, a node that does not busy-poll waits on it.
+pub fn open_event(node: &Node<Ipc>, instance: &Instance, topic: Topic) -> Result<Event, WireError> {
+    let name = instance.service_name(topic);
+    let sname = service_name(&name)?;
+    let mut tries = 0;
+    loop {
+        let r = node
+            .service_builder(&sname)
+            .event()
+            .max_notifiers(4)
+            .max_listeners(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create();
+        match r {
+            Ok(s) => return Ok(s),
+            Err(
+                EventOpenOrCreateError::SystemInFlux
+                | EventOpenOrCreateError::EventOpenError(
+                    EventOpenError::DoesNotExist | EventOpenError::InternalFailure,
+                ),
+            ) if tries < 100 => {
+                tries += 1;
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(e) => {
+                return Err(WireError::Service {
+                    service: format!("{name} (event)"),
+                    reason: format!("{e:?}"),
+                })
+            }
+        }
+    }
+}
+
+/// A port-creation failure as a [`WireError`].
+pub fn port_error(
+    instance: &Instance,
+    topic: Topic,
+    port: &'static str,
+    e: impl core::fmt::Debug,
+) -> WireError {
+    WireError::Port {
+        service: instance.service_name(topic),
+        port,
+        reason: format!("{e:?}"),
+    }
+}
+
+/// Whether any iceoryx2 service of `instance` still exists (a test checks that a run
+/// left nothing behind).
+pub fn instance_services_exist(instance: &Instance) -> bool {
+    let prefix = format!("hdd-servo/{instance}/");
+    let mut found = false;
+    let _ = Ipc::list(iceoryx2::config::Config::global_config(), |s| {
+        if s.static_details.name().as_str().starts_with(&prefix) {
+            found = true;
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn instance_names_are_checked() {
+        assert!(Instance::new("default").is_ok());
+        assert!(Instance::new("bench-1.a_b").is_ok());
+        for bad in ["", "a/b", "a b", "ü", &"x".repeat(65)] {
+            let e = Instance::new(bad).unwrap_err().to_string();
+            assert!(e.contains("A-Z a-z 0-9"), "{e}");
+        }
+    }
+
+    #[test]
+    fn service_names_carry_the_instance() {
+        let a = Instance::new("a").unwrap();
+        let b = Instance::new("b").unwrap();
+        assert_eq!(a.service_name(Topic::Sample), "hdd-servo/a/sample");
+        assert_ne!(a.service_name(Topic::Sample), b.service_name(Topic::Sample));
+    }
+
+    #[test]
+    fn versions_are_read_from_type_names() {
+        assert_eq!(contract_version_of("hdd-dual-stage/wire/v12/Command"), Some(12));
+        assert_eq!(contract_version_of("Command"), None);
+    }
+}
