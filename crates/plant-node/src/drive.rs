@@ -109,6 +109,10 @@ pub struct Drive {
     nrro: Nrro,
     sensor_noise: WhiteNoise,
     force_noise: WhiteNoise,
+    /// First sample at which runout, VCM force and sensor noise act (0: always).
+    disturbances_from_k: u64,
+    /// Sensor noise drawn for the current instant, µm.
+    last_noise_um: f64,
     current: Sample,
 }
 
@@ -129,6 +133,8 @@ impl Drive {
             nrro: Nrro::new(model.nrro.as_ref(), seed),
             sensor_noise: WhiteNoise::sensor(model.noise_std_um, seed),
             force_noise: WhiteNoise::force(model.force.map_or(0.0, |f| f.1), seed),
+            disturbances_from_k: 0,
+            last_noise_um: 0.0,
             current: Sample {
                 k: 0,
                 t_s: 0.0,
@@ -142,6 +148,22 @@ impl Drive {
         };
         drive.arrive(0);
         Ok(drive)
+    }
+
+    /// Keeps the drive quiet before sample `k`: until then the runout, the VCM force
+    /// disturbance and the sensor noise are zero (their generators still run, so from `k`
+    /// on the disturbances are exactly those of a drive that had them from the start).
+    /// Seeks of a scenario can then run on a quiet drive, as the paper's Table I does,
+    /// and track following on the full one. Call it before the first [`Drive::step`].
+    pub fn set_disturbances_from(&mut self, k: u64) {
+        self.disturbances_from_k = k;
+        let k0 = self.current.k;
+        self.arrive_again(k0);
+    }
+
+    /// The first sample with disturbances (see [`Drive::set_disturbances_from`]).
+    pub fn disturbances_from(&self) -> u64 {
+        self.disturbances_from_k
     }
 
     /// Sample period Ts, s.
@@ -174,8 +196,16 @@ impl Drive {
         let bits = self.model.dac_bits;
         let u_vcm = amplify(u_vcm_v, self.model.vcm.limit_v, bits);
         let u_pzt = amplify(u_pzt_v, self.model.pzt.limit_v, bits);
+        let quiet = self.current.k < self.disturbances_from_k;
         let force_v = match self.model.force {
-            Some((bias_v, _)) => bias_v + self.force_noise.draw(),
+            Some((bias_v, _)) => {
+                let f = bias_v + self.force_noise.draw();
+                if quiet {
+                    0.0
+                } else {
+                    f
+                }
+            }
             None => 0.0,
         };
         let (old_vcm, old_pzt) = (self.held_vcm_v + force_v, self.held_pzt_v);
@@ -209,11 +239,29 @@ impl Drive {
     /// The state has reached t_k: evaluate truth, runout and the (noisy) measurement.
     #[inline]
     fn arrive(&mut self, k: u64) {
+        let noise_um = self.sensor_noise.draw();
+        self.last_noise_um = noise_um;
+        self.evaluate(k, noise_um);
+    }
+
+    /// Re-evaluates instant k with the noise already drawn for it (after a change of the
+    /// quiet period).
+    fn arrive_again(&mut self, k: u64) {
+        self.evaluate(k, self.last_noise_um);
+    }
+
+    #[inline]
+    fn evaluate(&mut self, k: u64, noise_um: f64) {
         let yv_um: f64 = self.vcm.iter().map(|b| b.x[0]).sum();
         let yp_um: f64 = self.pzt.iter().map(|b| b.x[0]).sum();
         let y_um = yv_um + yp_um;
-        let d_um = self.rro.value_um(k) + self.nrro.value_um();
-        let raw = y_um - d_um + self.sensor_noise.draw();
+        let quiet = k < self.disturbances_from_k;
+        let (d_um, noise_um) = if quiet {
+            (0.0, 0.0)
+        } else {
+            (self.rro.value_um(k) + self.nrro.value_um(), noise_um)
+        };
+        let raw = y_um - d_um + noise_um;
         let step = self.model.adc_step_um;
         let y_meas_um = if step > 0.0 {
             (raw / step).round() * step
