@@ -7,7 +7,7 @@
 //! while the previous command acts on [t_k, t_k + Td). No clock, no transport: the run
 //! is deterministic for a given seed and as fast as the two libraries allow.
 
-use plant_node::{Drive, DriveConfig, DriveModelError, Sample};
+use plant_node::{Applied, Drive, DriveConfig, DriveModelError, Sample};
 use servo_node::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, SeekError};
 
 /// Why a closed loop could not be built.
@@ -100,6 +100,21 @@ impl ClosedLoop {
         let output = self.controller.step(sample.y_meas_um);
         self.drive.step(output.u_vcm_v, output.u_pzt_v);
         TraceRow { sample, output }
+    }
+
+    /// [`ClosedLoop::step`], also returning what reached the actuators (after clip and
+    /// DAC), as the plant process publishes it.
+    pub fn step_applied(&mut self) -> (TraceRow, Applied) {
+        let sample = self.drive.sample();
+        let output = self.controller.step(sample.y_meas_um);
+        let applied = self.drive.step(output.u_vcm_v, output.u_pzt_v);
+        (TraceRow { sample, output }, applied)
+    }
+
+    /// Keeps the drive quiet (no runout, force or sensor noise) before sample `k`, as
+    /// [`Drive::set_disturbances_from`] does. Call before the first step.
+    pub fn set_disturbances_from(&mut self, k: u64) {
+        self.drive.set_disturbances_from(k);
     }
 
     /// Runs `n` samples, appending each row to `trace`.

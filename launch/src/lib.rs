@@ -1,9 +1,17 @@
 //! `launch`: runs the servo controller against the emulated drive.
 //!
-//! For now it holds the in-process closed-loop runner ([`inproc::ClosedLoop`]), which
-//! couples the controller of `servo-node` to the drive model of `plant-node` sample by
-//! sample in simulated time, and the reproduction of the paper's results
-//! ([`paper::reproduce`]) on the full emulated drive.
+//! - [`scenario`]: scenario files (drive, controller, clock, transport, seek schedule,
+//!   track-following stretches, real-time knobs, CPU placement).
+//! - [`run`]: runs a scenario, in process or as separate node processes over iceoryx2,
+//!   supervising the children (Ctrl-C forwarded, first failure stops all, nothing left in
+//!   shared memory).
+//! - [`report`]: settling times, PES and timing of a run, from its traces.
+//! - [`inproc`]: the in-process closed loop ([`inproc::ClosedLoop`]), which couples the
+//!   controller of `servo-node` to the drive model of `plant-node` sample by sample in
+//!   simulated time.
+//! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
+//! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
+//! - [`cli`]: the `launch` command line, which is also every node process of a run.
 //!
 //! ```
 //! use launch::inproc::{ClosedLoop, Trace};
@@ -19,5 +27,10 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bench;
+pub mod cli;
 pub mod inproc;
 pub mod paper;
+pub mod report;
+pub mod run;
+pub mod scenario;

@@ -1,9 +1,22 @@
-//! The monitor of the dual-stage servo: the metrics a control engineer judges a run by.
+//! The monitor of the dual-stage servo: the metrics a control engineer judges a run by,
+//! and the process that records them from a running loop.
 //!
-//! This crate reads signals (head position, PZT displacement, PES), never the control
-//! law or the drive model, so the in-process runner and the monitor process compute
-//! every figure with the same code. For now it is the [`metrics`] library, re-exported
-//! at the crate root:
+//! This crate reads signals and messages (head position, PZT displacement, PES, the
+//! `wire` messages), never the control law or the drive model, so the in-process runner
+//! and the monitor process compute every figure with the same code.
+//!
+//! - [`metrics`]: the figures themselves, re-exported at the crate root (below).
+//! - [`recorder`]: fed with every message of a run (timing histograms, counts, the
+//!   monitor's own loss, per-second intervals, the joined trace), allocating nothing
+//!   per message.
+//! - [`report`]: per-seek and per-stretch tracking figures, `summary.json`, the run
+//!   directory, and `monitor report`.
+//! - [`hgrm`], [`hlog`]: HdrHistogram's `.hgrm` text (byte for byte as Java's
+//!   `outputPercentileDistribution`) and interval logs.
+//! - [`plot`]: the SVG plots; [`trace`]: `trace.csv` and `seeks.csv`.
+//! - [`cli`]: the `monitor` binary (`monitor record`, `monitor report`).
+//!
+//! The metrics:
 //!
 //! | function | what it gives |
 //! |---|---|
@@ -40,7 +53,14 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod cli;
+pub mod hgrm;
+pub mod hlog;
 pub mod metrics;
+pub mod plot;
+pub mod recorder;
+pub mod report;
+pub mod trace;
 
 pub use metrics::{
     pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, try_settling_time_abs_s,

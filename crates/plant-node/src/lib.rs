@@ -32,15 +32,25 @@
 //! let g = drive.frequency_response(100.0, Actuator::Vcm);
 //! assert!((g.norm() - 1.7e8 / (2.0 * std::f64::consts::PI * 100.0_f64).powi(2)).abs() < 0.1);
 //! ```
+//!
+//! With the default `node` feature the crate also holds the node: [`node::run`] runs the
+//! drive as the clock master of a 40 kHz servo loop over iceoryx2 (realtime or lockstep),
+//! and [`cli::main`] is the whole `plant-node` command line (`run`, `replay`, `bode`).
+//! Without it (`--no-default-features`) the crate is the bare model, with no iceoryx2
+//! anywhere.
 
 #![deny(missing_docs)]
 
 pub mod bode;
+#[cfg(feature = "node")]
+pub mod cli;
 pub mod config;
 mod disturbance;
 mod drive;
 mod error;
 mod model;
+#[cfg(feature = "node")]
+pub mod node;
 pub mod replay;
 mod zoh;
 

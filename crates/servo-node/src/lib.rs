@@ -14,6 +14,14 @@
 //! - [`controller`]: the whole loop, one [`Controller::step`] per 25 µs sample;
 //! - [`config`]: the TOML parameters ([`ControllerConfig`]) and their validation.
 //!
+//! With the default feature `node`, the crate is also the node that runs this controller
+//! against a plant over iceoryx2 (the `servo-node` binary):
+//!
+//! - `node`: the 40 kHz loop (`node::run`) and the seek request (`node::send_seek`);
+//! - `cli`: the command line (`servo-node run`, `servo-node seek`).
+//!
+//! Only those two modules touch the transport; the control law imports neither iceoryx2
+//! nor `wire`.
 //! The controller sees only the measured head position, as on hardware: it never
 //! depends on a plant model crate. Every gain is computed at construction (and, for
 //! the ζ1-dependent ones, at each [`Controller::seek`]); a step allocates nothing.
@@ -40,10 +48,14 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(feature = "node")]
+pub mod cli;
 pub mod cnf;
 pub mod config;
 pub mod controller;
 pub mod estimator;
+#[cfg(feature = "node")]
+pub mod node;
 pub mod notch;
 pub mod ptos;
 pub mod schedule;

@@ -214,6 +214,9 @@ pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireErr
         node: name.clone(),
         reason,
     };
+    // iceoryx2 warns on stderr that it found no config file and uses its defaults,
+    // which is what every node wants; errors still print. IOX2_LOG_LEVEL overrides.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let node_name: NodeName = name.as_str().try_into().map_err(|e| err(format!("{e:?}")))?;
     let node = NodeBuilder::new()
         .name(&node_name)

@@ -1,0 +1,651 @@
+//! The `monitor` command: `monitor record` (subscribe to an instance, record, write a
+//! run directory) and `monitor report DIR` (draw a recorded run again).
+//!
+//! # Exit codes
+//! 0: the run was recorded (the plant ended, or SIGINT/SIGTERM), or the report written;
+//! 2: bad input (arguments, an unreadable or malformed run directory);
+//! 3: the plant never appeared within `--peer-timeout-s`;
+//! 4: contract mismatch (a node of another `wire` contract version holds a service);
+//! 1: anything else.
+//!
+//! # How `record` wakes
+//!
+//! On a 2-core machine where the plant and the servo each spin on a core, every
+//! wake-up of a third process preempts one of them. The monitor therefore never waits on
+//! a message: it sleeps (`clock_nanosleep`, absolute) for `--drain-interval-ms`, then
+//! drains every subscriber in one go and sleeps again. Each subscriber holds
+//! [`RECORDER_BUFFER`] (4096) messages, about 100 ms at 40 kHz; the interval may be at
+//! most half of that, so that a monitor delayed by the scheduler for as long again still
+//! loses nothing. The default, 20 ms (800 ticks, a fifth of the buffer), makes 50
+//! wake-ups a second and leaves 80 ms of slack.
+//!
+//! A drain that finds a buffer more than a quarter full (a lockstep run, many times
+//! faster than real time, or a monitor held up by the scheduler) brings the next wake-up
+//! forward in proportion, down to 0.5 ms, so that the buffers do not fill; at 40 kHz
+//! with the default interval a drain takes 800 of each.
+//!
+//! By default the process runs as `SCHED_BATCH` at nice 0. A batch task does not
+//! preempt a running one when it wakes: it waits for the scheduler's next decision, so
+//! its wake-ups land on scheduler ticks instead of anywhere in a period. Recording
+//! 40 000 ticks a second (4 messages each) takes the monitor 1–4 % of a core, far below
+//! its fair share, so its nice value does not change what it takes from the loop in
+//! real time; it decides only who gives way when the monitor needs more than its share.
+//! At nice 19 (1.4 % of a core against one busy task) the monitor starved on a loaded
+//! machine and lost 70 % of the messages, where nice 10 and nice 0 lost none with the
+//! same CPU time (`examples/monitor_cost.rs` measures this); nice 0 also lets it keep up
+//! with a lockstep run, where the nodes spin many times faster than 40 kHz and
+//! preempting them costs simulated time only, never a deadline. A monitor that falls
+//! behind loses its oldest messages (safe overflow) and counts them; the loop never
+//! waits for it.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::time::SystemTime;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use iceoryx2::prelude::*;
+use wire::clock::{monotonic_ns, sleep_until_ns};
+use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
+use wire::{
+    Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic, WireError,
+};
+
+use crate::recorder::{Recorder, RecorderConfig, MAX_EXPECTED_SAMPLES};
+use crate::report::{
+    report_dir, tracking_text, write_run_dir, MonitorCost, OptionOverrides, ReportError,
+    ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION,
+};
+
+/// Records the timing and tracking of a hardware-in-the-loop servo run (plant-node and
+/// servo-node over iceoryx2) without slowing the loop, and draws its plots.
+#[derive(Parser, Debug)]
+#[command(name = "monitor", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Subscribe to the samples, commands, telemetry, plant truth and seek requests of an
+    /// instance and record them; at the end (the plant's last sample, its publisher
+    /// gone, or SIGINT/SIGTERM) write the run directory: summary.json, trace.csv,
+    /// seeks.csv, one .hgrm per timing figure, timing.hlog, and the SVG plots.
+    ///
+    /// It only reads: it publishes nothing, and a monitor that falls behind loses
+    /// messages (counted as its own loss), never slows the loop. It wakes every
+    /// --drain-interval-ms and drains everything; each subscriber buffers 4096 messages
+    /// (about 100 ms at 40 kHz).
+    Record(RecordArgs),
+    /// Draw the plots of a recorded run again from its trace.csv and seeks.csv (and the
+    /// latency plot from timing.hlog), and write the tracking figures (tracking.json,
+    /// and as text on stdout).
+    Report(ReportArgs),
+}
+
+/// Scheduling policy of the monitor process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Sched {
+    /// SCHED_OTHER: the default time-sharing class.
+    Other,
+    /// SCHED_BATCH: time-sharing, but a wake-up never preempts a running task.
+    Batch,
+    /// SCHED_IDLE: runs only when nothing else wants the CPU (may starve behind two
+    /// spinning nodes on two cores and then lose messages).
+    Idle,
+}
+
+#[derive(clap::Args, Debug)]
+struct RecordArgs {
+    /// Instance to record (the name the plant and the servo run under).
+    #[arg(long, value_name = "NAME")]
+    instance: String,
+    /// Run directory to write (created; files in it are replaced).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Nominal sample period, s: one interval histogram per round(1/ts) ticks; the
+    /// plant's own period, from its samples, replaces it for the jitter.
+    #[arg(
+        long,
+        default_value_t = 25e-6,
+        allow_negative_numbers = true,
+        value_name = "S"
+    )]
+    ts_s: f64,
+    /// Track pitch, nm, for the track-pitch settling window (±10 % of it). An
+    /// assumption: the paper gives none.
+    #[arg(long, default_value_t = DEFAULT_TRACK_PITCH_NM, allow_negative_numbers = true, value_name = "NM")]
+    track_pitch_nm: f64,
+    /// A track-following stretch FROM:TO (sample numbers, TO excluded), for PES
+    /// statistics, PSD and the runout split; repeatable. Default: the whole record
+    /// without seeks, else each seek's record from its settling on.
+    #[arg(long, value_name = "FROM:TO")]
+    track_following: Vec<SeqRange>,
+    /// Servo sectors per revolution, for the repeatable/non-repeatable split (RPE
+    /// peak-to-peak, NRPE 3σ).
+    #[arg(long, value_name = "N")]
+    samples_per_rev: Option<usize>,
+    /// Wake-up period, ms: at most half the time the 4096-message buffers cover
+    /// (51 ms at 40 kHz).
+    #[arg(long, default_value_t = 20, value_name = "MS")]
+    drain_interval_ms: u64,
+    /// Nice value of the monitor process (−20 … 19; below 0 needs privilege).
+    #[arg(
+        long,
+        default_value_t = 19,
+        allow_negative_numbers = true,
+        value_name = "N"
+    )]
+    nice: i32,
+    /// Scheduling policy.
+    #[arg(long, value_enum, default_value_t = Sched::Batch)]
+    sched: Sched,
+    /// Pin the monitor to this CPU.
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
+    /// Samples the run will have: the trace is reserved for them up front, and the
+    /// status line shows the progress toward them.
+    #[arg(long, value_name = "N")]
+    expect_samples: Option<u64>,
+    /// Give up (exit 3) when no plant has published samples within this many seconds;
+    /// 0 waits forever.
+    #[arg(
+        long,
+        default_value_t = 60.0,
+        allow_negative_numbers = true,
+        value_name = "S"
+    )]
+    peer_timeout_s: f64,
+    /// A name for the scenario, copied into summary.json (e.g. the launcher's scenario
+    /// file).
+    #[arg(long, value_name = "TEXT")]
+    scenario: Option<String>,
+    /// No status line on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct ReportArgs {
+    /// The run directory (written by `monitor record`).
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+    /// Where to write the plots and tracking.json (default: DIR itself).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Override the sample period, s.
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
+    ts_s: Option<f64>,
+    /// Override the track pitch, nm.
+    #[arg(long, allow_negative_numbers = true, value_name = "NM")]
+    track_pitch_nm: Option<f64>,
+    /// Replace the track-following stretches, FROM:TO; repeatable.
+    #[arg(long, value_name = "FROM:TO")]
+    track_following: Vec<SeqRange>,
+    /// Override the servo sectors per revolution.
+    #[arg(long, value_name = "N")]
+    samples_per_rev: Option<usize>,
+    /// Another run directory whose track-following stretches are drawn beside these in
+    /// pes.svg (e.g. a VCM-only run beside a dual-stage one).
+    #[arg(long, value_name = "DIR")]
+    beside: Option<PathBuf>,
+}
+
+/// Why the command failed, with its exit code.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error("{0}")]
+    Usage(String),
+    #[error("{0}")]
+    NoPeer(String),
+    #[error("{0}")]
+    Contract(String),
+    #[error("{0}")]
+    Other(String),
+}
+
+impl CliError {
+    fn code(&self) -> u8 {
+        match self {
+            CliError::Usage(_) => 2,
+            CliError::NoPeer(_) => 3,
+            CliError::Contract(_) => 4,
+            CliError::Other(_) => 1,
+        }
+    }
+}
+
+impl From<WireError> for CliError {
+    fn from(e: WireError) -> Self {
+        match e {
+            WireError::ContractMismatch { .. } => CliError::Contract(e.to_string()),
+            WireError::BadInstance { .. } => CliError::Usage(e.to_string()),
+            _ => CliError::Other(e.to_string()),
+        }
+    }
+}
+
+impl From<ReportError> for CliError {
+    fn from(e: ReportError) -> Self {
+        match e {
+            ReportError::Option { .. } | ReportError::Summary { .. } | ReportError::Trace(_) => {
+                CliError::Usage(e.to_string())
+            }
+            ReportError::Hlog { .. } => CliError::Usage(e.to_string()),
+            ReportError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+                CliError::Usage(e.to_string())
+            }
+            _ => CliError::Other(e.to_string()),
+        }
+    }
+}
+
+/// Runs the `monitor` command with `args` (the program name first) and returns its exit
+/// code; errors go to stderr as one line starting with `monitor:`.
+pub fn main<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let r = match cli.command {
+        Cmd::Record(a) => record(a),
+        Cmd::Report(a) => report(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("monitor: {e}");
+            ExitCode::from(e.code())
+        }
+    }
+}
+
+fn report(a: ReportArgs) -> Result<(), CliError> {
+    let over = OptionOverrides {
+        ts_s: a.ts_s,
+        track_pitch_nm: a.track_pitch_nm,
+        track_following: a.track_following,
+        samples_per_rev: a.samples_per_rev,
+    };
+    let out = a.out.clone().unwrap_or_else(|| a.dir.clone());
+    let (tracking, written) = report_dir(&a.dir, &out, &over, a.beside.as_deref())?;
+    print!("{}", tracking_text(&tracking));
+    println!("wrote {} in {}", written.join(", "), out.display());
+    Ok(())
+}
+
+/// The shortest sleep between two drains when the buffers fill fast, ns.
+const MIN_WAKE_NS: u64 = 500_000;
+
+/// The longest drain interval for a period: half the time the recorder buffer covers.
+fn max_drain_interval_ms(ts_s: f64) -> u64 {
+    ((RECORDER_BUFFER as f64 / 2.0) * ts_s * 1e3)
+        .floor()
+        .max(1.0) as u64
+}
+
+fn validate(a: &RecordArgs) -> Result<(), CliError> {
+    let bad = |msg: String| Err(CliError::Usage(msg));
+    if !(a.ts_s.is_finite() && (1e-7..=1.0).contains(&a.ts_s)) {
+        return bad(format!("--ts-s {} is outside 1e-7..=1 (s)", a.ts_s));
+    }
+    if !(a.track_pitch_nm.is_finite() && a.track_pitch_nm > 0.0 && a.track_pitch_nm <= 1e6) {
+        return bad(format!(
+            "--track-pitch-nm {} is outside (0, 1e6] (nm)",
+            a.track_pitch_nm
+        ));
+    }
+    let max_ms = max_drain_interval_ms(a.ts_s);
+    if !(1..=max_ms).contains(&a.drain_interval_ms) {
+        return bad(format!(
+            "--drain-interval-ms {} is outside 1..={max_ms} (half of the {RECORDER_BUFFER}-message buffer at Ts = {} s)",
+            a.drain_interval_ms, a.ts_s
+        ));
+    }
+    if !(-20..=19).contains(&a.nice) {
+        return bad(format!("--nice {} is outside -20..=19", a.nice));
+    }
+    if let Some(n) = a.samples_per_rev {
+        if !(2..=100_000_000).contains(&n) {
+            return bad(format!("--samples-per-rev {n} is outside 2..=100000000"));
+        }
+    }
+    if let Some(n) = a.expect_samples {
+        if !(1..=MAX_EXPECTED_SAMPLES).contains(&n) {
+            return bad(format!(
+                "--expect-samples {n} is outside 1..={MAX_EXPECTED_SAMPLES}"
+            ));
+        }
+    }
+    if let Some(c) = a.cpu {
+        let n = wire::rt::cpus_online();
+        if c >= n {
+            return bad(format!("--cpu {c} is outside 0..={}", n - 1));
+        }
+    }
+    if !(a.peer_timeout_s.is_finite() && (0.0..=86_400.0).contains(&a.peer_timeout_s)) {
+        return bad(format!(
+            "--peer-timeout-s {} is outside 0..=86400 (s)",
+            a.peer_timeout_s
+        ));
+    }
+    Ok(())
+}
+
+fn errno_text() -> String {
+    std::io::Error::last_os_error().to_string()
+}
+
+/// Applies the scheduling policy and nice value to this thread (before any other thread
+/// exists, so that they inherit it); says what took effect.
+fn apply_scheduling(sched: Sched, nice: i32) -> String {
+    let (policy, name) = match sched {
+        Sched::Other => (libc::SCHED_OTHER, "SCHED_OTHER"),
+        Sched::Batch => (libc::SCHED_BATCH, "SCHED_BATCH"),
+        Sched::Idle => (libc::SCHED_IDLE, "SCHED_IDLE"),
+    };
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: param is a valid sched_param; 0 is this thread.
+    let policy_text = if unsafe { libc::sched_setscheduler(0, policy, &param) } == 0 {
+        name.to_string()
+    } else {
+        format!("{name} REFUSED ({})", errno_text())
+    };
+    // SAFETY: setpriority has no memory-safety preconditions.
+    let nice_text = if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } == 0 {
+        format!("nice {nice}")
+    } else {
+        format!("nice {nice} REFUSED ({})", errno_text())
+    };
+    format!("{policy_text} {nice_text}")
+}
+
+/// CPU time (user + system) and context switches of this process so far.
+fn rusage() -> (f64, i64, i64) {
+    // SAFETY: rusage is plain old data; getrusage fills it.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: u is a valid rusage.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return (0.0, 0, 0);
+    }
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    (
+        tv(u.ru_utime) + tv(u.ru_stime),
+        u.ru_nvcsw as i64,
+        u.ru_nivcsw as i64,
+    )
+}
+
+/// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`.
+macro_rules! drain {
+    ($sub:expr, $rec:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr) => {{
+        let mut n = 0_u64;
+        while n < $cap {
+            match $sub.receive() {
+                Ok(Some(sample)) => {
+                    $rec.$on(&*sample);
+                    n += 1;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    return Err(CliError::Other(
+                        port_error($inst, $topic, "subscriber", e).to_string(),
+                    ))
+                }
+            }
+        }
+        n
+    }};
+}
+
+fn record(a: RecordArgs) -> Result<(), CliError> {
+    validate(&a)?;
+    let inst = Instance::new(&a.instance)?;
+    // Scheduling first, so that every thread created later (the signal handler's)
+    // inherits it.
+    let scheduling = apply_scheduling(a.sched, a.nice);
+    let rt = wire::rt::apply(&wire::rt::RtOptions {
+        cpu: a.cpu,
+        lock_memory: false,
+        priority: None,
+    });
+    let stop = wire::rt::stop_flag().map_err(CliError::Other)?;
+    if !a.quiet {
+        eprintln!(
+            "monitor: recording instance {inst} into {} ({scheduling}, cpu {}, drain every {} ms)",
+            a.out.display(),
+            rt.cpu,
+            a.drain_interval_ms
+        );
+    }
+
+    let mut rec = Recorder::new(&RecorderConfig {
+        ts_s: a.ts_s,
+        expected_samples: a.expect_samples,
+    })
+    .map_err(|e| CliError::Usage(e.to_string()))?;
+    let started_wall = SystemTime::now();
+    let started_ns = monotonic_ns();
+    let cpu0 = rusage();
+
+    // iceoryx2's own warnings (no config file, …) only when asked for (IOX2_LOG_LEVEL).
+    set_log_level_from_env_or(LogLevel::Error);
+    let node = create_node("monitor", &inst)?;
+    let sample_svc = open_pubsub::<PositionSample>(&node, &inst)?;
+    let command_svc = open_pubsub::<Command>(&node, &inst)?;
+    let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, &inst)?;
+    let truth_svc = open_pubsub::<PlantTruth>(&node, &inst)?;
+    let reference_svc = open_pubsub::<SeekRequest>(&node, &inst)?;
+    let sub = |e, topic| CliError::Other(port_error(&inst, topic, "subscriber", e).to_string());
+    let sample_sub = sample_svc
+        .subscriber_builder()
+        .buffer_size(RECORDER_BUFFER)
+        .create()
+        .map_err(|e| sub(format!("{e:?}"), Topic::Sample))?;
+    let command_sub = command_svc
+        .subscriber_builder()
+        .buffer_size(RECORDER_BUFFER)
+        .create()
+        .map_err(|e| sub(format!("{e:?}"), Topic::Command))?;
+    let telemetry_sub = telemetry_svc
+        .subscriber_builder()
+        .buffer_size(RECORDER_BUFFER)
+        .create()
+        .map_err(|e| sub(format!("{e:?}"), Topic::Telemetry))?;
+    let truth_sub = truth_svc
+        .subscriber_builder()
+        .buffer_size(RECORDER_BUFFER)
+        .create()
+        .map_err(|e| sub(format!("{e:?}"), Topic::Truth))?;
+    let reference_sub = reference_svc
+        .subscriber_builder()
+        .buffer_size(REFERENCE_BUFFER)
+        .create()
+        .map_err(|e| sub(format!("{e:?}"), Topic::Reference))?;
+
+    // No plant yet: every tick from 0 on is ours to record, and one we miss is lost.
+    rec.set_listened_from_start(sample_svc.dynamic_config().number_of_publishers() == 0);
+
+    let interval_ns = a.drain_interval_ms * 1_000_000;
+    // Twice the buffer per topic and wake: more than arrives in a drain interval, and a
+    // bound on the trace rows a batch can add (reserved by end_batch).
+    let cap = 2 * RECORDER_BUFFER as u64;
+    let mut next_wake = monotonic_ns() + interval_ns;
+    let mut next_status = monotonic_ns() + 1_000_000_000;
+    let mut plant_seen = false;
+    let mut drains_after_last = 0_u32;
+    let mut wakeups = 0_u64;
+    let mut max_batch = 0_u64;
+    let mut max_drain_ns = 0_u64;
+    let end_reason: String;
+    let mut short_wakes = 0_u64;
+    loop {
+        sleep_until_ns(next_wake);
+        let now = monotonic_ns();
+        next_wake += interval_ns;
+        if next_wake <= now {
+            // Late by more than an interval (suspended, starved): resume the grid from now.
+            next_wake = now + interval_ns;
+        }
+        wakeups += 1;
+        let t0 = monotonic_ns();
+        let mut n = drain!(reference_sub, rec, on_seek, cap, Topic::Reference, &inst);
+        let per_topic = [
+            drain!(sample_sub, rec, on_sample, cap, Topic::Sample, &inst),
+            drain!(
+                telemetry_sub,
+                rec,
+                on_telemetry,
+                cap,
+                Topic::Telemetry,
+                &inst
+            ),
+            drain!(truth_sub, rec, on_truth, cap, Topic::Truth, &inst),
+            drain!(command_sub, rec, on_command, cap, Topic::Command, &inst),
+        ];
+        n += per_topic.iter().sum::<u64>();
+        // A buffer found more than a quarter full (a lockstep run, much faster than real
+        // time, or a monitor that was held up): wake again sooner, in proportion, so
+        // that it never fills; at 40 kHz with 20 ms a drain takes 800.
+        let fullest = per_topic.into_iter().max().unwrap_or(0);
+        let quarter = RECORDER_BUFFER as u64 / 4;
+        if fullest > quarter {
+            let soon = (interval_ns as u128 * quarter as u128 / fullest as u128) as u64;
+            next_wake = next_wake.min(monotonic_ns() + soon.max(MIN_WAKE_NS));
+            short_wakes += 1;
+        }
+        max_drain_ns = max_drain_ns.max(monotonic_ns() - t0);
+        max_batch = max_batch.max(n);
+        rec.end_batch();
+
+        let publishers = sample_svc.dynamic_config().number_of_publishers();
+        if publishers > 0 || rec.counts().sample.received > 0 {
+            plant_seen = true;
+        }
+        if stop.load(Ordering::Relaxed) {
+            end_reason = "SIGINT/SIGTERM".to_string();
+            break;
+        }
+        if rec.saw_last_sample() {
+            let c = rec.counts();
+            let last = c.sample.last_seq;
+            let truth_done = c.truth.last_seq >= last;
+            let telemetry_done = c.telemetry.last_seq >= last || c.telemetry.received == 0;
+            drains_after_last += 1;
+            // The truth and telemetry of the last tick come just after its sample; give
+            // them a few intervals at most.
+            if (truth_done && telemetry_done && n == 0) || drains_after_last > 5 {
+                end_reason = "the plant sent its last sample".to_string();
+                break;
+            }
+        } else if plant_seen && publishers == 0 && n == 0 {
+            end_reason = "the plant's sample publisher is gone".to_string();
+            break;
+        }
+        if !plant_seen
+            && a.peer_timeout_s > 0.0
+            && (now - started_ns) as f64 * 1e-9 > a.peer_timeout_s
+        {
+            return Err(CliError::NoPeer(format!(
+                "no plant published samples on {} within --peer-timeout-s {} s",
+                inst.service_name(Topic::Sample),
+                a.peer_timeout_s
+            )));
+        }
+        if !a.quiet && now >= next_status {
+            next_status += 1_000_000_000;
+            if next_status <= now {
+                next_status = now + 1_000_000_000;
+            }
+            eprintln!("monitor: {}", rec.live_status().line());
+        }
+    }
+    // Release the ports before the (slow) writing.
+    drop((
+        sample_sub,
+        command_sub,
+        telemetry_sub,
+        truth_sub,
+        reference_sub,
+    ));
+    drop((
+        sample_svc,
+        command_svc,
+        telemetry_svc,
+        truth_svc,
+        reference_svc,
+        node,
+    ));
+
+    let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
+    let cpu1 = rusage();
+    let cpu_s = cpu1.0 - cpu0.0;
+    let recording = rec.finish();
+    let opts = ReportOptions {
+        ts_ns: (recording.ts_s * 1e9).round() as u64,
+        track_pitch_nm: a.track_pitch_nm,
+        track_window_fraction: DEFAULT_TRACK_WINDOW_FRACTION,
+        track_following: a.track_following.clone(),
+        samples_per_rev: a.samples_per_rev,
+    };
+    let meta = RunMeta {
+        instance: Some(inst.to_string()),
+        scenario_name: a.scenario.clone(),
+        started_at: Some(crate::hlog::iso8601_utc(started_wall)),
+        duration_s: Some(wall_s),
+        end_reason: Some(end_reason.clone()),
+        monitor: Some(MonitorCost {
+            drain_interval_ms: a.drain_interval_ms,
+            scheduling,
+            cpu: rt.cpu.to_string(),
+            wakeups,
+            short_wakes,
+            max_messages_per_drain: max_batch,
+            max_drain_us: max_drain_ns as f64 / 1e3,
+            cpu_time_s: cpu_s,
+            cpu_pct: if wall_s > 0.0 {
+                100.0 * cpu_s / wall_s
+            } else {
+                0.0
+            },
+            voluntary_context_switches: cpu1.1 - cpu0.1,
+            involuntary_context_switches: cpu1.2 - cpu0.2,
+        }),
+    };
+    let summary = write_run_dir(&a.out, &recording, &opts, &meta)?;
+    if !a.quiet {
+        eprintln!(
+            "monitor: {end_reason}; wrote {} ({} rows; ticks {}, misses {}, monitor lost {}; monitor cpu {:.2} s = {:.1} % of {:.1} s)",
+            a.out.display(),
+            recording.rows.len(),
+            summary.loop_.ticks,
+            summary.loop_.deadline_misses,
+            summary.monitor_lost_total,
+            cpu_s,
+            if wall_s > 0.0 { 100.0 * cpu_s / wall_s } else { 0.0 },
+            wall_s
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_longest_drain_interval_is_half_the_buffer() {
+        assert_eq!(max_drain_interval_ms(25e-6), 51);
+        assert_eq!(max_drain_interval_ms(1e-3), 2048);
+    }
+}

@@ -1,0 +1,196 @@
+//! Why a plant run could not start or did not end normally, with the exit code of each
+//! class.
+
+use std::path::PathBuf;
+
+use wire::WireError;
+
+use crate::error::DriveModelError;
+use crate::node::summary::PlantSummary;
+
+/// Exit code: the run ended normally.
+pub const EXIT_OK: u8 = 0;
+/// Exit code: anything not covered by another code.
+pub const EXIT_OTHER: u8 = 1;
+/// Exit code: bad input (arguments, drive file, timing).
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code: the servo never appeared within its timeout, or vanished mid-run.
+pub const EXIT_PEER: u8 = 3;
+/// Exit code: a service was created by a node of another contract version.
+pub const EXIT_CONTRACT: u8 = 4;
+
+/// A failed plant run. Each variant is one failure class; [`NodeError::exit_code`] gives
+/// the process exit code of the class.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// A knob is outside its allowed range.
+    #[error("{flag} {value} is outside {allowed}")]
+    OutOfRange {
+        /// The flag (`--spin-margin-us`), as the command line spells it.
+        flag: &'static str,
+        /// The value given, as text.
+        value: String,
+        /// The allowed range, e.g. `0..=25000`.
+        allowed: String,
+    },
+    /// An input that is in range on its own but unusable (with the reason and the fix).
+    #[error("{field}: {reason}")]
+    BadInput {
+        /// The flag or configuration field concerned.
+        field: String,
+        /// What is wrong and what would be accepted.
+        reason: String,
+    },
+    /// The drive description could not be loaded or validated.
+    #[error("--drive {}: {source}", path.as_ref().map_or_else(|| "(built-in default)".to_string(), |p| p.display().to_string()))]
+    Drive {
+        /// The drive file, if one was given.
+        path: Option<PathBuf>,
+        /// What is wrong with it (names the field and the allowed range).
+        #[source]
+        source: DriveModelError,
+    },
+    /// No servo became ready before the first tick.
+    #[error("no servo-node is ready on instance `{instance}` after {timeout_s} s")]
+    NoServo {
+        /// The instance waited on.
+        instance: String,
+        /// How long the plant waited, s.
+        timeout_s: f64,
+    },
+    /// Lockstep: the servo did not answer one sample within the peer timeout.
+    #[error("servo-node on instance `{instance}` stopped answering at sample {seq} (no command within {timeout_s} s)")]
+    ServoStoppedAnswering {
+        /// The instance.
+        instance: String,
+        /// The sample left unanswered.
+        seq: u64,
+        /// The peer timeout, s.
+        timeout_s: f64,
+        /// The run up to the failure (also written to `--summary`).
+        summary: Box<PlantSummary>,
+    },
+    /// The servo's command publisher disappeared mid-run without answering.
+    #[error("servo-node on instance `{instance}` vanished at sample {seq}: its command publisher is gone")]
+    ServoVanished {
+        /// The instance.
+        instance: String,
+        /// The sample left unanswered.
+        seq: u64,
+        /// The run up to the failure (also written to `--summary`).
+        summary: Box<PlantSummary>,
+    },
+    /// Setting up the iceoryx2 side failed (contract mismatch, service or port refused).
+    #[error("{0}")]
+    Wire(#[from] WireError),
+    /// The transport failed mid-run (loan, send, receive, notify, wait).
+    #[error("{operation} on `{service}` failed: {reason}")]
+    Transport {
+        /// What was attempted.
+        operation: &'static str,
+        /// The service.
+        service: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// A result file (trace, summary) could not be written.
+    #[error("cannot write {}: {reason}", path.display())]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// Something else the process needs was refused (the signal handler, a histogram).
+    #[error("{0}")]
+    Setup(String),
+}
+
+impl NodeError {
+    /// The process exit code of this failure class: 2 bad input, 3 peer missing or gone,
+    /// 4 contract mismatch, 1 anything else.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            NodeError::OutOfRange { .. } | NodeError::BadInput { .. } | NodeError::Drive { .. } => {
+                EXIT_BAD_INPUT
+            }
+            NodeError::NoServo { .. }
+            | NodeError::ServoStoppedAnswering { .. }
+            | NodeError::ServoVanished { .. } => EXIT_PEER,
+            NodeError::Wire(WireError::ContractMismatch { .. }) => EXIT_CONTRACT,
+            NodeError::Wire(WireError::BadInstance { .. }) => EXIT_BAD_INPUT,
+            NodeError::Wire(_)
+            | NodeError::Transport { .. }
+            | NodeError::Output { .. }
+            | NodeError::Setup(_) => EXIT_OTHER,
+        }
+    }
+
+    /// The summary of the ticks that ran before a mid-run failure, if the run got that far.
+    pub fn partial_summary(&self) -> Option<&PlantSummary> {
+        match self {
+            NodeError::ServoStoppedAnswering { summary, .. }
+            | NodeError::ServoVanished { summary, .. } => Some(summary),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn range(
+        flag: &'static str,
+        value: impl ToString,
+        allowed: impl Into<String>,
+    ) -> Self {
+        NodeError::OutOfRange {
+            flag,
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+
+    pub(crate) fn transport(
+        operation: &'static str,
+        service: &wire::Instance,
+        topic: wire::Topic,
+        e: impl core::fmt::Debug,
+    ) -> Self {
+        NodeError::Transport {
+            operation,
+            service: service.service_name(topic),
+            reason: format!("{e:?}"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_class_has_its_exit_code() {
+        assert_eq!(NodeError::range("--samples", 0, "1..=10").exit_code(), 2);
+        assert_eq!(
+            NodeError::range("--spin-margin-us", 30000, "0..=25000").to_string(),
+            "--spin-margin-us 30000 is outside 0..=25000"
+        );
+        let no = NodeError::NoServo {
+            instance: "bench".into(),
+            timeout_s: 10.0,
+        };
+        assert_eq!(no.exit_code(), 3);
+        assert_eq!(
+            no.to_string(),
+            "no servo-node is ready on instance `bench` after 10 s"
+        );
+        let bad = wire::Instance::new("a/b").unwrap_err();
+        assert_eq!(NodeError::from(bad).exit_code(), 2);
+        let mismatch = WireError::ContractMismatch {
+            service: "s".into(),
+            ours: 1,
+            theirs: "v2".into(),
+            our_type: "a".into(),
+            their_type: "b".into(),
+        };
+        assert_eq!(NodeError::from(mismatch).exit_code(), 4);
+        assert_eq!(NodeError::Setup("x".into()).exit_code(), 1);
+    }
+}

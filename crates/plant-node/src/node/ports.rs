@@ -1,0 +1,183 @@
+//! The plant's iceoryx2 ports, opened before the first tick and dropped after the last.
+
+use core::time::Duration;
+
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::PortFactory;
+use wire::services::{open_event, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
+use wire::{Command, Instance, PlantTruth, PositionSample, Topic};
+
+use crate::node::error::NodeError;
+
+/// The shortest wait handed to iceoryx2's `timed_wait` (see [`Ports::wait_command_event`]).
+pub(crate) const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
+
+/// Every port of the plant: `Sample` and `Truth` publishers, the `Command` subscriber, the
+/// `Sample` event notifier and, when waiting on events, the `Command` event listener.
+pub(crate) struct Ports {
+    instance: Instance,
+    pub(crate) sample_pub: Publisher<Ipc, PositionSample, ()>,
+    pub(crate) truth_pub: Publisher<Ipc, PlantTruth, ()>,
+    pub(crate) command_sub: Subscriber<Ipc, Command, ()>,
+    pub(crate) sample_notifier: Notifier<Ipc>,
+    pub(crate) command_listener: Option<Listener<Ipc>>,
+    command_service: PubSub<Command>,
+}
+
+impl Ports {
+    /// Opens the services of `instance` and creates the plant's ports.
+    pub(crate) fn open(
+        node: &iceoryx2::node::Node<Ipc>,
+        instance: &Instance,
+        listen: bool,
+    ) -> Result<Self, NodeError> {
+        let sample_service = open_pubsub::<PositionSample>(node, instance)?;
+        let truth_service = open_pubsub::<PlantTruth>(node, instance)?;
+        let command_service = open_pubsub::<Command>(node, instance)?;
+        let sample_event = open_event(node, instance, Topic::Sample)?;
+        let sample_pub = sample_service
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_error(instance, Topic::Sample, "publisher", e))?;
+        let truth_pub = truth_service
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_error(instance, Topic::Truth, "publisher", e))?;
+        let command_sub = command_service
+            .subscriber_builder()
+            .buffer_size(LOOP_BUFFER)
+            .create()
+            .map_err(|e| port_error(instance, Topic::Command, "subscriber", e))?;
+        let sample_notifier = sample_event
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_error(instance, Topic::Sample, "event notifier", e))?;
+        let command_listener = if listen {
+            let command_event = open_event(node, instance, Topic::Command)?;
+            Some(
+                command_event
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| port_error(instance, Topic::Command, "event listener", e))?,
+            )
+        } else {
+            None
+        };
+        Ok(Self {
+            instance: instance.clone(),
+            sample_pub,
+            truth_pub,
+            command_sub,
+            sample_notifier,
+            command_listener,
+            command_service,
+        })
+    }
+
+    /// Whether a servo is ready: it creates its command publisher last, so one publisher
+    /// on `Command` means all its ports exist.
+    #[inline]
+    pub(crate) fn servo_present(&self) -> bool {
+        self.command_service.dynamic_config().number_of_publishers() >= 1
+    }
+
+    /// Connects every port to the peers that appeared since it was created.
+    pub(crate) fn update_connections(&self) -> Result<(), NodeError> {
+        let inst = &self.instance;
+        let fail = |topic, e| NodeError::transport("update_connections", inst, topic, e);
+        self.sample_pub
+            .update_connections()
+            .map_err(|e| fail(Topic::Sample, e))?;
+        self.truth_pub
+            .update_connections()
+            .map_err(|e| fail(Topic::Truth, e))?;
+        self.command_sub
+            .update_connections()
+            .map_err(|e| fail(Topic::Command, e))?;
+        self.sample_notifier
+            .update_connections()
+            .map_err(|e| fail(Topic::Sample, e))?;
+        // A listener has no connections to update: notifiers reach it.
+        Ok(())
+    }
+
+    /// Sends sample `msg`, stamping `published_ns` just before the send; notifies the
+    /// sample event. Returns the stamp.
+    #[inline]
+    pub(crate) fn publish_sample(&self, mut msg: PositionSample) -> Result<u64, NodeError> {
+        let inst = &self.instance;
+        let uninit = self
+            .sample_pub
+            .loan_uninit()
+            .map_err(|e| NodeError::transport("loan", inst, Topic::Sample, e))?;
+        let published_ns = wire::clock::monotonic_ns();
+        msg.published_ns = published_ns;
+        uninit
+            .write_payload(msg)
+            .send()
+            .map_err(|e| NodeError::transport("send", inst, Topic::Sample, e))?;
+        self.sample_notifier
+            .notify()
+            .map_err(|e| NodeError::transport("notify", inst, Topic::Sample, e))?;
+        Ok(published_ns)
+    }
+
+    /// Sends the truth of one tick.
+    #[inline]
+    pub(crate) fn publish_truth(&self, truth: PlantTruth) -> Result<(), NodeError> {
+        let inst = &self.instance;
+        self.truth_pub
+            .loan_uninit()
+            .map_err(|e| NodeError::transport("loan", inst, Topic::Truth, e))?
+            .write_payload(truth)
+            .send()
+            .map_err(|e| NodeError::transport("send", inst, Topic::Truth, e))?;
+        Ok(())
+    }
+
+    /// The next command in the subscriber's buffer, if any.
+    #[inline]
+    pub(crate) fn receive_command(&self) -> Result<Option<Command>, NodeError> {
+        match self.command_sub.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample)),
+            Ok(None) => Ok(None),
+            Err(e) => Err(NodeError::transport(
+                "receive",
+                &self.instance,
+                Topic::Command,
+                e,
+            )),
+        }
+    }
+
+    /// Blocks on the command event for at most `timeout` (returns early on a notification
+    /// or a signal). Only called when the listener exists.
+    ///
+    /// iceoryx2 0.10 waits with `SO_RCVTIMEO`, whose timeout is whole microseconds
+    /// (truncated) and where 0 means "no timeout": a wait shorter than 1 µs would block
+    /// until the next notification, maybe forever. Such a wait returns at once instead
+    /// (the caller polls again).
+    #[inline]
+    pub(crate) fn wait_command_event(&self, timeout: Duration) -> Result<(), NodeError> {
+        let Some(listener) = &self.command_listener else {
+            return Ok(());
+        };
+        if timeout < MIN_EVENT_WAIT {
+            core::hint::spin_loop();
+            return Ok(());
+        }
+        match listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(NodeError::transport(
+                "timed_wait",
+                &self.instance,
+                Topic::Command,
+                e,
+            )),
+        }
+    }
+}

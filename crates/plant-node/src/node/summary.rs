@@ -1,0 +1,205 @@
+//! What a plant run did: tick accounting, latency percentiles, the real-time knobs in
+//! effect. Written as JSON (`--summary`) and as one line on stdout.
+
+use hdrhistogram::Histogram;
+use serde::Serialize;
+use wire::rt::RtReport;
+
+use crate::node::{ClockMode, WaitMode};
+
+/// Percentiles of one latency, ns (hdrhistogram, 3 significant digits).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LatencyStats {
+    /// Median, ns.
+    pub p50: u64,
+    /// 99th percentile, ns.
+    pub p99: u64,
+    /// 99.9th percentile, ns.
+    pub p999: u64,
+    /// Largest value, ns.
+    pub max: u64,
+    /// Mean, ns.
+    pub mean: f64,
+    /// Number of values recorded.
+    pub count: u64,
+}
+
+impl LatencyStats {
+    /// The percentiles of `h` (all zero when it is empty).
+    pub fn of(h: &Histogram<u64>) -> Self {
+        if h.is_empty() {
+            return Self::default();
+        }
+        Self {
+            p50: h.value_at_quantile(0.5),
+            p99: h.value_at_quantile(0.99),
+            p999: h.value_at_quantile(0.999),
+            max: h.max(),
+            mean: h.mean(),
+            count: h.len(),
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// A bounded run published and applied all its samples.
+    Completed,
+    /// SIGINT/SIGTERM (the stop flag) ended it at a tick boundary.
+    StoppedBySignal,
+    /// Lockstep: the servo did not answer a sample within the peer timeout.
+    ServoStoppedAnswering,
+    /// The servo's command publisher disappeared without answering.
+    ServoVanished,
+}
+
+/// The record of one plant run (`--summary FILE`, pretty JSON).
+///
+/// Invariant: `ticks == answered + missed`. A tick is answered when its command arrived in
+/// time (realtime: by t_k + Td) with finite voltages and was applied; otherwise it is a
+/// miss and the previous command was held. Rejected (non-finite) commands are misses and
+/// are also counted in `rejected_commands`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlantSummary {
+    /// The instance name.
+    pub instance: String,
+    /// `realtime` or `lockstep`.
+    pub clock: ClockMode,
+    /// How the plant waited for commands: `spin` or `event`.
+    pub wait: WaitMode,
+    /// Sample period Ts, s.
+    pub ts_s: f64,
+    /// Computation delay Td, s (command k acts from t_k + Td).
+    pub td_s: f64,
+    /// Seed of the drive's disturbances.
+    pub seed: u64,
+    /// Samples asked for (null: run until a signal).
+    pub samples_requested: Option<u64>,
+    /// Ticks run (sample published, model stepped, truth published).
+    pub ticks: u64,
+    /// Ticks whose command was applied.
+    pub answered: u64,
+    /// Ticks that held the previous command (late, absent or rejected command).
+    pub missed: u64,
+    /// Commands that arrived after their deadline and were dropped.
+    pub late_commands: u64,
+    /// Commands refused for a non-finite voltage (each one also a miss).
+    pub rejected_commands: u64,
+    /// Commands for a sample not yet published, or a second answer to an answered one
+    /// (a protocol error of the servo); dropped.
+    pub unexpected_commands: u64,
+    /// Whether SIGINT/SIGTERM ended the run.
+    pub stopped_by_signal: bool,
+    /// How the run ended.
+    pub outcome: Outcome,
+    /// Truths recorded in the trace (0 without `--trace`).
+    pub trace_rows: u64,
+    /// Truths that did not fit in the trace buffer and are not in the trace file.
+    pub trace_dropped: u64,
+    /// Wall-clock time from the first tick to the end of the last, s.
+    pub wall_s: f64,
+    /// Spin margin of the realtime pacing, µs.
+    pub spin_margin_us: u64,
+    /// Command arrival minus sample publication, ns, over answered ticks.
+    pub round_trip_ns: LatencyStats,
+    /// Wake-up minus deadline, ns, over all ticks (lockstep: all 0).
+    pub lateness_ns: LatencyStats,
+    /// Which real-time knobs took effect.
+    pub rt: RtReport,
+}
+
+/// A latency in ns as text: `1.3 µs` below 10 µs, `21 µs` below 10 ms, `12.5 ms` above.
+pub fn fmt_ns(ns: u64) -> String {
+    if ns < 10_000 {
+        format!("{:.1} µs", ns as f64 / 1e3)
+    } else if ns < 10_000_000 {
+        format!("{:.0} µs", ns as f64 / 1e3)
+    } else {
+        format!("{:.1} ms", ns as f64 / 1e6)
+    }
+}
+
+impl PlantSummary {
+    /// Missed ticks as a percentage of all ticks (0 when no tick ran).
+    pub fn miss_percent(&self) -> f64 {
+        if self.ticks == 0 {
+            0.0
+        } else {
+            100.0 * self.missed as f64 / self.ticks as f64
+        }
+    }
+
+    /// The one-line summary printed on stdout:
+    /// `plant-node[bench] realtime: 40000 ticks, 39990 answered, 10 missed (0.025 %), 0
+    /// late dropped, 0 rejected, 0 unexpected; round trip p50 1.3 µs p99 2.9 µs p99.9 8.1 µs
+    /// max 21 µs; lateness p50 … max …; rt cpu=off mlock=off fifo=off slack=1ns`, with
+    /// `; trace dropped N` and `; stopped by signal` / `; servo vanished` appended when
+    /// they apply.
+    pub fn line(&self) -> String {
+        let rt = &self.round_trip_ns;
+        let la = &self.lateness_ns;
+        let mut s = format!(
+            "plant-node[{}] {}: {} ticks, {} answered, {} missed ({:.3} %), {} late dropped, \
+             {} rejected, {} unexpected; round trip p50 {} p99 {} p99.9 {} max {}; \
+             lateness p50 {} p99 {} p99.9 {} max {}; rt {}",
+            self.instance,
+            self.clock.as_str(),
+            self.ticks,
+            self.answered,
+            self.missed,
+            self.miss_percent(),
+            self.late_commands,
+            self.rejected_commands,
+            self.unexpected_commands,
+            fmt_ns(rt.p50),
+            fmt_ns(rt.p99),
+            fmt_ns(rt.p999),
+            fmt_ns(rt.max),
+            fmt_ns(la.p50),
+            fmt_ns(la.p99),
+            fmt_ns(la.p999),
+            fmt_ns(la.max),
+            self.rt.summary(),
+        );
+        if self.trace_dropped > 0 {
+            s.push_str(&format!("; trace dropped {}", self.trace_dropped));
+        }
+        match self.outcome {
+            Outcome::Completed => {}
+            Outcome::StoppedBySignal => s.push_str("; stopped by signal"),
+            Outcome::ServoStoppedAnswering => s.push_str("; servo stopped answering"),
+            Outcome::ServoVanished => s.push_str("; servo vanished"),
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latencies_read_in_the_unit_that_suits_them() {
+        assert_eq!(fmt_ns(1_300), "1.3 µs");
+        assert_eq!(fmt_ns(21_000), "21 µs");
+        assert_eq!(fmt_ns(12_500_000), "12.5 ms");
+        assert_eq!(fmt_ns(0), "0.0 µs");
+    }
+
+    #[test]
+    fn stats_of_a_histogram_and_of_an_empty_one() {
+        let mut h = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).unwrap();
+        assert_eq!(LatencyStats::of(&h), LatencyStats::default());
+        for v in 1..=1000u64 {
+            h.saturating_record(v * 1000);
+        }
+        let s = LatencyStats::of(&h);
+        assert_eq!(s.count, 1000);
+        assert!((499_000..=501_000).contains(&s.p50), "{s:?}");
+        assert!((989_000..=991_000).contains(&s.p99), "{s:?}");
+        assert!(s.max >= 999_000 && s.max <= 1_001_000, "{s:?}");
+        assert!((s.mean - 500_500.0).abs() < 1_000.0, "{s:?}");
+    }
+}

@@ -1,0 +1,159 @@
+//! Seek requests to a running servo: what `servo-node seek` does, and what a launcher or
+//! a test can keep open to send a whole schedule.
+//!
+//! iceoryx2 connects lazily: a subscriber maps a publisher's memory only when it next
+//! looks at its connections while that publisher exists. A request whose publisher is
+//! gone before the servo connected is lost. So a sender stays until it knows its
+//! requests were taken: a `ServoTelemetry` whose `received_ns` is later than the last
+//! send proves that the servo drained its reference subscriber after the request was
+//! there (it does so at every sample). A servo that answers no samples (no plant yet)
+//! refreshes its connections every [`super::IDLE_REFRESH`] (at most
+//! [`super::EVENT_WAIT_SLICE`] with `--wait event`), after which the requests wait in its
+//! subscriber even when the sender is gone; [`SEEK_LINGER`] covers that.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::Node;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::service::port_factory::PortFactory as _;
+use wire::clock::monotonic_ns;
+use wire::services::{create_node, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
+use wire::{Command, Instance, SeekRequest, ServoTelemetry, Topic};
+
+use super::{transport, NodeError};
+
+/// How long [`SeekSender::finish`] waits, at most, for the servo to take the requests
+/// when it answers no samples (several times its slowest connection refresh).
+pub const SEEK_LINGER: Duration = Duration::from_millis(250);
+
+/// An open line to the servo of one instance, for seek requests.
+pub struct SeekSender {
+    instance: Instance,
+    publisher: Publisher<Ipc, SeekRequest, ()>,
+    telemetry: Subscriber<Ipc, ServoTelemetry, ()>,
+    last_sent_ns: Option<u64>,
+    next_id: u64,
+    _services: (PubSub<SeekRequest>, PubSub<Command>, PubSub<ServoTelemetry>),
+    _node: Node<Ipc>,
+}
+
+impl SeekSender {
+    /// Waits up to `timeout` for a servo to be ready on `instance` (its `Command`
+    /// publisher exists and the `Reference` service has a subscriber); no servo by then is
+    /// [`NodeError::NoServo`] (exit 3).
+    pub fn connect(instance: &Instance, timeout: Duration) -> Result<Self, NodeError> {
+        let node = create_node("seek", instance)?;
+        let reference_svc = open_pubsub::<SeekRequest>(&node, instance)?;
+        let command_svc = open_pubsub::<Command>(&node, instance)?;
+        let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, instance)?;
+        // Before the first request, so that the servo's next telemetry reaches it.
+        let telemetry = telemetry_svc
+            .subscriber_builder()
+            .buffer_size(LOOP_BUFFER)
+            .create()
+            .map_err(|e| port_error(instance, Topic::Telemetry, "subscriber", e))?;
+        let publisher = reference_svc
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_error(instance, Topic::Reference, "publisher", e))?;
+        let deadline = Instant::now() + timeout;
+        while reference_svc.dynamic_config().number_of_subscribers() == 0
+            || command_svc.dynamic_config().number_of_publishers() == 0
+        {
+            if Instant::now() >= deadline {
+                return Err(NodeError::NoServo {
+                    instance: instance.to_string(),
+                    timeout_s: timeout.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let _ = publisher.update_connections();
+        let _ = telemetry.update_connections();
+        Ok(Self {
+            instance: instance.clone(),
+            publisher,
+            telemetry,
+            last_sent_ns: None,
+            next_id: u64::from(std::process::id()) << 32,
+            _services: (reference_svc, command_svc, telemetry_svc),
+            _node: node,
+        })
+    }
+
+    /// Sends one request: seek to `yr_um` at the first sample with seq ≥ `at_seq` (0: the
+    /// next sample). A non-finite `yr_um` is refused here ([`NodeError::BadInput`]).
+    pub fn send(&mut self, yr_um: f64, at_seq: u64) -> Result<(), NodeError> {
+        check_target(yr_um)?;
+        let request = SeekRequest {
+            request_id: self.next_id,
+            yr_um,
+            at_seq,
+        };
+        self.publisher
+            .send_copy(request)
+            .map_err(|e| transport("sending a seek", &self.instance, Topic::Reference, e))?;
+        self.next_id = self.next_id.wrapping_add(1);
+        self.last_sent_ns = Some(monotonic_ns());
+        Ok(())
+    }
+
+    /// Whether the servo has taken every request sent so far (see the module doc).
+    pub fn taken(&self) -> bool {
+        let Some(sent_ns) = self.last_sent_ns else {
+            return true;
+        };
+        let mut taken = false;
+        while let Ok(Some(t)) = self.telemetry.receive() {
+            taken |= t.received_ns > sent_ns;
+        }
+        taken
+    }
+
+    /// Closes the line once the servo has taken the requests, or after `linger`; says
+    /// whether it saw them taken.
+    pub fn finish(self, linger: Duration) -> bool {
+        let deadline = Instant::now() + linger;
+        loop {
+            if self.taken() {
+                return true;
+            }
+            if Instant::now() >= deadline {
+                return false;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+}
+
+fn check_target(yr_um: f64) -> Result<(), NodeError> {
+    if yr_um.is_finite() {
+        Ok(())
+    } else {
+        Err(NodeError::BadInput(format!(
+            "YR_UM {yr_um} is not finite (allowed: any finite position in µm)"
+        )))
+    }
+}
+
+/// Sends one seek request to the servo of `instance` (`servo-node seek`): move to
+/// `yr_um` at the first sample with seq ≥ `at_seq` (0: the next sample). Waits up to
+/// `timeout` for a servo to be ready, then until it has taken the request or for
+/// [`SEEK_LINGER`].
+///
+/// A non-finite `yr_um` is refused ([`NodeError::BadInput`], exit 2) before anything is
+/// opened; no servo in time is [`NodeError::NoServo`] (exit 3).
+pub fn send_seek(
+    instance: &Instance,
+    yr_um: f64,
+    at_seq: u64,
+    timeout: Duration,
+) -> Result<(), NodeError> {
+    check_target(yr_um)?;
+    let mut sender = SeekSender::connect(instance, timeout)?;
+    sender.send(yr_um, at_seq)?;
+    sender.finish(SEEK_LINGER);
+    Ok(())
+}

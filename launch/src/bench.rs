@@ -1,0 +1,412 @@
+//! `launch bench`: the loop's cost beside what the machine and the transport give for
+//! free, measured in one run on the same cores.
+//!
+//! Three measurements, in this order, each pinned like a run (`--cpu-plant`,
+//! `--cpu-servo`):
+//! 1. **Timer floor** (what cyclictest would see): a bare 40 kHz loop on the plant's CPU
+//!    that sleeps until 50 µs before each deadline and spins to it, with no IPC. A tick
+//!    is *late* when it wakes more than Td after its deadline: even an infinitely fast
+//!    servo could not have its command applied in time.
+//! 2. **Raw iceoryx2 ping-pong** between two processes: the same messages as the loop
+//!    (`PositionSample` out, `Command` back), paced at 40 kHz the same way, answered by
+//!    a process that busy-polls and does nothing else. Round trip = pong seen − ping
+//!    published.
+//! 3. **Our loop**: a real-time run of the default scenario (plant-node, servo-node over
+//!    iceoryx2; the paper's Td = 10 µs), its round trip (sample published → command at
+//!    the plant) and its deadline-miss rate.
+//!
+//! It prints p50, p99, p99.9, max and the ratios ours/raw and ours/floor.
+
+use std::path::PathBuf;
+use std::process::{Command as Process, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use serde::Serialize;
+use wire::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
+use wire::rt::{apply, RtOptions};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::PortFactory;
+use wire::services::{create_node, open_pubsub};
+use wire::{Command, Instance, PositionSample};
+
+use crate::report::Percentiles;
+use crate::run::RunOptions;
+use crate::scenario::Scenario;
+
+/// `launch bench` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Length of the timer-floor measurement and of our real-time run, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Length of the raw ping-pong measurement, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub pingpong_seconds: f64,
+    /// CPU of the plant side (the floor loop and the ping side too).
+    #[arg(long, default_value_t = 1)]
+    pub cpu_plant: usize,
+    /// CPU of the servo side (the pong side too).
+    #[arg(long, default_value_t = 0)]
+    pub cpu_servo: usize,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `launch bench` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// CPU model, cores, kernel.
+    pub machine: String,
+    /// Td of the runs, µs.
+    pub td_us: f64,
+    /// Bare timer loop: wake-up minus deadline.
+    pub floor_lateness: Option<Percentiles>,
+    /// Ticks of the bare loop.
+    pub floor_ticks: u64,
+    /// Ticks later than Td, % (the floor of the miss rate).
+    pub floor_late_pct: f64,
+    /// Ticks later than a whole period, %.
+    pub floor_late_period_pct: f64,
+    /// Raw iceoryx2 ping-pong round trip.
+    pub raw_round_trip: Option<Percentiles>,
+    /// Pongs later than Td after the ping's deadline, % (what a do-nothing servo misses).
+    pub raw_late_pct: f64,
+    /// Our round trip.
+    pub ours_round_trip: Option<Percentiles>,
+    /// Our deadline misses, %.
+    pub ours_miss_pct: f64,
+    /// Our ticks.
+    pub ours_ticks: u64,
+}
+
+fn histogram() -> hdrhistogram::Histogram<u64> {
+    hdrhistogram::Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("static bounds")
+}
+
+fn percentiles(h: &hdrhistogram::Histogram<u64>) -> Option<Percentiles> {
+    (h.len() > 0).then(|| Percentiles {
+        count: h.len(),
+        p50_ns: h.value_at_quantile(0.5),
+        p99_ns: h.value_at_quantile(0.99),
+        p999_ns: h.value_at_quantile(0.999),
+        max_ns: h.max(),
+    })
+}
+
+const TS_NS: u64 = 25_000;
+const SPIN_MARGIN_NS: u64 = 50_000;
+
+/// The machine, in one line.
+pub fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown kernel".into());
+    format!("{model}, {} cores, Linux {kernel}", wire::rt::cpus_online())
+}
+
+fn floor(seconds: f64, td_ns: u64) -> (hdrhistogram::Histogram<u64>, u64, u64, u64) {
+    let mut h = histogram();
+    let n = (seconds * 1e9 / TS_NS as f64) as u64;
+    let (mut late, mut late_period) = (0, 0);
+    let t0 = monotonic_ns() + 1_000_000;
+    for k in 0..n {
+        let deadline = t0 + k * TS_NS;
+        sleep_until_ns(deadline.saturating_sub(SPIN_MARGIN_NS));
+        let wake = spin_until_ns(deadline);
+        let lateness = wake - deadline;
+        h.saturating_record(lateness.max(1));
+        late += u64::from(lateness > td_ns);
+        late_period += u64::from(lateness > TS_NS);
+    }
+    (h, n, late, late_period)
+}
+
+/// The pong side of the raw ping-pong: answers every ping at once, busy-polling.
+pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
+    let inst = args
+        .get(1)
+        .and_then(|a| a.to_str())
+        .and_then(|a| Instance::new(a).ok());
+    let cpu = args.get(2).and_then(|a| a.to_str()).and_then(|a| a.parse().ok());
+    let Some(inst) = inst else {
+        eprintln!("iox-echo: usage: iox-echo INSTANCE [CPU]");
+        return std::process::ExitCode::from(2);
+    };
+    apply(&RtOptions {
+        cpu,
+        ..Default::default()
+    });
+    let stop = match wire::rt::stop_flag() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("iox-echo: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    let r = (|| -> Result<(), wire::WireError> {
+        let node = create_node("echo", &inst)?;
+        let pings = open_pubsub::<PositionSample>(&node, &inst)?;
+        let pongs = open_pubsub::<Command>(&node, &inst)?;
+        let sub = pings
+            .subscriber_builder()
+            .buffer_size(wire::services::LOOP_BUFFER)
+            .create()
+            .map_err(|e| wire::services::port_error(&inst, wire::Topic::Sample, "subscriber", e))?;
+        let publ = pongs
+            .publisher_builder()
+            .create()
+            .map_err(|e| wire::services::port_error(&inst, wire::Topic::Command, "publisher", e))?;
+        let mut idle: u64 = 0;
+        while !stop.load(Ordering::Relaxed) {
+            match sub.receive() {
+                Ok(Some(s)) => {
+                    idle = 0;
+                    let seq = s.seq;
+                    let last = s.flags & wire::FLAG_LAST != 0;
+                    drop(s);
+                    let _ = publ.send_copy(Command {
+                        seq,
+                        sent_ns: monotonic_ns(),
+                        ..Default::default()
+                    });
+                    if last {
+                        break;
+                    }
+                }
+                _ => {
+                    idle += 1;
+                    if idle > 200_000_000 {
+                        break;
+                    }
+                    core::hint::spin_loop();
+                }
+            }
+        }
+        Ok(())
+    })();
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("iox-echo: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn pingpong(
+    a: &BenchArgs,
+    td_ns: u64,
+    exe: &PathBuf,
+) -> anyhow::Result<(hdrhistogram::Histogram<u64>, u64, u64)> {
+    let inst = Instance::new(&format!("bench-raw-{}", std::process::id()))?;
+    let node = create_node("ping", &inst)?;
+    let pings = open_pubsub::<PositionSample>(&node, &inst)?;
+    let pongs = open_pubsub::<Command>(&node, &inst)?;
+    let sub = pongs
+        .subscriber_builder()
+        .buffer_size(wire::services::LOOP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("pong subscriber: {e:?}"))?;
+    let publ = pings
+        .publisher_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("ping publisher: {e:?}"))?;
+    let mut child = Process::new(exe)
+        .arg("iox-echo")
+        .arg(inst.as_str())
+        .arg(a.cpu_servo.to_string())
+        .stdin(Stdio::null())
+        .spawn()?;
+    let t_ready = monotonic_ns();
+    while pongs.dynamic_config().number_of_publishers() == 0 {
+        if monotonic_ns() - t_ready > 20_000_000_000 {
+            let _ = child.kill();
+            let _ = child.wait();
+            anyhow::bail!("the echo process did not come up");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let _ = publ.update_connections();
+    let _ = sub.update_connections();
+    let mut h = histogram();
+    let n = (a.pingpong_seconds * 1e9 / TS_NS as f64) as u64;
+    let mut late = 0;
+    let t0 = monotonic_ns() + 1_000_000;
+    for k in 0..n {
+        let deadline = t0 + k * TS_NS;
+        sleep_until_ns(deadline.saturating_sub(SPIN_MARGIN_NS));
+        spin_until_ns(deadline);
+        let published = monotonic_ns();
+        let _ = publ.send_copy(PositionSample {
+            seq: k,
+            published_ns: published,
+            flags: if k + 1 == n { wire::FLAG_LAST } else { 0 },
+            ..Default::default()
+        });
+        let give_up = deadline + 10 * TS_NS;
+        loop {
+            if let Ok(Some(c)) = sub.receive() {
+                if c.seq == k {
+                    let arrival = monotonic_ns();
+                    h.saturating_record((arrival - published).max(1));
+                    late += u64::from(arrival > deadline + td_ns);
+                    break;
+                }
+                continue;
+            }
+            if monotonic_ns() > give_up {
+                late += 1;
+                break;
+            }
+            core::hint::spin_loop();
+        }
+    }
+    let _ = child.wait();
+    Ok((h, n, late))
+}
+
+/// Runs the three measurements and prints the table.
+pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
+    anyhow::ensure!(
+        a.seconds > 0.0 && a.seconds <= 600.0,
+        "--seconds {} is outside (0, 600]",
+        a.seconds
+    );
+    anyhow::ensure!(
+        a.pingpong_seconds > 0.0 && a.pingpong_seconds <= 600.0,
+        "--pingpong-seconds {} is outside (0, 600]",
+        a.pingpong_seconds
+    );
+    let exe = std::env::current_exe()?;
+    let mut scenario = Scenario::default_scenario()?;
+    let td_ns = (scenario.drive.timing.td_s * 1e9).round() as u64;
+
+    eprintln!("bench: timer floor, {} s on cpu {} ...", a.seconds, a.cpu_plant);
+    let me = apply(&RtOptions {
+        cpu: Some(a.cpu_plant),
+        ..Default::default()
+    });
+    me.warn("bench");
+    let (fh, fticks, flate, flate_period) = floor(a.seconds, td_ns);
+
+    eprintln!(
+        "bench: raw iceoryx2 ping-pong, {} s, cpu {} ↔ cpu {} ...",
+        a.pingpong_seconds, a.cpu_plant, a.cpu_servo
+    );
+    let (rh, rticks, rlate) = pingpong(a, td_ns, &exe)?;
+
+    eprintln!("bench: our loop (default scenario, real time), {} s ...", a.seconds);
+    let mut f = scenario.file.clone();
+    f.samples = (a.seconds * 1e9 / TS_NS as f64) as u64;
+    f.instance = Some(format!("bench-ours-{}", std::process::id()));
+    f.cpu.plant = Some(a.cpu_plant);
+    f.cpu.servo = Some(a.cpu_servo);
+    f.monitor.enabled = false;
+    f.track_following.retain(|t| t.to_sample <= f.samples);
+    f.seek.retain(|s| s.at_sample < f.samples);
+    f.output_dir = std::env::temp_dir();
+    scenario = Scenario::from_file(f, std::path::Path::new("(bench)"), std::path::Path::new("."))?;
+    let stop = AtomicBool::new(false);
+    let dir = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
+    let rep = crate::run::run(
+        &scenario,
+        &RunOptions {
+            run_dir: Some(dir.clone()),
+            node_exe: Some(exe.clone()),
+        },
+        &stop,
+    )?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let t = rep.timing.expect("an ipc run has timing");
+    Ok(BenchReport {
+        machine: machine(),
+        td_us: td_ns as f64 / 1e3,
+        floor_lateness: percentiles(&fh),
+        floor_ticks: fticks,
+        floor_late_pct: 100.0 * flate as f64 / fticks.max(1) as f64,
+        floor_late_period_pct: 100.0 * flate_period as f64 / fticks.max(1) as f64,
+        raw_round_trip: percentiles(&rh),
+        raw_late_pct: 100.0 * rlate as f64 / rticks.max(1) as f64,
+        ours_round_trip: t.round_trip,
+        ours_miss_pct: t.miss_pct,
+        ours_ticks: t.ticks,
+    })
+}
+
+fn us(ns: u64) -> String {
+    format!("{:.2}", ns as f64 / 1e3)
+}
+
+fn row(name: &str, p: &Option<Percentiles>) -> String {
+    match p {
+        Some(p) => format!(
+            "{name:<34} {:>9} {:>9} {:>9} {:>9} {:>10}\n",
+            us(p.p50_ns),
+            us(p.p99_ns),
+            us(p.p999_ns),
+            us(p.max_ns),
+            p.count
+        ),
+        None => format!("{name:<34} (nothing recorded)\n"),
+    }
+}
+
+fn ratio(a: Option<u64>, b: Option<u64>) -> String {
+    match (a, b) {
+        (Some(a), Some(b)) if b > 0 => format!("{:.2}×", a as f64 / b as f64),
+        _ => "-".into(),
+    }
+}
+
+/// The table.
+pub fn render(r: &BenchReport) -> String {
+    let mut s = format!("machine: {}\nTd = {} µs, Ts = 25 µs\n\n", r.machine, r.td_us);
+    s.push_str(&format!(
+        "{:<34} {:>9} {:>9} {:>9} {:>9} {:>10}\n",
+        "latency (µs)", "p50", "p99", "p99.9", "max", "count"
+    ));
+    s.push_str(&row("timer floor: wake − deadline", &r.floor_lateness));
+    s.push_str(&row("raw iceoryx2 ping-pong round trip", &r.raw_round_trip));
+    s.push_str(&row("our loop round trip", &r.ours_round_trip));
+    let (o, w) = (r.ours_round_trip, r.raw_round_trip);
+    s.push_str(&format!(
+        "\nours / raw: p50 {}, p99 {}  (goal ≤ 1.3×)\n",
+        ratio(o.map(|p| p.p50_ns), w.map(|p| p.p50_ns)),
+        ratio(o.map(|p| p.p99_ns), w.map(|p| p.p99_ns)),
+    ));
+    s.push_str(&format!(
+        "\nlate / missed ticks (%)\n  timer floor, late by > Td:        {:.4}  ({:.4} late by > a period; {} ticks)\n  raw ping-pong, pong later than Td: {:.4}\n  our loop, deadline misses:         {:.4}  ({} ticks)\n",
+        r.floor_late_pct, r.floor_late_period_pct, r.floor_ticks, r.raw_late_pct, r.ours_miss_pct, r.ours_ticks
+    ));
+    let miss_ratio = if r.floor_late_pct > 0.0 {
+        format!("{:.2}×", r.ours_miss_pct / r.floor_late_pct)
+    } else if r.ours_miss_pct == 0.0 {
+        "both zero".into()
+    } else {
+        "floor is zero".into()
+    };
+    s.push_str(&format!("  ours / floor: {miss_ratio}  (goal ≤ 1.5×)\n"));
+    s
+}
+
+/// `launch bench`.
+pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
+    let r = run_bench(a)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{}", render(&r));
+    }
+    Ok(())
+}

@@ -1,0 +1,250 @@
+//! The `launch` command line.
+//!
+//! - `launch` (no arguments): runs the default scenario (`launch/scenarios/default.toml`).
+//! - `launch run [FILE]`: runs a scenario file.
+//! - `launch paper`: the paper's Table I and track-following comparison, in process.
+//! - `launch bench`: the loop's round trip and miss rate beside raw iceoryx2 and the
+//!   machine's own timer floor.
+//!
+//! The same executable is also every node process of a run: started as `launch
+//! plant-node …`, `launch servo-node …` or `launch monitor …` it is exactly the
+//! `plant-node`, `servo-node` or `monitor` binary (their libraries' `cli::main`). The
+//! launcher starts its children that way, so one `cargo run -p launch` builds and runs
+//! everything, and the children can never be stale builds of other packages.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use plant_node::DriveConfig;
+use servo_node::ControllerConfig;
+
+use crate::paper::{render_text as render_paper, reproduce, PaperSetup};
+use crate::report::render_text;
+use crate::run::{run, RunOptions};
+use crate::scenario::{Clock, Scenario};
+
+/// Runs the dual-stage servo of Zheng, Fu, Wang and Du (IEEE TCST 2008) against an
+/// emulated hard-disk drive: controller and drive as separate processes exchanging every
+/// 25 µs sample over iceoryx2 shared memory, or in process.
+///
+/// With no arguments, runs the default scenario: three seconds of real-time 40 kHz
+/// control with seeks of 0.5, 2, 5 and 10 µm and a track-following stretch, and prints
+/// settling times, PES 3σ, deadline misses and round-trip percentiles.
+#[derive(Parser, Debug)]
+#[command(name = "launch", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Runs a scenario file (TOML; see launch/scenarios/default.toml for every key).
+    ///
+    /// Starts the servo-node, sends it the seek schedule, starts the monitor if the
+    /// scenario asks for it, then the plant-node (the clock master). Ctrl-C stops every
+    /// process; the first process to fail stops the others. Writes a run directory
+    /// (traces, node summaries, report.json) and prints the report.
+    ///
+    /// Exit codes: 0 done; 2 bad scenario; 11, 12, 13 the plant, the servo or the
+    /// monitor failed; 14 shared memory left behind; 130 interrupted; 1 other.
+    Run {
+        /// The scenario; default: the default scenario.
+        file: Option<PathBuf>,
+        /// Run directory (default: <output_dir>/<name>-<UTC time>).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Overrides the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Overrides the scenario's iceoryx2 instance name.
+        #[arg(long)]
+        instance: Option<String>,
+        /// Overrides the scenario's clock.
+        #[arg(long, value_parser = ["realtime", "lockstep"])]
+        clock: Option<String>,
+        /// Overrides the scenario's transport.
+        #[arg(long, value_parser = ["ipc", "inproc"])]
+        transport: Option<String>,
+        /// Print the report as JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Reproduces the paper's Table I (settling times of conventional and proposed
+    /// control for seeks of 0.5–10 µm) and its track-following comparison (PES 3σ, VCM
+    /// alone against both stages), in-process on the full emulated drive: resonances,
+    /// notches, estimator, computation delay Td and sensor quantization. Prints both
+    /// beside the paper's numbers. Deterministic for a given seed.
+    Paper {
+        /// Print the results as JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+        /// Drive model (TOML, schema of crates/plant-node/drives/paper.toml); default: the paper's drive.
+        #[arg(long, value_name = "FILE")]
+        plant: Option<PathBuf>,
+        /// Controller parameters (TOML, schema of crates/servo-node/controllers/paper.toml); default: the paper's.
+        #[arg(long, value_name = "FILE")]
+        controller: Option<PathBuf>,
+        /// Seed of the drive's runout and noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Measures the loop against raw iceoryx2 and the machine's timer floor, in one run
+    /// on the same cores, and prints a table (see the README's performance section).
+    Bench(crate::bench::BenchArgs),
+}
+
+enum Failure {
+    Usage(anyhow::Error),
+    Run(crate::run::RunError),
+    Other(anyhow::Error),
+}
+
+fn apply_overrides(
+    s: &mut Scenario,
+    seed: Option<u64>,
+    instance: Option<String>,
+    clock: Option<String>,
+    transport: Option<String>,
+) -> anyhow::Result<()> {
+    let mut f = s.file.clone();
+    if let Some(v) = seed {
+        f.seed = v;
+    }
+    if let Some(v) = instance {
+        f.instance = Some(v);
+    }
+    if let Some(c) = clock {
+        f.clock = if c == "realtime" { Clock::Realtime } else { Clock::Lockstep };
+    }
+    if let Some(t) = transport {
+        f.transport = if t == "ipc" {
+            crate::scenario::Transport::Ipc
+        } else {
+            crate::scenario::Transport::Inproc
+        };
+    }
+    // Re-check with the overrides (an inproc realtime run is refused, say).
+    let resolved = Scenario::from_file(f, std::path::Path::new("(command line)"), std::path::Path::new("."))?;
+    s.file = resolved.file;
+    s.instance = resolved.instance;
+    Ok(())
+}
+
+fn run_scenario(
+    file: Option<PathBuf>,
+    out: Option<PathBuf>,
+    overrides: (Option<u64>, Option<String>, Option<String>, Option<String>),
+    json: bool,
+) -> Result<(), Failure> {
+    let mut s = match &file {
+        Some(p) => Scenario::load(p).map_err(|e| Failure::Usage(e.into()))?,
+        None => Scenario::default_scenario().map_err(|e| Failure::Usage(e.into()))?,
+    };
+    let (seed, instance, clock, transport) = overrides;
+    if seed.is_some() || instance.is_some() || clock.is_some() || transport.is_some() {
+        apply_overrides(&mut s, seed, instance, clock, transport).map_err(Failure::Usage)?;
+    }
+    let stop = wire::rt::stop_flag().map_err(|e| Failure::Other(anyhow::anyhow!(e)))?;
+    let opts = RunOptions {
+        run_dir: out,
+        node_exe: None,
+    };
+    let report = run(&s, &opts, &stop).map_err(Failure::Run)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).map_err(|e| Failure::Other(e.into()))?
+        );
+    } else {
+        print!("{}", render_text(&report));
+    }
+    Ok(())
+}
+
+fn paper(json: bool, plant: Option<PathBuf>, controller: Option<PathBuf>, seed: u64) -> anyhow::Result<()> {
+    let mut setup = PaperSetup {
+        seed,
+        ..PaperSetup::default()
+    };
+    if let Some(p) = plant {
+        setup.drive =
+            DriveConfig::load(&p).with_context(|| format!("loading the drive model {}", p.display()))?;
+    }
+    if let Some(p) = controller {
+        setup.controller = ControllerConfig::load(&p)
+            .with_context(|| format!("loading the controller {}", p.display()))?;
+    }
+    let report = reproduce(&setup)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", render_paper(&report));
+    }
+    Ok(())
+}
+
+/// Runs the launcher (or, as `launch plant-node|servo-node|monitor …`, that node).
+pub fn main<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
+    // The node processes of a run are this executable with the node's name first.
+    if let Some(role) = args.get(1).and_then(|a| a.to_str()) {
+        let rest = args[1..].to_vec();
+        match role {
+            "plant-node" => return plant_node::cli::main(rest),
+            "servo-node" => return servo_node::cli::main(rest),
+            "monitor" => return monitor::cli::main(rest),
+            "iox-echo" => return crate::bench::echo_main(&rest),
+            _ => {}
+        }
+    }
+    let cli = match Cli::try_parse_from(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        None => run_scenario(None, None, (None, None, None, None), false),
+        Some(Cmd::Run {
+            file,
+            out,
+            seed,
+            instance,
+            clock,
+            transport,
+            json,
+        }) => run_scenario(file, out, (seed, instance, clock, transport), json),
+        Some(Cmd::Paper {
+            json,
+            plant,
+            controller,
+            seed,
+        }) => paper(json, plant, controller, seed).map_err(Failure::Other),
+        Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(e)) => {
+            eprintln!("launch: {e:#}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Run(e)) => {
+            eprintln!("launch: {e}");
+            ExitCode::from(e.exit_code())
+        }
+        Err(Failure::Other(e)) => {
+            eprintln!("launch: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

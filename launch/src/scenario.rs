@@ -1,0 +1,566 @@
+//! Scenario files: what one run of the servo against the drive is made of.
+//!
+//! A scenario (TOML, every key checked, unknown keys refused) names the drive and the
+//! controller, the clock (`realtime` or `lockstep`), the transport (`ipc`: separate
+//! processes over iceoryx2; `inproc`: the in-process runner), a seek schedule in sample
+//! time, track-following stretches, the run length, the seed, CPU placement and
+//! real-time knobs, and where the run directory goes. `launch/scenarios/default.toml` is
+//! the documented example; [`Scenario::default_scenario`] is that file.
+//!
+//! Paths inside a scenario are relative to the scenario file; `"paper"` names the
+//! built-in drive or controller of the paper.
+
+use std::path::{Path, PathBuf};
+
+use plant_node::DriveConfig;
+use serde::{Deserialize, Serialize};
+use servo_node::{ControllerConfig, Mode};
+
+/// The default scenario, as shipped (`launch/scenarios/default.toml`).
+pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../scenarios/default.toml");
+
+/// How simulated time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Clock {
+    /// A tick every Ts on the wall clock; late commands are deadline misses.
+    Realtime,
+    /// Every command is awaited; as fast as the processes allow; no miss possible.
+    Lockstep,
+}
+
+impl Clock {
+    /// The name on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Clock::Realtime => "realtime",
+            Clock::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// Where the controller and the drive run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// Separate processes exchanging every sample over iceoryx2 shared memory.
+    Ipc,
+    /// One process, the in-process runner (lockstep only).
+    Inproc,
+}
+
+/// How a node waits for the other's message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wait {
+    /// Busy-poll (a core each; the default on a 2-core machine, where a blocking wake-up
+    /// costs about half a period).
+    Spin,
+    /// Block on the iceoryx2 event that follows each message.
+    Event,
+}
+
+impl Wait {
+    /// The name on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Wait::Spin => "spin",
+            Wait::Event => "event",
+        }
+    }
+}
+
+/// One seek of the schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeekEntry {
+    /// The sample at which the new reference takes effect.
+    pub at_sample: u64,
+    /// The new absolute reference, µm (the seek length is the change from the previous).
+    pub yr_um: f64,
+}
+
+/// A stretch of track following whose PES is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stretch {
+    /// First sample of the stretch.
+    pub from_sample: u64,
+    /// One past the last sample.
+    pub to_sample: u64,
+}
+
+/// Real-time settings of the nodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeConfig {
+    /// The plant sleeps until this long before each deadline, then spins, µs.
+    #[serde(default = "default_spin_margin_us")]
+    pub spin_margin_us: u32,
+    /// How the servo waits for samples (and the plant for commands).
+    #[serde(default = "default_wait")]
+    pub wait: Wait,
+    /// mlockall in both nodes.
+    #[serde(default)]
+    pub lock_memory: bool,
+    /// SCHED_FIFO priority of both nodes (1–99); none: the normal scheduler.
+    #[serde(default)]
+    pub priority: Option<i32>,
+}
+
+fn default_spin_margin_us() -> u32 {
+    50
+}
+fn default_wait() -> Wait {
+    Wait::Spin
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self {
+            spin_margin_us: default_spin_margin_us(),
+            wait: default_wait(),
+            lock_memory: false,
+            priority: None,
+        }
+    }
+}
+
+/// CPU placement of the processes (none: wherever the scheduler puts them).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CpuConfig {
+    /// CPU of the plant-node.
+    pub plant: Option<usize>,
+    /// CPU of the servo-node.
+    pub servo: Option<usize>,
+    /// CPU of the monitor.
+    pub monitor: Option<usize>,
+}
+
+/// The monitor process of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorConfig {
+    /// Start `monitor record` beside the nodes (ipc only).
+    #[serde(default)]
+    pub enabled: bool,
+    /// Track pitch for the write-settle window, nm (assumed; the paper gives none).
+    #[serde(default = "default_track_pitch_nm")]
+    pub track_pitch_nm: f64,
+    /// How often the monitor wakes to drain its buffers, ms.
+    #[serde(default = "default_drain_interval_ms")]
+    pub drain_interval_ms: u32,
+}
+
+fn default_track_pitch_nm() -> f64 {
+    250.0
+}
+fn default_drain_interval_ms() -> u32 {
+    20
+}
+
+impl Default for MonitorConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            track_pitch_nm: default_track_pitch_nm(),
+            drain_interval_ms: default_drain_interval_ms(),
+        }
+    }
+}
+
+/// A scenario as written in its file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Name of the scenario; also the default instance name.
+    pub name: String,
+    /// iceoryx2 instance name (default: `name`).
+    #[serde(default)]
+    pub instance: Option<String>,
+    /// `realtime` or `lockstep`.
+    pub clock: Clock,
+    /// `ipc` or `inproc`.
+    #[serde(default = "default_transport")]
+    pub transport: Transport,
+    /// Seed of the drive's disturbances.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Run length in samples.
+    pub samples: u64,
+    /// `"paper"` or a drive file (TOML, relative to the scenario).
+    #[serde(default = "paper")]
+    pub drive: String,
+    /// `"paper"` or a controller file (TOML, relative to the scenario).
+    #[serde(default = "paper")]
+    pub controller: String,
+    /// Overrides the controller file's mode.
+    #[serde(default)]
+    pub mode: Option<Mode>,
+    /// The drive is quiet (no runout, force or sensor noise) before this sample, so
+    /// that the ±5 % settling of small seeks means what it means in the paper's Table I.
+    #[serde(default)]
+    pub disturbances_from_sample: u64,
+    /// Parent of the run directory (relative to the current directory).
+    #[serde(default = "default_output_dir")]
+    pub output_dir: PathBuf,
+    /// The seek schedule, in increasing `at_sample`.
+    #[serde(default)]
+    pub seek: Vec<SeekEntry>,
+    /// Track-following stretches to evaluate.
+    #[serde(default)]
+    pub track_following: Vec<Stretch>,
+    /// Real-time knobs.
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+    /// CPU placement.
+    #[serde(default)]
+    pub cpu: CpuConfig,
+    /// The monitor.
+    #[serde(default)]
+    pub monitor: MonitorConfig,
+}
+
+fn default_transport() -> Transport {
+    Transport::Ipc
+}
+fn default_seed() -> u64 {
+    1
+}
+fn paper() -> String {
+    "paper".into()
+}
+fn default_output_dir() -> PathBuf {
+    PathBuf::from("runs")
+}
+
+/// The most seeks a schedule may hold (the servo's queue).
+pub const MAX_SEEKS: usize = 256;
+/// The longest run, in samples (one hour at 40 kHz).
+pub const MAX_SAMPLES: u64 = 144_000_000;
+/// The largest reference magnitude accepted, µm (a 2.5-inch platter's stroke is about
+/// 25 mm; a seek schedule beyond that is a typo).
+pub const MAX_REFERENCE_UM: f64 = 30_000.0;
+
+/// A loaded, checked scenario with its drive and controller resolved.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The file as written.
+    pub file: ScenarioFile,
+    /// The instance name.
+    pub instance: wire::Instance,
+    /// The drive.
+    pub drive: DriveConfig,
+    /// Where the drive came from (`paper` or a path), for the nodes' command lines.
+    pub drive_source: Source,
+    /// The controller, mode applied.
+    pub controller: ControllerConfig,
+    /// Where the controller came from.
+    pub controller_source: Source,
+}
+
+/// Where a configuration comes from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// The built-in paper configuration.
+    Paper,
+    /// A file.
+    File(PathBuf),
+}
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not valid TOML, or not the schema.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The TOML parser's message (names the key and line).
+        message: String,
+    },
+    /// A value outside its range.
+    #[error("{path}: `{field}` = {value}: {allowed}")]
+    Field {
+        /// The file.
+        path: PathBuf,
+        /// The dotted key.
+        field: String,
+        /// The value found.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// The drive or controller file referred to is refused.
+    #[error("{path}: `{field}` ({file}): {message}")]
+    Referenced {
+        /// The scenario file.
+        path: PathBuf,
+        /// `drive` or `controller`.
+        field: &'static str,
+        /// The file it names.
+        file: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
+impl Scenario {
+    /// The default scenario (the shipped `launch/scenarios/default.toml`).
+    pub fn default_scenario() -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml_str(
+            DEFAULT_SCENARIO_TOML,
+            Path::new("launch/scenarios/default.toml"),
+            Path::new("."),
+        )
+    }
+
+    /// Loads and checks a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Scenario::from_toml_str(&text, path, base)
+    }
+
+    /// Parses and checks a scenario; `path` is only for messages, `base` resolves the
+    /// drive and controller paths.
+    pub fn from_toml_str(text: &str, path: &Path, base: &Path) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Scenario::from_file(file, path, base)
+    }
+
+    /// Checks a parsed scenario.
+    pub fn from_file(file: ScenarioFile, path: &Path, base: &Path) -> Result<Scenario, ScenarioError> {
+        let field = |field: &str, value: String, allowed: String| ScenarioError::Field {
+            path: path.to_path_buf(),
+            field: field.to_string(),
+            value,
+            allowed,
+        };
+        let instance_name = file.instance.clone().unwrap_or_else(|| file.name.clone());
+        let instance = wire::Instance::new(&instance_name).map_err(|e| {
+            field(
+                if file.instance.is_some() { "instance" } else { "name" },
+                format!("{instance_name:?}"),
+                e.to_string(),
+            )
+        })?;
+        if file.samples == 0 || file.samples > MAX_SAMPLES {
+            return Err(field(
+                "samples",
+                file.samples.to_string(),
+                format!("must be in 1..={MAX_SAMPLES} (one hour at 40 kHz)"),
+            ));
+        }
+        if file.transport == Transport::Inproc && file.clock == Clock::Realtime {
+            return Err(field(
+                "transport",
+                "\"inproc\"".into(),
+                "the in-process runner has no wall clock: use clock = \"lockstep\" with it".into(),
+            ));
+        }
+        if file.seek.len() > MAX_SEEKS {
+            return Err(field(
+                "seek",
+                format!("{} entries", file.seek.len()),
+                format!("at most {MAX_SEEKS} seeks (the servo's queue)"),
+            ));
+        }
+        let mut prev: Option<u64> = None;
+        for (i, s) in file.seek.iter().enumerate() {
+            if s.at_sample >= file.samples {
+                return Err(field(
+                    &format!("seek[{i}].at_sample"),
+                    s.at_sample.to_string(),
+                    format!("must be below samples = {}", file.samples),
+                ));
+            }
+            if prev.is_some_and(|p| s.at_sample <= p) {
+                return Err(field(
+                    &format!("seek[{i}].at_sample"),
+                    s.at_sample.to_string(),
+                    "seeks must be in strictly increasing at_sample".into(),
+                ));
+            }
+            prev = Some(s.at_sample);
+            if !s.yr_um.is_finite() || s.yr_um.abs() > MAX_REFERENCE_UM {
+                return Err(field(
+                    &format!("seek[{i}].yr_um"),
+                    s.yr_um.to_string(),
+                    format!("must be finite and within ±{MAX_REFERENCE_UM} µm"),
+                ));
+            }
+        }
+        for (i, t) in file.track_following.iter().enumerate() {
+            if t.from_sample >= t.to_sample || t.to_sample > file.samples {
+                return Err(field(
+                    &format!("track_following[{i}]"),
+                    format!("{}..{}", t.from_sample, t.to_sample),
+                    format!("must satisfy from_sample < to_sample <= samples = {}", file.samples),
+                ));
+            }
+        }
+        let rt = &file.realtime;
+        if rt.spin_margin_us > 25_000 {
+            return Err(field(
+                "realtime.spin_margin_us",
+                rt.spin_margin_us.to_string(),
+                "must be in 0..=25000".into(),
+            ));
+        }
+        if let Some(p) = rt.priority {
+            if !wire::rt::PRIORITY_RANGE.contains(&p) {
+                return Err(field("realtime.priority", p.to_string(), "must be in 1..=99".into()));
+            }
+        }
+        let m = &file.monitor;
+        if !(m.track_pitch_nm.is_finite() && m.track_pitch_nm > 0.0 && m.track_pitch_nm <= 100_000.0) {
+            return Err(field(
+                "monitor.track_pitch_nm",
+                m.track_pitch_nm.to_string(),
+                "must be in (0, 100000] nm".into(),
+            ));
+        }
+        if !(1..=80).contains(&m.drain_interval_ms) {
+            return Err(field(
+                "monitor.drain_interval_ms",
+                m.drain_interval_ms.to_string(),
+                "must be in 1..=80 (its 4096-sample buffers hold about 100 ms at 40 kHz)".into(),
+            ));
+        }
+        if m.enabled && file.transport == Transport::Inproc {
+            return Err(field(
+                "monitor.enabled",
+                "true".into(),
+                "the monitor records an ipc run; use transport = \"ipc\"".into(),
+            ));
+        }
+
+        let (drive, drive_source) = if file.drive == "paper" {
+            (DriveConfig::default(), Source::Paper)
+        } else {
+            let p = base.join(&file.drive);
+            let d = DriveConfig::load(&p).map_err(|e| ScenarioError::Referenced {
+                path: path.to_path_buf(),
+                field: "drive",
+                file: p.clone(),
+                message: e.to_string(),
+            })?;
+            (d, Source::File(p))
+        };
+        let (mut controller, controller_source) = if file.controller == "paper" {
+            (ControllerConfig::default(), Source::Paper)
+        } else {
+            let p = base.join(&file.controller);
+            let c = ControllerConfig::load(&p).map_err(|e| ScenarioError::Referenced {
+                path: path.to_path_buf(),
+                field: "controller",
+                file: p.clone(),
+                message: e.to_string(),
+            })?;
+            (c, Source::File(p))
+        };
+        if let Some(mode) = file.mode {
+            controller.mode = mode;
+        }
+        Ok(Scenario {
+            file,
+            instance,
+            drive,
+            drive_source,
+            controller,
+            controller_source,
+        })
+    }
+
+    /// The sample period, s.
+    pub fn ts_s(&self) -> f64 {
+        self.drive.timing.ts_s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml_str(text, Path::new("t.toml"), Path::new("."))
+    }
+
+    const MINIMAL: &str = "name = \"t\"\nclock = \"lockstep\"\nsamples = 1000\n";
+
+    #[test]
+    fn the_default_scenario_loads() {
+        let s = Scenario::default_scenario().unwrap();
+        assert_eq!(s.file.clock, Clock::Realtime);
+        assert_eq!(s.file.transport, Transport::Ipc);
+        let lengths: Vec<f64> = s
+            .file
+            .seek
+            .iter()
+            .scan(0.0, |prev, e| {
+                let l = e.yr_um - *prev;
+                *prev = e.yr_um;
+                Some(l)
+            })
+            .collect();
+        assert_eq!(lengths, vec![0.5, 2.0, 5.0, 10.0]);
+        assert!(!s.file.track_following.is_empty());
+    }
+
+    #[test]
+    fn a_minimal_scenario_takes_the_paper_defaults() {
+        let s = parse(MINIMAL).unwrap();
+        assert_eq!(s.instance.as_str(), "t");
+        assert_eq!(s.drive_source, Source::Paper);
+        assert_eq!(s.controller.mode, Mode::Proposed);
+        assert_eq!(s.file.seed, 1);
+    }
+
+    #[test]
+    fn every_bad_value_is_refused_naming_its_key() {
+        let cases = [
+            ("samples = 1000", "samples = 0", "samples"),
+            ("samples = 1000", "samples = 1000\n[[seek]]\nat_sample = 1000\nyr_um = 1.0", "seek[0].at_sample"),
+            (
+                "samples = 1000",
+                "samples = 1000\n[[seek]]\nat_sample = 10\nyr_um = 1.0\n[[seek]]\nat_sample = 10\nyr_um = 2.0",
+                "seek[1].at_sample",
+            ),
+            ("samples = 1000", "samples = 1000\n[[seek]]\nat_sample = 1\nyr_um = nan", "seek[0].yr_um"),
+            ("samples = 1000", "samples = 1000\n[[track_following]]\nfrom_sample = 5\nto_sample = 5", "track_following[0]"),
+            ("samples = 1000", "samples = 1000\n[realtime]\nspin_margin_us = 30000", "realtime.spin_margin_us"),
+            ("samples = 1000", "samples = 1000\n[realtime]\npriority = 100", "realtime.priority"),
+            ("samples = 1000", "samples = 1000\ninstance = \"a/b\"", "instance"),
+            ("clock = \"lockstep\"", "clock = \"realtime\"\ntransport = \"inproc\"", "transport"),
+        ];
+        for (from, to, key) in cases {
+            let text = MINIMAL.replace(from, to);
+            let e = parse(&text).expect_err(key).to_string();
+            assert!(e.contains(key), "{key}: {e}");
+        }
+    }
+
+    #[test]
+    fn unknown_keys_and_missing_files_are_refused() {
+        let e = parse(&format!("{MINIMAL}speed = 3\n")).unwrap_err().to_string();
+        assert!(e.contains("speed"), "{e}");
+        let e = parse(&format!("{MINIMAL}drive = \"no/such.toml\"\n")).unwrap_err().to_string();
+        assert!(e.contains("drive") && e.contains("no/such.toml"), "{e}");
+    }
+}

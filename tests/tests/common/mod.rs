@@ -1,0 +1,180 @@
+//! Helpers shared by the end-to-end tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use wire::trace::read_csv;
+use wire::{Instance, PlantTruth, ServoTelemetry, Topic};
+
+/// The launcher executable (it is also every node).
+pub fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_hil")
+}
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Held by each test for its whole length: the tests start busy-polling processes, and
+/// on a 2-core machine two runs at once would only measure each other.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// An instance name no other test (or test run) uses.
+pub fn unique(tag: &str) -> String {
+    format!(
+        "hil-{tag}-{}-{}",
+        COUNTER.fetch_add(1, Ordering::Relaxed),
+        std::process::id()
+    )
+}
+
+/// A scratch directory removed on drop.
+pub struct Scratch(pub PathBuf);
+
+impl Scratch {
+    pub fn new(tag: &str) -> Scratch {
+        let d = std::env::temp_dir().join(unique(tag));
+        std::fs::create_dir_all(&d).unwrap();
+        Scratch(d)
+    }
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Writes a scenario file.
+pub fn scenario(dir: &Scratch, name: &str, text: &str) -> PathBuf {
+    let p = dir.path(&format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Runs the launcher to completion.
+pub fn launch(args: &[&str]) -> Output {
+    Command::new(exe()).args(args).output().expect("the launcher starts")
+}
+
+/// Says what a failed command printed.
+pub fn explain(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The traces of a run directory.
+pub fn traces(dir: &Path) -> (Vec<PlantTruth>, Vec<ServoTelemetry>) {
+    (
+        read_csv(&dir.join("truth.csv")).unwrap(),
+        read_csv(&dir.join("telemetry.csv")).unwrap(),
+    )
+}
+
+/// The report of a run directory.
+pub fn report(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
+}
+
+/// Asserts two runs' physics and commands are bit-identical, sample by sample.
+pub fn assert_same_run(
+    (ta, ea): &(Vec<PlantTruth>, Vec<ServoTelemetry>),
+    (tb, eb): &(Vec<PlantTruth>, Vec<ServoTelemetry>),
+) {
+    assert_eq!(ta.len(), tb.len(), "trace lengths");
+    assert_eq!(ea.len(), eb.len(), "telemetry lengths");
+    for (a, b) in ta.iter().zip(tb) {
+        let k = a.seq;
+        assert_eq!(a.seq, b.seq);
+        for (name, x, y) in [
+            ("y_um", a.y_um, b.y_um),
+            ("yv_um", a.yv_um, b.yv_um),
+            ("yp_um", a.yp_um, b.yp_um),
+            ("d_um", a.d_um, b.d_um),
+            ("y_meas_um", a.y_meas_um, b.y_meas_um),
+            ("u_vcm_applied_v", a.u_vcm_applied_v, b.u_vcm_applied_v),
+            ("u_pzt_applied_v", a.u_pzt_applied_v, b.u_pzt_applied_v),
+        ] {
+            assert_eq!(x.to_bits(), y.to_bits(), "{name} differs at sample {k}: {x} vs {y}");
+        }
+        assert_eq!(a.miss, 0, "lockstep cannot miss (sample {k})");
+    }
+    for (a, b) in ea.iter().zip(eb) {
+        let k = a.seq;
+        for (name, x, y) in [
+            ("yr_um", a.yr_um, b.yr_um),
+            ("u_vcm_v", a.u_vcm_v, b.u_vcm_v),
+            ("u_pzt_v", a.u_pzt_v, b.u_pzt_v),
+            ("gamma", a.gamma, b.gamma),
+            ("yv_hat_um", a.yv_hat_um, b.yv_hat_um),
+        ] {
+            assert_eq!(x.to_bits(), y.to_bits(), "{name} differs at sample {k}: {x} vs {y}");
+        }
+    }
+}
+
+/// Whether any service of the instance exists, asked by a fresh look at iceoryx2's
+/// resources (no node of ours holds them).
+pub fn services_exist(instance: &str) -> bool {
+    let inst = Instance::new(instance).unwrap();
+    if wire::services::instance_services_exist(&inst) {
+        return true;
+    }
+    use iceoryx2::prelude::*;
+    let cfg = iceoryx2::config::Config::global_config();
+    [Topic::Sample, Topic::Command, Topic::Telemetry, Topic::Truth, Topic::Reference]
+        .into_iter()
+        .any(|t| {
+            let name: ServiceName = inst.service_name(t).as_str().try_into().unwrap();
+            matches!(
+                ipc::Service::details(&name, cfg, MessagingPattern::PublishSubscribe),
+                Ok(Some(_))
+            )
+        })
+}
+
+/// Processes whose command line mentions `needle` (other than this test process).
+pub fn processes_mentioning(needle: &str) -> Vec<u32> {
+    let me = std::process::id();
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        if pid == me {
+            continue;
+        }
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            if cmd.contains(needle) {
+                // A zombie has an empty cmdline, so it is not listed; check its state.
+                out.push(pid);
+            }
+        }
+    }
+    out
+}
+
+/// Waits until `f()` or the timeout; returns whether it happened.
+pub fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let t0 = Instant::now();
+    while t0.elapsed() < timeout {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    f()
+}

@@ -1,0 +1,303 @@
+//! The hardware-in-the-loop setup end to end: real node processes over iceoryx2.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use iceoryx2::prelude::*;
+use launch::run::run_inproc;
+use launch::scenario::Scenario;
+use wire::services::{create_node, open_pubsub};
+use wire::{Instance, Message, Topic};
+
+fn lockstep_text(instance: &str, seed: u64, samples: u64) -> String {
+    format!(
+        r#"
+name = "lockstep-test"
+instance = "{instance}"
+clock = "lockstep"
+transport = "ipc"
+seed = {seed}
+samples = {samples}
+disturbances_from_sample = 3000
+
+[[seek]]
+at_sample = 200
+yr_um = 2.0
+
+[[seek]]
+at_sample = 1600
+yr_um = 1.5
+
+[[track_following]]
+from_sample = 4000
+to_sample = {samples}
+"#
+    )
+}
+
+/// The in-process traces of the same scenario.
+fn inproc(path: &Path) -> (Vec<wire::PlantTruth>, Vec<wire::ServoTelemetry>) {
+    let s = Scenario::load(path).unwrap();
+    run_inproc(&s).unwrap()
+}
+
+#[test]
+fn lockstep_over_ipc_is_bit_identical_to_the_in_process_runner() {
+    let _serial = serial();
+    let dir = Scratch::new("lockstep");
+    let inst = unique("ls");
+    let file = scenario(&dir, "s", &lockstep_text(&inst, 5, 8000));
+    let out = dir.path("run");
+    let o = launch(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let ipc = traces(&out);
+    assert_eq!(ipc.0.len(), 8000);
+    assert_same_run(&ipc, &inproc(&file));
+
+    // The reports agree to the sample, and the in-process transport of the same file
+    // says the same.
+    let inp = dir.path("inproc");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--transport",
+        "inproc",
+        "--out",
+        inp.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let (a, b) = (report(&out), report(&inp));
+    assert_eq!(a["seeks"], b["seeks"]);
+    assert_eq!(a["track_following"], b["track_following"]);
+    let settled = a["seeks"][0]["settling_time_ms"].as_f64().expect("the 2 µm seek settles");
+    assert!(settled > 0.1 && settled < 1.0, "{settled} ms");
+    assert!(!services_exist(&inst));
+}
+
+#[test]
+fn two_instances_run_side_by_side_without_cross_talk() {
+    let _serial = serial();
+    let dir = Scratch::new("pair");
+    let (ia, ib) = (unique("a"), unique("b"));
+    let fa = scenario(&dir, "a", &lockstep_text(&ia, 11, 6000));
+    let fb = scenario(&dir, "b", &lockstep_text(&ib, 12, 6000));
+    let (oa, ob) = (dir.path("ra"), dir.path("rb"));
+    let spawn = |f: &Path, o: &Path| {
+        Command::new(exe())
+            .args(["run", f.to_str().unwrap(), "--out", o.to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (ca, cb) = (spawn(&fa, &oa), spawn(&fb, &ob));
+    let (ra, rb) = (ca.wait_with_output().unwrap(), cb.wait_with_output().unwrap());
+    assert!(ra.status.success(), "{}", explain(&ra));
+    assert!(rb.status.success(), "{}", explain(&rb));
+    // Each run is exactly its own in-process run: a sample or command of the other
+    // instance anywhere would break bit identity.
+    let (ta, tb) = (traces(&oa), traces(&ob));
+    assert_same_run(&ta, &inproc(&fa));
+    assert_same_run(&tb, &inproc(&fb));
+    assert_ne!(ta.0[5000].d_um, tb.0[5000].d_um, "different seeds, different runout");
+    assert!(!services_exist(&ia) && !services_exist(&ib));
+}
+
+#[test]
+fn a_one_second_real_time_run_accounts_for_every_tick() {
+    let _serial = serial();
+    let dir = Scratch::new("rt");
+    let inst = unique("rt");
+    let text = format!(
+        r#"
+name = "rt-test"
+instance = "{inst}"
+clock = "realtime"
+samples = 40000
+
+[[seek]]
+at_sample = 2000
+yr_um = 1.0
+
+[realtime]
+lock_memory = false
+"#
+    );
+    let file = scenario(&dir, "rt", &text);
+    let out = dir.path("run");
+    let o = launch(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r = report(&out);
+    let t = &r["timing"];
+    let ticks = t["ticks"].as_u64().unwrap();
+    assert!((39_999..=40_001).contains(&ticks), "{ticks} ticks");
+    assert_eq!(t["answered"].as_u64().unwrap() + t["missed"].as_u64().unwrap(), ticks);
+    // The percentiles are ordered and come from the answered ticks.
+    let rt = &t["round_trip"];
+    assert_eq!(rt["count"].as_u64().unwrap(), t["answered"].as_u64().unwrap());
+    let p = |k: &str| rt[k].as_u64().unwrap();
+    assert!(p("p50_ns") <= p("p99_ns") && p("p99_ns") <= p("p999_ns") && p("p999_ns") <= p("max_ns"));
+    // The plant's own summary agrees with the trace.
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
+    assert_eq!(plant["ticks"].as_u64().unwrap(), ticks);
+    assert_eq!(plant["missed"].as_u64().unwrap(), t["missed"].as_u64().unwrap());
+    // The text report says the same as the JSON on stdout.
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(printed["timing"], r["timing"]);
+    assert!(!services_exist(&inst));
+}
+
+/// `PositionSample` of a (pretend) next contract version: same layout, new type name.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("hdd-dual-stage/wire/v2/PositionSample")]
+struct PositionSampleV2 {
+    seq: u64,
+    t_s: f64,
+    y_meas_um: f64,
+    published_ns: u64,
+    ts_ns: u32,
+    td_ns: u32,
+    flags: u32,
+    reserved: u32,
+}
+impl Message for PositionSampleV2 {
+    const TOPIC: Topic = Topic::Sample;
+}
+
+/// `Command` of a (pretend) next contract version.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("hdd-dual-stage/wire/v2/Command")]
+struct CommandV2 {
+    seq: u64,
+    u_vcm_v: f64,
+    u_pzt_v: f64,
+    received_ns: u64,
+    sent_ns: u64,
+    skipped_total: u64,
+}
+impl Message for CommandV2 {
+    const TOPIC: Topic = Topic::Command;
+}
+
+#[test]
+fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
+    let _serial = serial();
+    // A v2 plant is up; the (v1) servo-node must refuse it, naming both versions.
+    let inst = unique("v");
+    {
+        let i = Instance::new(&inst).unwrap();
+        let node = create_node("v2-plant", &i).unwrap();
+        let _samples = open_pubsub::<PositionSampleV2>(&node, &i).unwrap();
+        let o = launch(&["servo-node", "run", "--instance", &inst, "--peer-timeout-s", "2"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
+        assert!(err.contains("v1") && err.contains("v2"), "{err}");
+    }
+    // A v2 servo is up; the (v1) plant-node must refuse it, naming both versions.
+    let inst = unique("v");
+    {
+        let i = Instance::new(&inst).unwrap();
+        let node = create_node("v2-servo", &i).unwrap();
+        let _commands = open_pubsub::<CommandV2>(&node, &i).unwrap();
+        let o = launch(&[
+            "plant-node",
+            "run",
+            "--instance",
+            &inst,
+            "--clock",
+            "lockstep",
+            "--samples",
+            "10",
+            "--peer-timeout-s",
+            "2",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
+        assert!(err.contains("v1") && err.contains("v2"), "{err}");
+    }
+    assert!(!services_exist(&inst));
+}
+
+fn long_realtime(dir: &Scratch, inst: &str) -> std::path::PathBuf {
+    let text = format!(
+        r#"
+name = "long"
+instance = "{inst}"
+clock = "realtime"
+samples = 400000
+"#
+    );
+    scenario(dir, "long", &text)
+}
+
+fn started(inst: &str) -> bool {
+    // Both nodes are up (their command lines carry the instance name).
+    wait_until(Duration::from_secs(20), || processes_mentioning(inst).len() >= 2)
+        && wait_until(Duration::from_secs(20), || services_exist(inst))
+}
+
+#[test]
+fn sigint_to_the_launcher_ends_every_process_within_a_second_and_leaves_nothing() {
+    let _serial = serial();
+    let dir = Scratch::new("int");
+    let inst = unique("int");
+    let file = long_realtime(&dir, &inst);
+    let out = dir.path("run");
+    let mut child = Command::new(exe())
+        .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    assert!(started(&inst), "the run did not start");
+    std::thread::sleep(Duration::from_millis(300));
+    let t0 = Instant::now();
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    let took = t0.elapsed();
+    assert_eq!(status.code(), Some(130), "an interrupted run says so");
+    assert!(took < Duration::from_secs(1), "took {took:?}");
+    assert!(processes_mentioning(&inst).is_empty(), "a node outlived the launcher");
+    assert!(!services_exist(&inst), "shared memory left behind");
+}
+
+#[test]
+fn the_first_child_to_fail_stops_the_others_and_the_exit_code_names_it() {
+    let _serial = serial();
+    let dir = Scratch::new("fail");
+    let inst = unique("fail");
+    let file = long_realtime(&dir, &inst);
+    let out = dir.path("run");
+    let mut child = Command::new(exe())
+        .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(started(&inst), "the run did not start");
+    std::thread::sleep(Duration::from_millis(300));
+    // Kill the servo outright: no clean-up of its own.
+    let servo = processes_mentioning(&inst)
+        .into_iter()
+        .find(|&p| {
+            std::fs::read(format!("/proc/{p}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains("servo-node"))
+                .unwrap_or(false)
+        })
+        .expect("a servo-node process");
+    // SAFETY: signalling a process of this test's own run.
+    unsafe { libc::kill(servo as i32, libc::SIGKILL) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(12), "{}", explain(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("servo-node"), "{}", explain(&o));
+    assert!(processes_mentioning(&inst).is_empty(), "a node outlived the launcher");
+    assert!(!services_exist(&inst), "the dead servo's resources were left behind");
+}
