@@ -22,11 +22,11 @@ use std::process::{Command as Process, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::PortFactory;
 use serde::Serialize;
 use wire::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
 use wire::rt::{apply, RtOptions};
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::PortFactory;
 use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PositionSample};
 
@@ -86,7 +86,7 @@ fn histogram() -> hdrhistogram::Histogram<u64> {
 }
 
 fn percentiles(h: &hdrhistogram::Histogram<u64>) -> Option<Percentiles> {
-    (h.len() > 0).then(|| Percentiles {
+    (!h.is_empty()).then(|| Percentiles {
         count: h.len(),
         p50_ns: h.value_at_quantile(0.5),
         p99_ns: h.value_at_quantile(0.99),
@@ -138,7 +138,10 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
         .get(1)
         .and_then(|a| a.to_str())
         .and_then(|a| Instance::new(a).ok());
-    let cpu = args.get(2).and_then(|a| a.to_str()).and_then(|a| a.parse().ok());
+    let cpu = args
+        .get(2)
+        .and_then(|a| a.to_str())
+        .and_then(|a| a.parse().ok());
     let Some(inst) = inst else {
         eprintln!("iox-echo: usage: iox-echo INSTANCE [CPU]");
         return std::process::ExitCode::from(2);
@@ -292,7 +295,10 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     let mut scenario = Scenario::default_scenario()?;
     let td_ns = (scenario.drive.timing.td_s * 1e9).round() as u64;
 
-    eprintln!("bench: timer floor, {} s on cpu {} ...", a.seconds, a.cpu_plant);
+    eprintln!(
+        "bench: timer floor, {} s on cpu {} ...",
+        a.seconds, a.cpu_plant
+    );
     let me = apply(&RtOptions {
         cpu: Some(a.cpu_plant),
         ..Default::default()
@@ -306,7 +312,10 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     );
     let (rh, rticks, rlate) = pingpong(a, td_ns, &exe)?;
 
-    eprintln!("bench: our loop (default scenario, real time), {} s ...", a.seconds);
+    eprintln!(
+        "bench: our loop (default scenario, real time), {} s ...",
+        a.seconds
+    );
     let mut f = scenario.file.clone();
     f.samples = (a.seconds * 1e9 / TS_NS as f64) as u64;
     f.instance = Some(format!("bench-ours-{}", std::process::id()));
@@ -316,7 +325,11 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     f.track_following.retain(|t| t.to_sample <= f.samples);
     f.seek.retain(|s| s.at_sample < f.samples);
     f.output_dir = std::env::temp_dir();
-    scenario = Scenario::from_file(f, std::path::Path::new("(bench)"), std::path::Path::new("."))?;
+    scenario = Scenario::from_file(
+        f,
+        std::path::Path::new("(bench)"),
+        std::path::Path::new("."),
+    )?;
     let stop = AtomicBool::new(false);
     let dir = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
     let rep = crate::run::run(
@@ -371,7 +384,10 @@ fn ratio(a: Option<u64>, b: Option<u64>) -> String {
 
 /// The table.
 pub fn render(r: &BenchReport) -> String {
-    let mut s = format!("machine: {}\nTd = {} µs, Ts = 25 µs\n\n", r.machine, r.td_us);
+    let mut s = format!(
+        "machine: {}\nTd = {} µs, Ts = 25 µs\n\n",
+        r.machine, r.td_us
+    );
     s.push_str(&format!(
         "{:<34} {:>9} {:>9} {:>9} {:>9} {:>10}\n",
         "latency (µs)", "p50", "p99", "p99.9", "max", "count"

@@ -118,7 +118,11 @@ fn apply_overrides(
         f.instance = Some(v);
     }
     if let Some(c) = clock {
-        f.clock = if c == "realtime" { Clock::Realtime } else { Clock::Lockstep };
+        f.clock = if c == "realtime" {
+            Clock::Realtime
+        } else {
+            Clock::Lockstep
+        };
     }
     if let Some(t) = transport {
         f.transport = if t == "ipc" {
@@ -128,7 +132,11 @@ fn apply_overrides(
         };
     }
     // Re-check with the overrides (an inproc realtime run is refused, say).
-    let resolved = Scenario::from_file(f, std::path::Path::new("(command line)"), std::path::Path::new("."))?;
+    let resolved = Scenario::from_file(
+        f,
+        std::path::Path::new("(command line)"),
+        std::path::Path::new("."),
+    )?;
     s.file = resolved.file;
     s.instance = resolved.instance;
     Ok(())
@@ -165,14 +173,19 @@ fn run_scenario(
     Ok(())
 }
 
-fn paper(json: bool, plant: Option<PathBuf>, controller: Option<PathBuf>, seed: u64) -> anyhow::Result<()> {
+fn paper(
+    json: bool,
+    plant: Option<PathBuf>,
+    controller: Option<PathBuf>,
+    seed: u64,
+) -> anyhow::Result<()> {
     let mut setup = PaperSetup {
         seed,
         ..PaperSetup::default()
     };
     if let Some(p) = plant {
-        setup.drive =
-            DriveConfig::load(&p).with_context(|| format!("loading the drive model {}", p.display()))?;
+        setup.drive = DriveConfig::load(&p)
+            .with_context(|| format!("loading the drive model {}", p.display()))?;
     }
     if let Some(p) = controller {
         setup.controller = ControllerConfig::load(&p)

@@ -31,7 +31,7 @@ impl Percentiles {
         for v in values {
             h.saturating_record(v.max(1));
         }
-        (h.len() > 0).then(|| Percentiles {
+        (!h.is_empty()).then(|| Percentiles {
             count: h.len(),
             p50_ns: h.value_at_quantile(0.5),
             p99_ns: h.value_at_quantile(0.99),
@@ -91,6 +91,9 @@ pub struct TimingReport {
     pub miss_pct: f64,
     /// Samples the servo skipped (a newer one was waiting).
     pub skipped: u64,
+    /// The longest run of consecutive misses, ticks: an outage of the servo (or of the
+    /// machine under it) during which the plant held one command.
+    pub longest_miss_run: u64,
     /// Sample published → command at the plant, answered ticks.
     pub round_trip: Option<Percentiles>,
     /// Plant wake-up minus its deadline (cyclictest's latency), realtime only.
@@ -196,11 +199,18 @@ pub fn reference_at(seeks: &[SeekEntry], k: u64) -> f64 {
 
 /// PES statistics of each stretch: PES = y − d − yr, the head against the centre of the
 /// track it should follow (µm in, nm out).
-pub fn pes_reports(truth: &[PlantTruth], seeks: &[SeekEntry], stretches: &[Stretch]) -> Vec<PesReport> {
+pub fn pes_reports(
+    truth: &[PlantTruth],
+    seeks: &[SeekEntry],
+    stretches: &[Stretch],
+) -> Vec<PesReport> {
     stretches
         .iter()
         .filter_map(|st| {
-            let (a, b) = (st.from_sample as usize, (st.to_sample as usize).min(truth.len()));
+            let (a, b) = (
+                st.from_sample as usize,
+                (st.to_sample as usize).min(truth.len()),
+            );
             if a >= b {
                 return None;
             }
@@ -221,16 +231,37 @@ pub fn pes_reports(truth: &[PlantTruth], seeks: &[SeekEntry], stretches: &[Stret
 }
 
 /// The loop's timing from the complete traces of an ipc run.
-pub fn timing_report(truth: &[PlantTruth], telemetry: &[ServoTelemetry], realtime: bool) -> TimingReport {
+pub fn timing_report(
+    truth: &[PlantTruth],
+    telemetry: &[ServoTelemetry],
+    realtime: bool,
+) -> TimingReport {
     let ticks = truth.len() as u64;
     let missed = truth.iter().filter(|t| t.miss != 0).count() as u64;
     TimingReport {
         ticks,
         answered: ticks - missed,
         missed,
-        miss_pct: if ticks > 0 { 100.0 * missed as f64 / ticks as f64 } else { 0.0 },
+        miss_pct: if ticks > 0 {
+            100.0 * missed as f64 / ticks as f64
+        } else {
+            0.0
+        },
         skipped: telemetry.last().map_or(0, |t| t.skipped_total),
-        round_trip: Percentiles::of(truth.iter().filter(|t| t.miss == 0).map(|t| t.round_trip_ns)),
+        longest_miss_run: truth
+            .iter()
+            .scan(0u64, |run, t| {
+                *run = if t.miss != 0 { *run + 1 } else { 0 };
+                Some(*run)
+            })
+            .max()
+            .unwrap_or(0),
+        round_trip: Percentiles::of(
+            truth
+                .iter()
+                .filter(|t| t.miss == 0)
+                .map(|t| t.round_trip_ns),
+        ),
         lateness: if realtime {
             Percentiles::of(truth.iter().map(|t| t.lateness_ns.max(0) as u64))
         } else {
@@ -266,7 +297,13 @@ pub fn build(
         td_s: scenario.drive.timing.td_s,
         seeks: seek_reports(truth, &f.seek, ts_s),
         track_following: pes_reports(truth, &f.seek, &f.track_following),
-        timing: ipc.then(|| timing_report(truth, telemetry, f.clock == crate::scenario::Clock::Realtime)),
+        timing: ipc.then(|| {
+            timing_report(
+                truth,
+                telemetry,
+                f.clock == crate::scenario::Clock::Realtime,
+            )
+        }),
         rt: None,
         run_dir: None,
     }
@@ -321,7 +358,8 @@ pub fn render_text(r: &RunReport) -> String {
                 format!("#{}", i + 1),
                 k.at_sample as f64 * r.ts_s,
                 k.length_um,
-                k.settling_time_ms.map_or("not settled".into(), |v| format!("{v:.3}")),
+                k.settling_time_ms
+                    .map_or("not settled".into(), |v| format!("{v:.3}")),
                 k.overshoot_pct,
                 k.pzt_stroke_um.map_or("-".into(), |v| format!("{v:.3}")),
             ));
@@ -339,15 +377,33 @@ pub fn render_text(r: &RunReport) -> String {
     }
     if let Some(t) = &r.timing {
         s.push_str(&format!(
-            "\ntiming: {} ticks, {} answered, {} missed ({:.3} %), {} skipped by the servo\n",
-            t.ticks, t.answered, t.missed, t.miss_pct, t.skipped
+            "\ntiming: {} ticks, {} answered, {} missed ({:.3} %), {} skipped by the servo; longest outage {} ticks ({:.3} ms)\n",
+            t.ticks,
+            t.answered,
+            t.missed,
+            t.miss_pct,
+            t.skipped,
+            t.longest_miss_run,
+            t.longest_miss_run as f64 * r.ts_s * 1e3
         ));
-        s.push_str(&format!("  round trip (sample → command at plant): {}\n", tails(&t.round_trip)));
+        s.push_str(&format!(
+            "  round trip (sample → command at plant): {}\n",
+            tails(&t.round_trip)
+        ));
         if t.lateness.is_some() {
-            s.push_str(&format!("  plant tick lateness (wake − deadline):   {}\n", tails(&t.lateness)));
+            s.push_str(&format!(
+                "  plant tick lateness (wake − deadline):   {}\n",
+                tails(&t.lateness)
+            ));
         }
-        s.push_str(&format!("  servo wake-up (sample → servo has it):  {}\n", tails(&t.servo_wake)));
-        s.push_str(&format!("  servo compute:                          {}\n", tails(&t.servo_compute)));
+        s.push_str(&format!(
+            "  servo wake-up (sample → servo has it):  {}\n",
+            tails(&t.servo_wake)
+        ));
+        s.push_str(&format!(
+            "  servo compute:                          {}\n",
+            tails(&t.servo_compute)
+        ));
     }
     if let Some(rt) = &r.rt {
         for node in ["plant", "servo"] {

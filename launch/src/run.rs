@@ -18,10 +18,10 @@ use std::process::{Child, Command as Process, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use plant_node::{Applied, Sample};
-use servo_node::ControlOutput;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
+use plant_node::{Applied, Sample};
+use servo_node::ControlOutput;
 use wire::services::{create_node, instance_services_exist, open_pubsub, Ipc};
 use wire::trace::{read_csv, write_csv};
 use wire::{Command, PlantTruth, SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP};
@@ -161,7 +161,8 @@ pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>)
     let mut seeks = s.file.seek.iter().peekable();
     for k in 0..s.file.samples {
         while let Some(e) = seeks.next_if(|e| e.at_sample <= k) {
-            cl.seek(e.yr_um).map_err(|e| RunError::Setup(e.to_string()))?;
+            cl.seek(e.yr_um)
+                .map_err(|e| RunError::Setup(e.to_string()))?;
         }
         let (row, applied) = cl.step_applied();
         truth.push(truth_of(&row.sample, &applied));
@@ -198,7 +199,10 @@ fn make_run_dir(s: &Scenario, opts: &RunOptions) -> Result<PathBuf, RunError> {
     let dir = match &opts.run_dir {
         Some(d) => d.clone(),
         None => {
-            let base = s.file.output_dir.join(format!("{}-{}", s.file.name, utc_stamp()));
+            let base = s
+                .file
+                .output_dir
+                .join(format!("{}-{}", s.file.name, utc_stamp()));
             // Two runs in the same second get distinct directories.
             let mut dir = base.clone();
             let mut i = 1;
@@ -209,8 +213,12 @@ fn make_run_dir(s: &Scenario, opts: &RunOptions) -> Result<PathBuf, RunError> {
             dir
         }
     };
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| RunError::Setup(format!("cannot create the run directory {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| {
+        RunError::Setup(format!(
+            "cannot create the run directory {}: {e}",
+            dir.display()
+        ))
+    })?;
     let text = toml::to_string(&s.file).map_err(|e| RunError::Setup(e.to_string()))?;
     std::fs::write(dir.join("scenario.toml"), text)
         .map_err(|e| RunError::Setup(format!("cannot write into {}: {e}", dir.display())))?;
@@ -282,7 +290,10 @@ fn spawn(exe: &Path, role: Role, args: &[String], dir: &Path) -> Result<Running,
     let out = File::create(dir.join(format!("{}.out", role.as_str())))
         .map_err(|e| RunError::Setup(format!("cannot create {}.out: {e}", role.as_str())))?;
     let mut cmd = Process::new(exe);
-    cmd.arg(role.as_str()).args(args).stdin(Stdio::null()).stdout(out);
+    cmd.arg(role.as_str())
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(out);
     // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
     unsafe {
         cmd.pre_exec(|| {
@@ -290,9 +301,13 @@ fn spawn(exe: &Path, role: Role, args: &[String], dir: &Path) -> Result<Running,
             Ok(())
         });
     }
-    let child = cmd
-        .spawn()
-        .map_err(|e| RunError::Setup(format!("cannot start {} ({}): {e}", role.as_str(), exe.display())))?;
+    let child = cmd.spawn().map_err(|e| {
+        RunError::Setup(format!(
+            "cannot start {} ({}): {e}",
+            role.as_str(),
+            exe.display()
+        ))
+    })?;
     Ok(Running {
         role,
         child,
@@ -426,10 +441,15 @@ fn monitor_args(s: &Scenario, dir: &Path) -> Vec<String> {
         m.drain_interval_ms.to_string(),
         "--expect-samples".into(),
         s.file.samples.to_string(),
+        "--scenario".into(),
+        s.file.name.clone(),
         "--quiet".into(),
     ];
     for t in &s.file.track_following {
-        a.extend(["--track-following".into(), format!("{}:{}", t.from_sample, t.to_sample)]);
+        a.extend([
+            "--track-following".into(),
+            format!("{}:{}", t.from_sample, t.to_sample),
+        ]);
     }
     if let Some(c) = s.file.cpu.monitor {
         a.extend(["--cpu".into(), c.to_string()]);
@@ -502,7 +522,9 @@ fn wait_ready(
             return Err(RunError::Interrupted);
         }
         if t0.elapsed() > READY_TIMEOUT {
-            return Err(RunError::Setup(format!("{what} was not ready after {READY_TIMEOUT:?}")));
+            return Err(RunError::Setup(format!(
+                "{what} was not ready after {READY_TIMEOUT:?}"
+            )));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -520,18 +542,31 @@ fn supervise(
     let commands = open_pubsub::<Command>(&node, &s.instance).map_err(setup)?;
     let reference = open_pubsub::<SeekRequest>(&node, &s.instance).map_err(setup)?;
     let truth = open_pubsub::<PlantTruth>(&node, &s.instance).map_err(setup)?;
-    let seek_pub = reference
-        .publisher_builder()
-        .create()
-        .map_err(|e| setup(wire::services::port_error(&s.instance, wire::Topic::Reference, "publisher", e)))?;
+    let seek_pub = reference.publisher_builder().create().map_err(|e| {
+        setup(wire::services::port_error(
+            &s.instance,
+            wire::Topic::Reference,
+            "publisher",
+            e,
+        ))
+    })?;
 
     children.push(spawn(exe, Role::Servo, &servo_args(s, dir), dir)?);
     wait_ready("servo-node", children, stop, || {
         commands.dynamic_config().number_of_publishers() >= 1
     })?;
-    seek_pub
-        .update_connections()
-        .map_err(|e| RunError::Setup(format!("connecting to the servo's reference subscriber: {e:?}")))?;
+    // The monitor before the schedule, so that it records the seek requests too.
+    if s.file.monitor.enabled {
+        children.push(spawn(exe, Role::Monitor, &monitor_args(s, dir), dir)?);
+        wait_ready("monitor", children, stop, || {
+            truth.dynamic_config().number_of_subscribers() >= 1
+        })?;
+    }
+    seek_pub.update_connections().map_err(|e| {
+        RunError::Setup(format!(
+            "connecting to the servo's reference subscriber: {e:?}"
+        ))
+    })?;
     for (i, e) in s.file.seek.iter().enumerate() {
         seek_pub
             .send_copy(SeekRequest {
@@ -542,12 +577,11 @@ fn supervise(
             .map_err(|e| RunError::Setup(format!("sending the seek schedule: {e:?}")))?;
     }
 
-    if s.file.monitor.enabled {
-        children.push(spawn(exe, Role::Monitor, &monitor_args(s, dir), dir)?);
-        wait_ready("monitor", children, stop, || {
-            truth.dynamic_config().number_of_subscribers() >= 1
-        })?;
-    }
+    // The servo refreshes its reference connections every millisecond while no sample
+    // flows; give it several before the first sample, so that the whole schedule is in
+    // its queue when the plant starts.
+    std::thread::sleep(Duration::from_millis(10));
+
     children.push(spawn(exe, Role::Plant, &plant_args(s, dir), dir)?);
 
     // The plant ends a bounded run; the servo answers its last sample and ends; the

@@ -345,7 +345,11 @@ impl Scenario {
     }
 
     /// Checks a parsed scenario.
-    pub fn from_file(file: ScenarioFile, path: &Path, base: &Path) -> Result<Scenario, ScenarioError> {
+    pub fn from_file(
+        file: ScenarioFile,
+        path: &Path,
+        base: &Path,
+    ) -> Result<Scenario, ScenarioError> {
         let field = |field: &str, value: String, allowed: String| ScenarioError::Field {
             path: path.to_path_buf(),
             field: field.to_string(),
@@ -355,7 +359,11 @@ impl Scenario {
         let instance_name = file.instance.clone().unwrap_or_else(|| file.name.clone());
         let instance = wire::Instance::new(&instance_name).map_err(|e| {
             field(
-                if file.instance.is_some() { "instance" } else { "name" },
+                if file.instance.is_some() {
+                    "instance"
+                } else {
+                    "name"
+                },
                 format!("{instance_name:?}"),
                 e.to_string(),
             )
@@ -411,7 +419,10 @@ impl Scenario {
                 return Err(field(
                     &format!("track_following[{i}]"),
                     format!("{}..{}", t.from_sample, t.to_sample),
-                    format!("must satisfy from_sample < to_sample <= samples = {}", file.samples),
+                    format!(
+                        "must satisfy from_sample < to_sample <= samples = {}",
+                        file.samples
+                    ),
                 ));
             }
         }
@@ -425,22 +436,29 @@ impl Scenario {
         }
         if let Some(p) = rt.priority {
             if !wire::rt::PRIORITY_RANGE.contains(&p) {
-                return Err(field("realtime.priority", p.to_string(), "must be in 1..=99".into()));
+                return Err(field(
+                    "realtime.priority",
+                    p.to_string(),
+                    "must be in 1..=99".into(),
+                ));
             }
         }
         let m = &file.monitor;
-        if !(m.track_pitch_nm.is_finite() && m.track_pitch_nm > 0.0 && m.track_pitch_nm <= 100_000.0) {
+        if !(m.track_pitch_nm.is_finite()
+            && m.track_pitch_nm > 0.0
+            && m.track_pitch_nm <= 100_000.0)
+        {
             return Err(field(
                 "monitor.track_pitch_nm",
                 m.track_pitch_nm.to_string(),
                 "must be in (0, 100000] nm".into(),
             ));
         }
-        if !(1..=80).contains(&m.drain_interval_ms) {
+        if !(1..=51).contains(&m.drain_interval_ms) {
             return Err(field(
                 "monitor.drain_interval_ms",
                 m.drain_interval_ms.to_string(),
-                "must be in 1..=80 (its 4096-sample buffers hold about 100 ms at 40 kHz)".into(),
+                "must be in 1..=51 (half of the 100 ms that its 4096-message buffers hold at 40 kHz)".into(),
             ));
         }
         if m.enabled && file.transport == Transport::Inproc {
@@ -558,9 +576,13 @@ mod tests {
 
     #[test]
     fn unknown_keys_and_missing_files_are_refused() {
-        let e = parse(&format!("{MINIMAL}speed = 3\n")).unwrap_err().to_string();
+        let e = parse(&format!("{MINIMAL}speed = 3\n"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("speed"), "{e}");
-        let e = parse(&format!("{MINIMAL}drive = \"no/such.toml\"\n")).unwrap_err().to_string();
+        let e = parse(&format!("{MINIMAL}drive = \"no/such.toml\"\n"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("drive") && e.contains("no/such.toml"), "{e}");
     }
 }

@@ -52,7 +52,12 @@ fn lockstep_over_ipc_is_bit_identical_to_the_in_process_runner() {
     let inst = unique("ls");
     let file = scenario(&dir, "s", &lockstep_text(&inst, 5, 8000));
     let out = dir.path("run");
-    let o = launch(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", explain(&o));
     let ipc = traces(&out);
     assert_eq!(ipc.0.len(), 8000);
@@ -73,7 +78,9 @@ fn lockstep_over_ipc_is_bit_identical_to_the_in_process_runner() {
     let (a, b) = (report(&out), report(&inp));
     assert_eq!(a["seeks"], b["seeks"]);
     assert_eq!(a["track_following"], b["track_following"]);
-    let settled = a["seeks"][0]["settling_time_ms"].as_f64().expect("the 2 µm seek settles");
+    let settled = a["seeks"][0]["settling_time_ms"]
+        .as_f64()
+        .expect("the 2 µm seek settles");
     assert!(settled > 0.1 && settled < 1.0, "{settled} ms");
     assert!(!services_exist(&inst));
 }
@@ -95,7 +102,10 @@ fn two_instances_run_side_by_side_without_cross_talk() {
             .unwrap()
     };
     let (ca, cb) = (spawn(&fa, &oa), spawn(&fb, &ob));
-    let (ra, rb) = (ca.wait_with_output().unwrap(), cb.wait_with_output().unwrap());
+    let (ra, rb) = (
+        ca.wait_with_output().unwrap(),
+        cb.wait_with_output().unwrap(),
+    );
     assert!(ra.status.success(), "{}", explain(&ra));
     assert!(rb.status.success(), "{}", explain(&rb));
     // Each run is exactly its own in-process run: a sample or command of the other
@@ -103,7 +113,10 @@ fn two_instances_run_side_by_side_without_cross_talk() {
     let (ta, tb) = (traces(&oa), traces(&ob));
     assert_same_run(&ta, &inproc(&fa));
     assert_same_run(&tb, &inproc(&fb));
-    assert_ne!(ta.0[5000].d_um, tb.0[5000].d_um, "different seeds, different runout");
+    assert_ne!(
+        ta.0[5000].d_um, tb.0[5000].d_um,
+        "different seeds, different runout"
+    );
     assert!(!services_exist(&ia) && !services_exist(&ib));
 }
 
@@ -129,23 +142,40 @@ lock_memory = false
     );
     let file = scenario(&dir, "rt", &text);
     let out = dir.path("run");
-    let o = launch(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", explain(&o));
     let r = report(&out);
     let t = &r["timing"];
     let ticks = t["ticks"].as_u64().unwrap();
     assert!((39_999..=40_001).contains(&ticks), "{ticks} ticks");
-    assert_eq!(t["answered"].as_u64().unwrap() + t["missed"].as_u64().unwrap(), ticks);
+    assert_eq!(
+        t["answered"].as_u64().unwrap() + t["missed"].as_u64().unwrap(),
+        ticks
+    );
     // The percentiles are ordered and come from the answered ticks.
     let rt = &t["round_trip"];
-    assert_eq!(rt["count"].as_u64().unwrap(), t["answered"].as_u64().unwrap());
+    assert_eq!(
+        rt["count"].as_u64().unwrap(),
+        t["answered"].as_u64().unwrap()
+    );
     let p = |k: &str| rt[k].as_u64().unwrap();
-    assert!(p("p50_ns") <= p("p99_ns") && p("p99_ns") <= p("p999_ns") && p("p999_ns") <= p("max_ns"));
+    assert!(
+        p("p50_ns") <= p("p99_ns") && p("p99_ns") <= p("p999_ns") && p("p999_ns") <= p("max_ns")
+    );
     // The plant's own summary agrees with the trace.
     let plant: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
     assert_eq!(plant["ticks"].as_u64().unwrap(), ticks);
-    assert_eq!(plant["missed"].as_u64().unwrap(), t["missed"].as_u64().unwrap());
+    assert_eq!(
+        plant["missed"].as_u64().unwrap(),
+        t["missed"].as_u64().unwrap()
+    );
     // The text report says the same as the JSON on stdout.
     let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(printed["timing"], r["timing"]);
@@ -195,7 +225,14 @@ fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
         let i = Instance::new(&inst).unwrap();
         let node = create_node("v2-plant", &i).unwrap();
         let _samples = open_pubsub::<PositionSampleV2>(&node, &i).unwrap();
-        let o = launch(&["servo-node", "run", "--instance", &inst, "--peer-timeout-s", "2"]);
+        let o = launch(&[
+            "servo-node",
+            "run",
+            "--instance",
+            &inst,
+            "--peer-timeout-s",
+            "2",
+        ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
         assert!(err.contains("v1") && err.contains("v2"), "{err}");
@@ -239,8 +276,9 @@ samples = 400000
 
 fn started(inst: &str) -> bool {
     // Both nodes are up (their command lines carry the instance name).
-    wait_until(Duration::from_secs(20), || processes_mentioning(inst).len() >= 2)
-        && wait_until(Duration::from_secs(20), || services_exist(inst))
+    wait_until(Duration::from_secs(20), || {
+        processes_mentioning(inst).len() >= 2
+    }) && wait_until(Duration::from_secs(20), || services_exist(inst))
 }
 
 #[test]
@@ -251,7 +289,12 @@ fn sigint_to_the_launcher_ends_every_process_within_a_second_and_leaves_nothing(
     let file = long_realtime(&dir, &inst);
     let out = dir.path("run");
     let mut child = Command::new(exe())
-        .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -265,7 +308,10 @@ fn sigint_to_the_launcher_ends_every_process_within_a_second_and_leaves_nothing(
     let took = t0.elapsed();
     assert_eq!(status.code(), Some(130), "an interrupted run says so");
     assert!(took < Duration::from_secs(1), "took {took:?}");
-    assert!(processes_mentioning(&inst).is_empty(), "a node outlived the launcher");
+    assert!(
+        processes_mentioning(&inst).is_empty(),
+        "a node outlived the launcher"
+    );
     assert!(!services_exist(&inst), "shared memory left behind");
 }
 
@@ -276,8 +322,13 @@ fn the_first_child_to_fail_stops_the_others_and_the_exit_code_names_it() {
     let inst = unique("fail");
     let file = long_realtime(&dir, &inst);
     let out = dir.path("run");
-    let mut child = Command::new(exe())
-        .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+    let child = Command::new(exe())
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -297,7 +348,17 @@ fn the_first_child_to_fail_stops_the_others_and_the_exit_code_names_it() {
     unsafe { libc::kill(servo as i32, libc::SIGKILL) };
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(12), "{}", explain(&o));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("servo-node"), "{}", explain(&o));
-    assert!(processes_mentioning(&inst).is_empty(), "a node outlived the launcher");
-    assert!(!services_exist(&inst), "the dead servo's resources were left behind");
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("servo-node"),
+        "{}",
+        explain(&o)
+    );
+    assert!(
+        processes_mentioning(&inst).is_empty(),
+        "a node outlived the launcher"
+    );
+    assert!(
+        !services_exist(&inst),
+        "the dead servo's resources were left behind"
+    );
 }

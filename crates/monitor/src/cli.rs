@@ -284,6 +284,10 @@ fn report(a: ReportArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// How long the truth and telemetry of the plant's last tick may take after its sample,
+/// ns.
+const LAST_GRACE_NS: u64 = 200_000_000;
+
 /// The shortest sleep between two drains when the buffers fill fast, ns.
 const MIN_WAKE_NS: u64 = 500_000;
 
@@ -446,6 +450,9 @@ fn record(a: RecordArgs) -> Result<(), CliError> {
     let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, &inst)?;
     let truth_svc = open_pubsub::<PlantTruth>(&node, &inst)?;
     let reference_svc = open_pubsub::<SeekRequest>(&node, &inst)?;
+    // No plant before our subscribers exist: every tick from 0 on is ours to record,
+    // and one we miss is lost. (A launcher starts the plant once it sees them.)
+    rec.set_listened_from_start(sample_svc.dynamic_config().number_of_publishers() == 0);
     let sub = |e, topic| CliError::Other(port_error(&inst, topic, "subscriber", e).to_string());
     let sample_sub = sample_svc
         .subscriber_builder()
@@ -473,9 +480,6 @@ fn record(a: RecordArgs) -> Result<(), CliError> {
         .create()
         .map_err(|e| sub(format!("{e:?}"), Topic::Reference))?;
 
-    // No plant yet: every tick from 0 on is ours to record, and one we miss is lost.
-    rec.set_listened_from_start(sample_svc.dynamic_config().number_of_publishers() == 0);
-
     let interval_ns = a.drain_interval_ms * 1_000_000;
     // Twice the buffer per topic and wake: more than arrives in a drain interval, and a
     // bound on the trace rows a batch can add (reserved by end_batch).
@@ -483,7 +487,7 @@ fn record(a: RecordArgs) -> Result<(), CliError> {
     let mut next_wake = monotonic_ns() + interval_ns;
     let mut next_status = monotonic_ns() + 1_000_000_000;
     let mut plant_seen = false;
-    let mut drains_after_last = 0_u32;
+    let mut last_seen_at: Option<u64> = None;
     let mut wakeups = 0_u64;
     let mut max_batch = 0_u64;
     let mut max_drain_ns = 0_u64;
@@ -541,10 +545,10 @@ fn record(a: RecordArgs) -> Result<(), CliError> {
             let last = c.sample.last_seq;
             let truth_done = c.truth.last_seq >= last;
             let telemetry_done = c.telemetry.last_seq >= last || c.telemetry.received == 0;
-            drains_after_last += 1;
+            let since = *last_seen_at.get_or_insert(now);
             // The truth and telemetry of the last tick come just after its sample; give
-            // them a few intervals at most.
-            if (truth_done && telemetry_done && n == 0) || drains_after_last > 5 {
+            // them 200 ms at most.
+            if (truth_done && telemetry_done && n == 0) || now - since > LAST_GRACE_NS {
                 end_reason = "the plant sent its last sample".to_string();
                 break;
             }

@@ -132,6 +132,11 @@ struct RunArgs {
     /// Seed of every random disturbance (NRRO, sensor noise, VCM force).
     #[arg(long, value_name = "N", default_value_t = 1)]
     seed: u64,
+    /// Keep the drive quiet (no runout, VCM force or sensor noise) before sample N, so
+    /// that seeks can run as on the paper's quiet drive and track following on the full
+    /// one; from N on the disturbances are those of a drive that had them from the start.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    disturbances_from_sample: u64,
     /// realtime: ticks paced at 1/Ts on the wall clock, late commands are deadline
     /// misses; lockstep: every command awaited, simulated time only.
     #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
@@ -226,10 +231,6 @@ fn run(args: RunArgs) -> ExitCode {
     if let Err(e) = opts.validate() {
         return fail(&e, e.exit_code());
     }
-    // iceoryx2 warns on stderr that it runs without a config file (it uses its
-    // defaults, as intended); keep stderr to the node's own lines unless IOX2_LOG_LEVEL
-    // asks for more.
-    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let stop = match wire::rt::stop_flag() {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_OTHER),
@@ -266,6 +267,7 @@ fn run_options(a: &RunArgs) -> Result<RunOptions, NodeError> {
         o.drive_file = Some(path.clone());
     }
     o.seed = a.seed;
+    o.disturbances_from_sample = a.disturbances_from_sample;
     o.clock = a.clock;
     o.length = match (a.samples, a.duration_s) {
         (Some(n), _) => RunLength::Samples(n),

@@ -647,6 +647,44 @@ fn sigint_while_waiting_for_a_servo_ends_with_exit_0_and_no_tick() {
 }
 
 #[test]
+fn a_second_plant_on_the_same_instance_is_refused() {
+    let inst = unique("busy");
+    let first = plant(&inst, &["--peer-timeout-s", "5"]);
+    // Wait until the first plant's sample publisher exists.
+    let node = create_node("watch", &inst).unwrap();
+    let samples = open_pubsub::<PositionSample>(&node, &inst).unwrap();
+    let t = Instant::now();
+    while samples.dynamic_config().number_of_publishers() == 0 {
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "the first plant never published"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop((samples, node));
+    let second = finish(
+        plant(&inst, &["--peer-timeout-s", "5"]),
+        Duration::from_secs(10),
+    );
+    assert_eq!(second.status.code(), Some(1), "{}", second.stderr);
+    assert_eq!(
+        second.stderr.trim_end(),
+        format!(
+            "plant-node: another plant-node is already running on instance `{inst}`: stop it, \
+             or use another --instance"
+        )
+    );
+    let kill = Proc::new("kill")
+        .args(["-INT", &first.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let first = finish(first, Duration::from_secs(5));
+    assert_eq!(first.status.code(), Some(0), "{}", first.stderr);
+    assert!(!instance_services_exist(&inst));
+}
+
+#[test]
 fn bad_flags_exit_2_naming_the_flag() {
     let dir = TempDir::new("flags");
     let mut cfg = DriveConfig::default();
@@ -696,6 +734,10 @@ fn bad_flags_exit_2_naming_the_flag() {
         (
             vec!["--drive", &slow],
             format!("plant-node: --drive {slow}:"),
+        ),
+        (
+            vec!["--trace", "/nonexistent-plant-node-dir/t.csv"],
+            "plant-node: --trace /nonexistent-plant-node-dir/t.csv: folder".into(),
         ),
     ];
     for (args, want) in cases {

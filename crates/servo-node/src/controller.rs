@@ -283,6 +283,17 @@ impl Controller {
         }
     }
 
+    /// Advances the estimator over one sample that got no command (the servo fell behind
+    /// and the plant held the previous one): the time update of eq. 8 with the previous
+    /// law outputs held over the whole period, and no measurement. The reference, the
+    /// notches and the law are untouched; the next [`Controller::step`] corrects the
+    /// prediction with its measurement as usual.
+    pub fn coast(&mut self) {
+        let x = self.estimator.prior();
+        let u = self.u_prev;
+        self.estimator.time_update(&x, &u, &u);
+    }
+
     /// The gains in force.
     pub fn gains(&self) -> &Gains {
         &self.gains

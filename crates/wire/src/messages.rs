@@ -275,7 +275,10 @@ mod tests {
             type_name::<SeekRequest>(),
         ] {
             assert!(name.contains(&tag), "{name} lacks {tag}");
-            assert_eq!(crate::services::contract_version_of(name), Some(CONTRACT_VERSION));
+            assert_eq!(
+                crate::services::contract_version_of(name),
+                Some(CONTRACT_VERSION)
+            );
         }
     }
 

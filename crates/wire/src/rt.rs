@@ -129,9 +129,10 @@ pub fn cpus_online() -> usize {
 pub fn apply(opts: &RtOptions) -> RtReport {
     let cpu = match opts.cpu {
         None => Knob::NotRequested,
-        Some(c) if c >= cpus_online() || c >= libc::CPU_SETSIZE as usize => Knob::Refused(
-            format!("cpu {c} does not exist: this machine has cpus 0..{}", cpus_online() - 1),
-        ),
+        Some(c) if c >= cpus_online() || c >= libc::CPU_SETSIZE as usize => Knob::Refused(format!(
+            "cpu {c} does not exist: this machine has cpus 0..{}",
+            cpus_online() - 1
+        )),
         Some(c) => {
             // SAFETY: set is a plain bitset, zeroed and filled by libc's macros.
             let r = unsafe {

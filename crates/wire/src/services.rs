@@ -217,7 +217,10 @@ pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireErr
     // iceoryx2 warns on stderr that it found no config file and uses its defaults,
     // which is what every node wants; errors still print. IOX2_LOG_LEVEL overrides.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let node_name: NodeName = name.as_str().try_into().map_err(|e| err(format!("{e:?}")))?;
+    let node_name: NodeName = name
+        .as_str()
+        .try_into()
+        .map_err(|e| err(format!("{e:?}")))?;
     let node = NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -237,7 +240,10 @@ fn service_name(name: &str) -> Result<ServiceName, WireError> {
 /// Opens (or creates) the publish-subscribe service of message `T` for `instance`, with
 /// the contract's quality of service. A service of another contract version is refused
 /// with [`WireError::ContractMismatch`].
-pub fn open_pubsub<T: Message>(node: &Node<Ipc>, instance: &Instance) -> Result<PubSub<T>, WireError> {
+pub fn open_pubsub<T: Message>(
+    node: &Node<Ipc>,
+    instance: &Instance,
+) -> Result<PubSub<T>, WireError> {
     let name = instance.service_name(T::TOPIC);
     let sname = service_name(&name)?;
     let topic = T::TOPIC;
@@ -402,7 +408,10 @@ mod tests {
 
     #[test]
     fn versions_are_read_from_type_names() {
-        assert_eq!(contract_version_of("hdd-dual-stage/wire/v12/Command"), Some(12));
+        assert_eq!(
+            contract_version_of("hdd-dual-stage/wire/v12/Command"),
+            Some(12)
+        );
         assert_eq!(contract_version_of("Command"), None);
     }
 }

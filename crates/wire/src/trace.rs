@@ -156,7 +156,11 @@ pub fn read_csv<T: CsvRecord>(path: &Path) -> Result<Vec<T>, TraceError> {
     };
     let mut lines = BufReader::new(File::open(path).map_err(io_err)?).lines();
     let expected = T::csv_header();
-    let header = lines.next().transpose().map_err(io_err)?.unwrap_or_default();
+    let header = lines
+        .next()
+        .transpose()
+        .map_err(io_err)?
+        .unwrap_or_default();
     if header.trim_end() != expected {
         return Err(TraceError::Header {
             path: path.to_path_buf(),
@@ -281,7 +285,9 @@ mod tests {
         );
         assert!(matches!(
             PositionSample::parse_csv_row("1,0.0"),
-            Err(ParseRowError::MissingColumn { column: "y_meas_um" })
+            Err(ParseRowError::MissingColumn {
+                column: "y_meas_um"
+            })
         ));
         assert!(matches!(
             PositionSample::parse_csv_row("1,0.0,0,0,1,1,0,0,9"),

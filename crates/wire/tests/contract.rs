@@ -2,7 +2,7 @@
 //! of another contract version is refused with both versions named.
 
 use iceoryx2::prelude::*;
-use wire::services::{create_node, open_pubsub, instance_services_exist};
+use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::{Instance, Message, PositionSample, Topic, WireError};
 
 fn unique(tag: &str) -> Instance {
@@ -48,7 +48,10 @@ fn a_sample_crosses_intact_and_only_within_its_instance() {
     let got = *sub_a.receive().unwrap().expect("a sample on instance a");
     assert_eq!(got.seq, 41);
     assert_eq!(got.y_meas_um.to_bits(), msg.y_meas_um.to_bits());
-    assert!(sub_b.receive().unwrap().is_none(), "instance b saw instance a's sample");
+    assert!(
+        sub_b.receive().unwrap().is_none(),
+        "instance b saw instance a's sample"
+    );
     drop((sub_a, sub_b, publ, sa, sb, node));
     assert!(!instance_services_exist(&a));
     assert!(!instance_services_exist(&b));
@@ -61,7 +64,10 @@ fn a_peer_of_another_contract_version_is_refused_naming_both() {
     let _v1 = open_pubsub::<PositionSample>(&node, &inst).unwrap();
     let err = open_pubsub::<PositionSampleV2>(&node, &inst).unwrap_err();
     let text = err.to_string();
-    assert!(matches!(err, WireError::ContractMismatch { ours: 2, .. }), "{text}");
+    assert!(
+        matches!(err, WireError::ContractMismatch { ours: 2, .. }),
+        "{text}"
+    );
     assert!(text.contains("v2") && text.contains("v1"), "{text}");
     assert!(text.contains(&inst.service_name(Topic::Sample)), "{text}");
 }

@@ -62,7 +62,10 @@ pub fn scenario(dir: &Scratch, name: &str, text: &str) -> PathBuf {
 
 /// Runs the launcher to completion.
 pub fn launch(args: &[&str]) -> Output {
-    Command::new(exe()).args(args).output().expect("the launcher starts")
+    Command::new(exe())
+        .args(args)
+        .output()
+        .expect("the launcher starts")
 }
 
 /// Says what a failed command printed.
@@ -107,7 +110,11 @@ pub fn assert_same_run(
             ("u_vcm_applied_v", a.u_vcm_applied_v, b.u_vcm_applied_v),
             ("u_pzt_applied_v", a.u_pzt_applied_v, b.u_pzt_applied_v),
         ] {
-            assert_eq!(x.to_bits(), y.to_bits(), "{name} differs at sample {k}: {x} vs {y}");
+            assert_eq!(
+                x.to_bits(),
+                y.to_bits(),
+                "{name} differs at sample {k}: {x} vs {y}"
+            );
         }
         assert_eq!(a.miss, 0, "lockstep cannot miss (sample {k})");
     }
@@ -120,7 +127,11 @@ pub fn assert_same_run(
             ("gamma", a.gamma, b.gamma),
             ("yv_hat_um", a.yv_hat_um, b.yv_hat_um),
         ] {
-            assert_eq!(x.to_bits(), y.to_bits(), "{name} differs at sample {k}: {x} vs {y}");
+            assert_eq!(
+                x.to_bits(),
+                y.to_bits(),
+                "{name} differs at sample {k}: {x} vs {y}"
+            );
         }
     }
 }
@@ -134,15 +145,21 @@ pub fn services_exist(instance: &str) -> bool {
     }
     use iceoryx2::prelude::*;
     let cfg = iceoryx2::config::Config::global_config();
-    [Topic::Sample, Topic::Command, Topic::Telemetry, Topic::Truth, Topic::Reference]
-        .into_iter()
-        .any(|t| {
-            let name: ServiceName = inst.service_name(t).as_str().try_into().unwrap();
-            matches!(
-                ipc::Service::details(&name, cfg, MessagingPattern::PublishSubscribe),
-                Ok(Some(_))
-            )
-        })
+    [
+        Topic::Sample,
+        Topic::Command,
+        Topic::Telemetry,
+        Topic::Truth,
+        Topic::Reference,
+    ]
+    .into_iter()
+    .any(|t| {
+        let name: ServiceName = inst.service_name(t).as_str().try_into().unwrap();
+        matches!(
+            ipc::Service::details(&name, cfg, MessagingPattern::PublishSubscribe),
+            Ok(Some(_))
+        )
+    })
 }
 
 /// Processes whose command line mentions `needle` (other than this test process).

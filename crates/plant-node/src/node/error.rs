@@ -80,6 +80,12 @@ pub enum NodeError {
         /// The run up to the failure (also written to `--summary`).
         summary: Box<PlantSummary>,
     },
+    /// Another plant already runs on the instance (the sample service takes one publisher).
+    #[error("another plant-node is already running on instance `{instance}`: stop it, or use another --instance")]
+    InstanceBusy {
+        /// The instance.
+        instance: String,
+    },
     /// Setting up the iceoryx2 side failed (contract mismatch, service or port refused).
     #[error("{0}")]
     Wire(#[from] WireError),
@@ -120,6 +126,7 @@ impl NodeError {
             NodeError::Wire(WireError::ContractMismatch { .. }) => EXIT_CONTRACT,
             NodeError::Wire(WireError::BadInstance { .. }) => EXIT_BAD_INPUT,
             NodeError::Wire(_)
+            | NodeError::InstanceBusy { .. }
             | NodeError::Transport { .. }
             | NodeError::Output { .. }
             | NodeError::Setup(_) => EXIT_OTHER,

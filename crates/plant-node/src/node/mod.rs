@@ -128,6 +128,10 @@ pub struct RunOptions {
     pub drive_file: Option<PathBuf>,
     /// Seed of every random disturbance (`--seed`).
     pub seed: u64,
+    /// The drive is quiet (no runout, VCM force or sensor noise) before this sample
+    /// (`--disturbances-from-sample`; 0: disturbances from the start). See
+    /// [`Drive::set_disturbances_from`].
+    pub disturbances_from_sample: u64,
     /// Pacing (`--clock`).
     pub clock: ClockMode,
     /// Length of the run (`--samples`, `--duration-s`).
@@ -163,6 +167,7 @@ impl RunOptions {
             drive: DriveConfig::default(),
             drive_file: None,
             seed: 1,
+            disturbances_from_sample: 0,
             clock: ClockMode::Realtime,
             length: RunLength::Unbounded,
             spin_margin_us: DEFAULT_SPIN_MARGIN_US,
@@ -282,6 +287,11 @@ impl RunOptions {
             (Some(_), None, Some(n)) => n,
             (Some(_), None, None) => DEFAULT_TRACE_CAPACITY,
         };
+        for (flag, path) in [("--trace", &self.trace), ("--summary", &self.summary)] {
+            if let Some(path) = path {
+                check_output_path(flag, path)?;
+            }
+        }
         if let Some(c) = self.rt.cpu {
             let n = wire::rt::cpus_online();
             if c >= n {
@@ -310,6 +320,26 @@ impl RunOptions {
             trace_capacity: trace_capacity as usize,
         })
     }
+}
+
+/// A result file must be able to appear where asked: its folder exists, and it is not a
+/// folder itself (checked before the run, not after it).
+fn check_output_path(flag: &str, path: &Path) -> Result<(), NodeError> {
+    let bad = |reason: String| NodeError::BadInput {
+        field: format!("{flag} {}", path.display()),
+        reason,
+    };
+    if path.is_dir() {
+        return Err(bad("is a folder: give a file name".into()));
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(bad(format!("folder {} does not exist", dir.display())));
+    }
+    Ok(())
 }
 
 /// `value_s` as a whole number of nanoseconds that fits the messages' `u32`, or an error
@@ -417,6 +447,7 @@ pub fn run(opts: &RunOptions, stop: &AtomicBool) -> Result<PlantSummary, NodeErr
         path: opts.drive_file.clone(),
         source,
     })?;
+    drive.set_disturbances_from(opts.disturbances_from_sample);
     let rt = wire::rt::apply(&opts.rt);
     rt.warn("plant-node");
 
@@ -658,7 +689,11 @@ fn tick_loop(
                 }
             }
         } else {
-            let command_deadline = deadline_ns + td_ns;
+            // The servo gets Td from the sample's actual publication: when the plant
+            // itself woke late (its lateness is recorded apart), the servo is not
+            // charged with the plant's delay, and a stall of the emulator does not
+            // turn into a run of misses that the servo could not have avoided.
+            let command_deadline = deadline_ns.max(wake_ns) + td_ns;
             loop {
                 let now = monotonic_ns();
                 if let Some((c, at)) = drain(ports, k, last_answered, counts)? {
@@ -863,6 +898,28 @@ mod tests {
         let mut o = opts();
         o.drive.timing.ts_s = 5.0;
         assert!(err(&o).starts_with("timing.ts_s"), "{}", err(&o));
+    }
+
+    #[test]
+    fn result_files_must_have_a_folder_to_go_to() {
+        let mut o = opts();
+        o.trace = Some("/nonexistent-plant-node-dir/t.csv".into());
+        assert_eq!(
+            err(&o),
+            "--trace /nonexistent-plant-node-dir/t.csv: folder /nonexistent-plant-node-dir \
+             does not exist"
+        );
+        let mut o = opts();
+        o.summary = Some(std::env::temp_dir());
+        assert!(err(&o).starts_with("--summary "), "{}", err(&o));
+        assert!(
+            err(&o).ends_with("is a folder: give a file name"),
+            "{}",
+            err(&o)
+        );
+        let mut o = opts();
+        o.summary = Some("summary-in-the-working-dir.json".into());
+        o.validate().unwrap();
     }
 
     #[test]

@@ -4,7 +4,7 @@ use core::time::Duration;
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
@@ -42,7 +42,13 @@ impl Ports {
         let sample_pub = sample_service
             .publisher_builder()
             .create()
-            .map_err(|e| port_error(instance, Topic::Sample, "publisher", e))?;
+            .map_err(|e| match e {
+                // The sample service takes one publisher: the plant of the instance.
+                PublisherCreateError::ExceedsMaxSupportedPublishers => NodeError::InstanceBusy {
+                    instance: instance.to_string(),
+                },
+                e => port_error(instance, Topic::Sample, "publisher", e).into(),
+            })?;
         let truth_pub = truth_service
             .publisher_builder()
             .create()

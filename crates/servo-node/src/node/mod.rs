@@ -45,6 +45,10 @@ pub use seek::{send_seek, SeekSender, SEEK_LINGER};
 pub use seeks::{SeekQueue, SeekRefused};
 pub use stats::{fmt_ns, new_histogram, LatencyStats};
 
+/// Most unanswered samples the estimator is advanced over before the next answer
+/// (1 ms at 40 kHz); a longer gap is an outage the estimator cannot bridge by prediction.
+pub const MAX_COAST_SAMPLES: u64 = 40;
+
 /// Pending seeks the servo holds (allocated before the loop).
 pub const SEEK_QUEUE_CAPACITY: usize = 256;
 /// Default of `--peer-timeout-s`, s.
@@ -633,6 +637,14 @@ pub fn run(opts: &RunOptions, stop: &AtomicBool) -> Result<ServoSummary, NodeErr
         }
 
         // 4. The law.
+        // Samples between the last answered one and this one got no command: the
+        // plant held the previous one through them. Advance the estimator over them so
+        // that the law acts on where the actuators are now, not where they were.
+        if let Some(l) = last_seq {
+            for _ in 0..(seq - l - 1).min(MAX_COAST_SAMPLES) {
+                controller.coast();
+            }
+        }
         let out = controller.step(sample.y_meas_um);
         let compute_ns = monotonic_ns().saturating_sub(received_ns);
 
