@@ -10,7 +10,8 @@
 //! 2. **Raw iceoryx2 ping-pong** between two processes: the same messages as the loop
 //!    (`PositionSample` out, `Command` back), paced at 40 kHz the same way, answered by
 //!    a process that busy-polls and does nothing else. Round trip = pong seen − ping
-//!    published.
+//!    published; a pong is late when it comes more than Td after the tick started (the
+//!    plant's miss rule).
 //! 3. **Our loop**: a real-time run of the default scenario (plant-node, servo-node over
 //!    iceoryx2; the paper's Td = 10 µs), its round trip (sample published → command at
 //!    the plant) and its deadline-miss rate.
@@ -71,7 +72,7 @@ pub struct BenchReport {
     pub floor_late_period_pct: f64,
     /// Raw iceoryx2 ping-pong round trip.
     pub raw_round_trip: Option<Percentiles>,
-    /// Pongs later than Td after the ping's deadline, % (what a do-nothing servo misses).
+    /// Pongs later than Td after the tick started, % (what a do-nothing servo misses).
     pub raw_late_pct: f64,
     /// Our round trip.
     pub ours_round_trip: Option<Percentiles>,
@@ -249,7 +250,7 @@ fn pingpong(
     for k in 0..n {
         let deadline = t0 + k * TS_NS;
         sleep_until_ns(deadline.saturating_sub(SPIN_MARGIN_NS));
-        spin_until_ns(deadline);
+        let wake = spin_until_ns(deadline);
         let published = monotonic_ns();
         let _ = publ.send_copy(PositionSample {
             seq: k,
@@ -263,7 +264,8 @@ fn pingpong(
                 if c.seq == k {
                     let arrival = monotonic_ns();
                     h.saturating_record((arrival - published).max(1));
-                    late += u64::from(arrival > deadline + td_ns);
+                    // The loop's rule: Td from the tick's actual start.
+                    late += u64::from(arrival > wake + td_ns);
                     break;
                 }
                 continue;

@@ -142,17 +142,26 @@ fn ms(s: Option<f64>) -> Option<f64> {
     s.map(|s| (s * 1e6).round() / 1e3)
 }
 
-/// Seek metrics of each scheduled seek: from its sample to the next seek (or the end),
-/// on the true head position, started from the position just before it; the same call
-/// as the paper's reproduction.
-pub fn seek_reports(truth: &[PlantTruth], seeks: &[SeekEntry], ts_s: f64) -> Vec<SeekReport> {
+/// Seek metrics of each scheduled seek: from its sample to the next seek, to the sample
+/// where the runout starts (`quiet_until`, when the seek began on a quiet drive), or to
+/// the end, on the true head position, started from the position just before it; the
+/// same call as the paper's reproduction.
+pub fn seek_reports(
+    truth: &[PlantTruth],
+    seeks: &[SeekEntry],
+    ts_s: f64,
+    quiet_until: u64,
+) -> Vec<SeekReport> {
     let mut out = Vec::with_capacity(seeks.len());
     let mut prev_yr = 0.0;
     for (i, s) in seeks.iter().enumerate() {
         let from = s.at_sample as usize;
-        let to = seeks
+        let mut to = seeks
             .get(i + 1)
             .map_or(truth.len(), |n| (n.at_sample as usize).min(truth.len()));
+        if s.at_sample < quiet_until {
+            to = to.min(quiet_until as usize);
+        }
         if from >= to {
             break;
         }
@@ -295,7 +304,7 @@ pub fn build(
         samples: truth.len() as u64,
         ts_s,
         td_s: scenario.drive.timing.td_s,
-        seeks: seek_reports(truth, &f.seek, ts_s),
+        seeks: seek_reports(truth, &f.seek, ts_s, f.disturbances_from_sample),
         track_following: pes_reports(truth, &f.seek, &f.track_following),
         timing: ipc.then(|| {
             timing_report(

@@ -542,6 +542,22 @@ mod tests {
     }
 
     #[test]
+    fn every_shipped_scenario_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                Scenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                n += 1;
+            }
+        }
+        assert!(n >= 2, "default.toml and lockstep.toml at least");
+        let ls = Scenario::load(&dir.join("lockstep.toml")).unwrap();
+        assert_eq!(ls.file.clock, Clock::Lockstep);
+    }
+
+    #[test]
     fn a_minimal_scenario_takes_the_paper_defaults() {
         let s = parse(MINIMAL).unwrap();
         assert_eq!(s.instance.as_str(), "t");
