@@ -7,6 +7,7 @@
 //!   with, and the refusal of a peer built from another contract version.
 //! - [`clock`]: the monotonic clock every timestamp uses, and absolute sleeps.
 //! - [`trace`]: traces as CSV, bit-exact, loadable by pandas and numpy.
+//! - [`stats`]: the latency percentiles every node's summary reports.
 //! - [`rt`]: the real-time knobs (affinity, mlockall, SCHED_FIFO, timer slack) and the
 //!   SIGINT/SIGTERM stop flag.
 //!
@@ -28,6 +29,7 @@ pub mod clock;
 pub mod messages;
 pub mod rt;
 pub mod services;
+pub mod stats;
 pub mod trace;
 
 pub use messages::{

@@ -1,45 +1,12 @@
 //! What a plant run did: tick accounting, latency percentiles, the real-time knobs in
 //! effect. Written as JSON (`--summary`) and as one line on stdout.
 
-use hdrhistogram::Histogram;
 use serde::Serialize;
 use wire::rt::RtReport;
 
 use crate::node::{ClockMode, WaitMode};
 
-/// Percentiles of one latency, ns (hdrhistogram, 3 significant digits).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct LatencyStats {
-    /// Median, ns.
-    pub p50: u64,
-    /// 99th percentile, ns.
-    pub p99: u64,
-    /// 99.9th percentile, ns.
-    pub p999: u64,
-    /// Largest value, ns.
-    pub max: u64,
-    /// Mean, ns.
-    pub mean: f64,
-    /// Number of values recorded.
-    pub count: u64,
-}
-
-impl LatencyStats {
-    /// The percentiles of `h` (all zero when it is empty).
-    pub fn of(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return Self::default();
-        }
-        Self {
-            p50: h.value_at_quantile(0.5),
-            p99: h.value_at_quantile(0.99),
-            p999: h.value_at_quantile(0.999),
-            max: h.max(),
-            mean: h.mean(),
-            count: h.len(),
-        }
-    }
-}
+pub use wire::stats::LatencyStats;
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -179,6 +146,7 @@ impl PlantSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hdrhistogram::Histogram;
 
     #[test]
     fn latencies_read_in_the_unit_that_suits_them() {

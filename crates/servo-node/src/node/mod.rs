@@ -754,8 +754,8 @@ pub fn run(opts: &RunOptions, stop: &AtomicBool) -> Result<ServoSummary, NodeErr
         } else {
             0.0
         },
-        wake_latency_ns: LatencyStats::from_histogram(&wake_hist),
-        compute_ns: LatencyStats::from_histogram(&compute_hist),
+        wake_latency_ns: LatencyStats::of(&wake_hist),
+        compute_ns: LatencyStats::of(&compute_hist),
         rt,
     };
 

@@ -1,7 +1,6 @@
 //! Latency figures of a run, from hdrhistogram.
 
 use hdrhistogram::Histogram;
-use serde::Serialize;
 
 /// The histogram every latency of the servo goes in: 1 ns to 60 s, 3 significant digits.
 /// Allocated and its counts touched before the first sample.
@@ -14,39 +13,7 @@ pub fn new_histogram() -> Histogram<u64> {
     h
 }
 
-/// Percentiles of one latency over a run, ns.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct LatencyStats {
-    /// Median, ns.
-    pub p50: u64,
-    /// 99th percentile, ns.
-    pub p99: u64,
-    /// 99.9th percentile, ns.
-    pub p999: u64,
-    /// Largest value, ns.
-    pub max: u64,
-    /// Mean, ns.
-    pub mean: f64,
-    /// Values recorded.
-    pub count: u64,
-}
-
-impl LatencyStats {
-    /// The figures of `h` (all zero when it is empty).
-    pub fn from_histogram(h: &Histogram<u64>) -> Self {
-        if h.is_empty() {
-            return Self::default();
-        }
-        Self {
-            p50: h.value_at_quantile(0.5),
-            p99: h.value_at_quantile(0.99),
-            p999: h.value_at_quantile(0.999),
-            max: h.max(),
-            mean: h.mean(),
-            count: h.len(),
-        }
-    }
-}
+pub use wire::stats::LatencyStats;
 
 /// A duration in ns as text for a summary line: `850 ns`, `1.31 µs`, `12.4 µs`,
 /// `3.52 ms`, `1.20 s`.
@@ -72,12 +39,12 @@ mod tests {
     #[test]
     fn percentiles_come_from_the_recorded_values() {
         let mut h = new_histogram();
-        assert_eq!(LatencyStats::from_histogram(&h), LatencyStats::default());
+        assert_eq!(LatencyStats::of(&h), LatencyStats::default());
         for v in 1..=1000u64 {
             h.saturating_record(v * 1000);
         }
         h.saturating_record(u64::MAX); // saturates at the top bound, is still counted
-        let s = LatencyStats::from_histogram(&h);
+        let s = LatencyStats::of(&h);
         assert_eq!(s.count, 1001);
         assert!((499_000..=502_000).contains(&s.p50), "{s:?}");
         assert!((989_000..=992_000).contains(&s.p99), "{s:?}");
