@@ -34,9 +34,9 @@ use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
+use node_runtime::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
+use node_runtime::rt::{apply, RtArgs};
 use serde::Serialize;
-use wire::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
-use wire::rt::{apply, RtOptions};
 use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PositionSample};
 
@@ -178,7 +178,10 @@ pub fn machine() -> String {
     let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
         .map(|s| s.trim().to_string())
         .unwrap_or_else(|_| "unknown kernel".into());
-    format!("{model}, {} cores, Linux {kernel}", wire::rt::cpus_online())
+    format!(
+        "{model}, {} cores, Linux {kernel}",
+        node_runtime::host::cpus_online()
+    )
 }
 
 fn floor(seconds: f64, td_ns: u64) -> (hdrhistogram::Histogram<u64>, u64, u64, u64) {
@@ -212,11 +215,11 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
         eprintln!("iox-echo: usage: iox-echo INSTANCE [CPU]");
         return std::process::ExitCode::from(2);
     };
-    apply(&RtOptions {
+    apply(&RtArgs {
         cpu,
         ..Default::default()
     });
-    let stop = match wire::rt::stop_flag() {
+    let stop = match node_runtime::rt::stop_flag() {
         Ok(s) => s,
         Err(e) => {
             eprintln!("iox-echo: {e}");
@@ -368,7 +371,7 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         "bench: timer floor, {} s on cpu {} ...",
         a.seconds, a.cpu_plant
     );
-    let me = apply(&RtOptions {
+    let me = apply(&RtArgs {
         cpu: Some(a.cpu_plant),
         ..Default::default()
     });

@@ -161,7 +161,7 @@ fn run_scenario(
     if seed.is_some() || instance.is_some() || clock.is_some() || transport.is_some() {
         apply_overrides(&mut s, seed, instance, clock, transport).map_err(Failure::Usage)?;
     }
-    let stop = wire::rt::stop_flag().map_err(|e| Failure::Other(anyhow::anyhow!(e)))?;
+    let stop = node_runtime::rt::stop_flag().map_err(|e| Failure::Other(anyhow::anyhow!(e)))?;
     let opts = RunOptions {
         run_dir: out,
         node_exe: None,

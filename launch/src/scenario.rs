@@ -448,7 +448,7 @@ impl Scenario {
             ));
         }
         if let Some(p) = rt.priority {
-            if !wire::rt::PRIORITY_RANGE.contains(&p) {
+            if !node_runtime::rt::PRIORITY_RANGE.contains(&p) {
                 return Err(field(
                     "realtime.priority",
                     p.to_string(),

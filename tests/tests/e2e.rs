@@ -198,6 +198,7 @@ struct PositionSampleV2 {
 }
 impl Message for PositionSampleV2 {
     const TOPIC: Topic = Topic::Sample;
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 /// `Command` of a (pretend) next contract version.
@@ -214,6 +215,7 @@ struct CommandV2 {
 }
 impl Message for CommandV2 {
     const TOPIC: Topic = Topic::Command;
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/Command";
 }
 
 #[test]

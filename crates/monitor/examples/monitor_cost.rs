@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
-use wire::clock::{monotonic_ns, spin_until_ns};
+use node_runtime::clock::{monotonic_ns, spin_until_ns};
 use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, FLAG_LAST};
 

@@ -58,7 +58,7 @@ use std::time::SystemTime;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use iceoryx2::prelude::*;
-use wire::clock::{monotonic_ns, sleep_until_ns};
+use node_runtime::clock::{monotonic_ns, sleep_until_ns};
 use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
 use wire::{
     Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic, WireError,
@@ -353,7 +353,7 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
         }
     }
     if let Some(c) = a.cpu {
-        let n = wire::rt::cpus_online();
+        let n = node_runtime::host::cpus_online();
         if c >= n {
             return bad(format!("--cpu {c} is outside 0..={}", n - 1));
         }
@@ -439,12 +439,12 @@ fn record(a: RecordArgs) -> Result<(), CliError> {
     // Scheduling first, so that every thread created later (the signal handler's)
     // inherits it.
     let scheduling = apply_scheduling(a.sched, a.nice);
-    let rt = wire::rt::apply(&wire::rt::RtOptions {
+    let rt = node_runtime::rt::apply(&node_runtime::rt::RtArgs {
         cpu: a.cpu,
         lock_memory: false,
         priority: None,
     });
-    let stop = wire::rt::stop_flag().map_err(CliError::Other)?;
+    let stop = node_runtime::rt::stop_flag().map_err(CliError::Other)?;
     if !a.quiet {
         eprintln!(
             "monitor: recording instance {inst} into {} ({scheduling}, cpu {}, drain every {} ms)",

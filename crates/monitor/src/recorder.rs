@@ -483,7 +483,7 @@ impl Recorder {
             pending_telemetry: VecDeque::with_capacity(JOIN_CAPACITY),
             rows,
             seeks: Vec::with_capacity(wire::services::REFERENCE_BUFFER),
-            wall_origin: (SystemTime::now(), wire::clock::monotonic_ns()),
+            wall_origin: (SystemTime::now(), node_runtime::clock::monotonic_ns()),
             base_time: None,
             listened_from_start: false,
             status_scratch: Vec::with_capacity(ticks_per_interval as usize),

@@ -874,7 +874,7 @@ pub fn machine() -> Machine {
         .unwrap_or_else(|| "unknown".to_string());
     Machine {
         cpu_model,
-        cores: wire::rt::cpus_online(),
+        cores: node_runtime::host::cpus_online(),
         kernel: kernel(),
         arch: std::env::consts::ARCH,
     }

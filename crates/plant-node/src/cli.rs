@@ -231,7 +231,7 @@ fn run(args: RunArgs) -> ExitCode {
     if let Err(e) = opts.validate() {
         return fail(&e, e.exit_code());
     }
-    let stop = match wire::rt::stop_flag() {
+    let stop = match node_runtime::rt::stop_flag() {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_OTHER),
     };
@@ -280,7 +280,7 @@ fn run_options(a: &RunArgs) -> Result<RunOptions, NodeError> {
     o.trace = a.trace.clone();
     o.trace_capacity = a.trace_capacity;
     o.summary = a.summary.clone();
-    o.rt = wire::rt::RtOptions {
+    o.rt = node_runtime::rt::RtArgs {
         cpu: a.cpu,
         lock_memory: a.lock_memory,
         priority: a.priority,
@@ -405,7 +405,7 @@ mod tests {
         assert_eq!(o.seed, 9);
         assert_eq!(
             o.rt,
-            wire::rt::RtOptions {
+            node_runtime::rt::RtArgs {
                 cpu: Some(0),
                 lock_memory: true,
                 priority: Some(80)

@@ -246,7 +246,7 @@ fn lockstep_run_is_bit_identical_to_the_same_commands_in_process() {
         assert_eq!(u(&s, "trace_rows"), 2000);
         assert_eq!(u(&s, "trace_dropped"), 0);
         assert_eq!(u(&s["round_trip_ns"], "count"), 2000);
-        assert_eq!(u(&s["lateness_ns"], "max"), 0);
+        assert_eq!(u(&s["lateness_ns"], "max_ns"), 0);
         assert_line_matches_json(&out.stdout, &inst, "lockstep", &s);
         assert!(!instance_services_exist(&inst), "services left behind");
     }
@@ -782,6 +782,7 @@ struct PositionSampleV2 {
 
 impl Message for PositionSampleV2 {
     const TOPIC: Topic = Topic::Sample;
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

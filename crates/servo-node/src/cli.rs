@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use wire::rt::RtOptions;
+use node_runtime::rt::RtArgs;
 use wire::Instance;
 
 use crate::node::{
@@ -132,7 +132,7 @@ fn run_options(a: RunArgs) -> Result<RunOptions, NodeError> {
         trace_capacity: a.trace_capacity,
         summary: a.summary,
         quiet: a.quiet,
-        rt: RtOptions {
+        rt: RtArgs {
             cpu: a.cpu,
             lock_memory: a.lock_memory,
             priority: a.priority,
@@ -143,7 +143,7 @@ fn run_options(a: RunArgs) -> Result<RunOptions, NodeError> {
 fn run_command(a: RunArgs) -> Result<(), NodeError> {
     let opts = run_options(a)?;
     opts.validate()?;
-    let stop = wire::rt::stop_flag().map_err(NodeError::Other)?;
+    let stop = node_runtime::rt::stop_flag().map_err(NodeError::Other)?;
     node::run(&opts, &stop).map(|_| ())
 }
 
@@ -248,7 +248,7 @@ mod tests {
         assert!(o.quiet);
         assert_eq!(
             o.rt,
-            RtOptions {
+            RtArgs {
                 cpu: Some(0),
                 lock_memory: true,
                 priority: Some(50)

@@ -23,8 +23,8 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use node_runtime::clock::monotonic_ns;
 use servo_node::{Controller, ControllerConfig};
-use wire::clock::monotonic_ns;
 use wire::services::{
     create_node, instance_services_exist, open_event, open_pubsub, Event, Ipc, PubSub, LOOP_BUFFER,
 };
@@ -801,6 +801,7 @@ struct PositionSampleV2 {
 
 impl Message for PositionSampleV2 {
     const TOPIC: Topic = Topic::Sample;
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use node_runtime::clock::monotonic_ns;
 use servo_node::node::{run, RunOptions};
-use wire::clock::monotonic_ns;
 use wire::services::{create_node, instance_services_exist, open_event, open_pubsub, LOOP_BUFFER};
 use wire::{
     Command, Instance, PositionSample, SeekRequest, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP,

@@ -1,15 +1,20 @@
-//! `wire`: the contract between the nodes of the hardware-in-the-loop servo.
+//! `wire`: the contract between the nodes of the hardware-in-the-loop servo, and only
+//! the contract.
 //!
 //! - [`messages`]: the `#[repr(C)]`, fixed-size, zero-copy messages (position sample,
 //!   command, servo telemetry, plant truth, seek request), with the contract version in
-//!   their iceoryx2 type names.
-//! - [`services`]: per-instance service names, the quality of service all parties open
-//!   with, and the refusal of a peer built from another contract version.
-//! - [`clock`]: the monotonic clock every timestamp uses, and absolute sleeps.
-//! - [`trace`]: traces as CSV, bit-exact, loadable by pandas and numpy.
-//! - [`stats`]: the latency percentiles every node's summary reports.
-//! - [`rt`]: the real-time knobs (affinity, mlockall, SCHED_FIFO, timer slack) and the
-//!   SIGINT/SIGTERM stop flag.
+//!   their type names, and the one table of servo mode names ([`MODES`]).
+//! - [`names`]: topics, per-instance service names, buffer depths, [`WireError`].
+//! - [`services`] (feature `ipc`, on by default): opening the services over iceoryx2 with
+//!   the quality of service all parties agree on, and the refusal of a peer built from
+//!   another contract version.
+//! - [`trace`]: traces as CSV, bit-exact, loadable by pandas and numpy, and the one
+//!   [`csv_record!`] macro every record type uses.
+//!
+//! Without the `ipc` feature the crate has no iceoryx2 anywhere: the drive model and the
+//! control law use the messages as plain structs (their pure tasks speak them), and
+//! `cargo tree -e normal -p servo-node --no-default-features` lists no iceoryx2. The
+//! clock, the real-time knobs and the latency statistics are `node-runtime`'s.
 //!
 //! The timing contract it serves (from the design): the plant is the clock master; at
 //! tick k it publishes sample k; the servo answers with command k; the plant applies
@@ -22,19 +27,19 @@
 //! let inst = Instance::new("bench-a").unwrap();
 //! assert_eq!(inst.service_name(Topic::Sample), "hdd-servo/bench-a/sample");
 //! assert_eq!(PositionSample::COLUMNS[0], "seq");
+//! assert_eq!(wire::mode_name(wire::MODE_VCM_ONLY), Some("vcm-only"));
 //! ```
 #![deny(missing_docs)]
 
-pub mod clock;
 pub mod messages;
-pub mod rt;
+pub mod names;
+#[cfg(feature = "ipc")]
 pub mod services;
-pub mod stats;
 pub mod trace;
 
 pub use messages::{
-    Command, Message, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP,
-    CLOCK_REALTIME, CONTRACT_VERSION, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL, MODE_PROPOSED,
-    MODE_VCM_ONLY,
+    mode_code, mode_name, Command, Message, PlantTruth, PositionSample, SeekRequest,
+    ServoTelemetry, CLOCK_LOCKSTEP, CLOCK_REALTIME, CONTRACT_VERSION, FLAG_LAST, FLAG_LOCKSTEP,
+    MODES, MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY,
 };
-pub use services::{Instance, Topic, WireError};
+pub use names::{Instance, Topic, WireError};

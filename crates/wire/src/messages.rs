@@ -1,87 +1,65 @@
 //! The messages of the loop, as they lie in shared memory.
 //!
 //! Every message is `#[repr(C)]`, fixed size, made only of `u64`/`i64`/`f64`/`u32` fields
-//! laid out without implicit padding, and [`ZeroCopySend`]. Its iceoryx2 type name
+//! laid out without implicit padding, and (feature `ipc`) iceoryx2's `ZeroCopySend`. Its type name
 //! carries the contract version (`hdd-dual-stage/wire/v1/…`), so a node built from a
 //! different contract is refused when it opens the service, instead of misreading bytes
 //! (see [`crate::services`]). Field names carry their units.
 //!
-//! Timestamps named `*_ns` are `CLOCK_MONOTONIC` nanoseconds ([`crate::clock`]), one clock
+//! Timestamps named `*_ns` are `CLOCK_MONOTONIC` nanoseconds (`node_runtime::clock`), one clock
 //! that every process of the machine shares, so a difference of two stamps taken in two
 //! processes is a latency.
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
-
-use crate::trace::{CsvField, CsvRecord, ParseRowError};
 
 /// The version of this contract. Every message type name contains `/v{CONTRACT_VERSION}/`;
 /// bump it (and the type names) whenever a message's layout or meaning changes.
 pub const CONTRACT_VERSION: u32 = 1;
 
-/// Common to every message of the contract.
+/// Common to every message of the contract. With feature `ipc`, a message is also
+/// iceoryx2's `ZeroCopySend`, under the type name [`Message::TYPE_NAME`].
+#[cfg(feature = "ipc")]
 pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
     /// The topic (service) this message travels on.
-    const TOPIC: crate::services::Topic;
+    const TOPIC: crate::names::Topic;
+    /// The type name the services compare on open (`hdd-dual-stage/wire/v1/…`).
+    const TYPE_NAME: &'static str;
+}
+
+/// Common to every message of the contract. With feature `ipc`, a message is also
+/// iceoryx2's `ZeroCopySend`, under the type name [`Message::TYPE_NAME`].
+#[cfg(not(feature = "ipc"))]
+pub trait Message: Copy + Default + core::fmt::Debug + 'static {
+    /// The topic (service) this message travels on.
+    const TOPIC: crate::names::Topic;
+    /// The type name the services compare on open (`hdd-dual-stage/wire/v1/…`).
+    const TYPE_NAME: &'static str;
 }
 
 macro_rules! message {
     (
         $(#[$meta:meta])*
-        pub struct $name:ident : $topic:ident {
+        pub struct $name:ident : $topic:ident = $tname:literal {
             $( $(#[$fmeta:meta])* pub $field:ident : $ty:ty, )*
         }
     ) => {
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+        #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+        #[cfg_attr(feature = "ipc", type_name($tname))]
         $(#[$meta])*
         pub struct $name {
             $( $(#[$fmeta])* pub $field: $ty, )*
         }
 
         impl Message for $name {
-            const TOPIC: crate::services::Topic = crate::services::Topic::$topic;
+            const TOPIC: crate::names::Topic = crate::names::Topic::$topic;
+            const TYPE_NAME: &'static str = $tname;
         }
 
-        impl CsvRecord for $name {
-            const COLUMNS: &'static [&'static str] = &[$(stringify!($field)),*];
-
-            fn write_csv_row<W: std::io::Write>(&self, w: &mut W) -> std::io::Result<()> {
-                let mut first = true;
-                $(
-                    if !first {
-                        w.write_all(b",")?;
-                    }
-                    first = false;
-                    CsvField::write_field(&self.$field, w)?;
-                )*
-                let _ = first;
-                w.write_all(b"\n")
-            }
-
-            fn parse_csv_row(line: &str) -> Result<Self, ParseRowError> {
-                let mut cells = line.trim_end_matches(['\r', '\n']).split(',');
-                let row = Self {
-                    $(
-                        $field: {
-                            let cell = cells.next().ok_or(ParseRowError::MissingColumn {
-                                column: stringify!($field),
-                            })?;
-                            CsvField::parse_field(cell).ok_or_else(|| ParseRowError::BadValue {
-                                column: stringify!($field),
-                                value: cell.to_string(),
-                            })?
-                        },
-                    )*
-                };
-                if cells.next().is_some() {
-                    return Err(ParseRowError::ExtraColumns {
-                        expected: Self::COLUMNS.len(),
-                    });
-                }
-                Ok(row)
-            }
-        }
+        crate::csv_record!($name { $($field),* });
     };
 }
 
@@ -93,8 +71,7 @@ pub const FLAG_LOCKSTEP: u32 = 2;
 
 message! {
     /// plant → servo, monitor: the measured head position at tick k (t_k = k·Ts).
-    #[type_name("hdd-dual-stage/wire/v1/PositionSample")]
-    pub struct PositionSample: Sample {
+    pub struct PositionSample: Sample = "hdd-dual-stage/wire/v1/PositionSample" {
         /// Tick number k, from 0, one per sample period.
         pub seq: u64,
         /// Simulated time t_k = k·Ts, s.
@@ -116,8 +93,7 @@ message! {
 
 message! {
     /// servo → plant, monitor: the command that answers sample `seq`.
-    #[type_name("hdd-dual-stage/wire/v1/Command")]
-    pub struct Command: Command {
+    pub struct Command: Command = "hdd-dual-stage/wire/v1/Command" {
         /// The sample this command answers.
         pub seq: u64,
         /// VCM amplifier input, V (after the notch).
@@ -142,10 +118,28 @@ pub const MODE_CONVENTIONAL: u32 = 1;
 /// [`ServoTelemetry::mode`] of `Mode::VcmOnly`.
 pub const MODE_VCM_ONLY: u32 = 2;
 
+/// Every servo mode of the contract: its [`ServoTelemetry::mode`] code and its name, as
+/// controller files, scenario files, command lines and reports spell it. The one table
+/// of mode names: everything else converts through [`mode_name`] and [`mode_code`].
+pub const MODES: [(u32, &str); 3] = [
+    (MODE_PROPOSED, "proposed"),
+    (MODE_CONVENTIONAL, "conventional"),
+    (MODE_VCM_ONLY, "vcm-only"),
+];
+
+/// The name of a mode code (`None` for a code no mode has).
+pub fn mode_name(code: u32) -> Option<&'static str> {
+    MODES.iter().find(|(c, _)| *c == code).map(|(_, n)| *n)
+}
+
+/// The code of a mode name (`None` for a name no mode has).
+pub fn mode_code(name: &str) -> Option<u32> {
+    MODES.iter().find(|(_, n)| *n == name).map(|(c, _)| *c)
+}
+
 message! {
     /// servo → monitor: what the controller did with sample `seq`.
-    #[type_name("hdd-dual-stage/wire/v1/ServoTelemetry")]
-    pub struct ServoTelemetry: Telemetry {
+    pub struct ServoTelemetry: Telemetry = "hdd-dual-stage/wire/v1/ServoTelemetry" {
         /// The sample answered.
         pub seq: u64,
         /// Reference position yr, µm.
@@ -201,8 +195,7 @@ pub const CLOCK_LOCKSTEP: u32 = 1;
 
 message! {
     /// plant → monitor: what really happened at tick `seq`, which the servo never sees.
-    #[type_name("hdd-dual-stage/wire/v1/PlantTruth")]
-    pub struct PlantTruth: Truth {
+    pub struct PlantTruth: Truth = "hdd-dual-stage/wire/v1/PlantTruth" {
         /// Tick number k.
         pub seq: u64,
         /// Simulated time t_k, s.
@@ -246,8 +239,7 @@ message! {
 
 message! {
     /// anyone → servo, monitor: move the head (a seek), or change the track to follow.
-    #[type_name("hdd-dual-stage/wire/v1/SeekRequest")]
-    pub struct SeekRequest: Reference {
+    pub struct SeekRequest: Reference = "hdd-dual-stage/wire/v1/SeekRequest" {
         /// Chosen by the sender; echoed in nothing, for the sender's own records.
         pub request_id: u64,
         /// New absolute reference position yr, µm. Non-finite values are refused.
@@ -260,29 +252,53 @@ message! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use iceoryx2::prelude::ZeroCopySend;
 
-    fn type_name<T: ZeroCopySend>() -> &'static str {
-        // SAFETY: type_name only returns the string set by the derive.
-        unsafe { <T as ZeroCopySend>::type_name() }
-    }
+    const ALL: [&str; 5] = [
+        PositionSample::TYPE_NAME,
+        Command::TYPE_NAME,
+        ServoTelemetry::TYPE_NAME,
+        PlantTruth::TYPE_NAME,
+        SeekRequest::TYPE_NAME,
+    ];
 
     #[test]
     fn every_type_name_carries_the_contract_version() {
         let tag = format!("/v{CONTRACT_VERSION}/");
-        for name in [
+        for name in ALL {
+            assert!(name.contains(&tag), "{name} lacks {tag}");
+            assert_eq!(
+                crate::names::contract_version_of(name),
+                Some(CONTRACT_VERSION)
+            );
+        }
+    }
+
+    #[cfg(feature = "ipc")]
+    #[test]
+    fn iceoryx2_sees_the_same_type_names() {
+        fn type_name<T: ZeroCopySend>() -> &'static str {
+            // SAFETY: type_name only returns the string set by the derive.
+            unsafe { <T as ZeroCopySend>::type_name() }
+        }
+        let seen = [
             type_name::<PositionSample>(),
             type_name::<Command>(),
             type_name::<ServoTelemetry>(),
             type_name::<PlantTruth>(),
             type_name::<SeekRequest>(),
-        ] {
-            assert!(name.contains(&tag), "{name} lacks {tag}");
-            assert_eq!(
-                crate::services::contract_version_of(name),
-                Some(CONTRACT_VERSION)
-            );
+        ];
+        assert_eq!(seen, ALL);
+    }
+
+    #[test]
+    fn mode_names_and_codes_are_one_table() {
+        for (code, name) in MODES {
+            assert_eq!(mode_name(code), Some(name));
+            assert_eq!(mode_code(name), Some(code));
         }
+        assert_eq!(mode_name(MODE_VCM_ONLY), Some("vcm-only"));
+        assert_eq!(mode_name(99), None);
+        assert_eq!(mode_code("vcm_only"), None);
     }
 
     #[test]

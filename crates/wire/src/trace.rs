@@ -87,6 +87,70 @@ pub trait CsvRecord: Sized {
     }
 }
 
+/// Implements [`CsvRecord`] for a struct whose fields are all [`CsvField`]s: the header
+/// is the field names in the order given (give them in layout order), one cell each.
+/// Every message of the contract gets its CSV form from this macro; a record type of
+/// another crate (a joined trace, a sweep row) uses the same one.
+///
+/// ```
+/// #[derive(Debug, Default, PartialEq)]
+/// struct Row { seq: u64, y_um: f64 }
+/// wire::csv_record!(Row { seq, y_um });
+///
+/// use wire::trace::CsvRecord;
+/// assert_eq!(Row::csv_header(), "seq,y_um");
+/// let mut line = Vec::new();
+/// Row { seq: 3, y_um: 0.1 }.write_csv_row(&mut line).unwrap();
+/// assert_eq!(line, b"3,0.1\n");
+/// assert_eq!(Row::parse_csv_row("3,0.1").unwrap(), Row { seq: 3, y_um: 0.1 });
+/// ```
+#[macro_export]
+macro_rules! csv_record {
+    ($name:ident { $($field:ident),* $(,)? }) => {
+        impl $crate::trace::CsvRecord for $name {
+            const COLUMNS: &'static [&'static str] = &[$(stringify!($field)),*];
+
+            fn write_csv_row<W: std::io::Write>(&self, w: &mut W) -> std::io::Result<()> {
+                let mut first = true;
+                $(
+                    if !first {
+                        w.write_all(b",")?;
+                    }
+                    first = false;
+                    $crate::trace::CsvField::write_field(&self.$field, w)?;
+                )*
+                let _ = first;
+                w.write_all(b"\n")
+            }
+
+            fn parse_csv_row(line: &str) -> Result<Self, $crate::trace::ParseRowError> {
+                let mut cells = line.trim_end_matches(['\r', '\n']).split(',');
+                let row = Self {
+                    $(
+                        $field: {
+                            let cell = cells.next().ok_or($crate::trace::ParseRowError::MissingColumn {
+                                column: stringify!($field),
+                            })?;
+                            $crate::trace::CsvField::parse_field(cell).ok_or_else(|| {
+                                $crate::trace::ParseRowError::BadValue {
+                                    column: stringify!($field),
+                                    value: cell.to_string(),
+                                }
+                            })?
+                        },
+                    )*
+                };
+                if cells.next().is_some() {
+                    return Err($crate::trace::ParseRowError::ExtraColumns {
+                        expected: <Self as $crate::trace::CsvRecord>::COLUMNS.len(),
+                    });
+                }
+                Ok(row)
+            }
+        }
+    };
+}
+
 /// Why a trace file could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {

@@ -26,6 +26,7 @@ struct PositionSampleV2 {
 
 impl Message for PositionSampleV2 {
     const TOPIC: Topic = Topic::Sample;
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

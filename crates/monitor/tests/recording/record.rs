@@ -126,7 +126,7 @@ impl FakeLoop {
             seq,
             t_s: seq as f64 * ts,
             y_meas_um: y,
-            published_ns: wire::clock::monotonic_ns(),
+            published_ns: node_runtime::clock::monotonic_ns(),
             ts_ns: 25_000,
             td_ns: 10_000,
             flags: FLAG_LOCKSTEP | if last { FLAG_LAST } else { 0 },
@@ -486,6 +486,7 @@ struct PositionSampleV2 {
 
 impl Message for PositionSampleV2 {
     const TOPIC: Topic = Topic::Sample;
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

@@ -34,9 +34,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
+use node_runtime::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
+use node_runtime::rt::{RtArgs, PRIORITY_RANGE};
 use serde::Serialize;
-use wire::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
-use wire::rt::{RtOptions, PRIORITY_RANGE};
 use wire::services::create_node;
 use wire::trace::TraceBuffer;
 use wire::{
@@ -47,7 +47,8 @@ use wire::{
 use crate::{Drive, DriveConfig};
 
 pub use error::{NodeError, EXIT_BAD_INPUT, EXIT_CONTRACT, EXIT_OK, EXIT_OTHER, EXIT_PEER};
-pub use summary::{fmt_ns, LatencyStats, Outcome, PlantSummary};
+pub use node_runtime::fmt::fmt_ns;
+pub use summary::{LatencyStats, Outcome, PlantSummary};
 
 use ports::Ports;
 
@@ -156,7 +157,7 @@ pub struct RunOptions {
     /// Where to write the [`PlantSummary`] as pretty JSON (`--summary`).
     pub summary: Option<PathBuf>,
     /// Real-time knobs (`--cpu`, `--lock-memory`, `--priority`).
-    pub rt: RtOptions,
+    pub rt: RtArgs,
 }
 
 impl RunOptions {
@@ -178,7 +179,7 @@ impl RunOptions {
             trace: None,
             trace_capacity: None,
             summary: None,
-            rt: RtOptions::default(),
+            rt: RtArgs::default(),
         }
     }
 
@@ -295,7 +296,7 @@ impl RunOptions {
             }
         }
         if let Some(c) = self.rt.cpu {
-            let n = wire::rt::cpus_online();
+            let n = node_runtime::host::cpus_online();
             if c >= n {
                 return Err(NodeError::range(
                     "--cpu",
@@ -450,7 +451,7 @@ pub fn run(opts: &RunOptions, stop: &AtomicBool) -> Result<PlantSummary, NodeErr
         source,
     })?;
     drive.set_disturbances_from(opts.disturbances_from_sample);
-    let rt = wire::rt::apply(&opts.rt);
+    let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("plant-node");
 
     let node = create_node("plant", &opts.instance)?;

@@ -120,13 +120,13 @@ impl Ports {
             .sample_pub
             .loan_uninit()
             .map_err(|e| NodeError::transport("loan", inst, Topic::Sample, e))?;
-        let published_ns = wire::clock::monotonic_ns();
+        let published_ns = node_runtime::clock::monotonic_ns();
         msg.published_ns = published_ns;
         uninit
             .write_payload(msg)
             .send()
             .map_err(|e| NodeError::transport("send", inst, Topic::Sample, e))?;
-        let sent_ns = wire::clock::monotonic_ns();
+        let sent_ns = node_runtime::clock::monotonic_ns();
         self.sample_notifier
             .notify()
             .map_err(|e| NodeError::transport("notify", inst, Topic::Sample, e))?;

@@ -1,12 +1,13 @@
 //! What a plant run did: tick accounting, latency percentiles, the real-time knobs in
 //! effect. Written as JSON (`--summary`) and as one line on stdout.
 
+use node_runtime::fmt::fmt_ns;
+use node_runtime::rt::RtReport;
 use serde::Serialize;
-use wire::rt::RtReport;
 
 use crate::node::{ClockMode, WaitMode};
 
-pub use wire::stats::LatencyStats;
+pub use node_runtime::stats::LatencyStats;
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -77,17 +78,6 @@ pub struct PlantSummary {
     pub rt: RtReport,
 }
 
-/// A latency in ns as text: `1.3 µs` below 10 µs, `21 µs` below 10 ms, `12.5 ms` above.
-pub fn fmt_ns(ns: u64) -> String {
-    if ns < 10_000 {
-        format!("{:.1} µs", ns as f64 / 1e3)
-    } else if ns < 10_000_000 {
-        format!("{:.0} µs", ns as f64 / 1e3)
-    } else {
-        format!("{:.1} ms", ns as f64 / 1e6)
-    }
-}
-
 impl PlantSummary {
     /// Missed ticks as a percentage of all ticks (0 when no tick ran).
     pub fn miss_percent(&self) -> f64 {
@@ -120,14 +110,14 @@ impl PlantSummary {
             self.late_commands,
             self.rejected_commands,
             self.unexpected_commands,
-            fmt_ns(rt.p50),
-            fmt_ns(rt.p99),
-            fmt_ns(rt.p999),
-            fmt_ns(rt.max),
-            fmt_ns(la.p50),
-            fmt_ns(la.p99),
-            fmt_ns(la.p999),
-            fmt_ns(la.max),
+            fmt_ns(rt.p50_ns),
+            fmt_ns(rt.p99_ns),
+            fmt_ns(rt.p999_ns),
+            fmt_ns(rt.max_ns),
+            fmt_ns(la.p50_ns),
+            fmt_ns(la.p99_ns),
+            fmt_ns(la.p999_ns),
+            fmt_ns(la.max_ns),
             self.rt.summary(),
         );
         if self.trace_dropped > 0 {
@@ -140,34 +130,5 @@ impl PlantSummary {
             Outcome::ServoVanished => s.push_str("; servo vanished"),
         }
         s
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use hdrhistogram::Histogram;
-
-    #[test]
-    fn latencies_read_in_the_unit_that_suits_them() {
-        assert_eq!(fmt_ns(1_300), "1.3 µs");
-        assert_eq!(fmt_ns(21_000), "21 µs");
-        assert_eq!(fmt_ns(12_500_000), "12.5 ms");
-        assert_eq!(fmt_ns(0), "0.0 µs");
-    }
-
-    #[test]
-    fn stats_of_a_histogram_and_of_an_empty_one() {
-        let mut h = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).unwrap();
-        assert_eq!(LatencyStats::of(&h), LatencyStats::default());
-        for v in 1..=1000u64 {
-            h.saturating_record(v * 1000);
-        }
-        let s = LatencyStats::of(&h);
-        assert_eq!(s.count, 1000);
-        assert!((499_000..=501_000).contains(&s.p50), "{s:?}");
-        assert!((989_000..=991_000).contains(&s.p99), "{s:?}");
-        assert!(s.max >= 999_000 && s.max <= 1_001_000, "{s:?}");
-        assert!((s.mean - 500_500.0).abs() < 1_000.0, "{s:?}");
     }
 }

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use wire::clock::monotonic_ns;
+use node_runtime::clock::monotonic_ns;
 use wire::services::{create_node, open_event, open_pubsub, LOOP_BUFFER};
 use wire::{Command, Instance, PositionSample, Topic, FLAG_LAST};
 

@@ -19,7 +19,6 @@
 
 mod seek;
 mod seeks;
-mod stats;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,9 +26,9 @@ use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::service::port_factory::PortFactory as _;
+use node_runtime::clock::monotonic_ns;
+use node_runtime::rt::{RtArgs, RtReport, PRIORITY_RANGE};
 use serde::Serialize;
-use wire::clock::monotonic_ns;
-use wire::rt::{RtOptions, RtReport, PRIORITY_RANGE};
 use wire::services::{
     create_node, open_event, open_pubsub, port_error, LOOP_BUFFER, REFERENCE_BUFFER,
 };
@@ -41,9 +40,10 @@ use wire::{
 
 use crate::{Controller, ControllerConfig, ControllerConfigError, Mode};
 
+pub use node_runtime::fmt::fmt_ns;
+pub use node_runtime::stats::{latency_histogram as new_histogram, LatencyStats};
 pub use seek::{send_seek, SeekSender, SEEK_LINGER};
 pub use seeks::{SeekQueue, SeekRefused};
-pub use stats::{fmt_ns, new_histogram, LatencyStats};
 
 /// Most unanswered samples the estimator is advanced over before the next answer
 /// (1 ms at 40 kHz); a longer gap is an outage the estimator cannot bridge by prediction.
@@ -115,7 +115,7 @@ pub struct RunOptions {
     /// Print nothing on success (`--quiet`).
     pub quiet: bool,
     /// Real-time knobs (`--cpu`, `--lock-memory`, `--priority`).
-    pub rt: RtOptions,
+    pub rt: RtArgs,
 }
 
 impl Default for RunOptions {
@@ -130,7 +130,7 @@ impl Default for RunOptions {
             trace_capacity: DEFAULT_TRACE_CAPACITY,
             summary: None,
             quiet: false,
-            rt: RtOptions::default(),
+            rt: RtArgs::default(),
         }
     }
 }
@@ -151,7 +151,7 @@ impl RunOptions {
             )));
         }
         if let Some(cpu) = self.rt.cpu {
-            let n = wire::rt::cpus_online();
+            let n = node_runtime::host::cpus_online();
             if cpu >= n {
                 return Err(NodeError::BadInput(format!(
                     "--cpu {cpu} is outside 0..={} (the CPUs of this machine)",
@@ -251,13 +251,13 @@ impl ServoSummary {
             self.skipped,
             self.seeks_applied,
             self.seeks_rejected,
-            fmt_ns(w.p50),
-            fmt_ns(w.p99),
-            fmt_ns(w.p999),
-            fmt_ns(w.max),
-            fmt_ns(c.p50),
-            fmt_ns(c.p99),
-            fmt_ns(c.max),
+            fmt_ns(w.p50_ns),
+            fmt_ns(w.p99_ns),
+            fmt_ns(w.p999_ns),
+            fmt_ns(w.max_ns),
+            fmt_ns(c.p50_ns),
+            fmt_ns(c.p99_ns),
+            fmt_ns(c.max_ns),
             self.rt.summary()
         )
     }
@@ -497,7 +497,7 @@ pub fn run(opts: &RunOptions, stop: &AtomicBool) -> Result<ServoSummary, NodeErr
 
     // The real-time knobs once everything is mapped and allocated: mlockall then locks
     // it all now (or is refused, harmlessly), instead of failing a later allocation.
-    let rt = wire::rt::apply(&opts.rt);
+    let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("servo-node");
 
     // LAST: its existence tells the plant and the launcher that the servo is ready.
@@ -843,7 +843,7 @@ mod tests {
             ),
             (
                 RunOptions {
-                    rt: RtOptions {
+                    rt: RtArgs {
                         priority: Some(0),
                         ..Default::default()
                     },
@@ -853,7 +853,7 @@ mod tests {
             ),
             (
                 RunOptions {
-                    rt: RtOptions {
+                    rt: RtArgs {
                         cpu: Some(100_000),
                         ..Default::default()
                     },

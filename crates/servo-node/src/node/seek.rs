@@ -18,7 +18,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::service::port_factory::PortFactory as _;
-use wire::clock::monotonic_ns;
+use node_runtime::clock::monotonic_ns;
 use wire::services::{create_node, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
 use wire::{Command, Instance, SeekRequest, ServoTelemetry, Topic};
 

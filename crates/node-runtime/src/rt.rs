@@ -1,34 +1,84 @@
 //! Real-time knobs that every node applies before its first tick, best effort.
 //!
-//! Each knob is asked for on the command line (`--cpu`, `--lock-memory`, `--priority`);
-//! timer slack is always set to its minimum. Where the system refuses (no privilege, an
-//! offline CPU), the node says so once, loudly, and goes on; [`RtReport`] records which
-//! knobs took effect so that a run's summary can say how trustworthy its latency figures
-//! are. A SCHED_FIFO process is throttled by the kernel (`sched_rt_runtime_us` of every
+//! Each knob is asked for on the command line ([`RtArgs`]: `--cpu`, `--lock-memory`,
+//! `--priority`; every node's CLI flattens the same struct); timer slack is always set
+//! to its minimum. Where the system refuses (no privilege, an offline CPU), the node
+//! says so once, loudly, and goes on; [`RtReport`] records which knobs took effect so
+//! that a run's summary can say how trustworthy its latency figures are. A SCHED_FIFO
+//! process is throttled by the kernel (`sched_rt_runtime_us` of every
 //! `sched_rt_period_us`, by default 950 ms of each second): a busy-polling node would
 //! lose 50 ms a second, so [`apply`] detects the limit and reports it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// What a node was asked to do.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct RtOptions {
-    /// Pin the process to this CPU.
-    pub cpu: Option<usize>,
-    /// Lock all present and future memory (mlockall) and pre-fault the stack.
-    pub lock_memory: bool,
-    /// Run under SCHED_FIFO at this priority (1–99).
-    pub priority: Option<i32>,
-}
+use crate::error::ArgError;
+use crate::host::cpus_online;
 
 /// The lowest and highest SCHED_FIFO priority accepted.
 pub const PRIORITY_RANGE: core::ops::RangeInclusive<i32> = 1..=99;
 
+/// What a node is asked to do: the real-time flags of every node's command line.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RtArgs {
+    /// Pin the process to this CPU.
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Lock all present and future memory (mlockall) and pre-fault the stack.
+    #[arg(long)]
+    pub lock_memory: bool,
+    /// Run under SCHED_FIFO at this priority (1–99).
+    #[arg(long, value_name = "P")]
+    pub priority: Option<i32>,
+}
+
+impl RtArgs {
+    /// Checks the knobs against this machine: `--cpu` below the online CPUs,
+    /// `--priority` in [`PRIORITY_RANGE`].
+    pub fn validate(&self) -> Result<(), ArgError> {
+        if let Some(c) = self.cpu {
+            let n = cpus_online();
+            if c >= n {
+                return Err(ArgError::range(
+                    "--cpu",
+                    c,
+                    format!("0..={} (this machine's CPUs)", n - 1),
+                ));
+            }
+        }
+        if let Some(p) = self.priority {
+            if !PRIORITY_RANGE.contains(&p) {
+                return Err(ArgError::range(
+                    "--priority",
+                    p,
+                    format!("{}..={}", PRIORITY_RANGE.start(), PRIORITY_RANGE.end()),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The flags that give back these options when parsed.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(c) = self.cpu {
+            a.extend(["--cpu".into(), c.to_string()]);
+        }
+        if self.lock_memory {
+            a.push("--lock-memory".into());
+        }
+        if let Some(p) = self.priority {
+            a.extend(["--priority".into(), p.to_string()]);
+        }
+        a
+    }
+}
+
 /// What became of one knob.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "state", content = "detail")]
 pub enum Knob {
     /// Not asked for.
@@ -56,7 +106,7 @@ impl core::fmt::Display for Knob {
 }
 
 /// Which knobs took effect.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RtReport {
     /// CPU affinity.
     pub cpu: Knob,
@@ -114,19 +164,8 @@ fn errno_text() -> String {
     std::io::Error::last_os_error().to_string()
 }
 
-/// Number of CPUs this process may run on now.
-pub fn cpus_online() -> usize {
-    // SAFETY: sysconf is always safe to call.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
-    if n < 1 {
-        1
-    } else {
-        n as usize
-    }
-}
-
 /// Applies what `opts` asks, best effort, and says what took effect.
-pub fn apply(opts: &RtOptions) -> RtReport {
+pub fn apply(opts: &RtArgs) -> RtReport {
     let cpu = match opts.cpu {
         None => Knob::NotRequested,
         Some(c) if c >= cpus_online() || c >= libc::CPU_SETSIZE as usize => Knob::Refused(format!(
@@ -228,10 +267,17 @@ pub fn stop_flag() -> Result<Arc<AtomicBool>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
+
+    #[derive(Parser, Debug)]
+    struct Cli {
+        #[command(flatten)]
+        rt: RtArgs,
+    }
 
     #[test]
     fn nothing_asked_changes_only_the_timer_slack() {
-        let r = apply(&RtOptions::default());
+        let r = apply(&RtArgs::default());
         assert_eq!(r.cpu, Knob::NotRequested);
         assert_eq!(r.lock_memory, Knob::NotRequested);
         assert_eq!(r.priority, Knob::NotRequested);
@@ -241,11 +287,12 @@ mod tests {
 
     #[test]
     fn impossible_requests_are_refused_with_a_reason_not_a_crash() {
-        let r = apply(&RtOptions {
+        let asked = RtArgs {
             cpu: Some(100_000),
             lock_memory: false,
             priority: Some(0),
-        });
+        };
+        let r = apply(&asked);
         match &r.cpu {
             Knob::Refused(why) => assert!(why.contains("does not exist"), "{why}"),
             k => panic!("{k:?}"),
@@ -256,15 +303,52 @@ mod tests {
         }
         assert!(r.degraded());
         assert!(r.summary().contains("REFUSED"));
+        let e = asked.validate().unwrap_err().to_string();
+        assert!(e.starts_with("--cpu 100000 is outside 0..="), "{e}");
+        let e = RtArgs {
+            priority: Some(0),
+            ..Default::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(e.to_string(), "--priority 0 is outside 1..=99");
     }
 
     #[test]
     fn pinning_to_cpu_0_takes_effect() {
         // Every machine has cpu 0, and changing one's own affinity needs no privilege.
-        let r = apply(&RtOptions {
+        let r = apply(&RtArgs {
             cpu: Some(0),
             ..Default::default()
         });
         assert_eq!(r.cpu, Knob::Applied("0".into()));
+    }
+
+    #[test]
+    fn the_flags_parse_back_to_the_same_options() {
+        for rt in [
+            RtArgs::default(),
+            RtArgs {
+                cpu: Some(1),
+                lock_memory: true,
+                priority: Some(80),
+            },
+            RtArgs {
+                cpu: None,
+                lock_memory: true,
+                priority: None,
+            },
+        ] {
+            let mut argv = vec!["x".to_string()];
+            argv.extend(rt.to_args());
+            assert_eq!(Cli::try_parse_from(argv).unwrap().rt, rt);
+        }
+    }
+
+    #[test]
+    fn a_report_reads_back_from_its_json() {
+        let r = apply(&RtArgs::default());
+        let back: RtReport = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
+        assert_eq!(back, r);
     }
 }

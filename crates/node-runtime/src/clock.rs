@@ -17,9 +17,18 @@ pub fn monotonic_ns() -> u64 {
 }
 
 /// Sleeps until the monotonic clock reads `deadline_ns` (absolute, so a late wake-up
-/// does not push later deadlines). Returns at once if it is already past. The sleep is
-/// as precise as the timer slack allows ([`crate::rt`] sets it to 1 ns).
-pub fn sleep_until_ns(deadline_ns: u64) {
+/// does not push later deadlines); returns whether it slept.
+///
+/// When the deadline is not ahead it returns at once **without** calling
+/// `clock_nanosleep`: on the VMs this project runs on, `clock_nanosleep` with a target
+/// already past still costs about 25 µs (a whole 40 kHz period, up to 334 µs seen), so
+/// the check lives here, in the one sleep every loop uses, and no caller can forget it.
+/// The sleep is as precise as the timer slack allows ([`crate::rt`] sets it to 1 ns).
+#[inline]
+pub fn sleep_until_ns(deadline_ns: u64) -> bool {
+    if monotonic_ns() >= deadline_ns {
+        return false;
+    }
     let ts = libc::timespec {
         tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
         tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
@@ -35,7 +44,7 @@ pub fn sleep_until_ns(deadline_ns: u64) {
             )
         };
         if r != libc::EINTR {
-            return;
+            return true;
         }
     }
 }
@@ -59,10 +68,17 @@ mod tests {
     #[test]
     fn the_clock_moves_forward_and_sleeps_do_not_return_early() {
         let a = monotonic_ns();
-        sleep_until_ns(a + 2_000_000);
+        assert!(sleep_until_ns(a + 2_000_000));
         let b = monotonic_ns();
         assert!(b >= a + 2_000_000, "woke {} ns early", a + 2_000_000 - b);
         let c = spin_until_ns(b + 50_000);
         assert!(c >= b + 50_000);
+    }
+
+    #[test]
+    fn a_deadline_already_past_is_not_slept_on() {
+        let now = monotonic_ns();
+        assert!(!sleep_until_ns(now.saturating_sub(1_000)));
+        assert!(!sleep_until_ns(0));
     }
 }

@@ -1,0 +1,47 @@
+//! `node-runtime`: what every node of the servo shares, so that it exists once.
+//!
+//! plant-node, servo-node, the monitor, `launch bench` and the coming DSP bridge are
+//! thin shells over their libraries; everything a shell needs beside its transport and
+//! its task is here:
+//!
+//! - [`clock`]: the monotonic clock every stamp uses, an absolute sleep that never
+//!   sleeps on a past target, and a spin.
+//! - [`pacer`]: the one 40 kHz [`TickPacer`] (the plant's real-time clock and the
+//!   bench's timer floor are the same code).
+//! - [`rt`]: the real-time knobs ([`RtArgs`], one clap struct every CLI flattens), what
+//!   took effect ([`RtReport`]), the SIGINT/SIGTERM stop flag.
+//! - [`exit`]: the exit codes of every process ([`ExitCode`]).
+//! - [`summary`]: result-file checks and atomic JSON summaries.
+//! - [`stats`]: latency histograms and their percentiles ([`LatencyStats`]).
+//! - [`timing`]: Ts and Td in whole nanoseconds, and the one plant/controller check.
+//! - [`fmt`], [`host`], [`error`]: durations as text, the machine, argument errors.
+//!
+//! It never imports iceoryx2: the transport is the shells' business.
+//!
+//! ```
+//! use node_runtime::{fmt::fmt_ns, stats::LatencyStats, timing::Timing};
+//!
+//! let t = Timing::from_seconds(25e-6, 10e-6).unwrap();
+//! assert_eq!((t.ts_ns, t.td_ns), (25_000, 10_000));
+//! let s = LatencyStats::of_values([1_000, 1_200, 1_500]).unwrap();
+//! assert_eq!(fmt_ns(s.p50_ns), "1.20 µs");
+//! ```
+#![deny(missing_docs)]
+
+pub mod clock;
+pub mod error;
+pub mod exit;
+pub mod fmt;
+pub mod host;
+pub mod pacer;
+pub mod rt;
+pub mod stats;
+pub mod summary;
+pub mod timing;
+
+pub use error::ArgError;
+pub use exit::ExitCode;
+pub use pacer::{Tick, TickPacer};
+pub use rt::{RtArgs, RtReport};
+pub use stats::LatencyStats;
+pub use timing::{check_timing, Timing, TimingMismatch};
