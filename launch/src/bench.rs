@@ -34,14 +34,15 @@ use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
-use node_runtime::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
+use node_runtime::clock::monotonic_ns;
 use node_runtime::rt::{apply, RtArgs};
+use node_runtime::TickPacer;
 use serde::Serialize;
 use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PositionSample};
 
 use crate::report::Percentiles;
-use crate::run::RunOptions;
+use crate::run::LaunchOptions;
 use crate::scenario::Scenario;
 
 /// `launch bench` options.
@@ -137,6 +138,12 @@ pub struct BenchReport {
     pub raw_round_trip: Option<Percentiles>,
     /// Pongs later than Td after the tick started, % (what a do-nothing servo misses).
     pub raw_late_pct: f64,
+    /// Pings sent by the raw ping-pong.
+    pub pingpong_sent: u64,
+    /// Pings whose pong came back within 10 periods.
+    pub pingpong_answered: u64,
+    /// Whether the baselines can be trusted; the ratios are printed only then.
+    pub validity: Validity,
     /// Our round trip.
     pub ours_round_trip: Option<Percentiles>,
     /// Our deadline misses, %.
@@ -162,7 +169,10 @@ fn percentiles(h: &hdrhistogram::Histogram<u64>) -> Option<Percentiles> {
 }
 
 const TS_NS: u64 = 25_000;
-const SPIN_MARGIN_NS: u64 = 50_000;
+/// The plant's default spin margin (`plant-node run --spin-margin-us`), ns.
+const SPIN_MARGIN_NS: u64 = plant_node::node::DEFAULT_SPIN_MARGIN_US * 1_000;
+/// The plant's delay before its first tick, ns.
+const START_DELAY_NS: u64 = plant_node::node::START_DELAY_NS;
 
 /// The machine, in one line.
 pub fn machine() -> String {
@@ -184,16 +194,22 @@ pub fn machine() -> String {
     )
 }
 
+/// A tick later than this is a stall of the machine, not a latency: a baseline that saw
+/// one cannot be compared with a run that did not (400 periods).
+pub const STALL_NS: u64 = 10_000_000;
+/// Fewest pings a valid ping-pong baseline answers, as a fraction of those sent.
+pub const MIN_ANSWERED_FRACTION: f64 = 0.99;
+
+/// The timer floor: the plant's own pacer ([`TickPacer`], same spin margin), with no
+/// IPC. Returns the lateness histogram, ticks, ticks late by > Td, by > a period.
 fn floor(seconds: f64, td_ns: u64) -> (hdrhistogram::Histogram<u64>, u64, u64, u64) {
     let mut h = histogram();
     let n = (seconds * 1e9 / TS_NS as f64) as u64;
     let (mut late, mut late_period) = (0, 0);
-    let t0 = monotonic_ns() + 1_000_000;
+    let mut pacer = TickPacer::starting_in(TS_NS, SPIN_MARGIN_NS, START_DELAY_NS);
     for k in 0..n {
-        let deadline = t0 + k * TS_NS;
-        sleep_until_ns(deadline.saturating_sub(SPIN_MARGIN_NS));
-        let wake = spin_until_ns(deadline);
-        let lateness = wake - deadline;
+        let t = pacer.wait(k);
+        let lateness = t.wake_ns - t.deadline_ns;
         h.saturating_record(lateness.max(1));
         late += u64::from(lateness > td_ns);
         late_period += u64::from(lateness > TS_NS);
@@ -276,11 +292,7 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
     }
 }
 
-fn pingpong(
-    a: &BenchArgs,
-    td_ns: u64,
-    exe: &PathBuf,
-) -> anyhow::Result<(hdrhistogram::Histogram<u64>, u64, u64)> {
+fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Result<PingPong> {
     let inst = Instance::new(&format!("bench-raw-{}", std::process::id()))?;
     let node = create_node("ping", &inst)?;
     let pings = open_pubsub::<PositionSample>(&node, &inst)?;
@@ -314,11 +326,12 @@ fn pingpong(
     let mut h = histogram();
     let n = (a.pingpong_seconds * 1e9 / TS_NS as f64) as u64;
     let mut late = 0;
-    let t0 = monotonic_ns() + 1_000_000;
+    let mut stall_ns = 0;
+    let mut pacer = TickPacer::starting_in(TS_NS, SPIN_MARGIN_NS, START_DELAY_NS);
     for k in 0..n {
-        let deadline = t0 + k * TS_NS;
-        sleep_until_ns(deadline.saturating_sub(SPIN_MARGIN_NS));
-        spin_until_ns(deadline);
+        let tick = pacer.wait(k);
+        let deadline = tick.deadline_ns;
+        stall_ns = stall_ns.max(tick.wake_ns - deadline);
         let published = monotonic_ns();
         let _ = publ.send_copy(PositionSample {
             seq: k,
@@ -348,7 +361,66 @@ fn pingpong(
         }
     }
     let _ = child.wait();
-    Ok((h, n, late))
+    Ok(PingPong {
+        round_trip: h,
+        sent: n,
+        late,
+        max_lateness_ns: stall_ns,
+    })
+}
+
+/// What the raw ping-pong measured.
+struct PingPong {
+    round_trip: hdrhistogram::Histogram<u64>,
+    sent: u64,
+    late: u64,
+    max_lateness_ns: u64,
+}
+
+/// Whether the baselines can be compared with our loop.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Validity {
+    /// True when every baseline can be trusted.
+    pub valid: bool,
+    /// Why not, one line each (empty when valid).
+    pub reasons: Vec<String>,
+}
+
+/// A baseline cannot be trusted when the machine stalled under it (a tick more than
+/// [`STALL_NS`] late: one such stall makes a fifth of a 10 s floor late, as a run of
+/// this bench once showed) or when the ping-pong answered fewer than
+/// [`MIN_ANSWERED_FRACTION`] of its pings (its percentiles then describe the few that
+/// came back, not the transport).
+fn validity(floor: &hdrhistogram::Histogram<u64>, floor_ticks: u64, pp: &PingPong) -> Validity {
+    let mut reasons = Vec::new();
+    if floor_ticks == 0 || floor.is_empty() {
+        reasons.push("the timer floor recorded no tick".to_string());
+    } else if floor.max() > STALL_NS {
+        reasons.push(format!(
+            "the machine stalled during the timer floor: one tick woke {:.1} ms late (more than {} ms)",
+            floor.max() as f64 / 1e6,
+            STALL_NS / 1_000_000
+        ));
+    }
+    if pp.max_lateness_ns > STALL_NS {
+        reasons.push(format!(
+            "the machine stalled during the raw ping-pong: one ping went out {:.1} ms late",
+            pp.max_lateness_ns as f64 / 1e6
+        ));
+    }
+    let answered = pp.round_trip.len();
+    if (answered as f64) < MIN_ANSWERED_FRACTION * pp.sent as f64 {
+        reasons.push(format!(
+            "the raw ping-pong answered {answered} of {} pings ({:.2} %, fewer than {:.0} %)",
+            pp.sent,
+            100.0 * answered as f64 / pp.sent.max(1) as f64,
+            100.0 * MIN_ANSWERED_FRACTION
+        ));
+    }
+    Validity {
+        valid: reasons.is_empty(),
+        reasons,
+    }
 }
 
 /// Runs the three measurements and prints the table.
@@ -382,7 +454,7 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         "bench: raw iceoryx2 ping-pong, {} s, cpu {} ↔ cpu {} ...",
         a.pingpong_seconds, a.cpu_plant, a.cpu_servo
     );
-    let (rh, rticks, rlate) = pingpong(a, td_ns, &exe)?;
+    let pp = pingpong(a, td_ns, &exe)?;
 
     eprintln!(
         "bench: our loop (default scenario, real time), {} s ...",
@@ -403,8 +475,11 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         floor_ticks: fticks,
         floor_late_pct: 100.0 * flate as f64 / fticks.max(1) as f64,
         floor_late_period_pct: 100.0 * flate_period as f64 / fticks.max(1) as f64,
-        raw_round_trip: percentiles(&rh),
-        raw_late_pct: 100.0 * rlate as f64 / rticks.max(1) as f64,
+        raw_round_trip: percentiles(&pp.round_trip),
+        raw_late_pct: 100.0 * pp.late as f64 / pp.sent.max(1) as f64,
+        pingpong_sent: pp.sent,
+        pingpong_answered: pp.round_trip.len(),
+        validity: validity(&fh, fticks, &pp),
         ours_round_trip: t.round_trip,
         ours_miss_pct: t.miss_pct,
         ours_ticks: t.ticks,
@@ -444,7 +519,7 @@ fn realtime_run(
     let dir = std::env::temp_dir().join(format!("launch-bench-{tag}-{}", std::process::id()));
     let result = crate::run::run(
         &s,
-        &RunOptions {
+        &LaunchOptions {
             run_dir: Some(dir.clone()),
             node_exe: Some(exe.to_path_buf()),
         },
@@ -587,15 +662,28 @@ pub fn render(r: &BenchReport) -> String {
     s.push_str(&row("our loop round trip", &r.ours_round_trip));
     let (o, w) = (r.ours_round_trip, r.raw_round_trip);
     s.push_str(&format!(
-        "\nours / raw: p50 {}, p99 {}  (goal ≤ 1.3×)\n",
-        ratio(o.map(|p| p.p50_ns), w.map(|p| p.p50_ns)),
-        ratio(o.map(|p| p.p99_ns), w.map(|p| p.p99_ns)),
+        "raw ping-pong: {} of {} pings answered\n",
+        r.pingpong_answered, r.pingpong_sent
     ));
+    if r.validity.valid {
+        s.push_str(&format!(
+            "\nours / raw: p50 {}, p99 {}  (goal ≤ 1.3×)\n",
+            ratio(o.map(|p| p.p50_ns), w.map(|p| p.p50_ns)),
+            ratio(o.map(|p| p.p99_ns), w.map(|p| p.p99_ns)),
+        ));
+    } else {
+        s.push_str("\nBASELINES INVALID: no ratio is printed\n");
+        for why in &r.validity.reasons {
+            s.push_str(&format!("  - {why}\n"));
+        }
+    }
     s.push_str(&format!(
         "\nlate / missed ticks (%)\n  timer floor, late by > Td:        {:.4}  ({:.4} late by > a period; {} ticks)\n  raw ping-pong, pong later than Td: {:.4}\n  our loop, deadline misses:         {:.4}  ({} ticks)\n",
         r.floor_late_pct, r.floor_late_period_pct, r.floor_ticks, r.raw_late_pct, r.ours_miss_pct, r.ours_ticks
     ));
-    let miss_ratio = if r.floor_late_pct > 0.0 {
+    let miss_ratio = if !r.validity.valid {
+        "- (baselines invalid)".into()
+    } else if r.floor_late_pct > 0.0 {
         format!("{:.2}×", r.ours_miss_pct / r.floor_late_pct)
     } else if r.ours_miss_pct == 0.0 {
         "both zero".into()

@@ -23,8 +23,9 @@ use servo_node::ControllerConfig;
 
 use crate::paper::{render_text as render_paper, reproduce, PaperSetup};
 use crate::report::render_text;
-use crate::run::{run, RunOptions};
-use crate::scenario::{Clock, Scenario};
+use crate::run::{run, LaunchOptions};
+use crate::scenario::{ClockMode, Scenario, Transport};
+use node_runtime::ExitCode as Exit;
 
 /// Runs the dual-stage servo of Zheng, Fu, Wang and Du (IEEE TCST 2008) against an
 /// emulated hard-disk drive: controller and drive as separate processes exchanging every
@@ -64,11 +65,11 @@ enum Cmd {
         #[arg(long)]
         instance: Option<String>,
         /// Overrides the scenario's clock.
-        #[arg(long, value_parser = ["realtime", "lockstep"])]
-        clock: Option<String>,
+        #[arg(long, value_enum)]
+        clock: Option<ClockMode>,
         /// Overrides the scenario's transport.
-        #[arg(long, value_parser = ["ipc", "inproc"])]
-        transport: Option<String>,
+        #[arg(long, value_enum)]
+        transport: Option<Transport>,
         /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -107,8 +108,8 @@ fn apply_overrides(
     s: &mut Scenario,
     seed: Option<u64>,
     instance: Option<String>,
-    clock: Option<String>,
-    transport: Option<String>,
+    clock: Option<ClockMode>,
+    transport: Option<Transport>,
 ) -> anyhow::Result<()> {
     let mut f = s.file.clone();
     if let Some(v) = seed {
@@ -118,19 +119,11 @@ fn apply_overrides(
         f.instance = Some(v);
     }
     if let Some(c) = clock {
-        f.clock = if c == "realtime" {
-            Clock::Realtime
-        } else {
-            Clock::Lockstep
-        };
+        f.clock = c;
     }
     if let Some(t) = transport {
-        f.transport = if t == "ipc" {
-            crate::scenario::Transport::Ipc
-        } else {
-            crate::scenario::Transport::Inproc
-        };
-        if f.transport == crate::scenario::Transport::Inproc && f.monitor.enabled {
+        f.transport = t;
+        if f.transport == Transport::Inproc && f.monitor.enabled {
             // An in-process run has no processes to monitor; its report is the same.
             f.monitor.enabled = false;
             eprintln!("launch: --transport inproc: no monitor process (the report is complete)");
@@ -150,7 +143,12 @@ fn apply_overrides(
 fn run_scenario(
     file: Option<PathBuf>,
     out: Option<PathBuf>,
-    overrides: (Option<u64>, Option<String>, Option<String>, Option<String>),
+    overrides: (
+        Option<u64>,
+        Option<String>,
+        Option<ClockMode>,
+        Option<Transport>,
+    ),
     json: bool,
 ) -> Result<(), Failure> {
     let mut s = match &file {
@@ -162,7 +160,7 @@ fn run_scenario(
         apply_overrides(&mut s, seed, instance, clock, transport).map_err(Failure::Usage)?;
     }
     let stop = node_runtime::rt::stop_flag().map_err(|e| Failure::Other(anyhow::anyhow!(e)))?;
-    let opts = RunOptions {
+    let opts = LaunchOptions {
         run_dir: out,
         node_exe: None,
     };
@@ -261,15 +259,15 @@ where
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Usage(e)) => {
             eprintln!("launch: {e:#}");
-            ExitCode::from(2)
+            Exit::BadInput.into()
         }
         Err(Failure::Run(e)) => {
             eprintln!("launch: {e}");
-            ExitCode::from(e.exit_code())
+            e.exit_code().into()
         }
         Err(Failure::Other(e)) => {
             eprintln!("launch: {e:#}");
-            ExitCode::FAILURE
+            Exit::Failure.into()
         }
     }
 }

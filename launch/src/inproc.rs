@@ -1,14 +1,19 @@
-//! The in-process closed loop: the controller of `servo-node` coupled to the emulated
-//! drive of `plant-node`, sample by sample, in simulated time.
+//! The in-process closed loop: the servo's task of `servo-node` coupled to the drive's
+//! task of `plant-node`, sample by sample, in simulated time.
 //!
-//! One step follows the timing contract of `shared/DESIGN.md` exactly as the two
-//! processes will: at tick k the drive is sampled (measured position at t_k), the
-//! controller answers with command k, and the drive applies command k at t_k + Td
-//! while the previous command acts on [t_k, t_k + Td). No clock, no transport: the run
-//! is deterministic for a given seed and as fast as the two libraries allow.
+//! It calls exactly what the node processes call ([`PlantTask`], [`ServoTask`]): at tick
+//! k the drive is sampled (sample k), the servo answers with command k, and the drive
+//! applies it at t_k + Td while the previous command acts on [t_k, t_k + Td). No clock,
+//! no transport: the wall-clock stamps are 0, everything else of the messages is what a
+//! lockstep run over iceoryx2 records, bit for bit (a test checks every column), and a
+//! run is deterministic for a given seed and as fast as the two libraries allow.
 
+use node_runtime::{check_timing, TimingMismatch};
+use plant_node::task::{PlantTask, TickStamps};
 use plant_node::{Applied, Drive, DriveConfig, DriveModelError, Sample};
-use servo_node::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, SeekError};
+use servo_node::task::{ServoStep, ServoTask, SEEK_QUEUE_CAPACITY};
+use servo_node::{ControlOutput, ControllerConfig, ControllerConfigError, SeekError};
+use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
 /// Why a closed loop could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -22,19 +27,10 @@ pub enum ClosedLoopError {
     /// A seek request was refused.
     #[error("seek: {0}")]
     Seek(#[from] SeekError),
-    /// Controller and drive disagree on the sample period or the computation delay.
-    #[error(
-        "controller timing ({ctrl_name} = {ctrl_s:e} s) differs from the drive's \
-         ({drive_s:e} s): both must use the same period and delay"
-    )]
-    TimingMismatch {
-        /// Which timing field differs (`ts_s` or `td_s`).
-        ctrl_name: &'static str,
-        /// The controller's value, s.
-        ctrl_s: f64,
-        /// The drive's value, s.
-        drive_s: f64,
-    },
+    /// Controller and drive disagree on the sample period or the computation delay
+    /// (the controller predicts over the drive's delay).
+    #[error(transparent)]
+    TimingMismatch(#[from] TimingMismatch),
 }
 
 /// One recorded sample of the closed loop.
@@ -46,75 +42,99 @@ pub struct TraceRow {
     pub output: ControlOutput,
 }
 
-/// The controller and the drive, coupled in simulated time.
+/// The servo's and the drive's tasks, coupled in simulated time.
 pub struct ClosedLoop {
-    drive: Drive,
-    controller: Controller,
+    plant: PlantTask,
+    servo: ServoTask,
 }
 
 impl ClosedLoop {
     /// Builds the loop from a drive and a controller configuration; `seed` seeds every
-    /// disturbance of the drive. The two must agree on `ts_s` and `td_s` (the controller
-    /// predicts over the drive's delay).
+    /// disturbance of the drive. The two must agree on `ts_s` and `td_s` within 1 ns
+    /// (`node_runtime::check_timing`, the check every runner makes).
     pub fn new(
         drive_cfg: &DriveConfig,
         ctrl_cfg: &ControllerConfig,
         seed: u64,
     ) -> Result<Self, ClosedLoopError> {
-        let drive = Drive::new(drive_cfg, seed)?;
-        let controller = Controller::new(ctrl_cfg)?;
-        // Exact equality is not required of decimal files; 1 ns is far below anything
-        // that matters and far above rounding.
-        let check = |name: &'static str, c: f64, d: f64| {
-            if (c - d).abs() > 1e-9 {
-                Err(ClosedLoopError::TimingMismatch {
-                    ctrl_name: name,
-                    ctrl_s: c,
-                    drive_s: d,
-                })
-            } else {
-                Ok(())
-            }
-        };
-        check("ts_s", ctrl_cfg.timing.ts_s, drive.ts_s())?;
-        check("td_s", ctrl_cfg.timing.td_s, drive.td_s())?;
-        Ok(Self { drive, controller })
+        let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true);
+        let servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
+        // The same check, on the same nanoseconds, as the servo makes on the plant's
+        // first sample: once it passes here, `ServoTask::on_sample` cannot refuse.
+        let (ts_ns, td_ns) = plant.timing_ns();
+        check_timing(
+            ts_ns as f64 * 1e-9,
+            td_ns as f64 * 1e-9,
+            ctrl_cfg.timing.ts_s,
+            ctrl_cfg.timing.td_s,
+        )?;
+        Ok(Self { plant, servo })
     }
 
     /// The sample period, s.
     pub fn ts_s(&self) -> f64 {
-        self.drive.ts_s()
+        self.plant.drive().ts_s()
     }
 
     /// A reference change (a seek to the absolute position `yr_um`), taking effect at the
     /// next step, as a seek request reaching the servo would. A non-finite target is
     /// refused and changes nothing.
     pub fn seek(&mut self, yr_um: f64) -> Result<(), SeekError> {
-        self.controller.seek(yr_um)
+        self.servo.seek_now(yr_um)
+    }
+
+    /// A seek request as the servo node receives it: queued, applied at the first sample
+    /// with seq ≥ `at_seq` (a non-finite target or a full queue is counted as rejected).
+    pub fn request_seek(&mut self, r: &SeekRequest) {
+        self.servo.request_seek(r);
+    }
+
+    /// Keeps the drive quiet (no runout, force or sensor noise) before sample `k`, as
+    /// `Drive::set_disturbances_from` does. Call before the first step.
+    pub fn set_disturbances_from(&mut self, k: u64) {
+        self.plant.set_disturbances_from(k);
+    }
+
+    #[inline]
+    fn tick(&mut self, last: bool) -> (ServoStep, PlantTruth) {
+        let sample = self.plant.begin_tick(last);
+        let step = self
+            .servo
+            .on_sample(&sample, 0, || 0)
+            .expect("ClosedLoop::new checked the timing the servo checks");
+        let accepted = self.plant.offer(&step.command);
+        debug_assert!(accepted, "the servo answers the tick in progress");
+        let truth = self
+            .plant
+            .end_tick(Some(&step.command), TickStamps::default());
+        (step, truth)
+    }
+
+    /// One sample of the loop as the nodes' messages: the plant's truth and the servo's
+    /// telemetry of tick k (`last` marks the run's last sample, as the plant does).
+    /// Allocates nothing.
+    #[inline]
+    pub fn step_messages(&mut self, last: bool) -> (PlantTruth, ServoTelemetry) {
+        let (step, truth) = self.tick(last);
+        (truth, step.telemetry)
     }
 
     /// One sample of the loop: sample the drive, compute the command, apply it at
     /// t_k + Td and advance to t_{k+1}. Allocates nothing.
+    #[inline]
     pub fn step(&mut self) -> TraceRow {
-        let sample = self.drive.sample();
-        let output = self.controller.step(sample.y_meas_um);
-        self.drive.step(output.u_vcm_v, output.u_pzt_v);
-        TraceRow { sample, output }
+        let (step, _) = self.tick(false);
+        TraceRow {
+            sample: *self.plant.sample(),
+            output: step.output,
+        }
     }
 
     /// [`ClosedLoop::step`], also returning what reached the actuators (after clip and
     /// DAC), as the plant process publishes it.
     pub fn step_applied(&mut self) -> (TraceRow, Applied) {
-        let sample = self.drive.sample();
-        let output = self.controller.step(sample.y_meas_um);
-        let applied = self.drive.step(output.u_vcm_v, output.u_pzt_v);
-        (TraceRow { sample, output }, applied)
-    }
-
-    /// Keeps the drive quiet (no runout, force or sensor noise) before sample `k`, as
-    /// [`Drive::set_disturbances_from`] does. Call before the first step.
-    pub fn set_disturbances_from(&mut self, k: u64) {
-        self.drive.set_disturbances_from(k);
+        let row = self.step();
+        (row, *self.plant.applied())
     }
 
     /// Runs `n` samples, appending each row to `trace`.
@@ -125,6 +145,33 @@ impl ClosedLoop {
             trace.push(&row);
         }
     }
+}
+
+/// Runs `samples` ticks with a whole seek schedule queued before the first, as the
+/// launcher sends it to a servo node: the traces the plant and the servo nodes write
+/// (wall-clock stamps 0).
+pub fn run_schedule(
+    drive: &DriveConfig,
+    controller: &ControllerConfig,
+    seed: u64,
+    disturbances_from_sample: u64,
+    samples: u64,
+    seeks: &[SeekRequest],
+) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), ClosedLoopError> {
+    let mut cl = ClosedLoop::new(drive, controller, seed)?;
+    cl.set_disturbances_from(disturbances_from_sample);
+    for r in seeks {
+        cl.request_seek(r);
+    }
+    let n = samples as usize;
+    let mut truth = Vec::with_capacity(n);
+    let mut tele = Vec::with_capacity(n);
+    for k in 0..samples {
+        let (t, s) = cl.step_messages(k + 1 == samples);
+        truth.push(t);
+        tele.push(s);
+    }
+    Ok((truth, tele))
 }
 
 /// A recorded run, column by column (what the metrics functions take).

@@ -330,7 +330,7 @@ pub fn build(
             timing_report(
                 truth,
                 telemetry,
-                f.clock == crate::scenario::Clock::Realtime,
+                f.clock == crate::scenario::ClockMode::Realtime,
             )
         }),
         rt: None,

@@ -20,14 +20,12 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
-use plant_node::{Applied, Sample};
-use servo_node::ControlOutput;
+use node_runtime::{ExitCode, RtArgs};
 use wire::services::{create_node, instance_services_exist, open_pubsub, Ipc};
 use wire::trace::{read_csv, write_csv};
-use wire::{Command, PlantTruth, SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP};
+use wire::{Command, PlantTruth, SeekRequest, ServoTelemetry};
 
-use crate::inproc::ClosedLoop;
-use crate::report::{self, mode_name, RunReport};
+use crate::report::{self, RunReport};
 use crate::scenario::{Scenario, Source, Transport};
 
 /// Which process of a run.
@@ -52,11 +50,11 @@ impl Role {
     }
 
     /// The launcher's exit code when this child failed.
-    pub fn failure_exit_code(self) -> u8 {
+    pub fn failure_exit_code(self) -> ExitCode {
         match self {
-            Role::Plant => 11,
-            Role::Servo => 12,
-            Role::Monitor => 13,
+            Role::Plant => ExitCode::PlantFailed,
+            Role::Servo => ExitCode::ServoFailed,
+            Role::Monitor => ExitCode::MonitorFailed,
         }
     }
 }
@@ -75,7 +73,7 @@ pub enum RunError {
         /// How it ended.
         status: String,
         /// The launcher's exit code for it.
-        code: u8,
+        code: ExitCode,
     },
     /// The monitor failed during the run; the loop ran to its end without it.
     #[error("the monitor failed ({0}); the loop ran to its end without it, and the report above comes from the nodes' complete traces")]
@@ -89,117 +87,65 @@ pub enum RunError {
 }
 
 impl RunError {
-    /// The launcher's exit code: 1 setup, 11/12/13 plant/servo/monitor failed (a
-    /// monitor that fails during the run stops nothing), 130 interrupted, 14 leftovers.
-    pub fn exit_code(&self) -> u8 {
+    /// The launcher's exit code: failure (setup), plant/servo/monitor failed (a monitor
+    /// that fails during the run stops nothing), interrupted, leftovers.
+    pub fn exit_code(&self) -> ExitCode {
         match self {
-            RunError::Setup(_) => 1,
+            RunError::Setup(_) => ExitCode::Failure,
             RunError::Child { code, .. } => *code,
-            RunError::MonitorFailed(_) => 13,
-            RunError::Interrupted => 130,
-            RunError::Leftovers(_) => 14,
+            RunError::MonitorFailed(_) => ExitCode::MonitorFailed,
+            RunError::Interrupted => ExitCode::Interrupted,
+            RunError::Leftovers(_) => ExitCode::Leftovers,
         }
     }
 }
 
-/// What the caller may change about a scenario for one run.
+/// What the caller may change about a scenario for one run (beside the scenario itself).
 #[derive(Debug, Clone, Default)]
-pub struct RunOptions {
+pub struct LaunchOptions {
     /// The run directory (default: `<output_dir>/<name>-<UTC timestamp>`).
     pub run_dir: Option<PathBuf>,
     /// The executable that serves as the node processes (default: this one).
     pub node_exe: Option<PathBuf>,
 }
 
-/// Converts one in-process sample into the plant's truth message.
-fn truth_of(sample: &Sample, applied: &Applied) -> PlantTruth {
-    PlantTruth {
-        seq: sample.k,
-        t_s: sample.t_s,
-        y_um: sample.y_um,
-        yv_um: sample.yv_um,
-        yp_um: sample.yp_um,
-        d_um: sample.d_um,
-        y_meas_um: sample.y_meas_um,
-        u_vcm_applied_v: applied.u_vcm_v,
-        u_pzt_applied_v: applied.u_pzt_v,
-        clock: CLOCK_LOCKSTEP,
-        ..Default::default()
-    }
-}
-
-/// Converts one in-process controller output into the servo's telemetry message.
-fn telemetry_of(seq: u64, y_meas_um: f64, o: &ControlOutput) -> ServoTelemetry {
-    let t = &o.telemetry;
-    ServoTelemetry {
-        seq,
-        yr_um: t.yr_um,
-        y_meas_um,
-        yv_hat_um: t.yv_hat_um,
-        vv_hat_um_per_s: t.vv_hat_um_per_s,
-        yp_hat_um: t.yp_hat_um,
-        vp_hat_um_per_s: t.vp_hat_um_per_s,
-        gamma: t.gamma,
-        zeta1: t.zeta1,
-        u1_law_v: t.u1_law_v,
-        u2_law_v: t.u2_law_v,
-        u_vcm_v: o.u_vcm_v,
-        u_pzt_v: o.u_pzt_v,
-        mode: match t.mode {
-            servo_node::Mode::Proposed => wire::MODE_PROPOSED,
-            servo_node::Mode::Conventional => wire::MODE_CONVENTIONAL,
-            servo_node::Mode::VcmOnly => wire::MODE_VCM_ONLY,
-        },
-        ..Default::default()
-    }
-}
-
-/// Runs a scenario in process (lockstep): the traces the nodes would write.
+/// Runs a scenario in process (lockstep): the traces the nodes would write, from the
+/// same tasks the nodes run ([`crate::inproc::run_schedule`]).
 pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), RunError> {
-    let mut cl = ClosedLoop::new(&s.drive, &s.controller, s.file.seed)
-        .map_err(|e| RunError::Setup(e.to_string()))?;
-    cl.set_disturbances_from(s.file.disturbances_from_sample);
-    let n = s.file.samples as usize;
-    let mut truth = Vec::with_capacity(n);
-    let mut tele = Vec::with_capacity(n);
-    let mut seeks = s.file.seek.iter().peekable();
-    for k in 0..s.file.samples {
-        while let Some(e) = seeks.next_if(|e| e.at_sample <= k) {
-            cl.seek(e.yr_um)
-                .map_err(|e| RunError::Setup(e.to_string()))?;
-        }
-        let (row, applied) = cl.step_applied();
-        truth.push(truth_of(&row.sample, &applied));
-        tele.push(telemetry_of(k, row.sample.y_meas_um, &row.output));
-    }
-    Ok((truth, tele))
+    crate::inproc::run_schedule(
+        &s.drive,
+        &s.controller,
+        s.file.seed,
+        s.file.disturbances_from_sample,
+        s.file.samples,
+        &seek_requests(s),
+    )
+    .map_err(|e| RunError::Setup(e.to_string()))
+}
+
+/// The scenario's seek schedule as the requests the launcher sends the servo.
+pub fn seek_requests(s: &Scenario) -> Vec<SeekRequest> {
+    s.file
+        .seek
+        .iter()
+        .enumerate()
+        .map(|(i, e)| SeekRequest {
+            request_id: i as u64,
+            yr_um: e.yr_um,
+            at_seq: e.at_sample,
+        })
+        .collect()
 }
 
 /// UTC `YYYYmmddTHHMMSS` of now (for run directory names).
 fn utc_stamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}",
-        rem / 3600,
-        (rem % 3600) / 60,
-        rem % 60
-    )
+    let format = time::macros::format_description!("[year][month][day]T[hour][minute][second]");
+    time::OffsetDateTime::now_utc()
+        .format(&format)
+        .unwrap_or_else(|_| "unknown-time".into())
 }
 
-fn make_run_dir(s: &Scenario, opts: &RunOptions) -> Result<PathBuf, RunError> {
+fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError> {
     let dir = match &opts.run_dir {
         Some(d) => d.clone(),
         None => {
@@ -230,7 +176,7 @@ fn make_run_dir(s: &Scenario, opts: &RunOptions) -> Result<PathBuf, RunError> {
 }
 
 /// Runs a scenario as its file says, writes the run directory and returns the report.
-pub fn run(s: &Scenario, opts: &RunOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
+pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
     check_timing(s)?;
     let dir = make_run_dir(s, opts)?;
     let (mut rep, truth, tele) = match s.file.transport {
@@ -280,16 +226,8 @@ pub fn run(s: &Scenario, opts: &RunOptions, stop: &AtomicBool) -> Result<RunRepo
 
 fn check_timing(s: &Scenario) -> Result<(), RunError> {
     let (d, c) = (&s.drive.timing, &s.controller.timing);
-    if (d.ts_s - c.ts_s).abs() > 1e-9 || (d.td_s - c.td_s).abs() > 1e-9 {
-        return Err(RunError::Setup(format!(
-            "the drive runs Ts = {} µs, Td = {} µs but the controller is configured for Ts = {} µs, Td = {} µs",
-            d.ts_s * 1e6,
-            d.td_s * 1e6,
-            c.ts_s * 1e6,
-            c.td_s * 1e6
-        )));
-    }
-    Ok(())
+    node_runtime::check_timing(d.ts_s, d.td_s, c.ts_s, c.td_s)
+        .map_err(|e| RunError::Setup(e.to_string()))
 }
 
 struct Running {
@@ -369,72 +307,54 @@ fn stop_all(children: &mut [Running], grace: Duration) {
     }
 }
 
-fn rt_args(args: &mut Vec<String>, s: &Scenario, cpu: Option<usize>) {
-    if let Some(c) = cpu {
-        args.extend(["--cpu".into(), c.to_string()]);
-    }
-    if s.file.realtime.lock_memory {
-        args.push("--lock-memory".into());
-    }
-    if let Some(p) = s.file.realtime.priority {
-        args.extend(["--priority".into(), p.to_string()]);
+fn rt_of(s: &Scenario, cpu: Option<usize>) -> RtArgs {
+    RtArgs {
+        cpu,
+        lock_memory: s.file.realtime.lock_memory,
+        priority: s.file.realtime.priority,
     }
 }
 
-fn servo_args(s: &Scenario, dir: &Path) -> Vec<String> {
-    let mut a: Vec<String> = vec![
-        "run".into(),
-        "--instance".into(),
-        s.instance.to_string(),
-        "--mode".into(),
-        mode_name(s.controller.mode).into(),
-        "--wait".into(),
-        s.file.realtime.wait.as_str().into(),
-        "--trace".into(),
-        dir.join("telemetry.csv").display().to_string(),
-        "--summary".into(),
-        dir.join("servo.json").display().to_string(),
-        "--trace-capacity".into(),
-        s.file.samples.to_string(),
-    ];
-    if let Source::File(p) = &s.controller_source {
-        a.extend(["--controller".into(), p.display().to_string()]);
+/// The servo's options for this run (its command line is their [`to_args`]).
+///
+/// [`to_args`]: servo_node::node::RunArgs::to_args
+pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
+    servo_node::node::RunArgs {
+        instance: s.instance.clone(),
+        controller_file: match &s.controller_source {
+            Source::File(p) => Some(p.clone()),
+            Source::Paper => None,
+        },
+        mode: Some(s.controller.mode),
+        wait: s.file.realtime.wait,
+        trace: Some(dir.join("telemetry.csv")),
+        summary: Some(dir.join("servo.json")),
+        trace_capacity: s.file.samples as usize,
+        rt: rt_of(s, s.file.cpu.servo),
+        ..servo_node::node::RunArgs::default()
     }
-    rt_args(&mut a, s, s.file.cpu.servo);
-    a
 }
 
-fn plant_args(s: &Scenario, dir: &Path) -> Vec<String> {
-    let mut a: Vec<String> = vec![
-        "run".into(),
-        "--instance".into(),
-        s.instance.to_string(),
-        "--seed".into(),
-        s.file.seed.to_string(),
-        "--clock".into(),
-        s.file.clock.as_str().into(),
-        "--samples".into(),
-        s.file.samples.to_string(),
-        "--spin-margin-us".into(),
-        s.file.realtime.spin_margin_us.to_string(),
-        "--wait".into(),
-        s.file.realtime.wait.as_str().into(),
-        "--trace".into(),
-        dir.join("truth.csv").display().to_string(),
-        "--summary".into(),
-        dir.join("plant.json").display().to_string(),
-    ];
-    if s.file.disturbances_from_sample > 0 {
-        a.extend([
-            "--disturbances-from-sample".into(),
-            s.file.disturbances_from_sample.to_string(),
-        ]);
+/// The plant's options for this run (its command line is their [`to_args`]).
+///
+/// [`to_args`]: plant_node::node::RunArgs::to_args
+pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
+    plant_node::node::RunArgs {
+        drive: match &s.drive_source {
+            Source::File(p) => Some(p.clone()),
+            Source::Paper => None,
+        },
+        seed: s.file.seed,
+        disturbances_from_sample: s.file.disturbances_from_sample,
+        clock: s.file.clock,
+        samples: Some(s.file.samples),
+        spin_margin_us: u64::from(s.file.realtime.spin_margin_us),
+        wait: s.file.realtime.wait,
+        trace: Some(dir.join("truth.csv")),
+        summary: Some(dir.join("plant.json")),
+        rt: rt_of(s, s.file.cpu.plant),
+        ..plant_node::node::RunArgs::new(s.instance.clone())
     }
-    if let Source::File(p) = &s.drive_source {
-        a.extend(["--drive".into(), p.display().to_string()]);
-    }
-    rt_args(&mut a, s, s.file.cpu.plant);
-    a
 }
 
 fn monitor_args(s: &Scenario, dir: &Path) -> Vec<String> {
@@ -488,7 +408,7 @@ const GRACE: Duration = Duration::from_millis(800);
 fn run_ipc(
     s: &Scenario,
     dir: &Path,
-    opts: &RunOptions,
+    opts: &LaunchOptions,
     stop: &AtomicBool,
 ) -> Result<Option<String>, RunError> {
     let exe = match &opts.node_exe {
@@ -582,7 +502,9 @@ fn supervise(
         ))
     })?;
 
-    children.push(spawn(exe, Role::Servo, &servo_args(s, dir), dir)?);
+    let mut servo = vec!["run".to_string()];
+    servo.extend(servo_args(s, dir).to_args());
+    children.push(spawn(exe, Role::Servo, &servo, dir)?);
     wait_ready("servo-node", children, stop, || {
         commands.dynamic_config().number_of_publishers() >= 1
     })?;
@@ -598,13 +520,9 @@ fn supervise(
             "connecting to the servo's reference subscriber: {e:?}"
         ))
     })?;
-    for (i, e) in s.file.seek.iter().enumerate() {
+    for r in seek_requests(s) {
         seek_pub
-            .send_copy(SeekRequest {
-                request_id: i as u64,
-                yr_um: e.yr_um,
-                at_seq: e.at_sample,
-            })
+            .send_copy(r)
             .map_err(|e| RunError::Setup(format!("sending the seek schedule: {e:?}")))?;
     }
 
@@ -613,7 +531,9 @@ fn supervise(
     // its queue when the plant starts.
     std::thread::sleep(Duration::from_millis(10));
 
-    children.push(spawn(exe, Role::Plant, &plant_args(s, dir), dir)?);
+    let mut plant = vec!["run".to_string()];
+    plant.extend(plant_args(s, dir).to_args());
+    children.push(spawn(exe, Role::Plant, &plant, dir)?);
 
     // The plant ends a bounded run; the servo answers its last sample and ends; the
     // monitor ends when it has drained the plant's last sample.

@@ -19,55 +19,16 @@ use servo_node::{ControllerConfig, Mode};
 /// The default scenario, as shipped (`launch/scenarios/default.toml`).
 pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../scenarios/default.toml");
 
-/// How simulated time advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Clock {
-    /// A tick every Ts on the wall clock; late commands are deadline misses.
-    Realtime,
-    /// Every command is awaited; as fast as the processes allow; no miss possible.
-    Lockstep,
-}
-
-impl Clock {
-    /// The name on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Clock::Realtime => "realtime",
-            Clock::Lockstep => "lockstep",
-        }
-    }
-}
+pub use node_runtime::{ClockMode, WaitMode};
 
 /// Where the controller and the drive run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Transport {
     /// Separate processes exchanging every sample over iceoryx2 shared memory.
     Ipc,
     /// One process, the in-process runner (lockstep only).
     Inproc,
-}
-
-/// How a node waits for the other's message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Wait {
-    /// Busy-poll (a core each; the default on a 2-core machine, where a blocking wake-up
-    /// costs about half a period).
-    Spin,
-    /// Block on the iceoryx2 event that follows each message.
-    Event,
-}
-
-impl Wait {
-    /// The name on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Wait::Spin => "spin",
-            Wait::Event => "event",
-        }
-    }
 }
 
 /// One seek of the schedule.
@@ -99,7 +60,7 @@ pub struct RealtimeConfig {
     pub spin_margin_us: u32,
     /// How the servo waits for samples (and the plant for commands).
     #[serde(default = "default_wait")]
-    pub wait: Wait,
+    pub wait: WaitMode,
     /// mlockall in both nodes.
     #[serde(default)]
     pub lock_memory: bool,
@@ -111,8 +72,8 @@ pub struct RealtimeConfig {
 fn default_spin_margin_us() -> u32 {
     50
 }
-fn default_wait() -> Wait {
-    Wait::Spin
+fn default_wait() -> WaitMode {
+    WaitMode::Spin
 }
 
 impl Default for RealtimeConfig {
@@ -193,7 +154,7 @@ pub struct ScenarioFile {
     #[serde(default)]
     pub instance: Option<String>,
     /// `realtime` or `lockstep`.
-    pub clock: Clock,
+    pub clock: ClockMode,
     /// `ipc` or `inproc`.
     #[serde(default = "default_transport")]
     pub transport: Transport,
@@ -388,7 +349,7 @@ impl Scenario {
                 format!("must be in 1..={MAX_SAMPLES} (one hour at 40 kHz)"),
             ));
         }
-        if file.transport == Transport::Inproc && file.clock == Clock::Realtime {
+        if file.transport == Transport::Inproc && file.clock == ClockMode::Realtime {
             return Err(field(
                 "transport",
                 "\"inproc\"".into(),
@@ -552,7 +513,7 @@ mod tests {
     #[test]
     fn the_default_scenario_loads() {
         let s = Scenario::default_scenario().unwrap();
-        assert_eq!(s.file.clock, Clock::Realtime);
+        assert_eq!(s.file.clock, ClockMode::Realtime);
         assert_eq!(s.file.transport, Transport::Ipc);
         let lengths: Vec<f64> = s
             .file
@@ -581,7 +542,7 @@ mod tests {
         }
         assert!(n >= 2, "default.toml and lockstep.toml at least");
         let ls = Scenario::load(&dir.join("lockstep.toml")).unwrap();
-        assert_eq!(ls.file.clock, Clock::Lockstep);
+        assert_eq!(ls.file.clock, ClockMode::Lockstep);
     }
 
     #[test]

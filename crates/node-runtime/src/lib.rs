@@ -14,6 +14,7 @@
 //! - [`summary`]: result-file checks and atomic JSON summaries.
 //! - [`stats`]: latency histograms and their percentiles ([`LatencyStats`]).
 //! - [`timing`]: Ts and Td in whole nanoseconds, and the one plant/controller check.
+//! - [`modes`]: [`ClockMode`] (realtime, lockstep) and [`WaitMode`] (spin, event).
 //! - [`fmt`], [`host`], [`error`]: durations as text, the machine, argument errors.
 //!
 //! It never imports iceoryx2: the transport is the shells' business.
@@ -33,6 +34,7 @@ pub mod error;
 pub mod exit;
 pub mod fmt;
 pub mod host;
+pub mod modes;
 pub mod pacer;
 pub mod rt;
 pub mod stats;
@@ -41,6 +43,7 @@ pub mod timing;
 
 pub use error::ArgError;
 pub use exit::ExitCode;
+pub use modes::{ClockMode, WaitMode};
 pub use pacer::{Tick, TickPacer};
 pub use rt::{RtArgs, RtReport};
 pub use stats::LatencyStats;

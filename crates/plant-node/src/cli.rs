@@ -14,11 +14,11 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
-use crate::node::{
-    self, ClockMode, NodeError, RunLength, RunOptions, WaitMode, EXIT_BAD_INPUT, EXIT_OTHER,
-};
+use node_runtime::ExitCode as Exit;
+
+use crate::node::{self, RunArgs};
 use crate::replay::ReplayError;
 use crate::{bode, replay, Drive, DriveConfig, DriveModelError};
 
@@ -118,75 +118,6 @@ enum Command {
     },
 }
 
-/// The flags of `plant-node run`.
-#[derive(Args, Debug)]
-struct RunArgs {
-    /// Instance name: the services are `hdd-servo/{NAME}/…` (1 to 64 characters of
-    /// A-Z a-z 0-9 . _ -); the servo and the monitor must use the same.
-    #[arg(long, value_name = "NAME", default_value = "default")]
-    instance: String,
-    /// Drive description (TOML, schema of crates/plant-node/drives/paper.toml); default:
-    /// the paper's drive with its default disturbances.
-    #[arg(long, value_name = "FILE")]
-    drive: Option<PathBuf>,
-    /// Seed of every random disturbance (NRRO, sensor noise, VCM force).
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    seed: u64,
-    /// Keep the drive quiet (no runout, VCM force or sensor noise) before sample N, so
-    /// that seeks can run as on the paper's quiet drive and track following on the full
-    /// one; from N on the disturbances are those of a drive that had them from the start.
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    disturbances_from_sample: u64,
-    /// realtime: ticks paced at 1/Ts on the wall clock, late commands are deadline
-    /// misses; lockstep: every command awaited, simulated time only.
-    #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
-    clock: ClockMode,
-    /// Run exactly N samples (N >= 1); the last carries FLAG_LAST. Without --samples or
-    /// --duration-s the plant runs until SIGINT/SIGTERM.
-    #[arg(long, value_name = "N", conflicts_with = "duration_s")]
-    samples: Option<u64>,
-    /// Run round(S/Ts) samples (S > 0, seconds of simulated time).
-    #[arg(long = "duration-s", value_name = "S", allow_negative_numbers = true)]
-    duration_s: Option<f64>,
-    /// Realtime: sleep until each deadline minus U µs, then spin to it (0..=25000; a
-    /// margin of one period or more never sleeps, the lowest lateness).
-    #[arg(long = "spin-margin-us", value_name = "U", default_value_t = node::DEFAULT_SPIN_MARGIN_US)]
-    spin_margin_us: u64,
-    /// How to wait for a command: spin busy-polls the subscriber (spends a core, lowest
-    /// latency); event blocks on the command event (realtime: until t_k + Td), then drains.
-    #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
-    wait: WaitMode,
-    /// Seconds to wait for a ready servo before the first tick, and in lockstep the
-    /// longest wait for one command ((0, 3600]). Exit 3 when exceeded.
-    #[arg(long = "peer-timeout-s", value_name = "S", default_value_t = node::DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
-    peer_timeout_s: f64,
-    /// Write every PlantTruth of the run as CSV after the run (replaced atomically).
-    #[arg(long, value_name = "FILE")]
-    trace: Option<PathBuf>,
-    /// Rows the trace buffer holds (1..=100000000; default: the run's sample count, or
-    /// 4000000 = 100 s at 40 kHz when unbounded); what does not fit is counted as
-    /// trace_dropped in the summary.
-    #[arg(long = "trace-capacity", value_name = "N")]
-    trace_capacity: Option<u64>,
-    /// Write the run's summary as pretty JSON (ticks, answered, missed, late, rejected,
-    /// unexpected, round trip and lateness percentiles in ns, real-time knobs).
-    #[arg(long, value_name = "FILE")]
-    summary: Option<PathBuf>,
-    /// Pin the process to this CPU before the first tick.
-    #[arg(long, value_name = "N")]
-    cpu: Option<usize>,
-    /// Lock all memory (mlockall) and pre-fault the stack before the first tick.
-    #[arg(long = "lock-memory")]
-    lock_memory: bool,
-    /// Run under SCHED_FIFO at priority P (1..=99). A refused knob is said on stderr
-    /// ("not real-time: …") and recorded in the summary; the run goes on.
-    #[arg(long, value_name = "P", allow_negative_numbers = true)]
-    priority: Option<i32>,
-    /// Do not print the summary line.
-    #[arg(long)]
-    quiet: bool,
-}
-
 /// Parses `args` (argv\[0\] first) and runs the command; returns the process exit code.
 /// Help and version go to stdout (exit 0); a usage error is clap's message on stderr
 /// (exit 2).
@@ -218,24 +149,20 @@ where
     }
 }
 
-fn fail(message: impl std::fmt::Display, code: u8) -> ExitCode {
+fn fail(message: impl std::fmt::Display, code: Exit) -> ExitCode {
     eprintln!("plant-node: {message}");
-    ExitCode::from(code)
+    code.into()
 }
 
 fn run(args: RunArgs) -> ExitCode {
-    let opts = match run_options(&args) {
-        Ok(o) => o,
-        Err(e) => return fail(&e, e.exit_code()),
-    };
-    if let Err(e) = opts.validate() {
+    if let Err(e) = args.validate() {
         return fail(&e, e.exit_code());
     }
     let stop = match node_runtime::rt::stop_flag() {
         Ok(s) => s,
-        Err(e) => return fail(e, EXIT_OTHER),
+        Err(e) => return fail(e, Exit::Failure),
     };
-    match node::run(&opts, &stop) {
+    match node::run(&args, &stop) {
         Ok(summary) => {
             if !args.quiet {
                 println!("{}", summary.line());
@@ -251,43 +178,6 @@ fn run(args: RunArgs) -> ExitCode {
     }
 }
 
-/// Turns the flags into [`RunOptions`]: instance name and drive file are checked here,
-/// every range by [`RunOptions::validate`].
-fn run_options(a: &RunArgs) -> Result<RunOptions, NodeError> {
-    let instance = wire::Instance::new(&a.instance).map_err(|e| NodeError::BadInput {
-        field: "--instance".into(),
-        reason: e.to_string(),
-    })?;
-    let mut o = RunOptions::new(instance);
-    if let Some(path) = &a.drive {
-        o.drive = DriveConfig::load(path).map_err(|source| NodeError::Drive {
-            path: Some(path.clone()),
-            source,
-        })?;
-        o.drive_file = Some(path.clone());
-    }
-    o.seed = a.seed;
-    o.disturbances_from_sample = a.disturbances_from_sample;
-    o.clock = a.clock;
-    o.length = match (a.samples, a.duration_s) {
-        (Some(n), _) => RunLength::Samples(n),
-        (None, Some(s)) => RunLength::DurationS(s),
-        (None, None) => RunLength::Unbounded,
-    };
-    o.spin_margin_us = a.spin_margin_us;
-    o.wait = a.wait;
-    o.peer_timeout_s = a.peer_timeout_s;
-    o.trace = a.trace.clone();
-    o.trace_capacity = a.trace_capacity;
-    o.summary = a.summary.clone();
-    o.rt = node_runtime::rt::RtArgs {
-        cpu: a.cpu,
-        lock_memory: a.lock_memory,
-        priority: a.priority,
-    };
-    Ok(o)
-}
-
 /// Why `replay` or `bode` failed, with its exit code.
 enum CmdError {
     /// The drive file or the command file is unusable (exit 2).
@@ -299,13 +189,13 @@ enum CmdError {
 fn report(r: Result<(), CmdError>) -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
-        Err(CmdError::BadInput(m)) => fail(m, EXIT_BAD_INPUT),
+        Err(CmdError::BadInput(m)) => fail(m, Exit::BadInput),
         // A reader that closed the pipe early (`plant-node bode | head`) got what it
         // wanted: end quietly, as other Unix tools do.
         Err(CmdError::Other(e, _)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
             ExitCode::SUCCESS
         }
-        Err(CmdError::Other(e, what)) => fail(format!("{what}: {e}"), EXIT_OTHER),
+        Err(CmdError::Other(e, what)) => fail(format!("{what}: {e}"), Exit::Failure),
     }
 }
 
@@ -363,74 +253,24 @@ mod tests {
     }
 
     #[test]
-    fn run_flags_parse_into_options() {
-        let cli = parse(&[
-            "whatever-argv0",
+    fn run_flags_reach_the_node_options() {
+        let Command::Run(a) = parse(&[
+            "p",
             "run",
-            "--instance",
-            "bench-1",
             "--clock",
             "lockstep",
             "--samples",
-            "2000",
-            "--wait",
-            "event",
-            "--spin-margin-us",
-            "0",
-            "--peer-timeout-s",
-            "0.5",
-            "--trace-capacity",
-            "10",
+            "5",
             "--cpu",
             "0",
-            "--lock-memory",
-            "--priority",
-            "80",
-            "--seed",
-            "9",
-            "--quiet",
         ])
-        .unwrap();
-        let Command::Run(a) = cli.command else {
+        .unwrap()
+        .command
+        else {
             panic!("not run")
         };
-        let o = run_options(&a).unwrap();
-        assert_eq!(o.instance.as_str(), "bench-1");
-        assert_eq!(o.clock, ClockMode::Lockstep);
-        assert_eq!(o.length, RunLength::Samples(2000));
-        assert_eq!(o.wait, WaitMode::Event);
-        assert_eq!(o.spin_margin_us, 0);
-        assert_eq!(o.peer_timeout_s, 0.5);
-        assert_eq!(o.trace_capacity, Some(10));
-        assert_eq!(o.seed, 9);
-        assert_eq!(
-            o.rt,
-            node_runtime::rt::RtArgs {
-                cpu: Some(0),
-                lock_memory: true,
-                priority: Some(80)
-            }
-        );
-        assert!(a.quiet);
-        o.validate().unwrap();
-    }
-
-    #[test]
-    fn run_defaults() {
-        let Command::Run(a) = parse(&["p", "run"]).unwrap().command else {
-            panic!("not run")
-        };
-        let o = run_options(&a).unwrap();
-        assert_eq!(o, RunOptions::new(wire::Instance::new("default").unwrap()));
-    }
-
-    #[test]
-    fn negative_numbers_reach_the_range_check() {
-        let Command::Run(a) = parse(&["p", "run", "--duration-s", "-1"]).unwrap().command else {
-            panic!("not run")
-        };
-        let e = run_options(&a).unwrap().validate().unwrap_err();
-        assert_eq!(e.to_string(), "--duration-s -1 is outside (0, 1000000]");
+        assert_eq!(a.clock, node_runtime::ClockMode::Lockstep);
+        assert_eq!((a.samples, a.rt.cpu), (Some(5), Some(0)));
     }
 
     #[test]
@@ -442,14 +282,8 @@ mod tests {
 
     #[test]
     fn a_bad_instance_names_the_flag() {
-        let Command::Run(a) = parse(&["p", "run", "--instance", "a/b"]).unwrap().command else {
-            panic!("not run")
-        };
-        let e = run_options(&a).unwrap_err();
+        let e = parse(&["p", "run", "--instance", "a/b"]).unwrap_err();
         assert_eq!(e.exit_code(), 2);
-        assert!(
-            e.to_string().starts_with("--instance: instance name `a/b`"),
-            "{e}"
-        );
+        assert!(e.to_string().contains("--instance"), "{e}");
     }
 }

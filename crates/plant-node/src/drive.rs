@@ -38,7 +38,7 @@ pub struct Sample {
 }
 
 /// The inputs that actually reached the actuators in one step.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Applied {
     /// VCM driver output after the amplifier clip (and DAC quantization), V.
     pub u_vcm_v: f64,

@@ -35,6 +35,11 @@
 //! assert!((g.norm() - 1.7e8 / (2.0 * std::f64::consts::PI * 100.0_f64).powi(2)).abs() < 0.1);
 //! ```
 //!
+//! [`task::PlantTask`] wraps the drive as the pure task every runner calls: a tick begins
+//! with a `wire::PositionSample` and ends with a `wire::PlantTruth` (the messages as
+//! plain structs: `wire` without its `ipc` feature, so the bare library still has no
+//! iceoryx2).
+//!
 //! With the default `node` feature the crate also holds the node: [`node::run`] runs the
 //! drive as the clock master of a 40 kHz servo loop over iceoryx2 (realtime or lockstep),
 //! and [`cli::main`] is the whole `plant-node` command line (`run`, `replay`, `bode`).
@@ -54,6 +59,7 @@ mod model;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod replay;
+pub mod task;
 mod zoh;
 
 pub use config::{

@@ -17,7 +17,7 @@ use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use plant_node::node::{run, ClockMode, RunLength, RunOptions, WaitMode};
+use plant_node::node::{run, ClockMode, RunArgs, WaitMode};
 use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::PositionSample;
 
@@ -161,10 +161,10 @@ fn allocations_in_the_loop(clock: ClockMode, wait: WaitMode, samples: u64) -> Wi
             Answer::Send(0.001 * (s.seq % 17) as f64, 0.0)
         }
     });
-    let mut opts = RunOptions::new(inst.clone());
+    let mut opts = RunArgs::new(inst.clone());
     opts.clock = clock;
     opts.wait = wait;
-    opts.length = RunLength::Samples(samples);
+    opts.samples = Some(samples);
     let stop = AtomicBool::new(false);
     reset_counts();
     COUNTED_THREAD.with(|c| c.set(true));

@@ -6,18 +6,12 @@
 //! 4 contract mismatch; 1 anything else. Errors go to stderr as one line.
 
 use std::ffi::OsString;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
-use node_runtime::rt::RtArgs;
+use clap::{Args, Parser, Subcommand};
 use wire::Instance;
 
-use crate::node::{
-    self, NodeError, RunOptions, WaitMode, DEFAULT_PEER_TIMEOUT_S, DEFAULT_SEEK_TIMEOUT_S,
-    DEFAULT_TRACE_CAPACITY,
-};
-use crate::Mode;
+use crate::node::{self, NodeError, RunArgs, DEFAULT_SEEK_TIMEOUT_S};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -39,69 +33,6 @@ enum Cmd {
     Seek(SeekArgs),
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum ModeArg {
-    Proposed,
-    Conventional,
-    VcmOnly,
-}
-
-impl From<ModeArg> for Mode {
-    fn from(m: ModeArg) -> Self {
-        match m {
-            ModeArg::Proposed => Mode::Proposed,
-            ModeArg::Conventional => Mode::Conventional,
-            ModeArg::VcmOnly => Mode::VcmOnly,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum WaitArg {
-    Spin,
-    Event,
-}
-
-#[derive(Debug, Args)]
-struct RunArgs {
-    /// The setup to join (1-64 of A-Z a-z 0-9 . _ -).
-    #[arg(long, value_name = "NAME", default_value = "default")]
-    instance: Instance,
-    /// Controller parameters (TOML of ControllerConfig); default: the paper's controller.
-    #[arg(long, value_name = "FILE")]
-    controller: Option<PathBuf>,
-    /// Overrides the controller file's mode.
-    #[arg(long, value_enum)]
-    mode: Option<ModeArg>,
-    /// Busy-poll the sample subscriber, or block on the sample event.
-    #[arg(long, value_enum, default_value = "spin")]
-    wait: WaitArg,
-    /// How long to wait for the first sample, s, in (0, 3600].
-    #[arg(long, value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S)]
-    peer_timeout_s: f64,
-    /// Write every ServoTelemetry of the run here as CSV after the run.
-    #[arg(long, value_name = "FILE")]
-    trace: Option<PathBuf>,
-    /// Telemetry rows the trace holds (allocated up front); later ones are counted as dropped.
-    #[arg(long, value_name = "N", default_value_t = DEFAULT_TRACE_CAPACITY)]
-    trace_capacity: usize,
-    /// Write the run's summary here as JSON.
-    #[arg(long, value_name = "FILE")]
-    summary: Option<PathBuf>,
-    /// Print nothing on success.
-    #[arg(long)]
-    quiet: bool,
-    /// Pin the process to this CPU.
-    #[arg(long, value_name = "N")]
-    cpu: Option<usize>,
-    /// Lock all memory (mlockall) before the first sample.
-    #[arg(long)]
-    lock_memory: bool,
-    /// Run under SCHED_FIFO at this priority, 1..=99.
-    #[arg(long, value_name = "P")]
-    priority: Option<i32>,
-}
-
 #[derive(Debug, Args)]
 struct SeekArgs {
     /// The setup whose servo seeks.
@@ -118,30 +49,7 @@ struct SeekArgs {
     yr_um: f64,
 }
 
-fn run_options(a: RunArgs) -> Result<RunOptions, NodeError> {
-    Ok(RunOptions {
-        instance: a.instance,
-        controller_file: a.controller,
-        mode: a.mode.map(Mode::from),
-        wait: match a.wait {
-            WaitArg::Spin => WaitMode::Spin,
-            WaitArg::Event => WaitMode::Event,
-        },
-        peer_timeout: node::timeout_from_s("--peer-timeout-s", a.peer_timeout_s)?,
-        trace: a.trace,
-        trace_capacity: a.trace_capacity,
-        summary: a.summary,
-        quiet: a.quiet,
-        rt: RtArgs {
-            cpu: a.cpu,
-            lock_memory: a.lock_memory,
-            priority: a.priority,
-        },
-    })
-}
-
-fn run_command(a: RunArgs) -> Result<(), NodeError> {
-    let opts = run_options(a)?;
+fn run_command(opts: RunArgs) -> Result<(), NodeError> {
     opts.validate()?;
     let stop = node_runtime::rt::stop_flag().map_err(NodeError::Other)?;
     node::run(&opts, &stop).map(|_| ())
@@ -178,7 +86,7 @@ where
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("servo-node: {e}");
-            ExitCode::from(e.exit_code())
+            e.exit_code().into()
         }
     }
 }
@@ -193,73 +101,21 @@ mod tests {
 
     #[test]
     fn run_flags_have_their_documented_defaults() {
-        let Cmd::Run(a) = parse(&["run"]).unwrap().command else {
+        let Cmd::Run(o) = parse(&["run"]).unwrap().command else {
             panic!("not run")
         };
-        let o = run_options(a).unwrap();
-        assert_eq!(o, RunOptions::default());
+        assert_eq!(o, RunArgs::default());
         assert_eq!(o.instance.as_str(), "default");
-        assert_eq!(o.peer_timeout.as_secs_f64(), 30.0);
+        assert_eq!(o.peer_timeout_s, 30.0);
         assert_eq!(o.trace_capacity, 4_000_000);
-        assert_eq!(o.wait, WaitMode::Spin);
-    }
-
-    #[test]
-    fn every_run_flag_reaches_the_options() {
-        let Cmd::Run(a) = parse(&[
-            "run",
-            "--instance",
-            "bench-1",
-            "--controller",
-            "c.toml",
-            "--mode",
-            "vcm-only",
-            "--wait",
-            "event",
-            "--peer-timeout-s",
-            "0.5",
-            "--trace",
-            "t.csv",
-            "--trace-capacity",
-            "10",
-            "--summary",
-            "s.json",
-            "--quiet",
-            "--cpu",
-            "0",
-            "--lock-memory",
-            "--priority",
-            "50",
-        ])
-        .unwrap()
-        .command
-        else {
-            panic!("not run")
-        };
-        let o = run_options(a).unwrap();
-        assert_eq!(o.instance.as_str(), "bench-1");
-        assert_eq!(o.controller_file, Some(PathBuf::from("c.toml")));
-        assert_eq!(o.mode, Some(Mode::VcmOnly));
-        assert_eq!(o.wait, WaitMode::Event);
-        assert_eq!(o.peer_timeout.as_millis(), 500);
-        assert_eq!(o.trace, Some(PathBuf::from("t.csv")));
-        assert_eq!(o.trace_capacity, 10);
-        assert_eq!(o.summary, Some(PathBuf::from("s.json")));
-        assert!(o.quiet);
-        assert_eq!(
-            o.rt,
-            RtArgs {
-                cpu: Some(0),
-                lock_memory: true,
-                priority: Some(50)
-            }
-        );
+        assert_eq!(o.wait, node_runtime::WaitMode::Spin);
     }
 
     #[test]
     fn bad_run_arguments_are_usage_errors_naming_the_argument() {
         for (args, name) in [
             (&["run", "--mode", "fast"][..], "--mode"),
+            (&["run", "--mode", "vcm_only"][..], "--mode"),
             (&["run", "--wait", "sleep"][..], "--wait"),
             (&["run", "--instance", "a b"][..], "--instance"),
             (&["run", "--trace-capacity", "many"][..], "--trace-capacity"),
@@ -269,11 +125,11 @@ mod tests {
             assert_eq!(e.exit_code(), 2, "{args:?}");
             assert!(e.to_string().contains(name), "{args:?}: {e}");
         }
-        let Cmd::Run(a) = parse(&["run", "--peer-timeout-s", "0"]).unwrap().command else {
+        let Cmd::Run(o) = parse(&["run", "--peer-timeout-s", "0"]).unwrap().command else {
             panic!("not run")
         };
-        let e = run_options(a).unwrap_err();
-        assert_eq!(e.exit_code(), 2);
+        let e = o.validate().unwrap_err();
+        assert_eq!(e.exit_code(), node_runtime::ExitCode::BadInput);
         assert_eq!(e.to_string(), "--peer-timeout-s 0 is outside (0, 3600]");
     }
 

@@ -14,7 +14,12 @@ use serde::{Deserialize, Serialize};
 use crate::notch::{NotchDiscretization, MAX_NOTCHES};
 
 /// Which controller runs (paper §III).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+///
+/// Files and command lines spell it `proposed`, `conventional`, `vcm-only`: the names of
+/// the contract's one table ([`wire::MODES`]).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
     /// The paper's proposed control: ζ1 scheduled on the seek length (eq. 36), CNF on the
@@ -27,6 +32,37 @@ pub enum Mode {
     /// with u2 = 0). The VCM uses ζ1 = `schedule.conventional_zeta1` on a seek, since there
     /// is no second stage to take up an overshoot.
     VcmOnly,
+}
+
+impl Mode {
+    /// Every mode.
+    pub const ALL: [Mode; 3] = [Mode::Proposed, Mode::Conventional, Mode::VcmOnly];
+
+    /// The mode's code in `wire::ServoTelemetry::mode`.
+    pub fn wire_code(self) -> u32 {
+        match self {
+            Mode::Proposed => wire::MODE_PROPOSED,
+            Mode::Conventional => wire::MODE_CONVENTIONAL,
+            Mode::VcmOnly => wire::MODE_VCM_ONLY,
+        }
+    }
+
+    /// The mode of a wire code (`None` for a code no mode has).
+    pub fn from_wire_code(code: u32) -> Option<Mode> {
+        Self::ALL.into_iter().find(|m| m.wire_code() == code)
+    }
+
+    /// The mode's name, from the contract's table: `proposed`, `conventional`,
+    /// `vcm-only`.
+    pub fn as_str(self) -> &'static str {
+        wire::mode_name(self.wire_code()).expect("every mode is in wire::MODES")
+    }
+}
+
+impl core::fmt::Display for Mode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// All parameters of the controller. `Default` is the paper's controller.

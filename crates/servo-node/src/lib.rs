@@ -14,14 +14,22 @@
 //! - [`controller`]: the whole loop, one [`Controller::step`] per 25 µs sample;
 //! - [`config`]: the TOML parameters ([`ControllerConfig`]) and their validation.
 //!
+//! Around the controller, still without a transport:
+//!
+//! - [`task`]: the servo as a pure task ([`task::ServoTask`]: a `wire::PositionSample`
+//!   in, a `wire::Command` and `wire::ServoTelemetry` out), which every runner calls;
+//! - [`seeks`]: the queue of seek requests waiting for their sample.
+//!
 //! With the default feature `node`, the crate is also the node that runs this controller
 //! against a plant over iceoryx2 (the `servo-node` binary):
 //!
 //! - `node`: the 40 kHz loop (`node::run`) and the seek request (`node::send_seek`);
 //! - `cli`: the command line (`servo-node run`, `servo-node seek`).
 //!
-//! Only those two modules touch the transport; the control law imports neither iceoryx2
-//! nor `wire`.
+//! Only those two modules touch the transport. The control law imports neither iceoryx2
+//! nor `wire`; the task speaks `wire`'s messages as plain structs (without its `ipc`
+//! feature, so `cargo tree -e normal -p servo-node --no-default-features` lists no
+//! iceoryx2).
 //! The controller sees only the measured head position, as on hardware: it never
 //! depends on a plant model crate. Every gain is computed at construction (and, for
 //! the ζ1-dependent ones, at each [`Controller::seek`]); a step allocates nothing.
@@ -59,6 +67,8 @@ pub mod node;
 pub mod notch;
 pub mod ptos;
 pub mod schedule;
+pub mod seeks;
+pub mod task;
 
 pub use config::{
     CnfConfig, ControllerConfig, ControllerConfigError, EstimatorConfig, Mode, NominalPlantConfig,

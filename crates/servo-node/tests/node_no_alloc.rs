@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use node_runtime::clock::monotonic_ns;
-use servo_node::node::{run, RunOptions};
+use servo_node::node::{run, RunArgs};
 use wire::services::{create_node, instance_services_exist, open_event, open_pubsub, LOOP_BUFFER};
 use wire::{
     Command, Instance, PositionSample, SeekRequest, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP,
@@ -69,11 +69,11 @@ impl Drop for StopOnDrop<'_> {
 fn a_sample_costs_the_servo_no_allocation() {
     let inst = Instance::new(&format!("servotest-noalloc-{}", std::process::id())).unwrap();
     let stop = AtomicBool::new(false);
-    let opts = RunOptions {
+    let opts = RunArgs {
         instance: inst.clone(),
         quiet: true,
-        peer_timeout: Duration::from_secs(10),
-        ..RunOptions::default()
+        peer_timeout_s: 10.0,
+        ..RunArgs::default()
     };
 
     let node = create_node("testplant", &inst).unwrap();

@@ -3,44 +3,20 @@
 
 use std::path::PathBuf;
 
+use node_runtime::{ArgError, ExitCode};
 use wire::WireError;
 
 use crate::error::DriveModelError;
 use crate::node::summary::PlantSummary;
 
-/// Exit code: the run ended normally.
-pub const EXIT_OK: u8 = 0;
-/// Exit code: anything not covered by another code.
-pub const EXIT_OTHER: u8 = 1;
-/// Exit code: bad input (arguments, drive file, timing).
-pub const EXIT_BAD_INPUT: u8 = 2;
-/// Exit code: the servo never appeared within its timeout, or vanished mid-run.
-pub const EXIT_PEER: u8 = 3;
-/// Exit code: a service was created by a node of another contract version.
-pub const EXIT_CONTRACT: u8 = 4;
-
 /// A failed plant run. Each variant is one failure class; [`NodeError::exit_code`] gives
 /// the process exit code of the class.
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
-    /// A knob is outside its allowed range.
-    #[error("{flag} {value} is outside {allowed}")]
-    OutOfRange {
-        /// The flag (`--spin-margin-us`), as the command line spells it.
-        flag: &'static str,
-        /// The value given, as text.
-        value: String,
-        /// The allowed range, e.g. `0..=25000`.
-        allowed: String,
-    },
-    /// An input that is in range on its own but unusable (with the reason and the fix).
-    #[error("{field}: {reason}")]
-    BadInput {
-        /// The flag or configuration field concerned.
-        field: String,
-        /// What is wrong and what would be accepted.
-        reason: String,
-    },
+    /// A knob is outside its allowed range or unusable; the text names the flag or
+    /// field and what would be accepted.
+    #[error(transparent)]
+    Arg(#[from] ArgError),
     /// The drive description could not be loaded or validated.
     #[error("--drive {}: {source}", path.as_ref().map_or_else(|| "(built-in default)".to_string(), |p| p.display().to_string()))]
     Drive {
@@ -113,23 +89,21 @@ pub enum NodeError {
 }
 
 impl NodeError {
-    /// The process exit code of this failure class: 2 bad input, 3 peer missing or gone,
-    /// 4 contract mismatch, 1 anything else.
-    pub fn exit_code(&self) -> u8 {
+    /// The process exit code of this failure class: bad input, peer missing or gone,
+    /// contract mismatch, or failure.
+    pub fn exit_code(&self) -> ExitCode {
         match self {
-            NodeError::OutOfRange { .. } | NodeError::BadInput { .. } | NodeError::Drive { .. } => {
-                EXIT_BAD_INPUT
-            }
+            NodeError::Arg(_) | NodeError::Drive { .. } => ExitCode::BadInput,
             NodeError::NoServo { .. }
             | NodeError::ServoStoppedAnswering { .. }
-            | NodeError::ServoVanished { .. } => EXIT_PEER,
-            NodeError::Wire(WireError::ContractMismatch { .. }) => EXIT_CONTRACT,
-            NodeError::Wire(WireError::BadInstance { .. }) => EXIT_BAD_INPUT,
+            | NodeError::ServoVanished { .. } => ExitCode::Peer,
+            NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
+            NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
             NodeError::Wire(_)
             | NodeError::InstanceBusy { .. }
             | NodeError::Transport { .. }
             | NodeError::Output { .. }
-            | NodeError::Setup(_) => EXIT_OTHER,
+            | NodeError::Setup(_) => ExitCode::Failure,
         }
     }
 
@@ -139,18 +113,6 @@ impl NodeError {
             NodeError::ServoStoppedAnswering { summary, .. }
             | NodeError::ServoVanished { summary, .. } => Some(summary),
             _ => None,
-        }
-    }
-
-    pub(crate) fn range(
-        flag: &'static str,
-        value: impl ToString,
-        allowed: impl Into<String>,
-    ) -> Self {
-        NodeError::OutOfRange {
-            flag,
-            value: value.to_string(),
-            allowed: allowed.into(),
         }
     }
 
@@ -174,22 +136,23 @@ mod tests {
 
     #[test]
     fn each_class_has_its_exit_code() {
-        assert_eq!(NodeError::range("--samples", 0, "1..=10").exit_code(), 2);
+        let range = NodeError::from(ArgError::range("--spin-margin-us", 30000, "0..=25000"));
+        assert_eq!(range.exit_code(), ExitCode::BadInput);
         assert_eq!(
-            NodeError::range("--spin-margin-us", 30000, "0..=25000").to_string(),
+            range.to_string(),
             "--spin-margin-us 30000 is outside 0..=25000"
         );
         let no = NodeError::NoServo {
             instance: "bench".into(),
             timeout_s: 10.0,
         };
-        assert_eq!(no.exit_code(), 3);
+        assert_eq!(no.exit_code(), ExitCode::Peer);
         assert_eq!(
             no.to_string(),
             "no servo-node is ready on instance `bench` after 10 s"
         );
         let bad = wire::Instance::new("a/b").unwrap_err();
-        assert_eq!(NodeError::from(bad).exit_code(), 2);
+        assert_eq!(NodeError::from(bad).exit_code(), ExitCode::BadInput);
         let mismatch = WireError::ContractMismatch {
             service: "s".into(),
             ours: 1,
@@ -197,7 +160,7 @@ mod tests {
             our_type: "a".into(),
             their_type: "b".into(),
         };
-        assert_eq!(NodeError::from(mismatch).exit_code(), 4);
-        assert_eq!(NodeError::Setup("x".into()).exit_code(), 1);
+        assert_eq!(NodeError::from(mismatch).exit_code(), ExitCode::Contract);
+        assert_eq!(NodeError::Setup("x".into()).exit_code(), ExitCode::Failure);
     }
 }

@@ -2,15 +2,11 @@
 //! effect. Written as JSON (`--summary`) and as one line on stdout.
 
 use node_runtime::fmt::fmt_ns;
-use node_runtime::rt::RtReport;
-use serde::Serialize;
-
-use crate::node::{ClockMode, WaitMode};
-
-pub use node_runtime::stats::LatencyStats;
+use node_runtime::{ClockMode, LatencyStats, RtReport, WaitMode};
+use serde::{Deserialize, Serialize};
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
     /// A bounded run published and applied all its samples.
@@ -29,7 +25,8 @@ pub enum Outcome {
 /// time (realtime: by t_k + Td) with finite voltages and was applied; otherwise it is a
 /// miss and the previous command was held. Rejected (non-finite) commands are misses and
 /// are also counted in `rejected_commands`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PlantSummary {
     /// The instance name.
     pub instance: String,

@@ -22,7 +22,8 @@ use node_runtime::clock::monotonic_ns;
 use wire::services::{create_node, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
 use wire::{Command, Instance, SeekRequest, ServoTelemetry, Topic};
 
-use super::{transport, NodeError};
+use super::error::transport;
+use super::NodeError;
 
 /// How long [`SeekSender::finish`] waits, at most, for the servo to take the requests
 /// when it answers no samples (several times its slowest connection refresh).
@@ -132,9 +133,7 @@ fn check_target(yr_um: f64) -> Result<(), NodeError> {
     if yr_um.is_finite() {
         Ok(())
     } else {
-        Err(NodeError::BadInput(format!(
-            "YR_UM {yr_um} is not finite (allowed: any finite position in µm)"
-        )))
+        Err(node_runtime::ArgError::range("YR_UM", yr_um, "any finite position in µm").into())
     }
 }
 

@@ -1,0 +1,492 @@
+//! What `plant-node run` is asked to do: [`RunArgs`] is the command line itself (clap
+//! parses it, [`RunArgs::to_args`] writes it back, so a launcher builds a plant's
+//! arguments from typed options), and [`RunArgs::plan`] checks every knob and resolves
+//! it into the units of the loop before anything is touched.
+
+use std::path::PathBuf;
+
+use node_runtime::summary::check_output_path;
+use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
+use wire::Instance;
+
+use super::NodeError;
+use crate::DriveConfig;
+
+/// Default spin margin, µs: the plant sleeps until deadline − margin, then spins.
+pub const DEFAULT_SPIN_MARGIN_US: u64 = 50;
+/// Largest spin margin, µs.
+pub const SPIN_MARGIN_MAX_US: u64 = 25_000;
+/// Default peer timeout, s.
+pub const DEFAULT_PEER_TIMEOUT_S: f64 = 10.0;
+/// Largest peer timeout, s.
+pub const PEER_TIMEOUT_MAX_S: f64 = 3600.0;
+/// Trace rows kept by an unbounded run unless told otherwise (100 s at 40 kHz).
+pub const DEFAULT_TRACE_CAPACITY: u64 = 4_000_000;
+/// Largest trace buffer, rows (about 14 GiB of `PlantTruth`).
+pub const TRACE_CAPACITY_MAX: u64 = 100_000_000;
+/// Largest bounded run, samples (289 days at 40 kHz).
+pub const SAMPLES_MAX: u64 = 1_000_000_000_000;
+/// Largest `--duration-s`, s.
+pub const DURATION_MAX_S: f64 = 1e6;
+
+/// The flags of `plant-node run`. `RunArgs::new(instance)` is what the command line
+/// gives with no flags but `--instance`.
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+pub struct RunArgs {
+    /// Instance name: the services are `hdd-servo/{NAME}/…` (1 to 64 characters of
+    /// A-Z a-z 0-9 . _ -); the servo and the monitor must use the same.
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    pub instance: Instance,
+    /// Drive description (TOML, schema of crates/plant-node/drives/paper.toml); default:
+    /// the paper's drive with its default disturbances.
+    #[arg(long, value_name = "FILE")]
+    pub drive: Option<PathBuf>,
+    /// Seed of every random disturbance (NRRO, sensor noise, VCM force).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Keep the drive quiet (no runout, VCM force or sensor noise) before sample N, so
+    /// that seeks can run as on the paper's quiet drive and track following on the full
+    /// one; from N on the disturbances are those of a drive that had them from the start.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub disturbances_from_sample: u64,
+    /// realtime: ticks paced at 1/Ts on the wall clock, late commands are deadline
+    /// misses; lockstep: every command awaited, simulated time only.
+    #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
+    pub clock: ClockMode,
+    /// Run exactly N samples (1..=1000000000000); the last carries FLAG_LAST. Without
+    /// --samples or --duration-s the plant runs until SIGINT/SIGTERM.
+    #[arg(long, value_name = "N", conflicts_with = "duration_s")]
+    pub samples: Option<u64>,
+    /// Run round(S/Ts) samples (S in (0, 1000000], seconds of simulated time).
+    #[arg(long = "duration-s", value_name = "S", allow_negative_numbers = true)]
+    pub duration_s: Option<f64>,
+    /// Realtime: sleep until each deadline minus U µs, then spin to it (0..=25000; a
+    /// margin of one period or more never sleeps, the lowest lateness).
+    #[arg(long = "spin-margin-us", value_name = "U", default_value_t = DEFAULT_SPIN_MARGIN_US)]
+    pub spin_margin_us: u64,
+    /// How to wait for a command: spin busy-polls the subscriber (spends a core, lowest
+    /// latency); event blocks on the command event (realtime: until t_k + Td), then drains.
+    #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
+    pub wait: WaitMode,
+    /// Seconds to wait for a ready servo before the first tick, and in lockstep the
+    /// longest wait for one command ((0, 3600]). Exit 3 when exceeded.
+    #[arg(long = "peer-timeout-s", value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
+    pub peer_timeout_s: f64,
+    /// Write every PlantTruth of the run as CSV after the run (replaced atomically).
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    /// Rows the trace buffer holds (1..=100000000; default: the run's sample count, or
+    /// 4000000 = 100 s at 40 kHz when unbounded); what does not fit is counted as
+    /// trace_dropped in the summary.
+    #[arg(long = "trace-capacity", value_name = "N")]
+    pub trace_capacity: Option<u64>,
+    /// Write the run's summary as pretty JSON (ticks, answered, missed, late, rejected,
+    /// unexpected, round trip and lateness percentiles in ns, real-time knobs).
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    /// Real-time knobs. A refused knob is said on stderr ("not real-time: …") and
+    /// recorded in the summary; the run goes on.
+    #[command(flatten)]
+    pub rt: RtArgs,
+    /// Do not print the summary line.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The validated knobs, in the units of the loop, with the drive loaded.
+#[derive(Debug, Clone)]
+pub(crate) struct Plan {
+    pub(crate) drive: DriveConfig,
+    pub(crate) samples: Option<u64>,
+    pub(crate) timing: Timing,
+    pub(crate) spin_margin_ns: u64,
+    pub(crate) peer_timeout_ns: u64,
+    pub(crate) trace_capacity: usize,
+}
+
+impl RunArgs {
+    /// The defaults of `plant-node run` on `instance`: the default drive, seed 1,
+    /// realtime, unbounded, spin margin 50 µs, spin wait, peer timeout 10 s, no files, no
+    /// real-time knobs.
+    pub fn new(instance: Instance) -> Self {
+        Self {
+            instance,
+            drive: None,
+            seed: 1,
+            disturbances_from_sample: 0,
+            clock: ClockMode::Realtime,
+            samples: None,
+            duration_s: None,
+            spin_margin_us: DEFAULT_SPIN_MARGIN_US,
+            wait: WaitMode::Spin,
+            peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
+            trace: None,
+            trace_capacity: None,
+            summary: None,
+            rt: RtArgs::default(),
+            quiet: false,
+        }
+    }
+
+    /// Checks every knob (and loads the drive file); the error names the flag or field
+    /// and the allowed range.
+    pub fn validate(&self) -> Result<(), NodeError> {
+        self.plan().map(|_| ())
+    }
+
+    /// The number of samples of a bounded run (None: unbounded), once validated.
+    pub fn sample_count(&self) -> Result<Option<u64>, NodeError> {
+        Ok(self.plan()?.samples)
+    }
+
+    /// The flags that parse back to these options (`plant-node run` followed by them).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec!["--instance".to_string(), self.instance.to_string()];
+        if let Some(p) = &self.drive {
+            a.extend(["--drive".into(), p.display().to_string()]);
+        }
+        a.extend(["--seed".into(), self.seed.to_string()]);
+        a.extend([
+            "--disturbances-from-sample".into(),
+            self.disturbances_from_sample.to_string(),
+        ]);
+        a.extend(["--clock".into(), self.clock.as_str().into()]);
+        if let Some(n) = self.samples {
+            a.extend(["--samples".into(), n.to_string()]);
+        }
+        if let Some(s) = self.duration_s {
+            a.extend(["--duration-s".into(), format!("{s:?}")]);
+        }
+        a.extend(["--spin-margin-us".into(), self.spin_margin_us.to_string()]);
+        a.extend(["--wait".into(), self.wait.as_str().into()]);
+        a.extend([
+            "--peer-timeout-s".into(),
+            format!("{:?}", self.peer_timeout_s),
+        ]);
+        if let Some(p) = &self.trace {
+            a.extend(["--trace".into(), p.display().to_string()]);
+        }
+        if let Some(n) = self.trace_capacity {
+            a.extend(["--trace-capacity".into(), n.to_string()]);
+        }
+        if let Some(p) = &self.summary {
+            a.extend(["--summary".into(), p.display().to_string()]);
+        }
+        a.extend(self.rt.to_args());
+        if self.quiet {
+            a.push("--quiet".into());
+        }
+        a
+    }
+
+    /// The drive the run uses: the `--drive` file, or the default drive.
+    pub fn load_drive(&self) -> Result<DriveConfig, NodeError> {
+        match &self.drive {
+            Some(path) => DriveConfig::load(path).map_err(|source| NodeError::Drive {
+                path: Some(path.clone()),
+                source,
+            }),
+            None => Ok(DriveConfig::default()),
+        }
+    }
+
+    pub(crate) fn plan(&self) -> Result<Plan, NodeError> {
+        let drive = self.load_drive()?;
+        self.plan_with(drive)
+    }
+
+    /// [`RunArgs::plan`] with the drive already loaded (or built in memory).
+    pub(crate) fn plan_with(&self, drive: DriveConfig) -> Result<Plan, NodeError> {
+        let ts_s = drive.timing.ts_s;
+        let timing = Timing::from_seconds(ts_s, drive.timing.td_s)?;
+        if self.clock == ClockMode::Realtime && timing.td_ns == 0 {
+            return Err(ArgError::invalid(
+                "timing.td_s",
+                "0 leaves the servo no time to answer in realtime: give td_s > 0, \
+                 or use --clock lockstep",
+            )
+            .into());
+        }
+        let samples = match (self.samples, self.duration_s) {
+            (None, None) => None,
+            (Some(n), _) => {
+                if !(1..=SAMPLES_MAX).contains(&n) {
+                    return Err(
+                        ArgError::range("--samples", n, format!("1..={SAMPLES_MAX}")).into(),
+                    );
+                }
+                Some(n)
+            }
+            (None, Some(s)) => {
+                if !(s.is_finite() && s > 0.0 && s <= DURATION_MAX_S) {
+                    return Err(ArgError::range(
+                        "--duration-s",
+                        s,
+                        format!("(0, {DURATION_MAX_S}]"),
+                    )
+                    .into());
+                }
+                let n = (s / ts_s).round();
+                if n < 1.0 {
+                    return Err(ArgError::invalid(
+                        "--duration-s",
+                        format!(
+                            "{s} is less than half a sample period (Ts = {ts_s} s): \
+                             give at least {ts_s}"
+                        ),
+                    )
+                    .into());
+                }
+                Some(n as u64)
+            }
+        };
+        if self.spin_margin_us > SPIN_MARGIN_MAX_US {
+            return Err(ArgError::range(
+                "--spin-margin-us",
+                self.spin_margin_us,
+                format!("0..={SPIN_MARGIN_MAX_US}"),
+            )
+            .into());
+        }
+        let t = self.peer_timeout_s;
+        if !(t.is_finite() && t > 0.0 && t <= PEER_TIMEOUT_MAX_S) {
+            return Err(ArgError::range(
+                "--peer-timeout-s",
+                t,
+                format!("(0, {PEER_TIMEOUT_MAX_S}]"),
+            )
+            .into());
+        }
+        let peer_timeout_ns = ((t * 1e9).round() as u64).max(1);
+        if let Some(c) = self.trace_capacity {
+            if !(1..=TRACE_CAPACITY_MAX).contains(&c) {
+                return Err(ArgError::range(
+                    "--trace-capacity",
+                    c,
+                    format!("1..={TRACE_CAPACITY_MAX}"),
+                )
+                .into());
+            }
+        }
+        let trace_capacity = match (&self.trace, self.trace_capacity, samples) {
+            (None, _, _) => 0,
+            (Some(_), Some(c), _) => c,
+            (Some(_), None, Some(n)) if n > TRACE_CAPACITY_MAX => {
+                return Err(ArgError::invalid(
+                    "--trace",
+                    format!(
+                        "a trace of all {n} samples would need more than the \
+                         {TRACE_CAPACITY_MAX} rows allowed: give --trace-capacity N to \
+                         keep the first N"
+                    ),
+                )
+                .into())
+            }
+            (Some(_), None, Some(n)) => n,
+            (Some(_), None, None) => DEFAULT_TRACE_CAPACITY,
+        };
+        for (flag, path) in [("--trace", &self.trace), ("--summary", &self.summary)] {
+            if let Some(path) = path {
+                check_output_path(flag, path)?;
+            }
+        }
+        self.rt.validate()?;
+        Ok(Plan {
+            drive,
+            samples,
+            timing,
+            spin_margin_ns: self.spin_margin_us * 1_000,
+            peer_timeout_ns,
+            trace_capacity: trace_capacity as usize,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn parse(args: Vec<String>) -> Result<RunArgs, clap::Error> {
+        Cli::try_parse_from(std::iter::once("plant-node".to_string()).chain(args)).map(|c| c.run)
+    }
+
+    fn args() -> RunArgs {
+        RunArgs::new(Instance::new("unit").unwrap())
+    }
+
+    fn err(o: &RunArgs) -> String {
+        o.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_flags_parse_back_to_the_same_options() {
+        let default = RunArgs::new(Instance::new("default").unwrap());
+        assert_eq!(parse(vec![]).unwrap(), default);
+        let full = RunArgs {
+            instance: Instance::new("bench-1").unwrap(),
+            drive: Some("my drive.toml".into()),
+            seed: 9,
+            disturbances_from_sample: 4000,
+            clock: ClockMode::Lockstep,
+            samples: Some(2000),
+            duration_s: None,
+            spin_margin_us: 0,
+            wait: WaitMode::Event,
+            peer_timeout_s: 0.5,
+            trace: Some("t.csv".into()),
+            trace_capacity: Some(10),
+            summary: Some("s.json".into()),
+            rt: RtArgs {
+                cpu: Some(0),
+                lock_memory: true,
+                priority: Some(80),
+            },
+            quiet: true,
+        };
+        let by_duration = RunArgs {
+            samples: None,
+            duration_s: Some(0.25),
+            ..full.clone()
+        };
+        for o in [default, full, by_duration] {
+            assert_eq!(parse(o.to_args()).unwrap(), o);
+        }
+        let e = parse(
+            ["--samples", "5", "--duration-s", "1"]
+                .map(String::from)
+                .to_vec(),
+        )
+        .unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("--duration-s"), "{e}");
+        let e = parse(["--instance", "a/b"].map(String::from).to_vec()).unwrap_err();
+        assert!(e.to_string().contains("--instance"), "{e}");
+    }
+
+    #[test]
+    fn the_defaults_are_valid_and_unbounded() {
+        let o = args();
+        o.validate().unwrap();
+        assert_eq!(o.sample_count().unwrap(), None);
+        let p = o.plan().unwrap();
+        assert_eq!((p.timing.ts_ns, p.timing.td_ns), (25_000, 10_000));
+        assert_eq!(p.spin_margin_ns, 50_000);
+        assert_eq!(p.peer_timeout_ns, 10_000_000_000);
+        assert_eq!(p.trace_capacity, 0, "no --trace, no buffer");
+    }
+
+    #[test]
+    fn every_range_is_checked_and_named() {
+        let mut o = args();
+        o.spin_margin_us = 30_000;
+        assert_eq!(err(&o), "--spin-margin-us 30000 is outside 0..=25000");
+        let mut o = args();
+        o.samples = Some(0);
+        assert!(
+            err(&o).starts_with("--samples 0 is outside 1..="),
+            "{}",
+            err(&o)
+        );
+        for bad in [-1.0, 0.0, f64::NAN, f64::INFINITY, 2e6] {
+            let mut o = args();
+            o.duration_s = Some(bad);
+            assert!(err(&o).starts_with("--duration-s"), "{}", err(&o));
+        }
+        let mut o = args();
+        o.duration_s = Some(-1.0);
+        assert_eq!(err(&o), "--duration-s -1 is outside (0, 1000000]");
+        let mut o = args();
+        o.duration_s = Some(1e-6);
+        assert!(err(&o).contains("half a sample period"), "{}", err(&o));
+        for bad in [0.0, -1.0, 3601.0, f64::NAN] {
+            let mut o = args();
+            o.peer_timeout_s = bad;
+            assert!(err(&o).starts_with("--peer-timeout-s"), "{}", err(&o));
+        }
+        let mut o = args();
+        o.trace = Some("t.csv".into());
+        o.trace_capacity = Some(0);
+        assert!(
+            err(&o).starts_with("--trace-capacity 0 is outside"),
+            "{}",
+            err(&o)
+        );
+        let mut o = args();
+        o.rt.priority = Some(0);
+        assert_eq!(err(&o), "--priority 0 is outside 1..=99");
+        let mut o = args();
+        o.rt.cpu = Some(100_000);
+        assert!(
+            err(&o).starts_with("--cpu 100000 is outside 0..="),
+            "{}",
+            err(&o)
+        );
+        let mut o = args();
+        o.drive = Some("/nonexistent/drive.toml".into());
+        let e = o.validate().unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("--drive /nonexistent/drive.toml: "),
+            "{e}"
+        );
+        assert_eq!(e.exit_code(), node_runtime::ExitCode::BadInput);
+    }
+
+    #[test]
+    fn a_duration_becomes_whole_samples_and_a_trace_fits_the_run() {
+        let mut o = args();
+        o.duration_s = Some(0.25);
+        o.trace = Some("t.csv".into());
+        let p = o.plan().unwrap();
+        assert_eq!(p.samples, Some(10_000));
+        assert_eq!(p.trace_capacity, 10_000);
+        o.duration_s = None;
+        assert_eq!(o.plan().unwrap().trace_capacity, 4_000_000);
+        o.trace_capacity = Some(7);
+        assert_eq!(o.plan().unwrap().trace_capacity, 7);
+        o.trace_capacity = None;
+        o.samples = Some(TRACE_CAPACITY_MAX + 1);
+        assert!(err(&o).contains("--trace-capacity"), "{}", err(&o));
+    }
+
+    #[test]
+    fn timing_must_be_whole_nanoseconds_and_realtime_needs_a_delay() {
+        let with_td = |td_s: f64| {
+            let mut d = DriveConfig::default();
+            d.timing.td_s = td_s;
+            d
+        };
+        let e = args().plan_with(with_td(0.0)).unwrap_err().to_string();
+        assert!(
+            e.starts_with("timing.td_s: 0 leaves the servo no time"),
+            "{e}"
+        );
+        let mut o = args();
+        o.clock = ClockMode::Lockstep;
+        o.plan_with(with_td(0.0)).unwrap();
+        let e = args().plan_with(with_td(10.5e-9)).unwrap_err().to_string();
+        assert!(e.contains("whole number of nanoseconds"), "{e}");
+        let mut d = DriveConfig::default();
+        d.timing.ts_s = 5.0;
+        let e = args().plan_with(d).unwrap_err().to_string();
+        assert!(e.starts_with("timing.ts_s"), "{e}");
+    }
+
+    #[test]
+    fn result_files_must_have_a_folder_to_go_to() {
+        let mut o = args();
+        o.trace = Some("/nonexistent-plant-node-dir/t.csv".into());
+        assert_eq!(
+            err(&o),
+            "--trace /nonexistent-plant-node-dir/t.csv: folder /nonexistent-plant-node-dir \
+             does not exist"
+        );
+    }
+}

@@ -1,0 +1,350 @@
+//! [`run`]: the plant's ticks, glue between its [`Ports`], the shared [`TickPacer`] and
+//! its [`PlantTask`].
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use hdrhistogram::Histogram;
+use node_runtime::clock::monotonic_ns;
+use node_runtime::stats::latency_histogram;
+use node_runtime::summary::write_json_atomic;
+use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
+use wire::services::create_node;
+use wire::trace::TraceBuffer;
+use wire::{Command, PlantTruth};
+
+use super::args::Plan;
+use super::ports::Ports;
+use super::{NodeError, Outcome, PlantSummary, RunArgs};
+use crate::task::{PlantTask, TickStamps};
+use crate::Drive;
+
+/// Realtime: the first deadline is this long after the start, ns.
+pub const START_DELAY_NS: u64 = 1_000_000;
+/// Lockstep: how often a plant waiting for a command checks that the servo still exists
+/// and that no stop was asked, ns.
+pub const CHECK_INTERVAL_NS: u64 = 2_000_000;
+
+/// What the wait for command k found.
+enum Got {
+    /// Command k, and when the plant had it (monotonic ns).
+    Command(Command, u64),
+    /// Realtime: not there by t_k + Td.
+    Miss,
+    /// Lockstep: no command within the peer timeout.
+    TimedOut,
+    /// Lockstep: the servo's command publisher is gone and command k never came.
+    Vanished,
+    /// Lockstep: the stop flag was raised while waiting.
+    Stopped,
+}
+
+/// Reads every command waiting until the one for the tick in progress is found; the
+/// task counts and drops the others.
+#[inline]
+fn drain(ports: &Ports, task: &mut PlantTask) -> Result<Option<(Command, u64)>, NodeError> {
+    while let Some(c) = ports.receive_command()? {
+        if task.offer(&c) {
+            return Ok(Some((c, monotonic_ns())));
+        }
+    }
+    Ok(None)
+}
+
+/// Runs the plant until the bounded run ends, `stop` is raised (SIGINT/SIGTERM), or the
+/// servo fails; writes the trace and the summary if asked; returns the summary.
+///
+/// Before the first tick: validate (and load the drive), apply the real-time knobs (a
+/// refusal is said on stderr and recorded in the summary), create the node
+/// `plant.{instance}` and the ports, wait for a ready servo (`Command` has a publisher),
+/// connect, allocate and touch the histograms and the trace. After the last tick the
+/// ports and the node are dropped (iceoryx2 removes the services with their last user)
+/// before the files are written.
+///
+/// Errors: bad knobs (exit 2), no servo within the peer timeout, a lockstep servo that
+/// stops answering, a servo that vanishes (3; the trace and summary of the ticks that ran
+/// are still written, and the error carries the summary), a contract mismatch (4), a
+/// transport or file failure (1).
+pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError> {
+    let plan = opts.plan()?;
+    let mut drive = Drive::new(&plan.drive, opts.seed).map_err(|source| NodeError::Drive {
+        path: opts.drive.clone(),
+        source,
+    })?;
+    drive.set_disturbances_from(opts.disturbances_from_sample);
+    let lockstep = opts.clock == ClockMode::Lockstep;
+    let mut task = PlantTask::new(drive, lockstep);
+    let rt = node_runtime::rt::apply(&opts.rt);
+    rt.warn("plant-node");
+
+    let node = create_node("plant", &opts.instance)?;
+    let ports = Ports::open(&node, &opts.instance, opts.wait == WaitMode::Event)?;
+
+    let mut summary = PlantSummary {
+        instance: opts.instance.to_string(),
+        clock: opts.clock,
+        wait: opts.wait,
+        ts_s: plan.timing.ts_s(),
+        td_s: plan.timing.td_s(),
+        seed: opts.seed,
+        samples_requested: plan.samples,
+        ticks: 0,
+        answered: 0,
+        missed: 0,
+        late_commands: 0,
+        rejected_commands: 0,
+        unexpected_commands: 0,
+        stopped_by_signal: false,
+        outcome: Outcome::StoppedBySignal,
+        trace_rows: 0,
+        trace_dropped: 0,
+        wall_s: 0.0,
+        spin_margin_us: opts.spin_margin_us,
+        round_trip_ns: LatencyStats::default(),
+        lateness_ns: LatencyStats::default(),
+        rt,
+    };
+
+    // Wait for a ready servo.
+    let give_up = monotonic_ns().saturating_add(plan.peer_timeout_ns);
+    loop {
+        if ports.servo_present() {
+            break;
+        }
+        if stop.load(Ordering::Relaxed) {
+            // Stopped before the first tick: an empty trace and a summary of 0 ticks.
+            summary.stopped_by_signal = true;
+            drop(ports);
+            drop(node);
+            write_trace(opts, &[])?;
+            write_summary(opts, &summary)?;
+            return Ok(summary);
+        }
+        if monotonic_ns() >= give_up {
+            return Err(NodeError::NoServo {
+                instance: opts.instance.to_string(),
+                timeout_s: opts.peer_timeout_s,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    ports.update_connections()?;
+
+    let mut round_trip = latency_histogram();
+    let mut lateness = latency_histogram();
+    let mut trace = TraceBuffer::<PlantTruth>::with_capacity(plan.trace_capacity);
+
+    let started_ns = monotonic_ns();
+    let mut rec = Records {
+        round_trip: &mut round_trip,
+        lateness: &mut lateness,
+        trace: opts.trace.is_some().then_some(&mut trace),
+    };
+    let (outcome, end_seq) = tick_loop(opts, &plan, &ports, &mut task, stop, &mut rec)?;
+    let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
+
+    drop(ports);
+    drop(node);
+
+    let c = task.counts();
+    summary.ticks = c.ticks;
+    summary.answered = c.answered;
+    summary.missed = c.missed;
+    summary.late_commands = c.late;
+    summary.rejected_commands = c.rejected;
+    summary.unexpected_commands = c.unexpected;
+    summary.outcome = outcome;
+    summary.stopped_by_signal = outcome == Outcome::StoppedBySignal;
+    summary.trace_rows = trace.rows().len() as u64;
+    summary.trace_dropped = trace.dropped();
+    summary.wall_s = wall_s;
+    summary.round_trip_ns = LatencyStats::of(&round_trip);
+    summary.lateness_ns = LatencyStats::of(&lateness);
+    debug_assert_eq!(summary.ticks, summary.answered + summary.missed);
+
+    write_trace(opts, trace.rows())?;
+    write_summary(opts, &summary)?;
+
+    let instance = opts.instance.to_string();
+    match outcome {
+        Outcome::Completed | Outcome::StoppedBySignal => Ok(summary),
+        Outcome::ServoStoppedAnswering => Err(NodeError::ServoStoppedAnswering {
+            instance,
+            seq: end_seq,
+            timeout_s: opts.peer_timeout_s,
+            summary: Box::new(summary),
+        }),
+        Outcome::ServoVanished => Err(NodeError::ServoVanished {
+            instance,
+            seq: end_seq,
+            summary: Box::new(summary),
+        }),
+    }
+}
+
+fn write_trace(opts: &RunArgs, rows: &[PlantTruth]) -> Result<(), NodeError> {
+    let Some(path) = &opts.trace else {
+        return Ok(());
+    };
+    wire::trace::write_csv(path, rows).map_err(|e| NodeError::Output {
+        path: path.clone(),
+        reason: e.to_string(),
+    })
+}
+
+fn write_summary(opts: &RunArgs, summary: &PlantSummary) -> Result<(), NodeError> {
+    let Some(path) = &opts.summary else {
+        return Ok(());
+    };
+    write_json_atomic(path, summary).map_err(|e| NodeError::Output {
+        path: path.clone(),
+        reason: e.to_string(),
+    })
+}
+
+/// Where each tick is recorded (allocated and touched before the first tick).
+struct Records<'a> {
+    round_trip: &'a mut Histogram<u64>,
+    lateness: &'a mut Histogram<u64>,
+    trace: Option<&'a mut TraceBuffer<PlantTruth>>,
+}
+
+/// The ticks. Returns how the run ended and, for a failure, the sample it ended at.
+///
+/// One tick: wait for it (realtime: the shared [`TickPacer`], which never sleeps on a
+/// target already past; lockstep: at once), [`PlantTask::begin_tick`], publish the
+/// sample, wait for command k (realtime: until Td after the sample's send; lockstep: up
+/// to the peer timeout), [`PlantTask::end_tick`], publish the truth, record. No lock of
+/// ours, no print, no system call but the transport's, the clock's and the pacer's one
+/// `clock_nanosleep`; no allocation of ours (iceoryx2 allocates inside each loan: see
+/// the module documentation).
+fn tick_loop(
+    opts: &RunArgs,
+    plan: &Plan,
+    ports: &Ports,
+    task: &mut PlantTask,
+    stop: &AtomicBool,
+    rec: &mut Records<'_>,
+) -> Result<(Outcome, u64), NodeError> {
+    let lockstep = opts.clock == ClockMode::Lockstep;
+    let td_ns = u64::from(plan.timing.td_ns);
+    let event = opts.wait == WaitMode::Event;
+    let mut pacer = TickPacer::starting_in(
+        u64::from(plan.timing.ts_ns),
+        plan.spin_margin_ns,
+        START_DELAY_NS,
+    );
+    loop {
+        let k = task.tick();
+        // 1. Wake at the deadline.
+        let (deadline_ns, wake_ns) = if lockstep {
+            let now = monotonic_ns();
+            (now, now)
+        } else {
+            let t = pacer.wait(k);
+            (t.deadline_ns, t.wake_ns)
+        };
+
+        // 2. Sample and publish.
+        let last = plan.samples == Some(k + 1);
+        let sample = task.begin_tick(last);
+        let (published_ns, sent_ns) = ports.publish_sample(sample)?;
+
+        // 3. Wait for command k.
+        let mut vanished = false;
+        let got = if lockstep {
+            let give_up = monotonic_ns().saturating_add(plan.peer_timeout_ns);
+            let mut next_check = monotonic_ns() + CHECK_INTERVAL_NS;
+            loop {
+                if let Some((c, at)) = drain(ports, task)? {
+                    break Got::Command(c, at);
+                }
+                let now = monotonic_ns();
+                if now >= next_check {
+                    next_check = now + CHECK_INTERVAL_NS;
+                    if stop.load(Ordering::Relaxed) {
+                        break Got::Stopped;
+                    }
+                    if !ports.servo_present() {
+                        // Its last commands stay readable after it went: look once more.
+                        match drain(ports, task)? {
+                            Some((c, at)) => break Got::Command(c, at),
+                            None => break Got::Vanished,
+                        }
+                    }
+                    if now >= give_up {
+                        break Got::TimedOut;
+                    }
+                }
+                if event {
+                    ports
+                        .wait_command_event(Duration::from_nanos(next_check.saturating_sub(now)))?;
+                } else {
+                    core::hint::spin_loop();
+                }
+            }
+        } else {
+            // The servo gets Td from the moment sample k was sent (visible to it):
+            // when the plant itself woke late, or was preempted between its wake-up
+            // and the send (its lateness is recorded apart), the servo is not charged
+            // with the plant's delay, and a stall of the emulator does not turn into
+            // misses that the servo could not have avoided. Normally the send is a
+            // fraction of a µs after the deadline.
+            let command_deadline = deadline_ns.max(sent_ns) + td_ns;
+            loop {
+                let now = monotonic_ns();
+                if let Some((c, at)) = drain(ports, task)? {
+                    break Got::Command(c, at);
+                }
+                if now >= command_deadline {
+                    // A miss; a servo that is gone (and not because we are stopping)
+                    // ends the run after this tick.
+                    vanished = !ports.servo_present() && !stop.load(Ordering::Relaxed);
+                    break Got::Miss;
+                }
+                if event {
+                    ports.wait_command_event(Duration::from_nanos(command_deadline - now))?;
+                } else {
+                    core::hint::spin_loop();
+                }
+            }
+        };
+        // Lockstep: a wait that ended without command k leaves tick k uncompleted.
+        let (command, arrival_ns) = match got {
+            Got::Stopped => return Ok((Outcome::StoppedBySignal, k)),
+            Got::TimedOut => return Ok((Outcome::ServoStoppedAnswering, k)),
+            Got::Vanished => return Ok((Outcome::ServoVanished, k)),
+            Got::Command(c, at) => (Some(c), at),
+            Got::Miss => (None, 0),
+        };
+
+        // 4. Apply or hold; publish the truth; record.
+        let truth = task.end_tick(
+            command.as_ref(),
+            TickStamps {
+                deadline_ns,
+                wake_ns,
+                published_ns,
+                command_arrival_ns: arrival_ns,
+            },
+        );
+        ports.publish_truth(truth)?;
+        if let Some(t) = rec.trace.as_mut() {
+            t.push(truth);
+        }
+        rec.lateness
+            .saturating_record(truth.lateness_ns.max(0) as u64);
+        if truth.miss == 0 {
+            rec.round_trip.saturating_record(truth.round_trip_ns);
+        }
+        if vanished {
+            return Ok((Outcome::ServoVanished, k));
+        }
+        if last {
+            return Ok((Outcome::Completed, k + 1));
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Ok((Outcome::StoppedBySignal, k + 1));
+        }
+    }
+}

@@ -1,0 +1,145 @@
+//! Why the servo node stopped with an error, and the exit code of each class.
+
+use std::path::PathBuf;
+
+use node_runtime::{ArgError, ExitCode, TimingMismatch};
+use wire::{Instance, Topic, WireError};
+
+use crate::ControllerConfigError;
+
+/// Why the node stopped with an error. [`NodeError::exit_code`] gives the process exit
+/// status.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// An argument is out of its range or unusable (exit 2); the text names it.
+    #[error(transparent)]
+    Arg(#[from] ArgError),
+    /// The controller configuration was refused (exit 2).
+    #[error("{}: {source}", controller_origin(.path))]
+    Controller {
+        /// The `--controller` file, if one was given.
+        path: Option<PathBuf>,
+        /// What is wrong with it.
+        #[source]
+        source: ControllerConfigError,
+    },
+    /// The plant's first sample says another Ts or Td than the controller's (exit 2).
+    #[error(transparent)]
+    TimingMismatch(#[from] TimingMismatch),
+    /// No sample came within `--peer-timeout-s` (exit 3).
+    #[error("no plant-node published on instance `{instance}` in {timeout_s} s")]
+    NoPlant {
+        /// The instance.
+        instance: String,
+        /// The timeout, s.
+        timeout_s: f64,
+    },
+    /// No servo listened within `seek --timeout-s` (exit 3).
+    #[error("no servo-node listens on instance `{instance}` (waited {timeout_s} s)")]
+    NoServo {
+        /// The instance.
+        instance: String,
+        /// The timeout, s.
+        timeout_s: f64,
+    },
+    /// Setting up the contract failed (exit 4 for a contract mismatch, 2 for a bad
+    /// instance name, 1 otherwise).
+    #[error(transparent)]
+    Wire(#[from] WireError),
+    /// The transport failed mid-run (exit 1).
+    #[error("{what} on `{service}` failed: {reason}")]
+    Transport {
+        /// What was attempted.
+        what: &'static str,
+        /// The service.
+        service: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// The trace or the summary could not be written (exit 1).
+    #[error("cannot write the {what} {}: {reason}", .path.display())]
+    Output {
+        /// `trace` or `summary`.
+        what: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// Anything else (exit 1).
+    #[error("{0}")]
+    Other(String),
+}
+
+impl NodeError {
+    /// The process exit status: bad input, peer absent, contract mismatch, or failure.
+    pub fn exit_code(&self) -> ExitCode {
+        match self {
+            NodeError::Arg(_) | NodeError::Controller { .. } | NodeError::TimingMismatch(_) => {
+                ExitCode::BadInput
+            }
+            NodeError::NoPlant { .. } | NodeError::NoServo { .. } => ExitCode::Peer,
+            NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
+            NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
+            NodeError::Wire(_)
+            | NodeError::Transport { .. }
+            | NodeError::Output { .. }
+            | NodeError::Other(_) => ExitCode::Failure,
+        }
+    }
+}
+
+fn controller_origin(path: &Option<PathBuf>) -> String {
+    match path {
+        Some(p) => format!("--controller {}", p.display()),
+        None => "controller".to_string(),
+    }
+}
+
+/// A transport failure on `topic` of `instance`.
+pub(crate) fn transport(
+    what: &'static str,
+    instance: &Instance,
+    topic: Topic,
+    e: impl core::fmt::Debug,
+) -> NodeError {
+    NodeError::Transport {
+        what,
+        service: instance.service_name(topic),
+        reason: format!("{e:?}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exit_codes_follow_the_contract() {
+        let no_plant = NodeError::NoPlant {
+            instance: "x".into(),
+            timeout_s: 0.5,
+        };
+        assert_eq!(no_plant.exit_code(), ExitCode::Peer);
+        assert_eq!(
+            no_plant.to_string(),
+            "no plant-node published on instance `x` in 0.5 s"
+        );
+        let mismatch = NodeError::Wire(WireError::ContractMismatch {
+            service: "s".into(),
+            ours: 1,
+            theirs: "v2".into(),
+            our_type: "a".into(),
+            their_type: "b".into(),
+        });
+        assert_eq!(mismatch.exit_code(), ExitCode::Contract);
+        assert_eq!(NodeError::Other("x".into()).exit_code(), ExitCode::Failure);
+        assert_eq!(
+            NodeError::Wire(Instance::new("a b").unwrap_err()).exit_code(),
+            ExitCode::BadInput
+        );
+        let t =
+            NodeError::from(node_runtime::check_timing(20e-6, 10e-6, 25e-6, 10e-6).unwrap_err());
+        assert_eq!(t.exit_code(), ExitCode::BadInput);
+    }
+}

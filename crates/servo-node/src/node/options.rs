@@ -1,0 +1,273 @@
+//! What `servo-node run` is asked to do: one typed struct that is the command line
+//! (clap parses it, [`RunArgs::to_args`] writes it back), so a launcher builds a
+//! servo's arguments from typed options and cannot misspell a flag.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use node_runtime::summary::check_output_path;
+use node_runtime::{ArgError, RtArgs, WaitMode};
+use wire::Instance;
+
+use super::{
+    NodeError, DEFAULT_PEER_TIMEOUT_S, DEFAULT_TRACE_CAPACITY, MAX_PEER_TIMEOUT_S,
+    MAX_TRACE_CAPACITY,
+};
+use crate::{ControllerConfig, Mode};
+
+/// The flags of `servo-node run`. `Default` is what the command line gives with no flags.
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+pub struct RunArgs {
+    /// The setup to join (1-64 of A-Z a-z 0-9 . _ -).
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    pub instance: Instance,
+    /// Controller parameters (TOML of ControllerConfig); default: the paper's controller.
+    #[arg(long = "controller", value_name = "FILE")]
+    pub controller_file: Option<PathBuf>,
+    /// Overrides the controller file's mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Busy-poll the sample subscriber, or block on the sample event.
+    #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
+    pub wait: WaitMode,
+    /// How long to wait for the first sample, s, in (0, 3600].
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
+    pub peer_timeout_s: f64,
+    /// Write every ServoTelemetry of the run here as CSV after the run.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    /// Telemetry rows the trace holds (allocated up front), 1..=20000000; later ones are
+    /// counted as dropped.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_TRACE_CAPACITY)]
+    pub trace_capacity: usize,
+    /// Write the run's summary here as JSON (atomically).
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    /// Print nothing on success.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Real-time knobs.
+    #[command(flatten)]
+    pub rt: RtArgs,
+}
+
+impl Default for RunArgs {
+    fn default() -> Self {
+        Self {
+            instance: Instance::new("default").expect("`default` is a valid instance name"),
+            controller_file: None,
+            mode: None,
+            wait: WaitMode::Spin,
+            peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
+            trace: None,
+            trace_capacity: DEFAULT_TRACE_CAPACITY,
+            summary: None,
+            quiet: false,
+            rt: RtArgs::default(),
+        }
+    }
+}
+
+impl RunArgs {
+    /// Checks every option against its allowed range; the error names the flag.
+    pub fn validate(&self) -> Result<(), NodeError> {
+        timeout_from_s("--peer-timeout-s", self.peer_timeout_s)?;
+        if !(1..=MAX_TRACE_CAPACITY).contains(&self.trace_capacity) {
+            return Err(ArgError::range(
+                "--trace-capacity",
+                self.trace_capacity,
+                format!("1..={MAX_TRACE_CAPACITY}"),
+            )
+            .into());
+        }
+        for (flag, path) in [("--trace", &self.trace), ("--summary", &self.summary)] {
+            if let Some(path) = path {
+                check_output_path(flag, path)?;
+            }
+        }
+        self.rt.validate()?;
+        Ok(())
+    }
+
+    /// How long to wait for the first sample (validated by [`RunArgs::validate`]).
+    pub fn peer_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.peer_timeout_s.clamp(0.0, MAX_PEER_TIMEOUT_S))
+    }
+
+    /// The flags that parse back to these options (`servo-node run` followed by them).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec!["--instance".to_string(), self.instance.to_string()];
+        if let Some(p) = &self.controller_file {
+            a.extend(["--controller".into(), p.display().to_string()]);
+        }
+        if let Some(m) = self.mode {
+            a.extend(["--mode".into(), m.as_str().into()]);
+        }
+        a.extend(["--wait".into(), self.wait.as_str().into()]);
+        a.extend([
+            "--peer-timeout-s".into(),
+            format!("{:?}", self.peer_timeout_s),
+        ]);
+        if let Some(p) = &self.trace {
+            a.extend(["--trace".into(), p.display().to_string()]);
+        }
+        a.extend(["--trace-capacity".into(), self.trace_capacity.to_string()]);
+        if let Some(p) = &self.summary {
+            a.extend(["--summary".into(), p.display().to_string()]);
+        }
+        if self.quiet {
+            a.push("--quiet".into());
+        }
+        a.extend(self.rt.to_args());
+        a
+    }
+
+    /// Loads the controller configuration (file or default, mode override), validated.
+    pub fn load_config(&self) -> Result<ControllerConfig, NodeError> {
+        let err = |source| NodeError::Controller {
+            path: self.controller_file.clone(),
+            source,
+        };
+        let mut cfg = match &self.controller_file {
+            Some(p) => ControllerConfig::load(p).map_err(err)?,
+            None => ControllerConfig::default(),
+        };
+        if let Some(m) = self.mode {
+            cfg.mode = m;
+        }
+        cfg.validate().map_err(err)?;
+        Ok(cfg)
+    }
+}
+
+/// A timeout given in seconds on the command line (`flag` names it in the error), in
+/// (0, 3600] s.
+pub fn timeout_from_s(flag: &str, s: f64) -> Result<Duration, NodeError> {
+    if !(s > 0.0 && s <= MAX_PEER_TIMEOUT_S) {
+        return Err(ArgError::range(flag, s, format!("(0, {MAX_PEER_TIMEOUT_S}]")).into());
+    }
+    Ok(Duration::from_secs_f64(s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn parse(args: Vec<String>) -> RunArgs {
+        Cli::try_parse_from(std::iter::once("servo-node".to_string()).chain(args))
+            .unwrap()
+            .run
+    }
+
+    #[test]
+    fn the_flags_parse_back_to_the_same_options() {
+        assert_eq!(parse(vec![]), RunArgs::default());
+        let full = RunArgs {
+            instance: Instance::new("bench-1").unwrap(),
+            controller_file: Some("c d.toml".into()),
+            mode: Some(Mode::VcmOnly),
+            wait: WaitMode::Event,
+            peer_timeout_s: 0.1,
+            trace: Some("t.csv".into()),
+            trace_capacity: 10,
+            summary: Some("s.json".into()),
+            quiet: true,
+            rt: RtArgs {
+                cpu: Some(0),
+                lock_memory: true,
+                priority: Some(50),
+            },
+        };
+        for o in [RunArgs::default(), full] {
+            assert_eq!(parse(o.to_args()), o);
+        }
+    }
+
+    #[test]
+    fn options_out_of_range_name_the_flag_and_the_range() {
+        assert!(RunArgs::default().validate().is_ok());
+        let cases = [
+            (
+                RunArgs {
+                    trace_capacity: 0,
+                    ..RunArgs::default()
+                },
+                "--trace-capacity 0 is outside 1..=20000000",
+            ),
+            (
+                RunArgs {
+                    rt: RtArgs {
+                        priority: Some(0),
+                        ..Default::default()
+                    },
+                    ..RunArgs::default()
+                },
+                "--priority 0 is outside 1..=99",
+            ),
+            (
+                RunArgs {
+                    rt: RtArgs {
+                        cpu: Some(100_000),
+                        ..Default::default()
+                    },
+                    ..RunArgs::default()
+                },
+                "--cpu 100000 is outside 0..=",
+            ),
+            (
+                RunArgs {
+                    peer_timeout_s: 0.0,
+                    ..RunArgs::default()
+                },
+                "--peer-timeout-s 0 is outside (0, 3600]",
+            ),
+            (
+                RunArgs {
+                    trace: Some("/nonexistent-servo-dir/t.csv".into()),
+                    ..RunArgs::default()
+                },
+                "--trace /nonexistent-servo-dir/t.csv: folder /nonexistent-servo-dir does not exist",
+            ),
+        ];
+        for (opts, text) in cases {
+            let e = opts.validate().unwrap_err();
+            assert_eq!(e.exit_code(), node_runtime::ExitCode::BadInput);
+            assert!(e.to_string().starts_with(text), "{e}");
+        }
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 3600.5] {
+            let e = timeout_from_s("--peer-timeout-s", bad).unwrap_err();
+            assert!(e.to_string().contains("is outside (0, 3600]"), "{e}");
+        }
+        assert_eq!(
+            timeout_from_s("--timeout-s", 0.5).unwrap(),
+            Duration::from_millis(500)
+        );
+    }
+
+    #[test]
+    fn a_mode_override_replaces_the_file_mode_and_a_bad_file_names_the_flag() {
+        let opts = RunArgs {
+            mode: Some(Mode::VcmOnly),
+            ..RunArgs::default()
+        };
+        assert_eq!(opts.load_config().unwrap().mode, Mode::VcmOnly);
+        let opts = RunArgs {
+            controller_file: Some(PathBuf::from("/nonexistent/ctl.toml")),
+            ..RunArgs::default()
+        };
+        let e = opts.load_config().unwrap_err();
+        assert_eq!(e.exit_code(), node_runtime::ExitCode::BadInput);
+        assert!(
+            e.to_string()
+                .starts_with("--controller /nonexistent/ctl.toml: "),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,232 @@
+//! The servo's iceoryx2 side: its services and ports, created in the order the
+//! readiness contract needs, and the few operations the loop makes on them.
+
+use std::time::Duration;
+
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::service::port_factory::PortFactory as _;
+use wire::services::{
+    create_node, open_event, open_pubsub, port_error, Event, Ipc, PubSub, LOOP_BUFFER,
+    REFERENCE_BUFFER,
+};
+use wire::{Command, Instance, PositionSample, SeekRequest, ServoTelemetry, Topic};
+
+use super::error::transport;
+use super::NodeError;
+
+/// Every service and port of the servo. The `Command` publisher is created last
+/// ([`Ports::become_ready`]): its existence tells the plant and the launcher that the
+/// servo is ready, its subscribers exist by then.
+pub(crate) struct Ports {
+    instance: Instance,
+    // Field order is drop order: the command publisher first (not ready any more), the
+    // node last.
+    command_pub: Option<Publisher<Ipc, Command, ()>>,
+    sample_listener: Option<Listener<Ipc>>,
+    command_notifier: Notifier<Ipc>,
+    telemetry_pub: Publisher<Ipc, ServoTelemetry, ()>,
+    sample_sub: Subscriber<Ipc, PositionSample, ()>,
+    reference_sub: Subscriber<Ipc, SeekRequest, ()>,
+    _events: (Option<Event>, Event),
+    command_svc: PubSub<Command>,
+    _telemetry_svc: PubSub<ServoTelemetry>,
+    sample_svc: PubSub<PositionSample>,
+    _reference_svc: PubSub<SeekRequest>,
+    node: Node<Ipc>,
+}
+
+impl Ports {
+    /// Creates the node `servo.{instance}`, opens the services and creates every port
+    /// but the `Command` publisher. `listen`: also the sample event listener.
+    pub(crate) fn open(instance: &Instance, listen: bool) -> Result<Self, NodeError> {
+        let inst = instance;
+        let node = create_node("servo", inst)?;
+        let reference_svc = open_pubsub::<SeekRequest>(&node, inst)?;
+        let sample_svc = open_pubsub::<PositionSample>(&node, inst)?;
+        let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, inst)?;
+        let command_svc = open_pubsub::<Command>(&node, inst)?;
+        let command_event = open_event(&node, inst, Topic::Command)?;
+        let sample_event = if listen {
+            Some(open_event(&node, inst, Topic::Sample)?)
+        } else {
+            None
+        };
+        let reference_sub = reference_svc
+            .subscriber_builder()
+            .buffer_size(REFERENCE_BUFFER)
+            .create()
+            .map_err(|e| port_error(inst, Topic::Reference, "subscriber", e))?;
+        let sample_sub = sample_svc
+            .subscriber_builder()
+            .buffer_size(LOOP_BUFFER)
+            .create()
+            .map_err(|e| port_error(inst, Topic::Sample, "subscriber", e))?;
+        let telemetry_pub = telemetry_svc
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_error(inst, Topic::Telemetry, "publisher", e))?;
+        let command_notifier = command_event
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_error(inst, Topic::Command, "event notifier", e))?;
+        let sample_listener = match &sample_event {
+            Some(ev) => Some(
+                ev.listener_builder()
+                    .create()
+                    .map_err(|e| port_error(inst, Topic::Sample, "event listener", e))?,
+            ),
+            None => None,
+        };
+        Ok(Self {
+            instance: inst.clone(),
+            command_pub: None,
+            sample_listener,
+            command_notifier,
+            telemetry_pub,
+            sample_sub,
+            reference_sub,
+            _events: (sample_event, command_event),
+            command_svc,
+            _telemetry_svc: telemetry_svc,
+            sample_svc,
+            _reference_svc: reference_svc,
+            node,
+        })
+    }
+
+    /// Creates the `Command` publisher (the servo is ready from now on) and connects
+    /// every port to the peers already there.
+    pub(crate) fn become_ready(&mut self) -> Result<(), NodeError> {
+        let p = self
+            .command_svc
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_error(&self.instance, Topic::Command, "publisher", e))?;
+        let _ = self.reference_sub.update_connections();
+        let _ = self.sample_sub.update_connections();
+        let _ = self.telemetry_pub.update_connections();
+        let _ = p.update_connections();
+        self.command_pub = Some(p);
+        Ok(())
+    }
+
+    /// Drains the sample subscriber: the newest sample for which `is_new(seq)` holds, and
+    /// how many others were stale (not newer than the last answered one). Samples older
+    /// than the newest are passed over; the task counts them from the seq gap.
+    #[inline]
+    pub(crate) fn newest_sample(
+        &self,
+        is_new: impl Fn(u64) -> bool,
+    ) -> Result<(Option<PositionSample>, u64), NodeError> {
+        let mut newest: Option<PositionSample> = None;
+        let mut stale = 0;
+        loop {
+            match self.sample_sub.receive() {
+                Ok(Some(s)) => {
+                    let s = *s;
+                    if is_new(s.seq) {
+                        newest = Some(s);
+                    } else {
+                        stale += 1;
+                    }
+                }
+                Ok(None) => return Ok((newest, stale)),
+                Err(e) => {
+                    return Err(transport(
+                        "receiving a sample",
+                        &self.instance,
+                        Topic::Sample,
+                        e,
+                    ))
+                }
+            }
+        }
+    }
+
+    /// The next seek request waiting, if any.
+    #[inline]
+    pub(crate) fn receive_seek(&self) -> Result<Option<SeekRequest>, NodeError> {
+        match self.reference_sub.receive() {
+            Ok(r) => Ok(r.map(|r| *r)),
+            Err(e) => Err(transport(
+                "receiving a seek",
+                &self.instance,
+                Topic::Reference,
+                e,
+            )),
+        }
+    }
+
+    /// Blocks on the sample event for at most `timeout` (only with a listener).
+    pub(crate) fn wait_sample_event(&self, timeout: Duration) -> Result<(), NodeError> {
+        if let Some(l) = &self.sample_listener {
+            l.timed_wait(|_| {}, timeout).map_err(|e| {
+                transport(
+                    "waiting for a sample event",
+                    &self.instance,
+                    Topic::Sample,
+                    e,
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Whether the servo waits on events (else it busy-polls).
+    pub(crate) fn listens(&self) -> bool {
+        self.sample_listener.is_some()
+    }
+
+    /// Sends `command` and notifies the command event. The first thing done with a
+    /// computed sample: telemetry follows.
+    #[inline]
+    pub(crate) fn send_command(&self, command: Command) -> Result<(), NodeError> {
+        let inst = &self.instance;
+        let p = self
+            .command_pub
+            .as_ref()
+            .expect("become_ready creates the command publisher before the loop");
+        let loan = p
+            .loan_uninit()
+            .map_err(|e| transport("loaning a command", inst, Topic::Command, e))?;
+        loan.write_payload(command)
+            .send()
+            .map_err(|e| transport("sending a command", inst, Topic::Command, e))?;
+        self.command_notifier
+            .notify()
+            .map_err(|e| transport("notifying a command", inst, Topic::Command, e))?;
+        Ok(())
+    }
+
+    /// Sends the telemetry of one answered sample.
+    #[inline]
+    pub(crate) fn send_telemetry(&self, t: ServoTelemetry) -> Result<(), NodeError> {
+        let inst = &self.instance;
+        let loan = self
+            .telemetry_pub
+            .loan_uninit()
+            .map_err(|e| transport("loaning telemetry", inst, Topic::Telemetry, e))?;
+        loan.write_payload(t)
+            .send()
+            .map_err(|e| transport("sending telemetry", inst, Topic::Telemetry, e))?;
+        Ok(())
+    }
+
+    /// Refreshes the reference subscriber's connections (a seek sender that appeared
+    /// while no sample flows).
+    pub(crate) fn refresh_reference(&self) {
+        let _ = self.reference_sub.update_connections();
+    }
+
+    /// Whether a plant still publishes samples (dead nodes are cleaned first: a plant
+    /// that died holds its publisher until then).
+    pub(crate) fn plant_present(&self) -> bool {
+        let _ = self.node.try_cleanup_dead_nodes();
+        self.sample_svc.dynamic_config().number_of_publishers() > 0
+    }
+}

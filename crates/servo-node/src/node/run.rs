@@ -1,0 +1,209 @@
+//! [`run`]: the servo's 40 kHz loop, glue between its [`Ports`] and its [`ServoTask`].
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use node_runtime::clock::monotonic_ns;
+use node_runtime::stats::latency_histogram;
+use node_runtime::summary::write_json_atomic;
+use node_runtime::LatencyStats;
+use wire::trace::{write_csv, TraceBuffer};
+use wire::{PositionSample, ServoTelemetry, FLAG_LAST};
+
+use super::ports::Ports;
+use super::{
+    EndedBy, NodeError, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH, PLANT_GONE_AFTER,
+    SEEK_QUEUE_CAPACITY,
+};
+use crate::task::ServoTask;
+
+/// Runs the servo until the plant's last sample, the stop flag, or the plant's
+/// disappearance; then writes the trace and the summary and (unless `quiet`) prints
+/// [`ServoSummary::line`].
+///
+/// Before the `Command` publisher exists (readiness), everything the loop touches is
+/// allocated and touched (the task's seek queue, histograms, the trace buffer) and the
+/// real-time knobs are applied. One period then is: drain the sample subscriber for the
+/// newest sample, drain the reference subscriber into the task, [`ServoTask::on_sample`],
+/// send the command and notify, send the telemetry, record. It takes no lock of ours,
+/// prints nothing and makes no system call but the transport's and the clock's
+/// (`clock_gettime` goes through the vDSO). Allocation: see the module documentation.
+pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError> {
+    opts.validate()?;
+    let cfg = opts.load_config()?;
+    let mut task =
+        ServoTask::new(&cfg, SEEK_QUEUE_CAPACITY).map_err(|source| NodeError::Controller {
+            path: opts.controller_file.clone(),
+            source,
+        })?;
+    let inst = &opts.instance;
+    let mut ports = Ports::open(inst, opts.wait == node_runtime::WaitMode::Event)?;
+
+    // Everything the loop touches, allocated and touched now.
+    let mut trace = opts
+        .trace
+        .as_ref()
+        .map(|_| TraceBuffer::<ServoTelemetry>::with_capacity(opts.trace_capacity));
+    let mut wake_hist = latency_histogram();
+    let mut compute_hist = latency_histogram();
+
+    // The real-time knobs once everything is mapped and allocated: mlockall then locks
+    // it all now (or is refused, harmlessly), instead of failing a later allocation.
+    let rt = node_runtime::rt::apply(&opts.rt);
+    rt.warn("servo-node");
+
+    // LAST: its existence tells the plant and the launcher that the servo is ready.
+    ports.become_ready()?;
+
+    let start_ns = monotonic_ns();
+    let peer_timeout_ns = opts.peer_timeout().as_nanos().min(u64::MAX as u128) as u64;
+    let gone_after_ns = PLANT_GONE_AFTER.as_nanos() as u64;
+    let idle_refresh_ns = IDLE_REFRESH.as_nanos() as u64;
+
+    let mut stale_ignored: u64 = 0;
+    let mut first_received_ns: Option<u64> = None;
+    let mut last_received_ns: u64 = 0;
+    let mut last_gone_check_ns: u64 = 0;
+    let mut last_refresh_ns: u64 = 0;
+    let mut polls: u32 = 0;
+
+    let ended_by = 'run: loop {
+        // 1. Wait for a sample; answer the newest one waiting.
+        let (sample, received_ns): (PositionSample, u64) = loop {
+            let (newest, stale) = match ports.newest_sample(|seq| task.is_new(seq)) {
+                Ok(r) => r,
+                Err(e) => break 'run Err(e),
+            };
+            stale_ignored += stale;
+            if let Some(s) = newest {
+                break (s, monotonic_ns());
+            }
+            if stop.load(Ordering::Relaxed) {
+                break 'run Ok(EndedBy::Signal);
+            }
+            let check = if ports.listens() {
+                if let Err(e) = ports.wait_sample_event(EVENT_WAIT_SLICE) {
+                    break 'run Err(e);
+                }
+                true
+            } else {
+                core::hint::spin_loop();
+                polls = polls.wrapping_add(1);
+                polls % 64 == 0
+            };
+            if check {
+                let now = monotonic_ns();
+                let idle_since_ns = first_received_ns.map_or(start_ns, |_| last_received_ns);
+                if now.saturating_sub(idle_since_ns) > idle_refresh_ns
+                    && now.saturating_sub(last_refresh_ns) > idle_refresh_ns
+                {
+                    last_refresh_ns = now;
+                    ports.refresh_reference();
+                }
+                if first_received_ns.is_none() {
+                    if now.saturating_sub(start_ns) > peer_timeout_ns {
+                        break 'run Err(NodeError::NoPlant {
+                            instance: inst.to_string(),
+                            timeout_s: opts.peer_timeout_s,
+                        });
+                    }
+                } else if now.saturating_sub(last_received_ns) > gone_after_ns
+                    && now.saturating_sub(last_gone_check_ns) > gone_after_ns
+                {
+                    last_gone_check_ns = now;
+                    if !ports.plant_present() {
+                        break 'run Ok(EndedBy::PlantGone);
+                    }
+                }
+            }
+        };
+        last_received_ns = received_ns;
+
+        // 2. Seek requests that arrived: into the task's queue.
+        loop {
+            match ports.receive_seek() {
+                Ok(Some(r)) => task.request_seek(&r),
+                Ok(None) => break,
+                Err(e) => break 'run Err(e),
+            }
+        }
+
+        // 3. The task: timing check on the first sample, seeks due, coast, the law.
+        let step = match task.on_sample(&sample, received_ns, monotonic_ns) {
+            Ok(s) => s,
+            Err(e) => break 'run Err(e.into()),
+        };
+        first_received_ns.get_or_insert(received_ns);
+
+        // 4. Command first, then telemetry, then the records.
+        if let Err(e) = ports.send_command(step.command) {
+            break 'run Err(e);
+        }
+        if let Err(e) = ports.send_telemetry(step.telemetry) {
+            break 'run Err(e);
+        }
+        if let Some(tr) = trace.as_mut() {
+            tr.push(step.telemetry);
+        }
+        wake_hist.saturating_record(received_ns.saturating_sub(sample.published_ns));
+        compute_hist.saturating_record(step.telemetry.compute_ns);
+
+        // 5. The end?
+        if sample.flags & FLAG_LAST != 0 {
+            break 'run Ok(EndedBy::LastSample);
+        }
+        if stop.load(Ordering::Relaxed) {
+            break 'run Ok(EndedBy::Signal);
+        }
+    };
+    let end_ns = monotonic_ns();
+    drop(ports);
+
+    let ended_by = ended_by?;
+    if ended_by == EndedBy::PlantGone && !opts.quiet {
+        eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping");
+    }
+
+    let c = task.counts();
+    let summary = ServoSummary {
+        instance: inst.to_string(),
+        mode: task.mode(),
+        wait: opts.wait,
+        answered: c.answered,
+        skipped: c.skipped,
+        stale_ignored,
+        seeks_applied: c.seeks_applied,
+        seeks_rejected: c.seeks_rejected,
+        seeks_pending: task.seeks_pending() as u64,
+        first_seq: c.first_seq,
+        last_seq: c.last_seq,
+        ended_by,
+        trace_dropped: trace.as_ref().map_or(0, |t| t.dropped()),
+        wall_s: first_received_ns.map_or(0.0, |f| end_ns.saturating_sub(f) as f64 * 1e-9),
+        wake_latency_ns: LatencyStats::of(&wake_hist),
+        compute_ns: LatencyStats::of(&compute_hist),
+        rt,
+    };
+
+    let trace_result = match (&opts.trace, &trace) {
+        (Some(path), Some(t)) => write_csv(path, t.rows()).map_err(|e| NodeError::Output {
+            what: "trace",
+            path: path.clone(),
+            reason: e.to_string(),
+        }),
+        _ => Ok(()),
+    };
+    let summary_result = match &opts.summary {
+        Some(path) => write_json_atomic(path, &summary).map_err(|e| NodeError::Output {
+            what: "summary",
+            path: path.clone(),
+            reason: e.to_string(),
+        }),
+        None => Ok(()),
+    };
+    trace_result?;
+    summary_result?;
+    if !opts.quiet {
+        println!("{}", summary.line());
+    }
+    Ok(summary)
+}

@@ -1,0 +1,88 @@
+//! What a servo run did: the `--summary` JSON, and one line on stdout.
+
+use node_runtime::fmt::fmt_ns;
+use node_runtime::{LatencyStats, RtReport, WaitMode};
+use serde::{Deserialize, Serialize};
+
+use crate::Mode;
+
+/// Why the loop ended (exit 0 in every case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndedBy {
+    /// The plant's sample carrying `FLAG_LAST` was answered.
+    LastSample,
+    /// SIGINT/SIGTERM (the stop flag).
+    Signal,
+    /// No sample for [`super::PLANT_GONE_AFTER`] and the sample service has no publisher
+    /// any more: the plant ended without a last sample, or died.
+    PlantGone,
+}
+
+/// What a run did: the `--summary` JSON, and one line on stdout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSummary {
+    /// The instance served.
+    pub instance: String,
+    /// The controller mode that ran.
+    pub mode: Mode,
+    /// How the servo waited for samples.
+    pub wait: WaitMode,
+    /// Samples answered with a command.
+    pub answered: u64,
+    /// Samples never answered, counted from the seq gaps between answered ones: passed
+    /// over for a newer one, or dropped from the subscriber's buffer while this node
+    /// was descheduled.
+    pub skipped: u64,
+    /// Samples ignored because their seq was not newer than the last answered one.
+    pub stale_ignored: u64,
+    /// Seek requests applied.
+    pub seeks_applied: u64,
+    /// Seek requests refused (non-finite target, or the pending queue was full).
+    pub seeks_rejected: u64,
+    /// Seek requests still pending when the run ended (their `at_seq` never came).
+    pub seeks_pending: u64,
+    /// The first sample answered.
+    pub first_seq: Option<u64>,
+    /// The last sample answered.
+    pub last_seq: Option<u64>,
+    /// Why the run ended.
+    pub ended_by: EndedBy,
+    /// Telemetry rows not in the trace because it was full.
+    pub trace_dropped: u64,
+    /// From the first sample to the end of the loop, s (0 if no sample came).
+    pub wall_s: f64,
+    /// Sample published → servo has it, ns.
+    pub wake_latency_ns: LatencyStats,
+    /// Servo has the sample → seeks handled and the law computed, ns.
+    pub compute_ns: LatencyStats,
+    /// Which real-time knobs took effect.
+    pub rt: RtReport,
+}
+
+impl ServoSummary {
+    /// The line printed at the end of a run.
+    pub fn line(&self) -> String {
+        let w = &self.wake_latency_ns;
+        let c = &self.compute_ns;
+        format!(
+            "servo-node[{}] {}: {} answered, {} skipped, {} seeks applied, {} rejected; \
+             wake-up p50 {} p99 {} p99.9 {} max {}; compute p50 {} p99 {} max {}; rt {}",
+            self.instance,
+            self.mode,
+            self.answered,
+            self.skipped,
+            self.seeks_applied,
+            self.seeks_rejected,
+            fmt_ns(w.p50_ns),
+            fmt_ns(w.p99_ns),
+            fmt_ns(w.p999_ns),
+            fmt_ns(w.max_ns),
+            fmt_ns(c.p50_ns),
+            fmt_ns(c.p99_ns),
+            fmt_ns(c.max_ns),
+            self.rt.summary()
+        )
+    }
+}
