@@ -7,11 +7,11 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::*;
-use iceoryx2::prelude::*;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
+use test_support::v2::{CommandV2, PositionSampleV2};
 use wire::services::{create_node, open_pubsub};
-use wire::{Instance, Message, Topic};
+use wire::Instance;
 
 fn lockstep_text(instance: &str, seed: u64, samples: u64) -> String {
     format!(
@@ -75,6 +75,13 @@ fn lockstep_over_ipc_is_bit_identical_to_the_in_process_runner() {
         inp.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", explain(&o));
+    // Every column but the wall-clock stamps, the counters included: the two runners
+    // call the same tasks (the servo's count of applied seeks was once 0 in process).
+    let written = traces(&inp);
+    assert_same_run(&ipc, &written);
+    let last = ipc.1.last().unwrap();
+    assert_eq!((last.seeks_applied, last.seeks_rejected), (2, 0));
+    assert_eq!(written.1.last().unwrap().seeks_applied, 2);
     let (a, b) = (report(&out), report(&inp));
     assert_eq!(a["seeks"], b["seeks"]);
     assert_eq!(a["track_following"], b["track_following"]);
@@ -180,42 +187,6 @@ lock_memory = false
     let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(printed["timing"], r["timing"]);
     assert!(!services_exist(&inst));
-}
-
-/// `PositionSample` of a (pretend) next contract version: same layout, new type name.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v2/PositionSample")]
-struct PositionSampleV2 {
-    seq: u64,
-    t_s: f64,
-    y_meas_um: f64,
-    published_ns: u64,
-    ts_ns: u32,
-    td_ns: u32,
-    flags: u32,
-    reserved: u32,
-}
-impl Message for PositionSampleV2 {
-    const TOPIC: Topic = Topic::Sample;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
-}
-
-/// `Command` of a (pretend) next contract version.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v2/Command")]
-struct CommandV2 {
-    seq: u64,
-    u_vcm_v: f64,
-    u_pzt_v: f64,
-    received_ns: u64,
-    sent_ns: u64,
-    skipped_total: u64,
-}
-impl Message for CommandV2 {
-    const TOPIC: Topic = Topic::Command;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/Command";
 }
 
 #[test]

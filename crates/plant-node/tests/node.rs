@@ -17,13 +17,13 @@ use plant_node::{Drive, DriveConfig};
 use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::trace::read_csv;
 use wire::{
-    Instance, Message, PlantTruth, PositionSample, Topic, CLOCK_LOCKSTEP, CLOCK_REALTIME,
-    FLAG_LAST, FLAG_LOCKSTEP,
+    Instance, PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,
 };
 
 mod common;
 
 use common::{serial, unique, Answer, FakeServo, TempDir};
+use test_support::v2::PositionSampleV2;
 
 const BIN: &str = env!("CARGO_BIN_EXE_plant-node");
 
@@ -763,26 +763,6 @@ fn bad_flags_exit_2_naming_the_flag() {
         assert!(out.stdout.is_empty());
         assert!(!instance_services_exist(&inst));
     }
-}
-
-/// `PositionSample`'s layout under a (pretend) next contract version.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v2/PositionSample")]
-struct PositionSampleV2 {
-    seq: u64,
-    t_s: f64,
-    y_meas_um: f64,
-    published_ns: u64,
-    ts_ns: u32,
-    td_ns: u32,
-    flags: u32,
-    reserved: u32,
-}
-
-impl Message for PositionSampleV2 {
-    const TOPIC: Topic = Topic::Sample;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

@@ -12,10 +12,10 @@
 //! either edge of the window may fall in or out). In lockstep and realtime, spinning and
 //! waiting on events.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
+
+use test_support::alloc;
 
 use plant_node::node::{run, ClockMode, RunArgs, WaitMode};
 use wire::services::{create_node, instance_services_exist, open_pubsub};
@@ -25,65 +25,12 @@ mod common;
 
 use common::{serial, unique, Answer, FakeServo};
 
-struct Counting;
+test_support::count_allocations!();
 
-/// Allocations with the layout of the transport's per-loan state.
-static LOAN_SIZED: AtomicU64 = AtomicU64::new(0);
-/// Every other allocation.
-static OTHER: AtomicU64 = AtomicU64::new(0);
-/// Size and alignment of the last allocation counted (the probe reads it).
-static LAST_SIZE: AtomicUsize = AtomicUsize::new(0);
-static LAST_ALIGN: AtomicUsize = AtomicUsize::new(0);
-/// The transport's per-loan layout, once measured (0: unknown).
-static LOAN_SIZE: AtomicUsize = AtomicUsize::new(0);
-static LOAN_ALIGN: AtomicUsize = AtomicUsize::new(0);
-/// Raised by the fake servo between samples 100 and N/2.
-static WINDOW: AtomicBool = AtomicBool::new(false);
-
-thread_local! {
-    /// Set on the thread whose allocations count.
-    static COUNTED_THREAD: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counted(layout: Layout) {
-    if WINDOW.load(Ordering::Relaxed) && COUNTED_THREAD.with(|c| c.get()) {
-        LAST_SIZE.store(layout.size(), Ordering::Relaxed);
-        LAST_ALIGN.store(layout.align(), Ordering::Relaxed);
-        if layout.size() == LOAN_SIZE.load(Ordering::Relaxed)
-            && layout.align() == LOAN_ALIGN.load(Ordering::Relaxed)
-        {
-            LOAN_SIZED.fetch_add(1, Ordering::Relaxed);
-        } else {
-            OTHER.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-}
-
-// SAFETY: forwards to the system allocator; counting touches no allocation.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        counted(layout);
-        System.alloc(layout)
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        counted(layout);
-        System.alloc_zeroed(layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        counted(Layout::from_size_align_unchecked(new_size, layout.align()));
-        System.realloc(ptr, layout, new_size)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn reset_counts() {
-    LOAN_SIZED.store(0, Ordering::Relaxed);
-    OTHER.store(0, Ordering::Relaxed);
+/// Allocations with the layout of the transport's per-loan state, and the others.
+fn counts() -> (u64, u64) {
+    let watched = alloc::watched();
+    (watched, alloc::allocations() - watched)
 }
 
 /// Measures, on a private service, how many allocations one loan + send makes and their
@@ -109,23 +56,23 @@ fn measure_the_transport() -> u64 {
         send();
         while sub.receive().unwrap().is_some() {}
     }
-    LOAN_SIZE.store(usize::MAX, Ordering::Relaxed);
-    reset_counts();
-    COUNTED_THREAD.with(|c| c.set(true));
+    alloc::watch_layout(usize::MAX, 0);
+    alloc::reset();
+    alloc::count_this_thread(true);
     for _ in 0..100 {
-        WINDOW.store(true, Ordering::Relaxed);
+        alloc::set_counting(true);
         send();
-        WINDOW.store(false, Ordering::Relaxed);
+        alloc::set_counting(false);
         while sub.receive().unwrap().is_some() {}
     }
-    COUNTED_THREAD.with(|c| c.set(false));
-    let n = OTHER.load(Ordering::Relaxed);
+    alloc::count_this_thread(false);
+    let n = alloc::allocations();
     drop((publ, sub, service, node));
     assert!(!instance_services_exist(&inst));
     assert!(n == 0 || n == 100, "{n} allocations in 100 sends");
-    LOAN_SIZE.store(LAST_SIZE.load(Ordering::Relaxed), Ordering::Relaxed);
-    LOAN_ALIGN.store(LAST_ALIGN.load(Ordering::Relaxed), Ordering::Relaxed);
-    reset_counts();
+    let (size, align) = alloc::last_layout();
+    alloc::watch_layout(size, align);
+    alloc::reset();
     n / 100
 }
 
@@ -148,11 +95,11 @@ fn allocations_in_the_loop(clock: ClockMode, wait: WaitMode, samples: u64) -> Wi
     let servo = FakeServo::start(&inst, move |s| {
         if s.seq >= 100 && o.load(Ordering::Relaxed) == 0 {
             o.store(s.seq, Ordering::Relaxed);
-            WINDOW.store(true, Ordering::Relaxed);
+            alloc::set_counting(true);
         }
         if s.seq >= samples / 2 && c.load(Ordering::Relaxed) == 0 {
             c.store(s.seq, Ordering::Relaxed);
-            WINDOW.store(false, Ordering::Relaxed);
+            alloc::set_counting(false);
         }
         // Every 10th sample unanswered in realtime: the miss path runs too.
         if clock == ClockMode::Realtime && s.seq % 10 == 3 {
@@ -166,15 +113,12 @@ fn allocations_in_the_loop(clock: ClockMode, wait: WaitMode, samples: u64) -> Wi
     opts.wait = wait;
     opts.samples = Some(samples);
     let stop = AtomicBool::new(false);
-    reset_counts();
-    COUNTED_THREAD.with(|c| c.set(true));
+    alloc::reset();
+    alloc::count_this_thread(true);
     let summary = run(&opts, &stop);
-    COUNTED_THREAD.with(|c| c.set(false));
-    WINDOW.store(false, Ordering::Relaxed);
-    let (loan_sized, other) = (
-        LOAN_SIZED.load(Ordering::Relaxed),
-        OTHER.load(Ordering::Relaxed),
-    );
+    alloc::count_this_thread(false);
+    alloc::set_counting(false);
+    let (loan_sized, other) = counts();
     let summary = summary.unwrap();
     servo.join();
     assert_eq!(summary.ticks, samples);

@@ -10,44 +10,29 @@
 
 #![cfg(feature = "node")]
 
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::process::{Child, Command as Process, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
 use node_runtime::clock::monotonic_ns;
 use servo_node::{Controller, ControllerConfig};
-use wire::services::{
-    create_node, instance_services_exist, open_event, open_pubsub, Event, Ipc, PubSub, LOOP_BUFFER,
-};
+use test_support::v2::PositionSampleV2;
+use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::trace::read_csv;
 use wire::{
-    Command, Instance, Message, PositionSample, SeekRequest, ServoTelemetry, Topic, FLAG_LAST,
-    FLAG_LOCKSTEP, MODE_CONVENTIONAL, MODE_PROPOSED,
+    Command, Instance, PositionSample, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP,
+    MODE_CONVENTIONAL, MODE_PROPOSED,
 };
 
 const BIN: &str = env!("CARGO_BIN_EXE_servo-node");
 const TS_NS: u32 = 25_000;
 const TD_NS: u32 = 10_000;
 
-static SERIAL: Mutex<()> = Mutex::new(());
-static COUNTER: AtomicU32 = AtomicU32::new(0);
-
-fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+use test_support::fake_plant::FakePlant;
+use test_support::serial;
 
 fn unique(tag: &str) -> Instance {
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    Instance::new(&format!("servotest-{tag}-{}-{n}", std::process::id())).unwrap()
+    test_support::unique_instance(&format!("servotest-{tag}"))
 }
 
 fn sample(seq: u64, y_meas_um: f64, flags: u32) -> PositionSample {
@@ -79,112 +64,6 @@ fn synthetic_y(n: usize) -> Vec<f64> {
             wave + jitter + seek
         })
         .collect()
-}
-
-/// The plant side of the contract, as a test needs it.
-struct FakePlant {
-    command_svc: PubSub<Command>,
-    sample_pub: Publisher<Ipc, PositionSample, ()>,
-    sample_notifier: Notifier<Ipc>,
-    command_sub: Subscriber<Ipc, Command, ()>,
-    command_listener: Listener<Ipc>,
-    seek_pub: Publisher<Ipc, SeekRequest, ()>,
-    pending: VecDeque<Command>,
-    _services: (PubSub<PositionSample>, PubSub<SeekRequest>, Event, Event),
-    _node: Node<Ipc>,
-}
-
-impl FakePlant {
-    fn new(inst: &Instance) -> Self {
-        let node = create_node("testplant", inst).unwrap();
-        let sample_svc = open_pubsub::<PositionSample>(&node, inst).unwrap();
-        let command_svc = open_pubsub::<Command>(&node, inst).unwrap();
-        let reference_svc = open_pubsub::<SeekRequest>(&node, inst).unwrap();
-        let sample_event = open_event(&node, inst, Topic::Sample).unwrap();
-        let command_event = open_event(&node, inst, Topic::Command).unwrap();
-        let command_sub = command_svc
-            .subscriber_builder()
-            .buffer_size(LOOP_BUFFER)
-            .create()
-            .unwrap();
-        let command_listener = command_event.listener_builder().create().unwrap();
-        let sample_pub = sample_svc.publisher_builder().create().unwrap();
-        let sample_notifier = sample_event.notifier_builder().create().unwrap();
-        let seek_pub = reference_svc.publisher_builder().create().unwrap();
-        Self {
-            command_svc,
-            sample_pub,
-            sample_notifier,
-            command_sub,
-            command_listener,
-            seek_pub,
-            pending: VecDeque::new(),
-            _services: (sample_svc, reference_svc, sample_event, command_event),
-            _node: node,
-        }
-    }
-
-    /// Waits until the servo's `Command` publisher exists (it creates it last).
-    fn wait_ready(&self, timeout: Duration) {
-        let t0 = Instant::now();
-        while self.command_svc.dynamic_config().number_of_publishers() == 0 {
-            assert!(t0.elapsed() < timeout, "the servo never became ready");
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        self.sample_pub.update_connections().unwrap();
-        self.seek_pub.update_connections().unwrap();
-        self.sample_notifier.update_connections().unwrap();
-    }
-
-    fn publish_silent(&self, s: PositionSample) {
-        self.sample_pub.send_copy(s).unwrap();
-    }
-
-    fn notify(&self) {
-        self.sample_notifier.notify().unwrap();
-    }
-
-    fn publish(&self, s: PositionSample) {
-        self.publish_silent(s);
-        self.notify();
-    }
-
-    fn seek(&self, yr_um: f64, at_seq: u64) {
-        self.seek_pub
-            .send_copy(SeekRequest {
-                request_id: 0,
-                yr_um,
-                at_seq,
-            })
-            .unwrap();
-    }
-
-    /// The next command, waiting on the command event.
-    fn next_command(&mut self, timeout: Duration) -> Option<Command> {
-        let t0 = Instant::now();
-        loop {
-            while let Some(c) = self.command_sub.receive().unwrap() {
-                self.pending.push_back(*c);
-            }
-            if let Some(c) = self.pending.pop_front() {
-                return Some(c);
-            }
-            if t0.elapsed() > timeout {
-                return None;
-            }
-            self.command_listener
-                .timed_wait(|_| {}, Duration::from_millis(5))
-                .unwrap();
-        }
-    }
-
-    fn command_for(&mut self, seq: u64) -> Command {
-        let c = self
-            .next_command(Duration::from_secs(5))
-            .unwrap_or_else(|| panic!("no command for sample {seq}"));
-        assert_eq!(c.seq, seq, "the command does not answer its own sample");
-        c
-    }
 }
 
 /// The servo binary, with a trace and a summary in a folder of its own.
@@ -557,7 +436,7 @@ fn non_finite_and_flooding_seeks_are_refused_and_counted_and_the_loop_goes_on() 
 fn a_plant_with_another_timing_is_refused_naming_both() {
     let _g = serial();
     let inst = unique("timing");
-    let plant = FakePlant::new(&inst);
+    let mut plant = FakePlant::new(&inst);
     let mut servo = Servo::spawn(&inst, &[]);
     plant.wait_ready(Duration::from_secs(10));
     plant.publish(PositionSample {
@@ -573,10 +452,7 @@ fn a_plant_with_another_timing_is_refused_naming_both() {
         "{}",
         exit.stderr
     );
-    assert!(
-        plant.command_sub.receive().unwrap().is_none(),
-        "a command was sent"
-    );
+    assert!(plant.no_command_waiting(), "a command was sent");
     drop(plant);
     assert_nothing_left(&inst);
 }
@@ -782,26 +658,6 @@ fn bad_arguments_exit_2_naming_the_argument() {
         .contains(&missing));
     assert_exit(&servo_cli(&["--help"]), 0);
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-/// `PositionSample` as a (pretend) next contract version would name it.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v2/PositionSample")]
-struct PositionSampleV2 {
-    seq: u64,
-    t_s: f64,
-    y_meas_um: f64,
-    published_ns: u64,
-    ts_ns: u32,
-    td_ns: u32,
-    flags: u32,
-    reserved: u32,
-}
-
-impl Message for PositionSampleV2 {
-    const TOPIC: Topic = Topic::Sample;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

@@ -9,53 +9,18 @@
 
 #![cfg(feature = "node")]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use node_runtime::clock::monotonic_ns;
 use servo_node::node::{run, RunArgs};
+use test_support::alloc;
 use wire::services::{create_node, instance_services_exist, open_event, open_pubsub, LOOP_BUFFER};
-use wire::{
-    Command, Instance, PositionSample, SeekRequest, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP,
-};
+use wire::{Command, PositionSample, SeekRequest, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP};
 
-struct Counting;
-
-static SERVO_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static COUNTED: Cell<bool> = const { Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTED.with(|c| c.get()) {
-            SERVO_ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTED.with(|c| c.get()) {
-            SERVO_ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+test_support::count_allocations!();
 
 struct StopOnDrop<'a>(&'a AtomicBool);
 
@@ -67,7 +32,8 @@ impl Drop for StopOnDrop<'_> {
 
 #[test]
 fn a_sample_costs_the_servo_no_allocation() {
-    let inst = Instance::new(&format!("servotest-noalloc-{}", std::process::id())).unwrap();
+    let inst = test_support::unique_instance("servotest-noalloc");
+    alloc::set_counting(true);
     let stop = AtomicBool::new(false);
     let opts = RunArgs {
         instance: inst.clone(),
@@ -98,7 +64,7 @@ fn a_sample_costs_the_servo_no_allocation() {
 
     std::thread::scope(|s| {
         let servo = s.spawn(|| {
-            COUNTED.with(|c| c.set(true));
+            alloc::count_this_thread(true);
             run(&opts, &stop)
         });
         // A failed assertion below must end the servo, or the scope would wait for it.
@@ -116,7 +82,7 @@ fn a_sample_costs_the_servo_no_allocation() {
         let mut before = 0;
         for k in 0..n {
             if k == 100 {
-                before = SERVO_ALLOCATIONS.load(Ordering::SeqCst);
+                before = alloc::allocations();
             }
             if k == 500 {
                 // A seek in the counted stretch: queueing and applying it allocate nothing.
@@ -169,7 +135,7 @@ fn a_sample_costs_the_servo_no_allocation() {
                 std::thread::yield_now();
             }
             if k == 1099 {
-                let during = SERVO_ALLOCATIONS.load(Ordering::SeqCst) - before;
+                let during = alloc::allocations() - before;
                 assert_eq!(
                     during, 2000,
                     "the servo thread allocated {during} times in 1000 samples (iceoryx2's \

@@ -1,32 +1,12 @@
 //! The contract across nodes: messages arrive intact, instances are isolated, and a node
 //! of another contract version is refused with both versions named.
 
-use iceoryx2::prelude::*;
+use test_support::v2::PositionSampleV2;
 use wire::services::{create_node, instance_services_exist, open_pubsub};
-use wire::{Instance, Message, PositionSample, Topic, WireError};
+use wire::{Instance, PositionSample, Topic, WireError};
 
 fn unique(tag: &str) -> Instance {
     Instance::new(&format!("wiretest-{tag}-{}", std::process::id())).unwrap()
-}
-
-/// The same layout as `PositionSample`, from a (pretend) next contract version.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v2/PositionSample")]
-struct PositionSampleV2 {
-    seq: u64,
-    t_s: f64,
-    y_meas_um: f64,
-    published_ns: u64,
-    ts_ns: u32,
-    td_ns: u32,
-    flags: u32,
-    reserved: u32,
-}
-
-impl Message for PositionSampleV2 {
-    const TOPIC: Topic = Topic::Sample;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
 }
 
 #[test]

@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use wire::trace::read_csv;
+use wire::trace::{read_csv, CsvRecord};
 use wire::{Instance, PlantTruth, ServoTelemetry, Topic};
 
 /// The launcher executable (it is also every node).
@@ -91,7 +91,55 @@ pub fn report(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
 }
 
-/// Asserts two runs' physics and commands are bit-identical, sample by sample.
+/// `row` without its wall-clock stamps (which only a run on the wall clock has), as its
+/// CSV line: floats as the shortest text that reads back to the same bits, so equal
+/// lines are bit-identical rows.
+fn truth_line(t: &PlantTruth) -> String {
+    let t = PlantTruth {
+        deadline_ns: 0,
+        wake_ns: 0,
+        lateness_ns: 0,
+        published_ns: 0,
+        command_arrival_ns: 0,
+        round_trip_ns: 0,
+        ..*t
+    };
+    csv_line(&t)
+}
+
+fn telemetry_line(t: &ServoTelemetry) -> String {
+    let t = ServoTelemetry {
+        sample_published_ns: 0,
+        received_ns: 0,
+        sent_ns: 0,
+        compute_ns: 0,
+        ..*t
+    };
+    csv_line(&t)
+}
+
+fn csv_line<T: CsvRecord>(row: &T) -> String {
+    let mut v = Vec::new();
+    row.write_csv_row(&mut v).unwrap();
+    String::from_utf8(v).unwrap()
+}
+
+/// The first column where two CSV lines of `T` differ, with both cells.
+fn first_difference<T: CsvRecord>(a: &str, b: &str) -> String {
+    T::COLUMNS
+        .iter()
+        .zip(a.trim_end().split(',').zip(b.trim_end().split(',')))
+        .find(|(_, (x, y))| x != y)
+        .map(|(c, (x, y))| format!("column {c}: {x} vs {y}"))
+        .unwrap_or_else(|| "no column differs".into())
+}
+
+/// Asserts two runs are bit-identical, sample by sample, in every column of
+/// `truth.csv` and `telemetry.csv` except the wall-clock stamps (deadline, wake-up,
+/// lateness, publication, arrival, round trip; the servo's receive, send and compute
+/// times): positions, runout, commands, estimates, γ, ζ1, the applied inputs, every
+/// counter (misses, late commands, skipped samples, seeks applied and rejected), the
+/// mode and the clock.
 pub fn assert_same_run(
     (ta, ea): &(Vec<PlantTruth>, Vec<ServoTelemetry>),
     (tb, eb): &(Vec<PlantTruth>, Vec<ServoTelemetry>),
@@ -99,40 +147,23 @@ pub fn assert_same_run(
     assert_eq!(ta.len(), tb.len(), "trace lengths");
     assert_eq!(ea.len(), eb.len(), "telemetry lengths");
     for (a, b) in ta.iter().zip(tb) {
-        let k = a.seq;
-        assert_eq!(a.seq, b.seq);
-        for (name, x, y) in [
-            ("y_um", a.y_um, b.y_um),
-            ("yv_um", a.yv_um, b.yv_um),
-            ("yp_um", a.yp_um, b.yp_um),
-            ("d_um", a.d_um, b.d_um),
-            ("y_meas_um", a.y_meas_um, b.y_meas_um),
-            ("u_vcm_applied_v", a.u_vcm_applied_v, b.u_vcm_applied_v),
-            ("u_pzt_applied_v", a.u_pzt_applied_v, b.u_pzt_applied_v),
-        ] {
-            assert_eq!(
-                x.to_bits(),
-                y.to_bits(),
-                "{name} differs at sample {k}: {x} vs {y}"
-            );
-        }
-        assert_eq!(a.miss, 0, "lockstep cannot miss (sample {k})");
+        let (la, lb) = (truth_line(a), truth_line(b));
+        assert!(
+            la == lb,
+            "truth differs at sample {}: {}",
+            a.seq,
+            first_difference::<PlantTruth>(&la, &lb)
+        );
+        assert_eq!(a.miss, 0, "lockstep cannot miss (sample {})", a.seq);
     }
     for (a, b) in ea.iter().zip(eb) {
-        let k = a.seq;
-        for (name, x, y) in [
-            ("yr_um", a.yr_um, b.yr_um),
-            ("u_vcm_v", a.u_vcm_v, b.u_vcm_v),
-            ("u_pzt_v", a.u_pzt_v, b.u_pzt_v),
-            ("gamma", a.gamma, b.gamma),
-            ("yv_hat_um", a.yv_hat_um, b.yv_hat_um),
-        ] {
-            assert_eq!(
-                x.to_bits(),
-                y.to_bits(),
-                "{name} differs at sample {k}: {x} vs {y}"
-            );
-        }
+        let (la, lb) = (telemetry_line(a), telemetry_line(b));
+        assert!(
+            la == lb,
+            "telemetry differs at sample {}: {}",
+            a.seq,
+            first_difference::<ServoTelemetry>(&la, &lb)
+        );
     }
 }
 
