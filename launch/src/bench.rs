@@ -176,22 +176,7 @@ const START_DELAY_NS: u64 = plant_node::node::START_DELAY_NS;
 
 /// The machine, in one line.
 pub fn machine() -> String {
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|c| {
-            c.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
-        .map(|s| s.trim().to_string())
-        .unwrap_or_else(|_| "unknown kernel".into());
-    format!(
-        "{model}, {} cores, Linux {kernel}",
-        node_runtime::host::cpus_online()
-    )
+    node_runtime::host::machine_line()
 }
 
 /// A tick later than this is a stall of the machine, not a latency: a baseline that saw

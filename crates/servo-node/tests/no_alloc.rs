@@ -17,7 +17,7 @@ fn steps_seeks_and_resets_allocate_nothing() {
             ..ControllerConfig::default()
         };
         let mut ctl = Controller::new(&cfg).unwrap();
-        let before = alloc::allocations();
+        let before = alloc::thread_allocations();
         let mut acc = 0.0;
         for k in 0..2000 {
             if k % 400 == 10 {
@@ -30,11 +30,11 @@ fn steps_seeks_and_resets_allocate_nothing() {
         ctl.reset();
         ctl.set_gamma_override(Some(1.0));
         acc += ctl.step(0.1).u_pzt_v;
-        let after = alloc::allocations();
+        let after = alloc::thread_allocations();
         assert!(acc.is_finite());
         // The counter works: a heap allocation right after is seen.
         let v = std::hint::black_box(vec![acc; 4]);
-        assert!(alloc::allocations() > after && v.len() == 4);
+        assert!(alloc::thread_allocations() > after && v.len() == 4);
         assert_eq!(
             after - before,
             0,
@@ -51,7 +51,7 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
     alloc::count_this_thread(true);
     alloc::set_counting(true);
     let mut task = ServoTask::new(&ControllerConfig::default(), 16).unwrap();
-    let before = alloc::allocations();
+    let before = alloc::thread_allocations();
     let mut acc = 0.0;
     for k in 0..2000u64 {
         if k % 400 == 10 {
@@ -75,7 +75,7 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
         let step = task.on_sample(&s, k, || k + 1).unwrap();
         acc += step.command.u_vcm_v + step.telemetry.gamma;
     }
-    let after = alloc::allocations();
+    let after = alloc::thread_allocations();
     assert!(acc.is_finite());
     assert_eq!(task.counts().seeks_applied, 5);
     assert_eq!(after - before, 0, "{} allocations", after - before);

@@ -25,6 +25,7 @@ static LAST_ALIGN: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
     static THIS_THREAD: Cell<bool> = const { Cell::new(false) };
+    static THIS_THREAD_COUNT: Cell<u64> = const { Cell::new(0) };
 }
 
 /// The counting allocator (see the [module documentation](self)).
@@ -42,6 +43,7 @@ fn count(layout: Layout) {
         return;
     }
     TOTAL.fetch_add(1, Ordering::Relaxed);
+    let _ = THIS_THREAD_COUNT.try_with(|c| c.set(c.get() + 1));
     LAST_SIZE.store(layout.size(), Ordering::Relaxed);
     LAST_ALIGN.store(layout.align(), Ordering::Relaxed);
     if layout.size() == WATCH_SIZE.load(Ordering::Relaxed)
@@ -106,7 +108,14 @@ pub fn reset() {
     WATCHED.store(0, Ordering::SeqCst);
 }
 
-/// Allocations counted since the last [`reset`].
+/// Allocations counted on the calling thread since it started (never reset: take
+/// differences). Tests of one binary run on threads of their own at the same time, so a
+/// test that measures its own thread reads this, not the global [`allocations`].
+pub fn thread_allocations() -> u64 {
+    THIS_THREAD_COUNT.with(|c| c.get())
+}
+
+/// Allocations counted (on every counting thread) since the last [`reset`].
 pub fn allocations() -> u64 {
     TOTAL.load(Ordering::SeqCst)
 }

@@ -133,7 +133,11 @@ fn check_target(yr_um: f64) -> Result<(), NodeError> {
     if yr_um.is_finite() {
         Ok(())
     } else {
-        Err(node_runtime::ArgError::range("YR_UM", yr_um, "any finite position in µm").into())
+        Err(node_runtime::ArgError::invalid(
+            "YR_UM",
+            format!("{yr_um} is not finite (allowed: any finite position in µm)"),
+        )
+        .into())
     }
 }
 
