@@ -754,3 +754,89 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pingpong_with(answered: u64, sent: u64, worst_ns: u64) -> PingPong {
+        let mut h = histogram();
+        for _ in 0..answered {
+            h.saturating_record(3_000);
+        }
+        PingPong {
+            round_trip: h,
+            sent,
+            late: sent - answered,
+            max_lateness_ns: worst_ns,
+        }
+    }
+
+    fn floor_with(worst_ns: u64) -> hdrhistogram::Histogram<u64> {
+        let mut h = histogram();
+        for _ in 0..1000 {
+            h.saturating_record(200);
+        }
+        h.saturating_record(worst_ns);
+        h
+    }
+
+    #[test]
+    fn clean_baselines_are_valid() {
+        let v = validity(
+            &floor_with(40_000),
+            1001,
+            &pingpong_with(199_000, 200_000, 40_000),
+        );
+        assert_eq!(
+            v,
+            Validity {
+                valid: true,
+                reasons: vec![]
+            }
+        );
+    }
+
+    #[test]
+    fn a_ping_pong_that_answered_too_few_pings_is_invalid_and_says_how_many() {
+        // The figure the issue saw on a host where a past-target clock_nanosleep costs a
+        // period: 1,825 answers of 200,000.
+        let v = validity(
+            &floor_with(40_000),
+            1001,
+            &pingpong_with(1_825, 200_000, 40_000),
+        );
+        assert!(!v.valid);
+        assert_eq!(
+            v.reasons,
+            vec!["the raw ping-pong answered 1825 of 200000 pings (0.91 %, fewer than 99 %)"]
+        );
+    }
+
+    #[test]
+    fn a_stall_under_a_baseline_makes_it_invalid() {
+        let v = validity(
+            &floor_with(100_000_000),
+            1001,
+            &pingpong_with(200_000, 200_000, 0),
+        );
+        assert!(!v.valid);
+        assert!(
+            v.reasons[0].starts_with(
+                "the machine stalled during the timer floor: one tick woke 100.0 ms late"
+            ),
+            "{:?}",
+            v.reasons
+        );
+        let v = validity(
+            &floor_with(0),
+            1001,
+            &pingpong_with(200_000, 200_000, 12_000_000),
+        );
+        assert!(
+            v.reasons[0].contains("during the raw ping-pong"),
+            "{:?}",
+            v.reasons
+        );
+    }
+}

@@ -6,6 +6,10 @@
 //! The runs that spin share the machine's two cores, so they take a lock and run one at a
 //! time. No test asserts a speed; they assert accounting, traces, refusals, exit codes and
 //! messages, and that no service is left behind.
+//!
+//! Longer than ~600 lines on purpose: it is one test binary of one process (the plant),
+//! with one process harness and one serial lock; the peers and helpers it shares with
+//! other crates' tests live in `test-support`.
 
 use std::io::Read;
 use std::process::{Child, Command as Proc, ExitStatus, Stdio};

@@ -1,5 +1,5 @@
-//! `servo-node` as a process: the real binary against a fake plant written here (its own
-//! iceoryx2 node through `wire::services`, no plant model: servo-node never sees one).
+//! `servo-node` as a process: the real binary against `test-support`'s fake plant (its
+//! own iceoryx2 node through `wire::services`, no plant model: servo-node never sees one).
 //!
 //! The fake plant waits for the servo's `Command` publisher (readiness), publishes
 //! samples of a synthetic measured position and reads the commands; in the lockstep tests
@@ -7,6 +7,9 @@
 //! busy-polling servo and a fake plant already take both cores of the CI machine), each
 //! on its own instance, and each checks that the instance left no iceoryx2 service
 //! behind.
+//!
+//! Longer than ~600 lines on purpose: it is one test binary of one process (the servo),
+//! with one process harness and one serial lock.
 
 #![cfg(feature = "node")]
 

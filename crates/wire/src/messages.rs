@@ -321,7 +321,7 @@ mod tests {
             miss: 1,
             ..Default::default()
         };
-        let bytes = postcard::to_stdvec(&t).unwrap();
+        let bytes = postcard::to_allocvec(&t).unwrap();
         let back: PlantTruth = postcard::from_bytes(&bytes).unwrap();
         assert_eq!(back, t);
     }
