@@ -1,0 +1,215 @@
+//! `summary.json`: every figure of a recorded run, with the machine, the versions and
+//! the definitions.
+
+use std::collections::BTreeMap;
+use std::fs;
+
+use serde::Serialize;
+
+use super::{
+    LinuxCncBar, TimingStats, Tracking, HDRHISTOGRAM_VERSION, ICEORYX2_VERSION, PLOTTERS_VERSION,
+    SUMMARY_FORMAT,
+};
+use crate::recorder::Counts;
+use crate::trace::SeekRecord;
+
+/// The machine a run was recorded on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Machine {
+    /// `model name` of the first CPU in /proc/cpuinfo.
+    pub cpu_model: String,
+    /// CPUs online.
+    pub cores: usize,
+    /// `uname`: sysname, release, version.
+    pub kernel: String,
+    /// The architecture.
+    pub arch: &'static str,
+}
+
+/// The machine this process runs on.
+pub fn machine() -> Machine {
+    let cpu_model = fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".to_string());
+    Machine {
+        cpu_model,
+        cores: node_runtime::host::cpus_online(),
+        kernel: kernel(),
+        arch: std::env::consts::ARCH,
+    }
+}
+
+fn kernel() -> String {
+    // SAFETY: utsname is plain old data; uname fills it.
+    let mut u: libc::utsname = unsafe { std::mem::zeroed() };
+    // SAFETY: u is a valid utsname.
+    if unsafe { libc::uname(&mut u) } != 0 {
+        return "unknown".to_string();
+    }
+    let field = |f: &[libc::c_char]| -> String {
+        let bytes: Vec<u8> = f
+            .iter()
+            .take_while(|&&c| c != 0)
+            .map(|&c| c as u8)
+            .collect();
+        String::from_utf8_lossy(&bytes).into_owned()
+    };
+    format!(
+        "{} {} {}",
+        field(&u.sysname),
+        field(&u.release),
+        field(&u.version)
+    )
+}
+
+/// Versions of what made a run directory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Versions {
+    /// This crate.
+    pub monitor: &'static str,
+    /// iceoryx2.
+    pub iceoryx2: &'static str,
+    /// The hdrhistogram crate.
+    pub hdrhistogram: &'static str,
+    /// The plotters crate.
+    pub plotters: &'static str,
+    /// The wire contract.
+    pub wire_contract: u32,
+    /// The layout of `summary.json`.
+    pub summary_format: u32,
+}
+
+/// The versions of this build.
+pub fn versions() -> Versions {
+    Versions {
+        monitor: env!("CARGO_PKG_VERSION"),
+        iceoryx2: ICEORYX2_VERSION,
+        hdrhistogram: HDRHISTOGRAM_VERSION,
+        plotters: PLOTTERS_VERSION,
+        wire_contract: wire::CONTRACT_VERSION,
+        summary_format: SUMMARY_FORMAT,
+    }
+}
+
+/// What the recording process knows about the run besides the messages.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RunMeta {
+    /// The instance recorded.
+    pub instance: Option<String>,
+    /// A name for the scenario (e.g. the launcher's scenario file).
+    pub scenario_name: Option<String>,
+    /// When recording started, ISO 8601 UTC.
+    pub started_at: Option<String>,
+    /// Wall time recorded, s.
+    pub duration_s: Option<f64>,
+    /// Why recording ended.
+    pub end_reason: Option<String>,
+    /// How the monitor ran: drain interval, scheduling, what it cost.
+    pub monitor: Option<MonitorCost>,
+}
+
+/// How the monitor process ran and what it cost.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct MonitorCost {
+    /// Wake-up period, ms.
+    pub drain_interval_ms: u64,
+    /// Scheduling: policy and nice value as applied (e.g. `SCHED_BATCH nice 0`).
+    pub scheduling: String,
+    /// CPU affinity as applied.
+    pub cpu: String,
+    /// Wake-ups (drains).
+    pub wakeups: u64,
+    /// Wake-ups brought forward because a buffer was more than a quarter full.
+    pub short_wakes: u64,
+    /// Most messages taken in one drain.
+    pub max_messages_per_drain: u64,
+    /// Longest drain (receive and record), µs.
+    pub max_drain_us: f64,
+    /// CPU time of the monitor process (user + system), s.
+    pub cpu_time_s: f64,
+    /// `cpu_time_s` over the wall time, %.
+    pub cpu_pct: f64,
+    /// Voluntary context switches of the monitor (its sleeps).
+    pub voluntary_context_switches: i64,
+    /// Involuntary context switches (it was preempted).
+    pub involuntary_context_switches: i64,
+}
+
+/// The scenario as the monitor saw it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scenario {
+    /// The name given on the command line, if any.
+    pub name: Option<String>,
+    /// `realtime`, `lockstep`, or `unknown` (no sample seen).
+    pub clock: &'static str,
+    /// Sample period, s.
+    pub ts_s: f64,
+    /// The configured period, s, when the plant's differs from it.
+    pub configured_ts_s: Option<f64>,
+    /// The plant's computation delay Td, s.
+    pub td_s: Option<f64>,
+    /// Samples the run was expected to have.
+    pub expected_samples: Option<u64>,
+    /// Whether the plant's last sample (FLAG_LAST) was seen.
+    pub saw_last_sample: bool,
+    /// Whether the monitor listened before the plant started, so that the ticks before
+    /// the first one it received count as its loss.
+    pub monitor_listened_from_tick_0: bool,
+    /// The seek requests seen, as sent.
+    pub seek_requests: Vec<SeekRecord>,
+}
+
+/// The loop's accounting, from the nodes' own counters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopAccounting {
+    /// Ticks.
+    pub ticks: u64,
+    /// Ticks answered in time: `ticks − deadline_misses`.
+    pub answered: u64,
+    /// Deadline misses.
+    pub deadline_misses: u64,
+    /// `deadline_misses / ticks`, %.
+    pub miss_pct: f64,
+    /// Commands dropped as stale by the plant.
+    pub late_commands: u64,
+    /// Samples the servo skipped.
+    pub servo_skipped_samples: u64,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Layout version.
+    pub format: u32,
+    /// Instance, times, end reason, the monitor's cost.
+    pub run: RunMeta,
+    /// The scenario.
+    pub scenario: Scenario,
+    /// The machine.
+    pub machine: Machine,
+    /// The versions.
+    pub versions: Versions,
+    /// Definition of every timing figure, by name.
+    pub definitions: BTreeMap<&'static str, &'static str>,
+    /// The loop's accounting.
+    #[serde(rename = "loop")]
+    pub loop_: LoopAccounting,
+    /// Every count (the loop's and the monitor's own loss per topic).
+    pub counts: Counts,
+    /// Messages the monitor lost over every topic (not the loop's: see `loop`).
+    pub monitor_lost_total: u64,
+    /// Timing statistics, by figure name.
+    pub timing: BTreeMap<&'static str, TimingStats>,
+    /// Our jitter beside LinuxCNC's bar.
+    pub linuxcnc_bar: LinuxCncBar,
+    /// Seeks and track following.
+    pub tracking: Tracking,
+    /// The files of the run directory.
+    pub files: Vec<String>,
+}

@@ -1,0 +1,518 @@
+//! The tracking analysis of a trace: seeks found and matched to their requests, their
+//! settling figures, and the PES, PSD and runout of each track-following stretch (see
+//! the [report module](super) for the rules).
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use serde::Serialize;
+use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY};
+
+use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES, PAPER_BAND_FRACTION};
+use crate::metrics::{
+    pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, MetricsError, Psd,
+    SeekMetrics,
+};
+use crate::trace::{SeekRecord, TraceRow};
+
+/// The name of a servo mode (`wire::MODE_*`).
+pub fn mode_name(mode: i64) -> &'static str {
+    match mode {
+        m if m == i64::from(MODE_PROPOSED) => "proposed",
+        m if m == i64::from(MODE_CONVENTIONAL) => "conventional",
+        m if m == i64::from(MODE_VCM_ONLY) => "vcm_only",
+        -1 => "unknown",
+        _ => "other",
+    }
+}
+
+pub(super) fn mode_label(mode: Option<&str>) -> &'static str {
+    match mode {
+        Some("vcm_only") => "VCM only",
+        Some("proposed") => "dual stage (proposed)",
+        Some("conventional") => "dual stage (conventional)",
+        _ => "mode unknown",
+    }
+}
+
+/// One seek as reported.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeekReport {
+    /// 0-based, in time order.
+    pub index: usize,
+    /// `request` (matched to a seek request) or `trace` (a reference change no request
+    /// seen by the monitor explains).
+    pub source: &'static str,
+    /// The request's id, for a matched request.
+    pub request_id: Option<u64>,
+    /// The request's `at_seq`, for a matched request.
+    pub at_seq: Option<u64>,
+    /// The sample at which the servo's reference became the target.
+    pub effective_seq: u64,
+    /// Its simulated time, s.
+    pub t_start_s: f64,
+    /// The servo's mode over the seek.
+    pub mode: &'static str,
+    /// True position before the seek, µm.
+    pub y_start_um: f64,
+    /// Target, µm.
+    pub y_target_um: f64,
+    /// Samples in the seek's record (to the next seek or the end).
+    pub samples: u64,
+    /// Samples of the record the monitor did not get (then no metrics).
+    pub missing_samples: u64,
+    /// The in-process runner's metrics, ±5 % band: `seek_metrics(y, Some(yp), ts,
+    /// y_start, target, 0.05)`.
+    pub paper_band: Option<SeekMetrics>,
+    /// Half-width of the ±5 % band, µm.
+    pub paper_band_half_width_um: f64,
+    /// Settling time into the track-pitch window, s; None if it did not settle.
+    pub settling_time_track_window_s: Option<f64>,
+    /// Half-width of the track-pitch window, µm.
+    pub track_window_half_width_um: f64,
+    /// Why the metrics are missing, when they are.
+    pub note: Option<String>,
+}
+
+/// PES statistics of a stretch, nm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PesReport {
+    /// Samples used.
+    pub count: usize,
+    /// Mean, nm.
+    pub mean_nm: f64,
+    /// Population σ, nm.
+    pub sigma_nm: f64,
+    /// 3σ, nm.
+    pub three_sigma_nm: f64,
+    /// max |PES|, nm.
+    pub peak_abs_nm: f64,
+}
+
+/// The PSD of a stretch.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PsdReport {
+    /// Welch segment length, samples.
+    pub nperseg: usize,
+    /// Bin spacing, Hz.
+    pub df_hz: f64,
+    /// Total power, nm² (≈ σ²).
+    pub total_power_nm2: f64,
+    /// Bin frequencies, Hz.
+    pub freq_hz: Vec<f64>,
+    /// One-sided density, µm²/Hz.
+    pub density_um2_per_hz: Vec<f64>,
+}
+
+/// The repeatable / non-repeatable split of a stretch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunoutReport {
+    /// Servo sectors per revolution.
+    pub samples_per_rev: usize,
+    /// Whole revolutions used.
+    pub revolutions: usize,
+    /// Repeatable position error peak-to-peak (max − min of the mean per sector), nm.
+    pub rpe_peak_to_peak_nm: f64,
+    /// 3σ of the repeatable profile, nm.
+    pub rpe_three_sigma_nm: f64,
+    /// 3σ of the non-repeatable rest, nm.
+    pub nrpe_three_sigma_nm: f64,
+}
+
+/// One track-following stretch as reported.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StretchReport {
+    /// 0-based.
+    pub index: usize,
+    /// `option` (given), `after_seek` (a seek's record after it settled) or
+    /// `whole_record`.
+    pub source: &'static str,
+    /// First tick.
+    pub from_seq: u64,
+    /// One past the last tick.
+    pub to_seq: u64,
+    /// The servo's mode.
+    pub mode: &'static str,
+    /// Ticks of the stretch with the plant's truth recorded.
+    pub recorded_samples: u64,
+    /// Ticks of the stretch the monitor did not get (PSD and split need none missing).
+    pub missing_samples: u64,
+    /// PES statistics.
+    pub pes: Option<PesReport>,
+    /// PES spectrum.
+    pub psd: Option<PsdReport>,
+    /// RPE/NRPE split, with `samples_per_rev`.
+    pub runout: Option<RunoutReport>,
+    /// Why a part is missing, when one is.
+    pub note: Option<String>,
+}
+
+/// The tracking part of a report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tracking {
+    /// The options used.
+    pub options: ReportOptions,
+    /// Every seek, in time order.
+    pub seeks: Vec<SeekReport>,
+    /// Requests seen whose target never became the reference within the trace.
+    pub unapplied_seek_requests: Vec<SeekRecord>,
+    /// Every track-following stretch.
+    pub track_following: Vec<StretchReport>,
+}
+
+/// The tracking analysis with what the plots need.
+#[derive(Debug, Clone)]
+pub struct TrackingAnalysis {
+    /// The figures.
+    pub report: Tracking,
+    pub(super) seek_rows: Vec<Range<usize>>,
+    pub(super) stretch_pes: Vec<Vec<f64>>,
+    pub(super) stretch_psd: Vec<Option<Psd>>,
+}
+
+/// Index of the first row with seq ≥ `seq`.
+fn row_at_or_after(rows: &[TraceRow], seq: u64) -> usize {
+    rows.partition_point(|r| r.seq < seq)
+}
+
+/// A seek found in the trace: (row index, request matched).
+struct FoundSeek {
+    row: usize,
+    request: Option<SeekRecord>,
+}
+
+fn find_seeks(rows: &[TraceRow], seeks: &[SeekRecord]) -> (Vec<FoundSeek>, Vec<SeekRecord>) {
+    // Change points of the reference: the first telemetry row, then every row whose
+    // yr differs from the previous telemetry row's.
+    let mut changes: Vec<(usize, f64, bool)> = Vec::new(); // (row, yr, is_first)
+    let mut prev: Option<f64> = None;
+    for (i, r) in rows.iter().enumerate() {
+        if r.has_telemetry == 0 || !r.yr_um.is_finite() {
+            continue;
+        }
+        match prev {
+            None => changes.push((i, r.yr_um, true)),
+            Some(p) if p.to_bits() != r.yr_um.to_bits() => changes.push((i, r.yr_um, false)),
+            _ => {}
+        }
+        prev = Some(r.yr_um);
+    }
+    let mut claimed = vec![false; changes.len()];
+    let mut order: Vec<&SeekRecord> = seeks.iter().collect();
+    order.sort_by_key(|s| s.at_seq); // stable: arrival order within one at_seq
+    let mut found = Vec::new();
+    let mut unapplied = Vec::new();
+    let mut floor = 0_usize; // seeks apply in order: never before the previous one
+    for req in order {
+        let at = row_at_or_after(rows, req.at_seq).max(floor);
+        let hit = changes.iter().enumerate().find(|(c, (row, yr, _))| {
+            !claimed[*c] && *row >= at && yr.to_bits() == req.yr_um.to_bits()
+        });
+        match hit {
+            Some((c, &(row, _, _))) => {
+                claimed[c] = true;
+                floor = row;
+                found.push(FoundSeek {
+                    row,
+                    request: Some(*req),
+                });
+            }
+            None => unapplied.push(*req),
+        }
+    }
+    for (c, &(row, yr, is_first)) in changes.iter().enumerate() {
+        // The servo starts at yr = 0: a different reference in sample 0 is a seek at 0.
+        let initial_seek = is_first && rows[row].seq == 0 && yr != 0.0;
+        if !claimed[c] && (!is_first || initial_seek) {
+            found.push(FoundSeek { row, request: None });
+        }
+    }
+    found.sort_by_key(|f| f.row);
+    (found, unapplied)
+}
+
+/// The index of the first row of a stretch starting at tick `from`.
+fn range_start(rows: &[TraceRow], from: u64) -> usize {
+    row_at_or_after(rows, from)
+}
+
+/// The PES of the rows `part` (which start at `rows[start]`) that have the plant's
+/// truth: y − d − yr, the head's distance from the track it should follow (yr from the
+/// servo's telemetry, the last one known where a row has none, 0 before the first). At
+/// yr = 0 this is the in-process runner's y − d.
+pub fn pes_um(rows: &[TraceRow], start: usize, part: &[TraceRow]) -> Vec<f64> {
+    let mut yr = rows[..start]
+        .iter()
+        .rev()
+        .find(|r| r.has_telemetry == 1 && r.yr_um.is_finite())
+        .map_or(0.0, |r| r.yr_um);
+    let mut out = Vec::with_capacity(part.len());
+    for r in part {
+        if r.has_telemetry == 1 && r.yr_um.is_finite() {
+            yr = r.yr_um;
+        }
+        if r.has_truth == 1 {
+            out.push(r.y_um - r.d_um - yr);
+        }
+    }
+    out
+}
+
+/// The true position a seek starting at `rows[row]` starts from: the one at the tick
+/// before it (as the in-process runner takes it); 0 for a seek at tick 0 (the drive
+/// starts at rest at 0); the seek's own first sample when the tick before is not in the
+/// trace.
+fn seek_start_um(rows: &[TraceRow], row: usize) -> f64 {
+    let start = &rows[row];
+    if start.seq == 0 {
+        return 0.0;
+    }
+    match row.checked_sub(1).map(|i| &rows[i]) {
+        Some(p) if p.seq + 1 == start.seq && p.has_truth == 1 => p.y_um,
+        _ => start.y_um,
+    }
+}
+
+/// Ticks in `[from, to)` and how many of them have the plant's truth in `rows[range]`.
+fn coverage(rows: &[TraceRow], range: Range<usize>, from: u64, to: u64) -> (u64, u64) {
+    let expected = to.saturating_sub(from);
+    let recorded = rows[range].iter().filter(|r| r.has_truth == 1).count() as u64;
+    (expected, expected.saturating_sub(recorded))
+}
+
+fn majority_mode(rows: &[TraceRow]) -> &'static str {
+    let mut counts: BTreeMap<i64, usize> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.has_telemetry == 1) {
+        *counts.entry(r.mode).or_default() += 1;
+    }
+    counts
+        .into_iter()
+        .max_by_key(|&(m, n)| (n, -m))
+        .map_or("unknown", |(m, _)| mode_name(m))
+}
+
+fn largest_pow2_at_most(n: usize) -> usize {
+    if n == 0 {
+        0
+    } else {
+        1 << (usize::BITS - 1 - n.leading_zeros())
+    }
+}
+
+/// The tracking analysis of a trace (see the [module documentation](self)).
+pub fn analyze_tracking(
+    rows: &[TraceRow],
+    seeks: &[SeekRecord],
+    opts: &ReportOptions,
+) -> TrackingAnalysis {
+    let ts_s = opts.ts_s();
+    let track_w_um = opts.track_window_half_width_um();
+    let (found, unapplied) = find_seeks(rows, seeks);
+    let end_seq = rows.last().map_or(0, |r| r.seq + 1);
+
+    let mut seek_reports = Vec::new();
+    let mut seek_rows = Vec::new();
+    let mut default_stretches: Vec<(u64, u64)> = Vec::new();
+    for (index, f) in found.iter().enumerate() {
+        let start_seq = rows[f.row].seq;
+        let mut next_seq = found.get(index + 1).map_or(end_seq, |n| rows[n.row].seq);
+        if let Some(q) = opts.quiet_until_seq {
+            if start_seq < q {
+                next_seq = next_seq.min(q);
+            }
+        }
+        let range = f.row..row_at_or_after(rows, next_seq);
+        let window = &rows[range.clone()];
+        let (samples, missing) = coverage(rows, range.clone(), start_seq, next_seq);
+        let target = rows[f.row].yr_um;
+        let y_start = seek_start_um(rows, f.row);
+        let mut note = None;
+        let mut paper_band = None;
+        let mut track_settle = None;
+        if missing > 0 {
+            note = Some(format!(
+                "{missing} of the {samples} samples of the seek's record were not recorded (the monitor's loss): no metrics"
+            ));
+        } else {
+            let y: Vec<f64> = window.iter().map(|r| r.y_um).collect();
+            let yp: Vec<f64> = window.iter().map(|r| r.yp_um).collect();
+            match seek_metrics(&y, Some(&yp), ts_s, y_start, target, PAPER_BAND_FRACTION) {
+                Ok(m) => {
+                    paper_band = Some(m);
+                    track_settle = settling_time_abs_s(&y, ts_s, target, track_w_um);
+                    if let Some(settle_s) = track_settle.or(m.settling_time_s) {
+                        let from = start_seq + (settle_s / ts_s).round() as u64;
+                        if next_seq.saturating_sub(from) >= MIN_STRETCH_SAMPLES as u64 {
+                            default_stretches.push((from, next_seq));
+                        }
+                    }
+                }
+                Err(e) => note = Some(format!("no metrics: {e}")),
+            }
+        }
+        seek_reports.push(SeekReport {
+            index,
+            source: if f.request.is_some() {
+                "request"
+            } else {
+                "trace"
+            },
+            request_id: f.request.map(|r| r.request_id),
+            at_seq: f.request.map(|r| r.at_seq),
+            effective_seq: start_seq,
+            t_start_s: rows[f.row].t_s,
+            mode: majority_mode(window),
+            y_start_um: y_start,
+            y_target_um: target,
+            samples,
+            missing_samples: missing,
+            paper_band,
+            paper_band_half_width_um: PAPER_BAND_FRACTION * (target - y_start).abs(),
+            settling_time_track_window_s: track_settle,
+            track_window_half_width_um: track_w_um,
+            note,
+        });
+        seek_rows.push(range);
+    }
+
+    let stretches: Vec<(u64, u64, &'static str)> = if !opts.track_following.is_empty() {
+        opts.track_following
+            .iter()
+            .map(|r| (r.from_seq, r.to_seq, "option"))
+            .collect()
+    } else if found.is_empty() {
+        match rows.first() {
+            Some(first) => vec![(first.seq, end_seq, "whole_record")],
+            None => Vec::new(),
+        }
+    } else {
+        default_stretches
+            .into_iter()
+            .map(|(a, b)| (a, b, "after_seek"))
+            .collect()
+    };
+
+    let fs_hz = 1.0 / ts_s;
+    let mut stretch_reports = Vec::new();
+    let mut stretch_pes = Vec::new();
+    let mut stretch_psd = Vec::new();
+    for (index, (from, to, source)) in stretches.into_iter().enumerate() {
+        let range = row_at_or_after(rows, from)..row_at_or_after(rows, to);
+        let part = &rows[range.clone()];
+        let (expected, missing) = coverage(rows, range, from, to);
+        let pes = pes_um(rows, range_start(rows, from), part);
+        let mut notes: Vec<String> = Vec::new();
+        let pes_report = match pes_stats(&pes) {
+            Ok(s) => Some(PesReport {
+                count: s.count,
+                mean_nm: s.mean * 1e3,
+                sigma_nm: s.std_dev * 1e3,
+                three_sigma_nm: s.three_sigma * 1e3,
+                peak_abs_nm: s.peak_abs * 1e3,
+            }),
+            Err(e) => {
+                notes.push(format!("no PES statistics: {e}"));
+                None
+            }
+        };
+        let complete = missing == 0 && !pes.is_empty();
+        if missing > 0 {
+            notes.push(format!(
+                "{missing} of the {expected} samples were not recorded: no PSD, no runout split"
+            ));
+        }
+        let nperseg = largest_pow2_at_most(pes.len().min(MAX_PSD_SEGMENT));
+        let psd = if complete && nperseg >= 16 {
+            welch_psd(&pes, fs_hz, nperseg).ok()
+        } else {
+            if complete {
+                notes.push(format!(
+                    "{} samples are too few for a PSD (16 at least)",
+                    pes.len()
+                ));
+            }
+            None
+        };
+        let runout = match opts.samples_per_rev {
+            Some(spr) if complete => match rro_nrro_split(&pes, spr) {
+                Ok(s) => Some(RunoutReport {
+                    samples_per_rev: s.samples_per_rev,
+                    revolutions: s.revolutions,
+                    rpe_peak_to_peak_nm: s.rro_peak_to_peak * 1e3,
+                    rpe_three_sigma_nm: s.rro_three_sigma * 1e3,
+                    nrpe_three_sigma_nm: s.nrro_three_sigma * 1e3,
+                }),
+                Err(e @ MetricsError::CountOutOfRange { .. })
+                | Err(e @ MetricsError::TooShort { .. }) => {
+                    notes.push(format!("no runout split: {e}"));
+                    None
+                }
+                Err(e) => {
+                    notes.push(format!("no runout split: {e}"));
+                    None
+                }
+            },
+            _ => None,
+        };
+        stretch_reports.push(StretchReport {
+            index,
+            source,
+            from_seq: from,
+            to_seq: to,
+            mode: majority_mode(part),
+            recorded_samples: pes.len() as u64,
+            missing_samples: missing,
+            pes: pes_report,
+            psd: psd.as_ref().map(|p| PsdReport {
+                nperseg,
+                df_hz: p.df_hz(),
+                total_power_nm2: p.total_power() * 1e6,
+                freq_hz: p.freq_hz.clone(),
+                density_um2_per_hz: p.density.clone(),
+            }),
+            runout,
+            note: (!notes.is_empty()).then(|| notes.join("; ")),
+        });
+        stretch_pes.push(pes);
+        stretch_psd.push(psd);
+    }
+
+    TrackingAnalysis {
+        report: Tracking {
+            options: opts.clone(),
+            seeks: seek_reports,
+            unapplied_seek_requests: unapplied,
+            track_following: stretch_reports,
+        },
+        seek_rows,
+        stretch_pes,
+        stretch_psd,
+    }
+}
+
+/// The ±5 % settling time of the latest seek in the trace so far, for the live status
+/// line; None without a seek or before it settles.
+pub fn live_last_seek_settling_s(
+    rows: &[TraceRow],
+    seeks: &[SeekRecord],
+    ts_s: f64,
+) -> Option<f64> {
+    let (found, _) = find_seeks(rows, seeks);
+    let last = found.last()?;
+    let window = &rows[last.row..];
+    if window.iter().any(|r| r.has_truth == 0) {
+        return None;
+    }
+    let y: Vec<f64> = window.iter().map(|r| r.y_um).collect();
+    let y_start = seek_start_um(rows, last.row);
+    seek_metrics(
+        &y,
+        None,
+        ts_s,
+        y_start,
+        rows[last.row].yr_um,
+        PAPER_BAND_FRACTION,
+    )
+    .ok()?
+    .settling_time_s
+}
