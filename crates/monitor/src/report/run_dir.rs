@@ -276,6 +276,7 @@ fn options_of(dir: &Path) -> Result<Option<ReportOptions>, ReportError> {
         })
 }
 
+/// A run directory read back: its trace, seeks, options and the totals of its interval
 /// log.
 #[derive(Debug)]
 pub struct RunDir {

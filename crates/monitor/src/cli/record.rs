@@ -1,14 +1,7 @@
-//! The `monitor` command: `monitor record` (subscribe to an instance, record, write a
-//! run directory) and `monitor report DIR` (draw a recorded run again).
+//! `monitor record`: subscribe to an instance, record every message, write the run
+//! directory.
 //!
-//! # Exit codes
-//! 0: the run was recorded (the plant ended, or SIGINT/SIGTERM), or the report written;
-//! 2: bad input (arguments, an unreadable or malformed run directory);
-//! 3: the plant never appeared within `--peer-timeout-s`;
-//! 4: contract mismatch (a node of another `wire` contract version holds a service);
-//! 1: anything else.
-//!
-//! # How `record` wakes
+//! # How it wakes
 //!
 //! On a 2-core machine where the plant and the servo each spin on a core, every
 //! wake-up of a third process preempts one of them. The monitor therefore never waits on
@@ -50,67 +43,25 @@
 //! behind loses its oldest messages (safe overflow) and counts them; the loop never
 //! waits for it.
 
-use std::ffi::OsString;
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::SystemTime;
 
-use clap::{Parser, Subcommand, ValueEnum};
 use iceoryx2::prelude::*;
 use node_runtime::clock::{monotonic_ns, sleep_until_ns};
 use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
-use wire::{
-    Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic, WireError,
-};
+use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic};
 
+use super::sched::{apply_scheduling, rusage, Sched};
+use super::CliError;
 use crate::recorder::{Recorder, RecorderConfig, MAX_EXPECTED_SAMPLES};
 use crate::report::{
-    report_dir, tracking_text, write_run_dir, MonitorCost, OptionOverrides, ReportError,
-    ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION,
+    write_run_dir, MonitorCost, ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM,
+    DEFAULT_TRACK_WINDOW_FRACTION,
 };
 
-/// Records the timing and tracking of a hardware-in-the-loop servo run (plant-node and
-/// servo-node over iceoryx2) without slowing the loop, and draws its plots.
-#[derive(Parser, Debug)]
-#[command(name = "monitor", version)]
-struct Cli {
-    #[command(subcommand)]
-    command: Cmd,
-}
-
-#[derive(Subcommand, Debug)]
-enum Cmd {
-    /// Subscribe to the samples, commands, telemetry, plant truth and seek requests of an
-    /// instance and record them; at the end (the plant's last sample, its publisher
-    /// gone, or SIGINT/SIGTERM) write the run directory: summary.json, trace.csv,
-    /// seeks.csv, one .hgrm per timing figure, timing.hlog, and the SVG plots.
-    ///
-    /// It only reads: it publishes nothing, and a monitor that falls behind loses
-    /// messages (counted as its own loss), never slows the loop. It wakes every
-    /// --drain-interval-ms and drains everything; each subscriber buffers 4096 messages
-    /// (about 100 ms at 40 kHz).
-    Record(RecordArgs),
-    /// Draw the plots of a recorded run again from its trace.csv and seeks.csv (and the
-    /// latency plot from timing.hlog), and write the tracking figures (tracking.json,
-    /// and as text on stdout).
-    Report(ReportArgs),
-}
-
-/// Scheduling policy of the monitor process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Sched {
-    /// SCHED_OTHER: the default time-sharing class.
-    Other,
-    /// SCHED_BATCH: time-sharing, but a wake-up never preempts a running task.
-    Batch,
-    /// SCHED_IDLE: runs only when nothing else wants the CPU (may starve behind two
-    /// spinning nodes on two cores and then lose messages).
-    Idle,
-}
-
 #[derive(clap::Args, Debug)]
-struct RecordArgs {
+pub(super) struct RecordArgs {
     /// Instance to record (the name the plant and the servo run under).
     #[arg(long, value_name = "NAME")]
     instance: String,
@@ -184,127 +135,6 @@ struct RecordArgs {
     quiet: bool,
 }
 
-#[derive(clap::Args, Debug)]
-struct ReportArgs {
-    /// The run directory (written by `monitor record`).
-    #[arg(value_name = "DIR")]
-    dir: PathBuf,
-    /// Where to write the plots and tracking.json (default: DIR itself).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Override the sample period, s.
-    #[arg(long, allow_negative_numbers = true, value_name = "S")]
-    ts_s: Option<f64>,
-    /// Override the track pitch, nm.
-    #[arg(long, allow_negative_numbers = true, value_name = "NM")]
-    track_pitch_nm: Option<f64>,
-    /// Replace the track-following stretches, FROM:TO; repeatable.
-    #[arg(long, value_name = "FROM:TO")]
-    track_following: Vec<SeqRange>,
-    /// Override the servo sectors per revolution.
-    #[arg(long, value_name = "N")]
-    samples_per_rev: Option<usize>,
-    /// Override the sample where the runout starts (see `record`).
-    #[arg(long, value_name = "N")]
-    disturbances_from_sample: Option<u64>,
-    /// Another run directory whose track-following stretches are drawn beside these in
-    /// pes.svg (e.g. a VCM-only run beside a dual-stage one).
-    #[arg(long, value_name = "DIR")]
-    beside: Option<PathBuf>,
-}
-
-/// Why the command failed, with its exit code.
-#[derive(Debug, thiserror::Error)]
-enum CliError {
-    #[error("{0}")]
-    Usage(String),
-    #[error("{0}")]
-    NoPeer(String),
-    #[error("{0}")]
-    Contract(String),
-    #[error("{0}")]
-    Other(String),
-}
-
-impl CliError {
-    fn code(&self) -> u8 {
-        match self {
-            CliError::Usage(_) => 2,
-            CliError::NoPeer(_) => 3,
-            CliError::Contract(_) => 4,
-            CliError::Other(_) => 1,
-        }
-    }
-}
-
-impl From<WireError> for CliError {
-    fn from(e: WireError) -> Self {
-        match e {
-            WireError::ContractMismatch { .. } => CliError::Contract(e.to_string()),
-            WireError::BadInstance { .. } => CliError::Usage(e.to_string()),
-            _ => CliError::Other(e.to_string()),
-        }
-    }
-}
-
-impl From<ReportError> for CliError {
-    fn from(e: ReportError) -> Self {
-        match e {
-            ReportError::Option { .. } | ReportError::Summary { .. } | ReportError::Trace(_) => {
-                CliError::Usage(e.to_string())
-            }
-            ReportError::Hlog { .. } => CliError::Usage(e.to_string()),
-            ReportError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
-                CliError::Usage(e.to_string())
-            }
-            _ => CliError::Other(e.to_string()),
-        }
-    }
-}
-
-/// Runs the `monitor` command with `args` (the program name first) and returns its exit
-/// code; errors go to stderr as one line starting with `monitor:`.
-pub fn main<I, T>(args: I) -> ExitCode
-where
-    I: IntoIterator<Item = T>,
-    T: Into<OsString> + Clone,
-{
-    let cli = match Cli::try_parse_from(args) {
-        Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
-        }
-    };
-    let r = match cli.command {
-        Cmd::Record(a) => record(a),
-        Cmd::Report(a) => report(a),
-    };
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("monitor: {e}");
-            ExitCode::from(e.code())
-        }
-    }
-}
-
-fn report(a: ReportArgs) -> Result<(), CliError> {
-    let over = OptionOverrides {
-        ts_s: a.ts_s,
-        track_pitch_nm: a.track_pitch_nm,
-        track_following: a.track_following,
-        samples_per_rev: a.samples_per_rev,
-        quiet_until_seq: a.disturbances_from_sample,
-    };
-    let out = a.out.clone().unwrap_or_else(|| a.dir.clone());
-    let (tracking, written) = report_dir(&a.dir, &out, &over, a.beside.as_deref())?;
-    print!("{}", tracking_text(&tracking));
-    println!("wrote {} in {}", written.join(", "), out.display());
-    Ok(())
-}
-
 /// How long the truth and telemetry of the plant's last tick may take after its sample,
 /// ns.
 const LAST_GRACE_NS: u64 = 200_000_000;
@@ -367,50 +197,6 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn errno_text() -> String {
-    std::io::Error::last_os_error().to_string()
-}
-
-/// Applies the scheduling policy and nice value to this thread (before any other thread
-/// exists, so that they inherit it); says what took effect.
-fn apply_scheduling(sched: Sched, nice: i32) -> String {
-    let (policy, name) = match sched {
-        Sched::Other => (libc::SCHED_OTHER, "SCHED_OTHER"),
-        Sched::Batch => (libc::SCHED_BATCH, "SCHED_BATCH"),
-        Sched::Idle => (libc::SCHED_IDLE, "SCHED_IDLE"),
-    };
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: param is a valid sched_param; 0 is this thread.
-    let policy_text = if unsafe { libc::sched_setscheduler(0, policy, &param) } == 0 {
-        name.to_string()
-    } else {
-        format!("{name} REFUSED ({})", errno_text())
-    };
-    // SAFETY: setpriority has no memory-safety preconditions.
-    let nice_text = if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } == 0 {
-        format!("nice {nice}")
-    } else {
-        format!("nice {nice} REFUSED ({})", errno_text())
-    };
-    format!("{policy_text} {nice_text}")
-}
-
-/// CPU time (user + system) and context switches of this process so far.
-fn rusage() -> (f64, i64, i64) {
-    // SAFETY: rusage is plain old data; getrusage fills it.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: u is a valid rusage.
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
-        return (0.0, 0, 0);
-    }
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    (
-        tv(u.ru_utime) + tv(u.ru_stime),
-        u.ru_nvcsw as i64,
-        u.ru_nivcsw as i64,
-    )
-}
-
 /// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`.
 macro_rules! drain {
     ($sub:expr, $rec:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr) => {{
@@ -433,7 +219,7 @@ macro_rules! drain {
     }};
 }
 
-fn record(a: RecordArgs) -> Result<(), CliError> {
+pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     validate(&a)?;
     let inst = Instance::new(&a.instance)?;
     // Scheduling first, so that every thread created later (the signal handler's)

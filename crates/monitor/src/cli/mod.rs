@@ -1,0 +1,174 @@
+//! The `monitor` command: `monitor record` (subscribe to an instance, record, write a
+//! run directory) and `monitor report DIR` (draw a recorded run again).
+//!
+//! # Exit codes
+//! 0: the run was recorded (the plant ended, or SIGINT/SIGTERM), or the report written;
+//! 2: bad input (arguments, an unreadable or malformed run directory);
+//! 3: the plant never appeared within `--peer-timeout-s`;
+//! 4: contract mismatch (a node of another `wire` contract version holds a service);
+//! 1: anything else.
+//!
+//! How `monitor record` wakes and why (the drain interval, SCHED_BATCH, nice 0): the
+//! header of `src/cli/record.rs`.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use wire::WireError;
+
+use crate::report::{report_dir, tracking_text, OptionOverrides, ReportError, SeqRange};
+
+mod record;
+mod sched;
+
+use record::{record, RecordArgs};
+
+/// Records the timing and tracking of a hardware-in-the-loop servo run (plant-node and
+/// servo-node over iceoryx2) without slowing the loop, and draws its plots.
+#[derive(Parser, Debug)]
+#[command(name = "monitor", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Subscribe to the samples, commands, telemetry, plant truth and seek requests of an
+    /// instance and record them; at the end (the plant's last sample, its publisher
+    /// gone, or SIGINT/SIGTERM) write the run directory: summary.json, trace.csv,
+    /// seeks.csv, one .hgrm per timing figure, timing.hlog, and the SVG plots.
+    ///
+    /// It only reads: it publishes nothing, and a monitor that falls behind loses
+    /// messages (counted as its own loss), never slows the loop. It wakes every
+    /// --drain-interval-ms and drains everything; each subscriber buffers 4096 messages
+    /// (about 100 ms at 40 kHz).
+    Record(RecordArgs),
+    /// Draw the plots of a recorded run again from its trace.csv and seeks.csv (and the
+    /// latency plot from timing.hlog), and write the tracking figures (tracking.json,
+    /// and as text on stdout).
+    Report(ReportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ReportArgs {
+    /// The run directory (written by `monitor record`).
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+    /// Where to write the plots and tracking.json (default: DIR itself).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Override the sample period, s.
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
+    ts_s: Option<f64>,
+    /// Override the track pitch, nm.
+    #[arg(long, allow_negative_numbers = true, value_name = "NM")]
+    track_pitch_nm: Option<f64>,
+    /// Replace the track-following stretches, FROM:TO; repeatable.
+    #[arg(long, value_name = "FROM:TO")]
+    track_following: Vec<SeqRange>,
+    /// Override the servo sectors per revolution.
+    #[arg(long, value_name = "N")]
+    samples_per_rev: Option<usize>,
+    /// Override the sample where the runout starts (see `record`).
+    #[arg(long, value_name = "N")]
+    disturbances_from_sample: Option<u64>,
+    /// Another run directory whose track-following stretches are drawn beside these in
+    /// pes.svg (e.g. a VCM-only run beside a dual-stage one).
+    #[arg(long, value_name = "DIR")]
+    beside: Option<PathBuf>,
+}
+
+/// Why the command failed, with its exit code.
+#[derive(Debug, thiserror::Error)]
+pub(super) enum CliError {
+    #[error("{0}")]
+    Usage(String),
+    #[error("{0}")]
+    NoPeer(String),
+    #[error("{0}")]
+    Contract(String),
+    #[error("{0}")]
+    Other(String),
+}
+
+impl CliError {
+    fn code(&self) -> u8 {
+        match self {
+            CliError::Usage(_) => 2,
+            CliError::NoPeer(_) => 3,
+            CliError::Contract(_) => 4,
+            CliError::Other(_) => 1,
+        }
+    }
+}
+
+impl From<WireError> for CliError {
+    fn from(e: WireError) -> Self {
+        match e {
+            WireError::ContractMismatch { .. } => CliError::Contract(e.to_string()),
+            WireError::BadInstance { .. } => CliError::Usage(e.to_string()),
+            _ => CliError::Other(e.to_string()),
+        }
+    }
+}
+
+impl From<ReportError> for CliError {
+    fn from(e: ReportError) -> Self {
+        match e {
+            ReportError::Option { .. } | ReportError::Summary { .. } | ReportError::Trace(_) => {
+                CliError::Usage(e.to_string())
+            }
+            ReportError::Hlog { .. } => CliError::Usage(e.to_string()),
+            ReportError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+                CliError::Usage(e.to_string())
+            }
+            _ => CliError::Other(e.to_string()),
+        }
+    }
+}
+
+/// Runs the `monitor` command with `args` (the program name first) and returns its exit
+/// code; errors go to stderr as one line starting with `monitor:`.
+pub fn main<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let r = match cli.command {
+        Cmd::Record(a) => record(a),
+        Cmd::Report(a) => report(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("monitor: {e}");
+            ExitCode::from(e.code())
+        }
+    }
+}
+
+fn report(a: ReportArgs) -> Result<(), CliError> {
+    let over = OptionOverrides {
+        ts_s: a.ts_s,
+        track_pitch_nm: a.track_pitch_nm,
+        track_following: a.track_following,
+        samples_per_rev: a.samples_per_rev,
+        quiet_until_seq: a.disturbances_from_sample,
+    };
+    let out = a.out.clone().unwrap_or_else(|| a.dir.clone());
+    let (tracking, written) = report_dir(&a.dir, &out, &over, a.beside.as_deref())?;
+    print!("{}", tracking_text(&tracking));
+    println!("wrote {} in {}", written.join(", "), out.display());
+    Ok(())
+}
