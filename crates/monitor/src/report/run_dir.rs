@@ -61,7 +61,7 @@ pub fn write_plots(
             seek.index,
             m.length_um,
             seek.effective_seq,
-            mode_label(Some(seek.mode)),
+            mode_label(seek.mode),
             m.settling_time_s
                 .map_or_else(|| "never".to_string(), |s| format!("{:.3} ms", s * 1e3)),
             seek.settling_time_track_window_s
@@ -95,7 +95,7 @@ pub fn write_plots(
         series.push(PesSeries {
             label: format!(
                 "{}, seq {}..{}",
-                mode_label(Some(s.mode)),
+                mode_label(s.mode),
                 s.from_seq,
                 s.to_seq
             ),
@@ -115,7 +115,7 @@ pub fn write_plots(
             series.push(PesSeries {
                 label: format!(
                     "{name}: {}, seq {}..{}",
-                    mode_label(Some(s.mode)),
+                    mode_label(s.mode),
                     s.from_seq,
                     s.to_seq
                 ),

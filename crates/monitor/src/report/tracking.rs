@@ -13,24 +13,27 @@ use crate::metrics::{
     pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, MetricsError, Psd,
     SeekMetrics,
 };
-use crate::trace::{SeekRecord, TraceRow};
+use crate::trace::{SeekRecord, TraceRow, MODE_UNKNOWN};
 
-/// The name of a servo mode (`wire::MODE_*`).
+/// The name of the servo mode code a [`TraceRow::mode`] holds: the contract's name
+/// ([`wire::mode_name`]: `proposed`, `conventional`, `vcm-only`), `unknown` for a row
+/// without telemetry ([`MODE_UNKNOWN`]), `other` for a code the contract does not have.
 pub fn mode_name(mode: i64) -> &'static str {
-    match mode {
-        m if m == i64::from(MODE_PROPOSED) => "proposed",
-        m if m == i64::from(MODE_CONVENTIONAL) => "conventional",
-        m if m == i64::from(MODE_VCM_ONLY) => "vcm_only",
-        -1 => "unknown",
-        _ => "other",
+    if mode == MODE_UNKNOWN {
+        return "unknown";
     }
+    u32::try_from(mode)
+        .ok()
+        .and_then(wire::mode_name)
+        .unwrap_or("other")
 }
 
-pub(super) fn mode_label(mode: Option<&str>) -> &'static str {
-    match mode {
-        Some("vcm_only") => "VCM only",
-        Some("proposed") => "dual stage (proposed)",
-        Some("conventional") => "dual stage (conventional)",
+/// The label of a mode (named as [`mode_name`] names it) in plot titles and legends.
+pub(super) fn mode_label(mode: &str) -> &'static str {
+    match wire::mode_code(mode) {
+        Some(MODE_VCM_ONLY) => "VCM only",
+        Some(MODE_PROPOSED) => "dual stage (proposed)",
+        Some(MODE_CONVENTIONAL) => "dual stage (conventional)",
         _ => "mode unknown",
     }
 }
@@ -515,4 +518,21 @@ pub fn live_last_seek_settling_s(
     )
     .ok()?
     .settling_time_s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mode_names_are_the_contracts_and_every_mode_has_a_label() {
+        for (code, name) in wire::MODES {
+            assert_eq!(mode_name(i64::from(code)), name);
+            assert_ne!(mode_label(name), "mode unknown", "{name}");
+        }
+        assert_eq!(mode_label("vcm-only"), "VCM only");
+        assert_eq!(mode_name(MODE_UNKNOWN), "unknown");
+        assert_eq!(mode_name(99), "other");
+        assert_eq!(mode_label("vcm_only"), "mode unknown");
+    }
 }

@@ -427,7 +427,7 @@ fn track_following_reports_pes_psd_and_the_runout_split() {
     };
     let a = analyze_tracking(&rec.rows, &rec.seeks, &opts);
     let st = &a.report.track_following[0];
-    assert_eq!(st.mode, "vcm_only");
+    assert_eq!(st.mode, "vcm-only");
     let pes: Vec<f64> = rec.rows.iter().map(|r| r.y_um - r.d_um).collect();
     let want = monitor::pes_stats(&pes).unwrap();
     let got = st.pes.unwrap();
