@@ -2,11 +2,11 @@
 //! run directory) and `monitor report DIR` (draw a recorded run again).
 //!
 //! # Exit codes
-//! 0: the run was recorded (the plant ended, or SIGINT/SIGTERM), or the report written;
-//! 2: bad input (arguments, an unreadable or malformed run directory);
-//! 3: the plant never appeared within `--peer-timeout-s`;
-//! 4: contract mismatch (a node of another `wire` contract version holds a service);
-//! 1: anything else.
+//! Those of every node ([`node_runtime::ExitCode`]): 0 the run was recorded (the plant
+//! ended, or SIGINT/SIGTERM), or the report written; 2 bad input (arguments, an
+//! unreadable or malformed run directory); 3 the plant never appeared within
+//! `--peer-timeout-s`; 4 contract mismatch (a node of another `wire` contract version
+//! holds a service); 1 anything else.
 //!
 //! How `monitor record` wakes and why (the drain interval, SCHED_BATCH, nice 0): the
 //! header of `src/cli/record.rs`.
@@ -16,6 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use node_runtime::ExitCode as RunExit;
 use wire::WireError;
 
 use crate::report::{report_dir, tracking_text, OptionOverrides, ReportError, SeqRange};
@@ -95,12 +96,12 @@ pub(super) enum CliError {
 }
 
 impl CliError {
-    fn code(&self) -> u8 {
+    fn code(&self) -> RunExit {
         match self {
-            CliError::Usage(_) => 2,
-            CliError::NoPeer(_) => 3,
-            CliError::Contract(_) => 4,
-            CliError::Other(_) => 1,
+            CliError::Usage(_) => RunExit::BadInput,
+            CliError::NoPeer(_) => RunExit::Peer,
+            CliError::Contract(_) => RunExit::Contract,
+            CliError::Other(_) => RunExit::Failure,
         }
     }
 }
@@ -140,9 +141,13 @@ where
     let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
+            let code = if e.use_stderr() {
+                RunExit::BadInput
+            } else {
+                RunExit::Ok
+            };
             let _ = e.print();
-            return ExitCode::from(code);
+            return code.into();
         }
     };
     let r = match cli.command {
@@ -150,10 +155,10 @@ where
         Cmd::Report(a) => report(a),
     };
     match r {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => RunExit::Ok.into(),
         Err(e) => {
             eprintln!("monitor: {e}");
-            ExitCode::from(e.code())
+            e.code().into()
         }
     }
 }

@@ -49,6 +49,7 @@ use std::time::SystemTime;
 
 use iceoryx2::prelude::*;
 use node_runtime::clock::{monotonic_ns, sleep_until_ns};
+use node_runtime::RtArgs;
 use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
 use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic};
 
@@ -111,6 +112,11 @@ pub(super) struct RecordArgs {
     #[arg(long, value_enum, default_value_t = Sched::Batch)]
     sched: Sched,
     /// Pin the monitor to this CPU.
+    // The one real-time knob of the nodes' `RtArgs` that suits a reader, checked and
+    // applied by the runtime. `RtArgs` is not flattened here: its `--priority`
+    // (SCHED_FIFO) would put the monitor above the loop it must never slow, against
+    // `--sched`/`--nice`; and it needs no `--lock-memory`: a page fault of the monitor
+    // costs the monitor, never the loop.
     #[arg(long, value_name = "N")]
     cpu: Option<usize>,
     /// Samples the run will have: the trace is reserved for them up front, and the
@@ -133,6 +139,16 @@ pub(super) struct RecordArgs {
     /// No status line on stderr.
     #[arg(long)]
     quiet: bool,
+}
+
+impl RecordArgs {
+    /// The real-time knobs asked for: the CPU only.
+    fn rt(&self) -> RtArgs {
+        RtArgs {
+            cpu: self.cpu,
+            ..RtArgs::default()
+        }
+    }
 }
 
 /// How long the truth and telemetry of the plant's last tick may take after its sample,
@@ -182,12 +198,9 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
             ));
         }
     }
-    if let Some(c) = a.cpu {
-        let n = node_runtime::host::cpus_online();
-        if c >= n {
-            return bad(format!("--cpu {c} is outside 0..={}", n - 1));
-        }
-    }
+    a.rt()
+        .validate()
+        .map_err(|e| CliError::Usage(e.to_string()))?;
     if !(a.peer_timeout_s.is_finite() && (0.0..=86_400.0).contains(&a.peer_timeout_s)) {
         return bad(format!(
             "--peer-timeout-s {} is outside 0..=86400 (s)",
@@ -225,11 +238,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     // Scheduling first, so that every thread created later (the signal handler's)
     // inherits it.
     let scheduling = apply_scheduling(a.sched, a.nice);
-    let rt = node_runtime::rt::apply(&node_runtime::rt::RtArgs {
-        cpu: a.cpu,
-        lock_memory: false,
-        priority: None,
-    });
+    let rt = node_runtime::rt::apply(&a.rt());
     let stop = node_runtime::rt::stop_flag().map_err(CliError::Other)?;
     if !a.quiet {
         eprintln!(

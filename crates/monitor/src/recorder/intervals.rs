@@ -5,12 +5,12 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 
-use super::{new_timing_histogram, Recorder, Timing, INTERVAL_POOL};
+use super::{new_timing_histogram, Recorder, TimingFigure, INTERVAL_POOL};
 
 /// A finished interval histogram, waiting for [`Recorder::end_batch`] to encode it.
 #[derive(Debug)]
 pub(super) struct FinishedInterval {
-    timing: Timing,
+    timing: TimingFigure,
     index: u64,
     ticks: u64,
     histogram: Histogram<u64>,
@@ -40,7 +40,7 @@ impl Recorder {
     /// Records `value_ns` of figure `t` for tick `seq`, in the run's total and in the
     /// interval of `seq`.
     #[inline]
-    pub(super) fn record(&mut self, t: Timing, seq: u64, value_ns: u64) {
+    pub(super) fn record(&mut self, t: TimingFigure, seq: u64, value_ns: u64) {
         let i = t.index();
         self.totals[i].saturating_record(value_ns);
         let index = seq / self.ticks_per_interval;
@@ -70,7 +70,7 @@ impl Recorder {
         let start = cur.index * self.ticks_per_interval;
         let end = (start + self.ticks_per_interval).min(cur.last_seq + 1);
         self.finished.push(FinishedInterval {
-            timing: Timing::ALL[i],
+            timing: TimingFigure::ALL[i],
             index: cur.index,
             ticks: end.saturating_sub(start).max(1),
             histogram,
@@ -96,7 +96,7 @@ impl Recorder {
                 )
                 .expect("encoding into memory with a valid tag cannot fail");
             f.histogram.reset();
-            if self.pool.len() < Timing::ALL.len() * INTERVAL_POOL {
+            if self.pool.len() < TimingFigure::ALL.len() * INTERVAL_POOL {
                 self.pool.push(f.histogram);
             }
         }

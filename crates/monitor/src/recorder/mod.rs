@@ -5,8 +5,9 @@
 //! # What each timing figure is
 //!
 //! Every figure is recorded in ns into an HdrHistogram of 1 ns … 60 s at 3 significant
-//! digits ([`new_timing_histogram`]); [`Timing::definition`] is the text the summary
-//! and the README print.
+//! digits, the runtime's latency histogram that every node records into
+//! ([`new_timing_histogram`]); [`TimingFigure::definition`] is the text the summary and
+//! the README print.
 //!
 //! | figure | from | definition |
 //! |---|---|---|
@@ -51,10 +52,9 @@ mod timing;
 
 pub use counts::{Counts, TopicCounts};
 pub use status::LiveStatus;
-pub use timing::{new_timing_histogram, Timing, TIMING_HIGH_NS, TIMING_LOW_NS, TIMING_SIGFIG};
+pub use timing::{new_timing_histogram, TimingFigure};
 
 use intervals::{FinishedInterval, IntervalState};
-use timing::touched_histogram;
 
 /// How the recorder is set up.
 #[derive(Debug, Clone, PartialEq)]
@@ -121,7 +121,7 @@ pub struct Recording {
     pub listened_from_start: bool,
     /// Every count.
     pub counts: Counts,
-    /// Whole-run histograms, in the order of [`Timing::ALL`].
+    /// Whole-run histograms, in the order of [`TimingFigure::ALL`].
     pub totals: Vec<Histogram<u64>>,
     /// The interval lines of the `.hlog` (without the header).
     pub hlog_body: Vec<u8>,
@@ -181,13 +181,16 @@ impl Recorder {
         }
         let cfg_ts_ns = (cfg.ts_s * 1e9).round() as u64;
         let ticks_per_interval = ((1.0 / cfg.ts_s).round() as u64).max(1);
-        let totals = Timing::ALL.iter().map(|_| touched_histogram()).collect();
-        let current = Timing::ALL
+        let totals = TimingFigure::ALL
             .iter()
-            .map(|_| IntervalState::new(touched_histogram()))
+            .map(|_| new_timing_histogram())
             .collect();
-        let pool = (0..Timing::ALL.len() * INTERVAL_POOL)
-            .map(|_| touched_histogram())
+        let current = TimingFigure::ALL
+            .iter()
+            .map(|_| IntervalState::new(new_timing_histogram()))
+            .collect();
+        let pool = (0..TimingFigure::ALL.len() * INTERVAL_POOL)
+            .map(|_| new_timing_histogram())
             .collect();
         let rows_capacity = match cfg.expected_samples {
             Some(n) => n as usize + JOIN_CAPACITY,
@@ -209,7 +212,7 @@ impl Recorder {
             counts: Counts::default(),
             totals,
             current,
-            finished: Vec::with_capacity(Timing::ALL.len() * (INTERVAL_POOL + 1)),
+            finished: Vec::with_capacity(TimingFigure::ALL.len() * (INTERVAL_POOL + 1)),
             pool,
             encoder: IntervalEncoder::new(),
             hlog_body: Vec::with_capacity(1 << 16),
@@ -264,11 +267,11 @@ impl Recorder {
         self.counts.servo_seeks_applied = m.seeks_applied;
         self.counts.servo_seeks_rejected = m.seeks_rejected;
         self.record(
-            Timing::ServoWakeup,
+            TimingFigure::ServoWakeup,
             m.seq,
             m.received_ns.saturating_sub(m.sample_published_ns),
         );
-        self.record(Timing::ServoCompute, m.seq, m.compute_ns);
+        self.record(TimingFigure::ServoCompute, m.seq, m.compute_ns);
         self.push_pending_telemetry(*m);
     }
 
@@ -288,13 +291,17 @@ impl Recorder {
                 .saturating_sub(t.seq.saturating_mul(self.period_ns));
             self.base_time = Some(self.wall_at(tick0_ns));
         }
-        self.record(Timing::TickLateness, t.seq, t.lateness_ns.max(0) as u64);
+        self.record(
+            TimingFigure::TickLateness,
+            t.seq,
+            t.lateness_ns.max(0) as u64,
+        );
         if let Some((prev_seq, prev_wake)) = self.last_wake {
             if prev_seq + 1 == t.seq {
                 let interval = t.wake_ns as i128 - prev_wake as i128;
                 let jitter = (interval - self.period_ns as i128).unsigned_abs();
                 self.record(
-                    Timing::PeriodJitter,
+                    TimingFigure::PeriodJitter,
                     t.seq,
                     jitter.min(u64::MAX as u128) as u64,
                 );
@@ -303,7 +310,7 @@ impl Recorder {
         self.last_wake = Some((t.seq, t.wake_ns));
         if t.miss == 0 {
             self.counts.answered_seen += 1;
-            self.record(Timing::RoundTrip, t.seq, t.round_trip_ns);
+            self.record(TimingFigure::RoundTrip, t.seq, t.round_trip_ns);
         } else {
             self.counts.missed_seen += 1;
         }
@@ -342,7 +349,7 @@ impl Recorder {
     }
 
     /// The whole-run histogram of `t` so far.
-    pub fn total(&self, t: Timing) -> &Histogram<u64> {
+    pub fn total(&self, t: TimingFigure) -> &Histogram<u64> {
         &self.totals[t.index()]
     }
 
@@ -384,7 +391,7 @@ impl Recorder {
     /// the PES 3σ of the last second. Computed outside the receive loop (it scans the
     /// end of the trace).
     pub fn live_status(&mut self) -> LiveStatus {
-        let rt = &self.totals[Timing::RoundTrip.index()];
+        let rt = &self.totals[TimingFigure::RoundTrip.index()];
         let q = |p: f64| (!rt.is_empty()).then(|| rt.value_at_quantile(p));
         let last_seek_settling_s =
             crate::report::live_last_seek_settling_s(&self.rows, &self.seeks, self.ts_s());

@@ -7,6 +7,7 @@ use std::io;
 use std::path::Path;
 
 use hdrhistogram::Histogram;
+use node_runtime::summary::{write_atomic, write_json_atomic};
 use wire::trace::{read_csv, write_csv};
 
 use super::timing::linuxcnc_bar;
@@ -19,14 +20,17 @@ use super::{
 use crate::hgrm::write_percentile_distribution;
 use crate::hlog::{read_log, write_header};
 use crate::plot::{latency_svg, pes_svg, seek_response_svg, PesSeries, SeekPlot};
-use crate::recorder::{new_timing_histogram, Recording, Timing};
+use crate::recorder::{new_timing_histogram, Recording, TimingFigure};
 use crate::trace::{SeekRecord, TraceRow};
 
+/// Writes a file of the run directory whole or not at all (the runtime's atomic write).
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    let tmp = path.with_extension("partial");
-    let e = io_err(path);
-    fs::write(&tmp, bytes).map_err(&e)?;
-    fs::rename(&tmp, path).map_err(&e)
+    write_atomic(path, bytes).map_err(io_err(path))
+}
+
+/// Writes `value` as JSON, whole or not at all.
+fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), ReportError> {
+    write_json_atomic(path, value).map_err(io_err(path))
 }
 
 /// Draws every plot of a run into `dir`: `seek_NN.svg` per seek with metrics, `pes.svg`
@@ -40,7 +44,7 @@ pub fn write_plots(
     dir: &Path,
     rows: &[TraceRow],
     analysis: &TrackingAnalysis,
-    totals: &[(Timing, &Histogram<u64>)],
+    totals: &[(TimingFigure, &Histogram<u64>)],
     beside: Option<(&str, &[TraceRow], &TrackingAnalysis)>,
 ) -> Result<Vec<String>, ReportError> {
     let mut written = Vec::new();
@@ -93,12 +97,7 @@ pub fn write_plots(
         .zip(analysis.stretch_pes.iter().zip(&analysis.stretch_psd))
     {
         series.push(PesSeries {
-            label: format!(
-                "{}, seq {}..{}",
-                mode_label(s.mode),
-                s.from_seq,
-                s.to_seq
-            ),
+            label: format!("{}, seq {}..{}", mode_label(s.mode), s.from_seq, s.to_seq),
             ts_s,
             pes_um: pes,
             psd: psd.as_ref(),
@@ -176,7 +175,7 @@ pub fn write_run_dir(
         ),
         format!(
             "tags: {} (definitions in summary.json); intervals are seconds of the plant's clock (seq x Ts)",
-            Timing::ALL.map(|t| t.name()).join(", ")
+            TimingFigure::ALL.map(|t| t.name()).join(", ")
         ),
     ];
     write_header(&mut hlog, &comments, rec.base_time, rec.base_time).map_err(io_err(dir))?;
@@ -184,7 +183,7 @@ pub fn write_run_dir(
     write_file(&dir.join(files::HLOG), &hlog)?;
     written.push(files::HLOG.to_string());
 
-    for t in Timing::ALL {
+    for t in TimingFigure::ALL {
         let mut text = Vec::new();
         write_percentile_distribution(&rec.totals[t.index()], &mut text, 5, 1000.0)
             .map_err(io_err(dir))?;
@@ -194,7 +193,7 @@ pub fn write_run_dir(
     }
 
     let analysis = analyze_tracking(&rec.rows, &rec.seeks, opts);
-    let totals: Vec<(Timing, &Histogram<u64>)> = Timing::ALL
+    let totals: Vec<(TimingFigure, &Histogram<u64>)> = TimingFigure::ALL
         .iter()
         .map(|&t| (t, &rec.totals[t.index()]))
         .collect();
@@ -222,7 +221,7 @@ pub fn write_run_dir(
         },
         machine: machine(),
         versions: versions(),
-        definitions: Timing::ALL
+        definitions: TimingFigure::ALL
             .iter()
             .map(|t| (t.name(), t.definition()))
             .collect(),
@@ -240,7 +239,7 @@ pub fn write_run_dir(
         },
         counts: c,
         monitor_lost_total: c.monitor_lost_total(),
-        timing: Timing::ALL
+        timing: TimingFigure::ALL
             .iter()
             .map(|&t| (t.name(), TimingStats::of(t, &rec.totals[t.index()])))
             .collect(),
@@ -248,8 +247,7 @@ pub fn write_run_dir(
         tracking: analysis.report,
         files: written,
     };
-    let json = serde_json::to_string_pretty(&summary).expect("the summary serializes");
-    write_file(&dir.join(files::SUMMARY), json.as_bytes())?;
+    write_json(&dir.join(files::SUMMARY), &summary)?;
     Ok(summary)
 }
 
@@ -395,10 +393,10 @@ pub fn report_dir(
     };
     fs::create_dir_all(out).map_err(io_err(out))?;
     let empty = new_timing_histogram();
-    let totals: Vec<(Timing, &Histogram<u64>)> = if run.totals.is_empty() {
+    let totals: Vec<(TimingFigure, &Histogram<u64>)> = if run.totals.is_empty() {
         Vec::new()
     } else {
-        Timing::ALL
+        TimingFigure::ALL
             .iter()
             .map(|&t| (t, run.totals.get(t.name()).unwrap_or(&empty)))
             .collect()
@@ -412,9 +410,7 @@ pub fn report_dir(
             .as_ref()
             .map(|(n, r, a)| (n.as_str(), r.rows.as_slice(), a)),
     )?;
-    let json =
-        serde_json::to_string_pretty(&analysis.report).expect("the tracking report serializes");
-    write_file(&out.join(files::TRACKING), json.as_bytes())?;
+    write_json(&out.join(files::TRACKING), &analysis.report)?;
     written.push(files::TRACKING.to_string());
     Ok((analysis.report, written))
 }

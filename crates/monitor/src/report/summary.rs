@@ -1,10 +1,9 @@
 //! `summary.json`: every figure of a recorded run, with the machine, the versions and
 //! the definitions.
 
-use std::collections::BTreeMap;
-use std::fs;
-
+use node_runtime::host;
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 use super::{
     LinuxCncBar, TimingStats, Tracking, HDRHISTOGRAM_VERSION, ICEORYX2_VERSION, PLOTTERS_VERSION,
@@ -13,14 +12,15 @@ use super::{
 use crate::recorder::Counts;
 use crate::trace::SeekRecord;
 
-/// The machine a run was recorded on.
+/// The machine a run was recorded on, as the runtime describes it
+/// ([`node_runtime::host`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Machine {
-    /// `model name` of the first CPU in /proc/cpuinfo.
+    /// `model name` of the first CPU in /proc/cpuinfo (`unknown CPU` where it has none).
     pub cpu_model: String,
     /// CPUs online.
     pub cores: usize,
-    /// `uname`: sysname, release, version.
+    /// `Linux` and the kernel release (`/proc/sys/kernel/osrelease`).
     pub kernel: String,
     /// The architecture.
     pub arch: &'static str,
@@ -28,44 +28,12 @@ pub struct Machine {
 
 /// The machine this process runs on.
 pub fn machine() -> Machine {
-    let cpu_model = fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, v)| v.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".to_string());
     Machine {
-        cpu_model,
-        cores: node_runtime::host::cpus_online(),
-        kernel: kernel(),
+        cpu_model: host::cpu_model(),
+        cores: host::cpus_online(),
+        kernel: format!("Linux {}", host::kernel_release()),
         arch: std::env::consts::ARCH,
     }
-}
-
-fn kernel() -> String {
-    // SAFETY: utsname is plain old data; uname fills it.
-    let mut u: libc::utsname = unsafe { std::mem::zeroed() };
-    // SAFETY: u is a valid utsname.
-    if unsafe { libc::uname(&mut u) } != 0 {
-        return "unknown".to_string();
-    }
-    let field = |f: &[libc::c_char]| -> String {
-        let bytes: Vec<u8> = f
-            .iter()
-            .take_while(|&&c| c != 0)
-            .map(|&c| c as u8)
-            .collect();
-        String::from_utf8_lossy(&bytes).into_owned()
-    };
-    format!(
-        "{} {} {}",
-        field(&u.sysname),
-        field(&u.release),
-        field(&u.version)
-    )
 }
 
 /// Versions of what made a run directory.

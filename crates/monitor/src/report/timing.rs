@@ -4,7 +4,7 @@ use hdrhistogram::Histogram;
 use serde::Serialize;
 
 use super::LINUXCNC_VERY_NICE_MAX_JITTER_US;
-use crate::recorder::Timing;
+use crate::recorder::TimingFigure;
 
 /// Statistics of one timing figure.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -39,7 +39,7 @@ pub struct TimingStats {
 
 impl TimingStats {
     /// The statistics of `h`, a histogram of figure `t`.
-    pub fn of(t: Timing, h: &Histogram<u64>) -> Self {
+    pub fn of(t: TimingFigure, h: &Histogram<u64>) -> Self {
         let some = !h.is_empty();
         let q = |p: f64| some.then(|| h.value_at_quantile(p));
         Self {
@@ -61,7 +61,7 @@ impl TimingStats {
 }
 
 /// `tick_lateness.hgrm`, ….
-pub fn hgrm_file_name(t: Timing) -> String {
+pub fn hgrm_file_name(t: TimingFigure) -> String {
     format!("{}.hgrm", t.name())
 }
 
@@ -81,11 +81,11 @@ pub struct LinuxCncBar {
 }
 
 pub(super) fn linuxcnc_bar(totals: &[Histogram<u64>], lockstep: Option<bool>) -> LinuxCncBar {
-    let max_us = |t: Timing| {
+    let max_us = |t: TimingFigure| {
         let h = &totals[t.index()];
         (!h.is_empty()).then(|| h.max() as f64 / 1e3)
     };
-    let jitter = max_us(Timing::PeriodJitter);
+    let jitter = max_us(TimingFigure::PeriodJitter);
     LinuxCncBar {
         definition:
             "LinuxCNC's latency-test judges a 40 kHz (25 us) base thread 'very nice' when its \
@@ -93,7 +93,7 @@ pub(super) fn linuxcnc_bar(totals: &[Histogram<u64>], lockstep: Option<bool>) ->
                      definition. Not applicable in lockstep.",
         very_nice_max_jitter_us: LINUXCNC_VERY_NICE_MAX_JITTER_US,
         period_jitter_max_us: jitter,
-        tick_lateness_max_us: max_us(Timing::TickLateness),
+        tick_lateness_max_us: max_us(TimingFigure::TickLateness),
         period_jitter_under_bar: match lockstep {
             Some(true) => None,
             _ => jitter.map(|j| j < LINUXCNC_VERY_NICE_MAX_JITTER_US),

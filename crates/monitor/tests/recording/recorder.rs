@@ -3,7 +3,7 @@
 //! the tracking figures against the metrics they come from.
 
 use monitor::hlog::read_log;
-use monitor::recorder::{Recorder, RecorderConfig, Timing};
+use monitor::recorder::{Recorder, RecorderConfig, TimingFigure};
 use monitor::report::{analyze_tracking, ReportOptions, SeqRange};
 use monitor::trace::SeekRecord;
 use monitor::{seek_metrics, settling_time_abs_s};
@@ -32,7 +32,7 @@ fn a_uniform_latency_distribution_comes_out_with_its_percentiles() {
         rec.on_telemetry(&m);
     }
     rec.end_batch();
-    for figure in [Timing::RoundTrip, Timing::ServoCompute] {
+    for figure in [TimingFigure::RoundTrip, TimingFigure::ServoCompute] {
         let h = rec.total(figure);
         assert_eq!(h.len(), 10_000, "{figure:?}");
         // 3 significant digits: every value within 0.1 % (5000 lies in a bucket 4 wide).
@@ -53,10 +53,16 @@ fn a_uniform_latency_distribution_comes_out_with_its_percentiles() {
         assert!((h.mean() - 5000.5).abs() < 5.0);
     }
     // Every truth answered: no miss recorded, lateness and wake-up latency as sent.
-    assert_eq!(rec.total(Timing::TickLateness).value_at_quantile(0.5), 700);
-    assert_eq!(rec.total(Timing::ServoWakeup).value_at_quantile(0.5), 1200);
+    assert_eq!(
+        rec.total(TimingFigure::TickLateness).value_at_quantile(0.5),
+        700
+    );
+    assert_eq!(
+        rec.total(TimingFigure::ServoWakeup).value_at_quantile(0.5),
+        1200
+    );
     // Wake-ups 25 µs apart exactly: zero period jitter, one per consecutive pair.
-    let jitter = rec.total(Timing::PeriodJitter);
+    let jitter = rec.total(TimingFigure::PeriodJitter);
     assert_eq!(jitter.len(), 9_999);
     assert_eq!(jitter.max(), 0);
 }
@@ -118,7 +124,7 @@ fn sequence_gaps_count_as_the_monitors_loss_not_as_loop_misses() {
     assert_eq!(c.truth.received, 98);
     assert!(rec.saw_last_sample());
     // Round trips only of the answered ticks the monitor saw.
-    assert_eq!(rec.total(Timing::RoundTrip).len(), c.answered_seen);
+    assert_eq!(rec.total(TimingFigure::RoundTrip).len(), c.answered_seen);
 }
 
 #[test]
@@ -247,9 +253,9 @@ fn interval_histograms_cover_one_second_of_ticks_each() {
     // The intervals add up to the whole run.
     let totals = log.totals_by_tag().unwrap();
     for t in [
-        Timing::RoundTrip,
-        Timing::TickLateness,
-        Timing::PeriodJitter,
+        TimingFigure::RoundTrip,
+        TimingFigure::TickLateness,
+        TimingFigure::PeriodJitter,
     ] {
         assert_eq!(totals[t.name()], rec.totals[t.index()], "{t:?}");
     }

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use monitor::recorder::{Recorder, RecorderConfig, Recording, Timing};
+use monitor::recorder::{Recorder, RecorderConfig, Recording, TimingFigure};
 use monitor::report::{
     files, read_run_dir, report_dir, write_run_dir, OptionOverrides, ReportOptions, RunMeta,
     HDRHISTOGRAM_VERSION, ICEORYX2_VERSION, PLOTTERS_VERSION,
@@ -99,7 +99,7 @@ fn the_summary_has_every_figure_with_units_definitions_machine_and_versions() {
     assert_eq!(s["counts"]["truth"]["lost"], 1);
     assert_eq!(s["counts"]["telemetry"]["lost"], 1);
     assert_eq!(s["monitor_lost_total"], 2);
-    for t in Timing::ALL {
+    for t in TimingFigure::ALL {
         let d = s["definitions"][t.name()].as_str().unwrap();
         assert!(!d.is_empty());
         assert_eq!(s["timing"][t.name()]["definition"], d);
@@ -178,7 +178,7 @@ fn the_trace_and_the_seeks_read_back_bit_identical() {
     assert_eq!(back.seeks, rec.seeks);
     assert_eq!(back.options, ReportOptions::default());
     // The interval log adds up to the recorder's totals, figure by figure.
-    for t in Timing::ALL {
+    for t in TimingFigure::ALL {
         assert_eq!(back.totals[t.name()], rec.totals[t.index()], "{t:?}");
     }
     // The header names the columns, as pandas will see them.
@@ -199,7 +199,7 @@ fn the_hgrm_files_are_the_percentile_distributions_in_microseconds() {
     let dir = Scratch::new("hgrm-files");
     let rec = recording();
     write_run_dir(dir.path(), &rec, &ReportOptions::default(), &meta()).unwrap();
-    for t in Timing::ALL {
+    for t in TimingFigure::ALL {
         let text = std::fs::read_to_string(dir.path().join(format!("{}.hgrm", t.name()))).unwrap();
         let want = monitor::hgrm::percentile_distribution_string(&rec.totals[t.index()], 5, 1000.0);
         assert_eq!(text, want, "{t:?}");
