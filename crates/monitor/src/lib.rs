@@ -56,6 +56,7 @@
 pub mod cli;
 pub mod hgrm;
 pub mod hlog;
+mod json;
 pub mod metrics;
 pub mod plot;
 pub mod recorder;

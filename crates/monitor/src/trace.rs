@@ -40,58 +40,12 @@
 //! request reached it (−1 for none), which bounds when an `at_seq = 0` request ("the next
 //! sample") took effect.
 
-use std::io::{self, Write};
-
-use serde::Serialize;
-use wire::trace::{CsvField, CsvRecord, ParseRowError};
+use serde::{Deserialize, Serialize};
+use wire::csv_record;
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
 /// [`TraceRow::mode`] when the telemetry of the sample is missing.
 pub const MODE_UNKNOWN: i64 = -1;
-
-macro_rules! csv_record {
-    ($name:ident { $($field:ident),* $(,)? }) => {
-        impl CsvRecord for $name {
-            const COLUMNS: &'static [&'static str] = &[$(stringify!($field)),*];
-
-            fn write_csv_row<W: Write>(&self, w: &mut W) -> io::Result<()> {
-                let mut first = true;
-                $(
-                    if !first {
-                        w.write_all(b",")?;
-                    }
-                    first = false;
-                    CsvField::write_field(&self.$field, w)?;
-                )*
-                let _ = first;
-                w.write_all(b"\n")
-            }
-
-            fn parse_csv_row(line: &str) -> Result<Self, ParseRowError> {
-                let mut cells = line.trim_end_matches(['\r', '\n']).split(',');
-                let row = Self {
-                    $(
-                        $field: {
-                            let cell = cells.next().ok_or(ParseRowError::MissingColumn {
-                                column: stringify!($field),
-                            })?;
-                            CsvField::parse_field(cell).ok_or_else(|| ParseRowError::BadValue {
-                                column: stringify!($field),
-                                value: cell.to_string(),
-                            })?
-                        },
-                    )*
-                };
-                if cells.next().is_some() {
-                    return Err(ParseRowError::ExtraColumns {
-                        expected: Self::COLUMNS.len(),
-                    });
-                }
-                Ok(row)
-            }
-        }
-    };
-}
 
 /// One sample of a run as the monitor recorded it: the plant's truth and the servo's
 /// telemetry of tick `seq`, joined. See the [module documentation](self) for the
@@ -230,11 +184,14 @@ impl TraceRow {
 }
 
 /// A seek request as the monitor saw it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SeekRecord {
     /// The sender's id of the request.
     pub request_id: u64,
-    /// Target position, µm.
+    /// Target position, µm (a non-finite one, which the servo refuses, is `null` in
+    /// JSON and reads back as NaN).
+    #[serde(deserialize_with = "crate::json::f64_or_nan")]
     pub yr_um: f64,
     /// The first sample it may take effect at (0: the next sample).
     pub at_seq: u64,

@@ -5,7 +5,7 @@
 //! target. On a sampled record that is `(k + 1)·ts` where `k` is the index of the last
 //! sample outside the band: the first instant from which every sample is inside.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::check;
 use super::MetricsError;
@@ -14,7 +14,8 @@ use super::MetricsError;
 ///
 /// Positions are in µm, times in s. Every value is measured from sample 0, the sample
 /// at which the reference changed.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SeekMetrics {
     /// Signed seek length `y_target_um − y_start_um`, µm (negative for a seek downwards).
     pub length_um: f64,

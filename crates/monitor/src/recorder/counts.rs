@@ -1,10 +1,11 @@
 //! What the monitor counts: per topic what it received, lost and was never sent, and the
 //! loop's own counters.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What the monitor received of one topic.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TopicCounts {
     /// Messages recorded.
     pub received: u64,
@@ -21,17 +22,30 @@ pub struct TopicCounts {
     pub first_seq: Option<u64>,
     /// The last seq recorded.
     pub last_seq: Option<u64>,
-    /// The sender's skipped counter in the first and the last message recorded.
-    #[serde(skip)]
-    skipped: Option<(u64, u64)>,
+}
+
+/// The sender's skipped-sample counter as one topic saw it, in the first and in the
+/// latest message recorded: what [`TopicCounts::not_sent`] is computed from (the
+/// recorder's state, not a count of the summary).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct SenderSkips(Option<(u64, u64)>);
+
+/// [`SenderSkips`] of every topic.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct TopicSkips {
+    pub(super) sample: SenderSkips,
+    pub(super) command: SenderSkips,
+    pub(super) telemetry: SenderSkips,
+    pub(super) truth: SenderSkips,
 }
 
 impl TopicCounts {
     /// Counts one message of sequence number `seq`; false when it is out of order.
     /// `skipped_total` is the sender's count of seqs it skipped so far (0 for senders
-    /// that skip nothing): skipped seqs are not lost.
+    /// that skip nothing): skipped seqs are not lost; `skips` is that counter as this
+    /// topic saw it so far.
     #[inline]
-    pub(super) fn accept(&mut self, seq: u64, skipped_total: u64) -> bool {
+    pub(super) fn accept(&mut self, seq: u64, skipped_total: u64, skips: &mut SenderSkips) -> bool {
         match self.last_seq {
             Some(last) if seq <= last => {
                 self.out_of_order += 1;
@@ -39,15 +53,15 @@ impl TopicCounts {
             }
             Some(last) => {
                 let gap = seq - last - 1;
-                let (first, prev) = self.skipped.unwrap_or((0, 0));
+                let (first, prev) = skips.0.unwrap_or((0, 0));
                 let skipped = skipped_total.saturating_sub(prev).min(gap);
                 self.not_sent += skipped;
                 self.lost += gap - skipped;
-                self.skipped = Some((first, skipped_total.max(prev)));
+                skips.0 = Some((first, skipped_total.max(prev)));
             }
             None => {
                 self.first_seq = Some(seq);
-                self.skipped = Some((skipped_total, skipped_total));
+                skips.0 = Some((skipped_total, skipped_total));
             }
         }
         self.last_seq = Some(seq);
@@ -57,8 +71,8 @@ impl TopicCounts {
 
     /// Counts the seqs before the first one received as lost (the monitor listened
     /// from tick 0 on), less what the sender skipped before it.
-    pub(super) fn count_leading_gap(&mut self) {
-        if let (Some(first), Some((skipped_before, _))) = (self.first_seq, self.skipped) {
+    pub(super) fn count_leading_gap(&mut self, skips: &SenderSkips) {
+        if let (Some(first), Some((skipped_before, _))) = (self.first_seq, skips.0) {
             let skipped = skipped_before.min(first);
             self.not_sent += skipped;
             self.lost += first - skipped;
@@ -67,7 +81,8 @@ impl TopicCounts {
 }
 
 /// Every count of a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Counts {
     /// Ticks of the loop: the highest sample or truth seq seen, plus 1.
     pub ticks: u64,

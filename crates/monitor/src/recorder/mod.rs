@@ -50,6 +50,7 @@ mod join;
 mod status;
 mod timing;
 
+use counts::TopicSkips;
 pub use counts::{Counts, TopicCounts};
 pub use status::LiveStatus;
 pub use timing::{new_timing_histogram, TimingFigure};
@@ -145,6 +146,7 @@ pub struct Recorder {
     ticks_per_interval: u64,
     expected_samples: Option<u64>,
     counts: Counts,
+    skips: TopicSkips,
     totals: Vec<Histogram<u64>>,
     current: Vec<IntervalState>,
     finished: Vec<FinishedInterval>,
@@ -210,6 +212,7 @@ impl Recorder {
             ticks_per_interval,
             expected_samples: cfg.expected_samples,
             counts: Counts::default(),
+            skips: TopicSkips::default(),
             totals,
             current,
             finished: Vec::with_capacity(TimingFigure::ALL.len() * (INTERVAL_POOL + 1)),
@@ -232,7 +235,7 @@ impl Recorder {
     /// lockstep and last-sample flags.
     #[inline]
     pub fn on_sample(&mut self, s: &PositionSample) {
-        if !self.counts.sample.accept(s.seq, 0) {
+        if !self.counts.sample.accept(s.seq, 0, &mut self.skips.sample) {
             return;
         }
         self.counts.ticks = self.counts.ticks.max(s.seq.saturating_add(1));
@@ -250,7 +253,11 @@ impl Recorder {
     /// Records a command: its seq (gaps) and the servo's skipped-sample counter.
     #[inline]
     pub fn on_command(&mut self, c: &Command) {
-        if !self.counts.command.accept(c.seq, c.skipped_total) {
+        if !self
+            .counts
+            .command
+            .accept(c.seq, c.skipped_total, &mut self.skips.command)
+        {
             return;
         }
         self.counts.servo_skipped_samples = self.counts.servo_skipped_samples.max(c.skipped_total);
@@ -260,7 +267,11 @@ impl Recorder {
     /// the trace row.
     #[inline]
     pub fn on_telemetry(&mut self, m: &ServoTelemetry) {
-        if !self.counts.telemetry.accept(m.seq, m.skipped_total) {
+        if !self
+            .counts
+            .telemetry
+            .accept(m.seq, m.skipped_total, &mut self.skips.telemetry)
+        {
             return;
         }
         self.counts.servo_skipped_samples = self.counts.servo_skipped_samples.max(m.skipped_total);
@@ -279,7 +290,7 @@ impl Recorder {
     /// side of the trace row.
     #[inline]
     pub fn on_truth(&mut self, t: &PlantTruth) {
-        if !self.counts.truth.accept(t.seq, 0) {
+        if !self.counts.truth.accept(t.seq, 0, &mut self.skips.truth) {
             return;
         }
         self.counts.ticks = self.counts.ticks.max(t.seq.saturating_add(1));
@@ -434,14 +445,11 @@ impl Recorder {
     pub fn finish(mut self) -> Recording {
         self.join(true);
         if self.listened_from_start {
-            for t in [
-                &mut self.counts.sample,
-                &mut self.counts.command,
-                &mut self.counts.telemetry,
-                &mut self.counts.truth,
-            ] {
-                t.count_leading_gap();
-            }
+            let (c, k) = (&mut self.counts, &self.skips);
+            c.sample.count_leading_gap(&k.sample);
+            c.command.count_leading_gap(&k.command);
+            c.telemetry.count_leading_gap(&k.telemetry);
+            c.truth.count_leading_gap(&k.truth);
         }
         for i in 0..self.current.len() {
             self.close_interval(i);

@@ -49,13 +49,14 @@ mod tracking;
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
 pub use summary::{
-    machine, versions, LoopAccounting, Machine, MonitorCost, RunMeta, Scenario, Summary, Versions,
+    machine, read_summary, versions, LoopAccounting, Machine, MonitorCost, RunMeta, ScenarioSeen,
+    Summary, Versions,
 };
 pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
 pub use tracking::{
     analyze_tracking, live_last_seek_settling_s, mode_name, pes_um, PesReport, PsdReport,
-    RunoutReport, SeekReport, StretchReport, Tracking, TrackingAnalysis,
+    RunoutReport, SeekReport, SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis,
 };
 
 /// The paper's settling band: ±5 % of the seek length.
@@ -71,8 +72,10 @@ pub const LINUXCNC_VERY_NICE_MAX_JITTER_US: f64 = 20.0;
 pub const MIN_STRETCH_SAMPLES: usize = 64;
 /// Longest Welch segment, samples (≈ 10 Hz resolution at 40 kHz).
 pub const MAX_PSD_SEGMENT: usize = 4096;
-/// Version of the `summary.json` layout.
-pub const SUMMARY_FORMAT: u32 = 1;
+/// Version of the `summary.json` layout. 2: every field typed, read back by
+/// [`read_summary`]; mode names from `wire` (`vcm-only`, format 1 wrote `vcm_only`); the
+/// kernel as the runtime gives it.
+pub const SUMMARY_FORMAT: u32 = 2;
 /// The iceoryx2 version the workspace is built with (checked against Cargo.lock by a
 /// test).
 pub const ICEORYX2_VERSION: &str = "0.10.0";

@@ -10,6 +10,7 @@ use super::{ReportError, DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION};
 
 /// A range of ticks, `from_seq` included, `to_seq` excluded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SeqRange {
     /// First tick.
     pub from_seq: u64,
@@ -41,6 +42,7 @@ impl FromStr for SeqRange {
 
 /// What the tracking analysis needs besides the trace.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ReportOptions {
     /// Sample period, ns (the plant's).
     pub ts_ns: u64,

@@ -14,8 +14,8 @@ use super::timing::linuxcnc_bar;
 use super::tracking::mode_label;
 use super::{
     analyze_tracking, files, hgrm_file_name, io_err, machine, versions, LoopAccounting,
-    OptionOverrides, ReportError, ReportOptions, RunMeta, Scenario, Summary, TimingStats, Tracking,
-    TrackingAnalysis, LINUXCNC_VERY_NICE_MAX_JITTER_US, SUMMARY_FORMAT,
+    OptionOverrides, ReportError, ReportOptions, RunMeta, ScenarioSeen, Summary, TimingStats,
+    Tracking, TrackingAnalysis, LINUXCNC_VERY_NICE_MAX_JITTER_US, SUMMARY_FORMAT,
 };
 use crate::hgrm::write_percentile_distribution;
 use crate::hlog::{read_log, write_header};
@@ -65,7 +65,7 @@ pub fn write_plots(
             seek.index,
             m.length_um,
             seek.effective_seq,
-            mode_label(seek.mode),
+            mode_label(&seek.mode),
             m.settling_time_s
                 .map_or_else(|| "never".to_string(), |s| format!("{:.3} ms", s * 1e3)),
             seek.settling_time_track_window_s
@@ -97,7 +97,7 @@ pub fn write_plots(
         .zip(analysis.stretch_pes.iter().zip(&analysis.stretch_psd))
     {
         series.push(PesSeries {
-            label: format!("{}, seq {}..{}", mode_label(s.mode), s.from_seq, s.to_seq),
+            label: format!("{}, seq {}..{}", mode_label(&s.mode), s.from_seq, s.to_seq),
             ts_s,
             pes_um: pes,
             psd: psd.as_ref(),
@@ -114,7 +114,7 @@ pub fn write_plots(
             series.push(PesSeries {
                 label: format!(
                     "{name}: {}, seq {}..{}",
-                    mode_label(s.mode),
+                    mode_label(&s.mode),
                     s.from_seq,
                     s.to_seq
                 ),
@@ -204,13 +204,14 @@ pub fn write_run_dir(
     let summary = Summary {
         format: SUMMARY_FORMAT,
         run: meta.clone(),
-        scenario: Scenario {
+        scenario: ScenarioSeen {
             name: meta.scenario_name.clone(),
             clock: match rec.lockstep {
                 Some(true) => "lockstep",
                 Some(false) => "realtime",
                 None => "unknown",
-            },
+            }
+            .to_string(),
             ts_s: opts.ts_s(),
             configured_ts_s: rec.configured_ts_s,
             td_s: rec.td_s,
@@ -223,7 +224,7 @@ pub fn write_run_dir(
         versions: versions(),
         definitions: TimingFigure::ALL
             .iter()
-            .map(|t| (t.name(), t.definition()))
+            .map(|t| (t.name().to_string(), t.definition().to_string()))
             .collect(),
         loop_: LoopAccounting {
             ticks: c.ticks,
@@ -241,7 +242,10 @@ pub fn write_run_dir(
         monitor_lost_total: c.monitor_lost_total(),
         timing: TimingFigure::ALL
             .iter()
-            .map(|&t| (t.name(), TimingStats::of(t, &rec.totals[t.index()])))
+            .map(|&t| {
+                let stats = TimingStats::of(t, &rec.totals[t.index()]);
+                (t.name().to_string(), stats)
+            })
             .collect(),
         linuxcnc_bar: linuxcnc_bar(&rec.totals, rec.lockstep),
         tracking: analysis.report,

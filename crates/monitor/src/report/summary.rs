@@ -2,19 +2,22 @@
 //! the definitions.
 
 use node_runtime::host;
-use serde::Serialize;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 use super::{
-    LinuxCncBar, TimingStats, Tracking, HDRHISTOGRAM_VERSION, ICEORYX2_VERSION, PLOTTERS_VERSION,
-    SUMMARY_FORMAT,
+    io_err, LinuxCncBar, ReportError, TimingStats, Tracking, HDRHISTOGRAM_VERSION,
+    ICEORYX2_VERSION, PLOTTERS_VERSION, SUMMARY_FORMAT,
 };
 use crate::recorder::Counts;
 use crate::trace::SeekRecord;
 
 /// The machine a run was recorded on, as the runtime describes it
 /// ([`node_runtime::host`]).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Machine {
     /// `model name` of the first CPU in /proc/cpuinfo (`unknown CPU` where it has none).
     pub cpu_model: String,
@@ -23,7 +26,7 @@ pub struct Machine {
     /// `Linux` and the kernel release (`/proc/sys/kernel/osrelease`).
     pub kernel: String,
     /// The architecture.
-    pub arch: &'static str,
+    pub arch: String,
 }
 
 /// The machine this process runs on.
@@ -32,21 +35,22 @@ pub fn machine() -> Machine {
         cpu_model: host::cpu_model(),
         cores: host::cpus_online(),
         kernel: format!("Linux {}", host::kernel_release()),
-        arch: std::env::consts::ARCH,
+        arch: std::env::consts::ARCH.to_string(),
     }
 }
 
 /// Versions of what made a run directory.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Versions {
     /// This crate.
-    pub monitor: &'static str,
+    pub monitor: String,
     /// iceoryx2.
-    pub iceoryx2: &'static str,
+    pub iceoryx2: String,
     /// The hdrhistogram crate.
-    pub hdrhistogram: &'static str,
+    pub hdrhistogram: String,
     /// The plotters crate.
-    pub plotters: &'static str,
+    pub plotters: String,
     /// The wire contract.
     pub wire_contract: u32,
     /// The layout of `summary.json`.
@@ -56,17 +60,18 @@ pub struct Versions {
 /// The versions of this build.
 pub fn versions() -> Versions {
     Versions {
-        monitor: env!("CARGO_PKG_VERSION"),
-        iceoryx2: ICEORYX2_VERSION,
-        hdrhistogram: HDRHISTOGRAM_VERSION,
-        plotters: PLOTTERS_VERSION,
+        monitor: env!("CARGO_PKG_VERSION").to_string(),
+        iceoryx2: ICEORYX2_VERSION.to_string(),
+        hdrhistogram: HDRHISTOGRAM_VERSION.to_string(),
+        plotters: PLOTTERS_VERSION.to_string(),
         wire_contract: wire::CONTRACT_VERSION,
         summary_format: SUMMARY_FORMAT,
     }
 }
 
 /// What the recording process knows about the run besides the messages.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunMeta {
     /// The instance recorded.
     pub instance: Option<String>,
@@ -83,7 +88,8 @@ pub struct RunMeta {
 }
 
 /// How the monitor process ran and what it cost.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MonitorCost {
     /// Wake-up period, ms.
     pub drain_interval_ms: u64,
@@ -109,13 +115,14 @@ pub struct MonitorCost {
     pub involuntary_context_switches: i64,
 }
 
-/// The scenario as the monitor saw it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Scenario {
+/// The scenario as the monitor saw it (the launcher's scenario is `launch::scenario::Scenario`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSeen {
     /// The name given on the command line, if any.
     pub name: Option<String>,
     /// `realtime`, `lockstep`, or `unknown` (no sample seen).
-    pub clock: &'static str,
+    pub clock: String,
     /// Sample period, s.
     pub ts_s: f64,
     /// The configured period, s, when the plant's differs from it.
@@ -134,7 +141,8 @@ pub struct Scenario {
 }
 
 /// The loop's accounting, from the nodes' own counters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LoopAccounting {
     /// Ticks.
     pub ticks: u64,
@@ -150,21 +158,23 @@ pub struct LoopAccounting {
     pub servo_skipped_samples: u64,
 }
 
-/// `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// `summary.json`: write it with [`write_run_dir`](super::write_run_dir), read it with
+/// [`read_summary`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Summary {
     /// Layout version.
     pub format: u32,
     /// Instance, times, end reason, the monitor's cost.
     pub run: RunMeta,
     /// The scenario.
-    pub scenario: Scenario,
+    pub scenario: ScenarioSeen,
     /// The machine.
     pub machine: Machine,
     /// The versions.
     pub versions: Versions,
     /// Definition of every timing figure, by name.
-    pub definitions: BTreeMap<&'static str, &'static str>,
+    pub definitions: BTreeMap<String, String>,
     /// The loop's accounting.
     #[serde(rename = "loop")]
     pub loop_: LoopAccounting,
@@ -173,11 +183,42 @@ pub struct Summary {
     /// Messages the monitor lost over every topic (not the loop's: see `loop`).
     pub monitor_lost_total: u64,
     /// Timing statistics, by figure name.
-    pub timing: BTreeMap<&'static str, TimingStats>,
+    pub timing: BTreeMap<String, TimingStats>,
     /// Our jitter beside LinuxCNC's bar.
     pub linuxcnc_bar: LinuxCncBar,
     /// Seeks and track following.
     pub tracking: Tracking,
     /// The files of the run directory.
     pub files: Vec<String>,
+}
+
+/// Reads the `summary.json` at `path` as the monitor wrote it.
+///
+/// Every field is read as the type it was written from: a field missing, renamed or
+/// added, or a value of the wrong type, is an error naming it (and its line), never a
+/// silent 0; a summary of another layout ([`Summary::format`]) is refused before its
+/// fields are read.
+///
+/// # Errors
+/// [`ReportError::Io`] when the file cannot be read, [`ReportError::Summary`] (with the
+/// path and the reason) when it is not this monitor's summary.
+pub fn read_summary(path: &Path) -> Result<Summary, ReportError> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let bad = |reason: String| ReportError::Summary {
+        path: path.to_path_buf(),
+        reason,
+    };
+    /// The layout version alone, whatever else the file holds.
+    #[derive(Deserialize)]
+    struct Format {
+        format: u32,
+    }
+    let Format { format } =
+        serde_json::from_str(&text).map_err(|e| bad(format!("no summary format: {e}")))?;
+    if format != SUMMARY_FORMAT {
+        return Err(bad(format!(
+            "summary format {format}; this monitor reads format {SUMMARY_FORMAT} (record the run again, or read it with the monitor that wrote it)"
+        )));
+    }
+    serde_json::from_str(&text).map_err(|e| bad(e.to_string()))
 }

@@ -1,18 +1,19 @@
 //! The timing figures of a recording as the summary gives them, and LinuxCNC's bar.
 
 use hdrhistogram::Histogram;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::LINUXCNC_VERY_NICE_MAX_JITTER_US;
 use crate::recorder::TimingFigure;
 
 /// Statistics of one timing figure.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TimingStats {
-    /// What it measures.
-    pub definition: &'static str,
-    /// The message it is taken from.
-    pub source_topic: &'static str,
+    /// What it measures ([`TimingFigure::definition`]).
+    pub definition: String,
+    /// The message it is taken from (`truth` or `telemetry`).
+    pub source_topic: String,
     /// Values recorded.
     pub count: u64,
     /// Smallest, ns.
@@ -33,7 +34,7 @@ pub struct TimingStats {
     pub p99_99_ns: Option<u64>,
     /// Largest (top of its bucket), ns.
     pub max_ns: Option<u64>,
-    /// The `.hgrm` file of the figure (µm… µs: values divided by 1000).
+    /// The `.hgrm` file of the figure (its values in µs: ns divided by 1000).
     pub hgrm_file: String,
 }
 
@@ -43,8 +44,8 @@ impl TimingStats {
         let some = !h.is_empty();
         let q = |p: f64| some.then(|| h.value_at_quantile(p));
         Self {
-            definition: t.definition(),
-            source_topic: t.source_topic(),
+            definition: t.definition().to_string(),
+            source_topic: t.source_topic().to_string(),
             count: h.len(),
             min_ns: some.then(|| h.min()),
             mean_ns: some.then(|| h.mean()),
@@ -66,10 +67,11 @@ pub fn hgrm_file_name(t: TimingFigure) -> String {
 }
 
 /// Our figures beside LinuxCNC's bar.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LinuxCncBar {
     /// What the bar is.
-    pub definition: &'static str,
+    pub definition: String,
     /// The bar, µs.
     pub very_nice_max_jitter_us: f64,
     /// Our max period jitter (LinuxCNC's own definition), µs.
@@ -90,7 +92,8 @@ pub(super) fn linuxcnc_bar(totals: &[Histogram<u64>], lockstep: Option<bool>) ->
         definition:
             "LinuxCNC's latency-test judges a 40 kHz (25 us) base thread 'very nice' when its \
                      max jitter (|interval - period|) stays under 20 us; period_jitter is that \
-                     definition. Not applicable in lockstep.",
+                     definition. Not applicable in lockstep."
+                .to_string(),
         very_nice_max_jitter_us: LINUXCNC_VERY_NICE_MAX_JITTER_US,
         period_jitter_max_us: jitter,
         tick_lateness_max_us: max_us(TimingFigure::TickLateness),

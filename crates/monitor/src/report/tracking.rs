@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::ops::Range;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY};
 
 use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES, PAPER_BAND_FRACTION};
@@ -38,14 +38,36 @@ pub(super) fn mode_label(mode: &str) -> &'static str {
     }
 }
 
+/// What a seek of the report was found from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeekSource {
+    /// A seek request seen, matched to the reference change it caused.
+    Request,
+    /// A reference change that no seek request seen by the monitor explains.
+    Trace,
+}
+
+/// Where a track-following stretch of the report comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StretchSource {
+    /// Given (`--track-following`, or a scenario's stretches).
+    Option,
+    /// A seek's record after it settled (the default when there are seeks).
+    AfterSeek,
+    /// The whole record (the default without seeks).
+    WholeRecord,
+}
+
 /// One seek as reported.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SeekReport {
     /// 0-based, in time order.
     pub index: usize,
-    /// `request` (matched to a seek request) or `trace` (a reference change no request
-    /// seen by the monitor explains).
-    pub source: &'static str,
+    /// A matched request, or a reference change no request explains.
+    pub source: SeekSource,
     /// The request's id, for a matched request.
     pub request_id: Option<u64>,
     /// The request's `at_seq`, for a matched request.
@@ -54,9 +76,10 @@ pub struct SeekReport {
     pub effective_seq: u64,
     /// Its simulated time, s.
     pub t_start_s: f64,
-    /// The servo's mode over the seek.
-    pub mode: &'static str,
-    /// True position before the seek, µm.
+    /// The servo's mode over the seek ([`mode_name`]).
+    pub mode: String,
+    /// True position before the seek, µm (NaN, `null` in JSON, when the trace lacks it).
+    #[serde(deserialize_with = "crate::json::f64_or_nan")]
     pub y_start_um: f64,
     /// Target, µm.
     pub y_target_um: f64,
@@ -67,7 +90,8 @@ pub struct SeekReport {
     /// The in-process runner's metrics, ±5 % band: `seek_metrics(y, Some(yp), ts,
     /// y_start, target, 0.05)`.
     pub paper_band: Option<SeekMetrics>,
-    /// Half-width of the ±5 % band, µm.
+    /// Half-width of the ±5 % band, µm (NaN, `null`, with the start position).
+    #[serde(deserialize_with = "crate::json::f64_or_nan")]
     pub paper_band_half_width_um: f64,
     /// Settling time into the track-pitch window, s; None if it did not settle.
     pub settling_time_track_window_s: Option<f64>,
@@ -78,7 +102,8 @@ pub struct SeekReport {
 }
 
 /// PES statistics of a stretch, nm.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PesReport {
     /// Samples used.
     pub count: usize,
@@ -93,7 +118,8 @@ pub struct PesReport {
 }
 
 /// The PSD of a stretch.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PsdReport {
     /// Welch segment length, samples.
     pub nperseg: usize,
@@ -108,7 +134,8 @@ pub struct PsdReport {
 }
 
 /// The repeatable / non-repeatable split of a stretch.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunoutReport {
     /// Servo sectors per revolution.
     pub samples_per_rev: usize,
@@ -123,19 +150,19 @@ pub struct RunoutReport {
 }
 
 /// One track-following stretch as reported.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StretchReport {
     /// 0-based.
     pub index: usize,
-    /// `option` (given), `after_seek` (a seek's record after it settled) or
-    /// `whole_record`.
-    pub source: &'static str,
+    /// Given, or a default stretch.
+    pub source: StretchSource,
     /// First tick.
     pub from_seq: u64,
     /// One past the last tick.
     pub to_seq: u64,
-    /// The servo's mode.
-    pub mode: &'static str,
+    /// The servo's mode ([`mode_name`]).
+    pub mode: String,
     /// Ticks of the stretch with the plant's truth recorded.
     pub recorded_samples: u64,
     /// Ticks of the stretch the monitor did not get (PSD and split need none missing).
@@ -151,7 +178,8 @@ pub struct StretchReport {
 }
 
 /// The tracking part of a report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Tracking {
     /// The options used.
     pub options: ReportOptions,
@@ -283,7 +311,7 @@ fn coverage(rows: &[TraceRow], range: Range<usize>, from: u64, to: u64) -> (u64,
     (expected, expected.saturating_sub(recorded))
 }
 
-fn majority_mode(rows: &[TraceRow]) -> &'static str {
+fn majority_mode(rows: &[TraceRow]) -> String {
     let mut counts: BTreeMap<i64, usize> = BTreeMap::new();
     for r in rows.iter().filter(|r| r.has_telemetry == 1) {
         *counts.entry(r.mode).or_default() += 1;
@@ -292,6 +320,7 @@ fn majority_mode(rows: &[TraceRow]) -> &'static str {
         .into_iter()
         .max_by_key(|&(m, n)| (n, -m))
         .map_or("unknown", |(m, _)| mode_name(m))
+        .to_string()
 }
 
 fn largest_pow2_at_most(n: usize) -> usize {
@@ -356,9 +385,9 @@ pub fn analyze_tracking(
         seek_reports.push(SeekReport {
             index,
             source: if f.request.is_some() {
-                "request"
+                SeekSource::Request
             } else {
-                "trace"
+                SeekSource::Trace
             },
             request_id: f.request.map(|r| r.request_id),
             at_seq: f.request.map(|r| r.at_seq),
@@ -378,20 +407,20 @@ pub fn analyze_tracking(
         seek_rows.push(range);
     }
 
-    let stretches: Vec<(u64, u64, &'static str)> = if !opts.track_following.is_empty() {
+    let stretches: Vec<(u64, u64, StretchSource)> = if !opts.track_following.is_empty() {
         opts.track_following
             .iter()
-            .map(|r| (r.from_seq, r.to_seq, "option"))
+            .map(|r| (r.from_seq, r.to_seq, StretchSource::Option))
             .collect()
     } else if found.is_empty() {
         match rows.first() {
-            Some(first) => vec![(first.seq, end_seq, "whole_record")],
+            Some(first) => vec![(first.seq, end_seq, StretchSource::WholeRecord)],
             None => Vec::new(),
         }
     } else {
         default_stretches
             .into_iter()
-            .map(|(a, b)| (a, b, "after_seek"))
+            .map(|(a, b)| (a, b, StretchSource::AfterSeek))
             .collect()
     };
 

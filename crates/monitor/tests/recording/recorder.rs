@@ -4,7 +4,7 @@
 
 use monitor::hlog::read_log;
 use monitor::recorder::{Recorder, RecorderConfig, TimingFigure};
-use monitor::report::{analyze_tracking, ReportOptions, SeqRange};
+use monitor::report::{analyze_tracking, ReportOptions, SeekSource, SeqRange};
 use monitor::trace::SeekRecord;
 use monitor::{seek_metrics, settling_time_abs_s};
 use wire::{Command, PositionSample, SeekRequest, FLAG_LAST, MODE_PROPOSED, MODE_VCM_ONLY};
@@ -307,7 +307,7 @@ fn the_settling_time_of_a_seek_is_seek_metrics_on_the_same_samples() {
     let s = &seeks[0];
     assert_eq!(
         (s.source, s.request_id, s.effective_seq),
-        ("request", Some(7), 40)
+        (SeekSource::Request, Some(7), 40)
     );
     // The in-process runner's call, on the true position from sample 40 to the end,
     // y_start the true position at sample 39.
@@ -342,7 +342,7 @@ fn a_reference_change_without_a_request_is_a_seek_too() {
     let rec = step_run(300, 40, false);
     let without = analyze_tracking(&rec.rows, &rec.seeks, &ReportOptions::default());
     assert_eq!(without.report.seeks.len(), 1);
-    assert_eq!(without.report.seeks[0].source, "trace");
+    assert_eq!(without.report.seeks[0].source, SeekSource::Trace);
     assert_eq!(
         without.report.seeks[0].paper_band,
         with.report.seeks[0].paper_band
@@ -357,7 +357,7 @@ fn a_reference_other_than_zero_in_sample_0_is_a_seek_at_0() {
     let a = analyze_tracking(&rec.rows, &rec.seeks, &ReportOptions::default());
     assert_eq!(a.report.seeks.len(), 1);
     let s = &a.report.seeks[0];
-    assert_eq!((s.source, s.effective_seq), ("trace", 0));
+    assert_eq!((s.source, s.effective_seq), (SeekSource::Trace, 0));
     let y: Vec<f64> = rec.rows.iter().map(|r| r.y_um).collect();
     let yp: Vec<f64> = rec.rows.iter().map(|r| r.yp_um).collect();
     let want = seek_metrics(&y, Some(&yp), 25e-6, 0.0, 2.0, 0.05).unwrap();

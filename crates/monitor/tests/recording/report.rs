@@ -6,8 +6,9 @@ use std::path::Path;
 
 use monitor::recorder::{Recorder, RecorderConfig, Recording, TimingFigure};
 use monitor::report::{
-    files, read_run_dir, report_dir, write_run_dir, OptionOverrides, ReportOptions, RunMeta,
-    HDRHISTOGRAM_VERSION, ICEORYX2_VERSION, PLOTTERS_VERSION,
+    files, read_run_dir, read_summary, report_dir, write_run_dir, MonitorCost, OptionOverrides,
+    ReportError, ReportOptions, RunMeta, SeqRange, StretchSource, HDRHISTOGRAM_VERSION,
+    ICEORYX2_VERSION, PLOTTERS_VERSION, SUMMARY_FORMAT,
 };
 use monitor::trace::TraceRow;
 use wire::{PositionSample, SeekRequest, FLAG_LAST, FLAG_LOCKSTEP, MODE_PROPOSED};
@@ -80,6 +81,112 @@ fn meta() -> RunMeta {
 
 fn summary_json(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join(files::SUMMARY)).unwrap()).unwrap()
+}
+
+#[test]
+fn a_written_summary_reads_back_equal_as_a_type() {
+    let dir = Scratch::new("summary-typed");
+    let rec = recording();
+    let opts = ReportOptions {
+        track_following: vec![SeqRange {
+            from_seq: 1000,
+            to_seq: 8000,
+        }],
+        samples_per_rev: Some(333),
+        quiet_until_seq: Some(300),
+        ..ReportOptions::default()
+    };
+    let meta = RunMeta {
+        monitor: Some(MonitorCost {
+            drain_interval_ms: 10,
+            scheduling: "SCHED_BATCH nice 0".into(),
+            cpu: "1".into(),
+            wakeups: 12,
+            short_wakes: 1,
+            max_messages_per_drain: 1600,
+            max_drain_us: 87.5,
+            cpu_time_s: 0.031,
+            cpu_pct: 3.1,
+            voluntary_context_switches: 12,
+            involuntary_context_switches: 2,
+        }),
+        ..meta()
+    };
+    let written = write_run_dir(dir.path(), &rec, &opts, &meta).unwrap();
+    // Every part of the summary is there to compare: seeks with and without metrics,
+    // a stretch with its PSD and runout split, the monitor's cost, counts with a loss.
+    assert_eq!(written.tracking.seeks.len(), 2);
+    assert!(written.tracking.track_following[0].runout.is_some());
+    assert!(written.tracking.track_following[0].psd.is_some());
+    assert_eq!(written.monitor_lost_total, 2);
+    let read = read_summary(&dir.path().join(files::SUMMARY)).unwrap();
+    assert_eq!(read, written);
+    assert_eq!(read.format, SUMMARY_FORMAT);
+    assert_eq!(read.run.monitor.unwrap().cpu_pct, 3.1);
+}
+
+#[test]
+fn a_summary_with_a_renamed_key_or_another_format_is_an_error_naming_the_file_and_the_key() {
+    let dir = Scratch::new("summary-bad");
+    write_run_dir(dir.path(), &recording(), &ReportOptions::default(), &meta()).unwrap();
+    let path = dir.path().join(files::SUMMARY);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let says = |text: &str, what: &[&str]| {
+        std::fs::write(&path, text).unwrap();
+        let e = read_summary(&path).unwrap_err();
+        assert!(matches!(e, ReportError::Summary { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert!(msg.starts_with(&path.display().to_string()), "{msg}");
+        for w in what {
+            assert!(msg.contains(w), "{msg} lacks {w}");
+        }
+    };
+    let renamed = text.replace("\"monitor_lost_total\"", "\"monitor_lost\"");
+    assert_ne!(renamed, text);
+    says(&renamed, &["unknown field `monitor_lost`"]);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut missing = v.clone();
+    missing
+        .as_object_mut()
+        .unwrap()
+        .remove("monitor_lost_total");
+    says(
+        &missing.to_string(),
+        &["missing field `monitor_lost_total`"],
+    );
+    let mut old = v;
+    old["format"] = 1.into();
+    says(
+        &old.to_string(),
+        &[
+            "summary format 1",
+            &format!("reads format {SUMMARY_FORMAT}"),
+        ],
+    );
+    says("", &["no summary format"]);
+    // A file that is not there: the I/O error, with the path.
+    std::fs::remove_file(&path).unwrap();
+    let e = read_summary(&path).unwrap_err();
+    assert!(matches!(e, ReportError::Io { .. }), "{e:?}");
+    assert!(e.to_string().starts_with(&path.display().to_string()));
+}
+
+#[test]
+fn a_non_finite_seek_request_reads_back_as_nan() {
+    let dir = Scratch::new("summary-nan");
+    let mut rec = recording();
+    rec.seeks.push(monitor::trace::SeekRecord {
+        request_id: 9,
+        yr_um: f64::NAN,
+        at_seq: 100,
+        after_seq: 99,
+    });
+    write_run_dir(dir.path(), &rec, &ReportOptions::default(), &meta()).unwrap();
+    let read = read_summary(&dir.path().join(files::SUMMARY)).unwrap();
+    let r = read.scenario.seek_requests.last().unwrap();
+    assert_eq!((r.request_id, r.at_seq), (9, 100));
+    assert!(r.yr_um.is_nan());
+    assert!(read.tracking.unapplied_seek_requests[0].yr_um.is_nan());
 }
 
 #[test]
@@ -248,7 +355,10 @@ fn report_options_can_be_overridden_and_bad_ones_are_refused() {
     assert_eq!(t.seeks[0].track_window_half_width_um, 0.05);
     assert_eq!(t.track_following.len(), 1);
     let st = &t.track_following[0];
-    assert_eq!((st.from_seq, st.to_seq, st.source), (1000, 8000, "option"));
+    assert_eq!(
+        (st.from_seq, st.to_seq, st.source),
+        (1000, 8000, StretchSource::Option)
+    );
     assert_eq!(st.runout.unwrap().revolutions, 21);
     let bad = OptionOverrides {
         track_pitch_nm: Some(-1.0),
