@@ -9,8 +9,10 @@
 //! - [`recorder`]: fed with every message of a run (timing histograms, counts, the
 //!   monitor's own loss, per-second intervals, the joined trace), allocating nothing
 //!   per message.
-//! - [`report`]: per-seek and per-stretch tracking figures, `summary.json`, the run
-//!   directory, and `monitor report`.
+//! - [`report`]: per-seek and per-stretch tracking figures, `summary.json` (written and
+//!   read back as a type), the run directory, `monitor report`, and the analysis of a
+//!   run's complete traces that the launcher's report is made of
+//!   ([`report::analyze_traces`]).
 //! - [`hgrm`], [`hlog`]: HdrHistogram's `.hgrm` text (byte for byte as Java's
 //!   `outputPercentileDistribution`) and interval logs.
 //! - [`plot`]: the SVG plots; [`trace`]: `trace.csv` and `seeks.csv`.

@@ -277,12 +277,11 @@ impl Recorder {
         self.counts.servo_skipped_samples = self.counts.servo_skipped_samples.max(m.skipped_total);
         self.counts.servo_seeks_applied = m.seeks_applied;
         self.counts.servo_seeks_rejected = m.seeks_rejected;
-        self.record(
-            TimingFigure::ServoWakeup,
-            m.seq,
-            m.received_ns.saturating_sub(m.sample_published_ns),
-        );
-        self.record(TimingFigure::ServoCompute, m.seq, m.compute_ns);
+        for f in [TimingFigure::ServoWakeup, TimingFigure::ServoCompute] {
+            if let Some(v) = f.of_telemetry(m) {
+                self.record(f, m.seq, v);
+            }
+        }
         self.push_pending_telemetry(*m);
     }
 
@@ -302,11 +301,9 @@ impl Recorder {
                 .saturating_sub(t.seq.saturating_mul(self.period_ns));
             self.base_time = Some(self.wall_at(tick0_ns));
         }
-        self.record(
-            TimingFigure::TickLateness,
-            t.seq,
-            t.lateness_ns.max(0) as u64,
-        );
+        if let Some(v) = TimingFigure::TickLateness.of_truth(t) {
+            self.record(TimingFigure::TickLateness, t.seq, v);
+        }
         if let Some((prev_seq, prev_wake)) = self.last_wake {
             if prev_seq + 1 == t.seq {
                 let interval = t.wake_ns as i128 - prev_wake as i128;
@@ -319,9 +316,9 @@ impl Recorder {
             }
         }
         self.last_wake = Some((t.seq, t.wake_ns));
-        if t.miss == 0 {
+        if let Some(v) = TimingFigure::RoundTrip.of_truth(t) {
             self.counts.answered_seen += 1;
-            self.record(TimingFigure::RoundTrip, t.seq, t.round_trip_ns);
+            self.record(TimingFigure::RoundTrip, t.seq, v);
         } else {
             self.counts.missed_seen += 1;
         }

@@ -1,6 +1,7 @@
 //! The timing figures the monitor records, and the histogram each is recorded into.
 
 use serde::{Deserialize, Serialize};
+use wire::{PlantTruth, ServoTelemetry};
 
 /// A histogram of a timing figure: the runtime's latency histogram (1 ns … 60 s, 3
 /// significant digits, its counters touched), the one every node records into, so that
@@ -79,6 +80,29 @@ impl TimingFigure {
                 "the controller's computation for sample k (seek handling and the law), \
                  ServoTelemetry.compute_ns, ns"
             }
+        }
+    }
+
+    /// This figure's value in one plant truth, ns: the tick lateness (an early wake-up
+    /// counts as 0), or on an answered tick the round trip; `None` for a missed tick's
+    /// round trip, for the period jitter (it takes two consecutive truths) and for the
+    /// servo's figures.
+    #[inline]
+    pub fn of_truth(self, t: &PlantTruth) -> Option<u64> {
+        match self {
+            TimingFigure::TickLateness => Some(t.lateness_ns.max(0) as u64),
+            TimingFigure::RoundTrip => (t.miss == 0).then_some(t.round_trip_ns),
+            _ => None,
+        }
+    }
+
+    /// This figure's value in one servo telemetry, ns (`None` for the plant's figures).
+    #[inline]
+    pub fn of_telemetry(self, m: &ServoTelemetry) -> Option<u64> {
+        match self {
+            TimingFigure::ServoWakeup => Some(m.received_ns.saturating_sub(m.sample_published_ns)),
+            TimingFigure::ServoCompute => Some(m.compute_ns),
+            _ => None,
         }
     }
 

@@ -1,7 +1,9 @@
 //! From a recording to a run directory: the tracking figures (per seek, per
 //! track-following stretch), the timing statistics, `summary.json`, the `.hgrm` and
 //! `.hlog` files, the traces and the plots; and back, from a run directory to its plots
-//! (`monitor report`).
+//! (`monitor report`) and its summary ([`read_summary`]). A run's complete traces, as the
+//! nodes write them, are analysed by the same code ([`analyze_traces`]: what the
+//! launcher reports for every run, in process or over iceoryx2).
 //!
 //! # Tracking
 //!
@@ -44,6 +46,7 @@ mod run_dir;
 mod summary;
 mod text;
 mod timing;
+mod traces;
 mod tracking;
 
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
@@ -54,6 +57,7 @@ pub use summary::{
 };
 pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
+pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
 pub use tracking::{
     analyze_tracking, live_last_seek_settling_s, mode_name, pes_um, PesReport, PsdReport,
     RunoutReport, SeekReport, SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis,
@@ -141,6 +145,18 @@ pub enum ReportError {
         value: String,
         /// The allowed range.
         allowed: &'static str,
+    },
+    /// A trace given to [`analyze_traces`] is not in increasing seq.
+    #[error("{trace} trace: seq {seq} at row {index} follows seq {previous}; a trace must be in increasing seq")]
+    Order {
+        /// `truth` or `telemetry`.
+        trace: &'static str,
+        /// The row, from 0.
+        index: usize,
+        /// Its seq.
+        seq: u64,
+        /// The seq of the row before it.
+        previous: u64,
     },
     /// A plot could not be drawn.
     #[error(transparent)]

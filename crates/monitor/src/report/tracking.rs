@@ -76,6 +76,10 @@ pub struct SeekReport {
     pub effective_seq: u64,
     /// Its simulated time, s.
     pub t_start_s: f64,
+    /// The servo's reference before the seek, µm (0 for a change at the first telemetry
+    /// recorded: the servo starts at yr = 0); the seek's length as commanded is
+    /// `y_target_um − yr_before_um`.
+    pub yr_before_um: f64,
     /// The servo's mode over the seek ([`mode_name`]).
     pub mode: String,
     /// True position before the seek, µm (NaN, `null` in JSON, when the trace lacks it).
@@ -210,20 +214,23 @@ fn row_at_or_after(rows: &[TraceRow], seq: u64) -> usize {
 struct FoundSeek {
     row: usize,
     request: Option<SeekRecord>,
+    /// The servo's reference before the change.
+    yr_before_um: f64,
 }
 
 fn find_seeks(rows: &[TraceRow], seeks: &[SeekRecord]) -> (Vec<FoundSeek>, Vec<SeekRecord>) {
     // Change points of the reference: the first telemetry row, then every row whose
-    // yr differs from the previous telemetry row's.
-    let mut changes: Vec<(usize, f64, bool)> = Vec::new(); // (row, yr, is_first)
+    // yr differs from the previous telemetry row's; with the reference before each (the
+    // servo starts at yr = 0).
+    let mut changes: Vec<(usize, f64, bool, f64)> = Vec::new(); // (row, yr, is_first, before)
     let mut prev: Option<f64> = None;
     for (i, r) in rows.iter().enumerate() {
         if r.has_telemetry == 0 || !r.yr_um.is_finite() {
             continue;
         }
         match prev {
-            None => changes.push((i, r.yr_um, true)),
-            Some(p) if p.to_bits() != r.yr_um.to_bits() => changes.push((i, r.yr_um, false)),
+            None => changes.push((i, r.yr_um, true, 0.0)),
+            Some(p) if p.to_bits() != r.yr_um.to_bits() => changes.push((i, r.yr_um, false, p)),
             _ => {}
         }
         prev = Some(r.yr_um);
@@ -236,26 +243,31 @@ fn find_seeks(rows: &[TraceRow], seeks: &[SeekRecord]) -> (Vec<FoundSeek>, Vec<S
     let mut floor = 0_usize; // seeks apply in order: never before the previous one
     for req in order {
         let at = row_at_or_after(rows, req.at_seq).max(floor);
-        let hit = changes.iter().enumerate().find(|(c, (row, yr, _))| {
+        let hit = changes.iter().enumerate().find(|(c, (row, yr, _, _))| {
             !claimed[*c] && *row >= at && yr.to_bits() == req.yr_um.to_bits()
         });
         match hit {
-            Some((c, &(row, _, _))) => {
+            Some((c, &(row, _, _, yr_before_um))) => {
                 claimed[c] = true;
                 floor = row;
                 found.push(FoundSeek {
                     row,
                     request: Some(*req),
+                    yr_before_um,
                 });
             }
             None => unapplied.push(*req),
         }
     }
-    for (c, &(row, yr, is_first)) in changes.iter().enumerate() {
+    for (c, &(row, yr, is_first, yr_before_um)) in changes.iter().enumerate() {
         // The servo starts at yr = 0: a different reference in sample 0 is a seek at 0.
         let initial_seek = is_first && rows[row].seq == 0 && yr != 0.0;
         if !claimed[c] && (!is_first || initial_seek) {
-            found.push(FoundSeek { row, request: None });
+            found.push(FoundSeek {
+                row,
+                request: None,
+                yr_before_um,
+            });
         }
     }
     found.sort_by_key(|f| f.row);
@@ -331,11 +343,32 @@ fn largest_pow2_at_most(n: usize) -> usize {
     }
 }
 
-/// The tracking analysis of a trace (see the [module documentation](self)).
+/// The track-following stretches an analysis covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Stretches {
+    /// `opts.track_following`, or when it is empty the default stretches (a recording).
+    GivenOrDefault,
+    /// `opts.track_following` and nothing else (a run's complete traces and its
+    /// scenario's stretches).
+    Given,
+}
+
+/// The tracking analysis of a trace (see the [module documentation](super)): the
+/// stretches of `opts.track_following`, or when there are none the default ones.
 pub fn analyze_tracking(
     rows: &[TraceRow],
     seeks: &[SeekRecord],
     opts: &ReportOptions,
+) -> TrackingAnalysis {
+    analyze(rows, seeks, opts, Stretches::GivenOrDefault)
+}
+
+/// [`analyze_tracking`] with the choice of stretches.
+pub(super) fn analyze(
+    rows: &[TraceRow],
+    seeks: &[SeekRecord],
+    opts: &ReportOptions,
+    stretches: Stretches,
 ) -> TrackingAnalysis {
     let ts_s = opts.ts_s();
     let track_w_um = opts.track_window_half_width_um();
@@ -393,6 +426,7 @@ pub fn analyze_tracking(
             at_seq: f.request.map(|r| r.at_seq),
             effective_seq: start_seq,
             t_start_s: rows[f.row].t_s,
+            yr_before_um: f.yr_before_um,
             mode: majority_mode(window),
             y_start_um: y_start,
             y_target_um: target,
@@ -407,7 +441,8 @@ pub fn analyze_tracking(
         seek_rows.push(range);
     }
 
-    let stretches: Vec<(u64, u64, StretchSource)> = if !opts.track_following.is_empty() {
+    let given = !opts.track_following.is_empty() || stretches == Stretches::Given;
+    let stretches: Vec<(u64, u64, StretchSource)> = if given {
         opts.track_following
             .iter()
             .map(|r| (r.from_seq, r.to_seq, StretchSource::Option))

@@ -1,8 +1,8 @@
 //! Tests of the monitor's recording side: the `.hgrm` text against HdrHistogram's Java
 //! output, the `.hlog` round trip (and Python's and Java's readers where installed), the
 //! recorder's accounting, join and percentiles, the tracking figures against the
-//! metrics, the plots, the run directory and `monitor report`, and `monitor record`
-//! against fake publishers over iceoryx2.
+//! metrics, the analysis of complete traces, the plots, the run directory and `monitor
+//! report`, and `monitor record` against fake publishers over iceoryx2.
 
 mod common;
 mod hgrm;
@@ -11,3 +11,4 @@ mod plots;
 mod record;
 mod recorder;
 mod report;
+mod traces;
