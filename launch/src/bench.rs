@@ -34,13 +34,15 @@ use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
+use monitor::report::{MonitorCost, Summary};
 use node_runtime::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
 use node_runtime::rt::{apply, RtArgs};
+use node_runtime::stats::LatencyStats;
 use serde::Serialize;
 use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PositionSample};
 
-use crate::report::Percentiles;
+use crate::report::read_monitor_summary;
 use crate::run::RunOptions;
 use crate::scenario::Scenario;
 
@@ -80,9 +82,9 @@ pub struct CostRun {
     /// Deadline misses.
     pub missed: u64,
     /// Round trip, sample published → command at the plant.
-    pub round_trip: Option<Percentiles>,
+    pub round_trip: Option<LatencyStats>,
     /// Tick lateness, plant wake-up − deadline.
-    pub lateness: Option<Percentiles>,
+    pub lateness: Option<LatencyStats>,
     /// The monitor's CPU use, % of one core over its run (with the monitor).
     pub monitor_cpu_pct: Option<f64>,
     /// Messages the monitor lost (with the monitor).
@@ -126,7 +128,7 @@ pub struct BenchReport {
     /// Td of the runs, µs.
     pub td_us: f64,
     /// Bare timer loop: wake-up minus deadline.
-    pub floor_lateness: Option<Percentiles>,
+    pub floor_lateness: Option<LatencyStats>,
     /// Ticks of the bare loop.
     pub floor_ticks: u64,
     /// Ticks later than Td, % (the floor of the miss rate).
@@ -134,11 +136,11 @@ pub struct BenchReport {
     /// Ticks later than a whole period, %.
     pub floor_late_period_pct: f64,
     /// Raw iceoryx2 ping-pong round trip.
-    pub raw_round_trip: Option<Percentiles>,
+    pub raw_round_trip: Option<LatencyStats>,
     /// Pongs later than Td after the tick started, % (what a do-nothing servo misses).
     pub raw_late_pct: f64,
     /// Our round trip.
-    pub ours_round_trip: Option<Percentiles>,
+    pub ours_round_trip: Option<LatencyStats>,
     /// Our deadline misses, %.
     pub ours_miss_pct: f64,
     /// Our ticks.
@@ -151,14 +153,8 @@ fn histogram() -> hdrhistogram::Histogram<u64> {
     hdrhistogram::Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("static bounds")
 }
 
-fn percentiles(h: &hdrhistogram::Histogram<u64>) -> Option<Percentiles> {
-    (!h.is_empty()).then(|| Percentiles {
-        count: h.len(),
-        p50_ns: h.value_at_quantile(0.5),
-        p99_ns: h.value_at_quantile(0.99),
-        p999_ns: h.value_at_quantile(0.999),
-        max_ns: h.max(),
-    })
+fn percentiles(h: &hdrhistogram::Histogram<u64>) -> Option<LatencyStats> {
+    (!h.is_empty()).then(|| LatencyStats::of(h))
 }
 
 const TS_NS: u64 = 25_000;
@@ -422,7 +418,7 @@ fn realtime_run(
     monitor: bool,
     tag: &str,
     exe: &std::path::Path,
-) -> anyhow::Result<(crate::report::RunReport, Option<serde_json::Value>)> {
+) -> anyhow::Result<(crate::report::RunReport, Option<(Summary, MonitorCost)>)> {
     let mut f = scenario.file.clone();
     f.samples = (seconds * 1e9 / TS_NS as f64) as u64;
     f.instance = Some(format!("bench-{tag}-{}", std::process::id()));
@@ -450,9 +446,7 @@ fn realtime_run(
         },
         &stop,
     );
-    let summary = std::fs::read_to_string(dir.join("monitor").join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let summary = monitor.then(|| read_monitor_summary(&dir.join("monitor")));
     let _ = std::fs::remove_dir_all(&dir);
     let rep = result?;
     anyhow::ensure!(
@@ -460,7 +454,7 @@ fn realtime_run(
         "the monitor failed: {:?}",
         rep.monitor_failed
     );
-    Ok((rep, summary))
+    Ok((rep, summary.transpose().map_err(anyhow::Error::msg)?))
 }
 
 fn median(mut v: Vec<u64>) -> u64 {
@@ -504,23 +498,18 @@ fn monitor_cost(
             let tag = format!("cost{pair}{}", if monitor { "m" } else { "n" });
             let (rep, summary) = realtime_run(scenario, a, a.monitor_seconds, monitor, &tag, exe)?;
             let t = rep.timing.expect("an ipc run has timing");
-            let mon = summary.as_ref().map(|s| &s["run"]["monitor"]);
+            let mon = summary.as_ref().map(|(_, cost)| cost);
             runs.push(CostRun {
                 monitor,
                 ticks: t.ticks,
                 missed: t.missed,
                 round_trip: t.round_trip,
                 lateness: t.lateness,
-                monitor_cpu_pct: mon.and_then(|m| m["cpu_pct"].as_f64()),
-                monitor_lost: summary
-                    .as_ref()
-                    .and_then(|s| s["monitor_lost_total"].as_u64()),
-                monitor_wakeups: mon.and_then(|m| m["wakeups"].as_u64()),
-                monitor_max_drain_us: mon.and_then(|m| m["max_drain_us"].as_f64()),
+                monitor_cpu_pct: mon.map(|m| m.cpu_pct),
+                monitor_lost: summary.as_ref().map(|(s, _)| s.monitor_lost_total),
+                monitor_wakeups: mon.map(|m| m.wakeups),
+                monitor_max_drain_us: mon.map(|m| m.max_drain_us),
             });
-            if monitor {
-                anyhow::ensure!(summary.is_some(), "the monitor wrote no summary.json");
-            }
         }
     }
     let side = |with: bool| runs.iter().filter(move |r| r.monitor == with);
@@ -528,7 +517,7 @@ fn monitor_cost(
         let (m, t) = side(with).fold((0, 0), |(m, t), r| (m + r.missed, t + r.ticks));
         100.0 * m as f64 / t.max(1) as f64
     };
-    let p99 = |with: bool, f: fn(&CostRun) -> Option<Percentiles>| {
+    let p99 = |with: bool, f: fn(&CostRun) -> Option<LatencyStats>| {
         median(side(with).filter_map(|r| f(r).map(|p| p.p99_ns)).collect())
     };
     let with: Vec<&CostRun> = side(true).collect();
@@ -551,7 +540,7 @@ fn us(ns: u64) -> String {
     format!("{:.2}", ns as f64 / 1e3)
 }
 
-fn row(name: &str, p: &Option<Percentiles>) -> String {
+fn row(name: &str, p: &Option<LatencyStats>) -> String {
     match p {
         Some(p) => format!(
             "{name:<34} {:>9} {:>9} {:>9} {:>9} {:>10}\n",

@@ -5,7 +5,8 @@
 //! - [`run`]: runs a scenario, in process or as separate node processes over iceoryx2,
 //!   supervising the children (Ctrl-C forwarded, first failure stops all, nothing left in
 //!   shared memory).
-//! - [`report`]: settling times, PES and timing of a run, from its traces.
+//! - [`report`]: settling times, PES and timing of a run, from its traces, by the monitor
+//!   library's analysis ([`monitor::report::analyze_traces`]).
 //! - [`inproc`]: the in-process closed loop ([`inproc::ClosedLoop`]), which couples the
 //!   controller of `servo-node` to the drive model of `plant-node` sample by sample in
 //!   simulated time.

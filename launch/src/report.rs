@@ -1,50 +1,26 @@
 //! What a run showed: settling of each seek, PES of each track-following stretch, and
-//! the loop's timing, computed from the complete traces the nodes write (or the
-//! in-process runner produces) with the monitor library's metrics.
+//! the loop's timing, from the complete traces the nodes write (or the in-process runner
+//! produces). The analysis is the monitor library's ([`monitor::report::analyze_traces`],
+//! the code of the monitor's own report); this module only arranges its figures in the
+//! rows the launcher prints.
 
-use monitor::{pes_stats, seek_metrics};
+use std::path::Path;
+
+use monitor::report::{
+    analyze_traces, files, read_summary, LoopTiming, MonitorCost, RunTraces, SeekReport, SeqRange,
+    StretchReport, Summary,
+};
+use node_runtime::stats::LatencyStats;
 use serde::Serialize;
-use wire::{PlantTruth, ServoTelemetry};
+use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
-use crate::scenario::{Scenario, SeekEntry, Stretch};
+use crate::scenario::Scenario;
 
-/// Percentiles of a latency, ns.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Percentiles {
-    /// Values recorded.
-    pub count: u64,
-    /// Median, ns.
-    pub p50_ns: u64,
-    /// 99th percentile, ns.
-    pub p99_ns: u64,
-    /// 99.9th percentile, ns.
-    pub p999_ns: u64,
-    /// Largest, ns.
-    pub max_ns: u64,
-}
-
-impl Percentiles {
-    /// Percentiles of `values` (HdrHistogram, 3 significant digits).
-    pub fn of(values: impl Iterator<Item = u64>) -> Option<Percentiles> {
-        let mut h = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
-            .expect("static histogram bounds are valid");
-        for v in values {
-            h.saturating_record(v.max(1));
-        }
-        (!h.is_empty()).then(|| Percentiles {
-            count: h.len(),
-            p50_ns: h.value_at_quantile(0.5),
-            p99_ns: h.value_at_quantile(0.99),
-            p999_ns: h.value_at_quantile(0.999),
-            max_ns: h.max(),
-        })
-    }
-}
-
-/// One seek of the schedule, as it went.
+/// One row of the printed seek table: the monitor's [`SeekReport`] of a seek, in ms and
+/// in the reference's terms.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SeekReport {
-    /// Sample at which the reference changed.
+pub struct SeekRow {
+    /// Sample at which the servo's reference changed.
     pub at_sample: u64,
     /// Reference before, µm.
     pub from_um: f64,
@@ -55,7 +31,7 @@ pub struct SeekReport {
     /// Settling time into ±5 % of the length (the paper's criterion), ms; none if the
     /// head had not settled before the next seek or the end.
     pub settling_time_ms: Option<f64>,
-    /// Overshoot, % of the length.
+    /// Overshoot, % of the length (NaN when the seek has no metrics).
     pub overshoot_pct: f64,
     /// 10–90 % rise time, ms.
     pub rise_time_ms: Option<f64>,
@@ -63,9 +39,27 @@ pub struct SeekReport {
     pub pzt_stroke_um: Option<f64>,
 }
 
-/// One track-following stretch.
+impl SeekRow {
+    /// The row of the monitor's report of one seek.
+    pub fn of(s: &SeekReport) -> Self {
+        let m = s.paper_band.as_ref();
+        SeekRow {
+            at_sample: s.effective_seq,
+            from_um: s.yr_before_um,
+            to_um: s.y_target_um,
+            length_um: s.y_target_um - s.yr_before_um,
+            settling_time_ms: ms(m.and_then(|m| m.settling_time_s)),
+            overshoot_pct: m.map_or(f64::NAN, |m| m.overshoot_pct),
+            rise_time_ms: ms(m.and_then(|m| m.rise_time_s)),
+            pzt_stroke_um: m.and_then(|m| m.pzt_stroke_um),
+        }
+    }
+}
+
+/// One row of the printed track-following figures: the PES of the monitor's
+/// [`StretchReport`] of a stretch.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PesReport {
+pub struct PesRow {
     /// First sample.
     pub from_sample: u64,
     /// One past the last.
@@ -78,30 +72,17 @@ pub struct PesReport {
     pub three_sigma_nm: f64,
 }
 
-/// The loop's timing (an ipc run).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TimingReport {
-    /// Ticks the plant made.
-    pub ticks: u64,
-    /// Ticks whose command came by t_k + Td.
-    pub answered: u64,
-    /// Ticks whose command did not (held), including refused commands.
-    pub missed: u64,
-    /// missed / ticks, %.
-    pub miss_pct: f64,
-    /// Samples the servo skipped (a newer one was waiting).
-    pub skipped: u64,
-    /// The longest run of consecutive misses, ticks: an outage of the servo (or of the
-    /// machine under it) during which the plant held one command.
-    pub longest_miss_run: u64,
-    /// Sample published → command at the plant, answered ticks.
-    pub round_trip: Option<Percentiles>,
-    /// Plant wake-up minus its deadline (cyclictest's latency), realtime only.
-    pub lateness: Option<Percentiles>,
-    /// Sample published → servo has it.
-    pub servo_wake: Option<Percentiles>,
-    /// The servo's computation per sample.
-    pub servo_compute: Option<Percentiles>,
+impl PesRow {
+    /// The row of the monitor's report of one stretch; `None` when it has no PES.
+    pub fn of(s: &StretchReport) -> Option<Self> {
+        s.pes.map(|p| PesRow {
+            from_sample: s.from_seq,
+            to_sample: s.to_seq,
+            mean_nm: p.mean_nm,
+            sigma_nm: p.sigma_nm,
+            three_sigma_nm: p.three_sigma_nm,
+        })
+    }
 }
 
 /// Everything a run showed.
@@ -126,11 +107,11 @@ pub struct RunReport {
     /// Computation delay, s.
     pub td_s: f64,
     /// Per seek.
-    pub seeks: Vec<SeekReport>,
+    pub seeks: Vec<SeekRow>,
     /// Per track-following stretch.
-    pub track_following: Vec<PesReport>,
+    pub track_following: Vec<PesRow>,
     /// The loop's timing (ipc only).
-    pub timing: Option<TimingReport>,
+    pub timing: Option<LoopTiming>,
     /// Real-time knobs as the nodes reported them (ipc only).
     pub rt: Option<serde_json::Value>,
     /// Where the run's files are.
@@ -157,164 +138,90 @@ pub struct MonitorBrief {
     pub cpu_pct: f64,
 }
 
+impl MonitorBrief {
+    /// The brief of the monitor's run directory `dir` ([`read_monitor_summary`]).
+    ///
+    /// # Errors
+    /// Which file, and why it does not read.
+    pub fn read(dir: &Path) -> Result<Self, String> {
+        let (summary, cost) = read_monitor_summary(dir)?;
+        Ok(MonitorBrief {
+            dir: dir.display().to_string(),
+            lost: summary.monitor_lost_total,
+            cpu_pct: cost.cpu_pct,
+        })
+    }
+}
+
+/// The monitor's `summary.json` in its run directory `dir`, read as the monitor's type,
+/// with the cost that `monitor record` writes into it.
+///
+/// # Errors
+/// Which file, and why it does not read (a key renamed or missing, another layout, no
+/// cost): never a figure of 0 in place of one that is not there.
+pub fn read_monitor_summary(dir: &Path) -> Result<(Summary, MonitorCost), String> {
+    let path = dir.join(files::SUMMARY);
+    let summary = read_summary(&path).map_err(|e| e.to_string())?;
+    let cost = summary.run.monitor.clone().ok_or_else(|| {
+        format!(
+            "{}: run.monitor (the monitor's cost) is missing: not written by `monitor record`",
+            path.display()
+        )
+    })?;
+    Ok((summary, cost))
+}
+
+/// A duration in s as ms, rounded to the ns so that a whole number of samples prints as
+/// such (0.3, not 0.30000000000000004).
 fn ms(s: Option<f64>) -> Option<f64> {
-    // Rounded to the ns, so that a whole number of samples prints as such.
     s.map(|s| (s * 1e6).round() / 1e3)
 }
 
-/// Seek metrics of each scheduled seek: from its sample to the next seek, to the sample
-/// where the runout starts (`quiet_until`, when the seek began on a quiet drive), or to
-/// the end, on the true head position, started from the position just before it; the
-/// same call as the paper's reproduction.
-pub fn seek_reports(
-    truth: &[PlantTruth],
-    seeks: &[SeekEntry],
-    ts_s: f64,
-    quiet_until: u64,
-) -> Vec<SeekReport> {
-    let mut out = Vec::with_capacity(seeks.len());
-    let mut prev_yr = 0.0;
-    for (i, s) in seeks.iter().enumerate() {
-        let from = s.at_sample as usize;
-        let mut to = seeks
-            .get(i + 1)
-            .map_or(truth.len(), |n| (n.at_sample as usize).min(truth.len()));
-        if s.at_sample < quiet_until {
-            to = to.min(quiet_until as usize);
-        }
-        if from >= to {
-            break;
-        }
-        let y: Vec<f64> = truth[from..to].iter().map(|t| t.y_um).collect();
-        let yp: Vec<f64> = truth[from..to].iter().map(|t| t.yp_um).collect();
-        let y_start = if from == 0 { 0.0 } else { truth[from - 1].y_um };
-        let m = seek_metrics(&y, Some(&yp), ts_s, y_start, s.yr_um, 0.05);
-        let length_um = s.yr_um - prev_yr;
-        match m {
-            Ok(m) => out.push(SeekReport {
-                at_sample: s.at_sample,
-                from_um: prev_yr,
-                to_um: s.yr_um,
-                length_um,
-                settling_time_ms: ms(m.settling_time_s),
-                overshoot_pct: m.overshoot_pct,
-                rise_time_ms: ms(m.rise_time_s),
-                pzt_stroke_um: m.pzt_stroke_um,
-            }),
-            Err(_) => out.push(SeekReport {
-                at_sample: s.at_sample,
-                from_um: prev_yr,
-                to_um: s.yr_um,
-                length_um,
-                settling_time_ms: None,
-                overshoot_pct: f64::NAN,
-                rise_time_ms: None,
-                pzt_stroke_um: None,
-            }),
-        }
-        prev_yr = s.yr_um;
-    }
-    out
-}
-
-/// The reference in effect at sample `k` under a seek schedule (0 before the first).
-pub fn reference_at(seeks: &[SeekEntry], k: u64) -> f64 {
-    seeks
-        .iter()
-        .take_while(|s| s.at_sample <= k)
-        .last()
-        .map_or(0.0, |s| s.yr_um)
-}
-
-/// PES statistics of each stretch: PES = y − d − yr, the head against the centre of the
-/// track it should follow (µm in, nm out).
-pub fn pes_reports(
-    truth: &[PlantTruth],
-    seeks: &[SeekEntry],
-    stretches: &[Stretch],
-) -> Vec<PesReport> {
-    stretches
-        .iter()
-        .filter_map(|st| {
-            let (a, b) = (
-                st.from_sample as usize,
-                (st.to_sample as usize).min(truth.len()),
-            );
-            if a >= b {
-                return None;
-            }
-            let pes: Vec<f64> = truth[a..b]
-                .iter()
-                .map(|t| t.y_um - t.d_um - reference_at(seeks, t.seq))
-                .collect();
-            let p = pes_stats(&pes).ok()?;
-            Some(PesReport {
-                from_sample: st.from_sample,
-                to_sample: b as u64,
-                mean_nm: p.mean * 1e3,
-                sigma_nm: p.std_dev * 1e3,
-                three_sigma_nm: p.three_sigma * 1e3,
-            })
-        })
-        .collect()
-}
-
-/// The loop's timing from the complete traces of an ipc run.
-pub fn timing_report(
-    truth: &[PlantTruth],
-    telemetry: &[ServoTelemetry],
-    realtime: bool,
-) -> TimingReport {
-    let ticks = truth.len() as u64;
-    let missed = truth.iter().filter(|t| t.miss != 0).count() as u64;
-    TimingReport {
-        ticks,
-        answered: ticks - missed,
-        missed,
-        miss_pct: if ticks > 0 {
-            100.0 * missed as f64 / ticks as f64
-        } else {
-            0.0
-        },
-        skipped: telemetry.last().map_or(0, |t| t.skipped_total),
-        longest_miss_run: truth
-            .iter()
-            .scan(0u64, |run, t| {
-                *run = if t.miss != 0 { *run + 1 } else { 0 };
-                Some(*run)
-            })
-            .max()
-            .unwrap_or(0),
-        round_trip: Percentiles::of(
-            truth
-                .iter()
-                .filter(|t| t.miss == 0)
-                .map(|t| t.round_trip_ns),
-        ),
-        lateness: if realtime {
-            Percentiles::of(truth.iter().map(|t| t.lateness_ns.max(0) as u64))
-        } else {
-            None
-        },
-        servo_wake: Percentiles::of(
-            telemetry
-                .iter()
-                .map(|t| t.received_ns.saturating_sub(t.sample_published_ns)),
-        ),
-        servo_compute: Percentiles::of(telemetry.iter().map(|t| t.compute_ns)),
-    }
-}
-
-/// The report of a run from its traces.
+/// The report of a run from its traces: the monitor library's analysis
+/// ([`analyze_traces`]) of the scenario's seek schedule, track-following stretches and
+/// quiet drive, and with `ipc` the loop's timing.
+///
+/// # Errors
+/// What [`analyze_traces`] refuses (a trace out of order, a period out of range), as
+/// text.
 pub fn build(
     scenario: &Scenario,
     truth: &[PlantTruth],
     telemetry: &[ServoTelemetry],
     ipc: bool,
-) -> RunReport {
+) -> Result<RunReport, String> {
     let f = &scenario.file;
     let ts_s = scenario.ts_s();
-    RunReport {
+    // The schedule as the launcher sends it to the servo (`run::supervise`).
+    let seeks: Vec<SeekRequest> = f
+        .seek
+        .iter()
+        .enumerate()
+        .map(|(i, e)| SeekRequest {
+            request_id: i as u64,
+            yr_um: e.yr_um,
+            at_seq: e.at_sample,
+        })
+        .collect();
+    let stretches: Vec<SeqRange> = f
+        .track_following
+        .iter()
+        .map(|t| SeqRange {
+            from_seq: t.from_sample,
+            to_seq: t.to_sample,
+        })
+        .collect();
+    let analysis = analyze_traces(&RunTraces {
+        truth,
+        telemetry,
+        seeks: &seeks,
+        track_following: &stretches,
+        quiet_until_seq: Some(f.disturbances_from_sample),
+        ts_ns: (ts_s * 1e9).round() as u64,
+        track_pitch_nm: f.monitor.track_pitch_nm,
+    })
+    .map_err(|e| format!("the run's traces: {e}"))?;
+    Ok(RunReport {
         scenario: f.name.clone(),
         instance: scenario.instance.to_string(),
         clock: f.clock.as_str().into(),
@@ -324,36 +231,31 @@ pub fn build(
         samples: truth.len() as u64,
         ts_s,
         td_s: scenario.drive.timing.td_s,
-        seeks: seek_reports(truth, &f.seek, ts_s, f.disturbances_from_sample),
-        track_following: pes_reports(truth, &f.seek, &f.track_following),
-        timing: ipc.then(|| {
-            timing_report(
-                truth,
-                telemetry,
-                f.clock == crate::scenario::Clock::Realtime,
-            )
-        }),
+        seeks: analysis.tracking.seeks.iter().map(SeekRow::of).collect(),
+        track_following: analysis
+            .tracking
+            .track_following
+            .iter()
+            .filter_map(PesRow::of)
+            .collect(),
+        timing: ipc.then_some(analysis.timing),
         rt: None,
         run_dir: None,
         monitor_failed: None,
         monitor: None,
-    }
+    })
 }
 
-/// The mode's name in files and on command lines.
+/// The mode's name in files and on command lines (`wire`'s one table of mode names).
 pub fn mode_name(m: servo_node::Mode) -> &'static str {
-    match m {
-        servo_node::Mode::Proposed => "proposed",
-        servo_node::Mode::Conventional => "conventional",
-        servo_node::Mode::VcmOnly => "vcm-only",
-    }
+    wire::mode_name(servo_node::node::wire_mode(m)).expect("every servo mode is in the wire table")
 }
 
 fn us(ns: u64) -> String {
     format!("{:.1} µs", ns as f64 / 1e3)
 }
 
-fn tails(p: &Option<Percentiles>) -> String {
+fn tails(p: &Option<LatencyStats>) -> String {
     match p {
         Some(p) => format!(
             "p50 {}  p99 {}  p99.9 {}  max {}",
@@ -487,4 +389,107 @@ fn rt_line(v: &serde_json::Value) -> String {
         line.push_str(&format!(" rt-throttle={t}"));
     }
     line
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use monitor::report::{analyze_traces, RunTraces, SeqRange};
+
+    use super::*;
+    use crate::run::run_inproc;
+
+    const SCENARIO: &str = r#"
+name = "report-test"
+clock = "lockstep"
+transport = "inproc"
+samples = 6000
+disturbances_from_sample = 3000
+
+[[seek]]
+at_sample = 200
+yr_um = 2.0
+
+[[seek]]
+at_sample = 1200
+yr_um = 0.5
+
+[[track_following]]
+from_sample = 3500
+to_sample = 6000
+"#;
+
+    #[test]
+    fn the_printed_rows_are_the_monitors_analysis_of_the_traces() {
+        let s = Scenario::from_toml_str(SCENARIO, Path::new("t.toml"), Path::new(".")).unwrap();
+        let (truth, tele) = run_inproc(&s).unwrap();
+        let rep = build(&s, &truth, &tele, false).unwrap();
+        let seeks = [
+            SeekRequest {
+                request_id: 0,
+                yr_um: 2.0,
+                at_seq: 200,
+            },
+            SeekRequest {
+                request_id: 1,
+                yr_um: 0.5,
+                at_seq: 1200,
+            },
+        ];
+        let mon = analyze_traces(&RunTraces {
+            truth: &truth,
+            telemetry: &tele,
+            seeks: &seeks,
+            track_following: &[SeqRange {
+                from_seq: 3500,
+                to_seq: 6000,
+            }],
+            quiet_until_seq: Some(3000),
+            ts_ns: 25_000,
+            track_pitch_nm: 250.0,
+        })
+        .unwrap();
+        assert_eq!(rep.seeks.len(), 2);
+        for (row, m) in rep.seeks.iter().zip(&mon.tracking.seeks) {
+            let band = m.paper_band.unwrap();
+            assert_eq!(row.at_sample, m.effective_seq);
+            assert_eq!(row.settling_time_ms, ms(band.settling_time_s));
+            assert!(row.settling_time_ms.is_some(), "{row:?}");
+            assert_eq!(row.overshoot_pct, band.overshoot_pct);
+            assert_eq!(row.pzt_stroke_um, band.pzt_stroke_um);
+        }
+        // The length as commanded: the change of the reference, not of the head.
+        assert_eq!(
+            (
+                rep.seeks[1].from_um,
+                rep.seeks[1].to_um,
+                rep.seeks[1].length_um
+            ),
+            (2.0, 0.5, -1.5)
+        );
+        let p = mon.tracking.track_following[0].pes.unwrap();
+        assert_eq!(rep.track_following.len(), 1);
+        assert_eq!(rep.track_following[0].three_sigma_nm, p.three_sigma_nm);
+        assert_eq!(rep.timing, None, "in process: no timing");
+        assert_eq!(mode_name(servo_node::Mode::VcmOnly), "vcm-only");
+    }
+
+    #[test]
+    fn a_monitor_summary_that_does_not_read_is_an_error_naming_the_file() {
+        let dir = std::env::temp_dir().join(format!("launch-report-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(files::SUMMARY);
+        let e = MonitorBrief::read(&dir).unwrap_err();
+        assert!(e.starts_with(&path.display().to_string()), "{e}");
+        std::fs::write(
+            &path,
+            format!("{{\"format\": {}}}", monitor::report::SUMMARY_FORMAT),
+        )
+        .unwrap();
+        let e = MonitorBrief::read(&dir).unwrap_err();
+        assert!(e.starts_with(&path.display().to_string()), "{e}");
+        assert!(e.contains("missing field"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -236,16 +236,16 @@ pub fn run(s: &Scenario, opts: &RunOptions, stop: &AtomicBool) -> Result<RunRepo
     let (mut rep, truth, tele) = match s.file.transport {
         Transport::Inproc => {
             let (truth, tele) = run_inproc(s)?;
-            let rep = report::build(s, &truth, &tele, false);
+            let rep = report::build(s, &truth, &tele, false).map_err(RunError::Setup)?;
             (rep, truth, tele)
         }
         Transport::Ipc => {
-            let monitor_failed = run_ipc(s, &dir, opts, stop)?;
+            let mut monitor_failed = run_ipc(s, &dir, opts, stop)?;
             let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
             let tele: Vec<ServoTelemetry> = read_csv(&dir.join("telemetry.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?;
-            let mut rep = report::build(s, &truth, &tele, true);
+            let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
             let read = |f: &str| -> Option<serde_json::Value> {
                 serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
             };
@@ -257,11 +257,12 @@ pub fn run(s: &Scenario, opts: &RunOptions, stop: &AtomicBool) -> Result<RunRepo
             }
             rep.rt = Some(serde_json::Value::Object(rt));
             if monitor_failed.is_none() && s.file.monitor.enabled {
-                rep.monitor = read("monitor/summary.json").map(|m| crate::report::MonitorBrief {
-                    dir: dir.join("monitor").display().to_string(),
-                    lost: m["monitor_lost_total"].as_u64().unwrap_or(0),
-                    cpu_pct: m["run"]["monitor"]["cpu_pct"].as_f64().unwrap_or(0.0),
-                });
+                // The monitor's summary as its type: a summary it could not write whole,
+                // or one that does not read, is the monitor's failure, said with the file.
+                match crate::report::MonitorBrief::read(&dir.join("monitor")) {
+                    Ok(m) => rep.monitor = Some(m),
+                    Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
+                }
             }
             rep.monitor_failed = monitor_failed;
             (rep, truth, tele)
