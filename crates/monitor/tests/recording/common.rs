@@ -57,15 +57,37 @@ pub fn runs(program: &str, args: &[&str]) -> bool {
         .unwrap_or(false)
 }
 
-/// The jar of HdrHistogram's Java implementation, when Java and the jar are installed.
+/// Whether this is CI (`CI=true`, as `.ci/run` and CI services set it): there a
+/// cross-check whose tool is missing fails instead of saying it did not run.
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
+/// Says that the cross-check could not run because `what` is missing: a failure under
+/// CI (`.ci/run` installs it), a line starting `SKIPPED` elsewhere.
+pub fn tool_missing(what: &str, install: &str) {
+    assert!(
+        !under_ci(),
+        "{what} is not installed and CI is set: this cross-check must run ({install}; .ci/run does it)"
+    );
+    eprintln!("SKIPPED: {what} is not installed here ({install}; under CI=true this fails)");
+}
+
+/// The jar of HdrHistogram's Java implementation (`$MONITOR_TEST_HDRHISTOGRAM_JAR`, else
+/// Debian's `/usr/share/java/hdrhistogram.jar`), when it and Java are installed.
 pub fn hdrhistogram_jar() -> Option<PathBuf> {
-    let jar = PathBuf::from("/usr/share/java/hdrhistogram.jar");
+    let jar = std::env::var_os("MONITOR_TEST_HDRHISTOGRAM_JAR").map_or_else(
+        || PathBuf::from("/usr/share/java/hdrhistogram.jar"),
+        PathBuf::from,
+    );
     (jar.exists() && runs("java", &["-version"])).then_some(jar)
 }
 
-/// Whether `python3` with HdrHistogram's Python port (`hdrh`) is installed.
-pub fn python_hdrh() -> bool {
-    runs("python3", &["-c", "import hdrh.log, hdrh.histogram"])
+/// A Python with HdrHistogram's Python port (`hdrh`): `$MONITOR_TEST_PYTHON` (`.ci/run`
+/// points it at its venv), else `python3`; `None` when that one lacks `hdrh`.
+pub fn python_hdrh() -> Option<String> {
+    let python = std::env::var("MONITOR_TEST_PYTHON").unwrap_or_else(|_| "python3".to_string());
+    runs(&python, &["-c", "import hdrh.log, hdrh.histogram"]).then_some(python)
 }
 
 /// Plant truth of tick `seq` at period `ts_s`: position `y_um`, answered after

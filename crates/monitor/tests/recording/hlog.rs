@@ -10,7 +10,7 @@ use monitor::hgrm::percentile_distribution_string;
 use monitor::hlog::{read_log, write_header, IntervalEncoder, LEGEND};
 use monitor::recorder::new_timing_histogram;
 
-use super::common::{hdrhistogram_jar, python_hdrh, Scratch};
+use super::common::{hdrhistogram_jar, python_hdrh, tool_missing, Scratch};
 
 /// Three one-second intervals of two tags with known counts and ranges.
 fn intervals() -> Vec<(&'static str, u64, Histogram<u64>)> {
@@ -114,11 +114,14 @@ fn intervals_read_back_with_the_same_counts_through_the_crate_reader() {
 }
 
 #[test]
-fn python_hdrh_reads_the_log_when_installed() {
-    if !python_hdrh() {
-        eprintln!("SKIPPED: python3 with hdrh (pip install hdrhistogram) is not installed here");
+fn python_hdrh_reads_the_log() {
+    let Some(python) = python_hdrh() else {
+        tool_missing(
+            "Python's hdrh (set MONITOR_TEST_PYTHON to a python that has it)",
+            "pip install hdrhistogram",
+        );
         return;
-    }
+    };
     let dir = Scratch::new("hlog-py");
     let path = dir.path().join("t.hlog");
     let ivs = write_log(&path);
@@ -137,7 +140,7 @@ print("start", reader.get_start_time_sec())
 for r in rows:
     print(*r)
 "#;
-    let out = Command::new("python3")
+    let out = Command::new(&python)
         .args(["-c", script, path.to_str().unwrap()])
         .output()
         .unwrap();
@@ -166,9 +169,12 @@ for r in rows:
 }
 
 #[test]
-fn java_histogram_log_processor_reads_the_log_when_installed() {
+fn java_histogram_log_processor_reads_the_log() {
     let Some(jar) = hdrhistogram_jar() else {
-        eprintln!("SKIPPED: Java with HdrHistogram (/usr/share/java/hdrhistogram.jar) is not installed here");
+        tool_missing(
+            "Java with HdrHistogram's jar (/usr/share/java/hdrhistogram.jar, or MONITOR_TEST_HDRHISTOGRAM_JAR)",
+            "apt-get install --no-install-recommends libhdrhistogram-java default-jre-headless",
+        );
         return;
     };
     let dir = Scratch::new("hlog-java");
@@ -183,6 +189,11 @@ fn java_histogram_log_processor_reads_the_log_when_installed() {
         .args(["-i", path.to_str().unwrap(), "-listtags"])
         .output()
         .unwrap();
+    assert!(
+        tags.status.success(),
+        "{}",
+        String::from_utf8_lossy(&tags.stderr)
+    );
     let tags = String::from_utf8_lossy(&tags.stdout);
     assert!(
         tags.contains("round_trip") && tags.contains("tick_lateness"),
