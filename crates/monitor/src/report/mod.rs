@@ -43,6 +43,7 @@ use crate::plot::PlotError;
 
 mod options;
 mod run_dir;
+mod seeks;
 mod summary;
 mod text;
 mod timing;
@@ -51,6 +52,7 @@ mod tracking;
 
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
+pub use seeks::live_last_seek_settling_s;
 pub use summary::{
     machine, read_summary, versions, LoopAccounting, Machine, MonitorCost, RunMeta, ScenarioSeen,
     Summary, Versions,
@@ -59,8 +61,8 @@ pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
 pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
 pub use tracking::{
-    analyze_tracking, live_last_seek_settling_s, mode_name, pes_um, PesReport, PsdReport,
-    RunoutReport, SeekReport, SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis,
+    analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,
+    SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis,
 };
 
 /// The paper's settling band: ±5 % of the seek length.

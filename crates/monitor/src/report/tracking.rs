@@ -8,6 +8,7 @@ use std::ops::Range;
 use serde::{Deserialize, Serialize};
 use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY};
 
+use super::seeks::{find_seeks, row_at_or_after, seek_start_um};
 use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES, PAPER_BAND_FRACTION};
 use crate::metrics::{
     pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, MetricsError, Psd,
@@ -205,75 +206,6 @@ pub struct TrackingAnalysis {
     pub(super) stretch_psd: Vec<Option<Psd>>,
 }
 
-/// Index of the first row with seq ≥ `seq`.
-fn row_at_or_after(rows: &[TraceRow], seq: u64) -> usize {
-    rows.partition_point(|r| r.seq < seq)
-}
-
-/// A seek found in the trace: (row index, request matched).
-struct FoundSeek {
-    row: usize,
-    request: Option<SeekRecord>,
-    /// The servo's reference before the change.
-    yr_before_um: f64,
-}
-
-fn find_seeks(rows: &[TraceRow], seeks: &[SeekRecord]) -> (Vec<FoundSeek>, Vec<SeekRecord>) {
-    // Change points of the reference: the first telemetry row, then every row whose
-    // yr differs from the previous telemetry row's; with the reference before each (the
-    // servo starts at yr = 0).
-    let mut changes: Vec<(usize, f64, bool, f64)> = Vec::new(); // (row, yr, is_first, before)
-    let mut prev: Option<f64> = None;
-    for (i, r) in rows.iter().enumerate() {
-        if r.has_telemetry == 0 || !r.yr_um.is_finite() {
-            continue;
-        }
-        match prev {
-            None => changes.push((i, r.yr_um, true, 0.0)),
-            Some(p) if p.to_bits() != r.yr_um.to_bits() => changes.push((i, r.yr_um, false, p)),
-            _ => {}
-        }
-        prev = Some(r.yr_um);
-    }
-    let mut claimed = vec![false; changes.len()];
-    let mut order: Vec<&SeekRecord> = seeks.iter().collect();
-    order.sort_by_key(|s| s.at_seq); // stable: arrival order within one at_seq
-    let mut found = Vec::new();
-    let mut unapplied = Vec::new();
-    let mut floor = 0_usize; // seeks apply in order: never before the previous one
-    for req in order {
-        let at = row_at_or_after(rows, req.at_seq).max(floor);
-        let hit = changes.iter().enumerate().find(|(c, (row, yr, _, _))| {
-            !claimed[*c] && *row >= at && yr.to_bits() == req.yr_um.to_bits()
-        });
-        match hit {
-            Some((c, &(row, _, _, yr_before_um))) => {
-                claimed[c] = true;
-                floor = row;
-                found.push(FoundSeek {
-                    row,
-                    request: Some(*req),
-                    yr_before_um,
-                });
-            }
-            None => unapplied.push(*req),
-        }
-    }
-    for (c, &(row, yr, is_first, yr_before_um)) in changes.iter().enumerate() {
-        // The servo starts at yr = 0: a different reference in sample 0 is a seek at 0.
-        let initial_seek = is_first && rows[row].seq == 0 && yr != 0.0;
-        if !claimed[c] && (!is_first || initial_seek) {
-            found.push(FoundSeek {
-                row,
-                request: None,
-                yr_before_um,
-            });
-        }
-    }
-    found.sort_by_key(|f| f.row);
-    (found, unapplied)
-}
-
 /// The index of the first row of a stretch starting at tick `from`.
 fn range_start(rows: &[TraceRow], from: u64) -> usize {
     row_at_or_after(rows, from)
@@ -299,21 +231,6 @@ pub fn pes_um(rows: &[TraceRow], start: usize, part: &[TraceRow]) -> Vec<f64> {
         }
     }
     out
-}
-
-/// The true position a seek starting at `rows[row]` starts from: the one at the tick
-/// before it (as the in-process runner takes it); 0 for a seek at tick 0 (the drive
-/// starts at rest at 0); the seek's own first sample when the tick before is not in the
-/// trace.
-fn seek_start_um(rows: &[TraceRow], row: usize) -> f64 {
-    let start = &rows[row];
-    if start.seq == 0 {
-        return 0.0;
-    }
-    match row.checked_sub(1).map(|i| &rows[i]) {
-        Some(p) if p.seq + 1 == start.seq && p.has_truth == 1 => p.y_um,
-        _ => start.y_um,
-    }
 }
 
 /// Ticks in `[from, to)` and how many of them have the plant's truth in `rows[range]`.
@@ -555,33 +472,6 @@ pub(super) fn analyze(
         stretch_pes,
         stretch_psd,
     }
-}
-
-/// The ±5 % settling time of the latest seek in the trace so far, for the live status
-/// line; None without a seek or before it settles.
-pub fn live_last_seek_settling_s(
-    rows: &[TraceRow],
-    seeks: &[SeekRecord],
-    ts_s: f64,
-) -> Option<f64> {
-    let (found, _) = find_seeks(rows, seeks);
-    let last = found.last()?;
-    let window = &rows[last.row..];
-    if window.iter().any(|r| r.has_truth == 0) {
-        return None;
-    }
-    let y: Vec<f64> = window.iter().map(|r| r.y_um).collect();
-    let y_start = seek_start_um(rows, last.row);
-    seek_metrics(
-        &y,
-        None,
-        ts_s,
-        y_start,
-        rows[last.row].yr_um,
-        PAPER_BAND_FRACTION,
-    )
-    .ok()?
-    .settling_time_s
 }
 
 #[cfg(test)]
