@@ -182,16 +182,16 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
     let (mut rep, truth, tele) = match s.file.transport {
         Transport::Inproc => {
             let (truth, tele) = run_inproc(s)?;
-            let rep = report::build(s, &truth, &tele, false);
+            let rep = report::build(s, &truth, &tele, false).map_err(RunError::Setup)?;
             (rep, truth, tele)
         }
         Transport::Ipc => {
-            let monitor_failed = run_ipc(s, &dir, opts, stop)?;
+            let mut monitor_failed = run_ipc(s, &dir, opts, stop)?;
             let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
             let tele: Vec<ServoTelemetry> = read_csv(&dir.join("telemetry.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?;
-            let mut rep = report::build(s, &truth, &tele, true);
+            let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
             let read = |f: &str| -> Option<serde_json::Value> {
                 serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
             };
@@ -203,11 +203,12 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
             }
             rep.rt = Some(serde_json::Value::Object(rt));
             if monitor_failed.is_none() && s.file.monitor.enabled {
-                rep.monitor = read("monitor/summary.json").map(|m| crate::report::MonitorBrief {
-                    dir: dir.join("monitor").display().to_string(),
-                    lost: m["monitor_lost_total"].as_u64().unwrap_or(0),
-                    cpu_pct: m["run"]["monitor"]["cpu_pct"].as_f64().unwrap_or(0.0),
-                });
+                // The monitor's summary as its type: a summary it could not write whole,
+                // or one that does not read, is the monitor's failure, said with the file.
+                match crate::report::MonitorBrief::read(&dir.join("monitor")) {
+                    Ok(m) => rep.monitor = Some(m),
+                    Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
+                }
             }
             rep.monitor_failed = monitor_failed;
             (rep, truth, tele)
@@ -357,45 +358,33 @@ pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
     }
 }
 
-fn monitor_args(s: &Scenario, dir: &Path) -> Vec<String> {
+/// The monitor's options for this run (its command line is their [`to_args`]).
+///
+/// [`to_args`]: monitor::cli::RecordArgs::to_args
+pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
     let m = &s.file.monitor;
-    let mut a: Vec<String> = vec![
-        "record".into(),
-        "--instance".into(),
-        s.instance.to_string(),
-        "--out".into(),
-        dir.join("monitor").display().to_string(),
-        "--ts-s".into(),
-        format!("{:?}", s.ts_s()),
-        "--track-pitch-nm".into(),
-        format!("{:?}", m.track_pitch_nm),
-        "--drain-interval-ms".into(),
-        m.drain_interval_ms.to_string(),
-        "--sched".into(),
-        m.sched.clone(),
-        "--nice".into(),
-        m.nice.to_string(),
-        "--expect-samples".into(),
-        s.file.samples.to_string(),
-        "--scenario".into(),
-        s.file.name.clone(),
-    ];
-    for t in &s.file.track_following {
-        a.extend([
-            "--track-following".into(),
-            format!("{}:{}", t.from_sample, t.to_sample),
-        ]);
+    monitor::cli::RecordArgs {
+        ts_s: s.ts_s(),
+        track_pitch_nm: m.track_pitch_nm,
+        track_following: s
+            .file
+            .track_following
+            .iter()
+            .map(|t| monitor::report::SeqRange {
+                from_seq: t.from_sample,
+                to_seq: t.to_sample,
+            })
+            .collect(),
+        disturbances_from_sample: (s.file.disturbances_from_sample > 0)
+            .then_some(s.file.disturbances_from_sample),
+        drain_interval_ms: u64::from(m.drain_interval_ms),
+        nice: m.nice,
+        sched: m.sched,
+        cpu: s.file.cpu.monitor,
+        expect_samples: Some(s.file.samples),
+        scenario: Some(s.file.name.clone()),
+        ..monitor::cli::RecordArgs::new(s.instance.as_str(), dir.join("monitor"))
     }
-    if s.file.disturbances_from_sample > 0 {
-        a.extend([
-            "--disturbances-from-sample".into(),
-            s.file.disturbances_from_sample.to_string(),
-        ]);
-    }
-    if let Some(c) = s.file.cpu.monitor {
-        a.extend(["--cpu".into(), c.to_string()]);
-    }
-    a
 }
 
 /// How long the servo and the monitor get to become ready.
@@ -510,7 +499,9 @@ fn supervise(
     })?;
     // The monitor before the schedule, so that it records the seek requests too.
     if s.file.monitor.enabled {
-        children.push(spawn(exe, Role::Monitor, &monitor_args(s, dir), dir)?);
+        let mut monitor = vec!["record".to_string()];
+        monitor.extend(monitor_args(s, dir).to_args());
+        children.push(spawn(exe, Role::Monitor, &monitor, dir)?);
         wait_ready("monitor", children, stop, || {
             truth.dynamic_config().number_of_subscribers() >= 1
         })?;

@@ -3,40 +3,17 @@
 //! reservation) between the batches, outside the count, as the receive loop calls it.
 //! (Its own test binary, so no other test allocates concurrently.)
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use test_support::alloc;
 
 use monitor::recorder::{Recorder, RecorderConfig};
 use wire::{Command, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, FLAG_LAST};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+test_support::count_allocations!();
 
 #[test]
 fn recording_messages_allocates_nothing() {
+    alloc::count_this_thread(true);
+    alloc::set_counting(true);
     // 8 s at 40 kHz without a known length: the trace outgrows its first chunk (more
     // is reserved in end_batch), intervals close every second, and messages are lost and skipped now
     // and then, so that every path of the receive loop runs.
@@ -48,7 +25,7 @@ fn recording_messages_allocates_nothing() {
     let mut counted = 0;
     let mut misses = 0;
     for batch in 0..400_u64 {
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = alloc::thread_allocations();
         if batch == 3 {
             rec.on_seek(&SeekRequest {
                 request_id: 1,
@@ -98,7 +75,7 @@ fn recording_messages_allocates_nothing() {
                 });
             }
         }
-        counted += ALLOCATIONS.load(Ordering::SeqCst) - before;
+        counted += alloc::thread_allocations() - before;
         rec.end_batch();
     }
     let rec = rec.finish();
@@ -106,8 +83,8 @@ fn recording_messages_allocates_nothing() {
     assert!(rec.rows.len() > monitor::recorder::TRACE_CHUNK_ROWS);
     assert!(rec.counts.monitor_lost_total() > 0, "losses were exercised");
     // The counter works: a heap allocation is seen.
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = alloc::thread_allocations();
     let v = std::hint::black_box(vec![1_u8; 4]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > before && v.len() == 4);
+    assert!(alloc::thread_allocations() > before && v.len() == 4);
     assert_eq!(counted, 0, "{counted} allocations while recording messages");
 }

@@ -469,25 +469,7 @@ fn no_plant_within_the_timeout_exits_3() {
     assert!(!instance_services_exist(&inst));
 }
 
-/// The layout of `PositionSample` under the next contract version's type name.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v2/PositionSample")]
-struct PositionSampleV2 {
-    seq: u64,
-    t_s: f64,
-    y_meas_um: f64,
-    published_ns: u64,
-    ts_ns: u32,
-    td_ns: u32,
-    flags: u32,
-    reserved: u32,
-}
-
-impl Message for PositionSampleV2 {
-    const TOPIC: Topic = Topic::Sample;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v2/PositionSample";
-}
+use test_support::v2::PositionSampleV2;
 
 #[test]
 fn a_plant_of_another_contract_version_exits_4_naming_both() {

@@ -3,8 +3,8 @@
 //! the tracking figures against the metrics they come from.
 
 use monitor::hlog::read_log;
-use monitor::recorder::{Recorder, RecorderConfig, Timing};
-use monitor::report::{analyze_tracking, ReportOptions, SeqRange};
+use monitor::recorder::{Recorder, RecorderConfig, TimingFigure};
+use monitor::report::{analyze_tracking, ReportOptions, SeekSource, SeqRange};
 use monitor::trace::SeekRecord;
 use monitor::{seek_metrics, settling_time_abs_s};
 use wire::{Command, PositionSample, SeekRequest, FLAG_LAST, MODE_PROPOSED, MODE_VCM_ONLY};
@@ -32,7 +32,7 @@ fn a_uniform_latency_distribution_comes_out_with_its_percentiles() {
         rec.on_telemetry(&m);
     }
     rec.end_batch();
-    for figure in [Timing::RoundTrip, Timing::ServoCompute] {
+    for figure in [TimingFigure::RoundTrip, TimingFigure::ServoCompute] {
         let h = rec.total(figure);
         assert_eq!(h.len(), 10_000, "{figure:?}");
         // 3 significant digits: every value within 0.1 % (5000 lies in a bucket 4 wide).
@@ -53,10 +53,16 @@ fn a_uniform_latency_distribution_comes_out_with_its_percentiles() {
         assert!((h.mean() - 5000.5).abs() < 5.0);
     }
     // Every truth answered: no miss recorded, lateness and wake-up latency as sent.
-    assert_eq!(rec.total(Timing::TickLateness).value_at_quantile(0.5), 700);
-    assert_eq!(rec.total(Timing::ServoWakeup).value_at_quantile(0.5), 1200);
+    assert_eq!(
+        rec.total(TimingFigure::TickLateness).value_at_quantile(0.5),
+        700
+    );
+    assert_eq!(
+        rec.total(TimingFigure::ServoWakeup).value_at_quantile(0.5),
+        1200
+    );
     // Wake-ups 25 µs apart exactly: zero period jitter, one per consecutive pair.
-    let jitter = rec.total(Timing::PeriodJitter);
+    let jitter = rec.total(TimingFigure::PeriodJitter);
     assert_eq!(jitter.len(), 9_999);
     assert_eq!(jitter.max(), 0);
 }
@@ -118,7 +124,7 @@ fn sequence_gaps_count_as_the_monitors_loss_not_as_loop_misses() {
     assert_eq!(c.truth.received, 98);
     assert!(rec.saw_last_sample());
     // Round trips only of the answered ticks the monitor saw.
-    assert_eq!(rec.total(Timing::RoundTrip).len(), c.answered_seen);
+    assert_eq!(rec.total(TimingFigure::RoundTrip).len(), c.answered_seen);
 }
 
 #[test]
@@ -247,9 +253,9 @@ fn interval_histograms_cover_one_second_of_ticks_each() {
     // The intervals add up to the whole run.
     let totals = log.totals_by_tag().unwrap();
     for t in [
-        Timing::RoundTrip,
-        Timing::TickLateness,
-        Timing::PeriodJitter,
+        TimingFigure::RoundTrip,
+        TimingFigure::TickLateness,
+        TimingFigure::PeriodJitter,
     ] {
         assert_eq!(totals[t.name()], rec.totals[t.index()], "{t:?}");
     }
@@ -301,7 +307,7 @@ fn the_settling_time_of_a_seek_is_seek_metrics_on_the_same_samples() {
     let s = &seeks[0];
     assert_eq!(
         (s.source, s.request_id, s.effective_seq),
-        ("request", Some(7), 40)
+        (SeekSource::Request, Some(7), 40)
     );
     // The in-process runner's call, on the true position from sample 40 to the end,
     // y_start the true position at sample 39.
@@ -336,7 +342,7 @@ fn a_reference_change_without_a_request_is_a_seek_too() {
     let rec = step_run(300, 40, false);
     let without = analyze_tracking(&rec.rows, &rec.seeks, &ReportOptions::default());
     assert_eq!(without.report.seeks.len(), 1);
-    assert_eq!(without.report.seeks[0].source, "trace");
+    assert_eq!(without.report.seeks[0].source, SeekSource::Trace);
     assert_eq!(
         without.report.seeks[0].paper_band,
         with.report.seeks[0].paper_band
@@ -351,7 +357,7 @@ fn a_reference_other_than_zero_in_sample_0_is_a_seek_at_0() {
     let a = analyze_tracking(&rec.rows, &rec.seeks, &ReportOptions::default());
     assert_eq!(a.report.seeks.len(), 1);
     let s = &a.report.seeks[0];
-    assert_eq!((s.source, s.effective_seq), ("trace", 0));
+    assert_eq!((s.source, s.effective_seq), (SeekSource::Trace, 0));
     let y: Vec<f64> = rec.rows.iter().map(|r| r.y_um).collect();
     let yp: Vec<f64> = rec.rows.iter().map(|r| r.yp_um).collect();
     let want = seek_metrics(&y, Some(&yp), 25e-6, 0.0, 2.0, 0.05).unwrap();
@@ -427,7 +433,7 @@ fn track_following_reports_pes_psd_and_the_runout_split() {
     };
     let a = analyze_tracking(&rec.rows, &rec.seeks, &opts);
     let st = &a.report.track_following[0];
-    assert_eq!(st.mode, "vcm_only");
+    assert_eq!(st.mode, "vcm-only");
     let pes: Vec<f64> = rec.rows.iter().map(|r| r.y_um - r.d_um).collect();
     let want = monitor::pes_stats(&pes).unwrap();
     let got = st.pes.unwrap();

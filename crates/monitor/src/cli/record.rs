@@ -1,14 +1,7 @@
-//! The `monitor` command: `monitor record` (subscribe to an instance, record, write a
-//! run directory) and `monitor report DIR` (draw a recorded run again).
+//! `monitor record`: subscribe to an instance, record every message, write the run
+//! directory.
 //!
-//! # Exit codes
-//! 0: the run was recorded (the plant ended, or SIGINT/SIGTERM), or the report written;
-//! 2: bad input (arguments, an unreadable or malformed run directory);
-//! 3: the plant never appeared within `--peer-timeout-s`;
-//! 4: contract mismatch (a node of another `wire` contract version holds a service);
-//! 1: anything else.
-//!
-//! # How `record` wakes
+//! # How it wakes
 //!
 //! On a 2-core machine where the plant and the servo each spin on a core, every
 //! wake-up of a third process preempts one of them. The monitor therefore never waits on
@@ -50,73 +43,36 @@
 //! behind loses its oldest messages (safe overflow) and counts them; the loop never
 //! waits for it.
 
-use std::ffi::OsString;
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::SystemTime;
 
-use clap::{Parser, Subcommand, ValueEnum};
 use iceoryx2::prelude::*;
 use node_runtime::clock::{monotonic_ns, sleep_until_ns};
+use node_runtime::RtArgs;
 use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
-use wire::{
-    Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic, WireError,
-};
+use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic};
 
+pub use super::sched::Sched;
+use super::sched::{apply_scheduling, rusage};
+use super::CliError;
 use crate::recorder::{Recorder, RecorderConfig, MAX_EXPECTED_SAMPLES};
 use crate::report::{
-    report_dir, tracking_text, write_run_dir, MonitorCost, OptionOverrides, ReportError,
-    ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION,
+    write_run_dir, MonitorCost, ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM,
+    DEFAULT_TRACK_WINDOW_FRACTION,
 };
 
-/// Records the timing and tracking of a hardware-in-the-loop servo run (plant-node and
-/// servo-node over iceoryx2) without slowing the loop, and draws its plots.
-#[derive(Parser, Debug)]
-#[command(name = "monitor", version)]
-struct Cli {
-    #[command(subcommand)]
-    command: Cmd,
-}
-
-#[derive(Subcommand, Debug)]
-enum Cmd {
-    /// Subscribe to the samples, commands, telemetry, plant truth and seek requests of an
-    /// instance and record them; at the end (the plant's last sample, its publisher
-    /// gone, or SIGINT/SIGTERM) write the run directory: summary.json, trace.csv,
-    /// seeks.csv, one .hgrm per timing figure, timing.hlog, and the SVG plots.
-    ///
-    /// It only reads: it publishes nothing, and a monitor that falls behind loses
-    /// messages (counted as its own loss), never slows the loop. It wakes every
-    /// --drain-interval-ms and drains everything; each subscriber buffers 4096 messages
-    /// (about 100 ms at 40 kHz).
-    Record(RecordArgs),
-    /// Draw the plots of a recorded run again from its trace.csv and seeks.csv (and the
-    /// latency plot from timing.hlog), and write the tracking figures (tracking.json,
-    /// and as text on stdout).
-    Report(ReportArgs),
-}
-
-/// Scheduling policy of the monitor process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Sched {
-    /// SCHED_OTHER: the default time-sharing class.
-    Other,
-    /// SCHED_BATCH: time-sharing, but a wake-up never preempts a running task.
-    Batch,
-    /// SCHED_IDLE: runs only when nothing else wants the CPU (may starve behind two
-    /// spinning nodes on two cores and then lose messages).
-    Idle,
-}
-
-#[derive(clap::Args, Debug)]
-struct RecordArgs {
+/// The flags of `monitor record`: the command line itself (clap parses it,
+/// [`RecordArgs::to_args`] writes it back, so a launcher builds the monitor's arguments
+/// from typed options).
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+pub struct RecordArgs {
     /// Instance to record (the name the plant and the servo run under).
     #[arg(long, value_name = "NAME")]
-    instance: String,
+    pub instance: String,
     /// Run directory to write (created; files in it are replaced).
     #[arg(long, value_name = "DIR")]
-    out: PathBuf,
+    pub out: PathBuf,
     /// Nominal sample period, s: one interval histogram per round(1/ts) ticks; the
     /// plant's own period, from its samples, replaces it for the jitter.
     #[arg(
@@ -125,29 +81,29 @@ struct RecordArgs {
         allow_negative_numbers = true,
         value_name = "S"
     )]
-    ts_s: f64,
+    pub ts_s: f64,
     /// Track pitch, nm, for the track-pitch settling window (±10 % of it). An
     /// assumption: the paper gives none.
     #[arg(long, default_value_t = DEFAULT_TRACK_PITCH_NM, allow_negative_numbers = true, value_name = "NM")]
-    track_pitch_nm: f64,
+    pub track_pitch_nm: f64,
     /// A track-following stretch FROM:TO (sample numbers, TO excluded), for PES
     /// statistics, PSD and the runout split; repeatable. Default: the whole record
     /// without seeks, else each seek's record from its settling on.
     #[arg(long, value_name = "FROM:TO")]
-    track_following: Vec<SeqRange>,
+    pub track_following: Vec<SeqRange>,
     /// Servo sectors per revolution, for the repeatable/non-repeatable split (RPE
     /// peak-to-peak, NRPE 3σ).
     #[arg(long, value_name = "N")]
-    samples_per_rev: Option<usize>,
+    pub samples_per_rev: Option<usize>,
     /// The sample from which the drive's runout and noise act (the plant's option of
     /// the same name): a seek that starts before it on the quiet drive has its record
     /// end there, as the launcher's report does.
     #[arg(long, value_name = "N")]
-    disturbances_from_sample: Option<u64>,
+    pub disturbances_from_sample: Option<u64>,
     /// Wake-up period, ms: at most half the time the 4096-message buffers cover
     /// (51 ms at 40 kHz).
     #[arg(long, default_value_t = 10, value_name = "MS")]
-    drain_interval_ms: u64,
+    pub drain_interval_ms: u64,
     /// Nice value of the monitor process (−20 … 19; below 0 needs privilege).
     #[arg(
         long,
@@ -155,17 +111,22 @@ struct RecordArgs {
         allow_negative_numbers = true,
         value_name = "N"
     )]
-    nice: i32,
+    pub nice: i32,
     /// Scheduling policy.
     #[arg(long, value_enum, default_value_t = Sched::Batch)]
-    sched: Sched,
+    pub sched: Sched,
     /// Pin the monitor to this CPU.
+    // The one real-time knob of the nodes' `RtArgs` that suits a reader, checked and
+    // applied by the runtime. `RtArgs` is not flattened here: its `--priority`
+    // (SCHED_FIFO) would put the monitor above the loop it must never slow, against
+    // `--sched`/`--nice`; and it needs no `--lock-memory`: a page fault of the monitor
+    // costs the monitor, never the loop.
     #[arg(long, value_name = "N")]
-    cpu: Option<usize>,
+    pub cpu: Option<usize>,
     /// Samples the run will have: the trace is reserved for them up front, and the
     /// status line shows the progress toward them.
     #[arg(long, value_name = "N")]
-    expect_samples: Option<u64>,
+    pub expect_samples: Option<u64>,
     /// Give up (exit 3) when no plant has published samples within this many seconds;
     /// 0 waits forever.
     #[arg(
@@ -174,135 +135,96 @@ struct RecordArgs {
         allow_negative_numbers = true,
         value_name = "S"
     )]
-    peer_timeout_s: f64,
+    pub peer_timeout_s: f64,
     /// A name for the scenario, copied into summary.json (e.g. the launcher's scenario
     /// file).
     #[arg(long, value_name = "TEXT")]
-    scenario: Option<String>,
+    pub scenario: Option<String>,
     /// No status line on stderr.
     #[arg(long)]
-    quiet: bool,
+    pub quiet: bool,
 }
 
-#[derive(clap::Args, Debug)]
-struct ReportArgs {
-    /// The run directory (written by `monitor record`).
-    #[arg(value_name = "DIR")]
-    dir: PathBuf,
-    /// Where to write the plots and tracking.json (default: DIR itself).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Override the sample period, s.
-    #[arg(long, allow_negative_numbers = true, value_name = "S")]
-    ts_s: Option<f64>,
-    /// Override the track pitch, nm.
-    #[arg(long, allow_negative_numbers = true, value_name = "NM")]
-    track_pitch_nm: Option<f64>,
-    /// Replace the track-following stretches, FROM:TO; repeatable.
-    #[arg(long, value_name = "FROM:TO")]
-    track_following: Vec<SeqRange>,
-    /// Override the servo sectors per revolution.
-    #[arg(long, value_name = "N")]
-    samples_per_rev: Option<usize>,
-    /// Override the sample where the runout starts (see `record`).
-    #[arg(long, value_name = "N")]
-    disturbances_from_sample: Option<u64>,
-    /// Another run directory whose track-following stretches are drawn beside these in
-    /// pes.svg (e.g. a VCM-only run beside a dual-stage one).
-    #[arg(long, value_name = "DIR")]
-    beside: Option<PathBuf>,
-}
-
-/// Why the command failed, with its exit code.
-#[derive(Debug, thiserror::Error)]
-enum CliError {
-    #[error("{0}")]
-    Usage(String),
-    #[error("{0}")]
-    NoPeer(String),
-    #[error("{0}")]
-    Contract(String),
-    #[error("{0}")]
-    Other(String),
-}
-
-impl CliError {
-    fn code(&self) -> u8 {
-        match self {
-            CliError::Usage(_) => 2,
-            CliError::NoPeer(_) => 3,
-            CliError::Contract(_) => 4,
-            CliError::Other(_) => 1,
+impl RecordArgs {
+    /// The defaults of `monitor record --instance INSTANCE --out OUT`.
+    pub fn new(instance: &str, out: PathBuf) -> Self {
+        Self {
+            instance: instance.to_string(),
+            out,
+            ts_s: 25e-6,
+            track_pitch_nm: DEFAULT_TRACK_PITCH_NM,
+            track_following: Vec::new(),
+            samples_per_rev: None,
+            disturbances_from_sample: None,
+            drain_interval_ms: 10,
+            nice: 0,
+            sched: Sched::Batch,
+            cpu: None,
+            expect_samples: None,
+            peer_timeout_s: 60.0,
+            scenario: None,
+            quiet: false,
         }
     }
-}
 
-impl From<WireError> for CliError {
-    fn from(e: WireError) -> Self {
-        match e {
-            WireError::ContractMismatch { .. } => CliError::Contract(e.to_string()),
-            WireError::BadInstance { .. } => CliError::Usage(e.to_string()),
-            _ => CliError::Other(e.to_string()),
+    /// The flags that parse back to these options (`monitor record` followed by them).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec![
+            "--instance".to_string(),
+            self.instance.clone(),
+            "--out".into(),
+            self.out.display().to_string(),
+            "--ts-s".into(),
+            format!("{:?}", self.ts_s),
+            "--track-pitch-nm".into(),
+            format!("{:?}", self.track_pitch_nm),
+        ];
+        for t in &self.track_following {
+            a.extend([
+                "--track-following".into(),
+                format!("{}:{}", t.from_seq, t.to_seq),
+            ]);
+        }
+        if let Some(n) = self.samples_per_rev {
+            a.extend(["--samples-per-rev".into(), n.to_string()]);
+        }
+        if let Some(n) = self.disturbances_from_sample {
+            a.extend(["--disturbances-from-sample".into(), n.to_string()]);
+        }
+        a.extend([
+            "--drain-interval-ms".into(),
+            self.drain_interval_ms.to_string(),
+            "--nice".into(),
+            self.nice.to_string(),
+            "--sched".into(),
+            self.sched.as_str().into(),
+        ]);
+        if let Some(c) = self.cpu {
+            a.extend(["--cpu".into(), c.to_string()]);
+        }
+        if let Some(n) = self.expect_samples {
+            a.extend(["--expect-samples".into(), n.to_string()]);
+        }
+        a.extend([
+            "--peer-timeout-s".into(),
+            format!("{:?}", self.peer_timeout_s),
+        ]);
+        if let Some(t) = &self.scenario {
+            a.extend(["--scenario".into(), t.clone()]);
+        }
+        if self.quiet {
+            a.push("--quiet".into());
+        }
+        a
+    }
+
+    /// The real-time knobs asked for: the CPU only.
+    fn rt(&self) -> RtArgs {
+        RtArgs {
+            cpu: self.cpu,
+            ..RtArgs::default()
         }
     }
-}
-
-impl From<ReportError> for CliError {
-    fn from(e: ReportError) -> Self {
-        match e {
-            ReportError::Option { .. } | ReportError::Summary { .. } | ReportError::Trace(_) => {
-                CliError::Usage(e.to_string())
-            }
-            ReportError::Hlog { .. } => CliError::Usage(e.to_string()),
-            ReportError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
-                CliError::Usage(e.to_string())
-            }
-            _ => CliError::Other(e.to_string()),
-        }
-    }
-}
-
-/// Runs the `monitor` command with `args` (the program name first) and returns its exit
-/// code; errors go to stderr as one line starting with `monitor:`.
-pub fn main<I, T>(args: I) -> ExitCode
-where
-    I: IntoIterator<Item = T>,
-    T: Into<OsString> + Clone,
-{
-    let cli = match Cli::try_parse_from(args) {
-        Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
-        }
-    };
-    let r = match cli.command {
-        Cmd::Record(a) => record(a),
-        Cmd::Report(a) => report(a),
-    };
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("monitor: {e}");
-            ExitCode::from(e.code())
-        }
-    }
-}
-
-fn report(a: ReportArgs) -> Result<(), CliError> {
-    let over = OptionOverrides {
-        ts_s: a.ts_s,
-        track_pitch_nm: a.track_pitch_nm,
-        track_following: a.track_following,
-        samples_per_rev: a.samples_per_rev,
-        quiet_until_seq: a.disturbances_from_sample,
-    };
-    let out = a.out.clone().unwrap_or_else(|| a.dir.clone());
-    let (tracking, written) = report_dir(&a.dir, &out, &over, a.beside.as_deref())?;
-    print!("{}", tracking_text(&tracking));
-    println!("wrote {} in {}", written.join(", "), out.display());
-    Ok(())
 }
 
 /// How long the truth and telemetry of the plant's last tick may take after its sample,
@@ -352,12 +274,9 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
             ));
         }
     }
-    if let Some(c) = a.cpu {
-        let n = node_runtime::host::cpus_online();
-        if c >= n {
-            return bad(format!("--cpu {c} is outside 0..={}", n - 1));
-        }
-    }
+    a.rt()
+        .validate()
+        .map_err(|e| CliError::Usage(e.to_string()))?;
     if !(a.peer_timeout_s.is_finite() && (0.0..=86_400.0).contains(&a.peer_timeout_s)) {
         return bad(format!(
             "--peer-timeout-s {} is outside 0..=86400 (s)",
@@ -365,50 +284,6 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
         ));
     }
     Ok(())
-}
-
-fn errno_text() -> String {
-    std::io::Error::last_os_error().to_string()
-}
-
-/// Applies the scheduling policy and nice value to this thread (before any other thread
-/// exists, so that they inherit it); says what took effect.
-fn apply_scheduling(sched: Sched, nice: i32) -> String {
-    let (policy, name) = match sched {
-        Sched::Other => (libc::SCHED_OTHER, "SCHED_OTHER"),
-        Sched::Batch => (libc::SCHED_BATCH, "SCHED_BATCH"),
-        Sched::Idle => (libc::SCHED_IDLE, "SCHED_IDLE"),
-    };
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: param is a valid sched_param; 0 is this thread.
-    let policy_text = if unsafe { libc::sched_setscheduler(0, policy, &param) } == 0 {
-        name.to_string()
-    } else {
-        format!("{name} REFUSED ({})", errno_text())
-    };
-    // SAFETY: setpriority has no memory-safety preconditions.
-    let nice_text = if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } == 0 {
-        format!("nice {nice}")
-    } else {
-        format!("nice {nice} REFUSED ({})", errno_text())
-    };
-    format!("{policy_text} {nice_text}")
-}
-
-/// CPU time (user + system) and context switches of this process so far.
-fn rusage() -> (f64, i64, i64) {
-    // SAFETY: rusage is plain old data; getrusage fills it.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: u is a valid rusage.
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
-        return (0.0, 0, 0);
-    }
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    (
-        tv(u.ru_utime) + tv(u.ru_stime),
-        u.ru_nvcsw as i64,
-        u.ru_nivcsw as i64,
-    )
 }
 
 /// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`.
@@ -433,17 +308,13 @@ macro_rules! drain {
     }};
 }
 
-fn record(a: RecordArgs) -> Result<(), CliError> {
+pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     validate(&a)?;
     let inst = Instance::new(&a.instance)?;
     // Scheduling first, so that every thread created later (the signal handler's)
     // inherits it.
     let scheduling = apply_scheduling(a.sched, a.nice);
-    let rt = node_runtime::rt::apply(&node_runtime::rt::RtArgs {
-        cpu: a.cpu,
-        lock_memory: false,
-        priority: None,
-    });
+    let rt = node_runtime::rt::apply(&a.rt());
     let stop = node_runtime::rt::stop_flag().map_err(CliError::Other)?;
     if !a.quiet {
         eprintln!(
@@ -685,6 +556,47 @@ fn record(a: RecordArgs) -> Result<(), CliError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        record: RecordArgs,
+    }
+
+    #[test]
+    fn the_flags_parse_back_to_the_same_options() {
+        use clap::Parser;
+        let plain = RecordArgs::new("lab", "runs/m".into());
+        let full = RecordArgs {
+            ts_s: 20e-6,
+            track_pitch_nm: 125.5,
+            track_following: vec![
+                SeqRange {
+                    from_seq: 10,
+                    to_seq: 20,
+                },
+                SeqRange {
+                    from_seq: 40,
+                    to_seq: 400,
+                },
+            ],
+            samples_per_rev: Some(400),
+            disturbances_from_sample: Some(3000),
+            drain_interval_ms: 5,
+            nice: -3,
+            sched: Sched::Idle,
+            cpu: Some(1),
+            expect_samples: Some(8000),
+            peer_timeout_s: 0.5,
+            scenario: Some("default run".into()),
+            quiet: true,
+            ..plain.clone()
+        };
+        for a in [plain, full] {
+            let argv = std::iter::once("monitor".to_string()).chain(a.to_args());
+            assert_eq!(Cli::try_parse_from(argv).unwrap().record, a);
+        }
+    }
 
     #[test]
     fn the_longest_drain_interval_is_half_the_buffer() {
