@@ -1,0 +1,338 @@
+//! The two baselines our loop is compared with: the machine's timer floor (the plant's
+//! own pacer with no IPC) and a raw iceoryx2 ping-pong with the loop's messages; and
+//! whether they can be trusted.
+
+use std::path::PathBuf;
+use std::process::{Command as Process, Stdio};
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::PortFactory;
+use node_runtime::clock::monotonic_ns;
+use node_runtime::rt::{apply, RtArgs};
+use node_runtime::TickPacer;
+use serde::Serialize;
+use wire::services::{create_node, open_pubsub};
+use wire::{Command, Instance, PositionSample};
+
+use super::{histogram, BenchArgs, SPIN_MARGIN_NS, START_DELAY_NS, TS_NS};
+
+/// A tick later than this is a stall of the machine, not a latency: a baseline that saw
+/// one cannot be compared with a run that did not (400 periods).
+pub const STALL_NS: u64 = 10_000_000;
+/// Fewest pings a valid ping-pong baseline answers, as a fraction of those sent.
+pub const MIN_ANSWERED_FRACTION: f64 = 0.99;
+
+/// The timer floor: the plant's own pacer ([`TickPacer`], same spin margin), with no
+/// IPC. Returns the lateness histogram, ticks, ticks late by > Td, by > a period.
+pub(super) fn floor(seconds: f64, td_ns: u64) -> (hdrhistogram::Histogram<u64>, u64, u64, u64) {
+    let mut h = histogram();
+    let n = (seconds * 1e9 / TS_NS as f64) as u64;
+    let (mut late, mut late_period) = (0, 0);
+    let mut pacer = TickPacer::starting_in(TS_NS, SPIN_MARGIN_NS, START_DELAY_NS);
+    for k in 0..n {
+        let t = pacer.wait(k);
+        let lateness = t.wake_ns - t.deadline_ns;
+        h.saturating_record(lateness.max(1));
+        late += u64::from(lateness > td_ns);
+        late_period += u64::from(lateness > TS_NS);
+    }
+    (h, n, late, late_period)
+}
+
+/// The pong side of the raw ping-pong: answers every ping at once, busy-polling.
+pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
+    let inst = args
+        .get(1)
+        .and_then(|a| a.to_str())
+        .and_then(|a| Instance::new(a).ok());
+    let cpu = args
+        .get(2)
+        .and_then(|a| a.to_str())
+        .and_then(|a| a.parse().ok());
+    let Some(inst) = inst else {
+        eprintln!("iox-echo: usage: iox-echo INSTANCE [CPU]");
+        return std::process::ExitCode::from(2);
+    };
+    apply(&RtArgs {
+        cpu,
+        ..Default::default()
+    });
+    let stop = match node_runtime::rt::stop_flag() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("iox-echo: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    let r = (|| -> Result<(), wire::WireError> {
+        let node = create_node("echo", &inst)?;
+        let pings = open_pubsub::<PositionSample>(&node, &inst)?;
+        let pongs = open_pubsub::<Command>(&node, &inst)?;
+        let sub = pings
+            .subscriber_builder()
+            .buffer_size(wire::services::LOOP_BUFFER)
+            .create()
+            .map_err(|e| wire::services::port_error(&inst, wire::Topic::Sample, "subscriber", e))?;
+        let publ = pongs
+            .publisher_builder()
+            .create()
+            .map_err(|e| wire::services::port_error(&inst, wire::Topic::Command, "publisher", e))?;
+        let mut idle: u64 = 0;
+        while !stop.load(Ordering::Relaxed) {
+            match sub.receive() {
+                Ok(Some(s)) => {
+                    idle = 0;
+                    let seq = s.seq;
+                    let last = s.flags & wire::FLAG_LAST != 0;
+                    drop(s);
+                    let _ = publ.send_copy(Command {
+                        seq,
+                        sent_ns: monotonic_ns(),
+                        ..Default::default()
+                    });
+                    if last {
+                        break;
+                    }
+                }
+                _ => {
+                    idle += 1;
+                    if idle > 200_000_000 {
+                        break;
+                    }
+                    core::hint::spin_loop();
+                }
+            }
+        }
+        Ok(())
+    })();
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("iox-echo: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Result<PingPong> {
+    let inst = Instance::new(&format!("bench-raw-{}", std::process::id()))?;
+    let node = create_node("ping", &inst)?;
+    let pings = open_pubsub::<PositionSample>(&node, &inst)?;
+    let pongs = open_pubsub::<Command>(&node, &inst)?;
+    let sub = pongs
+        .subscriber_builder()
+        .buffer_size(wire::services::LOOP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("pong subscriber: {e:?}"))?;
+    let publ = pings
+        .publisher_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("ping publisher: {e:?}"))?;
+    let mut child = Process::new(exe)
+        .arg("iox-echo")
+        .arg(inst.as_str())
+        .arg(a.cpu_servo.to_string())
+        .stdin(Stdio::null())
+        .spawn()?;
+    let t_ready = monotonic_ns();
+    while pongs.dynamic_config().number_of_publishers() == 0 {
+        if monotonic_ns() - t_ready > 20_000_000_000 {
+            let _ = child.kill();
+            let _ = child.wait();
+            anyhow::bail!("the echo process did not come up");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let _ = publ.update_connections();
+    let _ = sub.update_connections();
+    let mut h = histogram();
+    let n = (a.pingpong_seconds * 1e9 / TS_NS as f64) as u64;
+    let mut late = 0;
+    let mut stall_ns = 0;
+    let mut pacer = TickPacer::starting_in(TS_NS, SPIN_MARGIN_NS, START_DELAY_NS);
+    for k in 0..n {
+        let tick = pacer.wait(k);
+        let deadline = tick.deadline_ns;
+        stall_ns = stall_ns.max(tick.wake_ns - deadline);
+        let published = monotonic_ns();
+        let _ = publ.send_copy(PositionSample {
+            seq: k,
+            published_ns: published,
+            flags: if k + 1 == n { wire::FLAG_LAST } else { 0 },
+            ..Default::default()
+        });
+        let sent = monotonic_ns();
+        let give_up = deadline + 10 * TS_NS;
+        loop {
+            if let Ok(Some(c)) = sub.receive() {
+                if c.seq == k {
+                    let arrival = monotonic_ns();
+                    h.saturating_record((arrival - published).max(1));
+                    // The loop's rule: Td from the send of the ping (or from the
+                    // deadline, were the send early).
+                    late += u64::from(arrival > deadline.max(sent) + td_ns);
+                    break;
+                }
+                continue;
+            }
+            if monotonic_ns() > give_up {
+                late += 1;
+                break;
+            }
+            core::hint::spin_loop();
+        }
+    }
+    let _ = child.wait();
+    Ok(PingPong {
+        round_trip: h,
+        sent: n,
+        late,
+        max_lateness_ns: stall_ns,
+    })
+}
+
+/// What the raw ping-pong measured.
+pub(super) struct PingPong {
+    pub(super) round_trip: hdrhistogram::Histogram<u64>,
+    pub(super) sent: u64,
+    pub(super) late: u64,
+    pub(super) max_lateness_ns: u64,
+}
+
+/// Whether the baselines can be compared with our loop.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Validity {
+    /// True when every baseline can be trusted.
+    pub valid: bool,
+    /// Why not, one line each (empty when valid).
+    pub reasons: Vec<String>,
+}
+
+/// A baseline cannot be trusted when the machine stalled under it (a tick more than
+/// [`STALL_NS`] late: one such stall makes a fifth of a 10 s floor late, as a run of
+/// this bench once showed) or when the ping-pong answered fewer than
+/// [`MIN_ANSWERED_FRACTION`] of its pings (its percentiles then describe the few that
+/// came back, not the transport).
+pub(super) fn validity(
+    floor: &hdrhistogram::Histogram<u64>,
+    floor_ticks: u64,
+    pp: &PingPong,
+) -> Validity {
+    let mut reasons = Vec::new();
+    if floor_ticks == 0 || floor.is_empty() {
+        reasons.push("the timer floor recorded no tick".to_string());
+    } else if floor.max() > STALL_NS {
+        reasons.push(format!(
+            "the machine stalled during the timer floor: one tick woke {:.1} ms late (more than {} ms)",
+            floor.max() as f64 / 1e6,
+            STALL_NS / 1_000_000
+        ));
+    }
+    if pp.max_lateness_ns > STALL_NS {
+        reasons.push(format!(
+            "the machine stalled during the raw ping-pong: one ping went out {:.1} ms late",
+            pp.max_lateness_ns as f64 / 1e6
+        ));
+    }
+    let answered = pp.round_trip.len();
+    if (answered as f64) < MIN_ANSWERED_FRACTION * pp.sent as f64 {
+        reasons.push(format!(
+            "the raw ping-pong answered {answered} of {} pings ({:.2} %, fewer than {:.0} %)",
+            pp.sent,
+            100.0 * answered as f64 / pp.sent.max(1) as f64,
+            100.0 * MIN_ANSWERED_FRACTION
+        ));
+    }
+    Validity {
+        valid: reasons.is_empty(),
+        reasons,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pingpong_with(answered: u64, sent: u64, worst_ns: u64) -> PingPong {
+        let mut h = histogram();
+        for _ in 0..answered {
+            h.saturating_record(3_000);
+        }
+        PingPong {
+            round_trip: h,
+            sent,
+            late: sent - answered,
+            max_lateness_ns: worst_ns,
+        }
+    }
+
+    fn floor_with(worst_ns: u64) -> hdrhistogram::Histogram<u64> {
+        let mut h = histogram();
+        for _ in 0..1000 {
+            h.saturating_record(200);
+        }
+        h.saturating_record(worst_ns);
+        h
+    }
+
+    #[test]
+    fn clean_baselines_are_valid() {
+        let v = validity(
+            &floor_with(40_000),
+            1001,
+            &pingpong_with(199_000, 200_000, 40_000),
+        );
+        assert_eq!(
+            v,
+            Validity {
+                valid: true,
+                reasons: vec![]
+            }
+        );
+    }
+
+    #[test]
+    fn a_ping_pong_that_answered_too_few_pings_is_invalid_and_says_how_many() {
+        // The figure the issue saw on a host where a past-target clock_nanosleep costs a
+        // period: 1,825 answers of 200,000.
+        let v = validity(
+            &floor_with(40_000),
+            1001,
+            &pingpong_with(1_825, 200_000, 40_000),
+        );
+        assert!(!v.valid);
+        assert_eq!(
+            v.reasons,
+            vec!["the raw ping-pong answered 1825 of 200000 pings (0.91 %, fewer than 99 %)"]
+        );
+    }
+
+    #[test]
+    fn a_stall_under_a_baseline_makes_it_invalid() {
+        let v = validity(
+            &floor_with(100_000_000),
+            1001,
+            &pingpong_with(200_000, 200_000, 0),
+        );
+        assert!(!v.valid);
+        assert!(
+            v.reasons[0].starts_with(
+                "the machine stalled during the timer floor: one tick woke 100.0 ms late"
+            ),
+            "{:?}",
+            v.reasons
+        );
+        let v = validity(
+            &floor_with(0),
+            1001,
+            &pingpong_with(200_000, 200_000, 12_000_000),
+        );
+        assert!(
+            v.reasons[0].contains("during the raw ping-pong"),
+            "{:?}",
+            v.reasons
+        );
+    }
+}

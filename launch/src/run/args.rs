@@ -1,0 +1,143 @@
+//! Each child's options for a run, built as the child's own typed command line
+//! (`plant_node::node::RunArgs`, `servo_node::node::RunArgs`,
+//! `monitor::cli::RecordArgs`), whose `to_args` the launcher passes: a flag cannot be
+//! misspelt, and a test checks that every child parses back what the launcher meant.
+
+use std::path::Path;
+
+use node_runtime::RtArgs;
+
+use crate::scenario::{Scenario, Source};
+
+fn rt_of(s: &Scenario, cpu: Option<usize>) -> RtArgs {
+    RtArgs {
+        cpu,
+        lock_memory: s.file.realtime.lock_memory,
+        priority: s.file.realtime.priority,
+    }
+}
+
+/// The servo's options for this run (its command line is their [`to_args`]).
+///
+/// [`to_args`]: servo_node::node::RunArgs::to_args
+pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
+    servo_node::node::RunArgs {
+        instance: s.instance.clone(),
+        controller_file: match &s.controller_source {
+            Source::File(p) => Some(p.clone()),
+            Source::Paper => None,
+        },
+        mode: Some(s.controller.mode),
+        wait: s.file.realtime.wait,
+        trace: Some(dir.join("telemetry.csv")),
+        summary: Some(dir.join("servo.json")),
+        trace_capacity: s.file.samples as usize,
+        rt: rt_of(s, s.file.cpu.servo),
+        ..servo_node::node::RunArgs::default()
+    }
+}
+
+/// The plant's options for this run (its command line is their [`to_args`]).
+///
+/// [`to_args`]: plant_node::node::RunArgs::to_args
+pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
+    plant_node::node::RunArgs {
+        drive: match &s.drive_source {
+            Source::File(p) => Some(p.clone()),
+            Source::Paper => None,
+        },
+        seed: s.file.seed,
+        disturbances_from_sample: s.file.disturbances_from_sample,
+        clock: s.file.clock,
+        samples: Some(s.file.samples),
+        spin_margin_us: u64::from(s.file.realtime.spin_margin_us),
+        wait: s.file.realtime.wait,
+        trace: Some(dir.join("truth.csv")),
+        summary: Some(dir.join("plant.json")),
+        rt: rt_of(s, s.file.cpu.plant),
+        ..plant_node::node::RunArgs::new(s.instance.clone())
+    }
+}
+
+/// The monitor's options for this run (its command line is their [`to_args`]).
+///
+/// [`to_args`]: monitor::cli::RecordArgs::to_args
+pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
+    let m = &s.file.monitor;
+    monitor::cli::RecordArgs {
+        ts_s: s.ts_s(),
+        track_pitch_nm: m.track_pitch_nm,
+        track_following: s
+            .file
+            .track_following
+            .iter()
+            .map(|t| monitor::report::SeqRange {
+                from_seq: t.from_sample,
+                to_seq: t.to_sample,
+            })
+            .collect(),
+        disturbances_from_sample: (s.file.disturbances_from_sample > 0)
+            .then_some(s.file.disturbances_from_sample),
+        drain_interval_ms: u64::from(m.drain_interval_ms),
+        nice: m.nice,
+        sched: m.sched,
+        cpu: s.file.cpu.monitor,
+        expect_samples: Some(s.file.samples),
+        scenario: Some(s.file.name.clone()),
+        ..monitor::cli::RecordArgs::new(s.instance.as_str(), dir.join("monitor"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use node_runtime::{ClockMode, WaitMode};
+
+    #[test]
+    fn each_child_gets_what_the_scenario_says() {
+        let s = Scenario::default_scenario().unwrap();
+        let dir = Path::new("/tmp/run-x");
+        let f = &s.file;
+
+        let p = plant_args(&s, dir);
+        assert_eq!(p.instance, s.instance);
+        assert_eq!(
+            (p.seed, p.samples, p.clock),
+            (f.seed, Some(f.samples), f.clock)
+        );
+        assert_eq!(p.disturbances_from_sample, f.disturbances_from_sample);
+        assert_eq!(p.rt.cpu, f.cpu.plant);
+        assert_eq!(p.trace.as_deref(), Some(dir.join("truth.csv").as_path()));
+        assert_eq!(p.drive, None, "the paper's drive is built in");
+
+        let v = servo_args(&s, dir);
+        assert_eq!(v.mode, Some(s.controller.mode));
+        assert_eq!(v.rt.cpu, f.cpu.servo);
+        assert_eq!(v.trace_capacity, f.samples as usize);
+        assert_eq!(v.wait, f.realtime.wait);
+
+        let m = monitor_args(&s, dir);
+        assert_eq!(m.out, dir.join("monitor"));
+        assert_eq!(m.expect_samples, Some(f.samples));
+        assert_eq!(m.cpu, f.cpu.monitor);
+        assert_eq!(m.track_following.len(), f.track_following.len());
+        assert_eq!(m.sched, f.monitor.sched);
+
+        // What the default scenario asks for, spelled on the children's command lines.
+        let plant = p.to_args().join(" ");
+        assert!(
+            plant.contains(&format!("--samples {}", f.samples)),
+            "{plant}"
+        );
+        assert!(
+            plant.contains(&format!("--clock {}", ClockMode::Realtime.as_str())),
+            "{plant}"
+        );
+        let servo = v.to_args().join(" ");
+        assert!(servo.contains("--mode proposed"), "{servo}");
+        assert!(
+            servo.contains(&format!("--wait {}", WaitMode::Spin.as_str())),
+            "{servo}"
+        );
+    }
+}

@@ -1,0 +1,232 @@
+//! Running a scenario: in process, or as separate node processes over iceoryx2.
+//!
+//! An ipc run starts the servo-node, waits until it is ready (its command publisher
+//! exists), sends it the whole seek schedule on the reference service, starts the
+//! monitor if asked, then the plant-node, which is the clock master and ends the run.
+//! The launcher forwards Ctrl-C (SIGINT/SIGTERM) to its children, stops every child on
+//! the first one's failure, reaps them all (a zombie still holds iceoryx2's node lock)
+//! and makes sure no shared-memory resource of the instance is left behind. Each child
+//! also gets SIGTERM from the kernel if the launcher itself dies (PR_SET_PDEATHSIG).
+//!
+//! The node processes are this same executable started as `plant-node`, `servo-node` or
+//! `monitor` (see [`crate::cli`]), so `cargo run -p launch` needs nothing else built.
+
+mod args;
+mod supervise;
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use node_runtime::ExitCode;
+use wire::trace::{read_csv, write_csv};
+use wire::{PlantTruth, SeekRequest, ServoTelemetry};
+
+use crate::report::{self, RunReport};
+use crate::scenario::{Scenario, Transport};
+
+pub use args::{monitor_args, plant_args, servo_args};
+pub use supervise::cleanup_dead_nodes;
+use supervise::run_ipc;
+
+/// Which process of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// The emulated drive.
+    Plant,
+    /// The controller.
+    Servo,
+    /// The recorder.
+    Monitor,
+}
+
+impl Role {
+    /// The node's name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::Plant => "plant-node",
+            Role::Servo => "servo-node",
+            Role::Monitor => "monitor",
+        }
+    }
+
+    /// The launcher's exit code when this child failed.
+    pub fn failure_exit_code(self) -> ExitCode {
+        match self {
+            Role::Plant => ExitCode::PlantFailed,
+            Role::Servo => ExitCode::ServoFailed,
+            Role::Monitor => ExitCode::MonitorFailed,
+        }
+    }
+}
+
+/// Why a run did not complete.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Setting the run up failed (run directory, iceoryx2, a config mismatch).
+    #[error("{0}")]
+    Setup(String),
+    /// A child process failed; the others were stopped.
+    #[error("{role} failed ({status}); the other processes were stopped")]
+    Child {
+        /// Which.
+        role: &'static str,
+        /// How it ended.
+        status: String,
+        /// The launcher's exit code for it.
+        code: ExitCode,
+    },
+    /// The monitor failed during the run; the loop ran to its end without it.
+    #[error("the monitor failed ({0}); the loop ran to its end without it, and the report above comes from the nodes' complete traces")]
+    MonitorFailed(String),
+    /// The run was interrupted (SIGINT/SIGTERM); every child was stopped.
+    #[error("interrupted; every process was stopped")]
+    Interrupted,
+    /// Shared-memory resources of the instance were left behind.
+    #[error("iceoryx2 resources of instance `{0}` were left behind and could not be removed")]
+    Leftovers(String),
+}
+
+impl RunError {
+    /// The launcher's exit code: failure (setup), plant/servo/monitor failed (a monitor
+    /// that fails during the run stops nothing), interrupted, leftovers.
+    pub fn exit_code(&self) -> ExitCode {
+        match self {
+            RunError::Setup(_) => ExitCode::Failure,
+            RunError::Child { code, .. } => *code,
+            RunError::MonitorFailed(_) => ExitCode::MonitorFailed,
+            RunError::Interrupted => ExitCode::Interrupted,
+            RunError::Leftovers(_) => ExitCode::Leftovers,
+        }
+    }
+}
+
+/// What the caller may change about a scenario for one run (beside the scenario itself).
+#[derive(Debug, Clone, Default)]
+pub struct LaunchOptions {
+    /// The run directory (default: `<output_dir>/<name>-<UTC timestamp>`).
+    pub run_dir: Option<PathBuf>,
+    /// The executable that serves as the node processes (default: this one).
+    pub node_exe: Option<PathBuf>,
+}
+
+/// Runs a scenario in process (lockstep): the traces the nodes would write, from the
+/// same tasks the nodes run ([`crate::inproc::run_schedule`]).
+pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), RunError> {
+    crate::inproc::run_schedule(
+        &s.drive,
+        &s.controller,
+        s.file.seed,
+        s.file.disturbances_from_sample,
+        s.file.samples,
+        &seek_requests(s),
+    )
+    .map_err(|e| RunError::Setup(e.to_string()))
+}
+
+/// The scenario's seek schedule as the requests the launcher sends the servo.
+pub fn seek_requests(s: &Scenario) -> Vec<SeekRequest> {
+    s.file
+        .seek
+        .iter()
+        .enumerate()
+        .map(|(i, e)| SeekRequest {
+            request_id: i as u64,
+            yr_um: e.yr_um,
+            at_seq: e.at_sample,
+        })
+        .collect()
+}
+
+/// UTC `YYYYmmddTHHMMSS` of now (for run directory names).
+fn utc_stamp() -> String {
+    let format = time::macros::format_description!("[year][month][day]T[hour][minute][second]");
+    time::OffsetDateTime::now_utc()
+        .format(&format)
+        .unwrap_or_else(|_| "unknown-time".into())
+}
+
+fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError> {
+    let dir = match &opts.run_dir {
+        Some(d) => d.clone(),
+        None => {
+            let base = s
+                .file
+                .output_dir
+                .join(format!("{}-{}", s.file.name, utc_stamp()));
+            // Two runs in the same second get distinct directories.
+            let mut dir = base.clone();
+            let mut i = 1;
+            while dir.exists() {
+                dir = PathBuf::from(format!("{}-{i}", base.display()));
+                i += 1;
+            }
+            dir
+        }
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| {
+        RunError::Setup(format!(
+            "cannot create the run directory {}: {e}",
+            dir.display()
+        ))
+    })?;
+    let text = toml::to_string(&s.file).map_err(|e| RunError::Setup(e.to_string()))?;
+    std::fs::write(dir.join("scenario.toml"), text)
+        .map_err(|e| RunError::Setup(format!("cannot write into {}: {e}", dir.display())))?;
+    Ok(dir)
+}
+
+/// Runs a scenario as its file says, writes the run directory and returns the report.
+pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
+    check_timing(s)?;
+    let dir = make_run_dir(s, opts)?;
+    let (mut rep, truth, tele) = match s.file.transport {
+        Transport::Inproc => {
+            let (truth, tele) = run_inproc(s)?;
+            let rep = report::build(s, &truth, &tele, false).map_err(RunError::Setup)?;
+            (rep, truth, tele)
+        }
+        Transport::Ipc => {
+            let mut monitor_failed = run_ipc(s, &dir, opts, stop)?;
+            let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
+                .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
+            let tele: Vec<ServoTelemetry> = read_csv(&dir.join("telemetry.csv"))
+                .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?;
+            let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
+            let read = |f: &str| -> Option<serde_json::Value> {
+                serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
+            };
+            let mut rt = serde_json::Map::new();
+            for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
+                if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
+                    rt.insert(node.into(), v);
+                }
+            }
+            rep.rt = Some(serde_json::Value::Object(rt));
+            if monitor_failed.is_none() && s.file.monitor.enabled {
+                // The monitor's summary as its type: a summary it could not write whole,
+                // or one that does not read, is the monitor's failure, said with the file.
+                match crate::report::MonitorBrief::read(&dir.join("monitor")) {
+                    Ok(m) => rep.monitor = Some(m),
+                    Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
+                }
+            }
+            rep.monitor_failed = monitor_failed;
+            (rep, truth, tele)
+        }
+    };
+    if s.file.transport == Transport::Inproc {
+        write_csv(&dir.join("truth.csv"), &truth).map_err(|e| RunError::Setup(e.to_string()))?;
+        write_csv(&dir.join("telemetry.csv"), &tele).map_err(|e| RunError::Setup(e.to_string()))?;
+    }
+    rep.run_dir = Some(dir.display().to_string());
+    let json = serde_json::to_string_pretty(&rep).map_err(|e| RunError::Setup(e.to_string()))?;
+    std::fs::write(dir.join("report.json"), json + "\n")
+        .map_err(|e| RunError::Setup(format!("cannot write the report: {e}")))?;
+    Ok(rep)
+}
+
+fn check_timing(s: &Scenario) -> Result<(), RunError> {
+    let (d, c) = (&s.drive.timing, &s.controller.timing);
+    node_runtime::check_timing(d.ts_s, d.td_s, c.ts_s, c.td_s)
+        .map_err(|e| RunError::Setup(e.to_string()))
+}

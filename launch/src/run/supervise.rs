@@ -1,0 +1,283 @@
+//! The node processes of an ipc run: started in order, watched, stopped, reaped, and
+//! their shared memory checked.
+
+use std::fs::File;
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Child, Command as Process, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::PortFactory;
+use wire::services::{create_node, instance_services_exist, open_pubsub, Ipc};
+use wire::{Command, PlantTruth, SeekRequest};
+
+use super::args::{monitor_args, plant_args, servo_args};
+use super::{seek_requests, LaunchOptions, Role, RunError};
+use crate::scenario::Scenario;
+
+struct Running {
+    role: Role,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+fn spawn(exe: &Path, role: Role, args: &[String], dir: &Path) -> Result<Running, RunError> {
+    let out = File::create(dir.join(format!("{}.out", role.as_str())))
+        .map_err(|e| RunError::Setup(format!("cannot create {}.out: {e}", role.as_str())))?;
+    let mut cmd = Process::new(exe);
+    cmd.arg(role.as_str())
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(out);
+    // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        });
+    }
+    let child = cmd.spawn().map_err(|e| {
+        RunError::Setup(format!(
+            "cannot start {} ({}): {e}",
+            role.as_str(),
+            exe.display()
+        ))
+    })?;
+    Ok(Running {
+        role,
+        child,
+        status: None,
+    })
+}
+
+fn signal(r: &Running, sig: i32) {
+    if r.status.is_none() {
+        // SAFETY: kill with a pid we own and have not reaped.
+        unsafe { libc::kill(r.child.id() as i32, sig) };
+    }
+}
+
+fn poll(r: &mut Running) -> Option<ExitStatus> {
+    if r.status.is_none() {
+        if let Ok(Some(st)) = r.child.try_wait() {
+            r.status = Some(st);
+        }
+    }
+    r.status
+}
+
+fn describe(st: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (st.code(), st.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "ended".into(),
+    }
+}
+
+/// Stops every child still running: SIGINT, then SIGKILL after `grace`; reaps all.
+fn stop_all(children: &mut [Running], grace: Duration) {
+    for c in children.iter() {
+        signal(c, libc::SIGINT);
+    }
+    let t0 = Instant::now();
+    while children.iter_mut().any(|c| poll(c).is_none()) && t0.elapsed() < grace {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    for c in children.iter_mut() {
+        if poll(c).is_none() {
+            signal(c, libc::SIGKILL);
+            c.status = c.child.wait().ok();
+        }
+    }
+}
+
+/// How long the servo and the monitor get to become ready.
+const READY_TIMEOUT: Duration = Duration::from_secs(20);
+/// How long children get to end after SIGINT before SIGKILL.
+const GRACE: Duration = Duration::from_millis(800);
+
+/// Runs the node processes; on success, says how the monitor ended if it failed (the
+/// loop does not depend on it).
+pub(super) fn run_ipc(
+    s: &Scenario,
+    dir: &Path,
+    opts: &LaunchOptions,
+    stop: &AtomicBool,
+) -> Result<Option<String>, RunError> {
+    let exe = match &opts.node_exe {
+        Some(e) => e.clone(),
+        None => std::env::current_exe()
+            .map_err(|e| RunError::Setup(format!("cannot find this executable: {e}")))?,
+    };
+    let mut children: Vec<Running> = Vec::with_capacity(3);
+    let result = supervise(s, dir, &exe, stop, &mut children);
+    stop_all(&mut children, GRACE);
+    // Every child is reaped. Anything of the instance still in shared memory belongs to
+    // a child that was killed: clean it, then check.
+    if instance_services_exist(&s.instance) {
+        cleanup_dead_nodes();
+    }
+    if instance_services_exist(&s.instance) {
+        return Err(RunError::Leftovers(s.instance.to_string()));
+    }
+    result
+}
+
+/// Removes the resources of dead iceoryx2 nodes (processes that were killed).
+pub fn cleanup_dead_nodes() {
+    let cfg = iceoryx2::config::Config::global_config();
+    let _ = iceoryx2::node::Node::<Ipc>::list(cfg, |state| {
+        if let iceoryx2::node::NodeState::Dead(view) = state {
+            let _ = view.try_remove_stale_resources();
+        }
+        iceoryx2::prelude::CallbackProgression::Continue
+    });
+}
+
+fn child_failed(c: &Running, st: ExitStatus) -> RunError {
+    RunError::Child {
+        role: c.role.as_str(),
+        status: describe(st),
+        code: c.role.failure_exit_code(),
+    }
+}
+
+/// Waits until `ready()` or a child ends or the stop flag or the timeout.
+fn wait_ready(
+    what: &str,
+    children: &mut [Running],
+    stop: &AtomicBool,
+    mut ready: impl FnMut() -> bool,
+) -> Result<(), RunError> {
+    let t0 = Instant::now();
+    loop {
+        if ready() {
+            return Ok(());
+        }
+        for c in children.iter_mut() {
+            if let Some(st) = poll(c) {
+                return Err(child_failed(c, st));
+            }
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Err(RunError::Interrupted);
+        }
+        if t0.elapsed() > READY_TIMEOUT {
+            return Err(RunError::Setup(format!(
+                "{what} was not ready after {READY_TIMEOUT:?}"
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Starts the children in order and waits for them. A failed plant or servo stops the
+/// run; a failed monitor does not (it only reads, and the loop never depends on it):
+/// the run goes on and its failure is returned.
+fn supervise(
+    s: &Scenario,
+    dir: &Path,
+    exe: &Path,
+    stop: &AtomicBool,
+    children: &mut Vec<Running>,
+) -> Result<Option<String>, RunError> {
+    let setup = |e: wire::WireError| RunError::Setup(e.to_string());
+    let node = create_node("launch", &s.instance).map_err(setup)?;
+    let commands = open_pubsub::<Command>(&node, &s.instance).map_err(setup)?;
+    let reference = open_pubsub::<SeekRequest>(&node, &s.instance).map_err(setup)?;
+    let truth = open_pubsub::<PlantTruth>(&node, &s.instance).map_err(setup)?;
+    let seek_pub = reference.publisher_builder().create().map_err(|e| {
+        setup(wire::services::port_error(
+            &s.instance,
+            wire::Topic::Reference,
+            "publisher",
+            e,
+        ))
+    })?;
+
+    let mut servo = vec!["run".to_string()];
+    servo.extend(servo_args(s, dir).to_args());
+    children.push(spawn(exe, Role::Servo, &servo, dir)?);
+    wait_ready("servo-node", children, stop, || {
+        commands.dynamic_config().number_of_publishers() >= 1
+    })?;
+    // The monitor before the schedule, so that it records the seek requests too.
+    if s.file.monitor.enabled {
+        let mut monitor = vec!["record".to_string()];
+        monitor.extend(monitor_args(s, dir).to_args());
+        children.push(spawn(exe, Role::Monitor, &monitor, dir)?);
+        wait_ready("monitor", children, stop, || {
+            truth.dynamic_config().number_of_subscribers() >= 1
+        })?;
+    }
+    seek_pub.update_connections().map_err(|e| {
+        RunError::Setup(format!(
+            "connecting to the servo's reference subscriber: {e:?}"
+        ))
+    })?;
+    for r in seek_requests(s) {
+        seek_pub
+            .send_copy(r)
+            .map_err(|e| RunError::Setup(format!("sending the seek schedule: {e:?}")))?;
+    }
+
+    // The servo refreshes its reference connections every millisecond while no sample
+    // flows; give it several before the first sample, so that the whole schedule is in
+    // its queue when the plant starts.
+    std::thread::sleep(Duration::from_millis(10));
+
+    let mut plant = vec!["run".to_string()];
+    plant.extend(plant_args(s, dir).to_args());
+    children.push(spawn(exe, Role::Plant, &plant, dir)?);
+
+    // The plant ends a bounded run; the servo answers its last sample and ends; the
+    // monitor ends when it has drained the plant's last sample.
+    let mut plant_done_at: Option<Instant> = None;
+    let mut interrupted = false;
+    let mut monitor_failed: Option<String> = None;
+    loop {
+        if stop.load(Ordering::Relaxed) && !interrupted {
+            interrupted = true;
+            for c in children.iter() {
+                signal(c, libc::SIGINT);
+            }
+        }
+        let mut all_done = true;
+        for c in children.iter_mut() {
+            match poll(c) {
+                Some(st) if !st.success() && !interrupted && c.role == Role::Monitor => {
+                    if monitor_failed.is_none() {
+                        let how = describe(st);
+                        eprintln!(
+                            "launch: the monitor failed ({how}); the loop runs on without it"
+                        );
+                        monitor_failed = Some(how);
+                    }
+                }
+                Some(st) if !st.success() && !interrupted => return Err(child_failed(c, st)),
+                Some(_) => {
+                    if c.role == Role::Plant && plant_done_at.is_none() {
+                        plant_done_at = Some(Instant::now());
+                    }
+                }
+                None => all_done = false,
+            }
+        }
+        if all_done {
+            break;
+        }
+        if plant_done_at.is_some_and(|t| t.elapsed() > Duration::from_secs(10)) {
+            return Err(RunError::Setup(
+                "the plant ended but the servo or the monitor did not end within 10 s".into(),
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    if interrupted {
+        return Err(RunError::Interrupted);
+    }
+    Ok(monitor_failed)
+}
