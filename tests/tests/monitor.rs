@@ -86,6 +86,17 @@ fn plant_publishing(inst: &str) -> bool {
         .unwrap_or(false)
 }
 
+/// Subscribers of the sample service of `inst` (the servo and each monitor).
+fn sample_subscribers(inst: &str) -> usize {
+    let i = Instance::new(inst).unwrap();
+    let Ok(node) = create_node("test-probe", &i) else {
+        return 0;
+    };
+    open_pubsub::<PositionSample>(&node, &i)
+        .map(|s| s.dynamic_config().number_of_subscribers())
+        .unwrap_or(0)
+}
+
 /// `hil run FILE --out OUT`, returned once the plant of `inst` publishes.
 fn start_run(file: &Path, out: &Path, inst: &str) -> Child {
     let run = Command::new(exe())
@@ -194,7 +205,14 @@ fn a_monitor_started_late_or_stopped_early_changes_nothing_in_the_loop() {
     let (early, late) = (dir.path("early"), dir.path("late"));
     let stopped = spawn_monitor(&inst, &early);
     let stays = spawn_monitor(&inst, &late);
-    std::thread::sleep(Duration::from_millis(150));
+    // Both monitors subscribed (beside the servo), then some samples in their buffers:
+    // a monitor stopped before it subscribed would have seen nothing (under load that
+    // once took longer than a fixed 150 ms).
+    assert!(
+        wait_until(Duration::from_secs(20), || sample_subscribers(&inst) >= 3),
+        "the monitors did not subscribe"
+    );
+    std::thread::sleep(Duration::from_millis(50));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(stopped.id() as i32, libc::SIGINT) };
     let (o_run, o_stopped, o_stays) = (
