@@ -50,6 +50,7 @@ pub mod config;
 mod disturbance;
 mod drive;
 mod error;
+pub mod family;
 mod model;
 #[cfg(feature = "node")]
 pub mod node;
