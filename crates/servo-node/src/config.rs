@@ -191,6 +191,29 @@ pub struct ScheduleConfig {
     /// ζ1 before any seek (track following at yr = 0), > 0. Default 0.9 (RECONSTRUCTED:
     /// the paper does not say which damping its track-following run used).
     pub track_following_zeta1: f64,
+    /// A tuned schedule in place of eq. 36 and eq. 40 for the proposed control: ζ1 and β
+    /// per seek length, interpolated linearly in ln L between rows and held at the first
+    /// and last rows outside them (see [`crate::schedule::for_seek`]). Lengths strictly
+    /// increasing, at most [`MAX_SCHEDULE_ROWS`] rows. Default empty: the paper's
+    /// schedule (`zeta1_small`, the formula, `cnf.beta_*`). Conventional and VCM-only
+    /// control ignore it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub table: Vec<ScheduleRow>,
+}
+
+/// Most rows of a tuned schedule table.
+pub const MAX_SCHEDULE_ROWS: usize = 1024;
+
+/// One row of a tuned schedule ([`ScheduleConfig::table`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleRow {
+    /// Seek length |yr_new − yr_old| [µm], > 0.
+    pub length_um: f64,
+    /// The VCM damping ζ1 at that length, > 0.
+    pub zeta1: f64,
+    /// β of γ = exp(−β|y − yr|) at that length [1/µm], >= 0.
+    pub beta_per_um: f64,
 }
 
 impl Default for ScheduleConfig {
@@ -202,6 +225,7 @@ impl Default for ScheduleConfig {
             switch_um: 0.5,
             conventional_zeta1: 0.9,
             track_following_zeta1: 0.9,
+            table: Vec::new(),
         }
     }
 }
@@ -236,6 +260,38 @@ pub struct NotchSpec {
     pub zeta1: f64,
     /// Damping of the poles, ζ2 > ζ1 (the compensated mode's damping).
     pub zeta2: f64,
+    /// Split [%], 0 ≤ split < [`MAX_NOTCH_SPLIT_PCT`]: with split > 0 this entry is two
+    /// notches of the same ζ1 and ζ2 at freq_hz·(1 − split/100) and freq_hz·(1 + split/100),
+    /// a wider stop band that keeps attenuating a resonance that has moved (temperature)
+    /// by up to about ±(split + 1.5) % instead of ±1 %, at the price of not cancelling the
+    /// resonance exactly when it has not moved. Each half counts towards
+    /// [`MAX_NOTCHES`]. Default 0 (one notch, the paper's).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub split_pct: f64,
+}
+
+/// Largest [`NotchSpec::split_pct`] accepted [%].
+pub const MAX_NOTCH_SPLIT_PCT: f64 = 20.0;
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl NotchSpec {
+    /// The notch (`split_pct` = 0) or the two notches (`split_pct` > 0) this entry stands
+    /// for, each with `split_pct` = 0; the second is `None` for an unsplit notch.
+    pub fn stages(&self) -> [Option<NotchSpec>; 2] {
+        if self.split_pct > 0.0 {
+            let at = |k: f64| NotchSpec {
+                freq_hz: self.freq_hz * (1.0 + k * self.split_pct / 100.0),
+                split_pct: 0.0,
+                ..*self
+            };
+            [Some(at(-1.0)), Some(at(1.0))]
+        } else {
+            [Some(*self), None]
+        }
+    }
 }
 
 /// Resonance compensators (eq. 1), one cascade per actuator.
@@ -267,17 +323,20 @@ impl Default for NotchesConfig {
                 freq_hz: 4200.0,
                 zeta1: 0.004,
                 zeta2: 0.05,
+                split_pct: 0.0,
             }],
             pzt: vec![
                 NotchSpec {
                     freq_hz: 6800.0,
                     zeta1: 0.004,
                     zeta2: 0.05,
+                    split_pct: 0.0,
                 },
                 NotchSpec {
                     freq_hz: 8800.0,
                     zeta1: 0.004,
                     zeta2: 0.05,
+                    split_pct: 0.0,
                 },
             ],
         }
@@ -484,6 +543,30 @@ impl ControllerConfig {
         )?;
         positive("schedule.conventional_zeta1", s.conventional_zeta1)?;
         positive("schedule.track_following_zeta1", s.track_following_zeta1)?;
+        if s.table.len() > MAX_SCHEDULE_ROWS {
+            return Err(ControllerConfigError::TooMany {
+                field: "schedule.table".to_owned(),
+                count: s.table.len(),
+                max: MAX_SCHEDULE_ROWS,
+            });
+        }
+        let mut previous_um = 0.0;
+        for (i, row) in s.table.iter().enumerate() {
+            let at = format!("schedule.table[{i}]");
+            if i == 0 {
+                positive(&format!("{at}.length_um"), row.length_um)?;
+            } else {
+                check(
+                    &format!("{at}.length_um"),
+                    row.length_um,
+                    |v| v > previous_um,
+                    format!("> schedule.table[{}].length_um = {previous_um} (rows in increasing length)", i - 1),
+                )?;
+            }
+            previous_um = row.length_um;
+            positive(&format!("{at}.zeta1"), row.zeta1)?;
+            non_negative(&format!("{at}.beta_per_um"), row.beta_per_um)?;
+        }
 
         for (i, l) in self.estimator.l_continuous.iter().enumerate() {
             check(
@@ -495,10 +578,14 @@ impl ControllerConfig {
         }
 
         for (name, list) in [("vcm", &self.notches.vcm), ("pzt", &self.notches.pzt)] {
-            if list.len() > MAX_NOTCHES {
+            let stages: usize = list
+                .iter()
+                .map(|n| n.stages().iter().flatten().count())
+                .sum();
+            if stages > MAX_NOTCHES {
                 return Err(ControllerConfigError::TooMany {
-                    field: format!("notches.{name}"),
-                    count: list.len(),
+                    field: format!("notches.{name} (a split notch counts twice)"),
+                    count: stages,
                     max: MAX_NOTCHES,
                 });
             }
@@ -516,6 +603,14 @@ impl ControllerConfig {
                     n.zeta2,
                     |v| v > n.zeta1,
                     format!("> {at}.zeta1 = {} (eq. 1: zeta1 < zeta2)", n.zeta1),
+                )?;
+                check(
+                    &format!("{at}.split_pct"),
+                    n.split_pct,
+                    |v| (0.0..MAX_NOTCH_SPLIT_PCT).contains(&v) && n.freq_hz * (1.0 + v / 100.0) < nyquist_hz,
+                    format!(
+                        "0 <= split_pct < {MAX_NOTCH_SPLIT_PCT}, and freq_hz·(1 + split/100) below Nyquist {nyquist_hz} Hz"
+                    ),
                 )?;
             }
         }

@@ -202,7 +202,8 @@ impl Controller {
 
     /// Sets a new absolute target `yr_um`, taking effect at the next [`Controller::step`].
     ///
-    /// The seek length |yr_new − yr_old| picks ζ1 (eq. 36, per the mode) and β (eq. 40),
+    /// The seek length |yr_new − yr_old| picks ζ1 (eq. 36, per the mode) and β (eq. 40), or
+    /// both from `schedule.table` when one is given,
     /// which stay until the next seek; k2, α and H are recomputed for that ζ1. A
     /// non-finite target is refused with [`SeekError::NotFinite`] and changes nothing
     /// (the reference and gains keep their values), so a bad request never moves the head.
@@ -212,8 +213,7 @@ impl Controller {
         }
         let cfg = &self.fixed.cfg;
         let len = (yr_um - self.yr_um).abs();
-        let zeta1 = schedule::zeta1(&cfg.schedule, cfg.mode, len);
-        let beta = schedule::beta_per_um(&cfg.cnf, len);
+        let (zeta1, beta) = schedule::for_seek(&cfg.schedule, &cfg.cnf, cfg.mode, len);
         self.ptos = Self::ptos_for(cfg, zeta1);
         self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
         self.yr_um = yr_um;

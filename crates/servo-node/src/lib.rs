@@ -10,7 +10,8 @@
 //!   an exact discrete current estimator that models the computation delay Td;
 //! - [`ptos`]: the proximate time-optimal servo law for the VCM (eq. 9–14);
 //! - [`cnf`]: the composite nonlinear feedback law for the PZT (eq. 15–23, 35, 40);
-//! - [`schedule`]: the damping schedule ζ1(yr) (eq. 36);
+//! - [`schedule`]: the damping schedule ζ1(yr) (eq. 36), or a tuned table of ζ1 and β
+//!   over the seek length;
 //! - [`controller`]: the whole loop, one [`Controller::step`] per 25 µs sample;
 //! - [`config`]: the TOML parameters ([`ControllerConfig`]) and their validation.
 //!
@@ -62,7 +63,8 @@ pub mod schedule;
 
 pub use config::{
     CnfConfig, ControllerConfig, ControllerConfigError, EstimatorConfig, Mode, NominalPlantConfig,
-    NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, TimingConfig,
+    NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, ScheduleRow, TimingConfig,
+    MAX_NOTCH_SPLIT_PCT, MAX_SCHEDULE_ROWS,
 };
 pub use controller::{ControlOutput, Controller, Gains, SeekError, Telemetry};
 pub use notch::{NotchDiscretization, MAX_NOTCHES};

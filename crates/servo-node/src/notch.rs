@@ -125,21 +125,21 @@ pub struct NotchCascade {
 }
 
 impl NotchCascade {
-    /// A cascade of the given notches (at most [`MAX_NOTCHES`], validated specs). An empty
-    /// list gives the identity.
+    /// A cascade of the given notches (at most [`MAX_NOTCHES`] stages, a split notch
+    /// counting twice; validated specs). An empty list gives the identity.
     ///
     /// # Panics
-    /// If `specs` holds more than [`MAX_NOTCHES`] notches (validation rejects that).
+    /// If `specs` makes more than [`MAX_NOTCHES`] stages (validation rejects that).
     pub fn new(specs: &[NotchSpec], ts_s: f64, method: NotchDiscretization) -> Self {
-        assert!(specs.len() <= MAX_NOTCHES, "at most {MAX_NOTCHES} notches");
         let mut stages = [Biquad::IDENTITY; MAX_NOTCHES];
-        for (stage, spec) in stages.iter_mut().zip(specs) {
-            *stage = Biquad::notch(spec, ts_s, method);
+        let mut len = 0;
+        // A split notch (`split_pct` > 0) is its two halves, in order.
+        for spec in specs.iter().flat_map(|s| s.stages()).flatten() {
+            assert!(len < MAX_NOTCHES, "at most {MAX_NOTCHES} notches");
+            stages[len] = Biquad::notch(&spec, ts_s, method);
+            len += 1;
         }
-        Self {
-            stages,
-            len: specs.len(),
-        }
+        Self { stages, len }
     }
 
     /// Number of notches.
@@ -267,6 +267,34 @@ mod tests {
         let amp = 2.0 * (re * re + im * im).sqrt() / 800.0;
         let expected = cascade.frequency_response(f, TS).norm();
         approx::assert_relative_eq!(amp, expected, max_relative = 1e-9);
+    }
+
+    #[test]
+    fn a_split_notch_is_two_notches_either_side_of_its_centre() {
+        // The cascade of a split entry is exactly the cascade of its two halves, and
+        // both halves attenuate by the full ζ1/ζ2 at their own centres (Tustin is exact
+        // at its pre-warp frequency: 1e-9); the centre still gets more than 6 dB.
+        let split = NotchSpec {
+            freq_hz: 6800.0,
+            zeta1: 0.004,
+            zeta2: 0.05,
+            split_pct: 3.5,
+        };
+        let halves: Vec<NotchSpec> = split.stages().into_iter().flatten().collect();
+        assert_eq!(halves.len(), 2);
+        assert_eq!(halves[0].freq_hz, 6800.0 * (1.0 - 0.035));
+        assert_eq!(halves[1].freq_hz, 6800.0 * (1.0 + 0.035));
+        let m = NotchDiscretization::TustinPrewarped;
+        let a = NotchCascade::new(&[split], TS, m);
+        let b = NotchCascade::new(&halves, TS, m);
+        assert_eq!(a, b);
+        for h in &halves {
+            let q = Biquad::notch(h, TS, m)
+                .frequency_response(h.freq_hz, TS)
+                .norm();
+            approx::assert_relative_eq!(q, 0.004 / 0.05, max_relative = 1e-9);
+        }
+        assert!(db(a.frequency_response(6800.0, TS)) < -6.0);
     }
 
     #[test]

@@ -4,10 +4,54 @@
 //! ζ1 = 1.3 (ln L + 0.7)/√(π² + (ln L + 0.7)²): the damping whose step overshoot
 //! L·exp(−πζ/√(1−ζ²)) equals the 0.5 µm PZT stroke (0.7 ≈ ln 2 = −ln 0.5), times 1.3.
 //! Conventional control: ζ1 = 0.9 for every seek.
+//!
+//! A tuned schedule (`schedule.table`, e.g. `controllers/tuned.toml`) replaces both eq. 36
+//! and eq. 40 for the proposed control: rows of (L, ζ1, β), interpolated linearly in ln L
+//! and held constant beyond the first and the last row ([`for_seek`]).
 
 use std::f64::consts::PI;
 
-use crate::config::{CnfConfig, Mode, ScheduleConfig};
+use crate::config::{CnfConfig, Mode, ScheduleConfig, ScheduleRow};
+
+/// ζ1 and β for a seek of length `seek_len_um` (≥ 0) under `mode`: from the tuned table
+/// when `schedule.table` is not empty and the mode is [`Mode::Proposed`], otherwise
+/// [`zeta1`] (eq. 36) and [`beta_per_um`] (eq. 40).
+pub fn for_seek(
+    schedule: &ScheduleConfig,
+    cnf: &CnfConfig,
+    mode: Mode,
+    seek_len_um: f64,
+) -> (f64, f64) {
+    match mode {
+        Mode::Proposed if !schedule.table.is_empty() => table_lookup(&schedule.table, seek_len_um),
+        _ => (
+            zeta1(schedule, mode, seek_len_um),
+            beta_per_um(cnf, seek_len_um),
+        ),
+    }
+}
+
+/// (ζ1, β) of a non-empty table with strictly increasing lengths at `len_um`: linear in
+/// ln L between the two rows around it, the end row's values outside the table (a zero
+/// length included).
+pub fn table_lookup(table: &[ScheduleRow], len_um: f64) -> (f64, f64) {
+    let first = table.first().expect("a non-empty schedule table");
+    let last = table.last().expect("a non-empty schedule table");
+    if len_um <= first.length_um {
+        return (first.zeta1, first.beta_per_um);
+    }
+    if len_um >= last.length_um {
+        return (last.zeta1, last.beta_per_um);
+    }
+    // The first row longer than the seek; the one before it is shorter or equal.
+    let j = table.partition_point(|r| r.length_um <= len_um);
+    let (a, b) = (&table[j - 1], &table[j]);
+    let u = (len_um.ln() - a.length_um.ln()) / (b.length_um.ln() - a.length_um.ln());
+    (
+        a.zeta1 + u * (b.zeta1 - a.zeta1),
+        a.beta_per_um + u * (b.beta_per_um - a.beta_per_um),
+    )
+}
 
 /// ζ1 for a seek of length `seek_len_um` (≥ 0) under `mode`.
 ///
@@ -72,6 +116,66 @@ mod tests {
             assert_eq!(zeta1(&s, Mode::Conventional, len), 0.9);
             assert_eq!(zeta1(&s, Mode::VcmOnly, len), 0.9);
         }
+    }
+
+    fn table() -> Vec<ScheduleRow> {
+        vec![
+            ScheduleRow {
+                length_um: 0.1,
+                zeta1: 0.4,
+                beta_per_um: 1.0,
+            },
+            ScheduleRow {
+                length_um: 1.0,
+                zeta1: 0.6,
+                beta_per_um: 3.0,
+            },
+            ScheduleRow {
+                length_um: 10.0,
+                zeta1: 0.9,
+                beta_per_um: 2.0,
+            },
+        ]
+    }
+
+    #[test]
+    fn a_table_gives_its_rows_exactly_and_holds_its_ends() {
+        let t = table();
+        assert_eq!(table_lookup(&t, 0.1), (0.4, 1.0));
+        assert_eq!(table_lookup(&t, 1.0), (0.6, 3.0));
+        assert_eq!(table_lookup(&t, 10.0), (0.9, 2.0));
+        assert_eq!(table_lookup(&t, 0.0), (0.4, 1.0));
+        assert_eq!(table_lookup(&t, 0.01), (0.4, 1.0));
+        assert_eq!(table_lookup(&t, 500.0), (0.9, 2.0));
+    }
+
+    #[test]
+    fn a_table_interpolates_linearly_in_the_log_of_the_length() {
+        // √10 µm is half-way between 1 and 10 µm in ln L: the mean of the two rows, to
+        // rounding of the logarithms (1e-12).
+        let (z, b) = table_lookup(&table(), 10f64.sqrt());
+        approx::assert_relative_eq!(z, 0.75, max_relative = 1e-12);
+        approx::assert_relative_eq!(b, 2.5, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn a_table_changes_only_the_proposed_control() {
+        let s = ScheduleConfig {
+            table: table(),
+            ..ScheduleConfig::default()
+        };
+        let c = CnfConfig::default();
+        assert_eq!(for_seek(&s, &c, Mode::Proposed, 1.0), (0.6, 3.0));
+        for mode in [Mode::Conventional, Mode::VcmOnly] {
+            assert_eq!(for_seek(&s, &c, mode, 1.0), (0.9, 5.0));
+        }
+        // Without a table, the paper's eq. 36 and 40.
+        let paper = ScheduleConfig::default();
+        assert_eq!(for_seek(&paper, &c, Mode::Proposed, 0.5), (0.3, 0.5));
+        assert_eq!(
+            for_seek(&paper, &c, Mode::Proposed, 2.0),
+            (zeta1(&paper, Mode::Proposed, 2.0), 5.0)
+        );
     }
 
     #[test]
