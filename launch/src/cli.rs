@@ -5,6 +5,7 @@
 //! - `launch paper`: the paper's Table I and track-following comparison, in process.
 //! - `launch bench`: the loop's round trip and miss rate beside raw iceoryx2 and the
 //!   machine's own timer floor.
+//! - `launch sweep`: seeks over a grid of lengths, modes, controllers and drives.
 //!
 //! The same executable is also every node process of a run: started as `launch
 //! plant-node …`, `launch servo-node …` or `launch monitor …` it is exactly the
@@ -95,6 +96,10 @@ enum Cmd {
     /// Measures the loop against raw iceoryx2 and the machine's timer floor, in one run
     /// on the same cores, and prints a table (see the README's performance section).
     Bench(crate::bench::BenchArgs),
+    /// Sweeps seeks over seek length, mode, controller, drive or drive family, Td and
+    /// seed, in process on every core; writes cases.csv, summary.txt and SVG plots
+    /// (`launch sweep --help`; `merge`, `tune`, `goals`).
+    Sweep(crate::sweep::cli::SweepArgs),
 }
 
 enum Failure {
@@ -256,6 +261,7 @@ where
             seed,
         }) => paper(json, plant, controller, seed).map_err(Failure::Other),
         Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
+        Some(Cmd::Sweep(a)) => crate::sweep::cli::main(&a).map_err(Failure::Other),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -11,6 +11,8 @@
 //!   simulated time.
 //! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
 //! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
+//! - [`sweep`]: seeks over a grid of lengths, modes, controllers, drives and drive
+//!   families, in process on every core; the tuned schedule's search and goals.
 //! - [`cli`]: the `launch` command line, which is also every node process of a run.
 //!
 //! ```
@@ -34,3 +36,4 @@ pub mod paper;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod sweep;

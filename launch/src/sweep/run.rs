@@ -1,0 +1,153 @@
+//! Running the cases of a plan: one seek from rest per case on the in-process closed
+//! loop, every case on its own (so any subset, in any order, on any core, gives the same
+//! rows), the figures from the monitor's metrics.
+
+use indicatif::ProgressBar;
+use monitor::report::{DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION, PAPER_BAND_FRACTION};
+use monitor::{seek_metrics, settling_time_abs_s, SeekMetrics};
+use plant_node::family::Variation;
+use rayon::prelude::*;
+use servo_node::Mode;
+
+use super::grid::{CaseIndex, Plan};
+use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
+
+/// Half-width of the track window, µm: ±`DEFAULT_TRACK_WINDOW_FRACTION` of
+/// `DEFAULT_TRACK_PITCH_NM` (the monitor's report uses the same).
+pub fn track_window_half_width_um() -> f64 {
+    DEFAULT_TRACK_PITCH_NM * 1e-3 * DEFAULT_TRACK_WINDOW_FRACTION
+}
+
+/// One row of `cases.csv`: a case and what it gave.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaseRow {
+    /// The case's number in the sweep.
+    pub case: usize,
+    /// The controller's label.
+    pub controller: String,
+    /// The mode.
+    pub mode: Mode,
+    /// The drive's label (a drive file or a family).
+    pub drive: String,
+    /// The member of the family, `None` for a drive file.
+    pub member: Option<usize>,
+    /// What the member changes in its family's base drive (its `td_s` is always `None`:
+    /// the case's Td is `td_us`).
+    pub variation: Variation,
+    /// The computation delay of the case, µs.
+    pub td_us: f64,
+    /// The seed.
+    pub seed: u64,
+    /// Signed seek length, µm.
+    pub length_um: f64,
+    /// Settling time into ±5 % of the length, ms; `None`: not settled in the record.
+    pub settling_5pct_ms: Option<f64>,
+    /// Settling time into the track window, ms; `None`: not settled in the record.
+    pub settling_track_ms: Option<f64>,
+    /// Overshoot past the target, µm (>= 0).
+    pub overshoot_um: f64,
+    /// Overshoot in % of the length.
+    pub overshoot_pct: f64,
+    /// Rise time 10–90 %, ms; `None`: never reached 90 %.
+    pub rise_time_ms: Option<f64>,
+    /// Largest |yP| during the record, µm.
+    pub pzt_stroke_um: f64,
+}
+
+impl CaseRow {
+    /// The series this row belongs to in the plots and tables: `controller mode`.
+    pub fn series(&self) -> String {
+        format!("{} {}", self.controller, super::grid::mode_name(self.mode))
+    }
+}
+
+/// A time in s as ms rounded to the ns, so that a whole number of 25 µs samples prints
+/// as such (0.3, not 0.30000000000000004), as `launch paper` prints it.
+pub fn s_to_ms(s: f64) -> f64 {
+    (s * 1e6).round() / 1e3
+}
+
+/// Runs case `idx` of `plan`: the loop at rest for `pre_seek_samples`, a seek to
+/// `length_um`, `record_samples` recorded from the seek instant, and the metrics of
+/// y − d (y on a quiet drive) from the monitor.
+///
+/// # Errors
+/// [`ClosedLoopError`] if the loop cannot be built (a Td the controller refuses).
+pub fn run_case(plan: &Plan, idx: &CaseIndex) -> Result<CaseRow, ClosedLoopError> {
+    let g = &plan.grid;
+    let ctrl_case = &plan.controllers[idx.controller];
+    let drive_case = &plan.drives[idx.drive];
+    let mut drive = drive_case.config.clone();
+    if let Some(td_us) = idx.td_us {
+        // Division: 10 µs gives exactly the 10e-6 of a drive file.
+        drive.timing.td_s = td_us / 1e6;
+    }
+    if !g.disturbances {
+        drive = drive.without_disturbances();
+    }
+    let mut ctrl = ctrl_case.config.clone();
+    ctrl.mode = idx.mode;
+    // The controller is told the delay it runs with.
+    ctrl.timing.td_s = drive.timing.td_s;
+    let mut cl = ClosedLoop::new(&drive, &ctrl, idx.seed)?;
+    let mut pre = Trace::default();
+    cl.run_into(g.pre_seek_samples, &mut pre);
+    let pes = |t: &Trace| t.pes_um(0);
+    let y_start_um = pes(&pre).last().copied().unwrap_or(0.0);
+    cl.seek(idx.length_um)?;
+    let mut trace = Trace::default();
+    cl.run_into(g.record_samples, &mut trace);
+    let e_um = pes(&trace);
+    let ts_s = cl.ts_s();
+    let m: SeekMetrics = seek_metrics(
+        &e_um,
+        Some(&trace.yp_um),
+        ts_s,
+        y_start_um,
+        idx.length_um,
+        PAPER_BAND_FRACTION,
+    )
+    .expect("a seek record of finite, non-empty samples has metrics");
+    let track = settling_time_abs_s(&e_um, ts_s, idx.length_um, track_window_half_width_um());
+    Ok(CaseRow {
+        case: idx.case,
+        controller: ctrl_case.label.clone(),
+        mode: idx.mode,
+        drive: drive_case.label.clone(),
+        member: drive_case.member,
+        // The case's Td has its own column.
+        variation: Variation {
+            td_s: None,
+            ..drive_case.variation
+        },
+        td_us: (drive.timing.td_s * 1e12).round() / 1e6,
+        seed: idx.seed,
+        length_um: idx.length_um,
+        settling_5pct_ms: m.settling_time_s.map(s_to_ms),
+        settling_track_ms: track.map(s_to_ms),
+        overshoot_um: m.overshoot_um,
+        overshoot_pct: m.overshoot_pct,
+        rise_time_ms: m.rise_time_s.map(|s| s * 1e3),
+        pzt_stroke_um: m.pzt_stroke_um.unwrap_or(0.0),
+    })
+}
+
+/// Runs the cases `indices` of `plan` on rayon's current pool, ticking `progress` once
+/// per case; the rows come back in the order of `indices`.
+///
+/// # Errors
+/// The first [`ClosedLoopError`] in case order.
+pub fn run_cases(
+    plan: &Plan,
+    indices: &[usize],
+    progress: &ProgressBar,
+) -> Result<Vec<CaseRow>, ClosedLoopError> {
+    indices
+        .par_iter()
+        .map(|&i| {
+            let row = run_case(plan, &plan.case(i));
+            progress.inc(1);
+            row
+        })
+        .collect()
+}
