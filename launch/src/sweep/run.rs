@@ -6,8 +6,9 @@ use indicatif::ProgressBar;
 use monitor::report::{DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION, PAPER_BAND_FRACTION};
 use monitor::{seek_metrics, settling_time_abs_s, SeekMetrics};
 use plant_node::family::Variation;
+use plant_node::DriveConfig;
 use rayon::prelude::*;
-use servo_node::Mode;
+use servo_node::{ControllerConfig, Mode};
 
 use super::grid::{CaseIndex, Plan};
 use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
@@ -67,9 +68,96 @@ pub fn s_to_ms(s: f64) -> f64 {
     (s * 1e6).round() / 1e3
 }
 
-/// Runs case `idx` of `plan`: the loop at rest for `pre_seek_samples`, a seek to
-/// `length_um`, `record_samples` recorded from the seek instant, and the metrics of
-/// y − d (y on a quiet drive) from the monitor.
+/// What one seek gave, in the units of `cases.csv`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeekFigures {
+    /// Settling time into ±5 % of the length, ms.
+    pub settling_5pct_ms: Option<f64>,
+    /// Settling time into the track window, ms.
+    pub settling_track_ms: Option<f64>,
+    /// Overshoot, µm.
+    pub overshoot_um: f64,
+    /// Overshoot, % of the length.
+    pub overshoot_pct: f64,
+    /// Rise time 10–90 %, ms.
+    pub rise_time_ms: Option<f64>,
+    /// Largest |yP|, µm.
+    pub pzt_stroke_um: f64,
+}
+
+/// How a seek is run: samples at rest first, samples recorded, disturbances.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeekProtocol {
+    /// Samples of the loop at rest before the seek.
+    pub pre_seek_samples: usize,
+    /// Samples recorded from the seek instant on.
+    pub record_samples: usize,
+    /// Whether runout and noise act (otherwise the drive is made quiet).
+    pub disturbances: bool,
+}
+
+impl Default for SeekProtocol {
+    /// `launch paper`'s: 40 samples at rest, 5 ms recorded, a quiet drive.
+    fn default() -> Self {
+        Self {
+            pre_seek_samples: super::grid::PRE_SEEK_SAMPLES,
+            record_samples: 200,
+            disturbances: false,
+        }
+    }
+}
+
+/// One seek from rest at 0 to `length_um` on `drive` with `ctrl` (its mode and Td as
+/// given: the caller sets them), measured on y − d (y on a quiet drive) with the
+/// monitor's metrics.
+///
+/// # Errors
+/// [`ClosedLoopError`] if the loop cannot be built.
+pub fn run_seek(
+    drive: &DriveConfig,
+    ctrl: &ControllerConfig,
+    seed: u64,
+    length_um: f64,
+    protocol: &SeekProtocol,
+) -> Result<SeekFigures, ClosedLoopError> {
+    let quiet;
+    let drive = if protocol.disturbances {
+        drive
+    } else {
+        quiet = drive.clone().without_disturbances();
+        &quiet
+    };
+    let mut cl = ClosedLoop::new(drive, ctrl, seed)?;
+    let mut pre = Trace::default();
+    cl.run_into(protocol.pre_seek_samples, &mut pre);
+    let y_start_um = pre.pes_um(0).last().copied().unwrap_or(0.0);
+    cl.seek(length_um)?;
+    let mut trace = Trace::default();
+    cl.run_into(protocol.record_samples, &mut trace);
+    let e_um = trace.pes_um(0);
+    let ts_s = cl.ts_s();
+    let m: SeekMetrics = seek_metrics(
+        &e_um,
+        Some(&trace.yp_um),
+        ts_s,
+        y_start_um,
+        length_um,
+        PAPER_BAND_FRACTION,
+    )
+    .expect("a seek record of finite, non-empty samples has metrics");
+    let track = settling_time_abs_s(&e_um, ts_s, length_um, track_window_half_width_um());
+    Ok(SeekFigures {
+        settling_5pct_ms: m.settling_time_s.map(s_to_ms),
+        settling_track_ms: track.map(s_to_ms),
+        overshoot_um: m.overshoot_um,
+        overshoot_pct: m.overshoot_pct,
+        rise_time_ms: m.rise_time_s.map(|s| s * 1e3),
+        pzt_stroke_um: m.pzt_stroke_um.unwrap_or(0.0),
+    })
+}
+
+/// Runs case `idx` of `plan` ([`run_seek`] with the case's controller, mode, drive, Td
+/// and seed; the controller is told the case's Td).
 ///
 /// # Errors
 /// [`ClosedLoopError`] if the loop cannot be built (a Td the controller refuses).
@@ -82,33 +170,15 @@ pub fn run_case(plan: &Plan, idx: &CaseIndex) -> Result<CaseRow, ClosedLoopError
         // Division: 10 µs gives exactly the 10e-6 of a drive file.
         drive.timing.td_s = td_us / 1e6;
     }
-    if !g.disturbances {
-        drive = drive.without_disturbances();
-    }
     let mut ctrl = ctrl_case.config.clone();
     ctrl.mode = idx.mode;
-    // The controller is told the delay it runs with.
     ctrl.timing.td_s = drive.timing.td_s;
-    let mut cl = ClosedLoop::new(&drive, &ctrl, idx.seed)?;
-    let mut pre = Trace::default();
-    cl.run_into(g.pre_seek_samples, &mut pre);
-    let pes = |t: &Trace| t.pes_um(0);
-    let y_start_um = pes(&pre).last().copied().unwrap_or(0.0);
-    cl.seek(idx.length_um)?;
-    let mut trace = Trace::default();
-    cl.run_into(g.record_samples, &mut trace);
-    let e_um = pes(&trace);
-    let ts_s = cl.ts_s();
-    let m: SeekMetrics = seek_metrics(
-        &e_um,
-        Some(&trace.yp_um),
-        ts_s,
-        y_start_um,
-        idx.length_um,
-        PAPER_BAND_FRACTION,
-    )
-    .expect("a seek record of finite, non-empty samples has metrics");
-    let track = settling_time_abs_s(&e_um, ts_s, idx.length_um, track_window_half_width_um());
+    let protocol = SeekProtocol {
+        pre_seek_samples: g.pre_seek_samples,
+        record_samples: g.record_samples,
+        disturbances: g.disturbances,
+    };
+    let f = run_seek(&drive, &ctrl, idx.seed, idx.length_um, &protocol)?;
     Ok(CaseRow {
         case: idx.case,
         controller: ctrl_case.label.clone(),
@@ -123,12 +193,12 @@ pub fn run_case(plan: &Plan, idx: &CaseIndex) -> Result<CaseRow, ClosedLoopError
         td_us: (drive.timing.td_s * 1e12).round() / 1e6,
         seed: idx.seed,
         length_um: idx.length_um,
-        settling_5pct_ms: m.settling_time_s.map(s_to_ms),
-        settling_track_ms: track.map(s_to_ms),
-        overshoot_um: m.overshoot_um,
-        overshoot_pct: m.overshoot_pct,
-        rise_time_ms: m.rise_time_s.map(|s| s * 1e3),
-        pzt_stroke_um: m.pzt_stroke_um.unwrap_or(0.0),
+        settling_5pct_ms: f.settling_5pct_ms,
+        settling_track_ms: f.settling_track_ms,
+        overshoot_um: f.overshoot_um,
+        overshoot_pct: f.overshoot_pct,
+        rise_time_ms: f.rise_time_ms,
+        pzt_stroke_um: f.pzt_stroke_um,
     })
 }
 
