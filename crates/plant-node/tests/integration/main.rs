@@ -4,6 +4,7 @@ mod bode;
 mod cli;
 mod disturbances;
 mod dynamics;
+mod family;
 mod files;
 mod validation;
 
