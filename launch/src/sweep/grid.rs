@@ -19,7 +19,8 @@ use crate::paper::TABLE1_LENGTHS_UM;
 pub const DEFAULT_LOG_MIN_UM: f64 = 0.05;
 /// Longest default seek length, µm.
 pub const DEFAULT_LOG_MAX_UM: f64 = 20.0;
-/// Log-spaced default lengths per direction (the Table I lengths come on top).
+/// Log-spaced default lengths per direction (the Table I lengths come on top; one of
+/// them, 2 µm, is also on the log grid: 45 lengths per direction).
 pub const DEFAULT_LOG_POINTS: u32 = 40;
 /// Samples of quiet track following before the seek: the loop at rest, as `launch paper`.
 pub const PRE_SEEK_SAMPLES: usize = 40;
@@ -671,8 +672,10 @@ mod tests {
     #[test]
     fn the_default_lengths_are_forty_log_spaced_plus_table1_in_both_directions() {
         let l = resolve_lengths(&LengthsFile::default()).unwrap();
-        // 40 log-spaced + 6 Table I lengths, none of which falls on the log grid.
-        assert_eq!(l.len(), 2 * 46);
+        // 40 log-spaced + 6 Table I lengths; the log grid's 24th point rounds to 2.00,
+        // Table I's 2 µm, so 45 lengths in each direction.
+        assert_eq!(l.len(), 2 * 45);
+        assert_eq!(l.iter().filter(|&&v| v == 2.0).count(), 1);
         assert_eq!(l[0], 0.05);
         assert_eq!(l[1], -0.05);
         assert_eq!(*l.last().unwrap(), -20.0);

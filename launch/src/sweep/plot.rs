@@ -4,7 +4,7 @@
 //! - [`settling_svg`]: settling time against |seek length| on a log axis, one colour per
 //!   series (controller and mode): the worst case over the other axes as a solid line,
 //!   the best as a thin one where they differ, a cross at the top where some case did not
-//!   settle within the record.
+//!   settle within the record or settled off the scale (above 1.5 × the 90th percentile).
 //! - The same drawing against the common resonance shift (linear axis) for a family that
 //!   shifts the resonances.
 
@@ -73,12 +73,21 @@ pub fn settling_svg(p: &SettlingPlot<'_>) -> Result<String, PlotError> {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
             (a.min(x), b.max(x))
         });
-    let y_max = p
+    // The axis ends at 1.5 × the 90th percentile of the settled times, so that a few
+    // slow cases (a seek that rings for milliseconds) do not flatten the rest; those are
+    // drawn as crosses at the top, like the unsettled ones (summary.txt has their values).
+    let mut settled: Vec<f64> = p
         .series
         .iter()
         .flat_map(|s| s.points.iter().flat_map(|q| [q.worst_ms, q.best_ms]))
         .flatten()
-        .fold(0.0_f64, f64::max);
+        .collect();
+    settled.sort_by(f64::total_cmp);
+    let p90 = settled
+        .get((settled.len() * 9) / 10)
+        .copied()
+        .unwrap_or(0.0);
+    let y_max = settled.last().copied().unwrap_or(0.0).min(1.5 * p90);
     // Room above the highest point for the "not settled" crosses.
     let y_top = if y_max > 0.0 { y_max * 1.15 } else { 1.0 };
     let cross_y = y_max * 1.07 + if y_max > 0.0 { 0.0 } else { 0.5 };
@@ -146,10 +155,19 @@ where
     X: Ranged<ValueType = f64>,
 {
     let mut any_unsettled = false;
+    let on_scale = |v: Option<f64>| v.filter(|&t| t <= cross_y);
     for (i, s) in series.iter().take(shown).enumerate() {
         let color = SERIES_COLORS[i];
-        let worst: Vec<(f64, Option<f64>)> = s.points.iter().map(|q| (q.x, q.worst_ms)).collect();
-        let best: Vec<(f64, Option<f64>)> = s.points.iter().map(|q| (q.x, q.best_ms)).collect();
+        let worst: Vec<(f64, Option<f64>)> = s
+            .points
+            .iter()
+            .map(|q| (q.x, on_scale(q.worst_ms)))
+            .collect();
+        let best: Vec<(f64, Option<f64>)> = s
+            .points
+            .iter()
+            .map(|q| (q.x, on_scale(q.best_ms)))
+            .collect();
         let mut labelled = false;
         for run in runs(&worst) {
             let a = chart
@@ -172,7 +190,7 @@ where
         let unsettled: Vec<(f64, f64)> = s
             .points
             .iter()
-            .filter(|q| q.worst_ms.is_none())
+            .filter(|q| on_scale(q.worst_ms).is_none())
             .map(|q| (q.x, cross_y))
             .collect();
         if !unsettled.is_empty() {
@@ -195,7 +213,7 @@ where
         chart
             .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
             .map_err(e)?
-            .label("× some case not settled within the record")
+            .label("× some case not settled within the record, or off the scale")
             .legend(|(x, y)| Cross::new((x + 7, y), 5, COLOR_MARK.stroke_width(2)));
     }
     chart

@@ -56,9 +56,15 @@ pub struct CaseRow {
 }
 
 impl CaseRow {
-    /// The series this row belongs to in the plots and tables: `controller mode`.
+    /// The series this row belongs to in the plots and tables: `controller mode`, the
+    /// controller by its file's stem (`tuned` for `controllers/tuned.toml`).
     pub fn series(&self) -> String {
-        format!("{} {}", self.controller, super::grid::mode_name(self.mode))
+        let path = std::path::Path::new(&self.controller);
+        let name = path.file_stem().map_or_else(
+            || self.controller.clone(),
+            |s| s.to_string_lossy().into_owned(),
+        );
+        format!("{name} {}", super::grid::mode_name(self.mode))
     }
 }
 

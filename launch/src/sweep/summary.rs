@@ -210,6 +210,38 @@ pub fn render(rows: &[CaseRow]) -> String {
              resonance shift\n",
         );
         out.push_str(&table("shift (%)", &shift));
+        // Per series, one column per length: where along the shift each length settles.
+        let mut lengths: Vec<f64> = rows.iter().map(|r| r.length_um.abs()).collect();
+        lengths.sort_by(f64::total_cmp);
+        lengths.dedup();
+        if lengths.len() <= 12 {
+            for s in &shift {
+                let per_length: Vec<Series> = lengths
+                    .iter()
+                    .map(|&l| {
+                        let mine: Vec<CaseRow> = rows
+                            .iter()
+                            .filter(|r| r.series() == s.name && r.length_um.abs() == l)
+                            .cloned()
+                            .collect();
+                        let points = series_by(&mine, Window::Paper5Pct, common_shift_pct)
+                            .pop()
+                            .map(|one| one.points)
+                            .unwrap_or_default();
+                        Series {
+                            name: format!("{l} µm"),
+                            points,
+                        }
+                    })
+                    .collect();
+                out.push_str(&format!(
+                    "\n{}: settling time (ms), ±5 %, per length, against the common resonance \
+                     shift\n",
+                    s.name
+                ));
+                out.push_str(&table("shift (%)", &per_length));
+            }
+        }
     }
     out
 }
