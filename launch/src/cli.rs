@@ -99,7 +99,7 @@ enum Cmd {
     /// Sweeps seeks over seek length, mode, controller, drive or drive family, Td and
     /// seed, in process on every core; writes cases.csv, summary.txt and SVG plots
     /// (`launch sweep --help`; `merge`, `tune`, `goals`).
-    Sweep(crate::sweep::cli::SweepArgs),
+    Sweep(Box<crate::sweep::cli::SweepArgs>),
 }
 
 enum Failure {

@@ -229,7 +229,7 @@ fn run_sweep(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn merge(out: &PathBuf, shards: &[PathBuf]) -> anyhow::Result<()> {
+fn merge(out: &std::path::Path, shards: &[PathBuf]) -> anyhow::Result<()> {
     let mut parts = Vec::with_capacity(shards.len());
     for d in shards {
         let (m, rows) = super::shard::read_dir(d)?;

@@ -88,10 +88,13 @@ fn sweep_rows(file: &SweepFile) -> anyhow::Result<Vec<CaseRow>> {
     Ok(run_cases(&plan, &all, &ProgressBar::hidden())?)
 }
 
-/// (tuned, conventional, paper) per (drive, member, signed length).
+/// (tuned, conventional, paper) settling times.
 type Triple = [Option<f64>; 3];
+/// A case without its controller and mode: (drive, member, signed length).
+type Where = (String, Option<usize>, f64);
 
-fn triples(rows: &[CaseRow], tuned: &str) -> Vec<((String, Option<usize>, f64), Triple)> {
+/// (tuned, conventional, paper) per (drive, member, signed length), in case order.
+fn triples(rows: &[CaseRow], tuned: &str) -> Vec<(Where, Triple)> {
     let mut order = Vec::new();
     let mut map: HashMap<(String, Option<usize>, u64), Triple> = HashMap::new();
     for r in rows {

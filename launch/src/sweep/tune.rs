@@ -142,8 +142,10 @@ struct Refs {
 }
 
 fn refs(setup: &TuneSetup, length_um: f64) -> anyhow::Result<Refs> {
-    let mut conv = ControllerConfig::default();
-    conv.mode = Mode::Conventional;
+    let conv = ControllerConfig {
+        mode: Mode::Conventional,
+        ..ControllerConfig::default()
+    };
     let paper = ControllerConfig::default();
     Ok(Refs {
         conv: settle_all(setup, &conv, length_um)?,
@@ -192,6 +194,9 @@ fn distance(a: (f64, f64), b: (f64, f64)) -> f64 {
     ((a.0 - b.0) / 0.025).abs() + ((lb(a.1) - lb(b.1)) / 0.5).abs()
 }
 
+/// A candidate (ζ1, β [1/µm]).
+type Candidate = (f64, f64);
+
 /// The search at one length; `previous` is the choice at the row before.
 fn search_length(
     setup: &TuneSetup,
@@ -205,7 +210,7 @@ fn search_length(
         .iter()
         .flat_map(|&z| setup.betas.iter().map(move |&b| (z, b)))
         .collect();
-    let results: Vec<((f64, f64), Vec<Option<f64>>)> = candidates
+    let results: Vec<(Candidate, Vec<Option<f64>>)> = candidates
         .par_iter()
         .map(|&(z, b)| -> anyhow::Result<_> {
             Ok((
