@@ -35,6 +35,9 @@
 //! assert!((g.norm() - 1.7e8 / (2.0 * std::f64::consts::PI * 100.0_f64).powi(2)).abs() < 0.1);
 //! ```
 //!
+//! [`family`] describes variations around a drive (resonance shifts, damping, gain
+//! spread, Td) and expands them into drive cases, for sweeps and robustness checks.
+//!
 //! With the default `node` feature the crate also holds the node: [`node::run`] runs the
 //! drive as the clock master of a 40 kHz servo loop over iceoryx2 (realtime or lockstep),
 //! and [`cli::main`] is the whole `plant-node` command line (`run`, `replay`, `bode`).

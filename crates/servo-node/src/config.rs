@@ -583,8 +583,9 @@ impl ControllerConfig {
                 .map(|n| n.stages().iter().flatten().count())
                 .sum();
             if stages > MAX_NOTCHES {
+                // A split notch (split_pct > 0) counts twice.
                 return Err(ControllerConfigError::TooMany {
-                    field: format!("notches.{name} (a split notch counts twice)"),
+                    field: format!("notches.{name}"),
                     count: stages,
                     max: MAX_NOTCHES,
                 });

@@ -715,8 +715,11 @@ mod tests {
         };
         let p = Plan::resolve(&f).unwrap();
         assert_eq!(p.grid.cases, 2 * 3 * 2);
-        let c = p.case(7);
+        // 9 = 1 (length) + 2·(1 (seed) + 3·1 (mode)).
+        let c = p.case(9);
         assert_eq!((c.mode, c.seed, c.length_um), (Mode::Conventional, 2, 2.0));
+        let c = p.case(7);
+        assert_eq!((c.mode, c.seed, c.length_um), (Mode::Conventional, 1, 2.0));
     }
 
     #[test]

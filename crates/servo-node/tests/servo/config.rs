@@ -15,6 +15,32 @@ fn the_shipped_paper_toml_equals_the_default() {
 }
 
 #[test]
+fn the_shipped_tuned_and_robust_notch_files_change_only_what_they_say() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers");
+    // tuned.toml: the paper's controller plus a schedule table.
+    let mut tuned = ControllerConfig::load(&dir.join("tuned.toml")).unwrap();
+    assert!(Controller::new(&tuned).is_ok());
+    assert!(
+        tuned.schedule.table.len() >= 24,
+        "{}",
+        tuned.schedule.table.len()
+    );
+    tuned.schedule.table.clear();
+    assert_eq!(tuned, ControllerConfig::default());
+    // robust-notch.toml: the paper's controller with split notches.
+    let mut robust = ControllerConfig::load(&dir.join("robust-notch.toml")).unwrap();
+    assert!(Controller::new(&robust).is_ok());
+    assert!(robust
+        .notches
+        .vcm
+        .iter()
+        .chain(&robust.notches.pzt)
+        .all(|n| n.split_pct > 0.0));
+    robust.notches = ControllerConfig::default().notches;
+    assert_eq!(robust, ControllerConfig::default());
+}
+
+#[test]
 fn an_empty_toml_is_the_papers_controller() {
     let cfg = ControllerConfig::from_toml_str("").unwrap();
     assert_eq!(cfg, ControllerConfig::default());
@@ -117,6 +143,35 @@ const REJECTIONS: &[(&str, &str)] = &[
     ("[notches]\nvcm = [{ freq_hz = 4200.0, zeta1 = -0.02, zeta2 = 0.25 }]", "notches.vcm[0].zeta1"),
     ("[notches]\npzt = [{ freq_hz = 6800.0, zeta1 = 0.12, zeta2 = 0.12 }]", "notches.pzt[0].zeta2"),
     ("[notches]\npzt = [{ freq_hz = 6800.0, zeta1 = 0.3, zeta2 = 0.12 }]", "notches.pzt[0].zeta2"),
+    (
+        "[notches]\npzt = [{ freq_hz = 6800.0, zeta1 = 0.004, zeta2 = 0.05, split_pct = 25.0 }]",
+        "notches.pzt[0].split_pct",
+    ),
+    (
+        "[notches]\npzt = [{ freq_hz = 19000.0, zeta1 = 0.004, zeta2 = 0.05, split_pct = 10.0 }]",
+        "notches.pzt[0].split_pct",
+    ),
+    // Three split notches are six stages of a four-stage cascade.
+    (
+        "[notches]\nvcm = [{freq_hz = 1e3, zeta1 = 0.0, zeta2 = 0.1, split_pct = 3.0}, {freq_hz = 2e3, zeta1 = 0.0, zeta2 = 0.1, split_pct = 3.0}, {freq_hz = 3e3, zeta1 = 0.0, zeta2 = 0.1, split_pct = 3.0}]",
+        "notches.vcm",
+    ),
+    (
+        "[schedule]\ntable = [{ length_um = 1.0, zeta1 = 0.5, beta_per_um = 1.0 }, { length_um = 1.0, zeta1 = 0.6, beta_per_um = 1.0 }]",
+        "schedule.table[1].length_um",
+    ),
+    (
+        "[schedule]\ntable = [{ length_um = 0.0, zeta1 = 0.5, beta_per_um = 1.0 }]",
+        "schedule.table[0].length_um",
+    ),
+    (
+        "[schedule]\ntable = [{ length_um = 1.0, zeta1 = 0.0, beta_per_um = 1.0 }]",
+        "schedule.table[0].zeta1",
+    ),
+    (
+        "[schedule]\ntable = [{ length_um = 1.0, zeta1 = 0.5, beta_per_um = -1.0 }]",
+        "schedule.table[0].beta_per_um",
+    ),
 ];
 
 #[test]
