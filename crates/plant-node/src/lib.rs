@@ -40,6 +40,9 @@
 //! plain structs: `wire` without its `ipc` feature, so the bare library still has no
 //! iceoryx2).
 //!
+//! [`family`] describes variations around a drive (resonance shifts, damping, gain
+//! spread, Td) and expands them into drive cases, for sweeps and robustness checks.
+//!
 //! With the default `node` feature the crate also holds the node: [`node::run`] runs the
 //! drive as the clock master of a 40 kHz servo loop over iceoryx2 (realtime or lockstep),
 //! and [`cli::main`] is the whole `plant-node` command line (`run`, `replay`, `bode`).
@@ -55,6 +58,7 @@ pub mod config;
 mod disturbance;
 mod drive;
 mod error;
+pub mod family;
 mod model;
 #[cfg(feature = "node")]
 pub mod node;
