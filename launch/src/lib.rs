@@ -10,6 +10,7 @@
 //! - [`inproc`]: the in-process closed loop ([`inproc::ClosedLoop`]), which couples the
 //!   controller of `servo-node` to the drive model of `plant-node` sample by sample in
 //!   simulated time.
+//! - [`seek`]: the one seek protocol of `launch paper` and `launch sweep`.
 //! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
 //! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
 //! - [`sweep`]: seeks over a grid of lengths, modes, controllers, drives and drive
@@ -37,4 +38,5 @@ pub mod paper;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod seek;
 pub mod sweep;

@@ -8,12 +8,13 @@
 //! the runout, so the paper's settling criterion only makes sense on a quiet drive);
 //! track following runs with the drive's default runout and noise.
 
-use monitor::{pes_stats, seek_metrics, welch_psd, SeekMetrics};
+use monitor::{pes_stats, welch_psd, SeekMetrics};
 use plant_node::DriveConfig;
 use serde::Serialize;
 use servo_node::{ControllerConfig, Mode};
 
 use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
+use crate::seek::{SeekProtocol, SeekRunError};
 
 /// The seek lengths of the paper's Table I, µm.
 pub const TABLE1_LENGTHS_UM: [f64; 6] = [0.5, 2.0, 3.0, 5.0, 7.0, 10.0];
@@ -26,11 +27,25 @@ pub const PAPER_PES_3SIGMA_VCM_ONLY_NM: f64 = 167.1;
 /// The paper's track-following PES 3σ with both stages, nm.
 pub const PAPER_PES_3SIGMA_DUAL_NM: f64 = 143.4;
 
-/// Samples of quiet track following before the seek starts (the loop at rest).
-const PRE_SEEK_SAMPLES: usize = 40;
-/// Samples recorded after the seek instant: 5 ms, ten times the slowest settling time
-/// of Table I, so a late re-exit of the ±5 % band would be seen.
-const SEEK_RECORD_SAMPLES: usize = 200;
+/// Why the reproduction gave no report.
+#[derive(Debug, thiserror::Error)]
+pub enum PaperError {
+    /// A seek could not be run or has no figures (the loop diverged).
+    #[error(transparent)]
+    Seek(#[from] SeekRunError),
+    /// The loop could not be built.
+    #[error(transparent)]
+    Loop(#[from] ClosedLoopError),
+    /// The track-following PES has no statistics: the loop diverged (a position went
+    /// non-finite) with this drive and controller.
+    #[error("track following with {mode} control diverged: {source}")]
+    Diverged {
+        /// The mode that ran.
+        mode: Mode,
+        /// What the statistics refused.
+        source: monitor::MetricsError,
+    },
+}
 
 /// What to run and on what.
 #[derive(Clone, Debug)]
@@ -110,34 +125,25 @@ pub struct PaperReport {
 }
 
 /// Runs one seek of `length_um` from rest at 0 with `mode`, returning the trace from the
-/// seek instant on and its metrics.
+/// seek instant on and its metrics: [`crate::seek::run_seek`] with the paper's protocol
+/// (the one `launch sweep` runs too).
 pub fn run_seek(
     setup: &PaperSetup,
     mode: Mode,
     predict_delay: bool,
     length_um: f64,
-) -> Result<(Trace, SeekMetrics), ClosedLoopError> {
+) -> Result<(Trace, SeekMetrics), SeekRunError> {
     let mut ctrl = setup.controller.clone();
     ctrl.mode = mode;
     ctrl.predict_delay = predict_delay;
-    let drive = setup.drive.clone().without_disturbances();
-    let mut cl = ClosedLoop::new(&drive, &ctrl, setup.seed)?;
-    let mut pre = Trace::default();
-    cl.run_into(PRE_SEEK_SAMPLES, &mut pre);
-    let y_start_um = *pre.y_um.last().expect("pre-seek samples were recorded");
-    cl.seek(length_um)?;
-    let mut trace = Trace::default();
-    cl.run_into(SEEK_RECORD_SAMPLES, &mut trace);
-    let metrics = seek_metrics(
-        &trace.y_um,
-        Some(&trace.yp_um),
-        cl.ts_s(),
-        y_start_um,
+    let run = crate::seek::run_seek(
+        &setup.drive,
+        &ctrl,
+        setup.seed,
         length_um,
-        0.05,
-    )
-    .expect("a seek record of finite, non-empty samples has metrics");
-    Ok((trace, metrics))
+        &SeekProtocol::default(),
+    )?;
+    Ok((run.trace, run.metrics))
 }
 
 /// Runs track following at yr = 0 with `mode` on the drive with its runout; returns the
@@ -162,7 +168,7 @@ fn ms(m: &SeekMetrics) -> Option<f64> {
 }
 
 /// Runs Table I and the track-following comparison.
-pub fn reproduce(setup: &PaperSetup) -> Result<PaperReport, ClosedLoopError> {
+pub fn reproduce(setup: &PaperSetup) -> Result<PaperReport, PaperError> {
     let mut seek = Vec::with_capacity(TABLE1_LENGTHS_UM.len());
     for (i, &length_um) in TABLE1_LENGTHS_UM.iter().enumerate() {
         let (_, conventional) = run_seek(setup, Mode::Conventional, true, length_um)?;
@@ -184,8 +190,9 @@ pub fn reproduce(setup: &PaperSetup) -> Result<PaperReport, ClosedLoopError> {
     let dual = run_track_following(setup, Mode::Proposed)?;
     let pes_vcm = vcm.pes_um(0);
     let pes_dual = dual.pes_um(0);
-    let s_vcm = pes_stats(&pes_vcm).expect("non-empty finite PES");
-    let s_dual = pes_stats(&pes_dual).expect("non-empty finite PES");
+    let diverged = |mode| move |source| PaperError::Diverged { mode, source };
+    let s_vcm = pes_stats(&pes_vcm).map_err(diverged(Mode::VcmOnly))?;
+    let s_dual = pes_stats(&pes_dual).map_err(diverged(Mode::Proposed))?;
     let stroke = dual.yp_um.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     let fs_hz = 1.0 / setup.drive.timing.ts_s;
     let crossing = psd_crossing_hz(&pes_vcm, &pes_dual, fs_hz);

@@ -22,8 +22,9 @@ pub const DEFAULT_LOG_MAX_UM: f64 = 20.0;
 /// Log-spaced default lengths per direction (the Table I lengths come on top; one of
 /// them, 2 µm, is also on the log grid: 45 lengths per direction).
 pub const DEFAULT_LOG_POINTS: u32 = 40;
-/// Samples of quiet track following before the seek: the loop at rest, as `launch paper`.
-pub const PRE_SEEK_SAMPLES: usize = 40;
+/// Samples of quiet track following before the seek: the loop at rest, as `launch paper`
+/// (the one seek protocol's).
+pub use crate::seek::PRE_SEEK_SAMPLES;
 /// Default record after the seek instant, ms: 5 ms, as `launch paper` (ten times the
 /// slowest settling time of Table I, so that a late re-exit of the band is seen).
 pub const DEFAULT_RECORD_MS: f64 = 5.0;

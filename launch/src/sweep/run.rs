@@ -3,15 +3,16 @@
 //! rows), the figures from the monitor's metrics.
 
 use indicatif::ProgressBar;
-use monitor::report::{DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION, PAPER_BAND_FRACTION};
-use monitor::{seek_metrics, settling_time_abs_s, SeekMetrics};
+use monitor::report::{DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION};
+use monitor::settling_time_abs_s;
 use plant_node::family::Variation;
 use plant_node::DriveConfig;
 use rayon::prelude::*;
 use servo_node::{ControllerConfig, Mode};
 
 use super::grid::{CaseIndex, Plan};
-use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
+use crate::inproc::ClosedLoopError;
+use crate::seek::SeekRunError;
 
 /// Half-width of the track window, µm: ±`DEFAULT_TRACK_WINDOW_FRACTION` of
 /// `DEFAULT_TRACK_PITCH_NM` (the monitor's report uses the same).
@@ -91,27 +92,7 @@ pub struct SeekFigures {
     pub pzt_stroke_um: f64,
 }
 
-/// How a seek is run: samples at rest first, samples recorded, disturbances.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SeekProtocol {
-    /// Samples of the loop at rest before the seek.
-    pub pre_seek_samples: usize,
-    /// Samples recorded from the seek instant on.
-    pub record_samples: usize,
-    /// Whether runout and noise act (otherwise the drive is made quiet).
-    pub disturbances: bool,
-}
-
-impl Default for SeekProtocol {
-    /// `launch paper`'s: 40 samples at rest, 5 ms recorded, a quiet drive.
-    fn default() -> Self {
-        Self {
-            pre_seek_samples: super::grid::PRE_SEEK_SAMPLES,
-            record_samples: 200,
-            disturbances: false,
-        }
-    }
-}
+pub use crate::seek::SeekProtocol;
 
 /// One seek from rest at 0 to `length_um` on `drive` with `ctrl` (its mode and Td as
 /// given: the caller sets them), measured on y − d (y on a quiet drive) with the
@@ -125,33 +106,15 @@ pub fn run_seek(
     seed: u64,
     length_um: f64,
     protocol: &SeekProtocol,
-) -> Result<SeekFigures, ClosedLoopError> {
-    let quiet;
-    let drive = if protocol.disturbances {
-        drive
-    } else {
-        quiet = drive.clone().without_disturbances();
-        &quiet
-    };
-    let mut cl = ClosedLoop::new(drive, ctrl, seed)?;
-    let mut pre = Trace::default();
-    cl.run_into(protocol.pre_seek_samples, &mut pre);
-    let y_start_um = pre.pes_um(0).last().copied().unwrap_or(0.0);
-    cl.seek(length_um)?;
-    let mut trace = Trace::default();
-    cl.run_into(protocol.record_samples, &mut trace);
-    let e_um = trace.pes_um(0);
-    let ts_s = cl.ts_s();
-    let m: SeekMetrics = seek_metrics(
-        &e_um,
-        Some(&trace.yp_um),
-        ts_s,
-        y_start_um,
+) -> Result<SeekFigures, SeekRunError> {
+    let run = crate::seek::run_seek(drive, ctrl, seed, length_um, protocol)?;
+    let m = run.metrics;
+    let track = settling_time_abs_s(
+        &run.error_um,
+        run.ts_s,
         length_um,
-        PAPER_BAND_FRACTION,
-    )
-    .expect("a seek record of finite, non-empty samples has metrics");
-    let track = settling_time_abs_s(&e_um, ts_s, length_um, track_window_half_width_um());
+        track_window_half_width_um(),
+    );
     Ok(SeekFigures {
         settling_5pct_ms: m.settling_time_s.map(s_to_ms),
         settling_track_ms: track.map(s_to_ms),
@@ -184,7 +147,20 @@ pub fn run_case(plan: &Plan, idx: &CaseIndex) -> Result<CaseRow, ClosedLoopError
         record_samples: g.record_samples,
         disturbances: g.disturbances,
     };
-    let f = run_seek(&drive, &ctrl, idx.seed, idx.length_um, &protocol)?;
+    // A case whose loop diverges (a drive of the family the controller cannot hold) is
+    // a row that never settled, with no figures: it never stops the sweep.
+    let f = match run_seek(&drive, &ctrl, idx.seed, idx.length_um, &protocol) {
+        Ok(f) => f,
+        Err(SeekRunError::Loop(e)) => return Err(e),
+        Err(SeekRunError::Metrics { .. }) => SeekFigures {
+            settling_5pct_ms: None,
+            settling_track_ms: None,
+            overshoot_um: f64::NAN,
+            overshoot_pct: f64::NAN,
+            rise_time_ms: None,
+            pzt_stroke_um: f64::NAN,
+        },
+    };
     Ok(CaseRow {
         case: idx.case,
         controller: ctrl_case.label.clone(),

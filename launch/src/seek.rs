@@ -1,0 +1,117 @@
+//! The one seek protocol of the in-process tools: `launch paper`'s Table I and every
+//! case of `launch sweep` run a seek this way, so the two cannot disagree.
+//!
+//! The loop runs [`SeekProtocol::pre_seek_samples`] at rest at yr = 0 (the estimator and
+//! the notches settle), the reference steps to the seek length, and
+//! [`SeekProtocol::record_samples`] are recorded from that instant on. The figures are
+//! the monitor's [`seek_metrics`] on the head against the track, e = y − d (on the
+//! paper's quiet drive d = 0, so e = y bit for bit), from the last sample at rest.
+
+use monitor::report::PAPER_BAND_FRACTION;
+use monitor::{seek_metrics, MetricsError, SeekMetrics};
+use plant_node::DriveConfig;
+use servo_node::ControllerConfig;
+
+use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
+
+/// Samples at rest before a seek (1 ms at 40 kHz).
+pub const PRE_SEEK_SAMPLES: usize = 40;
+/// Samples recorded from a seek on (5 ms at 40 kHz: every Table I seek settles within).
+pub const SEEK_RECORD_SAMPLES: usize = 200;
+
+/// How a seek is run: samples at rest first, samples recorded, disturbances.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeekProtocol {
+    /// Samples of the loop at rest before the seek.
+    pub pre_seek_samples: usize,
+    /// Samples recorded from the seek instant on.
+    pub record_samples: usize,
+    /// Whether runout and noise act (otherwise the drive is made quiet).
+    pub disturbances: bool,
+}
+
+impl Default for SeekProtocol {
+    /// `launch paper`'s: 40 samples at rest, 5 ms recorded, a quiet drive.
+    fn default() -> Self {
+        Self {
+            pre_seek_samples: PRE_SEEK_SAMPLES,
+            record_samples: SEEK_RECORD_SAMPLES,
+            disturbances: false,
+        }
+    }
+}
+
+/// One seek, recorded.
+#[derive(Clone, Debug)]
+pub struct SeekRun {
+    /// The samples from the seek instant on.
+    pub trace: Trace,
+    /// e = y − d of the last sample at rest, µm.
+    pub start_um: f64,
+    /// e = y − d from the seek instant on, µm.
+    pub error_um: Vec<f64>,
+    /// The sample period, s.
+    pub ts_s: f64,
+    /// The ±5 % figures (the paper's band).
+    pub metrics: SeekMetrics,
+}
+
+/// Why a seek gave no figures.
+#[derive(Debug, thiserror::Error)]
+pub enum SeekRunError {
+    /// The loop could not be built.
+    #[error(transparent)]
+    Loop(#[from] ClosedLoopError),
+    /// The record has no figures: the loop diverged (a position went non-finite), or
+    /// the record is empty.
+    #[error("the seek of {length_um} µm has no figures (the loop diverged?): {source}")]
+    Metrics {
+        /// The seek length, µm.
+        length_um: f64,
+        /// What the metrics refused.
+        source: MetricsError,
+    },
+}
+
+/// One seek from rest at 0 to `length_um` on `drive` with `ctrl` (its mode, Td and
+/// prediction as given), by `protocol`.
+pub fn run_seek(
+    drive: &DriveConfig,
+    ctrl: &ControllerConfig,
+    seed: u64,
+    length_um: f64,
+    protocol: &SeekProtocol,
+) -> Result<SeekRun, SeekRunError> {
+    let quiet;
+    let drive = if protocol.disturbances {
+        drive
+    } else {
+        quiet = drive.clone().without_disturbances();
+        &quiet
+    };
+    let mut cl = ClosedLoop::new(drive, ctrl, seed)?;
+    let mut pre = Trace::default();
+    cl.run_into(protocol.pre_seek_samples, &mut pre);
+    let start_um = pre.pes_um(0).last().copied().unwrap_or(0.0);
+    cl.seek(length_um).map_err(ClosedLoopError::from)?;
+    let mut trace = Trace::default();
+    cl.run_into(protocol.record_samples, &mut trace);
+    let error_um = trace.pes_um(0);
+    let ts_s = cl.ts_s();
+    let metrics = seek_metrics(
+        &error_um,
+        Some(&trace.yp_um),
+        ts_s,
+        start_um,
+        length_um,
+        PAPER_BAND_FRACTION,
+    )
+    .map_err(|source| SeekRunError::Metrics { length_um, source })?;
+    Ok(SeekRun {
+        trace,
+        start_um,
+        error_um,
+        ts_s,
+        metrics,
+    })
+}
