@@ -33,9 +33,10 @@ pub enum ClosedLoopError {
     TimingMismatch(#[from] TimingMismatch),
 }
 
-/// One recorded sample of the closed loop.
+/// One sample of the in-process closed loop, as the two libraries see it (the joined
+/// record of a run is `monitor::trace::TraceRow`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TraceRow {
+pub struct LoopStep {
     /// What the drive showed at t_k (true and measured positions, runout).
     pub sample: Sample,
     /// What the controller answered for sample k (commands after the notches, telemetry).
@@ -122,9 +123,9 @@ impl ClosedLoop {
     /// One sample of the loop: sample the drive, compute the command, apply it at
     /// t_k + Td and advance to t_{k+1}. Allocates nothing.
     #[inline]
-    pub fn step(&mut self) -> TraceRow {
+    pub fn step(&mut self) -> LoopStep {
         let (step, _) = self.tick(false);
-        TraceRow {
+        LoopStep {
             sample: *self.plant.sample(),
             output: step.output,
         }
@@ -132,7 +133,7 @@ impl ClosedLoop {
 
     /// [`ClosedLoop::step`], also returning what reached the actuators (after clip and
     /// DAC), as the plant process publishes it.
-    pub fn step_applied(&mut self) -> (TraceRow, Applied) {
+    pub fn step_applied(&mut self) -> (LoopStep, Applied) {
         let row = self.step();
         (row, *self.plant.applied())
     }
@@ -217,7 +218,7 @@ impl Trace {
         }
     }
 
-    fn push(&mut self, row: &TraceRow) {
+    fn push(&mut self, row: &LoopStep) {
         let s = &row.sample;
         let o = &row.output;
         self.t_s.push(s.t_s);
