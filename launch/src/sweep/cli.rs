@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use servo_node::Mode;
 
-use super::grid::{parse_mode, Directions, Plan, SweepFile};
+use super::grid::{Directions, Plan, SweepFile};
 use super::shard::Shard;
 
 /// Runs seeks over a grid of seek lengths, modes, controllers, drives or drive
@@ -107,7 +107,7 @@ struct RunArgs {
 }
 
 fn parse_mode_arg(s: &str) -> Result<Mode, String> {
-    parse_mode(s).ok_or_else(|| {
+    Mode::from_name(s).ok_or_else(|| {
         format!(
             "{s:?} is not a mode (allowed: {})",
             wire::MODES

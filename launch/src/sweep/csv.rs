@@ -22,8 +22,8 @@
 use std::io::{Read, Write};
 
 use plant_node::family::Variation;
+use servo_node::Mode;
 
-use super::grid::{mode_name, parse_mode};
 use super::run::CaseRow;
 
 /// The header of `cases.csv`.
@@ -95,7 +95,7 @@ pub fn write_rows(w: impl Write, rows: &[CaseRow]) -> Result<(), ::csv::Error> {
         out.write_record([
             r.case.to_string(),
             r.controller.clone(),
-            mode_name(r.mode),
+            r.mode.as_str().to_string(),
             r.drive.clone(),
             r.member.map(|m| m.to_string()).unwrap_or_default(),
             v.vcm_resonance_shift_pct.to_string(),
@@ -179,7 +179,7 @@ pub fn read_rows(r: impl Read) -> Result<Vec<CaseRow>, CsvError> {
         rows.push(CaseRow {
             case: u(0)? as usize,
             controller: cell(1).to_owned(),
-            mode: parse_mode(cell(2)).ok_or_else(|| bad(2, "a mode name"))?,
+            mode: Mode::from_name(cell(2)).ok_or_else(|| bad(2, "a mode name"))?,
             drive: cell(3).to_owned(),
             member: if cell(4).is_empty() {
                 None

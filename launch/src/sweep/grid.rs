@@ -5,6 +5,10 @@
 //! Case order (the order of `cases.csv`): controller, mode, drive case (a drive file, or
 //! each member of a family), Td, seed, then seek length, the last varying fastest. Case
 //! `i` is the same case whatever the shard that runs it.
+//!
+//! Longer than ~600 lines (about 650 of code, the rest tests) on purpose: the file's
+//! keys, their checks and the plan that numbers the cases are one pass over the sweep
+//! file, and the case numbering that sharding relies on must be read in one place.
 
 use std::path::{Path, PathBuf};
 
@@ -438,22 +442,6 @@ pub struct CaseIndex {
     pub length_um: f64,
 }
 
-/// The name of a mode as files spell it (`vcm-only`).
-pub fn mode_name(mode: Mode) -> String {
-    serde_json::to_value(mode)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_owned))
-        .expect("a mode serializes to its name")
-}
-
-/// The mode of a name as files spell it.
-pub fn parse_mode(name: &str) -> Option<Mode> {
-    use serde::de::IntoDeserializer;
-    let d: serde::de::value::StrDeserializer<'_, serde::de::value::Error> =
-        name.into_deserializer();
-    Mode::deserialize(d).ok()
-}
-
 impl Plan {
     /// Resolves a sweep file (already merged with the command line's overrides): reads
     /// every controller, drive and family, expands the families and numbers the cases.
@@ -726,10 +714,10 @@ mod tests {
     #[test]
     fn mode_names_are_those_the_files_spell() {
         for m in [Mode::Proposed, Mode::Conventional, Mode::VcmOnly] {
-            let name = mode_name(m);
-            assert_eq!(parse_mode(&name), Some(m));
-            assert!(wire::mode_code(&name).is_some(), "{name}");
+            let name = m.as_str();
+            assert_eq!(Mode::from_name(name), Some(m));
+            assert!(wire::mode_code(name).is_some(), "{name}");
         }
-        assert_eq!(parse_mode("vcm_only"), None);
+        assert_eq!(Mode::from_name("vcm_only"), None);
     }
 }

@@ -65,7 +65,7 @@ impl CaseRow {
             || self.controller.clone(),
             |s| s.to_string_lossy().into_owned(),
         );
-        format!("{name} {}", super::grid::mode_name(self.mode))
+        format!("{name} {}", self.mode)
     }
 }
 

@@ -1,0 +1,282 @@
+//! Reading a controller file and checking every value of it, by its dotted path.
+
+use std::path::{Path, PathBuf};
+
+use super::*;
+use crate::notch::MAX_NOTCHES;
+
+/// Why a controller configuration was rejected. Each variant that concerns one value
+/// names it by its dotted path (`notches.pzt[1].zeta2`), gives the value and the allowed
+/// range.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerConfigError {
+    /// The file could not be read.
+    #[error("cannot read controller config {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The text is not valid TOML for [`ControllerConfig`] (syntax, wrong type, unknown
+    /// field: the message names it).
+    #[error("invalid controller config: {0}")]
+    Parse(#[from] toml::de::Error),
+    /// A value is NaN or infinite.
+    #[error("{field} = {value} is not finite (allowed: {allowed})")]
+    NotFinite {
+        /// Dotted path of the field.
+        field: String,
+        /// The value.
+        value: f64,
+        /// The allowed range.
+        allowed: String,
+    },
+    /// A finite value lies outside its allowed range.
+    #[error("{field} = {value} is out of range (allowed: {allowed})")]
+    OutOfRange {
+        /// Dotted path of the field.
+        field: String,
+        /// The value.
+        value: f64,
+        /// The allowed range.
+        allowed: String,
+    },
+    /// A list is longer than the fixed-size storage allows.
+    #[error("{field} has {count} entries (allowed: at most {max})")]
+    TooMany {
+        /// Dotted path of the list.
+        field: String,
+        /// Its length.
+        count: usize,
+        /// The largest length allowed.
+        max: usize,
+    },
+    /// The estimator gain does not give a stable estimator.
+    #[error(
+        "{field} = {value:?} gives an unstable estimator: A_D − L C_D has the pole \
+         {pole_re:.6e} {pole_im:+.6e}j (allowed: every pole with negative real part)"
+    )]
+    UnstableEstimator {
+        /// Dotted path of the gain (`estimator.l_continuous`).
+        field: String,
+        /// The gain.
+        value: [f64; 4],
+        /// Real part of the offending pole [1/s].
+        pole_re: f64,
+        /// Imaginary part of the offending pole [rad/s].
+        pole_im: f64,
+    },
+    /// The discrete estimator poles could not be placed (the sampled model is not
+    /// observable from the head position). Validation of the plant makes this
+    /// unreachable in practice; it is reported rather than producing NaN gains.
+    #[error("{field}: the discrete estimator poles cannot be placed (sampled plant not observable from y)")]
+    NotObservable {
+        /// Dotted path of the group at fault (`plant`).
+        field: String,
+    },
+}
+
+impl ControllerConfigError {
+    /// Dotted path of the offending field, where the error concerns one.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Io { .. } | Self::Parse(_) => None,
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::TooMany { field, .. }
+            | Self::UnstableEstimator { field, .. }
+            | Self::NotObservable { field } => Some(field),
+        }
+    }
+}
+
+/// Rejects a non-finite value or one for which `ok` is false.
+fn check(
+    field: &str,
+    value: f64,
+    ok: impl Fn(f64) -> bool,
+    allowed: impl Into<String>,
+) -> Result<(), ControllerConfigError> {
+    if !value.is_finite() {
+        return Err(ControllerConfigError::NotFinite {
+            field: field.to_owned(),
+            value,
+            allowed: allowed.into(),
+        });
+    }
+    if !ok(value) {
+        return Err(ControllerConfigError::OutOfRange {
+            field: field.to_owned(),
+            value,
+            allowed: allowed.into(),
+        });
+    }
+    Ok(())
+}
+
+fn positive(field: &str, value: f64) -> Result<(), ControllerConfigError> {
+    check(field, value, |v| v > 0.0, "> 0")
+}
+
+fn non_negative(field: &str, value: f64) -> Result<(), ControllerConfigError> {
+    check(field, value, |v| v >= 0.0, ">= 0")
+}
+
+impl ControllerConfig {
+    /// Parses a TOML document; missing fields take the paper's values. The result is not
+    /// validated yet ([`crate::Controller::new`] validates).
+    pub fn from_toml_str(s: &str) -> Result<Self, ControllerConfigError> {
+        Ok(toml::from_str(s)?)
+    }
+
+    /// Reads and parses a TOML file (see [`ControllerConfig::from_toml_str`]).
+    pub fn load(p: &Path) -> Result<Self, ControllerConfigError> {
+        let text = std::fs::read_to_string(p).map_err(|source| ControllerConfigError::Io {
+            path: p.to_owned(),
+            source,
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// Checks every value on its own and against the others. The estimator's stability
+    /// depends on derived quantities and is checked by [`crate::Controller::new`].
+    pub fn validate(&self) -> Result<(), ControllerConfigError> {
+        let t = &self.timing;
+        positive("timing.ts_s", t.ts_s)?;
+        check(
+            "timing.td_s",
+            t.td_s,
+            |v| (0.0..t.ts_s).contains(&v),
+            format!("0 <= td_s < timing.ts_s = {:e}", t.ts_s),
+        )?;
+        let nyquist_hz = 0.5 / t.ts_s;
+
+        let p = &self.plant;
+        positive("plant.b1_um_per_v_s2", p.b1_um_per_v_s2)?;
+        // The nominal PZT mode must be resolvable by the sampled estimator.
+        let a1_min = -(std::f64::consts::PI * 2.0 * nyquist_hz).powi(2);
+        check(
+            "plant.a1_per_s2",
+            p.a1_per_s2,
+            |v| v < 0.0 && v > a1_min,
+            format!("{a1_min:e} < a1 < 0 (PZT mode between 0 and Nyquist {nyquist_hz} Hz)"),
+        )?;
+        check(
+            "plant.a2_per_s",
+            p.a2_per_s,
+            |v| v < 0.0,
+            "< 0 (A2 Hurwitz, eq. 18)",
+        )?;
+        positive("plant.b2_um_per_v_s2", p.b2_um_per_v_s2)?;
+
+        check(
+            "ptos.omega1_hz",
+            self.ptos.omega1_hz,
+            |v| v > 0.0 && v < nyquist_hz,
+            format!("0 < omega1_hz < Nyquist {nyquist_hz} Hz"),
+        )?;
+        positive("ptos.u1_max_v", self.ptos.u1_max_v)?;
+
+        let c = &self.cnf;
+        positive("cnf.q1", c.q1)?;
+        non_negative("cnf.q2", c.q2)?;
+        positive("cnf.u2_max_v", c.u2_max_v)?;
+        non_negative("cnf.beta_small_per_um", c.beta_small_per_um)?;
+        non_negative("cnf.beta_large_per_um", c.beta_large_per_um)?;
+        non_negative("cnf.beta_switch_um", c.beta_switch_um)?;
+
+        let s = &self.schedule;
+        positive("schedule.zeta1_small", s.zeta1_small)?;
+        positive("schedule.overshoot_factor", s.overshoot_factor)?;
+        check(
+            "schedule.log_offset",
+            s.log_offset,
+            |_| true,
+            "any finite number",
+        )?;
+        let switch_min = (-s.log_offset).exp();
+        check(
+            "schedule.switch_um",
+            s.switch_um,
+            |v| v.ln() + s.log_offset > 0.0,
+            format!("> exp(-schedule.log_offset) = {switch_min} (ζ1 > 0 above the switch)"),
+        )?;
+        positive("schedule.conventional_zeta1", s.conventional_zeta1)?;
+        positive("schedule.track_following_zeta1", s.track_following_zeta1)?;
+        if s.table.len() > MAX_SCHEDULE_ROWS {
+            return Err(ControllerConfigError::TooMany {
+                field: "schedule.table".to_owned(),
+                count: s.table.len(),
+                max: MAX_SCHEDULE_ROWS,
+            });
+        }
+        let mut previous_um = 0.0;
+        for (i, row) in s.table.iter().enumerate() {
+            let at = format!("schedule.table[{i}]");
+            if i == 0 {
+                positive(&format!("{at}.length_um"), row.length_um)?;
+            } else {
+                check(
+                    &format!("{at}.length_um"),
+                    row.length_um,
+                    |v| v > previous_um,
+                    format!("> schedule.table[{}].length_um = {previous_um} (rows in increasing length)", i - 1),
+                )?;
+            }
+            previous_um = row.length_um;
+            positive(&format!("{at}.zeta1"), row.zeta1)?;
+            non_negative(&format!("{at}.beta_per_um"), row.beta_per_um)?;
+        }
+
+        for (i, l) in self.estimator.l_continuous.iter().enumerate() {
+            check(
+                &format!("estimator.l_continuous[{i}]"),
+                *l,
+                |_| true,
+                "a finite gain",
+            )?;
+        }
+
+        for (name, list) in [("vcm", &self.notches.vcm), ("pzt", &self.notches.pzt)] {
+            let stages: usize = list
+                .iter()
+                .map(|n| n.stages().iter().flatten().count())
+                .sum();
+            if stages > MAX_NOTCHES {
+                // A split notch (split_pct > 0) counts twice.
+                return Err(ControllerConfigError::TooMany {
+                    field: format!("notches.{name}"),
+                    count: stages,
+                    max: MAX_NOTCHES,
+                });
+            }
+            for (i, n) in list.iter().enumerate() {
+                let at = format!("notches.{name}[{i}]");
+                check(
+                    &format!("{at}.freq_hz"),
+                    n.freq_hz,
+                    |v| v > 0.0 && v < nyquist_hz,
+                    format!("0 < freq_hz < Nyquist {nyquist_hz} Hz"),
+                )?;
+                non_negative(&format!("{at}.zeta1"), n.zeta1)?;
+                check(
+                    &format!("{at}.zeta2"),
+                    n.zeta2,
+                    |v| v > n.zeta1,
+                    format!("> {at}.zeta1 = {} (eq. 1: zeta1 < zeta2)", n.zeta1),
+                )?;
+                check(
+                    &format!("{at}.split_pct"),
+                    n.split_pct,
+                    |v| (0.0..MAX_NOTCH_SPLIT_PCT).contains(&v) && n.freq_hz * (1.0 + v / 100.0) < nyquist_hz,
+                    format!(
+                        "0 <= split_pct < {MAX_NOTCH_SPLIT_PCT}, and freq_hz·(1 + split/100) below Nyquist {nyquist_hz} Hz"
+                    ),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
