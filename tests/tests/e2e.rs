@@ -9,7 +9,7 @@ use std::time::Duration;
 use common::*;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
-use test_support::v2::{CommandV2, PositionSampleV2};
+use test_support::next::{CommandNext, PositionSampleNext};
 use wire::services::{create_node, open_pubsub};
 use wire::Instance;
 
@@ -192,12 +192,12 @@ lock_memory = false
 #[test]
 fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
     let _serial = serial();
-    // A v2 plant is up; the (v1) servo-node must refuse it, naming both versions.
+    // A next-version (v3) plant is up; the (v2) servo-node must refuse it, naming both versions.
     let inst = unique("v");
     {
         let i = Instance::new(&inst).unwrap();
         let node = create_node("v2-plant", &i).unwrap();
-        let _samples = open_pubsub::<PositionSampleV2>(&node, &i).unwrap();
+        let _samples = open_pubsub::<PositionSampleNext>(&node, &i).unwrap();
         let o = launch(&[
             "servo-node",
             "run",
@@ -208,14 +208,14 @@ fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
         ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
-        assert!(err.contains("v1") && err.contains("v2"), "{err}");
+        assert!(err.contains("v2") && err.contains("v3"), "{err}");
     }
-    // A v2 servo is up; the (v1) plant-node must refuse it, naming both versions.
+    // A next-version (v3) servo is up; the (v2) plant-node must refuse it, naming both versions.
     let inst = unique("v");
     {
         let i = Instance::new(&inst).unwrap();
         let node = create_node("v2-servo", &i).unwrap();
-        let _commands = open_pubsub::<CommandV2>(&node, &i).unwrap();
+        let _commands = open_pubsub::<CommandNext>(&node, &i).unwrap();
         let o = launch(&[
             "plant-node",
             "run",
@@ -230,7 +230,7 @@ fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
         ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
-        assert!(err.contains("v1") && err.contains("v2"), "{err}");
+        assert!(err.contains("v2") && err.contains("v3"), "{err}");
     }
     assert!(!services_exist(&inst));
 }

@@ -29,9 +29,19 @@
 
 use wire::{
     Command, PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,
+    SAFE_NONE,
 };
 
 use crate::{Applied, Drive, Sample};
+
+/// A random non-zero run id: std's per-process random hasher keys (drawn from the OS
+/// once), mixed with the monotonic clock so two plants of one process differ too.
+fn random_run_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(node_runtime::clock::monotonic_ns());
+    h.finish().max(1)
+}
 
 /// The tick counters. Invariant: `ticks == answered + missed`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -77,6 +87,7 @@ pub struct PlantTask {
     applied: Applied,
     last_answered: Option<u64>,
     counts: PlantCounts,
+    run_id: u64,
 }
 
 impl PlantTask {
@@ -98,7 +109,22 @@ impl PlantTask {
             applied: Applied::default(),
             last_answered: None,
             counts: PlantCounts::default(),
+            run_id: random_run_id(),
         }
+    }
+
+    /// This plant's run id, drawn at random when it was made: every sample carries it, and
+    /// a servo that sees it change knows the plant was restarted.
+    pub fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    /// Replaces the random run id (a runner that must be reproducible to the bit, or a
+    /// test). 0 is refused: it is the servo's "no plant seen yet".
+    pub fn with_run_id(mut self, run_id: u64) -> Self {
+        assert_ne!(run_id, 0, "plant_run_id 0 means no plant");
+        self.run_id = run_id;
+        self
     }
 
     /// The counters so far.
@@ -152,7 +178,8 @@ impl PlantTask {
             ts_ns: self.ts_ns,
             td_ns: self.td_ns,
             flags,
-            reserved: 0,
+            safe_state: SAFE_NONE,
+            plant_run_id: self.run_id,
         }
     }
 
@@ -236,6 +263,10 @@ impl PlantTask {
             } else {
                 CLOCK_REALTIME
             },
+            crash_stops_total: 0,
+            watchdog_trips_total: 0,
+            safe_state: SAFE_NONE,
+            events: 0,
         };
         self.k += 1;
         truth

@@ -27,7 +27,7 @@ use wire::{
 mod common;
 
 use common::{serial, unique, Answer, FakeServo, TempDir};
-use test_support::v2::PositionSampleV2;
+use test_support::next::PositionSampleNext;
 
 const BIN: &str = env!("CARGO_BIN_EXE_plant-node");
 
@@ -773,14 +773,14 @@ fn bad_flags_exit_2_naming_the_flag() {
 fn a_peer_of_another_contract_version_is_refused_with_exit_4() {
     let inst = unique("v2");
     let node = create_node("future", &inst).unwrap();
-    let v2 = open_pubsub::<PositionSampleV2>(&node, &inst).unwrap();
+    let v2 = open_pubsub::<PositionSampleNext>(&node, &inst).unwrap();
     let out = finish(
         plant(&inst, &["--peer-timeout-s", "0.5"]),
         Duration::from_secs(10),
     );
     assert_eq!(out.status.code(), Some(4), "{}", out.stderr);
     assert!(
-        out.stderr.contains("contract mismatch") && out.stderr.contains("v2"),
+        out.stderr.contains("contract mismatch") && out.stderr.contains("v3"),
         "{}",
         out.stderr
     );

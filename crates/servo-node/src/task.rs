@@ -191,6 +191,8 @@ impl ServoTask {
             received_ns,
             sent_ns,
             skipped_total: c.skipped,
+            flags: 0,
+            reserved: 0,
         };
         let t = &out.telemetry;
         let telemetry = ServoTelemetry {
@@ -214,8 +216,10 @@ impl ServoTask {
             skipped_total: c.skipped,
             seeks_applied: c.seeks_applied,
             seeks_rejected: c.seeks_rejected,
+            samples_refused_total: 0,
+            plant_restarts_total: 0,
             mode: self.mode.wire_code(),
-            reserved: 0,
+            on_track: 0,
         };
         Ok(ServoStep {
             command,

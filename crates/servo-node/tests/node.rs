@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use node_runtime::clock::monotonic_ns;
 use servo_node::{Controller, ControllerConfig};
-use test_support::v2::PositionSampleV2;
+use test_support::next::PositionSampleNext;
 use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::trace::read_csv;
 use wire::{
@@ -47,7 +47,7 @@ fn sample(seq: u64, y_meas_um: f64, flags: u32) -> PositionSample {
         ts_ns: TS_NS,
         td_ns: TD_NS,
         flags,
-        reserved: 0,
+        ..Default::default()
     }
 }
 
@@ -668,12 +668,12 @@ fn a_plant_of_another_contract_version_exits_4_naming_both() {
     let _g = serial();
     let inst = unique("contract");
     let node = create_node("testplant", &inst).unwrap();
-    let v2 = open_pubsub::<PositionSampleV2>(&node, &inst).unwrap();
+    let v2 = open_pubsub::<PositionSampleNext>(&node, &inst).unwrap();
     let mut servo = Servo::spawn(&inst, &[]);
     let exit = servo.wait_exit(Duration::from_secs(10));
     assert_exit(&exit, 4);
     assert!(
-        exit.stderr.contains("v1") && exit.stderr.contains("v2"),
+        exit.stderr.contains("v2") && exit.stderr.contains("v3"),
         "{}",
         exit.stderr
     );

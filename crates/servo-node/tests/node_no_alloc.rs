@@ -104,7 +104,7 @@ fn a_sample_costs_the_servo_no_allocation() {
                     ts_ns: 25_000,
                     td_ns: 10_000,
                     flags,
-                    reserved: 0,
+                    ..Default::default()
                 })
                 .unwrap();
             let t0 = Instant::now();

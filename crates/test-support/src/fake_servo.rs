@@ -80,6 +80,7 @@ impl FakeServo {
                             received_ns,
                             sent_ns: monotonic_ns(),
                             skipped_total: 0,
+                            ..Default::default()
                         };
                         publ.send_copy(c).unwrap();
                         notifier.notify().unwrap();

@@ -5,7 +5,7 @@
 //! - [`Scratch`]: a temporary folder removed on drop.
 //! - [`serial`]: the lock that keeps busy-polling runs of one test binary apart (on a
 //!   2-core machine two at once would only measure each other).
-//! - [`v2`]: the loop's messages as a next contract version would name them, to check
+//! - [`next`]: the loop's messages as the next contract version would name them, to check
 //!   that nodes of different versions refuse each other.
 //! - [`alloc`]: a counting global allocator (install it with
 //!   [`count_allocations!`](crate::count_allocations)).
@@ -20,7 +20,7 @@
 pub mod alloc;
 pub mod fake_plant;
 pub mod fake_servo;
-pub mod v2;
+pub mod next;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};

@@ -2,7 +2,7 @@
 //!
 //! Every message is `#[repr(C)]`, fixed size, made only of `u64`/`i64`/`f64`/`u32` fields
 //! laid out without implicit padding, and (feature `ipc`) iceoryx2's `ZeroCopySend`. Its type name
-//! carries the contract version (`hdd-dual-stage/wire/v1/…`), so a node built from a
+//! carries the contract version (`hdd-dual-stage/wire/v2/…`), so a node built from a
 //! different contract is refused when it opens the service, instead of misreading bytes
 //! (see [`crate::services`]). Field names carry their units.
 //!
@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 /// The version of this contract. Every message type name contains `/v{CONTRACT_VERSION}/`;
 /// bump it (and the type names) whenever a message's layout or meaning changes.
-pub const CONTRACT_VERSION: u32 = 1;
+pub const CONTRACT_VERSION: u32 = 2;
 
 /// Common to every message of the contract. With feature `ipc`, a message is also
 /// iceoryx2's `ZeroCopySend`, under the type name [`Message::TYPE_NAME`].
@@ -24,7 +24,7 @@ pub const CONTRACT_VERSION: u32 = 1;
 pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
     /// The topic (service) this message travels on.
     const TOPIC: crate::names::Topic;
-    /// The type name the services compare on open (`hdd-dual-stage/wire/v1/…`).
+    /// The type name the services compare on open (`hdd-dual-stage/wire/v2/…`).
     const TYPE_NAME: &'static str;
 }
 
@@ -34,7 +34,7 @@ pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
 pub trait Message: Copy + Default + core::fmt::Debug + 'static {
     /// The topic (service) this message travels on.
     const TOPIC: crate::names::Topic;
-    /// The type name the services compare on open (`hdd-dual-stage/wire/v1/…`).
+    /// The type name the services compare on open (`hdd-dual-stage/wire/v2/…`).
     const TYPE_NAME: &'static str;
 }
 
@@ -71,7 +71,7 @@ pub const FLAG_LOCKSTEP: u32 = 2;
 
 message! {
     /// plant → servo, monitor: the measured head position at tick k (t_k = k·Ts).
-    pub struct PositionSample: Sample = "hdd-dual-stage/wire/v1/PositionSample" {
+    pub struct PositionSample: Sample = "hdd-dual-stage/wire/v2/PositionSample" {
         /// Tick number k, from 0, one per sample period.
         pub seq: u64,
         /// Simulated time t_k = k·Ts, s.
@@ -86,14 +86,21 @@ message! {
         pub td_ns: u32,
         /// [`FLAG_LAST`], [`FLAG_LOCKSTEP`].
         pub flags: u32,
-        /// Zero.
-        pub reserved: u32,
+        /// The safe output the plant applies at this tick: [`SAFE_NONE`] while it applies
+        /// the servo's commands (or holds the last one for fewer than M ticks),
+        /// [`SAFE_HOLD`], [`SAFE_COAST`], [`SAFE_RETRACT`] or [`SAFE_PARKED`] once its
+        /// amplifier watchdog has tripped. A servo that sees it leave [`SAFE_NONE`] knows
+        /// the drive did not get its commands and resynchronises its estimator.
+        pub safe_state: u32,
+        /// Drawn at random when the plant starts: a new value is a new plant (its seq
+        /// starts again from 0), which the servo detects and resynchronises to.
+        pub plant_run_id: u64,
     }
 }
 
 message! {
     /// servo → plant, monitor: the command that answers sample `seq`.
-    pub struct Command: Command = "hdd-dual-stage/wire/v1/Command" {
+    pub struct Command: Command = "hdd-dual-stage/wire/v2/Command" {
         /// The sample this command answers.
         pub seq: u64,
         /// VCM amplifier input, V (after the notch).
@@ -108,8 +115,70 @@ message! {
         /// answered: passed over for a newer one, or dropped from its buffer while it
         /// was descheduled).
         pub skipped_total: u64,
+        /// [`CMD_RESET`]: release a latched retract (the drive applies commands again).
+        pub flags: u32,
+        /// Zero.
+        pub reserved: u32,
     }
 }
+
+/// [`Command::flags`]: release the plant's latched safe state (a retract, parked or not);
+/// the command itself is applied as usual.
+pub const CMD_RESET: u32 = 1;
+
+/// [`PositionSample::safe_state`], [`PlantTruth::safe_state`]: no safe output; the plant
+/// applies the servo's commands (or holds the last one, for fewer than M missed ticks).
+pub const SAFE_NONE: u32 = 0;
+/// The watchdog tripped and the plant holds the last command (`safe_output = "hold"`,
+/// the old behaviour, kept for comparison).
+pub const SAFE_HOLD: u32 = 1;
+/// The watchdog tripped and both amplifiers are at 0 V (`safe_output = "coast"`); a
+/// command that arrives again is applied again.
+pub const SAFE_COAST: u32 = 2;
+/// The watchdog tripped and the VCM is driven at the retract voltage toward the parking
+/// crash stop (`safe_output = "retract"`); latched until a command with [`CMD_RESET`].
+pub const SAFE_RETRACT: u32 = 3;
+/// A retract reached the parking stop: the head is parked, 0 V on both amplifiers;
+/// latched until a command with [`CMD_RESET`].
+pub const SAFE_PARKED: u32 = 4;
+
+/// Every safe state of the contract and its name, as summaries and reports spell it.
+pub const SAFE_STATES: [(u32, &str); 5] = [
+    (SAFE_NONE, "none"),
+    (SAFE_HOLD, "hold"),
+    (SAFE_COAST, "coast"),
+    (SAFE_RETRACT, "retract"),
+    (SAFE_PARKED, "parked"),
+];
+
+/// The name of a safe-state code (`None` for a code no state has).
+pub fn safe_state_name(code: u32) -> Option<&'static str> {
+    SAFE_STATES
+        .iter()
+        .find(|(c, _)| *c == code)
+        .map(|(_, n)| *n)
+}
+
+/// [`PlantTruth::events`]: the amplifier watchdog tripped at this tick (M consecutive
+/// missed commands); the safe output applies from this tick on.
+pub const EVENT_WATCHDOG_TRIPPED: u32 = 1;
+/// A command arrived again after the watchdog had tripped and is applied (hold, coast).
+pub const EVENT_RECOVERED: u32 = 2;
+/// A retract reached the parking stop.
+pub const EVENT_PARKED: u32 = 4;
+/// The head hit a crash stop during the period that ended at this tick.
+pub const EVENT_CRASH_STOP: u32 = 8;
+/// A command with [`CMD_RESET`] released a latched retract.
+pub const EVENT_RESET: u32 = 16;
+
+/// Every event bit of [`PlantTruth::events`] and its name.
+pub const EVENTS: [(u32, &str); 5] = [
+    (EVENT_WATCHDOG_TRIPPED, "watchdog-tripped"),
+    (EVENT_RECOVERED, "recovered"),
+    (EVENT_PARKED, "parked"),
+    (EVENT_CRASH_STOP, "crash-stop"),
+    (EVENT_RESET, "reset"),
+];
 
 /// [`ServoTelemetry::mode`] of `Mode::Proposed`.
 pub const MODE_PROPOSED: u32 = 0;
@@ -139,7 +208,7 @@ pub fn mode_code(name: &str) -> Option<u32> {
 
 message! {
     /// servo → monitor: what the controller did with sample `seq`.
-    pub struct ServoTelemetry: Telemetry = "hdd-dual-stage/wire/v1/ServoTelemetry" {
+    pub struct ServoTelemetry: Telemetry = "hdd-dual-stage/wire/v2/ServoTelemetry" {
         /// The sample answered.
         pub seq: u64,
         /// Reference position yr, µm.
@@ -181,10 +250,19 @@ message! {
         pub seeks_applied: u64,
         /// Seek requests refused so far (non-finite target, or the queue was full).
         pub seeks_rejected: u64,
+        /// Samples refused at the servo's edge so far (non-finite or out of the drive's
+        /// range, or from a plant of another timing): they never reach the law, and the
+        /// estimator coasts over them.
+        pub samples_refused_total: u64,
+        /// Plant restarts detected so far (a new `plant_run_id`, or seq going back);
+        /// at each the estimator was re-initialised from the measured position.
+        pub plant_restarts_total: u64,
         /// [`MODE_PROPOSED`], [`MODE_CONVENTIONAL`] or [`MODE_VCM_ONLY`].
         pub mode: u32,
-        /// Zero.
-        pub reserved: u32,
+        /// 1 when the head is on track and writes are allowed: |PES| within the write
+        /// window (±10 % of the track pitch by default) for the last N samples in a row;
+        /// 0 when writes are inhibited.
+        pub on_track: u32,
     }
 }
 
@@ -195,7 +273,7 @@ pub const CLOCK_LOCKSTEP: u32 = 1;
 
 message! {
     /// plant → monitor: what really happened at tick `seq`, which the servo never sees.
-    pub struct PlantTruth: Truth = "hdd-dual-stage/wire/v1/PlantTruth" {
+    pub struct PlantTruth: Truth = "hdd-dual-stage/wire/v2/PlantTruth" {
         /// Tick number k.
         pub seq: u64,
         /// Simulated time t_k, s.
@@ -234,12 +312,21 @@ message! {
         pub miss: u32,
         /// [`CLOCK_REALTIME`] or [`CLOCK_LOCKSTEP`].
         pub clock: u32,
+        /// Crash-stop impacts so far, this tick's included.
+        pub crash_stops_total: u64,
+        /// Amplifier-watchdog trips so far, this tick's included.
+        pub watchdog_trips_total: u64,
+        /// The safe output applied from t_k + Td on ([`SAFE_NONE`] … [`SAFE_PARKED`]).
+        pub safe_state: u32,
+        /// What happened at this tick: a bit set of [`EVENT_WATCHDOG_TRIPPED`],
+        /// [`EVENT_RECOVERED`], [`EVENT_PARKED`], [`EVENT_CRASH_STOP`], [`EVENT_RESET`].
+        pub events: u32,
     }
 }
 
 message! {
     /// anyone → servo, monitor: move the head (a seek), or change the track to follow.
-    pub struct SeekRequest: Reference = "hdd-dual-stage/wire/v1/SeekRequest" {
+    pub struct SeekRequest: Reference = "hdd-dual-stage/wire/v2/SeekRequest" {
         /// Chosen by the sender; echoed in nothing, for the sender's own records.
         pub request_id: u64,
         /// New absolute reference position yr, µm. Non-finite values are refused.
@@ -302,13 +389,27 @@ mod tests {
     }
 
     #[test]
+    fn safe_states_and_events_are_one_table_each() {
+        for (code, name) in SAFE_STATES {
+            assert_eq!(safe_state_name(code), Some(name));
+        }
+        assert_eq!(safe_state_name(SAFE_PARKED + 1), None);
+        let mut all = 0;
+        for (bit, _) in EVENTS {
+            assert_eq!(bit.count_ones(), 1, "an event is one bit");
+            assert_eq!(all & bit, 0, "two events share bit {bit}");
+            all |= bit;
+        }
+    }
+
+    #[test]
     fn layouts_have_no_implicit_padding() {
         // Sum of the field sizes equals the struct size: no hidden bytes that a
         // different compiler could fill differently.
-        assert_eq!(core::mem::size_of::<PositionSample>(), 4 * 8 + 4 * 4);
-        assert_eq!(core::mem::size_of::<Command>(), 6 * 8);
-        assert_eq!(core::mem::size_of::<ServoTelemetry>(), 20 * 8 + 2 * 4);
-        assert_eq!(core::mem::size_of::<PlantTruth>(), 17 * 8 + 2 * 4);
+        assert_eq!(core::mem::size_of::<PositionSample>(), 5 * 8 + 4 * 4);
+        assert_eq!(core::mem::size_of::<Command>(), 6 * 8 + 2 * 4);
+        assert_eq!(core::mem::size_of::<ServoTelemetry>(), 22 * 8 + 2 * 4);
+        assert_eq!(core::mem::size_of::<PlantTruth>(), 19 * 8 + 4 * 4);
         assert_eq!(core::mem::size_of::<SeekRequest>(), 3 * 8);
     }
 

@@ -1,7 +1,7 @@
 //! The contract across nodes: messages arrive intact, instances are isolated, and a node
 //! of another contract version is refused with both versions named.
 
-use test_support::v2::PositionSampleV2;
+use test_support::next::PositionSampleNext;
 use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::{Instance, PositionSample, Topic, WireError};
 
@@ -43,12 +43,12 @@ fn a_peer_of_another_contract_version_is_refused_naming_both() {
     let inst = unique("ver");
     let node = create_node("test", &inst).unwrap();
     let _v1 = open_pubsub::<PositionSample>(&node, &inst).unwrap();
-    let err = open_pubsub::<PositionSampleV2>(&node, &inst).unwrap_err();
+    let err = open_pubsub::<PositionSampleNext>(&node, &inst).unwrap_err();
     let text = err.to_string();
     assert!(
-        matches!(err, WireError::ContractMismatch { ours: 2, .. }),
+        matches!(err, WireError::ContractMismatch { ours: 3, .. }),
         "{text}"
     );
-    assert!(text.contains("v2") && text.contains("v1"), "{text}");
+    assert!(text.contains("v3") && text.contains("v2"), "{text}");
     assert!(text.contains(&inst.service_name(Topic::Sample)), "{text}");
 }

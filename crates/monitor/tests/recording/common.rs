@@ -114,6 +114,7 @@ pub fn truth(seq: u64, ts_s: f64, y_um: f64, miss: bool, misses_total: u64) -> P
         late_commands_total: 0,
         miss: u32::from(miss),
         clock: wire::CLOCK_LOCKSTEP,
+        ..Default::default()
     }
 }
 

@@ -130,7 +130,7 @@ impl FakeLoop {
             ts_ns: 25_000,
             td_ns: 10_000,
             flags: FLAG_LOCKSTEP | if last { FLAG_LAST } else { 0 },
-            reserved: 0,
+            ..Default::default()
         });
         if skip {
             self.skipped += 1;
@@ -469,7 +469,7 @@ fn no_plant_within_the_timeout_exits_3() {
     assert!(!instance_services_exist(&inst));
 }
 
-use test_support::v2::PositionSampleV2;
+use test_support::next::PositionSampleNext;
 
 #[test]
 fn a_plant_of_another_contract_version_exits_4_naming_both() {
@@ -477,7 +477,7 @@ fn a_plant_of_another_contract_version_exits_4_naming_both() {
     let dir = Scratch::new("v2");
     let log = dir.path().join("stderr.txt");
     let node = create_node("fake-v2-plant", &inst).unwrap();
-    let v2 = open_pubsub::<PositionSampleV2>(&node, &inst).unwrap();
+    let v2 = open_pubsub::<PositionSampleNext>(&node, &inst).unwrap();
     let mut child = monitor(
         &[
             "record",
@@ -492,7 +492,7 @@ fn a_plant_of_another_contract_version_exits_4_naming_both() {
     assert_eq!(wait(&mut child, Duration::from_secs(30)), 4);
     let stderr = std::fs::read_to_string(&log).unwrap();
     assert!(
-        stderr.contains("contract mismatch") && stderr.contains("v1") && stderr.contains("v2"),
+        stderr.contains("contract mismatch") && stderr.contains("v2") && stderr.contains("v3"),
         "{stderr}"
     );
     drop((v2, node));
