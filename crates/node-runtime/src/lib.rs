@@ -12,12 +12,15 @@
 //!   took effect ([`RtReport`]), the SIGINT/SIGTERM stop flag.
 //! - [`exit`]: the exit codes of every process ([`ExitCode`]).
 //! - [`summary`]: result-file checks and atomic JSON summaries.
+//! - [`safety`]: the amplifier watchdog and the safe outputs (hold, coast, retract) of a
+//!   drive, one state machine for the emulated drive and the coming board emulator.
 //! - [`stats`]: latency histograms and their percentiles ([`LatencyStats`]).
 //! - [`timing`]: Ts and Td in whole nanoseconds, and the one plant/controller check.
 //! - [`modes`]: [`ClockMode`] (realtime, lockstep) and [`WaitMode`] (spin, event).
 //! - [`fmt`], [`host`], [`error`]: durations as text, the machine, argument errors.
 //!
-//! It never imports iceoryx2: the transport is the shells' business.
+//! It never imports iceoryx2: the transport is the shells' business (it uses `wire`'s
+//! contract constants only, without its `ipc` feature).
 //!
 //! ```
 //! use node_runtime::{fmt::fmt_ns, stats::LatencyStats, timing::Timing};
@@ -37,6 +40,7 @@ pub mod host;
 pub mod modes;
 pub mod pacer;
 pub mod rt;
+pub mod safety;
 pub mod stats;
 pub mod summary;
 pub mod timing;
