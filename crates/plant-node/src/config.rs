@@ -31,6 +31,65 @@ pub struct DriveConfig {
     pub dac: DacConfig,
     /// Runout and force disturbances.
     pub disturbance: DisturbanceConfig,
+    /// The drive's own protections: crash stops, the amplifier watchdog and its safe
+    /// output. Optional in a file (a drive file without it gets the defaults).
+    #[serde(default)]
+    pub protection: ProtectionConfig,
+}
+
+/// Which crash stop the retract drives the arm to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ParkAt {
+    /// The inner stop (`stroke_inner_um`), as drives that park at the inner diameter.
+    #[default]
+    Inner,
+    /// The outer stop (`stroke_outer_um`), as drives with a load/unload ramp at the outer
+    /// diameter.
+    Outer,
+}
+
+/// `[protection]`: what keeps the drive safe when the servo fails.
+///
+/// The VCM arm moves between two crash stops: it cannot pass them; an impact is
+/// inelastic (the arm stops dead at the stop) and counted. The power amplifiers have a
+/// watchdog: after `trip_after_misses` consecutive ticks without a valid command they
+/// apply `safe_output` (node_runtime::safety) instead of holding the last command.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProtectionConfig {
+    /// Inner crash stop: the lowest VCM position yV, µm (finite, below 0 and below the
+    /// outer stop: the run starts at yV = 0). Default −30000 (a 60 mm stroke, a 3.5-inch
+    /// drive's arm travel at the head).
+    pub stroke_inner_um: f64,
+    /// Outer crash stop: the highest VCM position yV, µm (finite, above 0). Default 30000.
+    pub stroke_outer_um: f64,
+    /// Missed commands in a row at which the amplifier watchdog trips (1..=40000 ticks).
+    /// Default 4 (100 µs at 40 kHz).
+    pub trip_after_misses: u32,
+    /// `hold` (keep the last command: no protection, for comparison), `coast` (0 V on
+    /// both amplifiers until commands return; the default) or `retract` (the VCM at
+    /// `retract_v` toward the parking stop, latched until a command with the reset flag).
+    pub safe_output: node_runtime::safety::SafeOutput,
+    /// The parking stop of a retract: `inner` (the default) or `outer`.
+    pub park_at: ParkAt,
+    /// Retract voltage on the VCM, V (> 0 and within the VCM amplifier limit). Default
+    /// 0.05: with the paper's b1 = 1.7e8 µm/(V·s²) a retract from the centre reaches a
+    /// stop 30 mm away in about 84 ms, at about 0.7 m/s.
+    pub retract_v: f64,
+}
+
+impl Default for ProtectionConfig {
+    fn default() -> Self {
+        Self {
+            stroke_inner_um: -30_000.0,
+            stroke_outer_um: 30_000.0,
+            trip_after_misses: node_runtime::safety::DEFAULT_TRIP_AFTER_MISSES,
+            safe_output: node_runtime::safety::SafeOutput::Coast,
+            park_at: ParkAt::Inner,
+            retract_v: 0.05,
+        }
+    }
 }
 
 /// `[timing]`: the sampling of the servo loop.
@@ -321,6 +380,7 @@ impl Default for DriveConfig {
                 enabled: false,
                 bits: 16,
             },
+            protection: ProtectionConfig::default(),
             disturbance: DisturbanceConfig {
                 // Calibrated against the paper's track-following PES, see launch.
                 rro: RroConfig {

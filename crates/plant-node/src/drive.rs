@@ -46,7 +46,24 @@ pub struct Applied {
     pub u_pzt_v: f64,
     /// Force disturbance added to the VCM input over this sample, equivalent V.
     pub force_v: f64,
+    /// The arm hit a crash stop in this step (an impact; resting against a stop is not
+    /// one).
+    pub crash_stop: bool,
 }
+
+/// One of the two crash stops of the VCM arm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// `protection.stroke_inner_um`.
+    Inner,
+    /// `protection.stroke_outer_um`.
+    Outer,
+}
+
+/// How close to a stop the arm counts as resting against it, µm: the impact sets yV to
+/// the stop to within a few ulps of its value (about 1e-11 µm at 30 000 µm), so a
+/// crash stop holds the arm to within this of the stop.
+pub const STOP_TOLERANCE_UM: f64 = 1e-9;
 
 /// One plant block with its two segment transitions and its state.
 #[derive(Clone, Debug)]
@@ -58,6 +75,8 @@ struct PlantBlock {
     /// Output row: the block's contribution to the position is c0 x₁ + c1 x₂.
     c: Vector2<f64>,
     x: Vector2<f64>,
+    /// A rigid body (A = [[0, 1], [0, 0]]: x₂ is a rate, nothing pulls x₁ back).
+    rigid: bool,
 }
 
 fn blocks(actuator: &ActuatorModel, td_s: f64, ts_s: f64) -> Vec<PlantBlock> {
@@ -69,6 +88,7 @@ fn blocks(actuator: &ActuatorModel, td_s: f64, ts_s: f64) -> Vec<PlantBlock> {
             second: zoh::zoh(b, ts_s - td_s),
             c: b.c,
             x: Vector2::zeros(),
+            rigid: b.a[(1, 0)] == 0.0 && b.a[(1, 1)] == 0.0,
         })
         .collect()
 }
@@ -118,6 +138,10 @@ pub struct Drive {
     /// Sensor noise drawn for the current instant, µm.
     last_noise_um: f64,
     current: Sample,
+    /// The stop the arm rests against, if any.
+    at_stop: Option<Stop>,
+    /// Crash-stop impacts so far.
+    crash_stops_total: u64,
 }
 
 impl Drive {
@@ -148,6 +172,8 @@ impl Drive {
                 d_um: 0.0,
                 y_meas_um: 0.0,
             },
+            at_stop: None,
+            crash_stops_total: 0,
             model,
         };
         drive.arrive(0);
@@ -229,6 +255,7 @@ impl Drive {
         }
         self.held_vcm_v = u_vcm;
         self.held_pzt_v = u_pzt;
+        let crash_stop = self.crash_stops();
         let k = self.current.k + 1;
         self.nrro.advance();
         self.rro.advance_to(k);
@@ -237,7 +264,79 @@ impl Drive {
             u_vcm_v: u_vcm,
             u_pzt_v: u_pzt,
             force_v,
+            crash_stop,
         }
+    }
+
+    /// The crash stops, at the end of a step: an arm past a stop is put at the stop,
+    /// dead (an inelastic impact: [`Drive::stop_dead_at`]); `true` for an impact (the arm
+    /// was not already resting against that stop).
+    #[inline]
+    fn crash_stops(&mut self) -> bool {
+        let p = self.model.protection;
+        let out = |b: &PlantBlock| b.c[0] * b.x[0] + b.c[1] * b.x[1];
+        let yv_um: f64 = self.vcm.iter().map(out).sum();
+        let (stop, stop_um) = if yv_um < p.inner_um {
+            (Stop::Inner, p.inner_um)
+        } else if yv_um > p.outer_um {
+            (Stop::Outer, p.outer_um)
+        } else {
+            let resting = match self.at_stop {
+                Some(Stop::Inner) => yv_um - p.inner_um <= STOP_TOLERANCE_UM,
+                Some(Stop::Outer) => p.outer_um - yv_um <= STOP_TOLERANCE_UM,
+                None => false,
+            };
+            if !resting {
+                self.at_stop = None;
+            }
+            return false;
+        };
+        self.stop_dead_at(stop_um);
+        let impact = self.at_stop != Some(stop);
+        self.at_stop = Some(stop);
+        if impact {
+            self.crash_stops_total += 1;
+        }
+        impact
+    }
+
+    /// An inelastic impact at `stop_um`: the arm stops dead there. Every rate state of
+    /// the rigid-body blocks (A = [[0, 1], [0, 0]]) is zeroed, the flexible blocks lose
+    /// their energy in the impact (state zeroed), and the rigid positions are scaled so
+    /// that yV equals the stop (a drive without a rigid body: the first block that has a
+    /// position output takes the stop's deflection).
+    fn stop_dead_at(&mut self, stop_um: f64) {
+        for b in self.vcm.iter_mut() {
+            if b.rigid {
+                b.x[1] = 0.0;
+            } else {
+                b.x = Vector2::zeros();
+            }
+        }
+        let y0: f64 = self.vcm.iter().map(|b| b.c[0] * b.x[0]).sum();
+        if y0.abs() > 0.0 && y0.is_finite() {
+            let f = stop_um / y0;
+            for b in self.vcm.iter_mut() {
+                b.x[0] *= f;
+            }
+        } else if let Some(b) = self.vcm.iter_mut().find(|b| b.c[0] != 0.0) {
+            b.x[0] = stop_um / b.c[0];
+        }
+    }
+
+    /// The crash stop the arm rests against now, if any.
+    pub fn at_stop(&self) -> Option<Stop> {
+        self.at_stop
+    }
+
+    /// Crash-stop impacts so far.
+    pub fn crash_stops_total(&self) -> u64 {
+        self.crash_stops_total
+    }
+
+    /// The drive's validated protections (crash stops, watchdog, safe output).
+    pub fn protection(&self) -> &crate::protection::Protection {
+        &self.model.protection
     }
 
     /// The state has reached t_k: evaluate truth, runout and the (noisy) measurement.

@@ -62,16 +62,17 @@ pub mod family;
 mod model;
 #[cfg(feature = "node")]
 pub mod node;
+pub mod protection;
 pub mod replay;
 pub mod task;
 mod zoh;
 
 pub use config::{
-    DacConfig, DisturbanceConfig, DriveConfig, ModeConfig, NrroConfig, NrroSectionConfig,
-    PztConfig, PztNominalConfig, ResonanceConfig, RroConfig, RroHarmonicConfig, SensorConfig,
-    TimingConfig, VcmConfig, VcmForceConfig, VcmNominalConfig,
+    DacConfig, DisturbanceConfig, DriveConfig, ModeConfig, NrroConfig, NrroSectionConfig, ParkAt,
+    ProtectionConfig, PztConfig, PztNominalConfig, ResonanceConfig, RroConfig, RroHarmonicConfig,
+    SensorConfig, TimingConfig, VcmConfig, VcmForceConfig, VcmNominalConfig,
 };
-pub use drive::{Actuator, Applied, Drive, Sample};
+pub use drive::{Actuator, Applied, Drive, Sample, Stop, STOP_TOLERANCE_UM};
 pub use error::DriveModelError;
 /// Complex numbers of the frequency responses (re-exported from nalgebra).
 pub use nalgebra::Complex;

@@ -14,6 +14,7 @@ use nalgebra::{Complex, DMatrix};
 
 use crate::config::{DriveConfig, ModeConfig, NrroConfig, ResonanceConfig, RroConfig};
 use crate::error::DriveModelError;
+use crate::protection::Protection;
 use crate::zoh::{self, Block, Segment};
 
 /// Highest accepted spindle speed, rpm (a 1 kHz spindle is far beyond any drive).
@@ -81,6 +82,8 @@ pub(crate) struct DriveModel {
     pub nrro: Option<NrroModel>,
     /// (bias_v, std_v) when enabled.
     pub force: Option<(f64, f64)>,
+    /// Crash stops and the amplifier watchdog.
+    pub protection: Protection,
 }
 
 fn finite(field: &str, v: f64) -> Result<f64, DriveModelError> {
@@ -397,6 +400,7 @@ impl DriveModel {
         let bias_v = finite("disturbance.vcm_force.bias_v", f.bias_v)?;
         let std_v = non_negative("disturbance.vcm_force.std_v", f.std_v)?;
         let force = f.enabled.then_some((bias_v, std_v));
+        let protection = Protection::from_config(&cfg.protection, vcm.limit_v)?;
 
         Ok(DriveModel {
             ts_s,
@@ -409,6 +413,7 @@ impl DriveModel {
             rro,
             nrro,
             force,
+            protection,
         })
     }
 }

@@ -38,10 +38,10 @@ pub mod services;
 pub mod trace;
 
 pub use messages::{
-    mode_code, mode_name, safe_state_name, Command, Message, PlantTruth, PositionSample,
-    SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP, CLOCK_REALTIME, CMD_RESET, CONTRACT_VERSION,
-    EVENTS, EVENT_CRASH_STOP, EVENT_PARKED, EVENT_RECOVERED, EVENT_RESET, EVENT_WATCHDOG_TRIPPED,
-    FLAG_LAST, FLAG_LOCKSTEP, MODES, MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY, SAFE_COAST,
-    SAFE_HOLD, SAFE_NONE, SAFE_PARKED, SAFE_RETRACT, SAFE_STATES,
+    mode_code, mode_name, safe_state_name, Command, EventBit, Message, PlantTruth, PositionSample,
+    SafeStateCode, SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP, CLOCK_REALTIME, CMD_RESET,
+    CONTRACT_VERSION, EVENTS, EVENT_CRASH_STOP, EVENT_PARKED, EVENT_RECOVERED, EVENT_RESET,
+    EVENT_WATCHDOG_TRIPPED, FLAG_LAST, FLAG_LOCKSTEP, MODES, MODE_CONVENTIONAL, MODE_PROPOSED,
+    MODE_VCM_ONLY, SAFE_COAST, SAFE_HOLD, SAFE_NONE, SAFE_PARKED, SAFE_RETRACT, SAFE_STATES,
 };
 pub use names::{Instance, Topic, WireError};

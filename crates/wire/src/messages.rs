@@ -159,6 +159,49 @@ pub fn safe_state_name(code: u32) -> Option<&'static str> {
         .map(|(_, n)| *n)
 }
 
+/// A safe-state code that reads and writes as its name (`"coast"`) in summaries and
+/// reports, through [`SAFE_STATES`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SafeStateCode(pub u32);
+
+/// One bit of [`PlantTruth::events`] that reads and writes as its name
+/// (`"watchdog-tripped"`), through [`EVENTS`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct EventBit(pub u32);
+
+macro_rules! named_code {
+    ($ty:ident, $table:ident, $what:literal) => {
+        impl Serialize for $ty {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                match $table.iter().find(|(c, _)| *c == self.0) {
+                    Some((_, name)) => s.serialize_str(name),
+                    None => Err(serde::ser::Error::custom(format_args!(
+                        "{} is not a {} code",
+                        self.0, $what
+                    ))),
+                }
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $ty {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+                match $table.iter().find(|(_, n)| *n == name) {
+                    Some((c, _)) => Ok($ty(*c)),
+                    None => Err(serde::de::Error::custom(format_args!(
+                        "`{name}` is not a {}: one of {:?}",
+                        $what,
+                        $table.map(|(_, n)| n)
+                    ))),
+                }
+            }
+        }
+    };
+}
+
+named_code!(SafeStateCode, SAFE_STATES, "safe state");
+named_code!(EventBit, EVENTS, "safety event");
+
 /// [`PlantTruth::events`]: the amplifier watchdog tripped at this tick (M consecutive
 /// missed commands); the safe output applies from this tick on.
 pub const EVENT_WATCHDOG_TRIPPED: u32 = 1;
@@ -400,6 +443,20 @@ mod tests {
             assert_eq!(all & bit, 0, "two events share bit {bit}");
             all |= bit;
         }
+    }
+
+    #[test]
+    fn codes_read_and_write_as_their_names() {
+        let j =
+            serde_json::to_string(&(SafeStateCode(SAFE_COAST), EventBit(EVENT_PARKED))).unwrap();
+        assert_eq!(j, r#"["coast","parked"]"#);
+        let back: (SafeStateCode, EventBit) = serde_json::from_str(&j).unwrap();
+        assert_eq!(back, (SafeStateCode(SAFE_COAST), EventBit(EVENT_PARKED)));
+        assert!(serde_json::to_string(&SafeStateCode(99)).is_err());
+        let e = serde_json::from_str::<EventBit>(r#""tripped""#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("watchdog-tripped"), "{e}");
     }
 
     #[test]
