@@ -114,7 +114,8 @@ mod tests {
 
     #[test]
     fn every_bad_field_is_named_with_its_range() {
-        let cases: [(&str, Box<dyn FnOnce(&mut ProtectionConfig)>); 7] = [
+        type Edit = Box<dyn FnOnce(&mut ProtectionConfig)>;
+        let cases: [(&str, Edit); 7] = [
             (
                 "protection.stroke_inner_um",
                 Box::new(|c| c.stroke_inner_um = 0.0),

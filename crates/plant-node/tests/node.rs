@@ -321,8 +321,9 @@ fn realtime_misses_are_counted_held_and_published() {
         }
         if t.miss == 1 {
             assert_eq!((t.command_arrival_ns, t.round_trip_ns), (0, 0));
-            // The previous command is held.
-            let held = if k == 0 {
+            // The previous command is held, until the amplifier watchdog trips at the
+            // 4th miss in a row (an outage of this shared machine) and coasts.
+            let held = if t.safe_state == wire::SAFE_COAST || k == 0 {
                 (0.0, 0.0)
             } else {
                 (trace[k - 1].u_vcm_applied_v, trace[k - 1].u_pzt_applied_v)

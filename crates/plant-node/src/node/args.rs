@@ -5,6 +5,7 @@
 
 use std::path::PathBuf;
 
+use node_runtime::safety::{check_trip_after_misses, SafeOutput};
 use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
 use wire::Instance;
@@ -28,6 +29,39 @@ pub const TRACE_CAPACITY_MAX: u64 = 100_000_000;
 pub const SAMPLES_MAX: u64 = 1_000_000_000_000;
 /// Largest `--duration-s`, s.
 pub const DURATION_MAX_S: f64 = 1e6;
+
+/// What the plant does when its servo goes away (its command publisher is gone).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServoLoss {
+    /// End the run (exit 3, "servo vanished"): the old behaviour.
+    #[default]
+    Stop,
+    /// Realtime only: keep ticking in the drive's safe state, and hand the drive to the
+    /// next servo that answers (a hot restart of the controller).
+    KeepRunning,
+}
+
+impl ServoLoss {
+    /// `stop` or `keep-running`, as files and command lines spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ServoLoss::Stop => "stop",
+            ServoLoss::KeepRunning => "keep-running",
+        }
+    }
+}
 
 /// The flags of `plant-node run`. `RunArgs::new(instance)` is what the command line
 /// gives with no flags but `--instance`.
@@ -84,6 +118,23 @@ pub struct RunArgs {
     /// unexpected, round trip and lateness percentiles in ns, real-time knobs).
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// The amplifier watchdog's safe output, instead of the drive file's
+    /// `protection.safe_output`: coast (0 V until commands return), hold (keep the last
+    /// command: no protection), retract (to the parking stop, latched until a reset).
+    #[arg(long = "safe-output", value_enum, value_name = "OUTPUT")]
+    pub safe_output: Option<SafeOutput>,
+    /// Missed commands in a row at which the amplifier watchdog trips (1..=40000),
+    /// instead of the drive file's `protection.trip_after_misses`.
+    #[arg(long = "trip-after-misses", value_name = "M")]
+    pub trip_after_misses: Option<u32>,
+    /// When the servo goes away: stop (end the run, exit 3) or keep-running (realtime
+    /// only: tick on in the safe state and hand the drive to the next servo).
+    #[arg(long = "servo-loss", value_enum, default_value_t = ServoLoss::Stop)]
+    pub servo_loss: ServoLoss,
+    /// Fault injection: publish sample N with a non-finite (NaN) measured position (the
+    /// truth keeps the real one). For fault tests of the servo's edge.
+    #[arg(long = "inject-nonfinite-sample", value_name = "N")]
+    pub inject_nonfinite_sample: Option<u64>,
     /// Real-time knobs. A refused knob is said on stderr ("not real-time: …") and
     /// recorded in the summary; the run goes on.
     #[command(flatten)]
@@ -102,6 +153,7 @@ pub(crate) struct Plan {
     pub(crate) spin_margin_ns: u64,
     pub(crate) peer_timeout_ns: u64,
     pub(crate) trace_capacity: usize,
+    pub(crate) inject_nonfinite_at: Option<u64>,
 }
 
 impl RunArgs {
@@ -123,6 +175,10 @@ impl RunArgs {
             trace: None,
             trace_capacity: None,
             summary: None,
+            safe_output: None,
+            trip_after_misses: None,
+            servo_loss: ServoLoss::Stop,
+            inject_nonfinite_sample: None,
             rt: RtArgs::default(),
             quiet: false,
         }
@@ -172,6 +228,16 @@ impl RunArgs {
         if let Some(p) = &self.summary {
             a.extend(["--summary".into(), p.display().to_string()]);
         }
+        if let Some(o) = self.safe_output {
+            a.extend(["--safe-output".into(), o.as_str().into()]);
+        }
+        if let Some(m) = self.trip_after_misses {
+            a.extend(["--trip-after-misses".into(), m.to_string()]);
+        }
+        a.extend(["--servo-loss".into(), self.servo_loss.as_str().into()]);
+        if let Some(n) = self.inject_nonfinite_sample {
+            a.extend(["--inject-nonfinite-sample".into(), n.to_string()]);
+        }
         a.extend(self.rt.to_args());
         if self.quiet {
             a.push("--quiet".into());
@@ -196,7 +262,22 @@ impl RunArgs {
     }
 
     /// [`RunArgs::plan`] with the drive already loaded (or built in memory).
-    pub(crate) fn plan_with(&self, drive: DriveConfig) -> Result<Plan, NodeError> {
+    pub(crate) fn plan_with(&self, mut drive: DriveConfig) -> Result<Plan, NodeError> {
+        if let Some(o) = self.safe_output {
+            drive.protection.safe_output = o;
+        }
+        if let Some(m) = self.trip_after_misses {
+            check_trip_after_misses("--trip-after-misses", m)?;
+            drive.protection.trip_after_misses = m;
+        }
+        if self.servo_loss == ServoLoss::KeepRunning && self.clock == ClockMode::Lockstep {
+            return Err(ArgError::invalid(
+                "--servo-loss",
+                "keep-running needs --clock realtime: a lockstep plant waits for every \
+                 command, so without a servo it has no tick to run",
+            )
+            .into());
+        }
         let ts_s = drive.timing.ts_s;
         let timing = Timing::from_seconds(ts_s, drive.timing.td_s)?;
         if self.clock == ClockMode::Realtime && timing.td_ns == 0 {
@@ -291,6 +372,16 @@ impl RunArgs {
             }
         }
         self.rt.validate()?;
+        if let (Some(k), Some(n)) = (self.inject_nonfinite_sample, samples) {
+            if k >= n {
+                return Err(ArgError::range(
+                    "--inject-nonfinite-sample",
+                    k,
+                    format!("0..={} (a sample of the run)", n - 1),
+                )
+                .into());
+            }
+        }
         Ok(Plan {
             drive,
             samples,
@@ -298,6 +389,7 @@ impl RunArgs {
             spin_margin_ns: self.spin_margin_us * 1_000,
             peer_timeout_ns,
             trace_capacity: trace_capacity as usize,
+            inject_nonfinite_at: self.inject_nonfinite_sample,
         })
     }
 }
@@ -343,6 +435,10 @@ mod tests {
             trace: Some("t.csv".into()),
             trace_capacity: Some(10),
             summary: Some("s.json".into()),
+            safe_output: Some(SafeOutput::Retract),
+            trip_after_misses: Some(7),
+            servo_loss: ServoLoss::Stop,
+            inject_nonfinite_sample: Some(123),
             rt: RtArgs {
                 cpu: Some(0),
                 lock_memory: true,
@@ -353,6 +449,9 @@ mod tests {
         let by_duration = RunArgs {
             samples: None,
             duration_s: Some(0.25),
+            clock: ClockMode::Realtime,
+            servo_loss: ServoLoss::KeepRunning,
+            safe_output: Some(SafeOutput::Hold),
             ..full.clone()
         };
         for o in [default, full, by_duration] {
@@ -421,6 +520,20 @@ mod tests {
         let mut o = args();
         o.rt.priority = Some(0);
         assert_eq!(err(&o), "--priority 0 is outside 1..=99");
+        let mut o = args();
+        o.trip_after_misses = Some(0);
+        assert_eq!(err(&o), "--trip-after-misses 0 is outside 1..=40000 ticks");
+        let mut o = args();
+        o.clock = ClockMode::Lockstep;
+        o.servo_loss = ServoLoss::KeepRunning;
+        assert!(err(&o).starts_with("--servo-loss: keep-running needs --clock realtime"));
+        let mut o = args();
+        o.samples = Some(100);
+        o.inject_nonfinite_sample = Some(100);
+        assert_eq!(
+            err(&o),
+            "--inject-nonfinite-sample 100 is outside 0..=99 (a sample of the run)"
+        );
         let mut o = args();
         o.rt.cpu = Some(100_000);
         assert!(

@@ -43,10 +43,10 @@ mod run;
 mod summary;
 
 pub use args::{
-    RunArgs, DEFAULT_PEER_TIMEOUT_S, DEFAULT_SPIN_MARGIN_US, DEFAULT_TRACE_CAPACITY,
+    RunArgs, ServoLoss, DEFAULT_PEER_TIMEOUT_S, DEFAULT_SPIN_MARGIN_US, DEFAULT_TRACE_CAPACITY,
     DURATION_MAX_S, PEER_TIMEOUT_MAX_S, SAMPLES_MAX, SPIN_MARGIN_MAX_US, TRACE_CAPACITY_MAX,
 };
 pub use error::NodeError;
 pub use node_runtime::{ClockMode, WaitMode};
-pub use run::{run, CHECK_INTERVAL_NS, START_DELAY_NS};
+pub use run::{run, CHECK_INTERVAL_NS, RECONNECT_EVERY_TICKS, START_DELAY_NS};
 pub use summary::{Outcome, PlantSummary};

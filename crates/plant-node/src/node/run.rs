@@ -11,9 +11,9 @@ use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
 use wire::services::create_node;
 use wire::trace::TraceBuffer;
-use wire::{Command, PlantTruth};
+use wire::{Command, PlantTruth, SafeStateCode, SAFE_NONE};
 
-use super::args::Plan;
+use super::args::{Plan, ServoLoss};
 use super::ports::Ports;
 use super::{NodeError, Outcome, PlantSummary, RunArgs};
 use crate::task::{PlantTask, TickStamps};
@@ -24,6 +24,13 @@ pub const START_DELAY_NS: u64 = 1_000_000;
 /// Lockstep: how often a plant waiting for a command checks that the servo still exists
 /// and that no stop was asked, ns.
 pub const CHECK_INTERVAL_NS: u64 = 2_000_000;
+
+/// Realtime, while the drive is in a safe state: how often the command subscriber
+/// reconnects, so that a servo started again (a new command publisher) is heard, ticks
+/// (40: 1 ms at 40 kHz). iceoryx2 connects a subscriber to a new publisher only when told
+/// to; this is the plant's only call to `update_connections` after the start, and it
+/// runs only when no servo is answering.
+pub const RECONNECT_EVERY_TICKS: u64 = 40;
 
 /// What the wait for command k found.
 enum Got {
@@ -102,6 +109,17 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         spin_margin_us: opts.spin_margin_us,
         round_trip_ns: LatencyStats::default(),
         lateness_ns: LatencyStats::default(),
+        safe_output: task.drive().protection().safe_output,
+        trip_after_misses: task.drive().protection().trip_after_misses,
+        servo_loss: opts.servo_loss,
+        latched_commands: 0,
+        watchdog_trips: 0,
+        crash_stops: 0,
+        final_safe_state: SafeStateCode(SAFE_NONE),
+        events: Vec::new(),
+        events_dropped: 0,
+        servo_losses: 0,
+        servo_takeovers: 0,
         rt,
     };
 
@@ -140,7 +158,8 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         lateness: &mut lateness,
         trace: opts.trace.is_some().then_some(&mut trace),
     };
-    let (outcome, end_seq) = tick_loop(opts, &plan, &ports, &mut task, stop, &mut rec)?;
+    let mut loss = ServoLossCounts::default();
+    let (outcome, end_seq) = tick_loop(opts, &plan, &ports, &mut task, stop, &mut rec, &mut loss)?;
     let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
 
     drop(ports);
@@ -153,6 +172,14 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     summary.late_commands = c.late;
     summary.rejected_commands = c.rejected;
     summary.unexpected_commands = c.unexpected;
+    summary.latched_commands = c.latched;
+    summary.watchdog_trips = c.watchdog_trips;
+    summary.crash_stops = c.crash_stops;
+    summary.final_safe_state = SafeStateCode(task.safe_state());
+    summary.events = task.events().to_vec();
+    summary.events_dropped = c.events_dropped;
+    summary.servo_losses = loss.servo_losses;
+    summary.servo_takeovers = loss.servo_takeovers;
     summary.outcome = outcome;
     summary.stopped_by_signal = outcome == Outcome::StoppedBySignal;
     summary.trace_rows = trace.rows().len() as u64;
@@ -202,6 +229,13 @@ fn write_summary(opts: &RunArgs, summary: &PlantSummary) -> Result<(), NodeError
     })
 }
 
+/// Servo departures and take-overs (realtime).
+#[derive(Debug, Default)]
+struct ServoLossCounts {
+    servo_losses: u64,
+    servo_takeovers: u64,
+}
+
 /// Where each tick is recorded (allocated and touched before the first tick).
 struct Records<'a> {
     round_trip: &'a mut Histogram<u64>,
@@ -225,8 +259,11 @@ fn tick_loop(
     task: &mut PlantTask,
     stop: &AtomicBool,
     rec: &mut Records<'_>,
+    loss: &mut ServoLossCounts,
 ) -> Result<(Outcome, u64), NodeError> {
     let lockstep = opts.clock == ClockMode::Lockstep;
+    let keep_running = opts.servo_loss == ServoLoss::KeepRunning;
+    let mut servo_gone = false;
     let td_ns = u64::from(plan.timing.td_ns);
     let event = opts.wait == WaitMode::Event;
     let mut pacer = TickPacer::starting_in(
@@ -247,7 +284,10 @@ fn tick_loop(
 
         // 2. Sample and publish.
         let last = plan.samples == Some(k + 1);
-        let sample = task.begin_tick(last);
+        let mut sample = task.begin_tick(last);
+        if plan.inject_nonfinite_at == Some(k) {
+            sample.y_meas_um = f64::NAN;
+        }
         let (published_ns, sent_ns) = ports.publish_sample(sample)?;
 
         // 3. Wait for command k.
@@ -298,8 +338,13 @@ fn tick_loop(
                 }
                 if now >= command_deadline {
                     // A miss; a servo that is gone (and not because we are stopping)
-                    // ends the run after this tick.
-                    vanished = !ports.servo_present() && !stop.load(Ordering::Relaxed);
+                    // ends the run after this tick, unless the plant keeps running.
+                    let gone = !ports.servo_present() && !stop.load(Ordering::Relaxed);
+                    if gone && !servo_gone {
+                        servo_gone = true;
+                        loss.servo_losses += 1;
+                    }
+                    vanished = gone && !keep_running;
                     break Got::Miss;
                 }
                 if event {
@@ -329,6 +374,16 @@ fn tick_loop(
             },
         );
         ports.publish_truth(truth)?;
+        if truth.miss == 0 && servo_gone {
+            servo_gone = false;
+            loss.servo_takeovers += 1;
+        }
+        if keep_running && truth.safe_state != SAFE_NONE && k % RECONNECT_EVERY_TICKS == 0 {
+            // No servo answers: hear a new one (a servo killed with SIGKILL leaves its
+            // publisher registered until it is cleaned, so this does not wait for
+            // `servo_present` to go false).
+            ports.update_connections()?;
+        }
         if let Some(t) = rec.trace.as_mut() {
             t.push(truth);
         }

@@ -2,8 +2,13 @@
 //! effect. Written as JSON (`--summary`) and as one line on stdout.
 
 use node_runtime::fmt::fmt_ns;
+use node_runtime::safety::SafeOutput;
 use node_runtime::{ClockMode, LatencyStats, RtReport, WaitMode};
 use serde::{Deserialize, Serialize};
+use wire::SafeStateCode;
+
+use super::args::ServoLoss;
+use crate::task::SafetyEvent;
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -22,9 +27,11 @@ pub enum Outcome {
 /// The record of one plant run (`--summary FILE`, pretty JSON).
 ///
 /// Invariant: `ticks == answered + missed`. A tick is answered when its command arrived in
-/// time (realtime: by t_k + Td) with finite voltages and was applied; otherwise it is a
-/// miss and the previous command was held. Rejected (non-finite) commands are misses and
-/// are also counted in `rejected_commands`.
+/// time (realtime: by t_k + Td) with finite voltages; it was applied, unless a retract
+/// was latched (`latched_commands`). Otherwise it is a miss: the previous command was
+/// held, or, from the `trip_after_misses`-th miss in a row, the safe output applied.
+/// Rejected (non-finite) commands are misses and are also counted in
+/// `rejected_commands`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSummary {
@@ -71,6 +78,30 @@ pub struct PlantSummary {
     pub round_trip_ns: LatencyStats,
     /// Wake-up minus deadline, ns, over all ticks (lockstep: all 0).
     pub lateness_ns: LatencyStats,
+    /// The amplifier watchdog's safe output: `hold`, `coast` or `retract`.
+    pub safe_output: SafeOutput,
+    /// Missed commands in a row at which the watchdog trips.
+    pub trip_after_misses: u32,
+    /// What the plant does when the servo goes: `stop` or `keep-running`.
+    pub servo_loss: ServoLoss,
+    /// Answered ticks whose command was not applied: a retract was latched (they are
+    /// in `answered`).
+    pub latched_commands: u64,
+    /// Amplifier-watchdog trips.
+    pub watchdog_trips: u64,
+    /// Crash-stop impacts.
+    pub crash_stops: u64,
+    /// The safe state at the end of the run (`none` … `parked`).
+    pub final_safe_state: SafeStateCode,
+    /// Every safety transition (watchdog tripped, recovered, parked, crash stop, reset)
+    /// with its tick and cause, up to the task's log capacity.
+    pub events: Vec<SafetyEvent>,
+    /// Events beyond the log's capacity (they are in the truth trace).
+    pub events_dropped: u64,
+    /// Realtime: times the servo's command publisher was found gone.
+    pub servo_losses: u64,
+    /// Realtime: times a servo answered again after one was lost (a hot restart).
+    pub servo_takeovers: u64,
     /// Which real-time knobs took effect.
     pub rt: RtReport,
 }
@@ -117,6 +148,25 @@ impl PlantSummary {
             fmt_ns(la.max_ns),
             self.rt.summary(),
         );
+        if self.watchdog_trips > 0
+            || self.crash_stops > 0
+            || self.final_safe_state.0 != wire::SAFE_NONE
+        {
+            s.push_str(&format!(
+                "; watchdog trips {} ({} after {} misses), crash stops {}, ends in safe state {}",
+                self.watchdog_trips,
+                self.safe_output.as_str(),
+                self.trip_after_misses,
+                self.crash_stops,
+                wire::safe_state_name(self.final_safe_state.0).unwrap_or("unknown"),
+            ));
+        }
+        if self.servo_takeovers > 0 {
+            s.push_str(&format!(
+                "; servo taken over {} times",
+                self.servo_takeovers
+            ));
+        }
         if self.trace_dropped > 0 {
             s.push_str(&format!("; trace dropped {}", self.trace_dropped));
         }

@@ -335,3 +335,28 @@ fn load_names_the_file_it_could_not_read() {
     let e = DriveConfig::load(std::path::Path::new("/nonexistent/drive.toml")).unwrap_err();
     assert_names(&e.to_string(), &["/nonexistent/drive.toml"]);
 }
+
+#[test]
+fn the_protection_table_is_checked_key_by_key() {
+    let text = paper_toml().replace("safe_output = \"coast\"", "safe_output = \"brake\"");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert_names(&e, &["safe_output", "brake", "coast"]);
+    let text = paper_toml().replace("retract_v = 0.05", "retract_v = 0.05\nretract_a = 1.0");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert_names(&e, &["unknown field", "retract_a"]);
+    let text = paper_toml().replace("stroke_outer_um = 30000.0", "stroke_outer_um = -5.0");
+    let e = DriveConfig::from_toml_str(&text).unwrap_err().to_string();
+    assert_names(&e, &["protection.stroke_outer_um", "-5", "> 0"]);
+    let mut cfg = DriveConfig::default();
+    cfg.protection.trip_after_misses = 0;
+    assert_names(
+        &reject(&cfg),
+        &["protection.trip_after_misses", "1..=40000"],
+    );
+    // A drive file without the table gets the defaults.
+    let start = paper_toml()
+        .find("\n# The drive's own protections")
+        .unwrap();
+    let cfg = DriveConfig::from_toml_str(&paper_toml()[..start]).unwrap();
+    assert_eq!(cfg, DriveConfig::default());
+}
