@@ -37,6 +37,7 @@ pub mod inproc;
 pub mod paper;
 pub mod report;
 pub mod run;
+pub mod safety;
 pub mod scenario;
 pub mod seek;
 pub mod sweep;

@@ -12,7 +12,7 @@ use monitor::report::{
 };
 use node_runtime::stats::LatencyStats;
 use serde::Serialize;
-use wire::{PlantTruth, SeekRequest, ServoTelemetry};
+use wire::{PlantTruth, SafeStateCode, SeekRequest, ServoTelemetry};
 
 use crate::scenario::Scenario;
 
@@ -112,6 +112,8 @@ pub struct RunReport {
     pub track_following: Vec<PesRow>,
     /// The loop's timing (ipc only).
     pub timing: Option<LoopTiming>,
+    /// The drive's protections and the servo's edge.
+    pub safety: SafetyBrief,
     /// Real-time knobs as the nodes reported them (ipc only).
     pub rt: Option<serde_json::Value>,
     /// Where the run's files are.
@@ -182,6 +184,63 @@ fn ms(s: Option<f64>) -> Option<f64> {
 /// quiet drive, and with `ipc` the loop's timing.
 ///
 /// # Errors
+/// What the drive's protections and the servo's edge did in a run, from its complete
+/// traces (the last truth's counters, every answer's telemetry): the same figures for
+/// both transports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SafetyBrief {
+    /// The amplifier watchdog's safe output in this run (`coast`, `hold`, `retract`).
+    pub safe_output: String,
+    /// Missed commands in a row at which it trips.
+    pub trip_after_misses: u32,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Crash-stop impacts.
+    pub crash_stops: u64,
+    /// The drive's safe state at the end (`none` … `parked`).
+    pub final_safe_state: SafeStateCode,
+    /// Samples the servo refused at its edge (non-finite or out of range).
+    pub samples_refused: u64,
+    /// Plant restarts the servo detected and resynchronised to.
+    pub plant_restarts: u64,
+    /// Share of the track-following stretches' answered samples on which the servo
+    /// inhibited writes (its on-track flag was 0), %; none without a stretch.
+    pub writes_inhibited_pct: Option<f64>,
+}
+
+impl SafetyBrief {
+    fn of(scenario: &Scenario, truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Self {
+        let p = &scenario.drive.protection;
+        let last = truth.last();
+        let in_stretch = |seq: u64| {
+            scenario
+                .file
+                .track_following
+                .iter()
+                .any(|t| (t.from_sample..t.to_sample).contains(&seq))
+        };
+        let (n, off) = telemetry
+            .iter()
+            .filter(|m| in_stretch(m.seq))
+            .fold((0u64, 0u64), |(n, off), m| {
+                (n + 1, off + u64::from(m.on_track == 0))
+            });
+        Self {
+            safe_output: p.safe_output.as_str().into(),
+            trip_after_misses: p.trip_after_misses,
+            watchdog_trips: last.map_or(0, |t| t.watchdog_trips_total),
+            crash_stops: last.map_or(0, |t| t.crash_stops_total),
+            final_safe_state: SafeStateCode(last.map_or(wire::SAFE_NONE, |t| t.safe_state)),
+            samples_refused: telemetry.last().map_or(0, |m| m.samples_refused_total),
+            plant_restarts: telemetry.last().map_or(0, |m| m.plant_restarts_total),
+            writes_inhibited_pct: (n > 0).then(|| 100.0 * off as f64 / n as f64),
+        }
+    }
+}
+
+/// At most this many outages are listed in the text report (all are in `report.json`).
+pub const OUTAGES_LISTED: usize = 10;
+
 /// What [`analyze_traces`] refuses (a trace out of order, a period out of range), as
 /// text.
 pub fn build(
@@ -239,6 +298,7 @@ pub fn build(
             .filter_map(PesRow::of)
             .collect(),
         timing: ipc.then_some(analysis.timing),
+        safety: SafetyBrief::of(scenario, truth, telemetry),
         rt: None,
         run_dir: None,
         monitor_failed: None,
@@ -314,6 +374,26 @@ pub fn render_text(r: &RunReport) -> String {
             t.longest_miss_run,
             t.longest_miss_run as f64 * r.ts_s * 1e3
         ));
+        for o in t.outages.iter().take(OUTAGES_LISTED) {
+            let safe = match o.safe_from_seq {
+                Some(k) => format!(
+                    "{} from its tick {}",
+                    wire::safe_state_name(o.safe_state.0).unwrap_or("?"),
+                    k - o.from_seq + 1
+                ),
+                None => "held the last command".into(),
+            };
+            s.push_str(&format!(
+                "  outage at {:.4} s: {} ticks ({:.3} ms), {safe}, peak |PES| {:.3} µm\n",
+                o.at_s, o.ticks, o.duration_ms, o.peak_abs_pes_um
+            ));
+        }
+        if t.outages.len() > OUTAGES_LISTED {
+            s.push_str(&format!(
+                "  … {} more outages in report.json\n",
+                t.outages.len() - OUTAGES_LISTED
+            ));
+        }
         s.push_str(&format!(
             "  round trip (sample → command at plant): {}\n",
             tails(&t.round_trip)
@@ -333,6 +413,19 @@ pub fn render_text(r: &RunReport) -> String {
             tails(&t.servo_compute)
         ));
     }
+    let g = &r.safety;
+    s.push_str(&format!(
+        "safety: {} after {} missed commands; {} watchdog trips, {} crash stops, ends in {}; the servo refused {} samples, saw {} plant restarts{}\n",
+        g.safe_output,
+        g.trip_after_misses,
+        g.watchdog_trips,
+        g.crash_stops,
+        wire::safe_state_name(g.final_safe_state.0).unwrap_or("?"),
+        g.samples_refused,
+        g.plant_restarts,
+        g.writes_inhibited_pct
+            .map_or(String::new(), |p| format!(", inhibited writes on {p:.1} % of the track following")),
+    ));
     if let Some(rt) = &r.rt {
         for node in ["plant", "servo"] {
             if let Some(v) = rt.get(node) {

@@ -190,6 +190,9 @@ pub struct ScenarioFile {
     /// The monitor.
     #[serde(default)]
     pub monitor: MonitorConfig,
+    /// The drive's safe output and what happens when the servo exits.
+    #[serde(default)]
+    pub safety: crate::safety::SafetyConfig,
 }
 
 fn default_transport() -> Transport {
@@ -446,7 +449,10 @@ impl Scenario {
             ));
         }
 
-        let (drive, drive_source) = if file.drive == "paper" {
+        file.safety
+            .check(file.clock)
+            .map_err(|(f, v, a)| field(&f, v, a))?;
+        let (mut drive, drive_source) = if file.drive == "paper" {
             (DriveConfig::default(), Source::Paper)
         } else {
             let p = base.join(&file.drive);
@@ -473,6 +479,16 @@ impl Scenario {
         if let Some(mode) = file.mode {
             controller.mode = mode;
         }
+        file.safety.apply_to(&mut drive);
+        drive.validate().map_err(|e| ScenarioError::Referenced {
+            path: path.to_path_buf(),
+            field: "drive",
+            file: match &drive_source {
+                Source::File(p) => p.clone(),
+                Source::Paper => PathBuf::from("paper"),
+            },
+            message: format!("with [safety] applied: {e}"),
+        })?;
         Ok(Scenario {
             file,
             instance,

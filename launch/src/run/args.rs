@@ -54,6 +54,9 @@ pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
         wait: s.file.realtime.wait,
         trace: Some(dir.join("truth.csv")),
         summary: Some(dir.join("plant.json")),
+        safe_output: s.file.safety.safe_output,
+        trip_after_misses: s.file.safety.trip_after_misses,
+        servo_loss: s.file.safety.servo_exit,
         rt: rt_of(s, s.file.cpu.plant),
         ..plant_node::node::RunArgs::new(s.instance.clone())
     }

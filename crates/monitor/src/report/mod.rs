@@ -59,7 +59,10 @@ pub use summary::{
 };
 pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
-pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
+pub use traces::{
+    analyze_traces, outages, LoopTiming, Outage, RunTraces, TraceAnalysis, OUTAGE_MIN_TICKS,
+    OUTAGE_RECOVERY_TICKS,
+};
 pub use tracking::{
     analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,
     SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis,
