@@ -113,6 +113,48 @@ mod tests {
     }
 
     #[test]
+    fn verify_trace_catches_a_late_trip_a_missing_event_and_a_head_past_a_stop() {
+        use wire::{PlantTruth, EVENT_WATCHDOG_TRIPPED, SAFE_COAST};
+        let p = check(|_| {}).unwrap();
+        let mut trace: Vec<PlantTruth> = (0..10u64)
+            .map(|k| PlantTruth {
+                seq: k,
+                ..Default::default()
+            })
+            .collect();
+        let mut misses = 0;
+        for t in &mut trace[2..8] {
+            misses += 1;
+            t.miss = 1;
+            t.misses_total = misses;
+            t.safe_state = if misses >= 4 { SAFE_COAST } else { 0 };
+        }
+        trace[5].events = EVENT_WATCHDOG_TRIPPED;
+        let ok = verify_trace(&trace, &p).unwrap();
+        assert_eq!(ok.trips, 1);
+        let mut late = trace.clone();
+        late[5].safe_state = 0;
+        assert!(verify_trace(&late, &p)
+            .unwrap_err()
+            .contains("tick 5: miss 4 in a row"));
+        let mut silent = trace.clone();
+        silent[5].events = 0;
+        assert!(verify_trace(&silent, &p)
+            .unwrap_err()
+            .contains("without a watchdog-tripped"));
+        let mut early = trace.clone();
+        early[3].safe_state = SAFE_COAST;
+        assert!(verify_trace(&early, &p)
+            .unwrap_err()
+            .contains("before the M = 4th"));
+        let mut past = trace;
+        past[9].yv_um = 30_000.001;
+        assert!(verify_trace(&past, &p)
+            .unwrap_err()
+            .contains("past the stroke"));
+    }
+
+    #[test]
     fn every_bad_field_is_named_with_its_range() {
         type Edit = Box<dyn FnOnce(&mut ProtectionConfig)>;
         let cases: [(&str, Edit); 7] = [
@@ -144,4 +186,83 @@ mod tests {
             assert!(e.contains(field), "{field}: {e}");
         }
     }
+}
+
+/// What [`verify_trace`] found in a truth trace.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TraceSafety {
+    /// Runs of at least M consecutive misses (each must have tripped the watchdog).
+    pub trips: u64,
+    /// The largest |yV| excursion past a stop, µm (0 when the arm stayed inside).
+    pub worst_past_stop_um: f64,
+}
+
+/// Checks the protections' promises on a truth trace (every tick, in order) of a drive
+/// with `p`:
+///
+/// - the arm never passes a crash stop (by more than [`crate::STOP_TOLERANCE_UM`]);
+/// - on every run of consecutive misses, the first M − 1 hold with no safe state, and
+///   from the M-th the drive is in its safe output (`hold`, `coast`, or a latched
+///   retract), entered exactly at the M-th (event watchdog-tripped), unless a safe state
+///   was already latched;
+/// - `misses_total` counts the misses.
+///
+/// The error says which tick broke which promise. The fault-injection suite and the
+/// plant's own tests run it.
+pub fn verify_trace(trace: &[wire::PlantTruth], p: &Protection) -> Result<TraceSafety, String> {
+    use wire::{EVENT_WATCHDOG_TRIPPED, SAFE_NONE, SAFE_PARKED, SAFE_RETRACT};
+    let m = p.trip_after_misses as usize;
+    let tol = crate::STOP_TOLERANCE_UM;
+    let mut out = TraceSafety::default();
+    let mut misses = 0u64;
+    let mut run = 0usize;
+    for t in trace {
+        let past = (p.inner_um - t.yv_um).max(t.yv_um - p.outer_um).max(0.0);
+        out.worst_past_stop_um = out.worst_past_stop_um.max(past);
+        if past > tol {
+            return Err(format!(
+                "tick {}: yV = {} µm is past the stroke [{}, {}] µm",
+                t.seq, t.yv_um, p.inner_um, p.outer_um
+            ));
+        }
+        if t.miss == 0 {
+            run = 0;
+            continue;
+        }
+        misses += 1;
+        if t.misses_total != misses {
+            return Err(format!(
+                "tick {}: misses_total {} but {misses} misses so far in the trace",
+                t.seq, t.misses_total
+            ));
+        }
+        run += 1;
+        let latched = t.safe_state == SAFE_RETRACT || t.safe_state == SAFE_PARKED;
+        if run < m {
+            if t.safe_state != SAFE_NONE && !latched {
+                return Err(format!(
+                    "tick {}: safe state {} at miss {run} of a run, before the M = {m}th",
+                    t.seq, t.safe_state
+                ));
+            }
+        } else {
+            if t.safe_state == SAFE_NONE {
+                return Err(format!(
+                    "tick {}: miss {run} in a row and no safe state (M = {m})",
+                    t.seq
+                ));
+            }
+            if run == m {
+                out.trips += 1;
+                let tripped = t.events & EVENT_WATCHDOG_TRIPPED != 0;
+                if !tripped && !latched {
+                    return Err(format!(
+                        "tick {}: the M = {m}th miss in a row without a watchdog-tripped event",
+                        t.seq
+                    ));
+                }
+            }
+        }
+    }
+    Ok(out)
 }

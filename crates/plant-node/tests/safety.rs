@@ -9,7 +9,9 @@
 use std::process::{Command as Proc, Stdio};
 use std::time::{Duration, Instant};
 
+use node_runtime::safety::SafeOutput;
 use plant_node::node::RECONNECT_EVERY_TICKS;
+use plant_node::protection::{verify_trace, Protection};
 use wire::services::instance_services_exist;
 use wire::trace::read_csv;
 use wire::{PlantTruth, EVENT_RECOVERED, EVENT_WATCHDOG_TRIPPED, SAFE_COAST, SAFE_HOLD, SAFE_NONE};
@@ -45,69 +47,40 @@ fn json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// Checks the watchdog on every run of consecutive misses of `trace`: the first M − 1
-/// misses hold the last command with no safe state, the M-th trips into `tripped` (and
-/// `u_applied` of it), and the first answered tick after a trip recovers. Returns the
-/// number of trips seen.
-fn check_every_miss_run(trace: &[PlantTruth], m: usize, tripped: u32, hold: bool) -> u64 {
-    let mut trips = 0;
-    let mut k = 0;
-    while k < trace.len() {
-        if trace[k].miss == 0 {
-            k += 1;
-            continue;
-        }
-        let start = k;
-        while k < trace.len() && trace[k].miss == 1 {
-            k += 1;
-        }
-        let held = if start == 0 {
-            (0.0, 0.0)
-        } else {
-            let p = &trace[start - 1];
-            (p.u_vcm_applied_v, p.u_pzt_applied_v)
-        };
-        for (i, t) in trace[start..k].iter().enumerate() {
-            let u = (t.u_vcm_applied_v, t.u_pzt_applied_v);
-            if i + 1 < m {
-                assert_eq!(
-                    t.safe_state, SAFE_NONE,
-                    "tick {}: before the M-th miss",
-                    t.seq
-                );
-                assert_eq!(u, held, "tick {}: a miss holds", t.seq);
-            } else {
-                assert_eq!(t.safe_state, tripped, "tick {}: from the M-th miss", t.seq);
-                let want = if hold { held } else { (0.0, 0.0) };
-                assert_eq!(u, want, "tick {}", t.seq);
-                assert_eq!(
-                    t.events & EVENT_WATCHDOG_TRIPPED != 0,
-                    i + 1 == m,
-                    "tick {}: the trip is at the M-th miss",
-                    t.seq
-                );
-            }
-        }
-        if k - start >= m {
-            trips += 1;
-            if k < trace.len() {
-                let back = &trace[k];
-                assert_eq!(
-                    (back.safe_state, back.events & EVENT_RECOVERED),
-                    (SAFE_NONE, EVENT_RECOVERED),
-                    "tick {}",
-                    back.seq
-                );
+/// The protections' promises on `trace` (`plant_node::protection::verify_trace`), and
+/// what each tick applied: a miss before the trip holds the last command, a coasting
+/// tick applies 0 V, a holding one the last command; the first answered tick after a
+/// trip recovers. Returns the trips.
+fn check_trace(trace: &[PlantTruth], m: u32, output: SafeOutput) -> u64 {
+    let mut cfg = plant_node::ProtectionConfig::default();
+    cfg.trip_after_misses = m;
+    cfg.safe_output = output;
+    let p = Protection::from_config(&cfg, 3.5).unwrap();
+    let found = verify_trace(trace, &p).unwrap_or_else(|e| panic!("{e}"));
+    for (k, t) in trace.iter().enumerate().skip(1) {
+        let prev = &trace[k - 1];
+        let held = (prev.u_vcm_applied_v, prev.u_pzt_applied_v);
+        let u = (t.u_vcm_applied_v, t.u_pzt_applied_v);
+        match (t.miss, t.safe_state) {
+            (1, SAFE_COAST) => assert_eq!(u, (0.0, 0.0), "tick {k} coasts"),
+            (1, _) => assert_eq!(u, held, "tick {k} holds"),
+            (_, state) => {
+                assert_eq!(state, SAFE_NONE, "tick {k}: answered, no safe state");
+                let back = prev.safe_state != SAFE_NONE;
+                assert_eq!(t.events & EVENT_RECOVERED != 0, back, "tick {k}");
             }
         }
     }
-    trips
+    found.trips
 }
 
 #[test]
 fn the_watchdog_takes_the_safe_output_at_the_mth_miss_and_gives_the_drive_back() {
     let _serial = serial();
-    for (output, m, code) in [("coast", 4usize, SAFE_COAST), ("hold", 6, SAFE_HOLD)] {
+    for (output, m, safe) in [
+        ("coast", 4u32, SafeOutput::Coast),
+        ("hold", 6, SafeOutput::Hold),
+    ] {
         let inst = unique("wd");
         let dir = TempDir::new("wd");
         // Silent over 1000..1100 (2.5 ms), otherwise a small command.
@@ -138,11 +111,15 @@ fn the_watchdog_takes_the_safe_output_at_the_mth_miss_and_gives_the_drive_back()
         servo.join();
         let trace: Vec<PlantTruth> = read_csv(&dir.path("truth.csv")).unwrap();
         assert_eq!(trace.len(), 4000);
-        let trips = check_every_miss_run(&trace, m, code, output == "hold");
+        let trips = check_trace(&trace, m, safe);
         assert!(trips >= 1, "the forced 100-tick gap must trip");
         // The forced gap: its M-th tick is the trip.
         let first_missed = (1000..1100).find(|&k| trace[k].miss == 1).unwrap();
-        assert!(first_missed < 1100 - m);
+        assert!(first_missed < 1100 - m as usize);
+        assert_eq!(
+            trace[first_missed + m as usize - 1].safe_state,
+            safe.state_code()
+        );
         let s = json(&dir.path("plant.json"));
         assert_eq!(s["watchdog_trips"].as_u64(), Some(trips));
         assert_eq!(s["safe_output"], output);
@@ -209,7 +186,7 @@ fn keep_running_hands_the_drive_to_the_next_servo() {
     let log2 = second.join();
     let trace: Vec<PlantTruth> = read_csv(&dir.path("truth.csv")).unwrap();
     assert_eq!(trace.len(), 40_000);
-    check_every_miss_run(&trace, 4, SAFE_COAST, false);
+    check_trace(&trace, 4, SafeOutput::Coast);
     // The outage between the two servos coasts, and the second servo's commands are
     // applied within a reconnect interval (plus scheduling slack) of its first sample.
     let seen = log2
