@@ -14,7 +14,7 @@ use plant_node::node::RECONNECT_EVERY_TICKS;
 use plant_node::protection::{verify_trace, Protection};
 use wire::services::instance_services_exist;
 use wire::trace::read_csv;
-use wire::{PlantTruth, EVENT_RECOVERED, EVENT_WATCHDOG_TRIPPED, SAFE_COAST, SAFE_HOLD, SAFE_NONE};
+use wire::{PlantTruth, EVENT_RECOVERED, SAFE_COAST, SAFE_NONE};
 
 mod common;
 
@@ -52,9 +52,11 @@ fn json(path: &std::path::Path) -> serde_json::Value {
 /// tick applies 0 V, a holding one the last command; the first answered tick after a
 /// trip recovers. Returns the trips.
 fn check_trace(trace: &[PlantTruth], m: u32, output: SafeOutput) -> u64 {
-    let mut cfg = plant_node::ProtectionConfig::default();
-    cfg.trip_after_misses = m;
-    cfg.safe_output = output;
+    let cfg = plant_node::ProtectionConfig {
+        trip_after_misses: m,
+        safe_output: output,
+        ..Default::default()
+    };
     let p = Protection::from_config(&cfg, 3.5).unwrap();
     let found = verify_trace(trace, &p).unwrap_or_else(|e| panic!("{e}"));
     for (k, t) in trace.iter().enumerate().skip(1) {
