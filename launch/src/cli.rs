@@ -6,6 +6,7 @@
 //! - `launch bench`: the loop's round trip and miss rate beside raw iceoryx2 and the
 //!   machine's own timer floor.
 //! - `launch sweep`: seeks over a grid of lengths, modes, controllers and drives.
+//! - `launch faults`: the fault-injection suite.
 //!
 //! The same executable is also every node process of a run: started as `launch
 //! plant-node …`, `launch servo-node …` or `launch monitor …` it is exactly the
@@ -101,6 +102,13 @@ enum Cmd {
     /// seed, in process on every core; writes cases.csv, summary.txt and SVG plots
     /// (`launch sweep --help`; `merge`, `tune`, `goals`).
     Sweep(Box<crate::sweep::cli::SweepArgs>),
+    /// The fault-injection suite: SIGKILL of each process at a random moment, SIGSTOP of
+    /// the servo for 50 ms, a plant restarted under a running servo, a non-finite
+    /// sample, a second launch on a busy instance; every trial checks that nothing is
+    /// left, ticks = answered + missed, the survivors' records are complete, the arm
+    /// stays inside its stroke and the safe state comes at the M-th missed command.
+    /// Exit 1 when a trial failed.
+    Faults(crate::faults::FaultsArgs),
 }
 
 enum Failure {
@@ -260,6 +268,7 @@ where
         }) => paper(json, plant, controller, seed).map_err(Failure::Other),
         Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
         Some(Cmd::Sweep(a)) => crate::sweep::cli::main(&a).map_err(Failure::Other),
+        Some(Cmd::Faults(a)) => crate::faults::main(&a).map_err(Failure::Other),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -33,6 +33,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod faults;
 pub mod inproc;
 pub mod paper;
 pub mod report;

@@ -138,7 +138,7 @@ pub fn seek_requests(s: &Scenario) -> Vec<SeekRequest> {
 }
 
 /// UTC `YYYYmmddTHHMMSS` of now (for run directory names).
-fn utc_stamp() -> String {
+pub fn utc_stamp() -> String {
     let format = time::macros::format_description!("[year][month][day]T[hour][minute][second]");
     time::OffsetDateTime::now_utc()
         .format(&format)

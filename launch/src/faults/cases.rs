@@ -1,0 +1,442 @@
+//! One trial of each fault case: start the loop, inject the fault at a random moment,
+//! let it end, and check what the survivors wrote ([`super::checks`]).
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use plant_node::protection::Protection;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use wire::Instance;
+
+use super::checks::{
+    coast_drift, monitor_record, nothing_left, plant_record, servo_record, ticks_to_safe_state,
+};
+use super::procs::{describe, signal_pid, wait_for, Proc};
+use super::{Facts, FaultCase};
+
+/// How long a trial's processes may take to start.
+const START_LIMIT: Duration = Duration::from_secs(20);
+/// How long a trial's run may take to end once its fault is in.
+const END_LIMIT: Duration = Duration::from_secs(40);
+/// How long after a trial its processes may take to be gone.
+const GONE_LIMIT: Duration = Duration::from_secs(5);
+/// Samples of a trial's real-time run (0.4 s).
+pub const TRIAL_SAMPLES: u64 = 16_000;
+/// Samples of a trial's lockstep plant.
+pub const LOCKSTEP_SAMPLES: u64 = 4_000;
+/// How long the servo is stopped in `stop-servo`, ms.
+pub const STOP_MS: u64 = 50;
+
+/// One trial's setting.
+pub struct Trial {
+    /// The case.
+    pub case: FaultCase,
+    /// The launcher's executable (every node too).
+    pub exe: PathBuf,
+    /// The trial's directory.
+    pub dir: PathBuf,
+    /// Its own instance.
+    pub instance: Instance,
+    /// Its random choices.
+    pub rng: ChaCha8Rng,
+}
+
+impl Trial {
+    fn arg(&self, name: &str) -> String {
+        self.dir.join(name).display().to_string()
+    }
+
+    /// Starts `launch run` on a real-time scenario of this trial.
+    fn launch(&self, name: &str, safe_output: &str, samples: u64) -> Result<Proc, String> {
+        let (seek, quiet, tf) = (samples / 8, samples / 4, samples * 3 / 8);
+        let text = format!(
+            "name = \"faults\"\nclock = \"realtime\"\nsamples = {samples}\n\
+             disturbances_from_sample = {quiet}\n\
+             [[seek]]\nat_sample = {seek}\nyr_um = 1.0\n\
+             [[track_following]]\nfrom_sample = {tf}\nto_sample = {samples}\n\
+             [cpu]\nplant = 1\nservo = 0\nmonitor = 1\n\
+             [monitor]\nenabled = true\n\
+             [safety]\nsafe_output = \"{safe_output}\"\n"
+        );
+        let path = self.dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let args = [
+            "run".to_string(),
+            path.display().to_string(),
+            "--out".into(),
+            self.arg(name),
+            "--instance".into(),
+            self.instance.to_string(),
+        ];
+        Proc::start(&self.exe, &args, &self.dir, name)
+    }
+
+    /// Starts a node of this trial (`plant-node run …`, `servo-node run …`).
+    fn node(&self, role: &str, name: &str, args: &[&str]) -> Result<Proc, String> {
+        let mut a = vec![role.to_string(), "run".into(), "--instance".into()];
+        a.push(self.instance.to_string());
+        a.extend(args.iter().map(|s| s.to_string()));
+        Proc::start(&self.exe, &a, &self.dir, name)
+    }
+
+    /// A random wait of `lo..hi` ms, said in the facts.
+    fn delay_ms(&mut self, lo: u64, hi: u64) -> u64 {
+        self.rng.gen_range(lo..hi)
+    }
+}
+
+fn expect_exit(p: &mut Proc, want: i32) -> Result<String, String> {
+    let st = p.wait(END_LIMIT)?;
+    let how = describe(st);
+    if st.code() == Some(want) {
+        Ok(how)
+    } else {
+        Err(format!(
+            "{} ended with {how}, expected exit {want}: {}",
+            p.what,
+            last_lines(&p.stderr())
+        ))
+    }
+}
+
+fn last_lines(s: &str) -> String {
+    let lines: Vec<&str> = s.lines().rev().take(3).collect();
+    lines.into_iter().rev().collect::<Vec<_>>().join(" / ")
+}
+
+fn protection(output: node_runtime::safety::SafeOutput) -> Protection {
+    let cfg = plant_node::ProtectionConfig {
+        safe_output: output,
+        ..Default::default()
+    };
+    // The default drive's VCM limit; the trial scenarios use the paper's drive.
+    Protection::from_config(
+        &cfg,
+        plant_node::DriveConfig::default().vcm.amplifier_limit_v,
+    )
+    .expect("the default protection is valid")
+}
+
+/// Runs one trial of `t.case`; `Err` says which check failed.
+pub fn run(t: &mut Trial) -> Result<Facts, String> {
+    std::fs::create_dir_all(&t.dir).map_err(|e| format!("{}: {e}", t.dir.display()))?;
+    // Every process's relative files go into the trial's folder.
+    let facts = match t.case {
+        FaultCase::KillServo => kill_node(t, "servo-node", 12),
+        FaultCase::KillPlant => kill_node(t, "plant-node", 11),
+        FaultCase::KillMonitor => kill_node(t, "monitor", 13),
+        FaultCase::KillLauncher => kill_launcher(t),
+        FaultCase::StopServo => stop_servo(t, "coast"),
+        FaultCase::StopServoHold => stop_servo(t, "hold"),
+        FaultCase::RestartPlant => restart_plant(t),
+        FaultCase::NonfiniteSample => nonfinite_sample(t),
+        FaultCase::BusyInstance => busy_instance(t),
+    };
+    // Whatever happened, nothing of the trial may be left.
+    let left = nothing_left(&t.instance, GONE_LIMIT);
+    match (facts, left) {
+        (Ok(f), Ok(())) => Ok(f),
+        (Err(e), _) => Err(e),
+        (Ok(_), Err(e)) => Err(e),
+    }
+}
+
+/// SIGKILL of one node of a running loop at a random moment; the launcher stops the rest
+/// and exits with that node's code.
+fn kill_node(t: &mut Trial, role: &str, code: i32) -> Result<Facts, String> {
+    let mut l = t.launch("run", "coast", TRIAL_SAMPLES)?;
+    let victim = wait_for(t.instance.as_str(), role, START_LIMIT)?;
+    wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
+    // After the seek (at 50 ms) and before the end (400 ms).
+    let delay = t.delay_ms(100, 350);
+    std::thread::sleep(Duration::from_millis(delay));
+    signal_pid(victim, libc::SIGKILL);
+    let exit = expect_exit(&mut l, code)?;
+    let run = t.dir.join("run");
+    let mut facts = Facts {
+        exit,
+        injected_at_ms: delay,
+        ..Facts::default()
+    };
+    if role != "plant-node" {
+        let p = plant_record(&run, &protection(Default::default()))?;
+        facts.ticks = Some(p.summary.ticks);
+        facts.trips = Some(p.safety.trips);
+        facts.safe_state = Some(
+            wire::safe_state_name(p.summary.final_safe_state.0)
+                .unwrap_or("?")
+                .into(),
+        );
+        if role == "servo-node" {
+            if p.summary.answered == 0 {
+                return Err("the servo answered no tick before it was killed".into());
+            }
+            let d = ticks_to_safe_state(&p.trace, p.trace.len())
+                .ok_or("the plant never took its safe state after the servo died")?;
+            facts.detect_ticks = Some(d);
+        }
+    }
+    if role != "servo-node" {
+        servo_record(&run)?;
+    }
+    if role != "monitor" {
+        monitor_record(&run)?;
+    }
+    Ok(facts)
+}
+
+/// SIGKILL of the launcher itself: its children get SIGTERM (their parent-death
+/// signal) and end at a sample boundary with their records; the dead launcher's
+/// iceoryx2 resources are removed when the instance next starts (a second run here).
+fn kill_launcher(t: &mut Trial) -> Result<Facts, String> {
+    let mut l = t.launch("run", "coast", TRIAL_SAMPLES)?;
+    wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
+    let delay = t.delay_ms(100, 350);
+    std::thread::sleep(Duration::from_millis(delay));
+    l.signal(libc::SIGKILL);
+    let exit = describe(l.wait(END_LIMIT)?);
+    super::procs::wait_none_left(t.instance.as_str(), END_LIMIT)?;
+    let run = t.dir.join("run");
+    let p = plant_record(&run, &protection(Default::default()))?;
+    servo_record(&run)?;
+    monitor_record(&run)?;
+    // The next start on the instance cleans what the dead launcher held.
+    let mut again = t.launch("again", "coast", 400)?;
+    expect_exit(&mut again, 0)?;
+    Ok(Facts {
+        exit,
+        injected_at_ms: delay,
+        ticks: Some(p.summary.ticks),
+        trips: Some(p.safety.trips),
+        ..Facts::default()
+    })
+}
+
+/// SIGSTOP of the servo for [`STOP_MS`], then SIGCONT: the drive takes its safe output
+/// at the M-th missed command; with `coast` the arm is in free flight (its drift within
+/// [`coast_drift`]'s bound); the servo comes back and the run ends normally.
+fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
+    let mut l = t.launch("run", output, TRIAL_SAMPLES)?;
+    let servo = wait_for(t.instance.as_str(), "servo-node", START_LIMIT)?;
+    wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
+    let delay = t.delay_ms(150, 250);
+    std::thread::sleep(Duration::from_millis(delay));
+    signal_pid(servo, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(STOP_MS));
+    signal_pid(servo, libc::SIGCONT);
+    let exit = expect_exit(&mut l, 0)?;
+    let run = t.dir.join("run");
+    let out = if output == "hold" {
+        node_runtime::safety::SafeOutput::Hold
+    } else {
+        node_runtime::safety::SafeOutput::Coast
+    };
+    let p = plant_record(&run, &protection(out))?;
+    let (_, tele) = servo_record(&run)?;
+    monitor_record(&run)?;
+    let outages = monitor::report::outages(&p.trace, &tele);
+    let longest = outages
+        .iter()
+        .max_by_key(|o| o.ticks)
+        .ok_or("no outage in the trace of a stopped servo")?;
+    let stop_ticks = STOP_MS * 40;
+    if longest.ticks < stop_ticks / 2 {
+        return Err(format!(
+            "the longest outage is {} ticks, a {STOP_MS} ms stop is about {stop_ticks}",
+            longest.ticks
+        ));
+    }
+    let from = longest.from_seq as usize;
+    let detect = ticks_to_safe_state(&p.trace, from + 1).ok_or("no safe state in the outage")?;
+    let mut facts = Facts {
+        exit,
+        injected_at_ms: delay,
+        ticks: Some(p.summary.ticks),
+        trips: Some(p.safety.trips),
+        detect_ticks: Some(detect),
+        outage_ticks: Some(longest.ticks),
+        peak_pes_um: Some(longest.peak_abs_pes_um),
+        ..Facts::default()
+    };
+    facts.safe_state = wire::safe_state_name(longest.safe_state.0).map(str::to_string);
+    if output == "coast" {
+        let (drift, bound) =
+            coast_drift(&p.trace, 25e-6).ok_or("no coasting stretch in the trace")?;
+        if drift > bound {
+            return Err(format!(
+                "coasting drift {drift:.3} µm beyond the free-flight bound {bound:.3} µm"
+            ));
+        }
+        facts.drift_um = Some(drift);
+        facts.bound_um = Some(bound);
+    } else {
+        let t0 = from;
+        let y0 = p.trace[t0].y_um;
+        let end = (t0 + longest.ticks as usize).min(p.trace.len());
+        let drift = p.trace[t0..end]
+            .iter()
+            .map(|r| (r.y_um - y0).abs())
+            .fold(0.0, f64::max);
+        facts.drift_um = Some(drift);
+    }
+    facts.crash_stops = Some(p.summary.crash_stops);
+    // Without protection (hold) an outage may well end at a crash stop: that is what the
+    // comparison shows. A coasting drive must not.
+    if output == "coast" && p.summary.crash_stops != 0 {
+        return Err(format!("{} crash stops", p.summary.crash_stops));
+    }
+    Ok(facts)
+}
+
+/// A lockstep plant killed (SIGKILL) under a running servo, and a new plant started: the
+/// servo sees the new run id, resynchronises and answers the new plant to its end.
+fn restart_plant(t: &mut Trial) -> Result<Facts, String> {
+    let tele = t.arg("telemetry.csv");
+    let summary = t.arg("servo.json");
+    let mut servo = t.node(
+        "servo-node",
+        "servo",
+        &[
+            "--plant-loss",
+            "wait",
+            "--trace",
+            &tele,
+            "--summary",
+            &summary,
+        ],
+    )?;
+    let mut first = t.node("plant-node", "plant-a", &["--clock", "lockstep"])?;
+    let delay = t.delay_ms(20, 200);
+    std::thread::sleep(Duration::from_millis(delay));
+    first.signal(libc::SIGKILL);
+    first.wait(END_LIMIT)?;
+    let samples = LOCKSTEP_SAMPLES.to_string();
+    let (truth, plant_json) = (t.arg("truth.csv"), t.arg("plant.json"));
+    let mut second = t.node(
+        "plant-node",
+        "plant-b",
+        &[
+            "--clock",
+            "lockstep",
+            "--samples",
+            &samples,
+            "--trace",
+            &truth,
+            "--summary",
+            &plant_json,
+        ],
+    )?;
+    let exit = expect_exit(&mut second, 0)?;
+    expect_exit(&mut servo, 0)?;
+    let p = plant_record(&t.dir, &protection(Default::default()))?;
+    if p.summary.answered != p.summary.ticks {
+        return Err(format!(
+            "the new plant had {} of {} ticks answered",
+            p.summary.answered, p.summary.ticks
+        ));
+    }
+    let (_, tele) = servo_record(&t.dir)?;
+    let restarts = tele.last().map_or(0, |m| m.plant_restarts_total);
+    if restarts < 1 {
+        return Err("the servo counted no plant restart".into());
+    }
+    Ok(Facts {
+        exit,
+        injected_at_ms: delay,
+        ticks: Some(p.summary.ticks),
+        restarts: Some(restarts),
+        ..Facts::default()
+    })
+}
+
+/// A lockstep plant publishes one non-finite measurement at a random tick: the servo
+/// refuses it at its edge, counts it, and every command stays finite.
+fn nonfinite_sample(t: &mut Trial) -> Result<Facts, String> {
+    let k = t.rng.gen_range(100..LOCKSTEP_SAMPLES - 100);
+    let (tele, summary) = (t.arg("telemetry.csv"), t.arg("servo.json"));
+    let mut servo = t.node(
+        "servo-node",
+        "servo",
+        &["--trace", &tele, "--summary", &summary],
+    )?;
+    let (samples, at) = (LOCKSTEP_SAMPLES.to_string(), k.to_string());
+    let (truth, plant_json) = (t.arg("truth.csv"), t.arg("plant.json"));
+    let mut plant = t.node(
+        "plant-node",
+        "plant",
+        &[
+            "--clock",
+            "lockstep",
+            "--samples",
+            &samples,
+            "--inject-nonfinite-sample",
+            &at,
+            "--trace",
+            &truth,
+            "--summary",
+            &plant_json,
+        ],
+    )?;
+    let exit = expect_exit(&mut plant, 0)?;
+    expect_exit(&mut servo, 0)?;
+    let p = plant_record(&t.dir, &protection(Default::default()))?;
+    let (_, tele) = servo_record(&t.dir)?;
+    let refused = tele.last().map_or(0, |m| m.samples_refused_total);
+    if refused != 1 {
+        return Err(format!("the servo refused {refused} samples, not the one"));
+    }
+    if p.trace
+        .iter()
+        .any(|r| !(r.u_vcm_applied_v.is_finite() && r.u_pzt_applied_v.is_finite()))
+    {
+        return Err("a non-finite input reached the drive".into());
+    }
+    Ok(Facts {
+        exit,
+        injected_at_ms: 0,
+        injected_at_tick: Some(k),
+        ticks: Some(p.summary.ticks),
+        refused: Some(refused),
+        ..Facts::default()
+    })
+}
+
+/// A second `launch run` on the instance of a running loop: refused before it starts
+/// anything; the running loop is untouched.
+fn busy_instance(t: &mut Trial) -> Result<Facts, String> {
+    let mut first = t.launch("run", "coast", 24_000)?;
+    wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
+    let delay = t.delay_ms(10, 200);
+    std::thread::sleep(Duration::from_millis(delay));
+    let mut second = t.launch("second", "coast", 24_000)?;
+    let code = 15; // MERGE: node_runtime::ExitCode::InstanceBusy
+    let exit = expect_exit(&mut second, code)?;
+    let err = second.stderr();
+    if !err.contains(t.instance.as_str()) {
+        return Err(format!(
+            "the refusal does not name the instance: {}",
+            last_lines(&err)
+        ));
+    }
+    if t.dir.join("second").join("truth.csv").exists() {
+        return Err("the refused run started a plant".into());
+    }
+    expect_exit(&mut first, 0)?;
+    let run = t.dir.join("run");
+    let p = plant_record(&run, &protection(Default::default()))?;
+    servo_record(&run)?;
+    let m = crate::report::MonitorBrief::read(&run.join("monitor"))?;
+    if m.lost != 0 {
+        return Err(format!(
+            "the running loop's monitor lost {} messages",
+            m.lost
+        ));
+    }
+    Ok(Facts {
+        exit,
+        injected_at_ms: delay,
+        ticks: Some(p.summary.ticks),
+        ..Facts::default()
+    })
+}
