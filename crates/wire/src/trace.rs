@@ -339,7 +339,7 @@ mod tests {
 
     #[test]
     fn a_bad_cell_names_its_line_and_column() {
-        let err = PositionSample::parse_csv_row("1,0.0,abc,0,25000,10000,0,0").unwrap_err();
+        let err = PositionSample::parse_csv_row("1,0.0,abc,0,25000,10000,0,0,7").unwrap_err();
         assert_eq!(
             err,
             ParseRowError::BadValue {
@@ -354,8 +354,8 @@ mod tests {
             })
         ));
         assert!(matches!(
-            PositionSample::parse_csv_row("1,0.0,0,0,1,1,0,0,9"),
-            Err(ParseRowError::ExtraColumns { expected: 8 })
+            PositionSample::parse_csv_row("1,0.0,0,0,1,1,0,0,7,9"),
+            Err(ParseRowError::ExtraColumns { expected: 9 })
         ));
     }
 
