@@ -283,15 +283,40 @@ impl Controller {
         }
     }
 
-    /// Advances the estimator over one sample that got no command (the servo fell behind
-    /// and the plant held the previous one): the time update of eq. 8 with the previous
-    /// law outputs held over the whole period, and no measurement. The reference, the
+    /// Advances the estimator over one sample without a measurement: one the servo
+    /// never saw (it fell behind and the plant held the previous command), or one it
+    /// refused at its edge (answered with the held command, or not at all while the
+    /// drive still holds it). It is eq. 8 without its correction term l(y − C_D x̂):
+    /// dx̂/dt = A_D x̂ + B_D sat(u), sampled exactly as the time update
+    /// x̄_{k+1} = Φ x̄_k + (Γ_old + Γ_new) u_{k−1}, the previous law outputs held over
+    /// the whole period (the prediction with the command last sent). The reference, the
     /// notches and the law are untouched; the next [`Controller::step`] corrects the
     /// prediction with its measurement as usual.
     pub fn coast(&mut self) {
         let x = self.estimator.prior();
         let u = self.u_prev;
         self.estimator.time_update(&x, &u, &u);
+    }
+
+    /// Resynchronises the controller to a drive whose state it lost track of (a
+    /// restarted plant, a drive that applied its own safe output instead of the commands,
+    /// an outage longer than the estimator can bridge): the estimator's prior becomes
+    /// x̄ = [`y_um`, `v_um_per_s`, 0, 0] (the whole head position on the VCM, the PZT at
+    /// rest), the previous law outputs 0 and the notch memories empty (the amplifiers'
+    /// state before this sample is not the one the commands left). The next
+    /// [`Controller::step`] with the same `y_um` then has a zero innovation in eq. 8, so
+    /// its estimate is exactly that state. The reference and the gains stay.
+    ///
+    /// The PZT at rest: a new plant starts there, and with 0 V on its amplifier (coast,
+    /// retract, parked) the PZT (a1 = −1e9 s⁻², a2 = −3.1e4 s⁻¹: 5 kHz, ζ 0.49) settles
+    /// to 0 within about 10 samples; any error is bounded by its ±0.5 µm stroke and
+    /// corrected by the estimator at its 3–6 kHz poles.
+    pub fn resync(&mut self, y_um: f64, v_um_per_s: f64) {
+        self.estimator
+            .set_prior(crate::estimator::State::new(y_um, v_um_per_s, 0.0, 0.0));
+        self.u_prev = Input::zeros();
+        self.notch_vcm = self.fixed.notch_vcm;
+        self.notch_pzt = self.fixed.notch_pzt;
     }
 
     /// The gains in force.

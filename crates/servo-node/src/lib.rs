@@ -72,9 +72,9 @@ pub mod seeks;
 pub mod task;
 
 pub use config::{
-    CnfConfig, ControllerConfig, ControllerConfigError, EstimatorConfig, Mode, NominalPlantConfig,
-    NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, ScheduleRow, TimingConfig,
-    MAX_NOTCH_SPLIT_PCT, MAX_SCHEDULE_ROWS,
+    CnfConfig, ControllerConfig, ControllerConfigError, EdgeConfig, EstimatorConfig, Mode,
+    NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, ScheduleRow,
+    TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT, MAX_SCHEDULE_ROWS,
 };
 pub use controller::{ControlOutput, Controller, Gains, SeekError, Telemetry};
 pub use notch::{NotchDiscretization, MAX_NOTCHES};

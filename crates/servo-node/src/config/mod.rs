@@ -7,10 +7,12 @@
 //! [`crate::Controller::new`] runs it and then checks what only the derived quantities
 //! reveal (an unstable estimator).
 
+mod safety;
 mod validate;
 
 use serde::{Deserialize, Serialize};
 
+pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
 pub use validate::ControllerConfigError;
 
 use crate::notch::NotchDiscretization;
@@ -97,6 +99,10 @@ pub struct ControllerConfig {
     pub estimator: EstimatorConfig,
     /// Resonance compensators (eq. 1).
     pub notches: NotchesConfig,
+    /// What the servo refuses at its edge (not the paper's: failing safely).
+    pub edge: EdgeConfig,
+    /// The on-track (write-gate) flag (not the paper's: what a drive's firmware does).
+    pub write_gate: WriteGateConfig,
 }
 
 impl Default for ControllerConfig {
@@ -111,6 +117,8 @@ impl Default for ControllerConfig {
             schedule: ScheduleConfig::default(),
             estimator: EstimatorConfig::default(),
             notches: NotchesConfig::default(),
+            edge: EdgeConfig::default(),
+            write_gate: WriteGateConfig::default(),
         }
     }
 }

@@ -93,7 +93,7 @@ impl ControllerConfigError {
 }
 
 /// Rejects a non-finite value or one for which `ok` is false.
-fn check(
+pub(super) fn check(
     field: &str,
     value: f64,
     ok: impl Fn(f64) -> bool,
@@ -277,6 +277,6 @@ impl ControllerConfig {
                 )?;
             }
         }
-        Ok(())
+        super::safety::validate(&self.edge, &self.write_gate)
     }
 }
