@@ -34,10 +34,10 @@ mod summary;
 use std::time::Duration;
 
 pub use error::NodeError;
-pub use options::{timeout_from_s, RunArgs};
+pub use options::{timeout_from_s, PlantLoss, RunArgs};
 pub use run::run;
 pub use seek::{send_seek, SeekSender, SEEK_LINGER};
-pub use summary::{EndedBy, ServoSummary};
+pub use summary::{EndedBy, SafetyCounts, ServoSummary};
 
 pub use crate::seeks::{SeekQueue, SeekRefused};
 pub use crate::task::{MAX_COAST_SAMPLES, SEEK_QUEUE_CAPACITY};
@@ -51,6 +51,14 @@ pub const DEFAULT_TRACE_CAPACITY: usize = 4_000_000;
 pub const MAX_TRACE_CAPACITY: usize = 20_000_000;
 /// Default of `seek --timeout-s`, s.
 pub const DEFAULT_SEEK_TIMEOUT_S: f64 = 2.0;
+/// Default of `--plant-timeout-ms`: 20 000 samples at 40 kHz. A plant that runs never
+/// goes quiet (realtime: a sample every 25 µs; lockstep: one per command), so this only
+/// has to outlast the worst stall of a plant descheduled on a loaded machine (tens of ms
+/// on the project's shared 2-core VM) with a wide margin, while a lost plant is still
+/// reported in human time.
+pub const DEFAULT_PLANT_TIMEOUT_MS: u64 = 500;
+/// Largest `--plant-timeout-ms` (an hour).
+pub const MAX_PLANT_TIMEOUT_MS: u64 = 3_600_000;
 /// With no sample for this long, the servo checks whether the plant is still there.
 pub const PLANT_GONE_AFTER: Duration = Duration::from_millis(100);
 /// With no sample for this long, the servo refreshes its reference subscriber's

@@ -10,10 +10,34 @@ use node_runtime::{ArgError, RtArgs, WaitMode};
 use wire::Instance;
 
 use super::{
-    NodeError, DEFAULT_PEER_TIMEOUT_S, DEFAULT_TRACE_CAPACITY, MAX_PEER_TIMEOUT_S,
-    MAX_TRACE_CAPACITY,
+    NodeError, DEFAULT_PEER_TIMEOUT_S, DEFAULT_PLANT_TIMEOUT_MS, DEFAULT_TRACE_CAPACITY,
+    MAX_PEER_TIMEOUT_S, MAX_PLANT_TIMEOUT_MS, MAX_TRACE_CAPACITY,
 };
 use crate::{ControllerConfig, Mode};
+
+/// What the servo does when its plant is lost (`--plant-loss`).
+#[derive(
+    clap::ValueEnum, serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantLoss {
+    /// Stop: end the run (`ended_by` = `plant_gone`, exit 0, as for a plant that ended),
+    /// saying why on stderr.
+    Stop,
+    /// Say so once on stderr and wait for a plant (forever, or until SIGINT/SIGTERM);
+    /// the next one is resynchronised to at its first sample.
+    Wait,
+}
+
+impl PlantLoss {
+    /// The name on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlantLoss::Stop => "stop",
+            PlantLoss::Wait => "wait",
+        }
+    }
+}
 
 /// The flags of `servo-node run`. `Default` is what the command line gives with no flags.
 #[derive(clap::Args, Debug, Clone, PartialEq)]
@@ -33,6 +57,17 @@ pub struct RunArgs {
     /// How long to wait for the first sample, s, in (0, 3600].
     #[arg(long, value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
     pub peer_timeout_s: f64,
+    /// With no new sample for this long, ms, in 1..=3600000, the plant is lost (a plant
+    /// that ended without a last sample is noticed after 100 ms already).
+    #[arg(long, value_name = "MS", default_value_t = DEFAULT_PLANT_TIMEOUT_MS)]
+    pub plant_timeout_ms: u64,
+    /// What to do when the plant is lost: stop, or wait for a new plant.
+    #[arg(long, value_enum, value_name = "POLICY", default_value_t = PlantLoss::Stop)]
+    pub plant_loss: PlantLoss,
+    /// Put CMD_RESET in the commands while the samples say the drive retracts or is
+    /// parked, releasing its latch (default: off, an operator decides).
+    #[arg(long)]
+    pub release_retract: bool,
     /// Write every ServoTelemetry of the run here as CSV after the run.
     #[arg(long, value_name = "FILE")]
     pub trace: Option<PathBuf>,
@@ -59,6 +94,9 @@ impl Default for RunArgs {
             mode: None,
             wait: WaitMode::Spin,
             peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
+            plant_timeout_ms: DEFAULT_PLANT_TIMEOUT_MS,
+            plant_loss: PlantLoss::Stop,
+            release_retract: false,
             trace: None,
             trace_capacity: DEFAULT_TRACE_CAPACITY,
             summary: None,
@@ -72,6 +110,14 @@ impl RunArgs {
     /// Checks every option against its allowed range; the error names the flag.
     pub fn validate(&self) -> Result<(), NodeError> {
         timeout_from_s("--peer-timeout-s", self.peer_timeout_s)?;
+        if !(1..=MAX_PLANT_TIMEOUT_MS).contains(&self.plant_timeout_ms) {
+            return Err(ArgError::range(
+                "--plant-timeout-ms",
+                self.plant_timeout_ms,
+                format!("1..={MAX_PLANT_TIMEOUT_MS}"),
+            )
+            .into());
+        }
         if !(1..=MAX_TRACE_CAPACITY).contains(&self.trace_capacity) {
             return Err(ArgError::range(
                 "--trace-capacity",
@@ -108,6 +154,15 @@ impl RunArgs {
             "--peer-timeout-s".into(),
             format!("{:?}", self.peer_timeout_s),
         ]);
+        a.extend([
+            "--plant-timeout-ms".into(),
+            self.plant_timeout_ms.to_string(),
+            "--plant-loss".into(),
+            self.plant_loss.as_str().into(),
+        ]);
+        if self.release_retract {
+            a.push("--release-retract".into());
+        }
         if let Some(p) = &self.trace {
             a.extend(["--trace".into(), p.display().to_string()]);
         }
@@ -175,6 +230,9 @@ mod tests {
             mode: Some(Mode::VcmOnly),
             wait: WaitMode::Event,
             peer_timeout_s: 0.1,
+            plant_timeout_ms: 25,
+            plant_loss: PlantLoss::Wait,
+            release_retract: true,
             trace: Some("t.csv".into()),
             trace_capacity: 10,
             summary: Some("s.json".into()),
@@ -227,6 +285,20 @@ mod tests {
                     ..RunArgs::default()
                 },
                 "--peer-timeout-s 0 is outside (0, 3600]",
+            ),
+            (
+                RunArgs {
+                    plant_timeout_ms: 0,
+                    ..RunArgs::default()
+                },
+                "--plant-timeout-ms 0 is outside 1..=3600000",
+            ),
+            (
+                RunArgs {
+                    plant_timeout_ms: 3_600_001,
+                    ..RunArgs::default()
+                },
+                "--plant-timeout-ms 3600001 is outside 1..=3600000",
             ),
             (
                 RunArgs {

@@ -115,13 +115,14 @@ impl Ports {
         Ok(())
     }
 
-    /// Drains the sample subscriber: the newest sample for which `is_new(seq)` holds, and
-    /// how many others were stale (not newer than the last answered one). Samples older
-    /// than the newest are passed over; the task counts them from the seq gap.
+    /// Drains the sample subscriber: the last sample received for which `is_new` holds
+    /// (the task's `is_new_sample`: newer than the last seen, or of a restarted plant),
+    /// and how many others were stale (a repeat of the last seen). Samples before the
+    /// one returned are passed over; the task counts them from the seq gap.
     #[inline]
     pub(crate) fn newest_sample(
         &self,
-        is_new: impl Fn(u64) -> bool,
+        is_new: impl Fn(&PositionSample) -> bool,
     ) -> Result<(Option<PositionSample>, u64), NodeError> {
         let mut newest: Option<PositionSample> = None;
         let mut stale = 0;
@@ -129,7 +130,7 @@ impl Ports {
             match self.sample_sub.receive() {
                 Ok(Some(s)) => {
                     let s = *s;
-                    if is_new(s.seq) {
+                    if is_new(&s) {
                         newest = Some(s);
                     } else {
                         stale += 1;

@@ -10,15 +10,23 @@ use wire::trace::{write_csv, TraceBuffer};
 use wire::{PositionSample, ServoTelemetry, FLAG_LAST};
 
 use super::ports::Ports;
+use super::summary::SafetyCounts;
 use super::{
-    EndedBy, NodeError, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH, PLANT_GONE_AFTER,
-    SEEK_QUEUE_CAPACITY,
+    EndedBy, NodeError, PlantLoss, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH,
+    PLANT_GONE_AFTER, SEEK_QUEUE_CAPACITY,
 };
 use crate::task::ServoTask;
 
-/// Runs the servo until the plant's last sample, the stop flag, or the plant's
-/// disappearance; then writes the trace and the summary and (unless `quiet`) prints
-/// [`ServoSummary::line`].
+/// Runs the servo until the plant's last sample, the stop flag, or the plant's loss
+/// (with `--plant-loss stop`); then writes the trace and the summary and (unless `quiet`)
+/// prints [`ServoSummary::line`].
+///
+/// The plant is lost when no sample came for `--plant-timeout-ms` (a plant killed with
+/// SIGKILL and not yet reaped, hung or stopped still holds its publisher), or, sooner,
+/// when no sample came for [`PLANT_GONE_AFTER`] and the sample service has no publisher
+/// any more (a plant that ended without a last sample). With `--plant-loss wait` the
+/// servo says so once on stderr and keeps waiting; the next plant's first sample (another
+/// run id, or a seq going back) resynchronises the task to it.
 ///
 /// Before the `Command` publisher exists (readiness), everything the loop touches is
 /// allocated and touched (the task's seek queue, histograms, the trace buffer) and the
@@ -35,6 +43,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
             path: opts.controller_file.clone(),
             source,
         })?;
+    task.set_release_retract(opts.release_retract);
     let inst = &opts.instance;
     let mut ports = Ports::open(inst, opts.wait == node_runtime::WaitMode::Event)?;
 
@@ -57,6 +66,11 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     let start_ns = monotonic_ns();
     let peer_timeout_ns = opts.peer_timeout().as_nanos().min(u64::MAX as u128) as u64;
     let gone_after_ns = PLANT_GONE_AFTER.as_nanos() as u64;
+    let plant_timeout_ns = opts.plant_timeout_ms.saturating_mul(1_000_000);
+    // Set while a lost plant is waited for (`--plant-loss wait`).
+    let mut lost = false;
+    let mut plant_losses: u64 = 0;
+    let mut loss: Option<LossReason> = None;
     let idle_refresh_ns = IDLE_REFRESH.as_nanos() as u64;
 
     let mut stale_ignored: u64 = 0;
@@ -69,7 +83,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     let ended_by = 'run: loop {
         // 1. Wait for a sample; answer the newest one waiting.
         let (sample, received_ns): (PositionSample, u64) = loop {
-            let (newest, stale) = match ports.newest_sample(|seq| task.is_new(seq)) {
+            let (newest, stale) = match ports.newest_sample(|s| task.is_new_sample(s)) {
                 Ok(r) => r,
                 Err(e) => break 'run Err(e),
             };
@@ -106,17 +120,54 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
                             timeout_s: opts.peer_timeout_s,
                         });
                     }
-                } else if now.saturating_sub(last_received_ns) > gone_after_ns
-                    && now.saturating_sub(last_gone_check_ns) > gone_after_ns
-                {
-                    last_gone_check_ns = now;
-                    if !ports.plant_present() {
-                        break 'run Ok(EndedBy::PlantGone);
+                } else if !lost {
+                    let silent_ns = now.saturating_sub(last_received_ns);
+                    let mut reason = None;
+                    if silent_ns > gone_after_ns
+                        && now.saturating_sub(last_gone_check_ns) > gone_after_ns
+                    {
+                        last_gone_check_ns = now;
+                        if !ports.plant_present() {
+                            reason = Some(LossReason::PublisherGone);
+                        }
+                    }
+                    if reason.is_none() && silent_ns > plant_timeout_ns {
+                        reason = Some(LossReason::Silent {
+                            timeout_ms: opts.plant_timeout_ms,
+                        });
+                    }
+                    if let Some(r) = reason {
+                        plant_losses += 1;
+                        match opts.plant_loss {
+                            PlantLoss::Stop => {
+                                loss = Some(r);
+                                break 'run Ok(EndedBy::PlantGone);
+                            }
+                            PlantLoss::Wait => {
+                                lost = true;
+                                if !opts.quiet {
+                                    eprintln!(
+                                        "servo-node: plant-node on instance `{inst}` is lost ({r}); \
+                                         waiting for a plant (--plant-loss wait)"
+                                    );
+                                }
+                            }
+                        }
                     }
                 }
             }
         };
         last_received_ns = received_ns;
+        if lost {
+            // Once per loss, not per sample.
+            lost = false;
+            if !opts.quiet {
+                eprintln!(
+                    "servo-node: a plant publishes on instance `{inst}` again (seq {}, run id {:#x}); resynchronising",
+                    sample.seq, sample.plant_run_id
+                );
+            }
+        }
 
         // 2. Seek requests that arrived: into the task's queue.
         loop {
@@ -134,18 +185,21 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         };
         first_received_ns.get_or_insert(received_ns);
 
-        // 4. Command first, then telemetry, then the records.
-        if let Err(e) = ports.send_command(step.command) {
-            break 'run Err(e);
+        // 4. Command first, then telemetry, then the records (nothing for a refused
+        // sample the task leaves unanswered: the drive's watchdog takes over).
+        if step.sends() {
+            if let Err(e) = ports.send_command(step.command) {
+                break 'run Err(e);
+            }
+            if let Err(e) = ports.send_telemetry(step.telemetry) {
+                break 'run Err(e);
+            }
+            if let Some(tr) = trace.as_mut() {
+                tr.push(step.telemetry);
+            }
+            wake_hist.saturating_record(received_ns.saturating_sub(sample.published_ns));
+            compute_hist.saturating_record(step.telemetry.compute_ns);
         }
-        if let Err(e) = ports.send_telemetry(step.telemetry) {
-            break 'run Err(e);
-        }
-        if let Some(tr) = trace.as_mut() {
-            tr.push(step.telemetry);
-        }
-        wake_hist.saturating_record(received_ns.saturating_sub(sample.published_ns));
-        compute_hist.saturating_record(step.telemetry.compute_ns);
 
         // 5. The end?
         if sample.flags & FLAG_LAST != 0 {
@@ -160,7 +214,8 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
 
     let ended_by = ended_by?;
     if ended_by == EndedBy::PlantGone && !opts.quiet {
-        eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping");
+        let why = loss.map_or(String::new(), |r| format!(" ({r})"));
+        eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping{why}");
     }
 
     let c = task.counts();
@@ -182,6 +237,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         wake_latency_ns: LatencyStats::of(&wake_hist),
         compute_ns: LatencyStats::of(&compute_hist),
         rt,
+        safety: SafetyCounts::of(&c, plant_losses),
     };
 
     let trace_result = match (&opts.trace, &trace) {
@@ -206,4 +262,26 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         println!("{}", summary.line());
     }
     Ok(summary)
+}
+
+/// Why the plant was declared lost.
+#[derive(Debug, Clone, Copy)]
+enum LossReason {
+    /// No sample for [`PLANT_GONE_AFTER`], and no plant publishes samples any more.
+    PublisherGone,
+    /// No sample for `--plant-timeout-ms`, its publisher still there.
+    Silent { timeout_ms: u64 },
+}
+
+impl core::fmt::Display for LossReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            LossReason::PublisherGone => f.write_str("no plant publishes samples any more"),
+            LossReason::Silent { timeout_ms } => write!(
+                f,
+                "no sample for {timeout_ms} ms (--plant-timeout-ms) though its publisher is still \
+                 there: hung, stopped, or killed and not yet reaped"
+            ),
+        }
+    }
 }

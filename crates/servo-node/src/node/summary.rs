@@ -4,6 +4,7 @@ use node_runtime::fmt::fmt_ns;
 use node_runtime::{LatencyStats, RtReport, WaitMode};
 use serde::{Deserialize, Serialize};
 
+use crate::task::ServoCounts;
 use crate::Mode;
 
 /// Why the loop ended (exit 0 in every case).
@@ -14,8 +15,10 @@ pub enum EndedBy {
     LastSample,
     /// SIGINT/SIGTERM (the stop flag).
     Signal,
-    /// No sample for [`super::PLANT_GONE_AFTER`] and the sample service has no publisher
-    /// any more: the plant ended without a last sample, or died.
+    /// The plant was lost with `--plant-loss stop`: no sample for
+    /// [`super::PLANT_GONE_AFTER`] and the sample service has no publisher any more (the
+    /// plant ended without a last sample, or died and was reaped), or no sample for
+    /// `--plant-timeout-ms` at all (hung, stopped, or killed and not yet reaped).
     PlantGone,
 }
 
@@ -59,6 +62,62 @@ pub struct ServoSummary {
     pub compute_ns: LatencyStats,
     /// Which real-time knobs took effect.
     pub rt: RtReport,
+    /// What failing safely did.
+    pub safety: SafetyCounts,
+}
+
+/// What failing safely did in a run (the `safety` object of the summary).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyCounts {
+    /// Samples refused at the edge (non-finite, beyond `edge.max_abs_y_um`, another
+    /// timing): none reached the law or the estimator.
+    pub samples_refused: u64,
+    /// Of those, answered with the held previous command.
+    pub refused_held: u64,
+    /// Of those, not answered (the drive's watchdog took over).
+    pub refused_unanswered: u64,
+    /// Plant restarts detected (another run id, or seq going back).
+    pub plant_restarts: u64,
+    /// Estimator resynchronisations to a measurement (restarts, safe outputs, a running
+    /// plant joined, outages too long to coast over).
+    pub resyncs: u64,
+    /// Samples at which the drive applied a safe output instead of the commands.
+    pub safe_state_samples: u64,
+    /// Commands sent with `CMD_RESET` (`--release-retract`).
+    pub reset_commands: u64,
+    /// Times the plant was lost (`--plant-timeout-ms`, or its publisher gone).
+    pub plant_losses: u64,
+    /// Samples seen, answered or not.
+    pub samples_seen: u64,
+    /// Samples with writes inhibited (`on_track` = 0).
+    pub write_inhibited_samples: u64,
+    /// Their share of the samples seen, 0..=1 (0 if none was seen).
+    pub write_inhibited_share: f64,
+}
+
+impl SafetyCounts {
+    /// The summary's counts from the task's, and the node's plant losses.
+    pub fn of(c: &ServoCounts, plant_losses: u64) -> Self {
+        let inhibited = c.write_inhibited();
+        Self {
+            samples_refused: c.refused,
+            refused_held: c.refused_held,
+            refused_unanswered: c.refused_silent,
+            plant_restarts: c.plant_restarts,
+            resyncs: c.resyncs,
+            safe_state_samples: c.safe_state_samples,
+            reset_commands: c.reset_commands,
+            plant_losses,
+            samples_seen: c.seen,
+            write_inhibited_samples: inhibited,
+            write_inhibited_share: if c.seen == 0 {
+                0.0
+            } else {
+                inhibited as f64 / c.seen as f64
+            },
+        }
+    }
 }
 
 impl ServoSummary {
@@ -68,7 +127,8 @@ impl ServoSummary {
         let c = &self.compute_ns;
         format!(
             "servo-node[{}] {}: {} answered, {} skipped, {} seeks applied, {} rejected; \
-             wake-up p50 {} p99 {} p99.9 {} max {}; compute p50 {} p99 {} max {}; rt {}",
+             wake-up p50 {} p99 {} p99.9 {} max {}; compute p50 {} p99 {} max {}; rt {}; \
+             {} refused, {} plant restarts, {} resyncs, writes inhibited {:.1} %",
             self.instance,
             self.mode,
             self.answered,
@@ -82,7 +142,11 @@ impl ServoSummary {
             fmt_ns(c.p50_ns),
             fmt_ns(c.p99_ns),
             fmt_ns(c.max_ns),
-            self.rt.summary()
+            self.rt.summary(),
+            self.safety.samples_refused,
+            self.safety.plant_restarts,
+            self.safety.resyncs,
+            100.0 * self.safety.write_inhibited_share,
         )
     }
 }
