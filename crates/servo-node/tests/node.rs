@@ -8,48 +8,25 @@
 //! on its own instance, and each checks that the instance left no iceoryx2 service
 //! behind.
 //!
-//! Longer than ~600 lines on purpose: it is one test binary of one process (the servo),
-//! with one process harness and one serial lock.
+//! The process harness (`harness/mod.rs`) is shared with `faults.rs`, the tests of what
+//! the servo does when the plant or its samples go wrong.
 
 #![cfg(feature = "node")]
 
-use std::path::PathBuf;
-use std::process::{Child, Command as Process, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+mod harness;
 
-use node_runtime::clock::monotonic_ns;
+use std::process::Command as Process;
+use std::time::Duration;
+
+use harness::*;
 use servo_node::{Controller, ControllerConfig};
-use test_support::next::PositionSampleNext;
-use wire::services::{create_node, instance_services_exist, open_pubsub};
-use wire::trace::read_csv;
-use wire::{
-    Command, Instance, PositionSample, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP,
-    MODE_CONVENTIONAL, MODE_PROPOSED,
-};
-
-const BIN: &str = env!("CARGO_BIN_EXE_servo-node");
-const TS_NS: u32 = 25_000;
-const TD_NS: u32 = 10_000;
-
 use test_support::fake_plant::FakePlant;
+use test_support::next::PositionSampleNext;
 use test_support::serial;
-
-fn unique(tag: &str) -> Instance {
-    test_support::unique_instance(&format!("servotest-{tag}"))
-}
-
-fn sample(seq: u64, y_meas_um: f64, flags: u32) -> PositionSample {
-    PositionSample {
-        seq,
-        t_s: seq as f64 * TS_NS as f64 * 1e-9,
-        y_meas_um,
-        published_ns: monotonic_ns(),
-        ts_ns: TS_NS,
-        td_ns: TD_NS,
-        flags,
-        ..Default::default()
-    }
-}
+use wire::services::{create_node, open_pubsub};
+use wire::{
+    Command, PositionSample, Topic, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL, MODE_PROPOSED,
+};
 
 /// A measured position with some of everything: a slow wave, a little quantization-like
 /// jitter, and from sample 100 on the head moving towards 2 µm.
@@ -67,129 +44,6 @@ fn synthetic_y(n: usize) -> Vec<f64> {
             wave + jitter + seek
         })
         .collect()
-}
-
-/// The servo binary, with a trace and a summary in a folder of its own.
-struct Servo {
-    child: Option<Child>,
-    dir: PathBuf,
-}
-
-struct Exit {
-    status: ExitStatus,
-    stdout: String,
-    stderr: String,
-    elapsed: Duration,
-}
-
-impl Servo {
-    fn spawn(inst: &Instance, extra: &[&str]) -> Self {
-        let dir = std::env::temp_dir().join(format!("servo-node-test-{inst}"));
-        std::fs::create_dir_all(&dir).unwrap();
-        let mut args: Vec<String> = vec![
-            "run".into(),
-            "--instance".into(),
-            inst.to_string(),
-            "--trace".into(),
-            dir.join("trace.csv").display().to_string(),
-            "--trace-capacity".into(),
-            "20000".into(),
-            "--summary".into(),
-            dir.join("summary.json").display().to_string(),
-        ];
-        if !extra.contains(&"--peer-timeout-s") {
-            args.extend(["--peer-timeout-s".to_string(), "10".to_string()]);
-        }
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let child = Process::new(BIN)
-            .args(&args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        Self {
-            child: Some(child),
-            dir,
-        }
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.as_ref().unwrap().id()
-    }
-
-    fn wait_exit(&mut self, timeout: Duration) -> Exit {
-        let t0 = Instant::now();
-        let mut child = self.child.take().expect("waited twice");
-        loop {
-            if child.try_wait().unwrap().is_some() {
-                break;
-            }
-            if t0.elapsed() > timeout {
-                let _ = child.kill();
-                let out = child.wait_with_output().unwrap();
-                panic!(
-                    "servo-node did not end within {timeout:?}; stderr: {}",
-                    String::from_utf8_lossy(&out.stderr)
-                );
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        let elapsed = t0.elapsed();
-        let out = child.wait_with_output().unwrap();
-        Exit {
-            status: out.status,
-            stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-            elapsed,
-        }
-    }
-
-    fn trace(&self) -> Vec<ServoTelemetry> {
-        read_csv(&self.dir.join("trace.csv")).unwrap()
-    }
-
-    fn summary(&self) -> serde_json::Value {
-        let text = std::fs::read_to_string(self.dir.join("summary.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
-    }
-}
-
-impl Drop for Servo {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
-
-fn servo_cli(args: &[&str]) -> Exit {
-    let t0 = Instant::now();
-    let out = Process::new(BIN).args(args).output().unwrap();
-    Exit {
-        status: out.status,
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        elapsed: t0.elapsed(),
-    }
-}
-
-fn assert_exit(e: &Exit, code: i32) {
-    assert_eq!(
-        e.status.code(),
-        Some(code),
-        "stdout: {}\nstderr: {}",
-        e.stdout,
-        e.stderr
-    );
-}
-
-fn assert_nothing_left(inst: &Instance) {
-    assert!(
-        !instance_services_exist(inst),
-        "services of instance {inst} are left behind"
-    );
 }
 
 /// Lockstep: sample k, then wait for command k; a seek of 2 µm at seq 100 sent before the
