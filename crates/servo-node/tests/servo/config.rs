@@ -172,6 +172,16 @@ const REJECTIONS: &[(&str, &str)] = &[
         "[schedule]\ntable = [{ length_um = 1.0, zeta1 = 0.5, beta_per_um = -1.0 }]",
         "schedule.table[0].beta_per_um",
     ),
+    ("[edge]\nmax_abs_y_um = 0.0", "edge.max_abs_y_um"),
+    ("[edge]\nmax_abs_y_um = nan", "edge.max_abs_y_um"),
+    ("[edge]\nhold_refused_samples = 41", "edge.hold_refused_samples"),
+    ("[write_gate]\ntrack_pitch_um = 0.0", "write_gate.track_pitch_um"),
+    ("[write_gate]\ntrack_pitch_um = 101.0", "write_gate.track_pitch_um"),
+    ("[write_gate]\nwindow_fraction = 0.0", "write_gate.window_fraction"),
+    ("[write_gate]\nwindow_fraction = 0.51", "write_gate.window_fraction"),
+    ("[write_gate]\nwindow_fraction = inf", "write_gate.window_fraction"),
+    ("[write_gate]\non_track_samples = 0", "write_gate.on_track_samples"),
+    ("[write_gate]\non_track_samples = 1001", "write_gate.on_track_samples"),
 ];
 
 #[test]
@@ -220,4 +230,47 @@ fn the_boundaries_themselves_are_accepted() {
     )
     .unwrap();
     assert!(Controller::new(&cfg).is_ok());
+    // Holding no refused sample, a window of half a pitch, one sample on track: allowed.
+    let cfg = ControllerConfig::from_toml_str(
+        "[edge]\nhold_refused_samples = 0\n\
+         [write_gate]\ntrack_pitch_um = 100.0\nwindow_fraction = 0.5\non_track_samples = 1",
+    )
+    .unwrap();
+    assert!(Controller::new(&cfg).is_ok());
+    let cfg = ControllerConfig::from_toml_str(
+        "[edge]\nhold_refused_samples = 40\n[write_gate]\non_track_samples = 1000",
+    )
+    .unwrap();
+    assert!(Controller::new(&cfg).is_ok());
+}
+
+#[test]
+fn the_safety_keys_name_their_range_and_unknown_ones_are_refused() {
+    let cfg = ControllerConfig::from_toml_str("[edge]\nhold_refused_samples = 41").unwrap();
+    assert_eq!(
+        cfg.validate().unwrap_err().to_string(),
+        "edge.hold_refused_samples = 41 is out of range (allowed: 0..=40)"
+    );
+    let cfg = ControllerConfig::from_toml_str("[write_gate]\nwindow_fraction = 0.6").unwrap();
+    assert_eq!(
+        cfg.validate().unwrap_err().to_string(),
+        "write_gate.window_fraction = 0.6 is out of range (allowed: 0 < window_fraction <= 0.5 (of the track pitch))"
+    );
+    for text in ["[edge]\nmax_y_um = 1.0", "[write_gate]\npitch_um = 1.0"] {
+        let e = ControllerConfig::from_toml_str(text).unwrap_err();
+        assert!(e.to_string().contains("unknown field"), "{text}: {e}");
+    }
+    let d = ControllerConfig::default();
+    assert_eq!(
+        (d.edge.max_abs_y_um, d.edge.hold_refused_samples),
+        (50_000.0, 4)
+    );
+    assert_eq!(
+        (
+            d.write_gate.track_pitch_um,
+            d.write_gate.window_fraction,
+            d.write_gate.on_track_samples
+        ),
+        (1.5, 0.1, 5)
+    );
 }
