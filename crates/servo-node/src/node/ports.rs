@@ -19,6 +19,17 @@ use wire::{Command, Instance, PositionSample, SeekRequest, ServoTelemetry, Topic
 use super::error::transport;
 use super::NodeError;
 
+/// What one drain of the sample subscriber found.
+#[derive(Debug, Default, Clone, Copy)]
+pub(crate) struct Drained {
+    /// The sample to answer.
+    pub(crate) newest: Option<PositionSample>,
+    /// The first new sample received before it, if any (passed over).
+    pub(crate) first_passed_over: Option<PositionSample>,
+    /// Samples that were not new.
+    pub(crate) stale: u64,
+}
+
 /// Every service and port of the servo. The `Command` publisher is created last
 /// ([`Ports::become_ready`]): its existence tells the plant and the launcher that the
 /// servo is ready, its subscribers exist by then.
@@ -117,26 +128,29 @@ impl Ports {
 
     /// Drains the sample subscriber: the last sample received for which `is_new` holds
     /// (the task's `is_new_sample`: newer than the last seen, or of a restarted plant),
-    /// and how many others were stale (a repeat of the last seen). Samples before the
-    /// one returned are passed over; the task counts them from the seq gap.
+    /// the first such one if it is another (passed over: the task counts the samples
+    /// passed over from the seq gap, and needs the first for a plant's first sample), and
+    /// how many others were stale (a repeat of the last seen).
     #[inline]
     pub(crate) fn newest_sample(
         &self,
         is_new: impl Fn(&PositionSample) -> bool,
-    ) -> Result<(Option<PositionSample>, u64), NodeError> {
-        let mut newest: Option<PositionSample> = None;
-        let mut stale = 0;
+    ) -> Result<Drained, NodeError> {
+        let mut d = Drained::default();
         loop {
             match self.sample_sub.receive() {
                 Ok(Some(s)) => {
                     let s = *s;
                     if is_new(&s) {
-                        newest = Some(s);
+                        if let Some(prev) = d.newest {
+                            d.first_passed_over.get_or_insert(prev);
+                        }
+                        d.newest = Some(s);
                     } else {
-                        stale += 1;
+                        d.stale += 1;
                     }
                 }
-                Ok(None) => return Ok((newest, stale)),
+                Ok(None) => return Ok(d),
                 Err(e) => {
                     return Err(transport(
                         "receiving a sample",

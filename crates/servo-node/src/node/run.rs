@@ -83,12 +83,15 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     let ended_by = 'run: loop {
         // 1. Wait for a sample; answer the newest one waiting.
         let (sample, received_ns): (PositionSample, u64) = loop {
-            let (newest, stale) = match ports.newest_sample(|s| task.is_new_sample(s)) {
+            let drained = match ports.newest_sample(|s| task.is_new_sample(s)) {
                 Ok(r) => r,
                 Err(e) => break 'run Err(e),
             };
-            stale_ignored += stale;
-            if let Some(s) = newest {
+            stale_ignored += drained.stale;
+            if let Some(s) = drained.newest {
+                if let Some(p) = &drained.first_passed_over {
+                    task.passed_over(p);
+                }
                 break (s, monotonic_ns());
             }
             if stop.load(Ordering::Relaxed) {

@@ -165,7 +165,8 @@ impl ServoCounts {
 struct Link {
     /// Its `plant_run_id` (0: a plant that does not say).
     run_id: u64,
-    /// The first of its samples seen.
+    /// The first of its samples received (given to the task, or passed over for a newer
+    /// one: [`ServoTask::passed_over`]).
     first_seen: Option<u64>,
     /// The last of its samples seen (answered or not).
     last_seen: Option<u64>,
@@ -197,6 +198,8 @@ pub struct ServoTask {
     release_retract: bool,
     /// The last answer: its output and the measurement it used.
     last: Option<(ControlOutput, f64)>,
+    /// The first sample passed over before the sample now given (run id, seq).
+    passed_over: Option<(u64, u64)>,
 }
 
 impl ServoTask {
@@ -218,6 +221,7 @@ impl ServoTask {
             hold_refused: cfg.edge.hold_refused_samples,
             release_retract: false,
             last: None,
+            passed_over: None,
         })
     }
 
@@ -259,6 +263,19 @@ impl ServoTask {
         match self.link.last_seen {
             None => true,
             Some(l) => sample.plant_run_id != self.link.run_id || sample.seq != l,
+        }
+    }
+
+    /// Tells the task that the runner received `sample` (new by
+    /// [`ServoTask::is_new_sample`]) and passed it over for a newer one it gives to
+    /// [`ServoTask::on_sample`] next. Only the first of a plant matters: the servo's
+    /// skipped samples of a plant are counted from the first it received, so that those
+    /// it had and passed over count, while those published before it was there (a servo
+    /// joining a running plant) do not.
+    #[inline]
+    pub fn passed_over(&mut self, sample: &PositionSample) {
+        if self.passed_over.is_none() {
+            self.passed_over = Some((sample.plant_run_id, sample.seq));
         }
     }
 
@@ -321,7 +338,13 @@ impl ServoTask {
         }
         let link = &mut self.link;
         let unseen = link.last_seen.map_or(0, |l| seq.saturating_sub(l + 1));
-        link.first_seen.get_or_insert(seq);
+        if link.first_seen.is_none() {
+            link.first_seen = match self.passed_over {
+                Some((run_id, first)) if run_id == link.run_id && first <= seq => Some(first),
+                _ => Some(seq),
+            };
+        }
+        self.passed_over = None;
         link.last_seen = Some(seq);
         link.blind += unseen;
         self.counts.seen += 1;

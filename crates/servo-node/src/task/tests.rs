@@ -60,6 +60,29 @@ fn gaps_are_skipped_and_counted_in_every_message() {
     assert_eq!(s.telemetry.skipped_total, 4);
     assert_eq!(t.counts().answered, 2);
     assert_eq!(t.counts().first_seq, Some(2));
+    // Seqs 0 and 1 received and passed over for 2 are the servo's skips; one of another
+    // plant passed over is not.
+    let mut t = task();
+    t.passed_over(&sample(0));
+    assert_eq!(
+        t.on_sample(&sample(2), 0, || 0)
+            .unwrap()
+            .command
+            .skipped_total,
+        2
+    );
+    let mut t = task();
+    t.passed_over(&PositionSample {
+        plant_run_id: 5,
+        ..sample(0)
+    });
+    assert_eq!(
+        t.on_sample(&sample(2), 0, || 0)
+            .unwrap()
+            .command
+            .skipped_total,
+        0
+    );
 }
 
 #[test]
