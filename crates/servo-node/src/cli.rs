@@ -1,7 +1,8 @@
 //! The command line of `servo-node`: `run` (the 40 kHz loop) and `seek` (one seek
 //! request to a running servo).
 //!
-//! Exit codes: 0 the run ended normally (last sample, SIGINT/SIGTERM, the plant ended);
+//! Exit codes: 0 the run ended normally (last sample, SIGINT/SIGTERM, the plant ended or
+//! was lost with `--plant-loss stop`: the summary's `ended_by` is `plant_gone` then);
 //! 2 bad input (arguments, controller file, plant timing); 3 no peer within its timeout;
 //! 4 contract mismatch; 1 anything else. Errors go to stderr as one line.
 
@@ -27,7 +28,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Cmd {
     /// Answer every position sample of a plant-node with a command, until its last sample,
-    /// SIGINT/SIGTERM, or its disappearance.
+    /// SIGINT/SIGTERM, or its loss (--plant-timeout-ms, --plant-loss).
     Run(RunArgs),
     /// Ask the running servo of an instance to seek to YR_UM (µm, absolute).
     Seek(SeekArgs),

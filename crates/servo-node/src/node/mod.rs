@@ -17,6 +17,16 @@
 //! is ready" is "the `Command` service has a publisher"; its sample and reference
 //! subscribers exist by then.
 //!
+//! Failing safely: what the servo does with bad samples, restarted plants and safe
+//! outputs is the task's (`crate::task`); the node adds the plant's loss. No sample for
+//! `--plant-timeout-ms` (default [`DEFAULT_PLANT_TIMEOUT_MS`]), or for
+//! [`PLANT_GONE_AFTER`] with no sample publisher left, and the plant is lost:
+//! `--plant-loss stop` ends the run ([`EndedBy::PlantGone`]), `--plant-loss wait` says
+//! so once on stderr and waits for the next plant, which the task resynchronises to at
+//! its first sample. A plant killed with SIGKILL and not yet reaped keeps its publisher,
+//! so only the timeout notices it; a plant restarted faster than either is noticed by
+//! its samples alone (another run id, or seq going back).
+//!
 //! Everything the loop needs (histograms, the trace buffer, the pending-seek queue) is
 //! allocated and touched before the `Command` publisher exists; a period takes no lock of
 //! ours, prints nothing and makes no system call but those of the transport and the

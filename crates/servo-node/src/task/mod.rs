@@ -436,7 +436,9 @@ impl ServoTask {
     }
 
     /// A refused sample: counted, coasted over, answered with the held command or not
-    /// at all.
+    /// at all. Its telemetry repeats the last answer's, with the measurement that answer
+    /// used (the refused value itself would poison every analysis of the trace; the
+    /// plant's sample still carries it).
     #[cold]
     fn refuse(
         &mut self,
