@@ -51,6 +51,7 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
     alloc::count_this_thread(true);
     alloc::set_counting(true);
     let mut task = ServoTask::new(&ControllerConfig::default(), 16).unwrap();
+    task.set_release_retract(true);
     let before = alloc::thread_allocations();
     let mut acc = 0.0;
     for k in 0..2000u64 {
@@ -65,11 +66,23 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
         if k % 7 == 3 {
             continue;
         }
+        // The failing-safe paths too: refused samples (held and unanswered), a restart,
+        // safe outputs with a reset, and the write gate on every sample.
         let s = PositionSample {
             seq: k,
-            y_meas_um: 0.001 * (k % 97) as f64,
+            y_meas_um: if k % 11 == 5 || (700..706).contains(&k) {
+                f64::NAN
+            } else {
+                0.001 * (k % 97) as f64
+            },
             ts_ns: 25_000,
             td_ns: 10_000,
+            plant_run_id: if k < 1000 { 1 } else { 2 },
+            safe_state: match k {
+                1500..=1509 => wire::SAFE_COAST,
+                1601..=1605 => wire::SAFE_RETRACT,
+                _ => wire::SAFE_NONE,
+            },
             ..Default::default()
         };
         let step = task.on_sample(&s, k, || k + 1).unwrap();
@@ -77,6 +90,10 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
     }
     let after = alloc::thread_allocations();
     assert!(acc.is_finite());
-    assert_eq!(task.counts().seeks_applied, 5);
+    let c = task.counts();
+    assert_eq!(c.seeks_applied, 5);
+    assert_eq!(c.plant_restarts, 1);
+    assert!(c.refused_held > 0 && c.refused_silent > 0, "{c:?}");
+    assert_eq!(c.reset_commands, 5);
     assert_eq!(after - before, 0, "{} allocations", after - before);
 }
