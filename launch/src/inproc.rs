@@ -103,21 +103,24 @@ impl ClosedLoop {
             .servo
             .on_sample(&sample, 0, || 0)
             .expect("ClosedLoop::new checked the timing the servo checks");
-        let accepted = self.plant.offer(&step.command);
-        debug_assert!(accepted, "the servo answers the tick in progress");
-        let truth = self
-            .plant
-            .end_tick(Some(&step.command), TickStamps::default());
+        // A servo that stays silent (it refused more samples in a row than it holds
+        // for) sends nothing: the plant misses the tick, as over IPC.
+        let command = step.sends().then_some(&step.command);
+        if let Some(c) = command {
+            let accepted = self.plant.offer(c);
+            debug_assert!(accepted, "the servo answers the tick in progress");
+        }
+        let truth = self.plant.end_tick(command, TickStamps::default());
         (step, truth)
     }
 
     /// One sample of the loop as the nodes' messages: the plant's truth and the servo's
-    /// telemetry of tick k (`last` marks the run's last sample, as the plant does).
-    /// Allocates nothing.
+    /// telemetry of tick k (`last` marks the run's last sample, as the plant does); no
+    /// telemetry when the servo stayed silent, as over IPC. Allocates nothing.
     #[inline]
-    pub fn step_messages(&mut self, last: bool) -> (PlantTruth, ServoTelemetry) {
+    pub fn step_messages(&mut self, last: bool) -> (PlantTruth, Option<ServoTelemetry>) {
         let (step, truth) = self.tick(last);
-        (truth, step.telemetry)
+        (truth, step.sends().then_some(step.telemetry))
     }
 
     /// One sample of the loop: sample the drive, compute the command, apply it at
@@ -170,7 +173,7 @@ pub fn run_schedule(
     for k in 0..samples {
         let (t, s) = cl.step_messages(k + 1 == samples);
         truth.push(t);
-        tele.push(s);
+        tele.extend(s);
     }
     Ok((truth, tele))
 }

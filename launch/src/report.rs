@@ -277,7 +277,7 @@ pub fn build(
         track_following: &stretches,
         quiet_until_seq: Some(f.disturbances_from_sample),
         ts_ns: (ts_s * 1e9).round() as u64,
-        track_pitch_nm: f.monitor.track_pitch_nm,
+        track_pitch_nm: scenario.track_pitch_nm(),
     })
     .map_err(|e| format!("the run's traces: {e}"))?;
     Ok(RunReport {

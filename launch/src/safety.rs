@@ -66,6 +66,29 @@ mod tests {
     use node_runtime::ClockMode;
 
     #[test]
+    fn the_servo_gates_writes_on_the_pitch_the_monitor_settles_on() {
+        let servo_um = servo_node::ControllerConfig::default()
+            .write_gate
+            .track_pitch_um;
+        assert_eq!(servo_um * 1e3, monitor::report::DEFAULT_TRACK_PITCH_NM);
+        let s = crate::scenario::Scenario::default_scenario().unwrap();
+        assert_eq!(s.track_pitch_nm(), monitor::report::DEFAULT_TRACK_PITCH_NM);
+        let mut f = s.file.clone();
+        f.monitor.track_pitch_nm = Some(300.0);
+        let e = crate::scenario::Scenario::from_file(
+            f,
+            std::path::Path::new("t.toml"),
+            std::path::Path::new("."),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("monitor.track_pitch_nm") && e.contains("write_gate.track_pitch_um"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn the_keys_are_checked_and_override_the_drive_file() {
         let s: SafetyConfig =
             toml::from_str("safe_output = \"retract\"\ntrip_after_misses = 8").unwrap();

@@ -106,9 +106,11 @@ pub struct MonitorConfig {
     /// Start `monitor record` beside the nodes (ipc only).
     #[serde(default)]
     pub enabled: bool,
-    /// Track pitch for the write-settle window, nm (assumed; the paper gives none).
-    #[serde(default = "default_track_pitch_nm")]
-    pub track_pitch_nm: f64,
+    /// Track pitch for the write-settle window, nm. Optional: the drive has one pitch,
+    /// the controller's `write_gate.track_pitch_um` (default 0.25 µm, assumed: the paper
+    /// gives none); a value here must be the same.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub track_pitch_nm: Option<f64>,
     /// How often the monitor wakes to drain its buffers, ms.
     #[serde(default = "default_drain_interval_ms")]
     pub drain_interval_ms: u32,
@@ -121,9 +123,6 @@ pub struct MonitorConfig {
     pub nice: i32,
 }
 
-fn default_track_pitch_nm() -> f64 {
-    250.0
-}
 fn default_drain_interval_ms() -> u32 {
     10
 }
@@ -132,7 +131,7 @@ impl Default for MonitorConfig {
     fn default() -> Self {
         Self {
             enabled: false,
-            track_pitch_nm: default_track_pitch_nm(),
+            track_pitch_nm: None,
             drain_interval_ms: default_drain_interval_ms(),
             sched: monitor::cli::Sched::default(),
             nice: 0,
@@ -417,16 +416,6 @@ impl Scenario {
             }
         }
         let m = &file.monitor;
-        if !(m.track_pitch_nm.is_finite()
-            && m.track_pitch_nm > 0.0
-            && m.track_pitch_nm <= 100_000.0)
-        {
-            return Err(field(
-                "monitor.track_pitch_nm",
-                m.track_pitch_nm.to_string(),
-                "must be in (0, 100000] nm".into(),
-            ));
-        }
         if !(1..=51).contains(&m.drain_interval_ms) {
             return Err(field(
                 "monitor.drain_interval_ms",
@@ -479,6 +468,20 @@ impl Scenario {
         if let Some(mode) = file.mode {
             controller.mode = mode;
         }
+        let pitch_nm = controller.write_gate.track_pitch_um * 1e3;
+        if let Some(p) = file.monitor.track_pitch_nm {
+            if (p - pitch_nm).abs() > 1e-9 * pitch_nm {
+                return Err(field(
+                    "monitor.track_pitch_nm",
+                    p.to_string(),
+                    format!(
+                        "the drive has one track pitch: the controller's \
+                         write_gate.track_pitch_um gives {pitch_nm} nm (leave this key out, \
+                         or change the controller file)"
+                    ),
+                ));
+            }
+        }
         file.safety.apply_to(&mut drive);
         drive.validate().map_err(|e| ScenarioError::Referenced {
             path: path.to_path_buf(),
@@ -497,6 +500,12 @@ impl Scenario {
             controller,
             controller_source,
         })
+    }
+
+    /// The track pitch, nm: the controller's write gate's (the monitor's write-settle
+    /// window uses the same).
+    pub fn track_pitch_nm(&self) -> f64 {
+        self.controller.write_gate.track_pitch_um * 1e3
     }
 
     /// The sample period, s.

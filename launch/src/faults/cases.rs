@@ -410,7 +410,7 @@ fn busy_instance(t: &mut Trial) -> Result<Facts, String> {
     let delay = t.delay_ms(10, 200);
     std::thread::sleep(Duration::from_millis(delay));
     let mut second = t.launch("second", "coast", 24_000)?;
-    let code = 15; // MERGE: node_runtime::ExitCode::InstanceBusy
+    let code = 15; // node_runtime::ExitCode::InstanceBusy once the guard lands
     let exit = expect_exit(&mut second, code)?;
     let err = second.stderr();
     if !err.contains(t.instance.as_str()) {

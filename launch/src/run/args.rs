@@ -69,7 +69,7 @@ pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
     let m = &s.file.monitor;
     monitor::cli::RecordArgs {
         ts_s: s.ts_s(),
-        track_pitch_nm: m.track_pitch_nm,
+        track_pitch_nm: s.track_pitch_nm(),
         track_following: s
             .file
             .track_following

@@ -53,13 +53,13 @@ impl Default for EdgeConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WriteGateConfig {
-    /// Track pitch [µm], in (0, 100]. Default 1.5 (RECONSTRUCTED: the paper states no
-    /// track pitch). Chosen from the paper's own PES (§III-B): 3σ = 143.4 nm with both
-    /// stages, 167.1 nm with the VCM alone. With the default ±10 % window the write gate
-    /// opens at ±150 nm, between the two, so the share of inhibited writes separates the
-    /// dual stage from the single stage as the paper's −14 % does. A 2008 product drive
-    /// (about 150 kTPI, 0.17 µm) would inhibit nearly every write at the paper's PES: the
-    /// paper's test drive, whose runout it recorded, is of a coarser pitch.
+    /// Track pitch [µm], in (0, 100]. Default 0.25 (ASSUMED: the paper states no track
+    /// pitch): the project's one pitch, the same as the monitor's write-settle window
+    /// (`monitor::report::DEFAULT_TRACK_PITCH_NM`; `launch` refuses a scenario whose
+    /// monitor is given another, and a test checks the two defaults agree). With the
+    /// ±10 % window the gate opens at ±25 nm: at the paper's track-following PES (3σ
+    /// 143 nm with both stages) writes are inhibited most of the time, which is what a
+    /// drive of that pitch would do with that PES.
     pub track_pitch_um: f64,
     /// Half-width of the write window as a fraction of the track pitch, in (0, 0.5]
     /// (beyond half a pitch the head is over the neighbouring track). Default 0.1, the
@@ -74,7 +74,7 @@ pub struct WriteGateConfig {
 impl Default for WriteGateConfig {
     fn default() -> Self {
         Self {
-            track_pitch_um: 1.5,
+            track_pitch_um: 0.25,
             window_fraction: 0.1,
             on_track_samples: 5,
         }

@@ -354,7 +354,7 @@ fn a_reset_is_asked_only_when_enabled_and_only_while_retracting_or_parked() {
 fn on_track_needs_n_samples_in_a_row_inside_the_window() {
     let cfg = ControllerConfig::default();
     let (window, n) = (cfg.write_gate.window_um(), cfg.write_gate.on_track_samples);
-    assert_eq!((window, n), (0.15000000000000002, 5));
+    assert_eq!((window, n), (0.025, 5));
     let mut t = ServoTask::new(&cfg, 1).unwrap();
     t.seek_now(2.0).unwrap();
     let mut flags = Vec::new();
@@ -375,17 +375,17 @@ fn on_track_needs_n_samples_in_a_row_inside_the_window() {
         flags.push(feed(&mut t, 0.09 * i as f64, SAFE_NONE));
     }
     assert!(flags.iter().all(|&f| f == 0), "during the seek: {flags:?}");
-    // Inside the window (PES +0.1 and −0.149 µm): writes allowed from the 5th sample.
+    // Inside the window (PES +0.02 and −0.024 µm): writes allowed from the 5th sample.
     let mut settle = Vec::new();
     for i in 0..8 {
-        let y = if i % 2 == 0 { 2.1 } else { 1.851 };
+        let y = if i % 2 == 0 { 2.02 } else { 1.976 };
         settle.push(feed(&mut t, y, SAFE_NONE));
     }
     assert_eq!(settle, [0, 0, 0, 0, 1, 1, 1, 1]);
-    // One sample outside (PES 0.16 µm), a refused one, a safe output: each starts again.
+    // One sample outside (PES 0.026 µm), a refused one, a safe output: each starts again.
     let mut again = Vec::new();
     for (y, safe) in [
-        (2.16, SAFE_NONE),
+        (2.026, SAFE_NONE),
         (2.0, SAFE_NONE),
         (2.0, SAFE_NONE),
         (2.0, SAFE_NONE),

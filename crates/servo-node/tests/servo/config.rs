@@ -271,6 +271,6 @@ fn the_safety_keys_name_their_range_and_unknown_ones_are_refused() {
             d.write_gate.window_fraction,
             d.write_gate.on_track_samples
         ),
-        (1.5, 0.1, 5)
+        (0.25, 0.1, 5)
     );
 }
