@@ -11,6 +11,7 @@ use wire::Instance;
 
 use super::checks::{
     coast_drift, monitor_record, nothing_left, plant_record, servo_record, ticks_to_safe_state,
+    FREE_FLIGHT_RESIDUAL_UM,
 };
 use super::procs::{describe, signal_pid, wait_for, Proc};
 use super::{Facts, FaultCase};
@@ -261,15 +262,17 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
     };
     facts.safe_state = wire::safe_state_name(longest.safe_state.0).map(str::to_string);
     if output == "coast" {
-        let (drift, bound) =
-            coast_drift(&p.trace, 25e-6).ok_or("no coasting stretch in the trace")?;
-        if drift > bound {
+        let d = coast_drift(&p.trace).ok_or("no coasting stretch in the trace")?;
+        if d.residual_um > FREE_FLIGHT_RESIDUAL_UM || d.drift_um > d.bound_um {
             return Err(format!(
-                "coasting drift {drift:.3} µm beyond the free-flight bound {bound:.3} µm"
+                "coasting is not free flight: yV {:.3} µm off its line (at most \
+                 {FREE_FLIGHT_RESIDUAL_UM}), drift {:.3} µm against the bound {:.3} µm",
+                d.residual_um, d.drift_um, d.bound_um
             ));
         }
-        facts.drift_um = Some(drift);
-        facts.bound_um = Some(bound);
+        facts.drift_um = Some(d.drift_um);
+        facts.bound_um = Some(d.bound_um);
+        facts.velocity_um_s = Some(d.velocity_um_s);
     } else {
         let t0 = from;
         let y0 = p.trace[t0].y_um;

@@ -118,17 +118,35 @@ pub fn ticks_to_safe_state(trace: &[PlantTruth], from_tick: usize) -> Option<u64
     Some(safe as u64)
 }
 
-/// A coasting arm is in free flight: from the first tick with 0 V on both amplifiers
-/// (the tick after the trip) the rigid body keeps the velocity it had, the PZT relaxes
-/// from its displacement toward 0 (with the paper's ζ ≈ 0.49 it overshoots by under
-/// 20 %), the resonances decay. So over an outage coasting from tick c,
-///
-///   |y(t) − y(c)| ≤ |v_c|·(t − t_c) + 1.2·|yP(c)| + 0.05 µm,
-///
-/// v_c from the first two coasting ticks (exact for the rigid body, which no force
-/// acts on). Returns (the largest |y(t) − y(c)|, the bound), µm, over the longest
-/// coasting stretch of `trace`; `None` without one of at least 3 ticks.
-pub fn coast_drift(trace: &[PlantTruth], ts_s: f64) -> Option<(f64, f64)> {
+/// The largest departure of a coasting arm from free flight that the drive's
+/// resonances explain, µm. With 0 V on both amplifiers no force acts on the rigid body:
+/// yV(t) is a straight line, plus the ringing of the 4.2 kHz resonance (in the series
+/// form of the default drive, an amplitude of about 0.023 µm per volt of the last
+/// command step, under 0.08 µm at the 3.5 V limit) and its slow decay (ζ = 0.004, 9.5 ms).
+pub const FREE_FLIGHT_RESIDUAL_UM: f64 = 0.1;
+
+/// What a coasting stretch showed: the head's drift, the free-flight bound, and how far
+/// yV was from a straight line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoastDrift {
+    /// The largest |y(t) − y(c)| over the stretch, µm (c: its first tick at 0 V).
+    pub drift_um: f64,
+    /// |v|·T + 1.2·|yP(c)| + [`FREE_FLIGHT_RESIDUAL_UM`], µm: free flight at the fitted
+    /// velocity v for the stretch's length T, the PZT relaxing from its displacement
+    /// toward 0 (with the paper's ζ ≈ 0.49 it overshoots by under 20 %).
+    pub bound_um: f64,
+    /// The largest |yV(t) − (a + v·t)| from the least-squares line, µm.
+    pub residual_um: f64,
+    /// The fitted velocity, µm/s.
+    pub velocity_um_s: f64,
+}
+
+/// A coasting arm is in free flight. Over the longest coasting stretch of `trace`
+/// (from the tick after the trip, the first wholly at 0 V), fits yV(t) = a + v·t by
+/// least squares and gives the drift, the bound and the residual ([`CoastDrift`]). A
+/// force during the stretch (an amplifier not at 0 V) bends the line, and the residual
+/// grows past [`FREE_FLIGHT_RESIDUAL_UM`]. `None` without a stretch of at least 3 ticks.
+pub fn coast_drift(trace: &[PlantTruth]) -> Option<CoastDrift> {
     let coasting = |t: &PlantTruth| t.safe_state == wire::SAFE_COAST && t.miss != 0;
     let (mut best, mut k) = (None::<(usize, usize)>, 0);
     while k < trace.len() {
@@ -147,18 +165,34 @@ pub fn coast_drift(trace: &[PlantTruth], ts_s: f64) -> Option<(f64, f64)> {
     let (start, end) = best?;
     // The trip tick applies 0 V from t + Td; the first tick wholly at 0 V is the next.
     let c = start + 1;
-    if end < c + 2 {
+    if end < c + 3 {
         return None;
     }
-    let v_um_s = (trace[c + 1].yv_um - trace[c].yv_um) / ts_s;
-    let (y0, yp0, t0) = (trace[c].y_um, trace[c].yp_um, trace[c].t_s);
-    let mut worst: f64 = 0.0;
-    let mut bound: f64 = 0.0;
-    for t in &trace[c..end] {
-        worst = worst.max((t.y_um - y0).abs());
-        bound = v_um_s.abs() * (t.t_s - t0) + 1.2 * yp0.abs() + 0.05;
-    }
-    Some((worst, bound))
+    let run = &trace[c..end];
+    let t0 = run[0].t_s;
+    let n = run.len() as f64;
+    let (st, sy) = run
+        .iter()
+        .fold((0.0, 0.0), |(a, b), r| (a + (r.t_s - t0), b + r.yv_um));
+    let (mt, my) = (st / n, sy / n);
+    let (sxy, sxx) = run.iter().fold((0.0, 0.0), |(a, b), r| {
+        let dt = r.t_s - t0 - mt;
+        (a + dt * (r.yv_um - my), b + dt * dt)
+    });
+    let v = sxy / sxx;
+    let residual_um = run
+        .iter()
+        .map(|r| (r.yv_um - (my + v * (r.t_s - t0 - mt))).abs())
+        .fold(0.0, f64::max);
+    let (y0, yp0) = (run[0].y_um, run[0].yp_um);
+    let drift_um = run.iter().map(|r| (r.y_um - y0).abs()).fold(0.0, f64::max);
+    let span = run[run.len() - 1].t_s - t0;
+    Some(CoastDrift {
+        drift_um,
+        bound_um: v.abs() * span + 1.2 * yp0.abs() + FREE_FLIGHT_RESIDUAL_UM,
+        residual_um,
+        velocity_um_s: v,
+    })
 }
 
 #[cfg(test)]
@@ -166,7 +200,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_coast_bound_holds_for_free_flight_and_fails_for_a_push() {
+    fn free_flight_fits_a_line_and_a_push_does_not() {
         // 100 coasting ticks at 200 µm/s, a PZT relaxing from −0.3 µm (both move +).
         let trace: Vec<PlantTruth> = (0..120u64)
             .map(|k| {
@@ -199,10 +233,11 @@ mod tests {
         // A force during the outage (an accelerating arm) breaks it.
         let mut pushed = trace.clone();
         for (i, t) in pushed[12..110].iter_mut().enumerate() {
+            t.yv_um += 1e-3 * (i * i) as f64;
             t.y_um += 1e-3 * (i * i) as f64;
         }
-        let (worst, bound) = coast_drift(&pushed, 25e-6).unwrap();
-        assert!(worst > bound, "{worst} <= {bound}");
+        let d = coast_drift(&pushed).unwrap();
+        assert!(d.residual_um > FREE_FLIGHT_RESIDUAL_UM, "{d:?}");
     }
 
     #[test]

@@ -100,6 +100,8 @@ pub struct Facts {
     pub drift_um: Option<f64>,
     /// The free-flight bound of a coasting arm over it, µm.
     pub bound_um: Option<f64>,
+    /// The coasting arm's velocity, µm/s (fitted over the outage).
+    pub velocity_um_s: Option<f64>,
     /// Plant restarts the servo counted.
     pub restarts: Option<u64>,
     /// Samples the servo refused.
