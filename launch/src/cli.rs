@@ -52,7 +52,8 @@ enum Cmd {
     /// (traces, node summaries, report.json) and prints the report.
     ///
     /// Exit codes: 0 done; 2 bad scenario; 11, 12, 13 the plant, the servo or the
-    /// monitor failed; 14 shared memory left behind; 130 interrupted; 1 other.
+    /// monitor failed; 14 shared memory left behind; 15 instance busy (live processes
+    /// hold it; nothing was started); 16 the loop diverged; 130 interrupted; 1 other.
     Run {
         /// The scenario; default: the default scenario.
         file: Option<PathBuf>,

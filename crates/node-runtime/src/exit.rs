@@ -2,7 +2,8 @@
 //!
 //! The nodes (plant-node, servo-node, monitor, the coming bridge) use 0–4; the launcher
 //! adds 11–14 (which child failed, or what was left behind) and 130 (interrupted, as a
-//! shell reports SIGINT).
+//! shell reports SIGINT). 15 (instance busy) is anyone's refusal of an instance that live
+//! processes hold; 16 is a loop that diverged.
 
 /// How a process ended. `code()` is the process exit status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -26,13 +27,19 @@ pub enum ExitCode {
     MonitorFailed = 13,
     /// Launcher: shared-memory resources of the instance were left behind.
     Leftovers = 14,
+    /// The instance is in use by live processes (a running loop, a second plant or
+    /// servo); nothing was started and nothing of theirs touched.
+    InstanceBusy = 15,
+    /// The closed loop diverged (a position, command or metric became non-finite or
+    /// left the drive's range); the run's report names what.
+    Diverged = 16,
     /// Interrupted by SIGINT/SIGTERM; every process was stopped.
     Interrupted = 130,
 }
 
 impl ExitCode {
     /// Every code, in numeric order.
-    pub const ALL: [ExitCode; 10] = [
+    pub const ALL: [ExitCode; 12] = [
         ExitCode::Ok,
         ExitCode::Failure,
         ExitCode::BadInput,
@@ -42,6 +49,8 @@ impl ExitCode {
         ExitCode::ServoFailed,
         ExitCode::MonitorFailed,
         ExitCode::Leftovers,
+        ExitCode::InstanceBusy,
+        ExitCode::Diverged,
         ExitCode::Interrupted,
     ];
 
@@ -67,6 +76,8 @@ impl ExitCode {
             ExitCode::ServoFailed => "the servo failed",
             ExitCode::MonitorFailed => "the monitor failed (the loop's report is complete)",
             ExitCode::Leftovers => "shared memory left behind",
+            ExitCode::InstanceBusy => "instance busy (in use by live processes)",
+            ExitCode::Diverged => "the loop diverged",
             ExitCode::Interrupted => "interrupted",
         }
     }
@@ -89,6 +100,8 @@ mod tests {
         }
         assert_eq!(ExitCode::from_code(5), None);
         assert_eq!(ExitCode::BadInput.code(), 2);
+        assert_eq!(ExitCode::InstanceBusy.code(), 15);
+        assert_eq!(ExitCode::Diverged.code(), 16);
         assert_eq!(ExitCode::Interrupted.code(), 130);
     }
 }

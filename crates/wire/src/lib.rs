@@ -31,6 +31,8 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(feature = "ipc")]
+pub mod guard;
 pub mod messages;
 pub mod names;
 #[cfg(feature = "ipc")]
@@ -44,4 +46,4 @@ pub use messages::{
     FLAG_LAST, FLAG_LOCKSTEP, MODES, MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY, SAFE_COAST,
     SAFE_HOLD, SAFE_NONE, SAFE_PARKED, SAFE_RETRACT, SAFE_STATES,
 };
-pub use names::{Instance, Topic, WireError};
+pub use names::{Instance, NodeEntry, Topic, WireError};

@@ -154,6 +154,18 @@ pub enum WireError {
         /// iceoryx2's reason.
         reason: String,
     },
+    /// Live processes hold the instance (a running loop, or a second plant or servo):
+    /// nothing of theirs was touched.
+    #[error(
+        "instance `{instance}` is in use by {}: stop that run first, or use another instance",
+        list_nodes(.holders)
+    )]
+    InstanceBusy {
+        /// The instance.
+        instance: String,
+        /// Its live nodes.
+        holders: Vec<NodeEntry>,
+    },
     /// iceoryx2 refused to create the node.
     #[error("cannot create the iceoryx2 node `{node}`: {reason}")]
     Node {
@@ -162,6 +174,33 @@ pub enum WireError {
         /// iceoryx2's reason.
         reason: String,
     },
+}
+
+/// One iceoryx2 node of an instance, as its node list says: `{role}.{instance}` and the
+/// process that created it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeEntry {
+    /// The role part of the name (`plant`, `servo`, `monitor`, `launch`, …).
+    pub role: String,
+    /// The node's whole name.
+    pub name: String,
+    /// The process id of its process.
+    pub pid: i32,
+}
+
+impl core::fmt::Display for NodeEntry {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{} (pid {})", self.name, self.pid)
+    }
+}
+
+/// `a (pid 1), b (pid 2)`.
+pub fn list_nodes(nodes: &[NodeEntry]) -> String {
+    nodes
+        .iter()
+        .map(|n| n.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The contract version encoded in a type name (`…/v7/…` → 7).

@@ -49,12 +49,16 @@ pub use crate::names::{
 /// Creates the iceoryx2 node of a process: `{role}.{instance}`. iceoryx2's own signal
 /// handling is off: each binary handles SIGINT/SIGTERM itself (ctrlc) and stops its
 /// loop at a sample boundary. Dead nodes left by crashed processes are cleaned here.
+/// The role has no `.`, so that [`crate::guard`] reads the instance back from the name.
 pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireError> {
     let name = format!("{role}.{instance}");
     let err = |reason: String| WireError::Node {
         node: name.clone(),
         reason,
     };
+    if role.is_empty() || role.contains('.') {
+        return Err(err("a node's role is not empty and has no `.`".into()));
+    }
     // iceoryx2 warns on stderr that it found no config file and uses its defaults,
     // which is what every node wants; errors still print. IOX2_LOG_LEVEL overrides.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);

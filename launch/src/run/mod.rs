@@ -25,7 +25,6 @@ use crate::report::{self, RunReport};
 use crate::scenario::{Scenario, Transport};
 
 pub use args::{monitor_args, plant_args, servo_args};
-pub use supervise::cleanup_dead_nodes;
 use supervise::run_ipc;
 
 /// Which process of a run.
@@ -84,11 +83,18 @@ pub enum RunError {
     /// Shared-memory resources of the instance were left behind.
     #[error("iceoryx2 resources of instance `{0}` were left behind and could not be removed")]
     Leftovers(String),
+    /// Live processes hold the instance: nothing was started, nothing of theirs touched.
+    #[error("refusing to start: {0}")]
+    InstanceBusy(wire::WireError),
+    /// The closed loop diverged: the report could not be built from its traces.
+    #[error("{0}")]
+    Diverged(String),
 }
 
 impl RunError {
     /// The launcher's exit code: failure (setup), plant/servo/monitor failed (a monitor
-    /// that fails during the run stops nothing), interrupted, leftovers.
+    /// that fails during the run stops nothing), interrupted, leftovers, instance busy,
+    /// diverged.
     pub fn exit_code(&self) -> ExitCode {
         match self {
             RunError::Setup(_) => ExitCode::Failure,
@@ -96,6 +102,8 @@ impl RunError {
             RunError::MonitorFailed(_) => ExitCode::MonitorFailed,
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
+            RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
+            RunError::Diverged(_) => ExitCode::Diverged,
         }
     }
 }
@@ -176,8 +184,16 @@ fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError>
 }
 
 /// Runs a scenario as its file says, writes the run directory and returns the report.
+///
+/// An ipc run first claims its instance ([`wire::guard::claim_instance`]): while live
+/// processes hold it the run is refused with [`RunError::InstanceBusy`] before anything
+/// (the run directory included) is made; the stale resources of the instance's dead
+/// nodes (a run that was killed) are removed, and said on stderr.
 pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
     check_timing(s)?;
+    if s.file.transport == Transport::Ipc {
+        claim(&s.instance)?;
+    }
     let dir = make_run_dir(s, opts)?;
     let (mut rep, truth, tele) = match s.file.transport {
         Transport::Inproc => {
@@ -223,6 +239,18 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
     std::fs::write(dir.join("report.json"), json + "\n")
         .map_err(|e| RunError::Setup(format!("cannot write the report: {e}")))?;
     Ok(rep)
+}
+
+/// Claims the instance for an ipc run; says on stderr what stale resources were removed.
+fn claim(instance: &wire::Instance) -> Result<(), RunError> {
+    let cleaned = wire::guard::claim_instance(instance).map_err(|e| match e {
+        e @ wire::WireError::InstanceBusy { .. } => RunError::InstanceBusy(e),
+        e => RunError::Setup(e.to_string()),
+    })?;
+    if let Some(msg) = cleaned.message(instance) {
+        eprintln!("launch: {msg}");
+    }
+    Ok(())
 }
 
 fn check_timing(s: &Scenario) -> Result<(), RunError> {

@@ -116,25 +116,27 @@ pub(super) fn run_ipc(
     let result = supervise(s, dir, &exe, stop, &mut children);
     stop_all(&mut children, GRACE);
     // Every child is reaped. Anything of the instance still in shared memory belongs to
-    // a child that was killed: clean it, then check.
+    // a child that was killed: clean it, then check. What live processes of someone else
+    // hold (a recorder that joined the run) is theirs, never a leftover of this run.
     if instance_services_exist(&s.instance) {
-        cleanup_dead_nodes();
+        if let Ok(cleaned) = wire::guard::clean_dead_nodes(&s.instance) {
+            if let Some(msg) = cleaned.message(&s.instance) {
+                eprintln!("launch: {msg}");
+            }
+        }
     }
     if instance_services_exist(&s.instance) {
-        return Err(RunError::Leftovers(s.instance.to_string()));
+        let others = wire::guard::others_alive(&s.instance).unwrap_or_default();
+        if others.is_empty() {
+            return Err(RunError::Leftovers(s.instance.to_string()));
+        }
+        eprintln!(
+            "launch: instance `{}` is still in use by {}: its resources are theirs",
+            s.instance,
+            wire::names::list_nodes(&others)
+        );
     }
     result
-}
-
-/// Removes the resources of dead iceoryx2 nodes (processes that were killed).
-pub fn cleanup_dead_nodes() {
-    let cfg = iceoryx2::config::Config::global_config();
-    let _ = iceoryx2::node::Node::<Ipc>::list(cfg, |state| {
-        if let iceoryx2::node::NodeState::Dead(view) = state {
-            let _ = view.try_remove_stale_resources();
-        }
-        iceoryx2::prelude::CallbackProgression::Continue
-    });
 }
 
 fn child_failed(c: &Running, st: ExitStatus) -> RunError {
@@ -186,6 +188,15 @@ fn supervise(
 ) -> Result<Option<String>, RunError> {
     let setup = |e: wire::WireError| RunError::Setup(e.to_string());
     let node = create_node("launch", &s.instance).map_err(setup)?;
+    // Another launcher that claimed the instance at the same moment: both see each
+    // other here, and both stop before starting anything.
+    let others = wire::guard::others_alive(&s.instance).map_err(setup)?;
+    if !others.is_empty() {
+        return Err(RunError::InstanceBusy(wire::WireError::InstanceBusy {
+            instance: s.instance.to_string(),
+            holders: others,
+        }));
+    }
     let commands = open_pubsub::<Command>(&node, &s.instance).map_err(setup)?;
     let reference = open_pubsub::<SeekRequest>(&node, &s.instance).map_err(setup)?;
     let truth = open_pubsub::<PlantTruth>(&node, &s.instance).map_err(setup)?;

@@ -99,8 +99,10 @@ impl NodeError {
             | NodeError::ServoVanished { .. } => ExitCode::Peer,
             NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
             NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
+            NodeError::Wire(WireError::InstanceBusy { .. }) | NodeError::InstanceBusy { .. } => {
+                ExitCode::InstanceBusy
+            }
             NodeError::Wire(_)
-            | NodeError::InstanceBusy { .. }
             | NodeError::Transport { .. }
             | NodeError::Output { .. }
             | NodeError::Setup(_) => ExitCode::Failure,

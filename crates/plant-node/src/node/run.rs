@@ -77,6 +77,10 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("plant-node");
 
+    // One live plant per instance; a dead one's resources are removed, never a block.
+    if let Some(msg) = wire::guard::claim_role("plant", &opts.instance)?.message(&opts.instance) {
+        eprintln!("plant-node: {msg}");
+    }
     let node = create_node("plant", &opts.instance)?;
     let ports = Ports::open(&node, &opts.instance, opts.wait == WaitMode::Event)?;
 

@@ -36,6 +36,10 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
             source,
         })?;
     let inst = &opts.instance;
+    // One live servo per instance; a dead one's resources are removed, never a block.
+    if let Some(msg) = wire::guard::claim_role("servo", inst)?.message(inst) {
+        eprintln!("servo-node: {msg}");
+    }
     let mut ports = Ports::open(inst, opts.wait == node_runtime::WaitMode::Event)?;
 
     // Everything the loop touches, allocated and touched now.

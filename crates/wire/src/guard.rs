@@ -1,0 +1,199 @@
+//! The instance guard: who holds an instance, and the stale resources its dead nodes left.
+//!
+//! Every process of a setup names its iceoryx2 node `{role}.{instance}`
+//! ([`crate::services::create_node`]; a role has no `.`), so iceoryx2's node list says
+//! which processes hold an instance: a node whose process is alive holds it, a node
+//! whose process died (kill -9, a crash) left stale resources behind that anyone may
+//! remove. Nothing here touches a live node or another instance.
+//!
+//! - [`claim_instance`]: a launcher's check before it starts anything: refused with
+//!   [`WireError::InstanceBusy`] while any node of the instance is alive; otherwise the
+//!   dead nodes of the instance are cleaned and listed.
+//! - [`claim_role`]: a node's check at start-up: refused while another live node of the
+//!   same role (a second plant, a second servo) holds the instance; a dead one never
+//!   blocks (a killed servo restarted by hand takes over a running plant).
+//! - [`alive_nodes`], [`clean_dead_nodes`]: the two halves, for callers that need them
+//!   apart (a launcher checks what is left after its run).
+
+use iceoryx2::node::{NodeState, NodeView};
+use iceoryx2::prelude::*;
+
+use crate::names::{Instance, NodeEntry, WireError};
+use crate::services::Ipc;
+
+/// The instance part of a node name `{role}.{instance}`, with its role.
+fn split(name: &str) -> Option<(&str, &str)> {
+    name.split_once('.')
+}
+
+fn entry(view: &impl NodeView, instance: &Instance) -> Option<NodeEntry> {
+    let details = view.details().as_ref()?;
+    let name = details.name().as_str();
+    let (role, inst) = split(name)?;
+    (inst == instance.as_str()).then(|| NodeEntry {
+        role: role.to_string(),
+        name: name.to_string(),
+        pid: details.process_id().value(),
+    })
+}
+
+fn list_failed(instance: &Instance, e: impl core::fmt::Debug) -> WireError {
+    WireError::Node {
+        node: format!("(the node list of instance `{instance}`)"),
+        reason: format!("{e:?}"),
+    }
+}
+
+/// The live nodes of `instance` (every process that holds it), in iceoryx2's order.
+pub fn alive_nodes(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
+    let mut alive = Vec::new();
+    Node::<Ipc>::list(iceoryx2::config::Config::global_config(), |state| {
+        if let NodeState::Alive(view) = &state {
+            alive.extend(entry(view, instance));
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| list_failed(instance, e))?;
+    Ok(alive)
+}
+
+/// What [`clean_dead_nodes`] did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Cleaned {
+    /// Dead nodes of the instance whose stale resources were removed.
+    pub removed: Vec<NodeEntry>,
+    /// Dead nodes of the instance whose resources could not be removed, with iceoryx2's
+    /// reason.
+    pub failed: Vec<(NodeEntry, String)>,
+}
+
+impl Cleaned {
+    /// Whether there was nothing to clean.
+    pub fn is_empty(&self) -> bool {
+        self.removed.is_empty() && self.failed.is_empty()
+    }
+
+    /// One line for stderr, or `None` when nothing was found: "instance `x`: removed the
+    /// stale resources of 2 dead nodes (plant.x, pid 12; servo.x, pid 13) left by a run
+    /// that was killed".
+    pub fn message(&self, instance: &Instance) -> Option<String> {
+        if self.is_empty() {
+            return None;
+        }
+        let mut s = String::new();
+        if !self.removed.is_empty() {
+            let n = self.removed.len();
+            s += &format!(
+                "instance `{instance}`: removed the stale resources of {n} dead node{} ({}) left by a process that was killed",
+                if n == 1 { "" } else { "s" },
+                crate::names::list_nodes(&self.removed)
+            );
+        }
+        for (e, why) in &self.failed {
+            if !s.is_empty() {
+                s += "; ";
+            }
+            s += &format!(
+                "instance `{instance}`: cannot remove the stale resources of dead node {e}: {why}"
+            );
+        }
+        Some(s)
+    }
+}
+
+/// Removes the stale resources of every dead node of `instance` (iceoryx2's
+/// `DeadNodeView::try_remove_stale_resources`), and only of that instance.
+pub fn clean_dead_nodes(instance: &Instance) -> Result<Cleaned, WireError> {
+    let mut cleaned = Cleaned::default();
+    Node::<Ipc>::list(iceoryx2::config::Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            if let Some(e) = entry(&view, instance) {
+                match view.blocking_remove_stale_resources(core::time::Duration::from_secs(1)) {
+                    Ok(()) => cleaned.removed.push(e),
+                    Err(why) => cleaned.failed.push((e, format!("{why:?}"))),
+                }
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| list_failed(instance, e))?;
+    Ok(cleaned)
+}
+
+/// A launcher's claim on `instance` before it starts anything: refused while any node of
+/// the instance is alive (nothing is touched then); otherwise the instance's dead nodes
+/// are cleaned and returned.
+pub fn claim_instance(instance: &Instance) -> Result<Cleaned, WireError> {
+    let holders = alive_nodes(instance)?;
+    if !holders.is_empty() {
+        return Err(WireError::InstanceBusy {
+            instance: instance.to_string(),
+            holders,
+        });
+    }
+    clean_dead_nodes(instance)
+}
+
+/// A node's claim on its `role` of `instance` at start-up: refused while another live
+/// node of the same role holds the instance (a process never blocks itself); the dead
+/// nodes of the instance are cleaned and returned, so a dead plant or servo never blocks
+/// its successor.
+pub fn claim_role(role: &str, instance: &Instance) -> Result<Cleaned, WireError> {
+    let me = std::process::id() as i32;
+    let holders: Vec<NodeEntry> = alive_nodes(instance)?
+        .into_iter()
+        .filter(|e| e.role == role && e.pid != me)
+        .collect();
+    if !holders.is_empty() {
+        return Err(WireError::InstanceBusy {
+            instance: instance.to_string(),
+            holders,
+        });
+    }
+    clean_dead_nodes(instance)
+}
+
+/// The live nodes of `instance` that belong to other processes than this one (a
+/// launcher's re-check after it created its own node: two launchers that claimed the
+/// instance at the same moment both see each other and both stop).
+pub fn others_alive(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
+    let me = std::process::id() as i32;
+    Ok(alive_nodes(instance)?
+        .into_iter()
+        .filter(|e| e.pid != me)
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn node_names_split_at_the_role() {
+        assert_eq!(split("plant.a.b"), Some(("plant", "a.b")));
+        assert_eq!(split("plant"), None);
+    }
+
+    #[test]
+    fn a_process_holds_its_instance_while_its_node_lives() {
+        let inst = Instance::new(&format!("guard-{}", std::process::id())).unwrap();
+        assert!(claim_instance(&inst).unwrap().is_empty());
+        let node = crate::services::create_node("servo", &inst).unwrap();
+        let held = alive_nodes(&inst).unwrap();
+        assert_eq!(held.len(), 1);
+        assert_eq!(held[0].name, format!("servo.{inst}"));
+        assert_eq!(held[0].pid, std::process::id() as i32);
+        let e = claim_instance(&inst).unwrap_err().to_string();
+        assert!(e.contains(&format!("servo.{inst}")), "{e}");
+        assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
+        // This process never blocks itself, and another role is not refused.
+        assert!(claim_role("servo", &inst).is_ok());
+        assert!(claim_role("plant", &inst).is_ok());
+        assert!(others_alive(&inst).unwrap().is_empty());
+        // Another instance whose name ends the same is not this one.
+        let other = Instance::new(&format!("x.guard-{}", std::process::id())).unwrap();
+        assert!(alive_nodes(&other).unwrap().is_empty());
+        drop(node);
+        assert!(alive_nodes(&inst).unwrap().is_empty());
+    }
+}
