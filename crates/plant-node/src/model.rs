@@ -99,6 +99,9 @@ fn non_negative(field: &str, v: f64) -> Result<f64, DriveModelError> {
     }
 }
 
+/// The longest sample period, s: u32 nanoseconds, as every node and message carries it.
+pub(crate) const MAX_TS_S: f64 = u32::MAX as f64 * 1e-9;
+
 fn positive(field: &str, v: f64) -> Result<f64, DriveModelError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
@@ -175,16 +178,27 @@ fn resonances(
     notches: &mut Vec<Notch>,
 ) -> Result<(), DriveModelError> {
     for (i, r) in cfg.iter().enumerate() {
-        let f = positive(&format!("{name}.resonances[{i}].freq_hz"), r.freq_hz)?;
+        let f_field = format!("{name}.resonances[{i}].freq_hz");
+        let f = positive(&f_field, r.freq_hz)?;
         let field = format!("{name}.resonances[{i}].damping");
         if !(r.damping.is_finite() && (0.0..1.0).contains(&r.damping)) {
             return Err(DriveModelError::range(field, r.damping, "0 <= damping < 1"));
+        }
+        // The series expansion needs the pole pair to be two distinct roots (its test in
+        // `expand_series`); at a vanishing frequency (1e-300 Hz) they round to one double
+        // root, which only a block (the rigid body) may have.
+        let omega = 2.0 * PI * f;
+        if 2.0 * omega * (1.0 - r.damping * r.damping).sqrt() <= 1e-12 * omega.max(1.0) {
+            return Err(DriveModelError::range(
+                f_field,
+                f,
+                "a frequency whose two poles are distinct (above about 1e-13 Hz)",
+            ));
         }
         let zeta_z = non_negative(
             &format!("{name}.resonances[{i}].zero_damping"),
             r.zero_damping,
         )?;
-        let omega = 2.0 * PI * f;
         out.push(Resonance {
             omega_rad_s: omega,
             zeta_p: r.damping,
@@ -278,7 +292,14 @@ fn expand_series(
         } else {
             // Repeated root of a block's denominator: c1 = H'(r), and H' = (n_j ΠR)' there.
             let r = *r1;
-            let b = &blocks[j];
+            // Only a block (the rigid body s²) may have a double root; `resonances`
+            // refuses a resonance whose two poles round to one.
+            let Some(b) = blocks.get(j) else {
+                return Err(DriveModelError::invalid(
+                    format!("{name}.{}", label(j)),
+                    "its two poles round to one double pole: raise freq_hz",
+                ));
+            };
             let d_product: Complex<f64> = (0..res.len())
                 .map(|k| res[k].derivative(r) * product(r, Some(k)))
                 .sum();
@@ -326,6 +347,15 @@ fn finish_actuator(
 impl DriveModel {
     pub fn from_config(cfg: &DriveConfig) -> Result<Self, DriveModelError> {
         let ts_s = positive("timing.ts_s", cfg.timing.ts_s)?;
+        // The nodes carry Ts as u32 nanoseconds; a longer period (1e300 s) would only
+        // overflow the discretization into a stranger error about another field.
+        if ts_s > MAX_TS_S {
+            return Err(DriveModelError::range(
+                "timing.ts_s",
+                ts_s,
+                format!("finite, > 0 and <= {MAX_TS_S} s (u32 nanoseconds)"),
+            ));
+        }
         let td_s = cfg.timing.td_s;
         if !(td_s.is_finite() && td_s >= 0.0 && td_s < ts_s) {
             return Err(DriveModelError::range(

@@ -12,6 +12,7 @@
 //! `monitor` (see [`crate::cli`]), so `cargo run -p launch` needs nothing else built.
 
 mod args;
+pub mod diverged;
 mod supervise;
 
 use std::path::PathBuf;
@@ -195,11 +196,15 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
         claim(&s.instance)?;
     }
     let dir = make_run_dir(s, opts)?;
-    let (mut rep, truth, tele) = match s.file.transport {
+    let mut rep = match s.file.transport {
         Transport::Inproc => {
             let (truth, tele) = run_inproc(s)?;
-            let rep = report::build(s, &truth, &tele, false).map_err(RunError::Setup)?;
-            (rep, truth, tele)
+            write_csv(&dir.join("truth.csv"), &truth)
+                .map_err(|e| RunError::Setup(e.to_string()))?;
+            write_csv(&dir.join("telemetry.csv"), &tele)
+                .map_err(|e| RunError::Setup(e.to_string()))?;
+            check_divergence(&truth, &tele, &dir)?;
+            report::build(s, &truth, &tele, false).map_err(RunError::Setup)?
         }
         Transport::Ipc => {
             let mut monitor_failed = run_ipc(s, &dir, opts, stop)?;
@@ -207,6 +212,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
             let tele: Vec<ServoTelemetry> = read_csv(&dir.join("telemetry.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?;
+            check_divergence(&truth, &tele, &dir)?;
             let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
             let read = |f: &str| -> Option<serde_json::Value> {
                 serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
@@ -227,18 +233,30 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 }
             }
             rep.monitor_failed = monitor_failed;
-            (rep, truth, tele)
+            rep
         }
     };
-    if s.file.transport == Transport::Inproc {
-        write_csv(&dir.join("truth.csv"), &truth).map_err(|e| RunError::Setup(e.to_string()))?;
-        write_csv(&dir.join("telemetry.csv"), &tele).map_err(|e| RunError::Setup(e.to_string()))?;
-    }
     rep.run_dir = Some(dir.display().to_string());
     let json = serde_json::to_string_pretty(&rep).map_err(|e| RunError::Setup(e.to_string()))?;
     std::fs::write(dir.join("report.json"), json + "\n")
         .map_err(|e| RunError::Setup(format!("cannot write the report: {e}")))?;
     Ok(rep)
+}
+
+/// A diverged loop is an error that names what diverged (the traces stay in the run
+/// directory), not a report of NaN figures.
+fn check_divergence(
+    truth: &[PlantTruth],
+    tele: &[ServoTelemetry],
+    dir: &std::path::Path,
+) -> Result<(), RunError> {
+    match diverged::first_divergence(truth, tele) {
+        Some(what) => Err(RunError::Diverged(format!(
+            "{what} (traces in {})",
+            dir.display()
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Claims the instance for an ipc run; says on stderr what stale resources were removed.

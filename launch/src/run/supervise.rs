@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
-use wire::services::{create_node, instance_services_exist, open_pubsub, Ipc};
+use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::{Command, PlantTruth, SeekRequest};
 
 use super::args::{monitor_args, plant_args, servo_args};

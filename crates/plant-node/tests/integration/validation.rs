@@ -335,3 +335,29 @@ fn load_names_the_file_it_could_not_read() {
     let e = DriveConfig::load(std::path::Path::new("/nonexistent/drive.toml")).unwrap_err();
     assert_names(&e.to_string(), &["/nonexistent/drive.toml"]);
 }
+
+#[test]
+fn a_resonance_too_low_to_have_two_poles_is_rejected_not_a_panic() {
+    // Found by launch's property tests: at 2.2e-308 Hz the pole pair rounds to a double
+    // root, which the series expansion indexed as a block and panicked on.
+    for f in [f64::MIN_POSITIVE, 1e-300, 1e-14] {
+        let mut cfg = DriveConfig::default();
+        cfg.pzt.resonances[0].freq_hz = f;
+        let msg = reject(&cfg);
+        assert_names(&msg, &["pzt.resonances[0].freq_hz", "distinct"]);
+    }
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.resonances[0].freq_hz = 1e-3;
+    assert!(Drive::new(&cfg, 0).is_ok(), "a low but distinct pole pair is a model");
+}
+
+#[test]
+fn a_sample_period_beyond_u32_nanoseconds_is_rejected_with_its_field() {
+    // Found by launch's property tests: Ts = 1e300 s was refused by the NRRO filter's
+    // variance ("disturbance.nrro.sections"), not as the period.
+    for ts in [1e300, f64::MAX, 4.3] {
+        let mut cfg = DriveConfig::default();
+        cfg.timing.ts_s = ts;
+        assert_names(&reject(&cfg), &["timing.ts_s", "u32 nanoseconds"]);
+    }
+}

@@ -1,0 +1,110 @@
+//! Whether a run's closed loop diverged, and what diverged first.
+//!
+//! A drive or controller file can make the loop unstable: an estimate, a command or a
+//! position then grows without bound and ends non-finite. The report of such a run
+//! would be figures of NaN, so the launcher says instead what diverged, where, and exits
+//! [`node_runtime::ExitCode::Diverged`].
+
+use wire::{PlantTruth, ServoTelemetry};
+
+/// A position beyond this is a divergence although it is finite, µm: a metre, far beyond
+/// any drive's stroke (the scenarios' references stop at 30 mm).
+pub const POSITION_LIMIT_UM: f64 = 1e6;
+
+/// The first sample at which the loop diverged, in words: the signal, its value, the
+/// sample and its time. `None` when every value of both traces is finite and every
+/// position within [`POSITION_LIMIT_UM`].
+pub fn first_divergence(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Option<String> {
+    let plant = truth.iter().find_map(|t| {
+        let positions = [("y_um", t.y_um), ("yv_um", t.yv_um), ("yp_um", t.yp_um)];
+        let others = [
+            ("t_s", t.t_s),
+            ("d_um", t.d_um),
+            ("y_meas_um", t.y_meas_um),
+            ("u_vcm_applied_v", t.u_vcm_applied_v),
+            ("u_pzt_applied_v", t.u_pzt_applied_v),
+        ];
+        positions
+            .iter()
+            .find(|(_, v)| !v.is_finite() || v.abs() > POSITION_LIMIT_UM)
+            .or_else(|| others.iter().find(|(_, v)| !v.is_finite()))
+            .map(|&(name, v)| (t.seq, format!("the plant's {name} = {v}")))
+    });
+    let servo = telemetry.iter().find_map(|t| {
+        [
+            ("yv_hat_um", t.yv_hat_um),
+            ("vv_hat_um_per_s", t.vv_hat_um_per_s),
+            ("yp_hat_um", t.yp_hat_um),
+            ("vp_hat_um_per_s", t.vp_hat_um_per_s),
+            ("gamma", t.gamma),
+            ("zeta1", t.zeta1),
+            ("u1_law_v", t.u1_law_v),
+            ("u2_law_v", t.u2_law_v),
+            ("u_vcm_v", t.u_vcm_v),
+            ("u_pzt_v", t.u_pzt_v),
+        ]
+        .iter()
+        .find(|(_, v)| !v.is_finite())
+        .map(|&(name, v)| (t.seq, format!("the servo's {name} = {v}")))
+    });
+    let (seq, what) = match (plant, servo) {
+        (Some(p), Some(s)) => {
+            if s.0 < p.0 {
+                s
+            } else {
+                p
+            }
+        }
+        (p, s) => p.or(s)?,
+    };
+    let t_ms = truth
+        .iter()
+        .find(|t| t.seq == seq)
+        .map(|t| t.t_s * 1e3)
+        .filter(|t| t.is_finite());
+    let at = match t_ms {
+        Some(t) => format!("sample {seq} (t = {t:.3} ms)"),
+        None => format!("sample {seq}"),
+    };
+    Some(format!(
+        "the closed loop diverged: {what} at {at}; the drive and controller files do not make a stable loop"
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn truth(seq: u64, y_um: f64) -> PlantTruth {
+        PlantTruth {
+            seq,
+            t_s: seq as f64 * 25e-6,
+            y_um,
+            ..PlantTruth::default()
+        }
+    }
+
+    #[test]
+    fn a_finite_bounded_run_has_not_diverged() {
+        let t: Vec<_> = (0..10).map(|k| truth(k, 1.0)).collect();
+        assert_eq!(first_divergence(&t, &[ServoTelemetry::default()]), None);
+    }
+
+    #[test]
+    fn the_first_non_finite_or_runaway_value_is_named() {
+        let mut t: Vec<_> = (0..10).map(|k| truth(k, 1.0)).collect();
+        t[7].y_um = 2e6;
+        t[8].y_um = f64::NAN;
+        let tele: Vec<_> = (0..10)
+            .map(|k| ServoTelemetry {
+                seq: k,
+                u_vcm_v: if k >= 4 { f64::INFINITY } else { 0.0 },
+                ..ServoTelemetry::default()
+            })
+            .collect();
+        let msg = first_divergence(&t, &tele).unwrap();
+        assert!(msg.contains("u_vcm_v = inf") && msg.contains("sample 4"), "{msg}");
+        let msg = first_divergence(&t, &[]).unwrap();
+        assert!(msg.contains("y_um = 2000000") && msg.contains("sample 7"), "{msg}");
+    }
+}

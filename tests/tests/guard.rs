@@ -1,0 +1,257 @@
+//! One loop per instance, stale resources of a killed run, and who may open them: the
+//! instance guard with the real node processes.
+
+mod common;
+
+use std::collections::BTreeSet;
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use common::*;
+
+fn long_realtime(dir: &Scratch, inst: &str) -> PathBuf {
+    let text = format!(
+        r#"
+name = "long"
+instance = "{inst}"
+clock = "realtime"
+samples = 400000
+
+[realtime]
+lock_memory = false
+"#
+    );
+    scenario(dir, "long", &text)
+}
+
+fn short_lockstep(dir: &Scratch, inst: &str) -> PathBuf {
+    let text = format!(
+        r#"
+name = "short"
+instance = "{inst}"
+clock = "lockstep"
+samples = 2000
+
+[[seek]]
+at_sample = 100
+yr_um = 1.0
+
+[monitor]
+enabled = false
+"#
+    );
+    scenario(dir, "short", &text)
+}
+
+/// Starts a long real-time run and waits until both nodes are up.
+fn start_long_run(dir: &Scratch, inst: &str) -> Child {
+    let file = long_realtime(dir, inst);
+    let out = dir.path("first");
+    let child = Command::new(exe())
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let up = wait_until(Duration::from_secs(20), || {
+        processes_mentioning(inst).len() >= 2
+    }) && wait_until(Duration::from_secs(20), || services_exist(inst));
+    assert!(up, "the first run did not start");
+    // The plant is the last to start: wait for its node too.
+    std::thread::sleep(Duration::from_millis(500));
+    child
+}
+
+/// SIGINT to a launcher; its exit code.
+fn interrupt(mut child: Child) -> Option<i32> {
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let mut status = None;
+    assert!(
+        wait_until(Duration::from_secs(30), || {
+            status = child.try_wait().unwrap();
+            status.is_some()
+        }),
+        "the launcher did not end after SIGINT"
+    );
+    status.unwrap().code()
+}
+
+#[test]
+fn a_second_run_on_a_busy_instance_is_refused_before_it_starts_anything() {
+    let _serial = serial();
+    let dir = Scratch::new("busy");
+    let inst = unique("busy");
+    let first = start_long_run(&dir, &inst);
+    let pids = processes_mentioning(&inst);
+
+    let second_out = dir.path("second");
+    let file = short_lockstep(&dir, &inst);
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        second_out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(15), "{}", explain(&o));
+    assert!(
+        err.contains(&format!("instance `{inst}` is in use by")),
+        "{err}"
+    );
+    for role in ["launch", "servo", "plant"] {
+        assert!(err.contains(&format!("{role}.{inst} (pid ")), "{role}: {err}");
+    }
+    assert!(!err.contains("left behind"), "{err}");
+    assert!(!second_out.exists(), "the refused run made its run directory");
+    // The running loop was not touched: the same processes, still running.
+    assert_eq!(processes_mentioning(&inst), pids);
+
+    // A plant-node or servo-node started by hand refuses the second plant or servo too.
+    let o = launch(&[
+        "plant-node",
+        "run",
+        "--instance",
+        &inst,
+        "--clock",
+        "lockstep",
+        "--samples",
+        "10",
+        "--peer-timeout-s",
+        "2",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(15), "{}", explain(&o));
+    assert!(err.contains(&format!("plant.{inst} (pid ")), "{err}");
+    let o = launch(&[
+        "servo-node",
+        "run",
+        "--instance",
+        &inst,
+        "--peer-timeout-s",
+        "2",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{}", explain(&o));
+    assert!(err.contains(&format!("servo.{inst} (pid ")), "{err}");
+    assert_eq!(processes_mentioning(&inst), pids);
+
+    // The first run ends as an interrupted run ends, with nothing left (never 14).
+    assert_eq!(interrupt(first), Some(130));
+    assert!(processes_mentioning(&inst).is_empty());
+    assert!(!services_exist(&inst));
+}
+
+#[test]
+fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
+    let _serial = serial();
+    let dir = Scratch::new("stale");
+    let inst = unique("stale");
+    // A servo waiting for its plant, killed outright: its node and services stay behind.
+    let mut servo = Command::new(exe())
+        .args(["servo-node", "run", "--instance", &inst, "--peer-timeout-s", "60"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    assert!(
+        wait_until(Duration::from_secs(20), || services_exist(&inst)),
+        "the servo did not start"
+    );
+    // SAFETY: killing our own child.
+    unsafe { libc::kill(servo.id() as i32, libc::SIGKILL) };
+    let pid = servo.id();
+    servo.wait().unwrap();
+    assert!(services_exist(&inst), "a killed servo leaves its services");
+
+    let file = short_lockstep(&dir, &inst);
+    let out = dir.path("run");
+    let o = launch(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{}", explain(&o));
+    assert!(
+        err.contains("removed the stale resources of 1 dead node")
+            && err.contains(&format!("servo.{inst} (pid {pid})")),
+        "{err}"
+    );
+    assert_eq!(traces(&out).0.len(), 2000);
+    assert!(!services_exist(&inst));
+}
+
+/// Every file under `root` (recursively), or nothing if it does not exist.
+fn files_under(root: &Path, out: &mut BTreeSet<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        match e.file_type() {
+            Ok(t) if t.is_dir() => files_under(&p, out),
+            Ok(_) => {
+                out.insert(p);
+            }
+            Err(_) => {}
+        }
+    }
+}
+
+fn iceoryx2_files() -> BTreeSet<PathBuf> {
+    let mut out = BTreeSet::new();
+    files_under(Path::new("/dev/shm"), &mut out);
+    files_under(Path::new("/tmp/iceoryx2"), &mut out);
+    out
+}
+
+/// The files of `paths` that grant anything to the group or to others, with their mode
+/// (files gone since are skipped).
+fn open_to_others(paths: &BTreeSet<PathBuf>) -> Vec<(PathBuf, u32)> {
+    paths
+        .iter()
+        .filter_map(|p| {
+            let mode = std::fs::metadata(p).ok()?.permissions().mode() & 0o7777;
+            (mode & 0o077 != 0).then(|| (p.clone(), mode))
+        })
+        .collect()
+}
+
+#[test]
+fn a_running_instance_shares_no_resource_with_other_users() {
+    let _serial = serial();
+    // The check itself catches a file that others may read.
+    let probe = Scratch::new("mode");
+    let f = probe.path("f");
+    std::fs::write(&f, b"x").unwrap();
+    std::fs::set_permissions(&f, std::fs::Permissions::from_mode(0o644)).unwrap();
+    assert_eq!(open_to_others(&[f.clone()].into()), vec![(f, 0o644)]);
+
+    let dir = Scratch::new("perm");
+    let inst = unique("perm");
+    let before = iceoryx2_files();
+    let run = start_long_run(&dir, &inst);
+    let during = iceoryx2_files();
+    let new: BTreeSet<PathBuf> = during.difference(&before).cloned().collect();
+    let open = open_to_others(&new);
+    let code = interrupt(run);
+    assert!(
+        new.len() >= 5,
+        "the running instance made only {new:?} in /dev/shm and /tmp/iceoryx2"
+    );
+    assert!(
+        open.is_empty(),
+        "resources of instance {inst} open to the group or others: {open:?}"
+    );
+    assert_eq!(code, Some(130));
+    assert!(!services_exist(&inst));
+    assert!(
+        wait_until(Duration::from_secs(5), || new.iter().all(|p| !p.exists())),
+        "left behind: {:?}",
+        new.iter().filter(|p| p.exists()).collect::<Vec<_>>()
+    );
+}
