@@ -101,6 +101,8 @@ fn non_negative(field: &str, v: f64) -> Result<f64, DriveModelError> {
 
 /// The longest sample period, s: u32 nanoseconds, as every node and message carries it.
 pub(crate) const MAX_TS_S: f64 = u32::MAX as f64 * 1e-9;
+/// The shortest sample period, s: one nanosecond.
+pub(crate) const MIN_TS_S: f64 = 1e-9;
 
 fn positive(field: &str, v: f64) -> Result<f64, DriveModelError> {
     if v.is_finite() && v > 0.0 {
@@ -347,13 +349,14 @@ fn finish_actuator(
 impl DriveModel {
     pub fn from_config(cfg: &DriveConfig) -> Result<Self, DriveModelError> {
         let ts_s = positive("timing.ts_s", cfg.timing.ts_s)?;
-        // The nodes carry Ts as u32 nanoseconds; a longer period (1e300 s) would only
-        // overflow the discretization into a stranger error about another field.
-        if ts_s > MAX_TS_S {
+        // The nodes carry Ts as u32 nanoseconds: a shorter period rounds to 0 ns (and
+        // the analysis of the run refuses it), a longer one (1e300 s) only overflows the
+        // discretization into a stranger error about another field.
+        if !(MIN_TS_S..=MAX_TS_S).contains(&ts_s) {
             return Err(DriveModelError::range(
                 "timing.ts_s",
                 ts_s,
-                format!("finite, > 0 and <= {MAX_TS_S} s (u32 nanoseconds)"),
+                format!("{MIN_TS_S} ..= {MAX_TS_S} s (u32 nanoseconds)"),
             ));
         }
         let td_s = cfg.timing.td_s;

@@ -354,8 +354,9 @@ fn a_resonance_too_low_to_have_two_poles_is_rejected_not_a_panic() {
 #[test]
 fn a_sample_period_beyond_u32_nanoseconds_is_rejected_with_its_field() {
     // Found by launch's property tests: Ts = 1e300 s was refused by the NRRO filter's
-    // variance ("disturbance.nrro.sections"), not as the period.
-    for ts in [1e300, f64::MAX, 4.3] {
+    // variance ("disturbance.nrro.sections"), not as the period; Ts = 2.5e-14 s ran as
+    // 0 ns and the run's analysis refused "--ts-s 0".
+    for ts in [1e300, f64::MAX, 4.3, 2.5e-14, 0.9e-9] {
         let mut cfg = DriveConfig::default();
         cfg.timing.ts_s = ts;
         assert_names(&reject(&cfg), &["timing.ts_s", "u32 nanoseconds"]);
