@@ -165,6 +165,9 @@ fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
         wait_until(Duration::from_secs(20), || services_exist(&inst)),
         "the servo did not start"
     );
+    // Killed once its ports are all up (a node killed while it creates them can leave a
+    // half-made node directory that iceoryx2's cleanup refuses, said on stderr).
+    std::thread::sleep(Duration::from_millis(1000));
     // SAFETY: killing our own child.
     unsafe { libc::kill(servo.id() as i32, libc::SIGKILL) };
     let pid = servo.id();

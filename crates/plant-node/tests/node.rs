@@ -669,12 +669,14 @@ fn a_second_plant_on_the_same_instance_is_refused() {
         plant(&inst, &["--peer-timeout-s", "5"]),
         Duration::from_secs(10),
     );
-    assert_eq!(second.status.code(), Some(1), "{}", second.stderr);
+    // Exit 15 (instance busy), naming the live plant that holds the instance.
+    assert_eq!(second.status.code(), Some(15), "{}", second.stderr);
     assert_eq!(
         second.stderr.trim_end(),
         format!(
-            "plant-node: another plant-node is already running on instance `{inst}`: stop it, \
-             or use another --instance"
+            "plant-node: instance `{inst}` is in use by plant.{inst} (pid {}): stop that run \
+             first, or use another instance",
+            first.id()
         )
     );
     let kill = Proc::new("kill")

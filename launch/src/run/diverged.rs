@@ -28,7 +28,14 @@ pub fn first_divergence(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> O
             .iter()
             .find(|(_, v)| !v.is_finite() || v.abs() > POSITION_LIMIT_UM)
             .or_else(|| others.iter().find(|(_, v)| !v.is_finite()))
-            .map(|&(name, v)| (t.seq, format!("the plant's {name} = {v}")))
+            .map(|&(name, v)| {
+                let what = if v.is_finite() {
+                    format!("the plant's {name} = {v:.3}, beyond ±{POSITION_LIMIT_UM} µm")
+                } else {
+                    format!("the plant's {name} = {v}")
+                };
+                (t.seq, what)
+            })
     });
     let servo = telemetry.iter().find_map(|t| {
         [
@@ -105,6 +112,9 @@ mod tests {
         let msg = first_divergence(&t, &tele).unwrap();
         assert!(msg.contains("u_vcm_v = inf") && msg.contains("sample 4"), "{msg}");
         let msg = first_divergence(&t, &[]).unwrap();
-        assert!(msg.contains("y_um = 2000000") && msg.contains("sample 7"), "{msg}");
+        assert!(
+            msg.contains("y_um = 2000000.000, beyond") && msg.contains("sample 7"),
+            "{msg}"
+        );
     }
 }
