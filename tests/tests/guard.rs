@@ -188,38 +188,46 @@ fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
     assert!(!services_exist(&inst));
 }
 
-/// Every file under `root` (recursively), or nothing if it does not exist.
-fn files_under(root: &Path, out: &mut BTreeSet<PathBuf>) {
+/// Every file and directory under `root` (recursively), or nothing if it does not exist.
+fn entries_under(root: &Path, out: &mut BTreeSet<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(root) else {
         return;
     };
     for e in entries.flatten() {
         let p = e.path();
-        match e.file_type() {
-            Ok(t) if t.is_dir() => files_under(&p, out),
-            Ok(_) => {
-                out.insert(p);
-            }
-            Err(_) => {}
+        if e.file_type().is_ok_and(|t| t.is_dir()) {
+            entries_under(&p, out);
         }
+        out.insert(p);
     }
 }
 
-fn iceoryx2_files() -> BTreeSet<PathBuf> {
+fn iceoryx2_entries() -> BTreeSet<PathBuf> {
     let mut out = BTreeSet::new();
-    files_under(Path::new("/dev/shm"), &mut out);
-    files_under(Path::new("/tmp/iceoryx2"), &mut out);
+    entries_under(Path::new("/dev/shm"), &mut out);
+    entries_under(Path::new("/tmp/iceoryx2"), &mut out);
     out
 }
 
-/// The files of `paths` that grant anything to the group or to others, with their mode
-/// (files gone since are skipped).
+/// The entries of `paths` that grant the group or others more than they should, with
+/// their mode (entries gone since are skipped): a file anything at all; a directory
+/// (iceoryx2 makes its node directories 0750) write access for the group or anything
+/// for others. iceoryx2's one machine-wide node counter (`…_node.0_10_0.global_mgmt`,
+/// created 0666 on purpose with `enable_global_access`, shared by every node of every
+/// user and instance, holding no message) is no resource of an instance.
 fn open_to_others(paths: &BTreeSet<PathBuf>) -> Vec<(PathBuf, u32)> {
     paths
         .iter()
+        .filter(|p| !p.to_string_lossy().ends_with(".global_mgmt"))
         .filter_map(|p| {
-            let mode = std::fs::metadata(p).ok()?.permissions().mode() & 0o7777;
-            (mode & 0o077 != 0).then(|| (p.clone(), mode))
+            let meta = std::fs::symlink_metadata(p).ok()?;
+            let mode = meta.permissions().mode() & 0o7777;
+            let too_open = if meta.is_dir() {
+                mode & 0o027 != 0
+            } else {
+                mode & 0o077 != 0
+            };
+            too_open.then(|| (p.clone(), mode))
         })
         .collect()
 }
@@ -233,12 +241,16 @@ fn a_running_instance_shares_no_resource_with_other_users() {
     std::fs::write(&f, b"x").unwrap();
     std::fs::set_permissions(&f, std::fs::Permissions::from_mode(0o644)).unwrap();
     assert_eq!(open_to_others(&[f.clone()].into()), vec![(f, 0o644)]);
+    let d = probe.path("d");
+    std::fs::create_dir(&d).unwrap();
+    std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o755)).unwrap();
+    assert_eq!(open_to_others(&[d.clone()].into()), vec![(d, 0o755)]);
 
     let dir = Scratch::new("perm");
     let inst = unique("perm");
-    let before = iceoryx2_files();
+    let before = iceoryx2_entries();
     let run = start_long_run(&dir, &inst);
-    let during = iceoryx2_files();
+    let during = iceoryx2_entries();
     let new: BTreeSet<PathBuf> = during.difference(&before).cloned().collect();
     let open = open_to_others(&new);
     let code = interrupt(run);
@@ -252,9 +264,17 @@ fn a_running_instance_shares_no_resource_with_other_users() {
     );
     assert_eq!(code, Some(130));
     assert!(!services_exist(&inst));
+    // Everything the run made is gone with it (the directories iceoryx2 keeps for
+    // every user, and its machine-wide node counter, aside).
+    let kept = |p: &&PathBuf| {
+        p.exists()
+            && !p.to_string_lossy().ends_with(".global_mgmt")
+            && !["/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"]
+                .contains(&p.to_str().unwrap_or(""))
+    };
     assert!(
-        wait_until(Duration::from_secs(5), || new.iter().all(|p| !p.exists())),
+        wait_until(Duration::from_secs(5), || new.iter().filter(kept).count() == 0),
         "left behind: {:?}",
-        new.iter().filter(|p| p.exists()).collect::<Vec<_>>()
+        new.iter().filter(kept).collect::<Vec<_>>()
     );
 }
