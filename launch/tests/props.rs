@@ -54,7 +54,10 @@ fn at<'a>(v: &'a mut Value, path: &str) -> &'a mut Value {
     let mut cur = v;
     for part in path.split('.') {
         let (key, idx) = match part.split_once('[') {
-            Some((k, rest)) => (k, Some(rest.trim_end_matches(']').parse::<usize>().unwrap())),
+            Some((k, rest)) => (
+                k,
+                Some(rest.trim_end_matches(']').parse::<usize>().unwrap()),
+            ),
             None => (part, None),
         };
         cur = cur.get_mut(key).unwrap();
@@ -89,7 +92,8 @@ fn change() -> impl Strategy<Value = Change> {
             f64::MIN_POSITIVE,
         ])
         .prop_map(Change::To),
-        prop::sample::select(vec![-1.0, 0.0, 1e-9, 1e-3, 0.5, 2.0, 1e3, 1e9]).prop_map(Change::Times),
+        prop::sample::select(vec![-1.0, 0.0, 1e-9, 1e-3, 0.5, 2.0, 1e3, 1e9])
+            .prop_map(Change::Times),
         (-1e12f64..1e12).prop_map(Change::To),
     ]
 }
@@ -179,8 +183,12 @@ enabled = false
 /// Runs the scenario with this drive and controller as `launch run` does, in process;
 /// returns the error, if any. A panic fails the property.
 fn run_loop(drive: DriveConfig, controller: ControllerConfig) -> Result<(), RunError> {
-    let mut s = Scenario::from_toml_str(&base_scenario_text(), Path::new("props.toml"), Path::new("."))
-        .unwrap();
+    let mut s = Scenario::from_toml_str(
+        &base_scenario_text(),
+        Path::new("props.toml"),
+        Path::new("."),
+    )
+    .unwrap();
     s.drive = drive;
     s.controller = controller;
     run_scenario(&s)
@@ -349,7 +357,11 @@ proptest! {
 /// The base scenario with every default written out, so that the defaulted fields
 /// (`monitor.track_pitch_nm`, `realtime.spin_margin_us`, …) are changed too.
 fn scenario_leaves() -> (Value, Vec<(String, bool)>) {
-    let s = Scenario::from_toml_str(&base_scenario_text(), Path::new("props.toml"), Path::new("."))
-        .unwrap();
+    let s = Scenario::from_toml_str(
+        &base_scenario_text(),
+        Path::new("props.toml"),
+        Path::new("."),
+    )
+    .unwrap();
     leaves_of(&s.file)
 }

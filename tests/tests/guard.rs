@@ -107,10 +107,16 @@ fn a_second_run_on_a_busy_instance_is_refused_before_it_starts_anything() {
         "{err}"
     );
     for role in ["launch", "servo", "plant"] {
-        assert!(err.contains(&format!("{role}.{inst} (pid ")), "{role}: {err}");
+        assert!(
+            err.contains(&format!("{role}.{inst} (pid ")),
+            "{role}: {err}"
+        );
     }
     assert!(!err.contains("left behind"), "{err}");
-    assert!(!second_out.exists(), "the refused run made its run directory");
+    assert!(
+        !second_out.exists(),
+        "the refused run made its run directory"
+    );
     // The running loop was not touched: the same processes, still running.
     assert_eq!(processes_mentioning(&inst), pids);
 
@@ -156,7 +162,14 @@ fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
     let inst = unique("stale");
     // A servo waiting for its plant, killed outright: its node and services stay behind.
     let mut servo = Command::new(exe())
-        .args(["servo-node", "run", "--instance", &inst, "--peer-timeout-s", "60"])
+        .args([
+            "servo-node",
+            "run",
+            "--instance",
+            &inst,
+            "--peer-timeout-s",
+            "60",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -176,7 +189,12 @@ fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
 
     let file = short_lockstep(&dir, &inst);
     let out = dir.path("run");
-    let o = launch(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{}", explain(&o));
     assert!(
@@ -269,11 +287,16 @@ fn a_running_instance_shares_no_resource_with_other_users() {
     let kept = |p: &&PathBuf| {
         p.exists()
             && !p.to_string_lossy().ends_with(".global_mgmt")
-            && !["/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"]
-                .contains(&p.to_str().unwrap_or(""))
+            && ![
+                "/tmp/iceoryx2",
+                "/tmp/iceoryx2/nodes",
+                "/tmp/iceoryx2/services",
+            ]
+            .contains(&p.to_str().unwrap_or(""))
     };
     assert!(
-        wait_until(Duration::from_secs(5), || new.iter().filter(kept).count() == 0),
+        wait_until(Duration::from_secs(5), || new.iter().filter(kept).count()
+            == 0),
         "left behind: {:?}",
         new.iter().filter(kept).collect::<Vec<_>>()
     );

@@ -46,6 +46,7 @@ fn list_failed(instance: &Instance, e: impl core::fmt::Debug) -> WireError {
 
 /// The live nodes of `instance` (every process that holds it), in iceoryx2's order.
 pub fn alive_nodes(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
+    crate::services::quiet_iceoryx2_log();
     let mut alive = Vec::new();
     Node::<Ipc>::list(iceoryx2::config::Config::global_config(), |state| {
         if let NodeState::Alive(view) = &state {
@@ -104,6 +105,7 @@ impl Cleaned {
 /// Removes the stale resources of every dead node of `instance` (iceoryx2's
 /// `DeadNodeView::try_remove_stale_resources`), and only of that instance.
 pub fn clean_dead_nodes(instance: &Instance) -> Result<Cleaned, WireError> {
+    crate::services::quiet_iceoryx2_log();
     let mut cleaned = Cleaned::default();
     Node::<Ipc>::list(iceoryx2::config::Config::global_config(), |state| {
         if let NodeState::Dead(view) = state {

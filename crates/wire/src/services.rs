@@ -59,9 +59,7 @@ pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireErr
     if role.is_empty() || role.contains('.') {
         return Err(err("a node's role is not empty and has no `.`".into()));
     }
-    // iceoryx2 warns on stderr that it found no config file and uses its defaults,
-    // which is what every node wants; errors still print. IOX2_LOG_LEVEL overrides.
-    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    quiet_iceoryx2_log();
     let node_name: NodeName = name
         .as_str()
         .try_into()
@@ -73,6 +71,13 @@ pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireErr
         .map_err(|e| err(format!("{e:?}")))?;
     let _ = node.try_cleanup_dead_nodes();
     Ok(node)
+}
+
+/// iceoryx2 warns on stderr that it found no config file and uses its defaults, which is
+/// what every process of ours wants; errors still print. `IOX2_LOG_LEVEL` overrides.
+/// Called before anything reads iceoryx2's global config.
+pub fn quiet_iceoryx2_log() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
 }
 
 fn service_name(name: &str) -> Result<ServiceName, WireError> {

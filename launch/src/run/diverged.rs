@@ -110,7 +110,10 @@ mod tests {
             })
             .collect();
         let msg = first_divergence(&t, &tele).unwrap();
-        assert!(msg.contains("u_vcm_v = inf") && msg.contains("sample 4"), "{msg}");
+        assert!(
+            msg.contains("u_vcm_v = inf") && msg.contains("sample 4"),
+            "{msg}"
+        );
         let msg = first_divergence(&t, &[]).unwrap();
         assert!(
             msg.contains("y_um = 2000000.000, beyond") && msg.contains("sample 7"),

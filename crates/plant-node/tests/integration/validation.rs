@@ -348,7 +348,10 @@ fn a_resonance_too_low_to_have_two_poles_is_rejected_not_a_panic() {
     }
     let mut cfg = DriveConfig::default();
     cfg.pzt.resonances[0].freq_hz = 1e-3;
-    assert!(Drive::new(&cfg, 0).is_ok(), "a low but distinct pole pair is a model");
+    assert!(
+        Drive::new(&cfg, 0).is_ok(),
+        "a low but distinct pole pair is a model"
+    );
 }
 
 #[test]
