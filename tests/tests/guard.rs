@@ -301,3 +301,45 @@ fn a_running_instance_shares_no_resource_with_other_users() {
         new.iter().filter(kept).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn a_dead_servo_never_blocks_the_servo_started_after_it() {
+    let _serial = serial();
+    let inst = unique("takeover");
+    let start = |timeout_s: &str| {
+        Command::new(exe())
+            .args([
+                "servo-node",
+                "run",
+                "--instance",
+                &inst,
+                "--peer-timeout-s",
+                timeout_s,
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut first = start("60");
+    assert!(
+        wait_until(Duration::from_secs(20), || services_exist(&inst)),
+        "the servo did not start"
+    );
+    std::thread::sleep(Duration::from_millis(1000));
+    let pid = first.id();
+    // SAFETY: killing our own child.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    first.wait().unwrap();
+    // The second servo is not refused: it cleans the dead one's resources, says so, and
+    // waits for its plant (none comes: the peer timeout, exit 3).
+    let o = start("1").wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{}", explain(&o));
+    assert!(!err.contains("is in use by"), "{err}");
+    assert!(
+        err.contains(&format!("servo.{inst} (pid {pid})")) && err.contains("removed the stale"),
+        "{err}"
+    );
+    assert!(!services_exist(&inst));
+}
