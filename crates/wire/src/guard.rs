@@ -7,8 +7,10 @@
 //! remove. Nothing here touches a live node or another instance.
 //!
 //! - [`claim_instance`]: a launcher's check before it starts anything: refused with
-//!   [`WireError::InstanceBusy`] while any node of the instance is alive; otherwise the
-//!   dead nodes of the instance are cleaned and listed.
+//!   [`WireError::InstanceBusy`] while a node of a loop ([`LOOP_ROLES`]: a launcher, a
+//!   plant, a servo) of the instance is alive; otherwise the dead nodes of the instance
+//!   are cleaned and listed. Observers (a monitor, a test's probe, a seek CLI) only
+//!   read or send requests and never make an instance busy.
 //! - [`claim_role`]: a node's check at start-up: refused while another live node of the
 //!   same role (a second plant, a second servo) holds the instance; a dead one never
 //!   blocks (a killed servo restarted by hand takes over a running plant).
@@ -122,11 +124,17 @@ pub fn clean_dead_nodes(instance: &Instance) -> Result<Cleaned, WireError> {
     Ok(cleaned)
 }
 
-/// A launcher's claim on `instance` before it starts anything: refused while any node of
-/// the instance is alive (nothing is touched then); otherwise the instance's dead nodes
-/// are cleaned and returned.
+/// The roles whose live nodes make an instance busy: the processes of a loop.
+pub const LOOP_ROLES: [&str; 3] = ["launch", "plant", "servo"];
+
+/// A launcher's claim on `instance` before it starts anything: refused while a node of a
+/// loop ([`LOOP_ROLES`]) of the instance is alive (nothing is touched then); otherwise the
+/// instance's dead nodes are cleaned and returned.
 pub fn claim_instance(instance: &Instance) -> Result<Cleaned, WireError> {
-    let holders = alive_nodes(instance)?;
+    let holders: Vec<NodeEntry> = alive_nodes(instance)?
+        .into_iter()
+        .filter(|e| LOOP_ROLES.contains(&e.role.as_str()))
+        .collect();
     if !holders.is_empty() {
         return Err(WireError::InstanceBusy {
             instance: instance.to_string(),
@@ -155,14 +163,23 @@ pub fn claim_role(role: &str, instance: &Instance) -> Result<Cleaned, WireError>
     clean_dead_nodes(instance)
 }
 
-/// The live nodes of `instance` that belong to other processes than this one (a
-/// launcher's re-check after it created its own node: two launchers that claimed the
-/// instance at the same moment both see each other and both stop).
+/// The live nodes of `instance` that belong to other processes than this one, of any
+/// role (what a launcher finds still holding its instance's resources after its run).
 pub fn others_alive(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
     let me = std::process::id() as i32;
     Ok(alive_nodes(instance)?
         .into_iter()
         .filter(|e| e.pid != me)
+        .collect())
+}
+
+/// The live loop nodes ([`LOOP_ROLES`]) of `instance` of other processes than this one (a
+/// launcher's re-check after it created its own node: two launchers that claimed the
+/// instance at the same moment both see each other and both stop).
+pub fn other_loops(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
+    Ok(others_alive(instance)?
+        .into_iter()
+        .filter(|e| LOOP_ROLES.contains(&e.role.as_str()))
         .collect())
 }
 
@@ -192,6 +209,13 @@ mod tests {
         assert!(claim_role("servo", &inst).is_ok());
         assert!(claim_role("plant", &inst).is_ok());
         assert!(others_alive(&inst).unwrap().is_empty());
+        // An observer (a monitor, a probe) never makes an instance busy.
+        drop(node);
+        let probe = crate::services::create_node("probe", &inst).unwrap();
+        assert_eq!(alive_nodes(&inst).unwrap().len(), 1);
+        assert!(claim_instance(&inst).is_ok());
+        drop(probe);
+        let node = crate::services::create_node("servo", &inst).unwrap();
         // Another instance whose name ends the same is not this one.
         let other = Instance::new(&format!("x.guard-{}", std::process::id())).unwrap();
         assert!(alive_nodes(&other).unwrap().is_empty());

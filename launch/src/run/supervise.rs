@@ -190,7 +190,7 @@ fn supervise(
     let node = create_node("launch", &s.instance).map_err(setup)?;
     // Another launcher that claimed the instance at the same moment: both see each
     // other here, and both stop before starting anything.
-    let others = wire::guard::others_alive(&s.instance).map_err(setup)?;
+    let others = wire::guard::other_loops(&s.instance).map_err(setup)?;
     if !others.is_empty() {
         return Err(RunError::InstanceBusy(wire::WireError::InstanceBusy {
             instance: s.instance.to_string(),
