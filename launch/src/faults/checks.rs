@@ -224,12 +224,14 @@ mod tests {
                 }
             })
             .collect();
-        let (worst, bound) = coast_drift(&trace, 25e-6).unwrap();
-        assert!(worst <= bound, "{worst} > {bound}");
+        let d = coast_drift(&trace).unwrap();
+        assert!(d.drift_um <= d.bound_um, "{d:?}");
         assert!(
-            worst > 0.7,
-            "{worst}: 0.49 µm of flight and 0.3 µm of the PZT's relaxation"
+            d.drift_um > 0.7,
+            "{d:?}: 0.49 µm of flight, 0.3 µm of the PZT's relaxation"
         );
+        assert!((d.velocity_um_s - 200.0).abs() < 1e-6, "{d:?}");
+        assert!(d.residual_um < 1e-9, "{d:?}");
         // A force during the outage (an accelerating arm) breaks it.
         let mut pushed = trace.clone();
         for (i, t) in pushed[12..110].iter_mut().enumerate() {

@@ -12,6 +12,7 @@
 //! `monitor` (see [`crate::cli`]), so `cargo run -p launch` needs nothing else built.
 
 mod args;
+pub mod diverged;
 mod supervise;
 
 use std::path::PathBuf;
@@ -25,7 +26,6 @@ use crate::report::{self, RunReport};
 use crate::scenario::{Scenario, Transport};
 
 pub use args::{monitor_args, plant_args, servo_args};
-pub use supervise::cleanup_dead_nodes;
 use supervise::run_ipc;
 
 /// Which process of a run.
@@ -84,11 +84,18 @@ pub enum RunError {
     /// Shared-memory resources of the instance were left behind.
     #[error("iceoryx2 resources of instance `{0}` were left behind and could not be removed")]
     Leftovers(String),
+    /// Live processes hold the instance: nothing was started, nothing of theirs touched.
+    #[error("refusing to start: {0}")]
+    InstanceBusy(wire::WireError),
+    /// The closed loop diverged: the report could not be built from its traces.
+    #[error("{0}")]
+    Diverged(String),
 }
 
 impl RunError {
     /// The launcher's exit code: failure (setup), plant/servo/monitor failed (a monitor
-    /// that fails during the run stops nothing), interrupted, leftovers.
+    /// that fails during the run stops nothing), interrupted, leftovers, instance busy,
+    /// diverged.
     pub fn exit_code(&self) -> ExitCode {
         match self {
             RunError::Setup(_) => ExitCode::Failure,
@@ -96,6 +103,8 @@ impl RunError {
             RunError::MonitorFailed(_) => ExitCode::MonitorFailed,
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
+            RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
+            RunError::Diverged(_) => ExitCode::Diverged,
         }
     }
 }
@@ -176,14 +185,26 @@ fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError>
 }
 
 /// Runs a scenario as its file says, writes the run directory and returns the report.
+///
+/// An ipc run first claims its instance ([`wire::guard::claim_instance`]): while live
+/// processes hold it the run is refused with [`RunError::InstanceBusy`] before anything
+/// (the run directory included) is made; the stale resources of the instance's dead
+/// nodes (a run that was killed) are removed, and said on stderr.
 pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
     check_timing(s)?;
+    if s.file.transport == Transport::Ipc {
+        claim(&s.instance)?;
+    }
     let dir = make_run_dir(s, opts)?;
-    let (mut rep, truth, tele) = match s.file.transport {
+    let mut rep = match s.file.transport {
         Transport::Inproc => {
             let (truth, tele) = run_inproc(s)?;
-            let rep = report::build(s, &truth, &tele, false).map_err(RunError::Setup)?;
-            (rep, truth, tele)
+            write_csv(&dir.join("truth.csv"), &truth)
+                .map_err(|e| RunError::Setup(e.to_string()))?;
+            write_csv(&dir.join("telemetry.csv"), &tele)
+                .map_err(|e| RunError::Setup(e.to_string()))?;
+            check_divergence(&truth, &tele, &dir)?;
+            report::build(s, &truth, &tele, false).map_err(RunError::Setup)?
         }
         Transport::Ipc => {
             let mut monitor_failed = run_ipc(s, &dir, opts, stop)?;
@@ -191,6 +212,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
             let tele: Vec<ServoTelemetry> = read_csv(&dir.join("telemetry.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?;
+            check_divergence(&truth, &tele, &dir)?;
             let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
             let read = |f: &str| -> Option<serde_json::Value> {
                 serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
@@ -211,18 +233,42 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 }
             }
             rep.monitor_failed = monitor_failed;
-            (rep, truth, tele)
+            rep
         }
     };
-    if s.file.transport == Transport::Inproc {
-        write_csv(&dir.join("truth.csv"), &truth).map_err(|e| RunError::Setup(e.to_string()))?;
-        write_csv(&dir.join("telemetry.csv"), &tele).map_err(|e| RunError::Setup(e.to_string()))?;
-    }
     rep.run_dir = Some(dir.display().to_string());
     let json = serde_json::to_string_pretty(&rep).map_err(|e| RunError::Setup(e.to_string()))?;
     std::fs::write(dir.join("report.json"), json + "\n")
         .map_err(|e| RunError::Setup(format!("cannot write the report: {e}")))?;
     Ok(rep)
+}
+
+/// A diverged loop is an error that names what diverged (the traces stay in the run
+/// directory), not a report of NaN figures.
+fn check_divergence(
+    truth: &[PlantTruth],
+    tele: &[ServoTelemetry],
+    dir: &std::path::Path,
+) -> Result<(), RunError> {
+    match diverged::first_divergence(truth, tele) {
+        Some(what) => Err(RunError::Diverged(format!(
+            "{what} (traces in {})",
+            dir.display()
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Claims the instance for an ipc run; says on stderr what stale resources were removed.
+fn claim(instance: &wire::Instance) -> Result<(), RunError> {
+    let cleaned = wire::guard::claim_instance(instance).map_err(|e| match e {
+        e @ wire::WireError::InstanceBusy { .. } => RunError::InstanceBusy(e),
+        e => RunError::Setup(e.to_string()),
+    })?;
+    if let Some(msg) = cleaned.message(instance) {
+        eprintln!("launch: {msg}");
+    }
+    Ok(())
 }
 
 fn check_timing(s: &Scenario) -> Result<(), RunError> {

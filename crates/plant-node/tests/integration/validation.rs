@@ -360,3 +360,33 @@ fn the_protection_table_is_checked_key_by_key() {
     let cfg = DriveConfig::from_toml_str(&paper_toml()[..start]).unwrap();
     assert_eq!(cfg, DriveConfig::default());
 }
+
+#[test]
+fn a_resonance_too_low_to_have_two_poles_is_rejected_not_a_panic() {
+    // Found by launch's property tests: at 2.2e-308 Hz the pole pair rounds to a double
+    // root, which the series expansion indexed as a block and panicked on.
+    for f in [f64::MIN_POSITIVE, 1e-300, 1e-14] {
+        let mut cfg = DriveConfig::default();
+        cfg.pzt.resonances[0].freq_hz = f;
+        let msg = reject(&cfg);
+        assert_names(&msg, &["pzt.resonances[0].freq_hz", "distinct"]);
+    }
+    let mut cfg = DriveConfig::default();
+    cfg.pzt.resonances[0].freq_hz = 1e-3;
+    assert!(
+        Drive::new(&cfg, 0).is_ok(),
+        "a low but distinct pole pair is a model"
+    );
+}
+
+#[test]
+fn a_sample_period_beyond_u32_nanoseconds_is_rejected_with_its_field() {
+    // Found by launch's property tests: Ts = 1e300 s was refused by the NRRO filter's
+    // variance ("disturbance.nrro.sections"), not as the period; Ts = 2.5e-14 s ran as
+    // 0 ns and the run's analysis refused "--ts-s 0".
+    for ts in [1e300, f64::MAX, 4.3, 2.5e-14, 0.9e-9] {
+        let mut cfg = DriveConfig::default();
+        cfg.timing.ts_s = ts;
+        assert_names(&reject(&cfg), &["timing.ts_s", "u32 nanoseconds"]);
+    }
+}

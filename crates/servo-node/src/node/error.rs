@@ -81,6 +81,7 @@ impl NodeError {
             NodeError::NoPlant { .. } | NodeError::NoServo { .. } => ExitCode::Peer,
             NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
             NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
+            NodeError::Wire(WireError::InstanceBusy { .. }) => ExitCode::InstanceBusy,
             NodeError::Wire(_)
             | NodeError::Transport { .. }
             | NodeError::Output { .. }
@@ -121,6 +122,11 @@ mod tests {
             timeout_s: 0.5,
         };
         assert_eq!(no_plant.exit_code(), ExitCode::Peer);
+        let busy = NodeError::Wire(WireError::InstanceBusy {
+            instance: "x".into(),
+            holders: vec![],
+        });
+        assert_eq!(busy.exit_code(), ExitCode::InstanceBusy);
         assert_eq!(
             no_plant.to_string(),
             "no plant-node published on instance `x` in 0.5 s"
