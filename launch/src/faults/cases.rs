@@ -13,7 +13,7 @@ use super::checks::{
     coast_drift, monitor_record, nothing_left, plant_record, servo_record, ticks_to_safe_state,
     FREE_FLIGHT_RESIDUAL_UM,
 };
-use super::procs::{describe, signal_pid, wait_for, Proc};
+use super::procs::{describe, signal_pid, wait_for, wait_for_ticks, Proc};
 use super::{Facts, FaultCase};
 
 /// How long a trial's processes may take to start.
@@ -149,8 +149,9 @@ fn kill_node(t: &mut Trial, role: &str, code: i32) -> Result<Facts, String> {
     let mut l = t.launch("run", "coast", TRIAL_SAMPLES)?;
     let victim = wait_for(t.instance.as_str(), role, START_LIMIT)?;
     wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
-    // After the seek (at 50 ms) and before the end (400 ms).
-    let delay = t.delay_ms(100, 350);
+    // After the loop has run 2000 ticks (past the seek at 50 ms), before its end.
+    wait_for_ticks(&t.instance, 2_000, START_LIMIT)?;
+    let delay = t.delay_ms(0, 300);
     std::thread::sleep(Duration::from_millis(delay));
     signal_pid(victim, libc::SIGKILL);
     let exit = expect_exit(&mut l, code)?;
@@ -193,7 +194,8 @@ fn kill_node(t: &mut Trial, role: &str, code: i32) -> Result<Facts, String> {
 fn kill_launcher(t: &mut Trial) -> Result<Facts, String> {
     let mut l = t.launch("run", "coast", TRIAL_SAMPLES)?;
     wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
-    let delay = t.delay_ms(100, 350);
+    wait_for_ticks(&t.instance, 2_000, START_LIMIT)?;
+    let delay = t.delay_ms(0, 300);
     std::thread::sleep(Duration::from_millis(delay));
     l.signal(libc::SIGKILL);
     let exit = describe(l.wait(END_LIMIT)?);
@@ -202,14 +204,25 @@ fn kill_launcher(t: &mut Trial) -> Result<Facts, String> {
     let p = plant_record(&run, &protection(Default::default()))?;
     servo_record(&run)?;
     monitor_record(&run)?;
-    // The next start on the instance cleans what the dead launcher held.
+    // The next start on the instance cleans what the dead launcher held (when its
+    // children's own exit has not already: iceoryx2 cleans dead nodes it meets), and says
+    // so.
+    let stale = wire::services::instance_services_exist(&t.instance);
     let mut again = t.launch("again", "coast", 400)?;
     expect_exit(&mut again, 0)?;
+    let said = again.stderr();
+    if stale && !said.contains("removed the stale resources") {
+        return Err(format!(
+            "the next run did not say it removed the dead launcher's resources: {}",
+            last_lines(&said)
+        ));
+    }
     Ok(Facts {
         exit,
         injected_at_ms: delay,
         ticks: Some(p.summary.ticks),
         trips: Some(p.safety.trips),
+        stale_cleaned: Some(stale),
         ..Facts::default()
     })
 }
@@ -221,7 +234,9 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
     let mut l = t.launch("run", output, TRIAL_SAMPLES)?;
     let servo = wait_for(t.instance.as_str(), "servo-node", START_LIMIT)?;
     wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
-    let delay = t.delay_ms(150, 250);
+    // In the track following (from tick 6000 on), 50 ms before the run's end at the latest.
+    wait_for_ticks(&t.instance, 6_000, START_LIMIT)?;
+    let delay = t.delay_ms(0, 100);
     std::thread::sleep(Duration::from_millis(delay));
     signal_pid(servo, libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(STOP_MS));
@@ -310,7 +325,8 @@ fn restart_plant(t: &mut Trial) -> Result<Facts, String> {
         ],
     )?;
     let mut first = t.node("plant-node", "plant-a", &["--clock", "lockstep"])?;
-    let delay = t.delay_ms(20, 200);
+    wait_for_ticks(&t.instance, 100, START_LIMIT)?;
+    let delay = t.delay_ms(0, 100);
     std::thread::sleep(Duration::from_millis(delay));
     first.signal(libc::SIGKILL);
     first.wait(END_LIMIT)?;
@@ -410,7 +426,8 @@ fn nonfinite_sample(t: &mut Trial) -> Result<Facts, String> {
 fn busy_instance(t: &mut Trial) -> Result<Facts, String> {
     let mut first = t.launch("run", "coast", 24_000)?;
     wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
-    let delay = t.delay_ms(10, 200);
+    wait_for_ticks(&t.instance, 2_000, START_LIMIT)?;
+    let delay = t.delay_ms(0, 200);
     std::thread::sleep(Duration::from_millis(delay));
     let mut second = t.launch("second", "coast", 24_000)?;
     let code = node_runtime::ExitCode::InstanceBusy as i32;
