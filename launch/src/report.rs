@@ -123,6 +123,10 @@ pub struct RunReport {
     /// or partial. `None` when it succeeded or did not run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub monitor_failed: Option<String>,
+    /// How the servo ended, when it failed under `servo_exit = "keep-running"`: the
+    /// plant ran on in its safe state, and its part of this report is complete.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub servo_failed: Option<String>,
     /// What the monitor recorded, when it ran: its run directory, its own loss and its
     /// CPU use.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -302,6 +306,7 @@ pub fn build(
         rt: None,
         run_dir: None,
         monitor_failed: None,
+        servo_failed: None,
         monitor: None,
     })
 }
@@ -440,6 +445,11 @@ pub fn render_text(r: &RunReport) -> String {
         s.push_str(&format!(
             "monitor: {} (lost {} messages; {:.1} % of a core)\n",
             m.dir, m.lost, m.cpu_pct
+        ));
+    }
+    if let Some(how) = &r.servo_failed {
+        s.push_str(&format!(
+            "servo: FAILED ({how}); the plant ran on in its safe state (servo_exit = keep-running)\n"
         ));
     }
     if let Some(how) = &r.monitor_failed {

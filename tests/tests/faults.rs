@@ -101,6 +101,17 @@ fn a_stopped_servo_coasts_within_the_free_flight_bound_where_hold_drifts_away() 
 }
 
 #[test]
+fn a_servo_started_again_takes_over_the_running_drive_within_a_few_ms() {
+    let r = run(&[FaultCase::RestartServo], "restart-servo");
+    for f in facts(&r, FaultCase::RestartServo) {
+        assert_eq!(f.exit, "exit 12");
+        // The plant listens for a new servo every 40 ticks (1 ms) while none answers.
+        let t = f.takeover_ticks.unwrap();
+        assert!(t <= 2 * plant_node::node::RECONNECT_EVERY_TICKS, "{f:?}");
+    }
+}
+
+#[test]
 fn a_restarted_plant_and_a_non_finite_sample_are_survived() {
     let r = run(
         &[FaultCase::RestartPlant, FaultCase::NonfiniteSample],

@@ -50,6 +50,17 @@ impl Trial {
 
     /// Starts `launch run` on a real-time scenario of this trial.
     fn launch(&self, name: &str, safe_output: &str, samples: u64) -> Result<Proc, String> {
+        self.launch_with(name, safe_output, samples, "stop")
+    }
+
+    /// [`Trial::launch`] with `[safety] servo_exit`.
+    fn launch_with(
+        &self,
+        name: &str,
+        safe_output: &str,
+        samples: u64,
+        servo_exit: &str,
+    ) -> Result<Proc, String> {
         let (seek, quiet, tf) = (samples / 8, samples / 4, samples * 3 / 8);
         let text = format!(
             "name = \"faults\"\nclock = \"realtime\"\nsamples = {samples}\n\
@@ -58,7 +69,7 @@ impl Trial {
              [[track_following]]\nfrom_sample = {tf}\nto_sample = {samples}\n\
              [cpu]\nplant = 1\nservo = 0\nmonitor = 1\n\
              [monitor]\nenabled = true\n\
-             [safety]\nsafe_output = \"{safe_output}\"\n"
+             [safety]\nsafe_output = \"{safe_output}\"\nservo_exit = \"{servo_exit}\"\n"
         );
         let path = self.dir.join(format!("{name}.toml"));
         std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -131,6 +142,7 @@ pub fn run(t: &mut Trial) -> Result<Facts, String> {
         FaultCase::StopServo => stop_servo(t, "coast"),
         FaultCase::StopServoHold => stop_servo(t, "hold"),
         FaultCase::RestartPlant => restart_plant(t),
+        FaultCase::RestartServo => restart_servo(t),
         FaultCase::NonfiniteSample => nonfinite_sample(t),
         FaultCase::BusyInstance => busy_instance(t),
     };
@@ -305,6 +317,68 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
         return Err(format!("{} crash stops", p.summary.crash_stops));
     }
     Ok(facts)
+}
+
+/// A hot restart: the servo of a run whose plant keeps running (`servo_exit =
+/// "keep-running"`) is killed (SIGKILL) at a random moment; the drive coasts; a new
+/// servo-node started by hand after a random wait takes the loop over; the launcher ends
+/// with the servo's exit code (12) and the plant's complete report.
+fn restart_servo(t: &mut Trial) -> Result<Facts, String> {
+    let mut l = t.launch_with("run", "coast", TRIAL_SAMPLES, "keep-running")?;
+    let servo = wait_for(t.instance.as_str(), "servo-node", START_LIMIT)?;
+    wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
+    wait_for_ticks(&t.instance, 2_000, START_LIMIT)?;
+    let delay = t.delay_ms(0, 100);
+    std::thread::sleep(Duration::from_millis(delay));
+    signal_pid(servo, libc::SIGKILL);
+    let gap = t.delay_ms(5, 50);
+    std::thread::sleep(Duration::from_millis(gap));
+    let tele = t.arg("telemetry-new.csv");
+    // A trace of the run's length: the default (4 000 000 rows, 0.7 GB) is allocated and
+    // touched before the servo answers, which takes about 0.3 s here.
+    let rows = TRIAL_SAMPLES.to_string();
+    let mut again = t.node(
+        "servo-node",
+        "servo-new",
+        &["--cpu", "0", "--trace", &tele, "--trace-capacity", &rows],
+    )?;
+    expect_exit(&mut again, 0)?;
+    let exit = expect_exit(&mut l, 12)?;
+    let run = t.dir.join("run");
+    let p = plant_record(&run, &protection(Default::default()))?;
+    let new: Vec<wire::ServoTelemetry> = wire::trace::read_csv(&t.dir.join("telemetry-new.csv"))
+        .map_err(|e| format!("telemetry-new.csv: {e}"))?;
+    let first = new.first().ok_or("the new servo answered nothing")?.seq as usize;
+    // The drive was in its safe state when the new servo came, and applies its commands
+    // from the first one the plant hears (it reconnects every 40 ticks while no servo
+    // answers).
+    if p.trace[first.saturating_sub(1)].safe_state == wire::SAFE_NONE {
+        return Err(format!(
+            "no safe state at tick {first}, when the new servo came"
+        ));
+    }
+    let taken = (first..p.trace.len())
+        .find(|&k| p.trace[k].miss == 0)
+        .ok_or("the new servo's commands never reached the drive")?;
+    if p.summary.servo_takeovers < 1 {
+        return Err("the plant counted no take-over".into());
+    }
+    Ok(Facts {
+        exit,
+        injected_at_ms: delay,
+        ticks: Some(p.summary.ticks),
+        trips: Some(p.safety.trips),
+        detect_ticks: ticks_to_safe_state(&p.trace, first),
+        takeover_ticks: Some((taken - first) as u64),
+        outage_ticks: Some(
+            (taken
+                - p.trace[..first]
+                    .iter()
+                    .rposition(|r| r.miss == 0)
+                    .unwrap_or(0)) as u64,
+        ),
+        ..Facts::default()
+    })
 }
 
 /// A lockstep plant killed (SIGKILL) under a running servo, and a new plant started: the

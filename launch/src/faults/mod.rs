@@ -39,6 +39,9 @@ pub enum FaultCase {
     StopServoHold,
     /// A lockstep plant killed under a running servo, and a new one started.
     RestartPlant,
+    /// The servo killed under a plant that keeps running, and a new one started by hand
+    /// (a hot restart).
+    RestartServo,
     /// One non-finite measured position at a random tick.
     NonfiniteSample,
     /// A second `launch run` on a running instance.
@@ -46,7 +49,7 @@ pub enum FaultCase {
 }
 
 /// Every case, in the order the suite runs them.
-pub const ALL_CASES: [FaultCase; 9] = [
+pub const ALL_CASES: [FaultCase; 10] = [
     FaultCase::KillServo,
     FaultCase::KillPlant,
     FaultCase::KillMonitor,
@@ -54,6 +57,7 @@ pub const ALL_CASES: [FaultCase; 9] = [
     FaultCase::StopServo,
     FaultCase::StopServoHold,
     FaultCase::RestartPlant,
+    FaultCase::RestartServo,
     FaultCase::NonfiniteSample,
     FaultCase::BusyInstance,
 ];
@@ -69,6 +73,7 @@ impl FaultCase {
             FaultCase::StopServo => "stop-servo",
             FaultCase::StopServoHold => "stop-servo-hold",
             FaultCase::RestartPlant => "restart-plant",
+            FaultCase::RestartServo => "restart-servo",
             FaultCase::NonfiniteSample => "nonfinite-sample",
             FaultCase::BusyInstance => "busy-instance",
         }
@@ -102,6 +107,8 @@ pub struct Facts {
     pub bound_um: Option<f64>,
     /// The coasting arm's velocity, µm/s (fitted over the outage).
     pub velocity_um_s: Option<f64>,
+    /// Ticks from the new servo's first answer to the first command the drive applied.
+    pub takeover_ticks: Option<u64>,
     /// Plant restarts the servo counted.
     pub restarts: Option<u64>,
     /// Samples the servo refused.
@@ -193,6 +200,7 @@ pub fn what_happens(case: FaultCase) -> &'static str {
         FaultCase::StopServo => "drive coasts (free flight) until the servo answers again; run ends normally",
         FaultCase::StopServoHold => "drive holds the last command for the whole stop (no protection)",
         FaultCase::RestartPlant => "servo sees the new run id, resynchronises, answers the new plant",
+        FaultCase::RestartServo => "drive coasts; a servo started by hand takes the running loop over; exit 12",
         FaultCase::NonfiniteSample => "servo refuses it at its edge; every command stays finite",
         FaultCase::BusyInstance => "second launch refused before it starts anything; first run untouched",
     }
@@ -209,7 +217,7 @@ fn range<T: PartialOrd + Copy>(v: impl Iterator<Item = T>) -> Option<(T, T)> {
 /// the drift seen, then every failure.
 pub fn render_text(results: &[TrialResult]) -> String {
     let mut s = String::from(
-        "case              passed  detect (ticks)  outage (ticks)  peak |PES| (µm)       drift (µm)  crash stops  what the loop did\n",
+        "case              passed  detect (ticks)  take-over (ticks)  outage (ticks)  peak |PES| (µm)       drift (µm)  crash stops  what the loop did\n",
     );
     let mut cases: Vec<FaultCase> = results.iter().map(|r| r.case).collect();
     cases.dedup();
@@ -230,11 +238,12 @@ pub fn render_text(results: &[TrialResult]) -> String {
                 .map_or("-".into(), |(a, b)| format!("{a:.3}–{b:.3}"))
         };
         s.push_str(&format!(
-            "{:<17} {:>3}/{:<3} {:>14}  {:>14}  {:>15}  {:>15}  {:>11}  {}\n",
+            "{:<17} {:>3}/{:<3} {:>14}  {:>17}  {:>14}  {:>15}  {:>15}  {:>11}  {}\n",
             case.as_str(),
             ok.len(),
             rs.len(),
             span_u(&|f| f.detect_ticks),
+            span_u(&|f| f.takeover_ticks),
             span_u(&|f| f.outage_ticks),
             span_f(&|f| f.peak_pes_um),
             span_f(&|f| f.drift_um),

@@ -75,6 +75,10 @@ pub enum RunError {
         /// The launcher's exit code for it.
         code: ExitCode,
     },
+    /// The servo failed during a run whose plant keeps running without it
+    /// (`servo_exit = "keep-running"`); the plant ran to its end in its safe state.
+    #[error("the servo failed ({0}); the plant ran to its end in its safe state (servo_exit = \"keep-running\"), and the report above is the plant's")]
+    ServoFailed(String),
     /// The monitor failed during the run; the loop ran to its end without it.
     #[error("the monitor failed ({0}); the loop ran to its end without it, and the report above comes from the nodes' complete traces")]
     MonitorFailed(String),
@@ -101,6 +105,7 @@ impl RunError {
             RunError::Setup(_) => ExitCode::Failure,
             RunError::Child { code, .. } => *code,
             RunError::MonitorFailed(_) => ExitCode::MonitorFailed,
+            RunError::ServoFailed(_) => ExitCode::ServoFailed,
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
@@ -207,11 +212,18 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
             report::build(s, &truth, &tele, false).map_err(RunError::Setup)?
         }
         Transport::Ipc => {
-            let mut monitor_failed = run_ipc(s, &dir, opts, stop)?;
+            let without = run_ipc(s, &dir, opts, stop)?;
+            let mut monitor_failed = without.monitor;
             let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
                 .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
-            let tele: Vec<ServoTelemetry> = read_csv(&dir.join("telemetry.csv"))
-                .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?;
+            let tele_path = dir.join("telemetry.csv");
+            let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
+                // A servo that was killed wrote no trace: the report is the plant's.
+                Vec::new()
+            } else {
+                read_csv(&tele_path)
+                    .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
+            };
             check_divergence(&truth, &tele, &dir)?;
             let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
             let read = |f: &str| -> Option<serde_json::Value> {
@@ -233,6 +245,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 }
             }
             rep.monitor_failed = monitor_failed;
+            rep.servo_failed = without.servo;
             rep
         }
     };

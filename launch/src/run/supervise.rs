@@ -99,14 +99,24 @@ const READY_TIMEOUT: Duration = Duration::from_secs(20);
 /// How long children get to end after SIGINT before SIGKILL.
 const GRACE: Duration = Duration::from_millis(800);
 
-/// Runs the node processes; on success, says how the monitor ended if it failed (the
-/// loop does not depend on it).
+/// The children that failed while the loop ran on without them.
+#[derive(Debug, Default)]
+pub(super) struct RanOnWithout {
+    /// How the monitor ended, if it failed (the loop never depends on it).
+    pub monitor: Option<String>,
+    /// How the servo ended, if it failed under `[safety] servo_exit = "keep-running"`
+    /// (the plant ticked on in its safe state).
+    pub servo: Option<String>,
+}
+
+/// Runs the node processes; on success, says which children failed while the loop ran
+/// on without them.
 pub(super) fn run_ipc(
     s: &Scenario,
     dir: &Path,
     opts: &LaunchOptions,
     stop: &AtomicBool,
-) -> Result<Option<String>, RunError> {
+) -> Result<RanOnWithout, RunError> {
     let exe = match &opts.node_exe {
         Some(e) => e.clone(),
         None => std::env::current_exe()
@@ -185,7 +195,7 @@ fn supervise(
     exe: &Path,
     stop: &AtomicBool,
     children: &mut Vec<Running>,
-) -> Result<Option<String>, RunError> {
+) -> Result<RanOnWithout, RunError> {
     let setup = |e: wire::WireError| RunError::Setup(e.to_string());
     let node = create_node("launch", &s.instance).map_err(setup)?;
     // Another launcher that claimed the instance at the same moment: both see each
@@ -248,7 +258,8 @@ fn supervise(
     // monitor ends when it has drained the plant's last sample.
     let mut plant_done_at: Option<Instant> = None;
     let mut interrupted = false;
-    let mut monitor_failed: Option<String> = None;
+    let mut without = RanOnWithout::default();
+    let keep_running = s.file.safety.servo_exit == plant_node::node::ServoLoss::KeepRunning;
     loop {
         if stop.load(Ordering::Relaxed) && !interrupted {
             interrupted = true;
@@ -260,12 +271,26 @@ fn supervise(
         for c in children.iter_mut() {
             match poll(c) {
                 Some(st) if !st.success() && !interrupted && c.role == Role::Monitor => {
-                    if monitor_failed.is_none() {
+                    if without.monitor.is_none() {
                         let how = describe(st);
                         eprintln!(
                             "launch: the monitor failed ({how}); the loop runs on without it"
                         );
-                        monitor_failed = Some(how);
+                        without.monitor = Some(how);
+                    }
+                }
+                Some(st)
+                    if !st.success() && !interrupted && c.role == Role::Servo && keep_running =>
+                {
+                    if without.servo.is_none() {
+                        let how = describe(st);
+                        eprintln!(
+                            "launch: the servo failed ({how}); the plant runs on in its safe \
+                             state (servo_exit = \"keep-running\"): a servo-node started on \
+                             instance `{}` takes it over",
+                            s.instance
+                        );
+                        without.servo = Some(how);
                     }
                 }
                 Some(st) if !st.success() && !interrupted => return Err(child_failed(c, st)),
@@ -290,5 +315,5 @@ fn supervise(
     if interrupted {
         return Err(RunError::Interrupted);
     }
-    Ok(monitor_failed)
+    Ok(without)
 }
