@@ -161,9 +161,10 @@ fn kill_node(t: &mut Trial, role: &str, code: i32) -> Result<Facts, String> {
     let mut l = t.launch("run", "coast", TRIAL_SAMPLES)?;
     let victim = wait_for(t.instance.as_str(), role, START_LIMIT)?;
     wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
-    // After the loop has run 2000 ticks (past the seek at 50 ms), before its end.
+    // After the loop has run 2000 ticks (past the seek at 50 ms), 150 ms before its end
+    // at the latest (a slow start on a loaded machine must not move the kill past it).
     wait_for_ticks(&t.instance, 2_000, START_LIMIT)?;
-    let delay = t.delay_ms(0, 300);
+    let delay = t.delay_ms(0, 200);
     std::thread::sleep(Duration::from_millis(delay));
     signal_pid(victim, libc::SIGKILL);
     let exit = expect_exit(&mut l, code)?;
@@ -207,7 +208,7 @@ fn kill_launcher(t: &mut Trial) -> Result<Facts, String> {
     let mut l = t.launch("run", "coast", TRIAL_SAMPLES)?;
     wait_for(t.instance.as_str(), "plant-node", START_LIMIT)?;
     wait_for_ticks(&t.instance, 2_000, START_LIMIT)?;
-    let delay = t.delay_ms(0, 300);
+    let delay = t.delay_ms(0, 200);
     std::thread::sleep(Duration::from_millis(delay));
     l.signal(libc::SIGKILL);
     let exit = describe(l.wait(END_LIMIT)?);
@@ -513,8 +514,8 @@ fn busy_instance(t: &mut Trial) -> Result<Facts, String> {
             last_lines(&err)
         ));
     }
-    if t.dir.join("second").join("truth.csv").exists() {
-        return Err("the refused run started a plant".into());
+    if t.dir.join("second").exists() {
+        return Err("the refused run made a run directory (it started something)".into());
     }
     expect_exit(&mut first, 0)?;
     let run = t.dir.join("run");

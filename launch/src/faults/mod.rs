@@ -115,6 +115,9 @@ pub struct Facts {
     pub refused: Option<u64>,
     /// Crash-stop impacts in the plant's trace.
     pub crash_stops: Option<u64>,
+    /// busy-instance: what the running loop's monitor lost (CPU time taken by the refused
+    /// process's start-up on a small machine; never a second run's records).
+    pub monitor_lost: Option<u64>,
     /// kill-launcher: whether the dead launcher's resources were still there for the
     /// next start to remove (it must then say so).
     pub stale_cleaned: Option<bool>,
