@@ -45,7 +45,10 @@ enabled = false
     let err = String::from_utf8_lossy(&o.stderr);
     let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(o.status.code(), Some(16), "{err}");
-    assert!(err.contains("the closed loop diverged"), "{err}");
+    assert!(
+        err.contains("the closed loop diverged") || err.contains("the arm hit a crash stop"),
+        "{err}"
+    );
     assert!(err.contains(" at sample "), "{err}");
     assert!(!err.contains("panicked"), "{err}");
     assert!(o.stdout.is_empty(), "no report of a diverged loop");

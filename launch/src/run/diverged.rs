@@ -11,6 +11,21 @@ use wire::{PlantTruth, ServoTelemetry};
 /// any drive's stroke (the scenarios' references stop at 30 mm).
 pub const POSITION_LIMIT_UM: f64 = 1e6;
 
+/// The first sample at which the arm hit a crash stop, in words: the loop lost the head
+/// (a diverging loop, or an outage the drive held through). `None` when it never did.
+pub fn first_crash_stop(truth: &[PlantTruth]) -> Option<String> {
+    let t = truth
+        .iter()
+        .find(|t| t.events & wire::EVENT_CRASH_STOP != 0)?;
+    Some(format!(
+        "the loop lost the head: the arm hit a crash stop at sample {} (t = {:.3} ms, yV = {:.3} µm; {} impacts in the run)",
+        t.seq,
+        t.t_s * 1e3,
+        t.yv_um,
+        truth.last().map_or(0, |l| l.crash_stops_total)
+    ))
+}
+
 /// The first sample at which the loop diverged, in words: the signal, its value, the
 /// sample and its time. `None` when every value of both traces is finite and every
 /// position within [`POSITION_LIMIT_UM`].
@@ -95,6 +110,20 @@ mod tests {
     fn a_finite_bounded_run_has_not_diverged() {
         let t: Vec<_> = (0..10).map(|k| truth(k, 1.0)).collect();
         assert_eq!(first_divergence(&t, &[ServoTelemetry::default()]), None);
+    }
+
+    #[test]
+    fn the_first_crash_stop_is_named_with_its_sample() {
+        let mut t: Vec<_> = (0..10).map(|k| truth(k, 1.0)).collect();
+        assert_eq!(first_crash_stop(&t), None);
+        t[6].events = wire::EVENT_CRASH_STOP;
+        t[6].yv_um = 30_000.0;
+        t[9].crash_stops_total = 2;
+        let e = first_crash_stop(&t).unwrap();
+        assert!(
+            e.contains("crash stop at sample 6") && e.contains("2 impacts"),
+            "{e}"
+        );
     }
 
     #[test]

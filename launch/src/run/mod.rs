@@ -263,7 +263,9 @@ fn check_divergence(
     tele: &[ServoTelemetry],
     dir: &std::path::Path,
 ) -> Result<(), RunError> {
-    match diverged::first_divergence(truth, tele) {
+    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
+    // so both end the run the same way, with what happened first.
+    match diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth)) {
         Some(what) => Err(RunError::Diverged(format!(
             "{what} (traces in {})",
             dir.display()

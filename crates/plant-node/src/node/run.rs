@@ -295,7 +295,6 @@ fn tick_loop(
         let (published_ns, sent_ns) = ports.publish_sample(sample)?;
 
         // 3. Wait for command k.
-        let mut vanished = false;
         let got = if lockstep {
             let give_up = monotonic_ns().saturating_add(plan.peer_timeout_ns);
             let mut next_check = monotonic_ns() + CHECK_INTERVAL_NS;
@@ -348,7 +347,6 @@ fn tick_loop(
                         servo_gone = true;
                         loss.servo_losses += 1;
                     }
-                    vanished = gone && !keep_running;
                     break Got::Miss;
                 }
                 if event {
@@ -396,7 +394,10 @@ fn tick_loop(
         if truth.miss == 0 {
             rec.round_trip.saturating_record(truth.round_trip_ns);
         }
-        if vanished {
+        // A servo that is gone (and not because we are stopping) ends the run once the
+        // drive has taken its safe state (at most M ticks after its last command), so
+        // that the trace shows what the drive did; unless the plant keeps running.
+        if servo_gone && !keep_running && truth.safe_state != SAFE_NONE {
             return Ok((Outcome::ServoVanished, k));
         }
         if last {
