@@ -242,7 +242,8 @@ impl SafetyBrief {
     }
 }
 
-/// At most this many outages are listed in the text report (all are in `report.json`).
+/// At most this many outages (the longest) are listed in the text report (all are in
+/// `report.json`).
 pub const OUTAGES_LISTED: usize = 10;
 
 /// What [`analyze_traces`] refuses (a trace out of order, a period out of range), as
@@ -379,25 +380,36 @@ pub fn render_text(r: &RunReport) -> String {
             t.longest_miss_run,
             t.longest_miss_run as f64 * r.ts_s * 1e3
         ));
-        for o in t.outages.iter().take(OUTAGES_LISTED) {
-            let safe = match o.safe_from_seq {
-                Some(k) => format!(
-                    "{} from its tick {}",
-                    wire::safe_state_name(o.safe_state.0).unwrap_or("?"),
-                    k - o.from_seq + 1
-                ),
-                None => "held the last command".into(),
-            };
+        if !t.outages.is_empty() {
+            // The longest ones, in time order; every one is in report.json.
+            let mut longest: Vec<&monitor::report::Outage> = t.outages.iter().collect();
+            longest.sort_by(|a, b| b.ticks.cmp(&a.ticks).then(a.from_seq.cmp(&b.from_seq)));
+            longest.truncate(OUTAGES_LISTED);
+            longest.sort_by_key(|o| o.from_seq);
             s.push_str(&format!(
-                "  outage at {:.4} s: {} ticks ({:.3} ms), {safe}, peak |PES| {:.3} µm\n",
-                o.at_s, o.ticks, o.duration_ms, o.peak_abs_pes_um
+                "  {} outages of {} ticks or more{}:\n",
+                t.outages.len(),
+                monitor::report::OUTAGE_MIN_TICKS,
+                if t.outages.len() > OUTAGES_LISTED {
+                    format!(" (the {OUTAGES_LISTED} longest here, every one in report.json)")
+                } else {
+                    String::new()
+                }
             ));
-        }
-        if t.outages.len() > OUTAGES_LISTED {
-            s.push_str(&format!(
-                "  … {} more outages in report.json\n",
-                t.outages.len() - OUTAGES_LISTED
-            ));
+            for o in longest {
+                let safe = match o.safe_from_seq {
+                    Some(k) => format!(
+                        "{} from its tick {}",
+                        wire::safe_state_name(o.safe_state.0).unwrap_or("?"),
+                        k - o.from_seq + 1
+                    ),
+                    None => "held the last command".into(),
+                };
+                s.push_str(&format!(
+                    "    at {:.4} s: {} ticks ({:.3} ms), {safe}, peak |PES| {:.3} µm\n",
+                    o.at_s, o.ticks, o.duration_ms, o.peak_abs_pes_um
+                ));
+            }
         }
         s.push_str(&format!(
             "  round trip (sample → command at plant): {}\n",
