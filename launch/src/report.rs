@@ -70,6 +70,13 @@ pub struct PesRow {
     pub sigma_nm: f64,
     /// 3σ, nm.
     pub three_sigma_nm: f64,
+    /// The PES 3σ over the samples no outage touched (an outage of 4 missed ticks or
+    /// more, and the 1 ms after it), nm: the controller apart from the host.
+    pub untouched_three_sigma_nm: Option<f64>,
+    /// Samples left out of that figure.
+    pub untouched_excluded_samples: u64,
+    /// Outages that touched the stretch.
+    pub outages: usize,
 }
 
 impl PesRow {
@@ -81,6 +88,9 @@ impl PesRow {
             mean_nm: p.mean_nm,
             sigma_nm: p.sigma_nm,
             three_sigma_nm: p.three_sigma_nm,
+            untouched_three_sigma_nm: s.untouched.map(|u| u.pes.three_sigma_nm),
+            untouched_excluded_samples: s.untouched.map_or(0, |u| u.excluded_samples),
+            outages: s.untouched.map_or(0, |u| u.outages),
         })
     }
 }
@@ -368,6 +378,17 @@ pub fn render_text(r: &RunReport) -> String {
             t.sigma_nm,
             t.mean_nm
         ));
+        if t.outages > 0 {
+            if let Some(u) = t.untouched_three_sigma_nm {
+                let n = t.to_sample.saturating_sub(t.from_sample);
+                s.push_str(&format!(
+                    "  without its {} outages (each and the 1 ms after it, {:.1} % of the stretch): PES 3σ {:.1} nm\n",
+                    t.outages,
+                    100.0 * t.untouched_excluded_samples as f64 / n.max(1) as f64,
+                    u
+                ));
+            }
+        }
     }
     if let Some(t) = &r.timing {
         s.push_str(&format!(

@@ -65,7 +65,7 @@ pub use traces::{
 };
 pub use tracking::{
     analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,
-    SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis,
+    SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,
 };
 
 /// The paper's settling band: ±5 % of the seek length.

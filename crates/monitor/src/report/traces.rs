@@ -155,6 +155,35 @@ pub struct Outage {
     pub peak_abs_pes_um: f64,
 }
 
+/// The outages among `ticks` ((seq, missed), in order): every run of at least
+/// [`OUTAGE_MIN_TICKS`] consecutive misses, as (index of its first tick, its length). The
+/// one definition of an outage: the report's list and the PES "untouched by an outage"
+/// both use it.
+pub fn outage_spans(ticks: impl IntoIterator<Item = bool>) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut run_from = None;
+    let mut n = 0;
+    for (i, missed) in ticks.into_iter().enumerate() {
+        n = i + 1;
+        match (missed, run_from) {
+            (true, None) => run_from = Some(i),
+            (false, Some(from)) => {
+                if (i - from) as u64 >= OUTAGE_MIN_TICKS {
+                    out.push((from, i - from));
+                }
+                run_from = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(from) = run_from {
+        if (n - from) as u64 >= OUTAGE_MIN_TICKS {
+            out.push((from, n - from));
+        }
+    }
+    out
+}
+
 /// The outages of `truth` (every tick, in order), with the references of `telemetry`.
 pub fn outages(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Vec<Outage> {
     let ts_s = match truth {
@@ -164,28 +193,16 @@ pub fn outages(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Vec<Outage
     let mut out = Vec::new();
     let mut tel = telemetry.iter().peekable();
     let mut yr_um = 0.0;
-    let mut k = 0;
-    while k < truth.len() {
-        // The servo's last reference before tick k.
+    for (start, ticks) in outage_spans(truth.iter().map(|t| t.miss != 0)) {
+        // The servo's last reference before the outage.
         while let Some(m) = tel.peek() {
-            if m.seq >= truth[k].seq {
+            if m.seq >= truth[start].seq {
                 break;
             }
             yr_um = m.yr_um;
             tel.next();
         }
-        if truth[k].miss == 0 {
-            k += 1;
-            continue;
-        }
-        let start = k;
-        while k < truth.len() && truth[k].miss != 0 {
-            k += 1;
-        }
-        let ticks = (k - start) as u64;
-        if ticks < OUTAGE_MIN_TICKS {
-            continue;
-        }
+        let k = start + ticks;
         let run = &truth[start..k];
         let safe = run.iter().find(|t| t.safe_state != SAFE_NONE);
         let until = (k + OUTAGE_RECOVERY_TICKS as usize).min(truth.len());
@@ -196,7 +213,7 @@ pub fn outages(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Vec<Outage
         out.push(Outage {
             from_seq: truth[start].seq,
             at_s: truth[start].t_s,
-            ticks,
+            ticks: ticks as u64,
             duration_ms: ticks as f64 * ts_s * 1e3,
             safe_state: SafeStateCode(safe.map_or(SAFE_NONE, |t| t.safe_state)),
             safe_from_seq: safe.map(|t| t.seq),
@@ -350,5 +367,38 @@ mod outage_tests {
         let t = LoopTiming::of_traces(&truth, &tele);
         assert_eq!((t.outages.len(), t.longest_miss_run), (2, 20));
         assert!(outages(&trace(&[]).0, &trace(&[]).1).is_empty());
+        // A run at the very end counts too.
+        let m = |v: &[u8]| outage_spans(v.iter().map(|&b| b == 1));
+        assert_eq!(m(&[0, 1, 1, 1, 1]), [(1, 4)]);
+        assert_eq!(m(&[1, 1, 1, 0, 1, 1, 1, 1, 0]), [(4, 4)]);
+    }
+
+    #[test]
+    fn the_pes_untouched_by_outages_leaves_out_each_and_the_millisecond_after_it() {
+        let (truth, tele) = trace(&[(10, 3), (50, 4), (120, 20)]);
+        let a = analyze_traces(&RunTraces {
+            truth: &truth,
+            telemetry: &tele,
+            seeks: &[],
+            track_following: &[crate::report::SeqRange {
+                from_seq: 0,
+                to_seq: 200,
+            }],
+            quiet_until_seq: None,
+            ts_ns: 25_000,
+            track_pitch_nm: 250.0,
+        })
+        .unwrap();
+        let st = &a.tracking.track_following[0];
+        let u = st.untouched.expect("an untouched PES");
+        // 50..94 and 120..180 are touched; the 3-miss gap is no outage.
+        assert_eq!((u.outages, u.excluded_samples), (2, 44 + 60));
+        assert_eq!(u.pes.count, 200 - 104);
+        // Untouched, the head sits 0.1 µm off the track; the drift is in the outages.
+        assert!(
+            (u.pes.mean_nm - 100.0).abs() < 1e-6 && u.pes.sigma_nm < 1e-6,
+            "{u:?}"
+        );
+        assert!(st.pes.unwrap().sigma_nm > 10.0);
     }
 }

@@ -122,6 +122,31 @@ pub struct PesReport {
     pub peak_abs_nm: f64,
 }
 
+impl PesReport {
+    /// The statistics of [`pes_stats`] (µm) in nm.
+    pub fn of(s: &crate::metrics::PesStats) -> Self {
+        PesReport {
+            count: s.count,
+            mean_nm: s.mean * 1e3,
+            sigma_nm: s.std_dev * 1e3,
+            three_sigma_nm: s.three_sigma * 1e3,
+            peak_abs_nm: s.peak_abs * 1e3,
+        }
+    }
+}
+
+/// The PES of a stretch without what its outages touched.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UntouchedPes {
+    /// Outages that touched the stretch.
+    pub outages: usize,
+    /// Samples left out (in an outage or the recovery after it).
+    pub excluded_samples: u64,
+    /// PES statistics of the rest.
+    pub pes: PesReport,
+}
+
 /// The PSD of a stretch.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -174,6 +199,12 @@ pub struct StretchReport {
     pub missing_samples: u64,
     /// PES statistics.
     pub pes: Option<PesReport>,
+    /// The PES over the samples of the stretch that no outage touched (an outage of
+    /// [`super::OUTAGE_MIN_TICKS`] missed ticks or more, and the
+    /// [`super::OUTAGE_RECOVERY_TICKS`] after it): the controller apart from the host.
+    /// `None` when no sample is left, or the record has no outage information.
+    #[serde(default)]
+    pub untouched: Option<UntouchedPes>,
     /// PES spectrum.
     pub psd: Option<PsdReport>,
     /// RPE/NRPE split, with `samples_per_rev`.
@@ -231,6 +262,39 @@ pub fn pes_um(rows: &[TraceRow], start: usize, part: &[TraceRow]) -> Vec<f64> {
         }
     }
     out
+}
+
+/// The PES of `part` (whose truth rows `pes` holds, in order) without the samples that
+/// an outage of `rows` touched: from its first missed tick to
+/// [`super::OUTAGE_RECOVERY_TICKS`] after its last.
+fn untouched_pes(rows: &[TraceRow], part: &[TraceRow], pes: &[f64]) -> Option<UntouchedPes> {
+    let truth: Vec<&TraceRow> = rows.iter().filter(|r| r.has_truth == 1).collect();
+    let spans: Vec<(u64, u64)> = super::traces::outage_spans(truth.iter().map(|r| r.miss != 0))
+        .into_iter()
+        .map(|(i, n)| {
+            let from = truth[i].seq;
+            (from, from + n as u64 + super::OUTAGE_RECOVERY_TICKS)
+        })
+        .collect();
+    let touches = |seq: u64| spans.iter().any(|&(a, b)| (a..b).contains(&seq));
+    let kept: Vec<f64> = part
+        .iter()
+        .filter(|r| r.has_truth == 1)
+        .zip(pes)
+        .filter(|(r, _)| !touches(r.seq))
+        .map(|(_, p)| *p)
+        .collect();
+    let (first, last) = (part.first()?.seq, part.last()?.seq);
+    let outages = spans
+        .iter()
+        .filter(|&&(a, b)| a <= last && b > first)
+        .count();
+    let s = pes_stats(&kept).ok()?;
+    Some(UntouchedPes {
+        outages,
+        excluded_samples: (pes.len() - kept.len()) as u64,
+        pes: PesReport::of(&s),
+    })
 }
 
 /// Ticks in `[from, to)` and how many of them have the plant's truth in `rows[range]`.
@@ -387,18 +451,13 @@ pub(super) fn analyze(
         let pes = pes_um(rows, range_start(rows, from), part);
         let mut notes: Vec<String> = Vec::new();
         let pes_report = match pes_stats(&pes) {
-            Ok(s) => Some(PesReport {
-                count: s.count,
-                mean_nm: s.mean * 1e3,
-                sigma_nm: s.std_dev * 1e3,
-                three_sigma_nm: s.three_sigma * 1e3,
-                peak_abs_nm: s.peak_abs * 1e3,
-            }),
+            Ok(s) => Some(PesReport::of(&s)),
             Err(e) => {
                 notes.push(format!("no PES statistics: {e}"));
                 None
             }
         };
+        let untouched = untouched_pes(rows, part, &pes);
         let complete = missing == 0 && !pes.is_empty();
         if missing > 0 {
             notes.push(format!(
@@ -447,6 +506,7 @@ pub(super) fn analyze(
             recorded_samples: pes.len() as u64,
             missing_samples: missing,
             pes: pes_report,
+            untouched,
             psd: psd.as_ref().map(|p| PsdReport {
                 nperseg,
                 df_hz: p.df_hz(),
