@@ -131,17 +131,7 @@ pub const LOOP_ROLES: [&str; 3] = ["launch", "plant", "servo"];
 /// loop ([`LOOP_ROLES`]) of the instance is alive (nothing is touched then); otherwise the
 /// instance's dead nodes are cleaned and returned.
 pub fn claim_instance(instance: &Instance) -> Result<Cleaned, WireError> {
-    let holders: Vec<NodeEntry> = alive_nodes(instance)?
-        .into_iter()
-        .filter(|e| LOOP_ROLES.contains(&e.role.as_str()))
-        .collect();
-    if !holders.is_empty() {
-        return Err(WireError::InstanceBusy {
-            instance: instance.to_string(),
-            holders,
-        });
-    }
-    clean_dead_nodes(instance)
+    claim(instance, |e| LOOP_ROLES.contains(&e.role.as_str()))
 }
 
 /// A node's claim on its `role` of `instance` at start-up: refused while another live
@@ -150,9 +140,15 @@ pub fn claim_instance(instance: &Instance) -> Result<Cleaned, WireError> {
 /// its successor.
 pub fn claim_role(role: &str, instance: &Instance) -> Result<Cleaned, WireError> {
     let me = std::process::id() as i32;
+    claim(instance, |e| e.role == role && e.pid != me)
+}
+
+/// Refuses `instance` while a live node for which `holds` is true is in it; otherwise
+/// cleans its dead nodes.
+fn claim(instance: &Instance, holds: impl Fn(&NodeEntry) -> bool) -> Result<Cleaned, WireError> {
     let holders: Vec<NodeEntry> = alive_nodes(instance)?
         .into_iter()
-        .filter(|e| e.role == role && e.pid != me)
+        .filter(|e| holds(e))
         .collect();
     if !holders.is_empty() {
         return Err(WireError::InstanceBusy {
