@@ -10,7 +10,7 @@ use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
 use wire::Instance;
 
-use super::NodeError;
+use super::{NodeError, ServoLoss};
 use crate::DriveConfig;
 
 /// Default spin margin, µs: the plant sleeps until deadline − margin, then spins.
@@ -29,39 +29,6 @@ pub const TRACE_CAPACITY_MAX: u64 = 100_000_000;
 pub const SAMPLES_MAX: u64 = 1_000_000_000_000;
 /// Largest `--duration-s`, s.
 pub const DURATION_MAX_S: f64 = 1e6;
-
-/// What the plant does when its servo goes away (its command publisher is gone).
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    Hash,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum ServoLoss {
-    /// End the run (exit 3, "servo vanished"): the old behaviour.
-    #[default]
-    Stop,
-    /// Realtime only: keep ticking in the drive's safe state, and hand the drive to the
-    /// next servo that answers (a hot restart of the controller).
-    KeepRunning,
-}
-
-impl ServoLoss {
-    /// `stop` or `keep-running`, as files and command lines spell it.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ServoLoss::Stop => "stop",
-            ServoLoss::KeepRunning => "keep-running",
-        }
-    }
-}
 
 /// The flags of `plant-node run`. `RunArgs::new(instance)` is what the command line
 /// gives with no flags but `--instance`.

@@ -42,8 +42,41 @@ mod ports;
 mod run;
 mod summary;
 
+/// What the plant does when its servo goes away (its command publisher is gone).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServoLoss {
+    /// End the run (exit 3, "servo vanished"): the old behaviour.
+    #[default]
+    Stop,
+    /// Realtime only: keep ticking in the drive's safe state, and hand the drive to the
+    /// next servo that answers (a hot restart of the controller).
+    KeepRunning,
+}
+
+impl ServoLoss {
+    /// `stop` or `keep-running`, as files and command lines spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ServoLoss::Stop => "stop",
+            ServoLoss::KeepRunning => "keep-running",
+        }
+    }
+}
+
 pub use args::{
-    RunArgs, ServoLoss, DEFAULT_PEER_TIMEOUT_S, DEFAULT_SPIN_MARGIN_US, DEFAULT_TRACE_CAPACITY,
+    RunArgs, DEFAULT_PEER_TIMEOUT_S, DEFAULT_SPIN_MARGIN_US, DEFAULT_TRACE_CAPACITY,
     DURATION_MAX_S, PEER_TIMEOUT_MAX_S, SAMPLES_MAX, SPIN_MARGIN_MAX_US, TRACE_CAPACITY_MAX,
 };
 pub use error::NodeError;

@@ -13,8 +13,9 @@ use wire::services::create_node;
 use wire::trace::TraceBuffer;
 use wire::{Command, PlantTruth, SafeStateCode, SAFE_NONE};
 
-use super::args::{Plan, ServoLoss};
+use super::args::Plan;
 use super::ports::Ports;
+use super::ServoLoss;
 use super::{NodeError, Outcome, PlantSummary, RunArgs};
 use crate::task::{PlantTask, TickStamps};
 use crate::Drive;

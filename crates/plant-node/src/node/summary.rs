@@ -7,7 +7,7 @@ use node_runtime::{ClockMode, LatencyStats, RtReport, WaitMode};
 use serde::{Deserialize, Serialize};
 use wire::SafeStateCode;
 
-use super::args::ServoLoss;
+use super::ServoLoss;
 use crate::task::SafetyEvent;
 
 /// How a run ended.
