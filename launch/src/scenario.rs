@@ -9,6 +9,10 @@
 //!
 //! Paths inside a scenario are relative to the scenario file; `"paper"` names the
 //! built-in drive or controller of the paper.
+//!
+//! About 600 lines, a third of them tests: the schema and its one pass of checks, key by
+//! key, with the dotted key names in one place (the `[safety]` table's own checks are in
+//! [`crate::safety`]).
 
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,10 @@
 //! `monitor record`: subscribe to an instance, record every message, write the run
 //! directory.
 //!
+//! Just over this project's ~600 lines: the recorder's command line, its checks and the
+//! drain loop they configure are one process's concept; its tests are in
+//! `tests/recording`.
+//!
 //! # How it wakes
 //!
 //! On a 2-core machine where the plant and the servo each spin on a core, every
