@@ -1,4 +1,7 @@
-//! What machine this is: CPUs, CPU model, kernel.
+//! What machine this is: CPUs, CPU model, kernel; and where a thread's time went
+//! ([`sched`]: on a CPU, waiting for one, or taken by the hypervisor).
+
+pub mod sched;
 
 /// Number of CPUs online now.
 pub fn cpus_online() -> usize {
