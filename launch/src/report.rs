@@ -10,6 +10,7 @@ use monitor::report::{
     analyze_traces, files, read_summary, LoopTiming, MonitorCost, RunTraces, SeekReport, SeqRange,
     StretchReport, Summary,
 };
+use node_runtime::host::sched::HostSample;
 use node_runtime::stats::LatencyStats;
 use serde::Serialize;
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
@@ -194,21 +195,90 @@ fn ms(s: Option<f64>) -> Option<f64> {
     s.map(|s| (s * 1e6).round() / 1e3)
 }
 
-/// The report of a run from its traces: the monitor library's analysis
-/// ([`analyze_traces`]) of the scenario's seek schedule, track-following stretches and
-/// quiet drive, and with `ipc` the loop's timing.
-///
-/// # Errors
 /// At most this many outages (the longest) are listed in the text report (all are in
 /// `report.json`).
 pub const OUTAGES_LISTED: usize = 10;
 
+/// Which side was late over an outage, and where its time went, in words.
+fn outage_why(o: &monitor::report::Outage) -> String {
+    use monitor::report::LateSide;
+    let late = match o.late_side {
+        LateSide::Plant | LateSide::Both => {
+            format!("{} ({:.2} ms)", o.late_side.describe(), o.plant_late_max_us / 1e3)
+        }
+        LateSide::Servo => match o.servo_silent_us {
+            Some(r) => format!("{} for {:.2} ms", o.late_side.describe(), r / 1e3),
+            None => format!("{} again", o.late_side.describe()),
+        },
+        LateSide::Neither => o.late_side.describe().to_string(),
+    };
+    match &o.host {
+        Some(h) => format!(
+            "{late}: {} (in {:.1} ms: {:.2} ms lost, {:.2} ms run delay, {} preemptions)",
+            h.cause.describe(),
+            h.window_ms,
+            h.lost_ms,
+            h.run_delay_ms,
+            h.involuntary
+        ),
+        None => late,
+    }
+}
+
+/// The outages counted by cause (only where the host was sampled): one line.
+fn outage_causes(outages: &[monitor::report::Outage]) -> String {
+    use monitor::report::OutageCause;
+    let causes = [
+        OutageCause::Hypervisor,
+        OutageCause::Preempted,
+        OutageCause::Unseen,
+        OutageCause::Slept,
+    ];
+    let parts: Vec<String> = causes
+        .iter()
+        .filter_map(|&c| {
+            let of: Vec<_> = outages
+                .iter()
+                .filter(|o| o.host.is_some_and(|h| h.cause == c))
+                .collect();
+            (!of.is_empty()).then(|| {
+                format!(
+                    "{} {} ({:.2} ms)",
+                    of.len(),
+                    c.describe(),
+                    of.iter().map(|o| o.duration_ms).sum::<f64>()
+                )
+            })
+        })
+        .collect();
+    if parts.is_empty() {
+        return String::new();
+    }
+    let unsampled = outages.iter().filter(|o| o.host.is_none()).count();
+    format!(
+        "  the late node of each outage was {}{}\n",
+        parts.join(", "),
+        if unsampled > 0 {
+            format!("; {unsampled} outside the host samples")
+        } else {
+            String::new()
+        }
+    )
+}
+
+/// The report of a run from its traces: the monitor library's analysis
+/// ([`analyze_traces`]) of the scenario's seek schedule, track-following stretches and
+/// quiet drive, and with `ipc` the loop's timing; `host`: the launcher's host samples of
+/// a real-time run (empty: none), for where each outage's time went.
+///
+/// # Errors
 /// What [`analyze_traces`] refuses (a trace out of order, a period out of range), as
 /// text.
 pub fn build(
     scenario: &Scenario,
     truth: &[PlantTruth],
     telemetry: &[ServoTelemetry],
+    host: &[HostSample],
     ipc: bool,
 ) -> Result<RunReport, String> {
     let f = &scenario.file;
@@ -240,6 +310,7 @@ pub fn build(
         quiet_until_seq: Some(f.disturbances_from_sample),
         ts_ns: (ts_s * 1e9).round() as u64,
         track_pitch_nm: scenario.track_pitch_nm(),
+        host,
     })
     .map_err(|e| format!("the run's traces: {e}"))?;
     Ok(RunReport {
@@ -374,10 +445,15 @@ pub fn render_text(r: &RunReport) -> String {
                     None => "held the last command".into(),
                 };
                 s.push_str(&format!(
-                    "    at {:.4} s: {} ticks ({:.3} ms), {safe}, peak |PES| {:.3} µm\n",
-                    o.at_s, o.ticks, o.duration_ms, o.peak_abs_pes_um
+                    "    at {:.4} s: {} ticks ({:.3} ms), {safe}, peak |PES| {:.3} µm; {}\n",
+                    o.at_s,
+                    o.ticks,
+                    o.duration_ms,
+                    o.peak_abs_pes_um,
+                    outage_why(o)
                 ));
             }
+            s.push_str(&outage_causes(&t.outages));
         }
         s.push_str(&format!(
             "  round trip (sample → command at plant): {}\n",
@@ -502,7 +578,7 @@ to_sample = 6000
     fn the_printed_rows_are_the_monitors_analysis_of_the_traces() {
         let s = Scenario::from_toml_str(SCENARIO, Path::new("t.toml"), Path::new(".")).unwrap();
         let (truth, tele) = run_inproc(&s).unwrap();
-        let rep = build(&s, &truth, &tele, false).unwrap();
+        let rep = build(&s, &truth, &tele, &[], false).unwrap();
         let seeks = [
             SeekRequest {
                 request_id: 0,
@@ -526,6 +602,7 @@ to_sample = 6000
             quiet_until_seq: Some(3000),
             ts_ns: 25_000,
             track_pitch_nm: 250.0,
+            host: &[],
         })
         .unwrap();
         assert_eq!(rep.seeks.len(), 2);

@@ -164,6 +164,67 @@ fn errno_text() -> String {
     std::io::Error::last_os_error().to_string()
 }
 
+/// A time-sharing scheduling policy: the monitor's (`--sched`, a scenario's
+/// `monitor.sched`) and the launcher's own while it watches a run.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Sched {
+    /// SCHED_OTHER: the default time-sharing class.
+    Other,
+    /// SCHED_BATCH: time-sharing, but a wake-up never preempts a running task (the
+    /// default).
+    #[default]
+    Batch,
+    /// SCHED_IDLE: runs only when nothing else wants the CPU (may starve behind two
+    /// spinning nodes on two cores and then lose messages).
+    Idle,
+}
+
+impl Sched {
+    /// `other`, `batch` or `idle`, as files and command lines spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Sched::Other => "other",
+            Sched::Batch => "batch",
+            Sched::Idle => "idle",
+        }
+    }
+}
+
+/// Applies the scheduling policy and nice value to this thread (threads it starts
+/// afterwards inherit them); says what took effect, e.g. `SCHED_BATCH nice 0`.
+pub fn apply_scheduling(sched: Sched, nice: i32) -> String {
+    let (policy, name) = match sched {
+        Sched::Other => (libc::SCHED_OTHER, "SCHED_OTHER"),
+        Sched::Batch => (libc::SCHED_BATCH, "SCHED_BATCH"),
+        Sched::Idle => (libc::SCHED_IDLE, "SCHED_IDLE"),
+    };
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: param is a valid sched_param; 0 is this thread.
+    let policy_text = if unsafe { libc::sched_setscheduler(0, policy, &param) } == 0 {
+        name.to_string()
+    } else {
+        format!("{name} REFUSED ({})", errno_text())
+    };
+    // SAFETY: setpriority has no memory-safety preconditions.
+    let nice_text = if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } == 0 {
+        format!("nice {nice}")
+    } else {
+        format!("nice {nice} REFUSED ({})", errno_text())
+    };
+    format!("{policy_text} {nice_text}")
+}
+
 /// Applies what `opts` asks, best effort, and says what took effect.
 pub fn apply(opts: &RtArgs) -> RtReport {
     let cpu = match opts.cpu {

@@ -13,11 +13,13 @@
 
 mod args;
 pub mod diverged;
+mod host;
 mod supervise;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
+use node_runtime::host::sched::HostSample;
 use node_runtime::ExitCode;
 use wire::trace::{read_csv, write_csv};
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
@@ -209,7 +211,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
             write_csv(&dir.join("telemetry.csv"), &tele)
                 .map_err(|e| RunError::Setup(e.to_string()))?;
             check_divergence(&truth, &tele, &dir)?;
-            report::build(s, &truth, &tele, false).map_err(RunError::Setup)?
+            report::build(s, &truth, &tele, &[], false).map_err(RunError::Setup)?
         }
         Transport::Ipc => {
             let without = run_ipc(s, &dir, opts, stop)?;
@@ -225,7 +227,15 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                     .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
             };
             check_divergence(&truth, &tele, &dir)?;
-            let mut rep = report::build(s, &truth, &tele, true).map_err(RunError::Setup)?;
+            let host_path = dir.join(host::HOST_CSV);
+            let samples: Vec<HostSample> = if host_path.exists() {
+                read_csv(&host_path)
+                    .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
+            } else {
+                Vec::new()
+            };
+            let mut rep =
+                report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
             let read = |f: &str| -> Option<serde_json::Value> {
                 serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
             };

@@ -14,8 +14,12 @@ use wire::services::{create_node, instance_services_exist, open_pubsub};
 use wire::{Command, PlantTruth, SeekRequest};
 
 use super::args::{monitor_args, plant_args, servo_args};
+use super::host::{step_aside, HostWatch};
 use super::{seek_requests, LaunchOptions, Role, RunError};
 use crate::scenario::Scenario;
+
+/// How often the launcher looks at its children (and samples the host) during a run.
+const POLL: Duration = Duration::from_millis(5);
 
 struct Running {
     role: Role,
@@ -253,6 +257,20 @@ fn supervise(
     let mut plant = vec!["run".to_string()];
     plant.extend(plant_args(s, dir).to_args());
     children.push(spawn(exe, Role::Plant, &plant, dir)?);
+    let realtime = s.file.clock == node_runtime::ClockMode::Realtime;
+    let mut watch = realtime.then(|| {
+        let pid = |role: Role| {
+            children
+                .iter()
+                .find(|c| c.role == role)
+                .map(|c| c.child.id() as i32)
+        };
+        let expected = (s.file.samples as f64 * s.ts_s() / POLL.as_secs_f64()) as usize + 1000;
+        HostWatch::new(pid(Role::Plant), pid(Role::Servo), expected)
+    });
+    if realtime {
+        eprintln!("launch: watching the run {}", step_aside(s));
+    }
 
     // The plant ends a bounded run; the servo answers its last sample and ends; the
     // monitor ends when it has drained the plant's last sample.
@@ -261,6 +279,9 @@ fn supervise(
     let mut without = RanOnWithout::default();
     let keep_running = s.file.safety.servo_exit == plant_node::node::ServoLoss::KeepRunning;
     loop {
+        if let Some(w) = watch.as_mut() {
+            w.sample();
+        }
         if stop.load(Ordering::Relaxed) && !interrupted {
             interrupted = true;
             for c in children.iter() {
@@ -310,10 +331,13 @@ fn supervise(
                 "the plant ended but the servo or the monitor did not end within 10 s".into(),
             ));
         }
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(POLL);
     }
     if interrupted {
         return Err(RunError::Interrupted);
+    }
+    if let Some(w) = &watch {
+        w.write(dir).map_err(RunError::Setup)?;
     }
     Ok(without)
 }

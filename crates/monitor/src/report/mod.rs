@@ -42,6 +42,7 @@ use std::path::{Path, PathBuf};
 use crate::plot::PlotError;
 
 mod options;
+mod outages;
 mod run_dir;
 mod seeks;
 mod summary;
@@ -59,10 +60,11 @@ pub use summary::{
 };
 pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
-pub use traces::{
-    analyze_traces, outages, LoopTiming, Outage, RunTraces, TraceAnalysis, OUTAGE_MIN_TICKS,
-    OUTAGE_RECOVERY_TICKS,
+pub use outages::{
+    explain_outages, outage_spans, outages, LateSide, Outage, OutageCause, OutageHost,
+    OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
 };
+pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
 pub use tracking::{
     analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,
     SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,

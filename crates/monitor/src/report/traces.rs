@@ -6,9 +6,11 @@
 
 use node_runtime::stats::LatencyStats;
 use serde::{Deserialize, Serialize};
-use wire::{PlantTruth, SafeStateCode, SeekRequest, ServoTelemetry, CLOCK_REALTIME, SAFE_NONE};
+use wire::{PlantTruth, SeekRequest, ServoTelemetry, CLOCK_REALTIME};
 
+use super::outages::{explain_outages, Outage};
 use super::tracking::{analyze, Stretches};
+use node_runtime::host::sched::HostSample;
 use super::{ReportError, ReportOptions, SeqRange, Tracking, DEFAULT_TRACK_WINDOW_FRACTION};
 use crate::recorder::TimingFigure;
 use crate::trace::{SeekRecord, TraceRow};
@@ -33,6 +35,9 @@ pub struct RunTraces<'a> {
     pub ts_ns: u64,
     /// Track pitch, nm, for the track-pitch settling window (±10 % of it).
     pub track_pitch_nm: f64,
+    /// The launcher's host samples of a real-time run, in increasing time (empty: not
+    /// sampled), for where each outage's time went ([`Outage::host`]).
+    pub host: &'a [HostSample],
 }
 
 /// What a run's complete traces show.
@@ -75,7 +80,7 @@ pub fn analyze_traces(run: &RunTraces<'_>) -> Result<TraceAnalysis, ReportError>
     let tracking = analyze(&rows, &seeks, &opts, Stretches::Given).report;
     Ok(TraceAnalysis {
         tracking,
-        timing: LoopTiming::of_traces(run.truth, run.telemetry),
+        timing: LoopTiming::of_traces(run.truth, run.telemetry, run.host),
     })
 }
 
@@ -125,104 +130,6 @@ fn join(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Result<Vec<TraceR
     Ok(rows)
 }
 
-/// The shortest run of consecutive misses reported as an outage, ticks: the default trip
-/// count of the drive's amplifier watchdog (100 µs at 40 kHz), so that every outage that
-/// could have made the drive take its safe state is listed.
-pub const OUTAGE_MIN_TICKS: u64 = node_runtime::safety::DEFAULT_TRIP_AFTER_MISSES as u64;
-/// How long after an outage its effect on the head is still counted, ticks (1 ms at
-/// 40 kHz: the servo's recovery from the drift).
-pub const OUTAGE_RECOVERY_TICKS: u64 = 40;
-
-/// One outage: consecutive ticks whose command did not come in time.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Outage {
-    /// The first missed tick.
-    pub from_seq: u64,
-    /// Its time t_k, s.
-    pub at_s: f64,
-    /// Consecutive missed ticks.
-    pub ticks: u64,
-    /// Their duration, ms (ticks · Ts).
-    pub duration_ms: f64,
-    /// The safe state the drive took during it (`none`: it held the last command for the
-    /// whole outage: shorter than its watchdog's trip count, or `hold` configured).
-    pub safe_state: SafeStateCode,
-    /// The tick at which the drive took it, if it did.
-    pub safe_from_seq: Option<u64>,
-    /// The largest |PES| = |y − d − yr| of the true head, µm, over the outage and the
-    /// [`OUTAGE_RECOVERY_TICKS`] after it (yr: the servo's last reference before it).
-    pub peak_abs_pes_um: f64,
-}
-
-/// The outages among `ticks` ((seq, missed), in order): every run of at least
-/// [`OUTAGE_MIN_TICKS`] consecutive misses, as (index of its first tick, its length). The
-/// one definition of an outage: the report's list and the PES "untouched by an outage"
-/// both use it.
-pub fn outage_spans(ticks: impl IntoIterator<Item = bool>) -> Vec<(usize, usize)> {
-    let mut out = Vec::new();
-    let mut run_from = None;
-    let mut n = 0;
-    for (i, missed) in ticks.into_iter().enumerate() {
-        n = i + 1;
-        match (missed, run_from) {
-            (true, None) => run_from = Some(i),
-            (false, Some(from)) => {
-                if (i - from) as u64 >= OUTAGE_MIN_TICKS {
-                    out.push((from, i - from));
-                }
-                run_from = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(from) = run_from {
-        if (n - from) as u64 >= OUTAGE_MIN_TICKS {
-            out.push((from, n - from));
-        }
-    }
-    out
-}
-
-/// The outages of `truth` (every tick, in order), with the references of `telemetry`.
-pub fn outages(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Vec<Outage> {
-    let ts_s = match truth {
-        [a, b, ..] => b.t_s - a.t_s,
-        _ => 0.0,
-    };
-    let mut out = Vec::new();
-    let mut tel = telemetry.iter().peekable();
-    let mut yr_um = 0.0;
-    for (start, ticks) in outage_spans(truth.iter().map(|t| t.miss != 0)) {
-        // The servo's last reference before the outage.
-        while let Some(m) = tel.peek() {
-            if m.seq >= truth[start].seq {
-                break;
-            }
-            yr_um = m.yr_um;
-            tel.next();
-        }
-        let k = start + ticks;
-        let run = &truth[start..k];
-        let safe = run.iter().find(|t| t.safe_state != SAFE_NONE);
-        let until = (k + OUTAGE_RECOVERY_TICKS as usize).min(truth.len());
-        let peak_abs_pes_um = truth[start..until]
-            .iter()
-            .map(|t| (t.y_um - t.d_um - yr_um).abs())
-            .fold(0.0, f64::max);
-        out.push(Outage {
-            from_seq: truth[start].seq,
-            at_s: truth[start].t_s,
-            ticks: ticks as u64,
-            duration_ms: ticks as f64 * ts_s * 1e3,
-            safe_state: SafeStateCode(safe.map_or(SAFE_NONE, |t| t.safe_state)),
-            safe_from_seq: safe.map(|t| t.seq),
-            peak_abs_pes_um,
-        });
-    }
-    out
-}
-
 /// The loop's timing from a run's complete traces: every tick's truth, every answer's
 /// telemetry (the figures of [`TimingFigure`], percentiles by the runtime's
 /// [`LatencyStats`]).
@@ -261,7 +168,12 @@ impl LoopTiming {
     /// The timing of the complete traces `truth` (every tick) and `telemetry` (every
     /// answer). The lateness is given when the plant ran on the wall clock
     /// ([`CLOCK_REALTIME`] in its truth).
-    pub fn of_traces(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Self {
+    /// `host`: the host samples of the run, for [`Outage::host`] (empty: not sampled).
+    pub fn of_traces(
+        truth: &[PlantTruth],
+        telemetry: &[ServoTelemetry],
+        host: &[HostSample],
+    ) -> Self {
         let ticks = truth.len() as u64;
         let missed = truth.iter().filter(|t| t.miss != 0).count() as u64;
         let realtime = truth.first().is_some_and(|t| t.clock == CLOCK_REALTIME);
@@ -288,7 +200,7 @@ impl LoopTiming {
                 })
                 .max()
                 .unwrap_or(0),
-            outages: outages(truth, telemetry),
+            outages: explain_outages(truth, telemetry, host),
             round_trip: of_truth(TimingFigure::RoundTrip),
             lateness: realtime
                 .then(|| of_truth(TimingFigure::TickLateness))
@@ -300,78 +212,9 @@ impl LoopTiming {
 }
 
 #[cfg(test)]
-mod outage_tests {
+mod tests {
     use super::*;
-    use wire::{SAFE_COAST, SAFE_NONE};
-
-    /// 200 ticks at 25 µs, the head 0.1 µm off a track at yr = 2 µm, with misses over
-    /// `gaps` (from, len); the watchdog coasting from the 4th miss, and the head drifting
-    /// 0.01 µm per coasting tick.
-    fn trace(gaps: &[(usize, usize)]) -> (Vec<PlantTruth>, Vec<ServoTelemetry>) {
-        let mut truth = Vec::new();
-        let mut tele = Vec::new();
-        let mut drift = 0.0;
-        for k in 0..200usize {
-            let gap = gaps.iter().find(|(f, n)| (*f..f + n).contains(&k));
-            let miss = gap.is_some();
-            let safe = gap.is_some_and(|(f, _)| k >= f + 3);
-            if safe {
-                drift += 0.01;
-            } else if !miss {
-                drift = 0.0;
-            }
-            truth.push(PlantTruth {
-                seq: k as u64,
-                t_s: k as f64 * 25e-6,
-                y_um: 2.1 + drift,
-                miss: u32::from(miss),
-                safe_state: if safe { SAFE_COAST } else { SAFE_NONE },
-                ..Default::default()
-            });
-            if !miss {
-                tele.push(ServoTelemetry {
-                    seq: k as u64,
-                    yr_um: 2.0,
-                    ..Default::default()
-                });
-            }
-        }
-        (truth, tele)
-    }
-
-    #[test]
-    fn every_run_of_four_or_more_misses_is_an_outage_with_its_safe_state() {
-        let (truth, tele) = trace(&[(10, 3), (50, 4), (120, 20)]);
-        let o = outages(&truth, &tele);
-        assert_eq!(o.len(), 2, "3 misses are not an outage: {o:?}");
-        assert_eq!((o[0].from_seq, o[0].ticks), (50, 4));
-        assert_eq!((o[1].from_seq, o[1].ticks), (120, 20));
-        assert!((o[1].duration_ms - 0.5).abs() < 1e-12);
-        assert!((o[1].at_s - 120.0 * 25e-6).abs() < 1e-15);
-        assert_eq!(o[0].safe_state, SafeStateCode(SAFE_COAST));
-        assert_eq!(
-            (o[0].safe_from_seq, o[1].safe_from_seq),
-            (Some(53), Some(123))
-        );
-        // 17 (and 1) coasting ticks of 0.01 µm on top of the 0.1 µm offset.
-        assert!(
-            (o[1].peak_abs_pes_um - 0.27).abs() < 1e-9,
-            "{}",
-            o[1].peak_abs_pes_um
-        );
-        assert!(
-            (o[0].peak_abs_pes_um - 0.11).abs() < 1e-9,
-            "{}",
-            o[0].peak_abs_pes_um
-        );
-        let t = LoopTiming::of_traces(&truth, &tele);
-        assert_eq!((t.outages.len(), t.longest_miss_run), (2, 20));
-        assert!(outages(&trace(&[]).0, &trace(&[]).1).is_empty());
-        // A run at the very end counts too.
-        let m = |v: &[u8]| outage_spans(v.iter().map(|&b| b == 1));
-        assert_eq!(m(&[0, 1, 1, 1, 1]), [(1, 4)]);
-        assert_eq!(m(&[1, 1, 1, 0, 1, 1, 1, 1, 0]), [(4, 4)]);
-    }
+    use crate::report::outages::tests::trace;
 
     #[test]
     fn the_pes_untouched_by_outages_leaves_out_each_and_the_millisecond_after_it() {
@@ -387,6 +230,7 @@ mod outage_tests {
             quiet_until_seq: None,
             ts_ns: 25_000,
             track_pitch_nm: 250.0,
+            host: &[],
         })
         .unwrap();
         let st = &a.tracking.track_following[0];

@@ -269,7 +269,7 @@ pub fn pes_um(rows: &[TraceRow], start: usize, part: &[TraceRow]) -> Vec<f64> {
 /// [`super::OUTAGE_RECOVERY_TICKS`] after its last.
 fn untouched_pes(rows: &[TraceRow], part: &[TraceRow], pes: &[f64]) -> Option<UntouchedPes> {
     let truth: Vec<&TraceRow> = rows.iter().filter(|r| r.has_truth == 1).collect();
-    let spans: Vec<(u64, u64)> = super::traces::outage_spans(truth.iter().map(|r| r.miss != 0))
+    let spans: Vec<(u64, u64)> = super::outages::outage_spans(truth.iter().map(|r| r.miss != 0))
         .into_iter()
         .map(|(i, n)| {
             let from = truth[i].seq;

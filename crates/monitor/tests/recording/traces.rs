@@ -79,6 +79,7 @@ fn traces<'a>(
         quiet_until_seq: Some(1000),
         ts_ns: 25_000,
         track_pitch_nm: DEFAULT_TRACK_PITCH_NM,
+        host: &[],
     }
 }
 

@@ -121,6 +121,130 @@ impl CtxSwitches {
     }
 }
 
+/// What the launcher samples of a running node (its main thread): scheduler accounting
+/// and context switches, read together.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ProcSample {
+    /// `schedstat`.
+    pub sched: SchedStat,
+    /// Context switches.
+    pub ctx: CtxSwitches,
+}
+
+impl ProcSample {
+    /// Process `pid`'s main thread now.
+    pub fn of_pid(pid: i32) -> io::Result<Self> {
+        Ok(Self {
+            sched: SchedStat::of_pid(pid)?,
+            ctx: CtxSwitches::of_pid(pid)?,
+        })
+    }
+}
+
+/// One row of a run's `host.csv`: at `t_ns`, the host's steal over all CPUs and the two
+/// nodes' accounting (all counters since they started; a node not running yet or gone
+/// reads 0). The launcher writes one every few ms of a real-time run; the report takes
+/// the difference of the two rows around each outage.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct HostSample {
+    /// When, monotonic ns (the clock of every stamp of the traces).
+    pub t_ns: u64,
+    /// Steal summed over all CPUs, ns (whole `USER_HZ` ticks).
+    pub steal_ns: u64,
+    /// The plant's time on a CPU, ns.
+    pub plant_on_cpu_ns: u64,
+    /// The plant's run delay, ns.
+    pub plant_run_delay_ns: u64,
+    /// The plant's voluntary context switches.
+    pub plant_voluntary: u64,
+    /// The plant's involuntary context switches (preemptions).
+    pub plant_involuntary: u64,
+    /// The servo's time on a CPU, ns.
+    pub servo_on_cpu_ns: u64,
+    /// The servo's run delay, ns.
+    pub servo_run_delay_ns: u64,
+    /// The servo's voluntary context switches.
+    pub servo_voluntary: u64,
+    /// The servo's involuntary context switches (preemptions).
+    pub servo_involuntary: u64,
+}
+wire::csv_record!(HostSample {
+    t_ns,
+    steal_ns,
+    plant_on_cpu_ns,
+    plant_run_delay_ns,
+    plant_voluntary,
+    plant_involuntary,
+    servo_on_cpu_ns,
+    servo_run_delay_ns,
+    servo_voluntary,
+    servo_involuntary,
+});
+
+impl HostSample {
+    /// Samples now: the steal of every CPU and the two processes (`None`, or a process
+    /// that cannot be read any more, gives zeros).
+    pub fn now(plant_pid: Option<i32>, servo_pid: Option<i32>) -> Self {
+        let t_ns = crate::clock::monotonic_ns();
+        let steal_ns = cpu_steal_ns().map_or(0, |v| v.iter().sum());
+        let read = |pid: Option<i32>| {
+            pid.and_then(|p| ProcSample::of_pid(p).ok())
+                .unwrap_or_default()
+        };
+        let (p, s) = (read(plant_pid), read(servo_pid));
+        Self {
+            t_ns,
+            steal_ns,
+            plant_on_cpu_ns: p.sched.on_cpu_ns,
+            plant_run_delay_ns: p.sched.run_delay_ns,
+            plant_voluntary: p.ctx.voluntary,
+            plant_involuntary: p.ctx.involuntary,
+            servo_on_cpu_ns: s.sched.on_cpu_ns,
+            servo_run_delay_ns: s.sched.run_delay_ns,
+            servo_voluntary: s.ctx.voluntary,
+            servo_involuntary: s.ctx.involuntary,
+        }
+    }
+
+    /// One node's counters in this row.
+    pub fn node(&self, side: NodeSide) -> ProcSample {
+        match side {
+            NodeSide::Plant => ProcSample {
+                sched: SchedStat {
+                    on_cpu_ns: self.plant_on_cpu_ns,
+                    run_delay_ns: self.plant_run_delay_ns,
+                    timeslices: 0,
+                },
+                ctx: CtxSwitches {
+                    voluntary: self.plant_voluntary,
+                    involuntary: self.plant_involuntary,
+                },
+            },
+            NodeSide::Servo => ProcSample {
+                sched: SchedStat {
+                    on_cpu_ns: self.servo_on_cpu_ns,
+                    run_delay_ns: self.servo_run_delay_ns,
+                    timeslices: 0,
+                },
+                ctx: CtxSwitches {
+                    voluntary: self.servo_voluntary,
+                    involuntary: self.servo_involuntary,
+                },
+            },
+        }
+    }
+}
+
+/// The two nodes of the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeSide {
+    /// plant-node.
+    Plant,
+    /// servo-node.
+    Servo,
+}
+
 /// The kernel's `USER_HZ`: the unit of `/proc/stat`'s times, ticks per second.
 pub fn user_hz() -> u64 {
     // SAFETY: sysconf is always safe to call.
