@@ -204,7 +204,11 @@ fn outage_why(o: &monitor::report::Outage) -> String {
     use monitor::report::LateSide;
     let late = match o.late_side {
         LateSide::Plant | LateSide::Both => {
-            format!("{} ({:.2} ms)", o.late_side.describe(), o.plant_late_max_us / 1e3)
+            format!(
+                "{} ({:.2} ms)",
+                o.late_side.describe(),
+                o.plant_late_max_us / 1e3
+            )
         }
         LateSide::Servo => match o.servo_silent_us {
             Some(r) => format!("{} for {:.2} ms", o.late_side.describe(), r / 1e3),

@@ -186,7 +186,79 @@ lock_memory = false
     // The text report says the same as the JSON on stdout.
     let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(printed["timing"], r["timing"]);
+    // The launcher sampled the host through the run (every 5 ms, as its SCHED_BATCH
+    // wake-ups allow), the nodes' counters only growing.
+    let host: Vec<node_runtime::host::sched::HostSample> =
+        wire::trace::read_csv(&out.join("host.csv")).unwrap();
+    assert!(host.len() >= 20, "{} host samples over 1 s", host.len());
+    for w in host.windows(2) {
+        assert!(w[1].t_ns > w[0].t_ns);
+        assert!(w[1].servo_on_cpu_ns >= w[0].servo_on_cpu_ns || w[1].servo_on_cpu_ns == 0);
+    }
+    assert!(host
+        .iter()
+        .any(|h| h.servo_on_cpu_ns > 0 && h.plant_on_cpu_ns > 0));
+    // Every outage says which side was late; those inside the samples, where its time
+    // went, in parts that add up to its window.
+    for o in t["outages"].as_array().unwrap() {
+        assert!(o["late_side"].is_string(), "{o}");
+        if let Some(h) = o.get("host").filter(|h| !h.is_null()) {
+            let ms = |k: &str| h[k].as_f64().unwrap();
+            let parts = ms("on_cpu_ms") + ms("run_delay_ms") + ms("lost_ms");
+            assert!(
+                (parts - ms("window_ms")).abs() < 1e-3 || parts > ms("window_ms"),
+                "{h}"
+            );
+        }
+    }
     assert!(!services_exist(&inst));
+}
+
+#[test]
+fn bench_json_has_the_keys_scripts_rely_on_and_no_ratio_from_an_invalid_baseline() {
+    let _serial = serial();
+    let o = launch(&[
+        "bench",
+        "--json",
+        "--seconds",
+        "0.3",
+        "--pingpong-seconds",
+        "0.3",
+        "--monitor-pairs",
+        "1",
+        "--monitor-seconds",
+        "0.3",
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let at = |path: &str| path.split('.').fold(&r, |v, k| &v[k]).clone();
+    for k in [
+        "floor.late_pct",
+        "floor.late_period_pct",
+        "loop.miss_pct",
+        "monitor_cost.miss_pct_with",
+    ] {
+        let v = at(k).as_f64().unwrap_or_else(|| panic!("{k}: {r}"));
+        assert!((0.0..=100.0).contains(&v), "{k} = {v}");
+    }
+    let (sent, answered) = (
+        at("pingpong.sent").as_u64().unwrap(),
+        at("pingpong.answered").as_u64().unwrap(),
+    );
+    assert!(sent > 0 && answered <= sent, "{sent} {answered}");
+    for k in ["pingpong.round_trip_ns", "loop.round_trip_ns"] {
+        let (p50, p99) = (at(&format!("{k}.p50")), at(&format!("{k}.p99")));
+        assert!(p50.as_u64().unwrap() <= p99.as_u64().unwrap(), "{k}");
+    }
+    // Ratios only from trusted baselines; an untrusted one says why.
+    if at("valid").as_bool().unwrap() {
+        assert!(at("ratios.p50").as_f64().unwrap() > 0.0);
+        assert!(at("ratios.p99").as_f64().unwrap() > 0.0);
+        assert!(at("invalid_reasons").as_array().unwrap().is_empty());
+    } else {
+        assert!(at("ratios").is_null(), "{r}");
+        assert!(!at("invalid_reasons").as_array().unwrap().is_empty());
+    }
 }
 
 #[test]

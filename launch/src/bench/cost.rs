@@ -52,6 +52,39 @@ pub struct MonitorCostReport {
     pub monitor_cpu_pct: f64,
     /// Messages the monitor lost, all runs.
     pub monitor_lost: u64,
+    /// With over without the monitor.
+    pub ratios: CostRatios,
+    /// Whether every goal is met: misses and round-trip p99 ≤ [`GOAL_RATIO`], tick
+    /// lateness p99 ≤ [`GOAL_LATENESS_RATIO`], no message lost.
+    pub goals_met: bool,
+}
+
+/// With over without the monitor (`None`: the side without had 0, the one with did
+/// not; both 0 is a ratio of 1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CostRatios {
+    /// Pooled misses.
+    pub misses: Option<f64>,
+    /// Median round-trip p99.
+    pub round_trip_p99: Option<f64>,
+    /// Median tick-lateness p99.
+    pub lateness_p99: Option<f64>,
+}
+
+/// The goal on the monitor's cost in misses and round-trip p99: at most this ratio.
+pub const GOAL_RATIO: f64 = 1.2;
+/// The goal on the monitor's cost in the plant's tick-lateness p99.
+pub const GOAL_LATENESS_RATIO: f64 = 2.0;
+
+/// `with / without`; 1 when both are 0, `None` when only the side without is.
+pub(super) fn cost_ratio(with: f64, without: f64) -> Option<f64> {
+    if without > 0.0 {
+        Some(with / without)
+    } else if with == 0.0 {
+        Some(1.0)
+    } else {
+        None
+    }
 }
 
 fn median(mut v: Vec<u64>) -> u64 {
@@ -118,17 +151,31 @@ pub(super) fn monitor_cost(
         median(side(with).filter_map(|r| f(r).map(|p| p.p99_ns)).collect())
     };
     let with: Vec<&CostRun> = side(true).collect();
+    let (rt0, rt1) = (p99(false, |r| r.round_trip), p99(true, |r| r.round_trip));
+    let (la0, la1) = (p99(false, |r| r.lateness), p99(true, |r| r.lateness));
+    let ratios = CostRatios {
+        misses: cost_ratio(pooled(true), pooled(false)),
+        round_trip_p99: cost_ratio(rt1 as f64, rt0 as f64),
+        lateness_p99: cost_ratio(la1 as f64, la0 as f64),
+    };
+    let monitor_lost = with.iter().filter_map(|r| r.monitor_lost).sum();
+    let within = |r: Option<f64>, goal: f64| r.is_some_and(|r| r <= goal);
     Ok(MonitorCostReport {
         placement,
         miss_pct_without: pooled(false),
         miss_pct_with: pooled(true),
-        round_trip_p99_ns_without: p99(false, |r| r.round_trip),
-        round_trip_p99_ns_with: p99(true, |r| r.round_trip),
-        lateness_p99_ns_without: p99(false, |r| r.lateness),
-        lateness_p99_ns_with: p99(true, |r| r.lateness),
+        round_trip_p99_ns_without: rt0,
+        round_trip_p99_ns_with: rt1,
+        lateness_p99_ns_without: la0,
+        lateness_p99_ns_with: la1,
         monitor_cpu_pct: with.iter().filter_map(|r| r.monitor_cpu_pct).sum::<f64>()
             / with.len().max(1) as f64,
-        monitor_lost: with.iter().filter_map(|r| r.monitor_lost).sum(),
+        monitor_lost,
+        goals_met: within(ratios.misses, GOAL_RATIO)
+            && within(ratios.round_trip_p99, GOAL_RATIO)
+            && within(ratios.lateness_p99, GOAL_LATENESS_RATIO)
+            && monitor_lost == 0,
+        ratios,
         runs,
     })
 }

@@ -79,39 +79,125 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
-/// What `launch bench` measured.
+/// What `launch bench` measured. Its JSON (`--json`) is the interface scripts rely on:
+/// `floor.late_pct`, `pingpong.round_trip_ns.p99`, `loop.miss_pct`, `ratios.p50`,
+/// `valid`… (a key is never renamed without a note in the README).
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
     /// CPU model, cores, kernel.
     pub machine: String,
     /// Td of the runs, µs.
     pub td_us: f64,
-    /// Bare timer loop: wake-up minus deadline.
-    pub floor_lateness: Option<LatencyStats>,
-    /// Ticks of the bare loop.
-    pub floor_ticks: u64,
-    /// Ticks later than Td, % (the floor of the miss rate).
-    pub floor_late_pct: f64,
-    /// Ticks later than a whole period, %.
-    pub floor_late_period_pct: f64,
-    /// Raw iceoryx2 ping-pong round trip.
-    pub raw_round_trip: Option<LatencyStats>,
-    /// Pongs later than Td after the tick started, % (what a do-nothing servo misses).
-    pub raw_late_pct: f64,
-    /// Pings sent by the raw ping-pong.
-    pub pingpong_sent: u64,
-    /// Pings whose pong came back within 10 periods.
-    pub pingpong_answered: u64,
-    /// Whether the baselines can be trusted; the ratios are printed only then.
-    pub validity: Validity,
-    /// Our round trip.
-    pub ours_round_trip: Option<LatencyStats>,
-    /// Our deadline misses, %.
-    pub ours_miss_pct: f64,
-    /// Our ticks.
-    pub ours_ticks: u64,
+    /// Whether the baselines can be trusted; the ratios are given only then.
+    pub valid: bool,
+    /// Why not, one line each (empty when valid).
+    pub invalid_reasons: Vec<String>,
+    /// The timer floor: the plant's own pacer with no IPC.
+    pub floor: FloorFigures,
+    /// The raw iceoryx2 ping-pong.
+    pub pingpong: PingPongFigures,
+    /// Our loop: a real-time run of the default scenario.
+    #[serde(rename = "loop")]
+    pub ours: LoopFigures,
+    /// Ours over the baselines (`None` when a baseline is invalid).
+    pub ratios: Option<Ratios>,
     /// The monitor's cost (`None` with `--monitor-pairs 0`).
     pub monitor_cost: Option<MonitorCostReport>,
+}
+
+/// Percentiles of a latency, ns, under short keys (`round_trip_ns.p50`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Tails {
+    /// Values recorded.
+    pub count: u64,
+    /// Median.
+    pub p50: u64,
+    /// 99th percentile.
+    pub p99: u64,
+    /// 99.9th percentile.
+    pub p999: u64,
+    /// Largest.
+    pub max: u64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl From<LatencyStats> for Tails {
+    fn from(s: LatencyStats) -> Self {
+        Self {
+            count: s.count,
+            p50: s.p50_ns,
+            p99: s.p99_ns,
+            p999: s.p999_ns,
+            max: s.max_ns,
+            mean: s.mean_ns,
+        }
+    }
+}
+
+/// The timer floor's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct FloorFigures {
+    /// Ticks of the bare loop.
+    pub ticks: u64,
+    /// Ticks later than Td, % (the floor of the miss rate).
+    pub late_pct: f64,
+    /// Ticks later than a whole period, %.
+    pub late_period_pct: f64,
+    /// Wake-up minus deadline, ns.
+    pub lateness_ns: Option<Tails>,
+}
+
+/// The raw ping-pong's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct PingPongFigures {
+    /// Pings sent.
+    pub sent: u64,
+    /// Pings whose pong came back within 10 periods.
+    pub answered: u64,
+    /// Pongs later than Td after the ping, % of those sent (what a do-nothing servo
+    /// misses).
+    pub late_pct: f64,
+    /// Ping published → pong seen, ns.
+    pub round_trip_ns: Option<Tails>,
+}
+
+/// Our loop's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoopFigures {
+    /// Ticks.
+    pub ticks: u64,
+    /// Deadline misses, %.
+    pub miss_pct: f64,
+    /// Sample published → command at the plant, ns.
+    pub round_trip_ns: Option<Tails>,
+}
+
+/// Ours over the baselines.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Ratios {
+    /// Round trip p50, ours / raw ping-pong (goal ≤ 1.3).
+    pub p50: Option<f64>,
+    /// Round trip p99, ours / raw ping-pong (goal ≤ 1.3).
+    pub p99: Option<f64>,
+    /// Misses, ours / the floor's late ticks (goal ≤ 1.5; `None` when the floor had
+    /// none).
+    pub misses: Option<f64>,
+}
+
+impl Ratios {
+    fn of(ours: &LoopFigures, raw: &PingPongFigures, floor: &FloorFigures) -> Self {
+        let r = |a: Option<u64>, b: Option<u64>| match (a, b) {
+            (Some(a), Some(b)) if b > 0 => Some(a as f64 / b as f64),
+            _ => None,
+        };
+        let (o, w) = (ours.round_trip_ns, raw.round_trip_ns);
+        Self {
+            p50: r(o.map(|t| t.p50), w.map(|t| t.p50)),
+            p99: r(o.map(|t| t.p99), w.map(|t| t.p99)),
+            misses: (floor.late_pct > 0.0).then(|| ours.miss_pct / floor.late_pct),
+        }
+    }
 }
 
 fn histogram() -> hdrhistogram::Histogram<u64> {
@@ -178,21 +264,33 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     } else {
         None
     };
+    let v = validity(&fh, fticks, &pp);
+    let floor = FloorFigures {
+        ticks: fticks,
+        late_pct: 100.0 * flate as f64 / fticks.max(1) as f64,
+        late_period_pct: 100.0 * flate_period as f64 / fticks.max(1) as f64,
+        lateness_ns: percentiles(&fh).map(Tails::from),
+    };
+    let pingpong = PingPongFigures {
+        sent: pp.sent,
+        answered: pp.round_trip.len(),
+        late_pct: 100.0 * pp.late as f64 / pp.sent.max(1) as f64,
+        round_trip_ns: percentiles(&pp.round_trip).map(Tails::from),
+    };
+    let ours = LoopFigures {
+        ticks: t.ticks,
+        miss_pct: t.miss_pct,
+        round_trip_ns: t.round_trip.map(Tails::from),
+    };
     Ok(BenchReport {
         machine: machine(),
         td_us: td_ns as f64 / 1e3,
-        floor_lateness: percentiles(&fh),
-        floor_ticks: fticks,
-        floor_late_pct: 100.0 * flate as f64 / fticks.max(1) as f64,
-        floor_late_period_pct: 100.0 * flate_period as f64 / fticks.max(1) as f64,
-        raw_round_trip: percentiles(&pp.round_trip),
-        raw_late_pct: 100.0 * pp.late as f64 / pp.sent.max(1) as f64,
-        pingpong_sent: pp.sent,
-        pingpong_answered: pp.round_trip.len(),
-        validity: validity(&fh, fticks, &pp),
-        ours_round_trip: t.round_trip,
-        ours_miss_pct: t.miss_pct,
-        ours_ticks: t.ticks,
+        valid: v.valid,
+        ratios: v.valid.then(|| Ratios::of(&ours, &pingpong, &floor)),
+        invalid_reasons: v.reasons,
+        floor,
+        pingpong,
+        ours,
         monitor_cost,
     })
 }

@@ -267,7 +267,10 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
     let p = plant_record(&run, &protection(out))?;
     let (_, tele) = servo_record(&run)?;
     monitor_record(&run)?;
-    let outages = monitor::report::outages(&p.trace, &tele);
+    let host: Vec<node_runtime::host::sched::HostSample> =
+        wire::trace::read_csv(&run.join("host.csv"))
+            .map_err(|e| format!("the launcher's host samples: {e}"))?;
+    let outages = monitor::report::explain_outages(&p.trace, &tele, &host);
     let longest = outages
         .iter()
         .max_by_key(|o| o.ticks)
@@ -277,6 +280,18 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
         return Err(format!(
             "the longest outage is {} ticks, a {STOP_MS} ms stop is about {stop_ticks}",
             longest.ticks
+        ));
+    }
+    // The report must put the stop where it was: on the servo, which was not running
+    // (a stopped process has slept, as the kernel counts it) for about the stop.
+    let stopped_ms = longest.host.map_or(0.0, |h| h.lost_ms);
+    if longest.late_side != monitor::report::LateSide::Servo
+        || longest.host.map(|h| h.cause) != Some(monitor::report::OutageCause::Slept)
+        || stopped_ms < STOP_MS as f64 / 2.0
+    {
+        return Err(format!(
+            "the stop is not explained as the servo's: late side {:?}, host {:?}",
+            longest.late_side, longest.host
         ));
     }
     let from = longest.from_seq as usize;

@@ -52,6 +52,10 @@ mod traces;
 mod tracking;
 
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
+pub use outages::{
+    explain_outages, outage_spans, outages, LateSide, Outage, OutageCause, OutageHost,
+    OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
+};
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
 pub use seeks::live_last_seek_settling_s;
 pub use summary::{
@@ -60,10 +64,6 @@ pub use summary::{
 };
 pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
-pub use outages::{
-    explain_outages, outage_spans, outages, LateSide, Outage, OutageCause, OutageHost,
-    OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
-};
 pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
 pub use tracking::{
     analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,

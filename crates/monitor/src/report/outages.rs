@@ -216,7 +216,8 @@ pub fn explain_outages(
             .fold(0.0, f64::max);
         let duration_ms = ticks as f64 * ts_s * 1e3;
         let first = &truth[start];
-        let plant_late_max_us = run.iter().map(|t| t.lateness_ns.max(0)).max().unwrap_or(0) as f64 / 1e3;
+        let plant_late_max_us =
+            run.iter().map(|t| t.lateness_ns.max(0)).max().unwrap_or(0) as f64 / 1e3;
         // The servo's commands over the outage and its first after it: the longest time
         // from the outage's first sample on in which it sent nothing.
         let end_seq = truth[k - 1].seq;
@@ -437,7 +438,10 @@ pub(crate) mod tests {
         let (truth, tele) = stamped((100, 60), (0, 0));
         let o = outages(&truth, &tele);
         assert_eq!(o.len(), 1);
-        assert_eq!((o[0].from_seq, o[0].ticks, o[0].late_side), (100, 60, LateSide::Servo));
+        assert_eq!(
+            (o[0].from_seq, o[0].ticks, o[0].late_side),
+            (100, 60, LateSide::Servo)
+        );
         // From sample 100's publication to the answer of sample 160.
         assert_eq!(o[0].servo_silent_us, Some(60.0 * 25.0 + 1.5));
         assert_eq!((o[0].plant_late_max_us, o[0].host), (0.0, None));
@@ -461,14 +465,18 @@ pub(crate) mod tests {
             t_ns: T0_NS + ms(t_ms),
             steal_ns: 0,
             plant_on_cpu_ns: ms(t_ms + 100.0),
-            servo_on_cpu_ns: ms(t_ms + 100.0)
-                - if late { ms(run_delay_ms + lost_ms) } else { 0 },
+            servo_on_cpu_ns: ms(t_ms + 100.0) - if late { ms(run_delay_ms + lost_ms) } else { 0 },
             servo_run_delay_ns: if late { ms(run_delay_ms) } else { 0 },
             servo_voluntary: if late { voluntary } else { 0 },
             servo_involuntary: u64::from(late && run_delay_ms > 0.0),
             ..Default::default()
         };
-        vec![at(-1.0, false), at(4.0, false), at(10.5, true), at(15.0, true)]
+        vec![
+            at(-1.0, false),
+            at(4.0, false),
+            at(10.5, true),
+            at(15.0, true),
+        ]
     }
 
     #[test]

@@ -10,10 +10,10 @@ use wire::{PlantTruth, SeekRequest, ServoTelemetry, CLOCK_REALTIME};
 
 use super::outages::{explain_outages, Outage};
 use super::tracking::{analyze, Stretches};
-use node_runtime::host::sched::HostSample;
 use super::{ReportError, ReportOptions, SeqRange, Tracking, DEFAULT_TRACK_WINDOW_FRACTION};
 use crate::recorder::TimingFigure;
 use crate::trace::{SeekRecord, TraceRow};
+use node_runtime::host::sched::HostSample;
 
 /// A run's complete traces and what they are analysed with.
 #[derive(Debug, Clone, Copy)]
