@@ -477,6 +477,10 @@ pub fn render_text(r: &RunReport) -> String {
             "  servo compute:                          {}\n",
             tails(&t.servo_compute)
         ));
+        s.push_str(&format!(
+            "  command return (servo send → plant):    {}\n",
+            tails(&t.command_return)
+        ));
     }
     let g = &r.safety;
     s.push_str(&format!(

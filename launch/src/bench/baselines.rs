@@ -84,11 +84,15 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
             match sub.receive() {
                 Ok(Some(s)) => {
                     idle = 0;
+                    let received_ns = monotonic_ns();
                     let seq = s.seq;
                     let last = s.flags & wire::FLAG_LAST != 0;
                     drop(s);
+                    // Stamped as the servo stamps its commands: when it had the sample,
+                    // and just before the send.
                     let _ = publ.send_copy(Command {
                         seq,
+                        received_ns,
                         sent_ns: monotonic_ns(),
                         ..Default::default()
                     });
@@ -148,6 +152,7 @@ pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Resu
     let _ = publ.update_connections();
     let _ = sub.update_connections();
     let mut h = histogram();
+    let mut legs = Legs::new();
     let n = (a.pingpong_seconds * 1e9 / TS_NS as f64) as u64;
     let mut late = 0;
     let mut stall_ns = 0;
@@ -170,6 +175,7 @@ pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Resu
                 if c.seq == k {
                     let arrival = monotonic_ns();
                     h.saturating_record((arrival - published).max(1));
+                    legs.record(published, c.received_ns, c.sent_ns, arrival);
                     // The loop's rule: Td from the send of the ping (or from the
                     // deadline, were the send early).
                     late += u64::from(arrival > deadline.max(sent) + td_ns);
@@ -186,6 +192,7 @@ pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Resu
     }
     let _ = child.wait();
     Ok(PingPong {
+        legs,
         round_trip: h,
         sent: n,
         late,
@@ -193,8 +200,35 @@ pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Resu
     })
 }
 
+/// The round trip's three legs, as the loop's report splits it: ping published → pong
+/// side has it (`out`), → its stamp before the send (`turn`), → the ping side has the
+/// pong (`back`).
+pub(super) struct Legs {
+    pub(super) out: hdrhistogram::Histogram<u64>,
+    pub(super) turn: hdrhistogram::Histogram<u64>,
+    pub(super) back: hdrhistogram::Histogram<u64>,
+}
+
+impl Legs {
+    fn new() -> Self {
+        Self {
+            out: histogram(),
+            turn: histogram(),
+            back: histogram(),
+        }
+    }
+
+    fn record(&mut self, published: u64, received: u64, sent: u64, arrival: u64) {
+        // The two processes read one clock (CLOCK_MONOTONIC): the stamps are ordered.
+        self.out.saturating_record(received.saturating_sub(published).max(1));
+        self.turn.saturating_record(sent.saturating_sub(received).max(1));
+        self.back.saturating_record(arrival.saturating_sub(sent).max(1));
+    }
+}
+
 /// What the raw ping-pong measured.
 pub(super) struct PingPong {
+    pub(super) legs: Legs,
     pub(super) round_trip: hdrhistogram::Histogram<u64>,
     pub(super) sent: u64,
     pub(super) late: u64,

@@ -160,6 +160,22 @@ pub struct PingPongFigures {
     pub late_pct: f64,
     /// Ping published → pong seen, ns.
     pub round_trip_ns: Option<Tails>,
+    /// The round trip's legs, ns.
+    pub legs: RoundTripLegs,
+}
+
+/// A round trip split into its three legs, ns: sample published → the answering side
+/// has it (`out`: the plant's send, the crossing, the servo's poll), → its stamp before
+/// it sends the answer (`turn`: the servo's work; the echo's nothing), → the plant has
+/// the answer (`back`: the answer's loan and send, the crossing, the plant's poll).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RoundTripLegs {
+    /// Published → the other side has it.
+    pub out: Option<Tails>,
+    /// Has it → its stamp before the answer's send.
+    pub turn: Option<Tails>,
+    /// That stamp → the answer seen.
+    pub back: Option<Tails>,
 }
 
 /// Our loop's figures.
@@ -171,6 +187,8 @@ pub struct LoopFigures {
     pub miss_pct: f64,
     /// Sample published → command at the plant, ns.
     pub round_trip_ns: Option<Tails>,
+    /// The round trip's legs, ns.
+    pub legs: RoundTripLegs,
 }
 
 /// Ours over the baselines.
@@ -276,11 +294,21 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         answered: pp.round_trip.len(),
         late_pct: 100.0 * pp.late as f64 / pp.sent.max(1) as f64,
         round_trip_ns: percentiles(&pp.round_trip).map(Tails::from),
+        legs: RoundTripLegs {
+            out: percentiles(&pp.legs.out).map(Tails::from),
+            turn: percentiles(&pp.legs.turn).map(Tails::from),
+            back: percentiles(&pp.legs.back).map(Tails::from),
+        },
     };
     let ours = LoopFigures {
         ticks: t.ticks,
         miss_pct: t.miss_pct,
         round_trip_ns: t.round_trip.map(Tails::from),
+        legs: RoundTripLegs {
+            out: t.servo_wake.map(Tails::from),
+            turn: t.servo_compute.map(Tails::from),
+            back: t.command_return.map(Tails::from),
+        },
     };
     Ok(BenchReport {
         machine: machine(),

@@ -21,6 +21,17 @@ fn row(name: &str, p: &Option<Tails>) -> String {
     }
 }
 
+fn leg(name: &str, raw: &Option<Tails>, ours: &Option<Tails>) -> String {
+    let f = |t: &Option<Tails>, p: fn(&Tails) -> u64| t.as_ref().map_or("-".into(), |t| us(p(t)));
+    format!(
+        "  {name:<34} {:>8} {:>9} {:>9} {:>9}\n",
+        f(raw, |t| t.p50),
+        f(raw, |t| t.p99),
+        f(ours, |t| t.p50),
+        f(ours, |t| t.p99)
+    )
+}
+
 /// The table.
 pub fn render(r: &BenchReport) -> String {
     let mut s = format!(
@@ -37,6 +48,12 @@ pub fn render(r: &BenchReport) -> String {
         &r.pingpong.round_trip_ns,
     ));
     s.push_str(&row("our loop round trip", &r.ours.round_trip_ns));
+    s.push_str(&format!(
+        "\nround trip by leg (µs)              raw p50   raw p99  ours p50  ours p99\n{}{}{}",
+        leg("out: published → other side has it", &r.pingpong.legs.out, &r.ours.legs.out),
+        leg("turn: has it → stamp before send", &r.pingpong.legs.turn, &r.ours.legs.turn),
+        leg("back: → answer seen", &r.pingpong.legs.back, &r.ours.legs.back),
+    ));
     s.push_str(&format!(
         "raw ping-pong: {} of {} pings answered\n",
         r.pingpong.answered, r.pingpong.sent

@@ -162,6 +162,12 @@ pub struct LoopTiming {
     pub servo_wake: Option<LatencyStats>,
     /// [`TimingFigure::ServoCompute`]: the servo's computation per sample.
     pub servo_compute: Option<LatencyStats>,
+    /// The round trip's last leg: the servo's stamp before it sends the command → the
+    /// command seen by the plant (the command's loan and send, the crossing, the plant's
+    /// poll), answered ticks. With [`Self::servo_wake`] and [`Self::servo_compute`] it
+    /// splits the round trip into its three legs.
+    #[serde(default)]
+    pub command_return: Option<LatencyStats>,
 }
 
 impl LoopTiming {
@@ -207,8 +213,24 @@ impl LoopTiming {
                 .flatten(),
             servo_wake: of_telemetry(TimingFigure::ServoWakeup),
             servo_compute: of_telemetry(TimingFigure::ServoCompute),
+            command_return: LatencyStats::of_values(command_return_ns(truth, telemetry)),
         }
     }
+}
+
+/// Per answered tick: the plant saw the command this long after the servo's stamp before
+/// sending it, ns (both traces in increasing seq).
+fn command_return_ns<'a>(
+    truth: &'a [PlantTruth],
+    telemetry: &'a [ServoTelemetry],
+) -> impl Iterator<Item = u64> + 'a {
+    let mut tel = telemetry.iter().peekable();
+    truth.iter().filter_map(move |t| {
+        while tel.next_if(|m| m.seq < t.seq).is_some() {}
+        let m = tel.peek().filter(|m| m.seq == t.seq)?;
+        (t.miss == 0 && t.command_arrival_ns >= m.sent_ns && m.sent_ns > 0)
+            .then(|| t.command_arrival_ns - m.sent_ns)
+    })
 }
 
 #[cfg(test)]
