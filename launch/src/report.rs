@@ -218,10 +218,9 @@ fn outage_why(o: &monitor::report::Outage) -> String {
     };
     match &o.host {
         Some(h) => format!(
-            "{late}: {} (in {:.1} ms: {:.2} ms lost, {:.2} ms run delay, {} preemptions)",
+            "{late}: {} (in {:.1} ms: {:.2} ms run delay, {} preemptions)",
             h.cause.describe(),
             h.window_ms,
-            h.lost_ms,
             h.run_delay_ms,
             h.involuntary
         ),
@@ -233,9 +232,8 @@ fn outage_why(o: &monitor::report::Outage) -> String {
 fn outage_causes(outages: &[monitor::report::Outage]) -> String {
     use monitor::report::OutageCause;
     let causes = [
-        OutageCause::Hypervisor,
         OutageCause::Preempted,
-        OutageCause::Unseen,
+        OutageCause::NotScheduled,
         OutageCause::Slept,
     ];
     let parts: Vec<String> = causes
@@ -458,6 +456,28 @@ pub fn render_text(r: &RunReport) -> String {
                 ));
             }
             s.push_str(&outage_causes(&t.outages));
+        }
+        if let Some(h) = &t.host {
+            let node = |n: &monitor::report::NodeTime| {
+                format!(
+                    "{:.1} ms waiting for its CPU ({} preemptions), {:.1} ms lost{}",
+                    n.run_delay_ms,
+                    n.involuntary,
+                    n.lost_ms,
+                    if n.voluntary > 0 {
+                        format!(" or asleep ({} sleeps)", n.voluntary)
+                    } else {
+                        String::new()
+                    }
+                )
+            };
+            s.push_str(&format!(
+                "  host over {:.0} ms: servo {}; plant {}; steal {:.0} ms (/proc/stat, 10 ms ticks)\n",
+                h.wall_ms,
+                node(&h.servo),
+                node(&h.plant),
+                h.steal_ms
+            ));
         }
         s.push_str(&format!(
             "  round trip (sample → command at plant): {}\n",

@@ -198,18 +198,25 @@ lock_memory = false
     assert!(host
         .iter()
         .any(|h| h.servo_on_cpu_ns > 0 && h.plant_on_cpu_ns > 0));
-    // Every outage says which side was late; those inside the samples, where its time
-    // went, in parts that add up to its window.
+    // Every outage says which side was late; those inside the samples, a cause, and a
+    // run delay within their window.
     for o in t["outages"].as_array().unwrap() {
         assert!(o["late_side"].is_string(), "{o}");
         if let Some(h) = o.get("host").filter(|h| !h.is_null()) {
-            let ms = |k: &str| h[k].as_f64().unwrap();
-            let parts = ms("on_cpu_ms") + ms("run_delay_ms") + ms("lost_ms");
-            assert!(
-                (parts - ms("window_ms")).abs() < 1e-3 || parts > ms("window_ms"),
-                "{h}"
-            );
+            assert!(h["cause"].is_string(), "{h}");
+            assert!(h["run_delay_ms"].as_f64().unwrap() <= h["window_ms"].as_f64().unwrap());
         }
+    }
+    // Over the run, each node's time adds up to the sampled span (to a scheduler tick).
+    let run = &t["host"];
+    let wall = run["wall_ms"].as_f64().unwrap();
+    assert!(wall > 500.0, "{run}");
+    for node in ["plant", "servo"] {
+        let n = &run[node];
+        let parts = n["on_cpu_ms"].as_f64().unwrap()
+            + n["run_delay_ms"].as_f64().unwrap()
+            + n["lost_ms"].as_f64().unwrap();
+        assert!((parts - wall).abs() < 10.0, "{node}: {n} over {wall} ms");
     }
     assert!(!services_exist(&inst));
 }

@@ -220,9 +220,12 @@ impl Legs {
 
     fn record(&mut self, published: u64, received: u64, sent: u64, arrival: u64) {
         // The two processes read one clock (CLOCK_MONOTONIC): the stamps are ordered.
-        self.out.saturating_record(received.saturating_sub(published).max(1));
-        self.turn.saturating_record(sent.saturating_sub(received).max(1));
-        self.back.saturating_record(arrival.saturating_sub(sent).max(1));
+        self.out
+            .saturating_record(received.saturating_sub(published).max(1));
+        self.turn
+            .saturating_record(sent.saturating_sub(received).max(1));
+        self.back
+            .saturating_record(arrival.saturating_sub(sent).max(1));
     }
 }
 
@@ -295,6 +298,7 @@ mod tests {
             h.saturating_record(3_000);
         }
         PingPong {
+            legs: Legs::new(),
             round_trip: h,
             sent,
             late: sent - answered,

@@ -50,9 +50,21 @@ pub fn render(r: &BenchReport) -> String {
     s.push_str(&row("our loop round trip", &r.ours.round_trip_ns));
     s.push_str(&format!(
         "\nround trip by leg (µs)              raw p50   raw p99  ours p50  ours p99\n{}{}{}",
-        leg("out: published → other side has it", &r.pingpong.legs.out, &r.ours.legs.out),
-        leg("turn: has it → stamp before send", &r.pingpong.legs.turn, &r.ours.legs.turn),
-        leg("back: → answer seen", &r.pingpong.legs.back, &r.ours.legs.back),
+        leg(
+            "out: published → other side has it",
+            &r.pingpong.legs.out,
+            &r.ours.legs.out
+        ),
+        leg(
+            "turn: has it → stamp before send",
+            &r.pingpong.legs.turn,
+            &r.ours.legs.turn
+        ),
+        leg(
+            "back: → answer seen",
+            &r.pingpong.legs.back,
+            &r.ours.legs.back
+        ),
     ));
     s.push_str(&format!(
         "raw ping-pong: {} of {} pings answered\n",

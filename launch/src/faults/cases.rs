@@ -283,11 +283,9 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
         ));
     }
     // The report must put the stop where it was: on the servo, which was not running
-    // (a stopped process has slept, as the kernel counts it) for about the stop.
-    let stopped_ms = longest.host.map_or(0.0, |h| h.lost_ms);
+    // (a stopped process has slept, as the kernel counts it).
     if longest.late_side != monitor::report::LateSide::Servo
         || longest.host.map(|h| h.cause) != Some(monitor::report::OutageCause::Slept)
-        || stopped_ms < STOP_MS as f64 / 2.0
     {
         return Err(format!(
             "the stop is not explained as the servo's: late side {:?}, host {:?}",

@@ -53,8 +53,8 @@ mod tracking;
 
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
 pub use outages::{
-    explain_outages, outage_spans, outages, LateSide, Outage, OutageCause, OutageHost,
-    OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
+    explain_outages, outage_spans, outages, HostRun, LateSide, NodeTime, Outage, OutageCause,
+    OutageHost, OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
 };
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
 pub use seeks::live_last_seek_settling_s;

@@ -13,11 +13,12 @@
 //! - **both**, or **neither** (commands came, each one just too late).
 //!
 //! The cause, from the late node's scheduler accounting over the host samples around the
-//! outage ([`OutageCause`]): another task of this kernel had its CPU (run delay), the
-//! hypervisor took the CPU (time neither on a CPU nor waiting: for a node that never
-//! sleeps, stolen), or neither: on a CPU as far as the kernel knows (an interrupt, or
-//! the hypervisor taking the CPU without accounting it as steal; a kernel without IRQ
-//! time accounting cannot tell the two apart, an ftrace of the run can: see the README).
+//! outage ([`OutageCause`]): another task of this kernel had its CPU (run delay), it
+//! slept or was stopped, or neither: the hypervisor took the CPU or an interrupt ran
+//! (the guest cannot tell the two apart per outage; an ftrace of the run can, see the
+//! README). Over the whole run, [`HostRun`] gives the time each node lost (neither on a
+//! CPU nor waiting: for a node that never sleeps, what the hypervisor took) beside the
+//! host's steal.
 
 use node_runtime::host::sched::{HostSample, NodeSide};
 use serde::{Deserialize, Serialize};
@@ -104,13 +105,9 @@ pub struct OutageHost {
     pub node: NodeSide,
     /// The sampled window that holds the outage, ms.
     pub window_ms: f64,
-    /// Of the window, the node on a CPU, ms.
-    pub on_cpu_ms: f64,
-    /// Runnable but waiting while another task of this kernel had its CPU, ms.
+    /// Runnable but waiting while another task of this kernel had its CPU, ms (exact:
+    /// the kernel adds each wait when the node gets its CPU back).
     pub run_delay_ms: f64,
-    /// Neither on a CPU nor waiting, ms: for a node that never sleeps, what the
-    /// hypervisor took.
-    pub lost_ms: f64,
     /// Times it was preempted.
     pub involuntary: u64,
     /// Times it slept.
@@ -122,19 +119,90 @@ pub struct OutageHost {
     pub cause: OutageCause,
 }
 
+/// Where each node's time went over the whole sampled run (first to last host sample
+/// with both nodes running): exact to a scheduler tick (4 ms) at each end.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HostRun {
+    /// The sampled span, ms.
+    pub wall_ms: f64,
+    /// Host samples in it.
+    pub samples: u64,
+    /// The host's steal over it, all CPUs, ms (`/proc/stat`).
+    pub steal_ms: f64,
+    /// The plant's accounting.
+    pub plant: NodeTime,
+    /// The servo's accounting.
+    pub servo: NodeTime,
+}
+
+/// One node's time over [`HostRun`]'s span.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeTime {
+    /// On a CPU, ms.
+    pub on_cpu_ms: f64,
+    /// Runnable, waiting while another task of this kernel ran, ms.
+    pub run_delay_ms: f64,
+    /// Neither, ms: for a node that never sleeps (`voluntary` 0), what the hypervisor
+    /// took.
+    pub lost_ms: f64,
+    /// Preemptions.
+    pub involuntary: u64,
+    /// Sleeps.
+    pub voluntary: u64,
+}
+
+impl HostRun {
+    /// The run's span of `host` (increasing time); `None` without two samples with both
+    /// nodes running.
+    pub fn of(host: &[HostSample]) -> Option<Self> {
+        let running = |h: &&HostSample| h.plant_on_cpu_ns > 0 && h.servo_on_cpu_ns > 0;
+        let a = host.iter().find(running)?;
+        let b = host.iter().rev().find(running)?;
+        if b.t_ns <= a.t_ns {
+            return None;
+        }
+        let wall_ns = b.t_ns - a.t_ns;
+        let node = |side: NodeSide| {
+            let (pa, pb) = (a.node(side), b.node(side));
+            let d = pa.sched.delta(&pb.sched, wall_ns);
+            NodeTime {
+                on_cpu_ms: d.on_cpu_ns as f64 / 1e6,
+                run_delay_ms: d.run_delay_ns as f64 / 1e6,
+                lost_ms: d.lost_ns() as f64 / 1e6,
+                involuntary: pb.ctx.involuntary.saturating_sub(pa.ctx.involuntary),
+                voluntary: pb.ctx.voluntary.saturating_sub(pa.ctx.voluntary),
+            }
+        };
+        Some(Self {
+            wall_ms: wall_ns as f64 / 1e6,
+            samples: host
+                .iter()
+                .filter(|h| (a.t_ns..=b.t_ns).contains(&h.t_ns))
+                .count() as u64,
+            steal_ms: b.steal_ns.saturating_sub(a.steal_ns) as f64 / 1e6,
+            plant: node(NodeSide::Plant),
+            servo: node(NodeSide::Servo),
+        })
+    }
+}
+
 /// What took the late node's time (see the [module documentation](self)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OutageCause {
     /// Another task of this kernel had its CPU (run delay ≥ half the late time).
     Preempted,
-    /// The hypervisor took the CPU (lost time ≥ half the late time, and no sleep).
-    Hypervisor,
-    /// Unseen by this kernel: on its CPU as far as the kernel knows (an interrupt, or the
-    /// hypervisor without steal accounting: no guest event at all in a trace).
-    Unseen,
-    /// It slept in the window, so lost time is not attributable.
+    /// It slept (or was stopped) in the window.
     Slept,
+    /// Neither: this kernel's scheduler did not take its CPU, so the hypervisor did
+    /// (steal) or an interrupt ran. The guest cannot tell the two apart per outage (its
+    /// on-CPU time of a running thread is brought up to date only at a scheduler tick,
+    /// 4 ms here, so wall − on-CPU − run delay is ±4 ms per sample); an ftrace of the run
+    /// can (no guest event at all during the gap: the hypervisor), and over a whole run
+    /// the lost time is exact ([`HostRun`]).
+    NotScheduled,
 }
 
 impl OutageCause {
@@ -142,9 +210,8 @@ impl OutageCause {
     pub fn describe(self) -> &'static str {
         match self {
             OutageCause::Preempted => "preempted by another task",
-            OutageCause::Hypervisor => "taken by the hypervisor",
-            OutageCause::Unseen => "unseen by this kernel",
-            OutageCause::Slept => "asleep",
+            OutageCause::Slept => "asleep or stopped",
+            OutageCause::NotScheduled => "not descheduled by this kernel (hypervisor or interrupt)",
         }
     }
 }
@@ -295,17 +362,13 @@ fn host_over(
         OutageCause::Preempted
     } else if voluntary > 0 {
         OutageCause::Slept
-    } else if d.lost_ns() >= half_late_ns {
-        OutageCause::Hypervisor
     } else {
-        OutageCause::Unseen
+        OutageCause::NotScheduled
     };
     Some(OutageHost {
         node,
         window_ms: ms(d.wall_ns),
-        on_cpu_ms: ms(d.on_cpu_ns),
         run_delay_ms: ms(d.run_delay_ns),
-        lost_ms: ms(d.lost_ns()),
         involuntary,
         voluntary,
         steal_ms: ms(b.steal_ns.saturating_sub(a.steal_ns)),
@@ -472,7 +535,7 @@ pub(crate) mod tests {
             ..Default::default()
         };
         vec![
-            at(-1.0, false),
+            at(0.0, false),
             at(4.0, false),
             at(10.5, true),
             at(15.0, true),
@@ -492,12 +555,15 @@ pub(crate) mod tests {
         assert_eq!((h.node, h.cause), (NodeSide::Servo, OutageCause::Preempted));
         assert!((h.window_ms - 6.5).abs() < 1e-9 && (h.run_delay_ms - 1.5).abs() < 1e-9);
         assert_eq!(h.involuntary, 1);
-        let h = cause(0.0, 1.5, 0);
-        assert_eq!(h.cause, OutageCause::Hypervisor);
-        assert!((h.lost_ms - 1.5).abs() < 1e-9, "{h:?}");
         assert_eq!(cause(0.0, 1.5, 3).cause, OutageCause::Slept);
-        // Less than half the 1.5 ms accounted anywhere: on its CPU, as far as it knows.
-        assert_eq!(cause(0.2, 0.3, 0).cause, OutageCause::Unseen);
+        // Not this kernel's doing: stolen, or less than half of it waiting.
+        assert_eq!(cause(0.0, 1.5, 0).cause, OutageCause::NotScheduled);
+        assert_eq!(cause(0.5, 1.0, 0).cause, OutageCause::NotScheduled);
+        // Over the run: 1.5 ms waiting and 1.0 ms lost of the servo's 15 ms.
+        let run = HostRun::of(&host(1.5, 1.0, 0)).unwrap();
+        assert_eq!((run.samples, run.wall_ms), (4, 15.0));
+        assert!((run.servo.lost_ms - 1.0).abs() < 1e-9, "{run:?}");
+        assert!((run.servo.run_delay_ms - 1.5).abs() < 1e-9 && run.plant.lost_ms == 0.0);
         // No sample after the outage: not attributed.
         let few = &host(1.5, 0.0, 0)[..2];
         assert_eq!(explain_outages(&truth, &tele, few)[0].host, None);

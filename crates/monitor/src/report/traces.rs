@@ -8,7 +8,7 @@ use node_runtime::stats::LatencyStats;
 use serde::{Deserialize, Serialize};
 use wire::{PlantTruth, SeekRequest, ServoTelemetry, CLOCK_REALTIME};
 
-use super::outages::{explain_outages, Outage};
+use super::outages::{explain_outages, HostRun, Outage};
 use super::tracking::{analyze, Stretches};
 use super::{ReportError, ReportOptions, SeqRange, Tracking, DEFAULT_TRACK_WINDOW_FRACTION};
 use crate::recorder::TimingFigure;
@@ -168,6 +168,10 @@ pub struct LoopTiming {
     /// splits the round trip into its three legs.
     #[serde(default)]
     pub command_return: Option<LatencyStats>,
+    /// Where each node's time went over the run, from the launcher's host samples
+    /// (`None`: not sampled).
+    #[serde(default)]
+    pub host: Option<HostRun>,
 }
 
 impl LoopTiming {
@@ -214,6 +218,7 @@ impl LoopTiming {
             servo_wake: of_telemetry(TimingFigure::ServoWakeup),
             servo_compute: of_telemetry(TimingFigure::ServoCompute),
             command_return: LatencyStats::of_values(command_return_ns(truth, telemetry)),
+            host: HostRun::of(host),
         }
     }
 }
