@@ -561,6 +561,17 @@ mod tests {
         assert!(n >= 2, "default.toml and lockstep.toml at least");
         let ls = Scenario::load(&dir.join("lockstep.toml")).unwrap();
         assert_eq!(ls.file.clock, ClockMode::Lockstep);
+        // The tuned host's placement: plant, servo and monitor each on a core of its own,
+        // the nodes under SCHED_FIFO; otherwise the default run.
+        let t = Scenario::load(&dir.join("tuned-host.toml")).unwrap();
+        let c = &t.file.cpu;
+        assert_eq!((c.plant, c.servo, c.monitor), (Some(2), Some(3), Some(1)));
+        assert!(t.file.realtime.priority.is_some());
+        let d = Scenario::default_scenario().unwrap();
+        assert_eq!(
+            (t.file.samples, t.file.seek.len()),
+            (d.file.samples, d.file.seek.len())
+        );
     }
 
     #[test]

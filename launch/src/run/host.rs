@@ -7,8 +7,8 @@
 //! context switches ([`HostSample`]: four small /proc files, a few µs). The report takes
 //! the difference of the two samples around each outage ([`monitor::report::Outage::host`]).
 //!
-//! **Out of the way.** Once every node runs, the launcher moves itself onto the plant's
-//! CPU and into SCHED_BATCH. Unpinned, its 200 wake-ups a second landed on the servo's CPU
+//! **Out of the way.** Once every node runs, the launcher moves itself onto the monitor's
+//! CPU (the plant's in the default scenario) and into SCHED_BATCH. Unpinned, its 200 wake-ups a second landed on the servo's CPU
 //! too, and a wake-up of a time-sharing task preempts the node running there: a traced
 //! default run on the 2-core development VM had 10 of its 61 servo outages with the
 //! launcher on the servo's CPU. On the plant's CPU a preempted plant only ticks late, the
@@ -57,11 +57,14 @@ impl HostWatch {
 /// The run directory's host samples.
 pub const HOST_CSV: &str = "host.csv";
 
-/// Moves the launcher onto the plant's CPU (when the scenario pins the plant) and into
-/// SCHED_BATCH, once every child runs (see the [module documentation](self)); says what
-/// took effect.
+/// Moves the launcher into SCHED_BATCH and onto the monitor's CPU (the scenario's choice
+/// of where a preemption hurts least: the plant's in the default scenario, a core of its
+/// own on a tuned host), else the plant's, once every child runs (see the [module
+/// documentation](self)); says what took effect.
 pub(super) fn step_aside(s: &Scenario) -> String {
-    let pinned = s.file.cpu.plant.map(|cpu| {
+    let cpu = &s.file.cpu;
+    let target = cpu.monitor.filter(|&m| Some(m) != cpu.servo).or(cpu.plant);
+    let pinned = target.map(|cpu| {
         apply(&RtArgs {
             cpu: Some(cpu),
             ..Default::default()
