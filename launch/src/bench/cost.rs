@@ -113,7 +113,7 @@ pub(super) fn monitor_cost(
         m.sched.as_str().to_uppercase(),
         m.nice,
         scenario.file.cpu.monitor.unwrap_or(a.cpu_plant),
-        m.drain_interval_ms
+        a.monitor_drain_ms.unwrap_or(m.drain_interval_ms)
     );
     let mut runs = Vec::new();
     for pair in 0..a.monitor_pairs {

@@ -74,6 +74,10 @@ pub struct BenchArgs {
     /// Length of each run of the monitor's cost, s.
     #[arg(long, default_value_t = 4.0)]
     pub monitor_seconds: f64,
+    /// The monitor's drain interval in the cost runs, ms (default: the default
+    /// scenario's); checked as a scenario's `monitor.drain_interval_ms` is.
+    #[arg(long, value_name = "MS")]
+    pub monitor_drain_ms: Option<u32>,
     /// Print JSON instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -251,6 +255,8 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     );
     let exe = std::env::current_exe()?;
     let scenario = Scenario::default_scenario()?;
+    // Every run's scenario is checked before the first measurement.
+    bench_scenario(&scenario, a, a.monitor_seconds, true, "check")?;
     let td_ns = (scenario.drive.timing.td_s * 1e9).round() as u64;
 
     eprintln!(
@@ -323,6 +329,38 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     })
 }
 
+/// The default scenario as the bench runs it: `seconds` long, pinned as the bench is,
+/// with or without the monitor (placed and scheduled as the scenario says, drained as
+/// `--monitor-drain-ms` says), checked as any scenario is.
+fn bench_scenario(
+    scenario: &Scenario,
+    a: &BenchArgs,
+    seconds: f64,
+    monitor: bool,
+    tag: &str,
+) -> anyhow::Result<Scenario> {
+    let mut f = scenario.file.clone();
+    f.samples = (seconds * 1e9 / TS_NS as f64) as u64;
+    f.instance = Some(format!("bench-{tag}-{}", std::process::id()));
+    f.cpu.plant = Some(a.cpu_plant);
+    f.cpu.servo = Some(a.cpu_servo);
+    if monitor && f.cpu.monitor.is_none() {
+        f.cpu.monitor = Some(a.cpu_plant);
+    }
+    f.monitor.enabled = monitor;
+    if let Some(ms) = a.monitor_drain_ms {
+        f.monitor.drain_interval_ms = ms;
+    }
+    f.track_following.retain(|t| t.to_sample <= f.samples);
+    f.seek.retain(|s| s.at_sample < f.samples);
+    f.output_dir = std::env::temp_dir();
+    Ok(Scenario::from_file(
+        f,
+        std::path::Path::new("(bench)"),
+        std::path::Path::new("."),
+    )?)
+}
+
 /// A real-time run of the default scenario for `seconds`, pinned as the bench is, with
 /// or without the monitor (placed and scheduled as the scenario says); its report and,
 /// with the monitor, the monitor's summary.json.
@@ -334,23 +372,7 @@ fn realtime_run(
     tag: &str,
     exe: &std::path::Path,
 ) -> anyhow::Result<(crate::report::RunReport, Option<(Summary, MonitorCost)>)> {
-    let mut f = scenario.file.clone();
-    f.samples = (seconds * 1e9 / TS_NS as f64) as u64;
-    f.instance = Some(format!("bench-{tag}-{}", std::process::id()));
-    f.cpu.plant = Some(a.cpu_plant);
-    f.cpu.servo = Some(a.cpu_servo);
-    if monitor && f.cpu.monitor.is_none() {
-        f.cpu.monitor = Some(a.cpu_plant);
-    }
-    f.monitor.enabled = monitor;
-    f.track_following.retain(|t| t.to_sample <= f.samples);
-    f.seek.retain(|s| s.at_sample < f.samples);
-    f.output_dir = std::env::temp_dir();
-    let s = Scenario::from_file(
-        f,
-        std::path::Path::new("(bench)"),
-        std::path::Path::new("."),
-    )?;
+    let s = bench_scenario(scenario, a, seconds, monitor, tag)?;
     let stop = AtomicBool::new(false);
     let dir = std::env::temp_dir().join(format!("launch-bench-{tag}-{}", std::process::id()));
     let result = crate::run::run(
