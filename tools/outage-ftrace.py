@@ -78,13 +78,21 @@ def main():
         t1 = int(tele[after]["received_ns"]) / 1e9
         if t0 < stamps[0] or t1 > stamps[-1]:
             continue  # outside the trace's span
-        inside = events[bisect.bisect_right(stamps, t0):bisect.bisect_left(stamps, t1)]
+        lo = bisect.bisect_right(stamps, t0)
+        inside = events[lo:bisect.bisect_left(stamps, t1)]
+        # The servo: the task the CPU last switched to before the silence (the nodes
+        # all run the launcher's executable, so they share its name, not its pid).
+        servo = next(
+            (re.search(r"next_pid=(\d+)", d).group(1)
+             for _, n, d in reversed(events[:lo]) if n == "sched_switch"),
+            None,
+        )
         who = set()
         for _, name, detail in inside:
             if name == "sched_switch":
-                m = re.search(r"next_comm=(\S+)", detail)
-                if m and not m.group(1).startswith("servo"):
-                    who.add(m.group(1))
+                m = re.search(r"next_comm=(\S+) next_pid=(\d+)", detail)
+                if m and m.group(2) != servo:
+                    who.add(f"{m.group(1)}")
         if who:
             cause = "another task: " + ", ".join(sorted(who))
         elif inside:

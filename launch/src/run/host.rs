@@ -8,12 +8,15 @@
 //! the difference of the two samples around each outage ([`monitor::report::Outage::host`]).
 //!
 //! **Out of the way.** Once every node runs, the launcher moves itself onto the monitor's
-//! CPU (the plant's in the default scenario) and into SCHED_BATCH. Unpinned, its 200 wake-ups a second landed on the servo's CPU
-//! too, and a wake-up of a time-sharing task preempts the node running there: a traced
-//! default run on the 2-core development VM had 10 of its 61 servo outages with the
-//! launcher on the servo's CPU. On the plant's CPU a preempted plant only ticks late, the
-//! reason the scenario places the monitor there too; SCHED_BATCH never preempts on
-//! wake-up. The children are started before it moves, so none of them inherits it.
+//! CPU (the plant's in the default scenario) and into SCHED_BATCH: its 200 wake-ups a
+//! second then never land on the servo's CPU, where a wake-up of a time-sharing task
+//! preempts the node running there (a preempted servo misses, a preempted plant only
+//! ticks late: the reason the scenario places the monitor there too), and SCHED_BATCH
+//! never preempts on wake-up. (An ftrace of default runs, `tools/outage-ftrace.py`, found
+//! none of the servo's outages of 4 ticks or more to be the launcher's before this
+//! either; the nodes share the launcher's executable name, which an earlier reading of
+//! the trace took for the launcher.) The children are started before it moves, so none
+//! of them inherits it.
 
 use std::path::Path;
 
