@@ -12,11 +12,10 @@
 //! second then never land on the servo's CPU, where a wake-up of a time-sharing task
 //! preempts the node running there (a preempted servo misses, a preempted plant only
 //! ticks late: the reason the scenario places the monitor there too), and SCHED_BATCH
-//! never preempts on wake-up. (An ftrace of default runs, `tools/outage-ftrace.py`, found
-//! none of the servo's outages of 4 ticks or more to be the launcher's before this
-//! either; the nodes share the launcher's executable name, which an earlier reading of
-//! the trace took for the launcher.) The children are started before it moves, so none
-//! of them inherits it.
+//! never preempts on wake-up. (An ftrace of a default run before this,
+//! `tools/outage-ftrace.py`, found the launcher on the servo's CPU in one of its 61
+//! outages, for 0.09 ms.) The children are started before it moves, so none of them
+//! inherits it.
 
 use std::path::Path;
 
