@@ -76,11 +76,12 @@ pub const GOAL_RATIO: f64 = 1.2;
 /// The goal on the monitor's cost in the plant's tick-lateness p99.
 pub const GOAL_LATENESS_RATIO: f64 = 2.0;
 
-/// `with / without`; 1 when both are 0, `None` when only the side without is.
-pub(super) fn cost_ratio(with: f64, without: f64) -> Option<f64> {
-    if without > 0.0 {
-        Some(with / without)
-    } else if with == 0.0 {
+/// `a / b`; 1 when both are 0, `None` when only `b` is (the one ratio of the bench:
+/// ours over a baseline, with over without the monitor).
+pub(super) fn cost_ratio(a: f64, b: f64) -> Option<f64> {
+    if b > 0.0 {
+        Some(a / b)
+    } else if a == 0.0 {
         Some(1.0)
     } else {
         None

@@ -209,14 +209,14 @@ pub struct Ratios {
 
 impl Ratios {
     fn of(ours: &LoopFigures, raw: &PingPongFigures, floor: &FloorFigures) -> Self {
-        let r = |a: Option<u64>, b: Option<u64>| match (a, b) {
-            (Some(a), Some(b)) if b > 0 => Some(a as f64 / b as f64),
+        let (o, w) = (ours.round_trip_ns, raw.round_trip_ns);
+        let r = |f: fn(&Tails) -> u64| match (o, w) {
+            (Some(o), Some(w)) => cost::cost_ratio(f(&o) as f64, f(&w) as f64),
             _ => None,
         };
-        let (o, w) = (ours.round_trip_ns, raw.round_trip_ns);
         Self {
-            p50: r(o.map(|t| t.p50), w.map(|t| t.p50)),
-            p99: r(o.map(|t| t.p99), w.map(|t| t.p99)),
+            p50: r(|t| t.p50),
+            p99: r(|t| t.p99),
             misses: (floor.late_pct > 0.0).then(|| ours.miss_pct / floor.late_pct),
         }
     }
