@@ -1,8 +1,8 @@
 //! The one tick pacer: how every 40 kHz loop of the project waits for its next tick.
 //!
-//! plant-node's real-time clock, `launch bench`'s timer floor and its raw ping-pong all
-//! wait through a [`TickPacer`], so the bench's floor measures exactly the waiting of
-//! the loop it is compared with (the bench once carried its own copy, which lacked the
+//! plant-node's real-time clock, the timer floor ([`floor`]: `launch bench`'s and
+//! `launch doctor`'s) and the bench's raw ping-pong all wait through a [`TickPacer`], so
+//! the floor measures exactly the waiting of the loop it is compared with (the bench once carried its own copy, which lacked the
 //! "sleep only if the target is still ahead" check, and its baselines became invalid on
 //! a host where a past-target `clock_nanosleep` costs a period).
 //!
@@ -23,7 +23,18 @@
 //! assert!(t1.wake_ns >= t1.deadline_ns);
 //! ```
 
+use hdrhistogram::Histogram;
+
 use crate::clock::{monotonic_ns, sleep_until_ns, spin_until_ns};
+use crate::stats::latency_histogram;
+
+/// The plant's default spin margin, µs (`plant-node run --spin-margin-us`): it sleeps
+/// until 50 µs before each tick, then spins. Here so that the timer floor (the bench's,
+/// the doctor's) waits exactly as the plant does without depending on the plant.
+pub const DEFAULT_SPIN_MARGIN_US: u64 = 50;
+/// Realtime: the plant's first deadline is this long after its start, ns (the floor's
+/// too).
+pub const START_DELAY_NS: u64 = 1_000_000;
 
 /// One tick as the pacer delivered it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,6 +129,58 @@ impl TickPacer {
     }
 }
 
+/// What the timer floor measured ([`floor`]).
+#[derive(Debug, Clone)]
+pub struct Floor {
+    /// Wake-up minus deadline of every tick, ns (a 0 recorded as 1 ns).
+    pub lateness: Histogram<u64>,
+    /// Ticks waited for.
+    pub ticks: u64,
+    /// Ticks that woke more than Td after their deadline.
+    pub late_td: u64,
+    /// Ticks that woke more than a period after their deadline.
+    pub late_period: u64,
+}
+
+impl Floor {
+    /// `late_td` as a percentage of the ticks (0 when none ran).
+    pub fn late_td_pct(&self) -> f64 {
+        100.0 * self.late_td as f64 / self.ticks.max(1) as f64
+    }
+
+    /// `late_period` as a percentage of the ticks (0 when none ran).
+    pub fn late_period_pct(&self) -> f64 {
+        100.0 * self.late_period as f64 / self.ticks.max(1) as f64
+    }
+}
+
+/// The timer floor, what cyclictest would see for this loop: a [`TickPacer`] at one
+/// tick every `ts_ns`, sleeping until `spin_margin_ns` before each deadline as the plant
+/// does, first tick [`START_DELAY_NS`] from now, for `seconds` of ticks, on the calling
+/// thread (pin it first), with no IPC and no work. A tick is late when it wakes more
+/// than `td_ns` after its deadline: even an infinitely fast servo could not have its
+/// command applied in time. The histogram is allocated and touched before the first
+/// tick; the loop allocates nothing.
+pub fn floor(seconds: f64, ts_ns: u64, spin_margin_ns: u64, td_ns: u64) -> Floor {
+    let mut lateness = latency_histogram();
+    let ticks = (seconds * 1e9 / ts_ns.max(1) as f64) as u64;
+    let (mut late_td, mut late_period) = (0, 0);
+    let mut pacer = TickPacer::starting_in(ts_ns, spin_margin_ns, START_DELAY_NS);
+    for k in 0..ticks {
+        let t = pacer.wait(k);
+        let late_ns = t.wake_ns - t.deadline_ns;
+        lateness.saturating_record(late_ns.max(1));
+        late_td += u64::from(late_ns > td_ns);
+        late_period += u64::from(late_ns > ts_ns);
+    }
+    Floor {
+        lateness,
+        ticks,
+        late_td,
+        late_period,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,6 +215,18 @@ mod tests {
         let t = p.wait(0);
         assert_eq!(p.sleeps(), 1);
         assert!(t.wake_ns >= t.deadline_ns);
+    }
+
+    #[test]
+    fn the_floor_counts_every_tick_and_its_late_ones_are_a_subset() {
+        // 20 ms of 25 µs ticks: 800 of them, each recorded; a tick later than a period
+        // is also later than Td (10 µs), whatever this machine did to the loop.
+        let f = floor(0.02, 25_000, 50_000, 10_000);
+        assert_eq!(f.ticks, 800);
+        assert_eq!(f.lateness.len(), 800);
+        assert!(f.late_period <= f.late_td && f.late_td <= f.ticks, "{f:?}");
+        assert!((0.0..=100.0).contains(&f.late_td_pct()));
+        assert_eq!(floor(0.0, 25_000, 50_000, 10_000).late_td_pct(), 0.0);
     }
 
     #[test]

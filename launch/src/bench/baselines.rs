@@ -24,23 +24,6 @@ pub const STALL_NS: u64 = 10_000_000;
 /// Fewest pings a valid ping-pong baseline answers, as a fraction of those sent.
 pub const MIN_ANSWERED_FRACTION: f64 = 0.99;
 
-/// The timer floor: the plant's own pacer ([`TickPacer`], same spin margin), with no
-/// IPC. Returns the lateness histogram, ticks, ticks late by > Td, by > a period.
-pub(super) fn floor(seconds: f64, td_ns: u64) -> (hdrhistogram::Histogram<u64>, u64, u64, u64) {
-    let mut h = histogram();
-    let n = (seconds * 1e9 / TS_NS as f64) as u64;
-    let (mut late, mut late_period) = (0, 0);
-    let mut pacer = TickPacer::starting_in(TS_NS, SPIN_MARGIN_NS, START_DELAY_NS);
-    for k in 0..n {
-        let t = pacer.wait(k);
-        let lateness = t.wake_ns - t.deadline_ns;
-        h.saturating_record(lateness.max(1));
-        late += u64::from(lateness > td_ns);
-        late_period += u64::from(lateness > TS_NS);
-    }
-    (h, n, late, late_period)
-}
-
 /// The pong side of the raw ping-pong: answers every ping at once, busy-polling.
 pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
     let inst = args

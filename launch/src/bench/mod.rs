@@ -46,7 +46,7 @@ use crate::report::read_monitor_summary;
 use crate::run::LaunchOptions;
 use crate::scenario::Scenario;
 
-use baselines::{floor, pingpong, validity};
+use baselines::{pingpong, validity};
 use cost::monitor_cost;
 
 pub use baselines::{echo_main, Validity, MIN_ANSWERED_FRACTION, STALL_NS};
@@ -158,7 +158,7 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         ..Default::default()
     });
     me.warn("bench");
-    let (fh, fticks, flate, flate_period) = floor(a.seconds, td_ns);
+    let f = node_runtime::pacer::floor(a.seconds, TS_NS, SPIN_MARGIN_NS, td_ns);
 
     eprintln!(
         "bench: raw iceoryx2 ping-pong, {} s, cpu {} ↔ cpu {} ...",
@@ -181,15 +181,15 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     Ok(BenchReport {
         machine: machine(),
         td_us: td_ns as f64 / 1e3,
-        floor_lateness: percentiles(&fh),
-        floor_ticks: fticks,
-        floor_late_pct: 100.0 * flate as f64 / fticks.max(1) as f64,
-        floor_late_period_pct: 100.0 * flate_period as f64 / fticks.max(1) as f64,
+        floor_lateness: percentiles(&f.lateness),
+        floor_ticks: f.ticks,
+        floor_late_pct: f.late_td_pct(),
+        floor_late_period_pct: f.late_period_pct(),
         raw_round_trip: percentiles(&pp.round_trip),
         raw_late_pct: 100.0 * pp.late as f64 / pp.sent.max(1) as f64,
         pingpong_sent: pp.sent,
         pingpong_answered: pp.round_trip.len(),
-        validity: validity(&fh, fticks, &pp),
+        validity: validity(&f.lateness, f.ticks, &pp),
         ours_round_trip: t.round_trip,
         ours_miss_pct: t.miss_pct,
         ours_ticks: t.ticks,

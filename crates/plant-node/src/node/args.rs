@@ -13,8 +13,9 @@ use wire::Instance;
 use super::{NodeError, ServoLoss};
 use crate::DriveConfig;
 
-/// Default spin margin, µs: the plant sleeps until deadline − margin, then spins.
-pub const DEFAULT_SPIN_MARGIN_US: u64 = 50;
+/// Default spin margin, µs: the plant sleeps until deadline − margin, then spins (it
+/// lives in `node_runtime::pacer`, beside the timer floor that waits as the plant does).
+pub use node_runtime::pacer::DEFAULT_SPIN_MARGIN_US;
 /// Largest spin margin, µs.
 pub const SPIN_MARGIN_MAX_US: u64 = 25_000;
 /// Default peer timeout, s.

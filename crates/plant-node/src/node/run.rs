@@ -20,8 +20,9 @@ use super::{NodeError, Outcome, PlantSummary, RunArgs};
 use crate::task::{PlantTask, TickStamps};
 use crate::Drive;
 
-/// Realtime: the first deadline is this long after the start, ns.
-pub const START_DELAY_NS: u64 = 1_000_000;
+/// Realtime: the first deadline is this long after the start, ns (it lives in
+/// `node_runtime::pacer`, beside the timer floor that starts as the plant does).
+pub use node_runtime::pacer::START_DELAY_NS;
 /// Lockstep: how often a plant waiting for a command checks that the servo still exists
 /// and that no stop was asked, ns.
 pub const CHECK_INTERVAL_NS: u64 = 2_000_000;
