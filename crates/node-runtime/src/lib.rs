@@ -17,6 +17,8 @@
 //! - [`stats`]: latency histograms and their percentiles ([`LatencyStats`]).
 //! - [`timing`]: Ts and Td in whole nanoseconds, and the one plant/controller check.
 //! - [`modes`]: [`ClockMode`] (realtime, lockstep) and [`WaitMode`] (spin, event).
+//! - [`doctor`]: what this host can do for a 40 kHz loop, checked and explained
+//!   (`launch doctor`; the verdict every node embeds in its summary).
 //! - [`fmt`], [`host`], [`error`]: durations as text, the machine, argument errors.
 //!
 //! It never imports iceoryx2: the transport is the shells' business (it uses `wire`'s
@@ -33,6 +35,7 @@
 #![deny(missing_docs)]
 
 pub mod clock;
+pub mod doctor;
 pub mod error;
 pub mod exit;
 pub mod fmt;

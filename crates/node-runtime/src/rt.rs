@@ -236,12 +236,46 @@ pub fn apply(opts: &RtArgs) -> RtReport {
     }
 }
 
+/// The kernel's real-time budget: SCHED_FIFO and SCHED_RR tasks together may run
+/// `runtime_us` of every `period_us` on a CPU (`/proc/sys/kernel/sched_rt_runtime_us`,
+/// `sched_rt_period_us`; a runtime of -1 is no limit).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RtBudget {
+    /// Real-time run time allowed per period, µs (-1: no limit).
+    pub runtime_us: i64,
+    /// The period, µs.
+    pub period_us: i64,
+}
+
+impl RtBudget {
+    /// The budget from the text of the two files (`None` when either is not a number).
+    pub fn parse(runtime_text: &str, period_text: &str) -> Option<Self> {
+        Some(Self {
+            runtime_us: runtime_text.trim().parse().ok()?,
+            period_us: period_text.trim().parse().ok()?,
+        })
+    }
+
+    /// This kernel's budget (`None` when the files cannot be read).
+    pub fn read() -> Option<Self> {
+        let read = |p: &str| std::fs::read_to_string(p).ok();
+        Self::parse(
+            &read("/proc/sys/kernel/sched_rt_runtime_us")?,
+            &read("/proc/sys/kernel/sched_rt_period_us")?,
+        )
+    }
+
+    /// Whether a real-time task that never sleeps is stopped for part of each period.
+    pub fn throttles(&self) -> bool {
+        self.runtime_us >= 0 && self.runtime_us < self.period_us
+    }
+}
+
 /// The kernel's real-time budget, when it throttles: "950000 us of every 1000000 us".
 pub fn rt_throttle_budget() -> Option<String> {
-    let read = |p: &str| -> Option<i64> { std::fs::read_to_string(p).ok()?.trim().parse().ok() };
-    let runtime = read("/proc/sys/kernel/sched_rt_runtime_us")?;
-    let period = read("/proc/sys/kernel/sched_rt_period_us")?;
-    (runtime >= 0 && runtime < period).then(|| format!("{runtime} us of every {period} us"))
+    let b = RtBudget::read()?;
+    b.throttles()
+        .then(|| format!("{} us of every {} us", b.runtime_us, b.period_us))
 }
 
 /// Touches 256 KiB of stack so that its pages are resident before the first tick.
@@ -343,6 +377,16 @@ mod tests {
             argv.extend(rt.to_args());
             assert_eq!(Cli::try_parse_from(argv).unwrap().rt, rt);
         }
+    }
+
+    #[test]
+    fn the_rt_budget_throttles_unless_it_is_minus_one() {
+        let b = RtBudget::parse("950000\n", "1000000\n").unwrap();
+        assert_eq!((b.runtime_us, b.period_us), (950_000, 1_000_000));
+        assert!(b.throttles());
+        assert!(!RtBudget::parse("-1\n", "1000000\n").unwrap().throttles());
+        assert!(!RtBudget::parse("1000000", "1000000").unwrap().throttles());
+        assert_eq!(RtBudget::parse("lots", "1000000"), None);
     }
 
     #[test]

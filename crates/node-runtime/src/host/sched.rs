@@ -47,8 +47,15 @@ impl SchedStat {
         read_parsed(&format!("/proc/{pid}/schedstat"), Self::parse)
     }
 
-    /// The calling thread.
+    /// The calling thread, its on-CPU time up to now.
+    ///
+    /// The kernel adds a running thread's current slice to the file's on-CPU time only
+    /// at a scheduler tick or a switch, so a thread that spins reads a figure up to a
+    /// tick old (here wall − on-CPU of a spinning thread swung from −0.9 to +1.3 ms over
+    /// 3 ms). Reading the thread's CPU clock first ([`thread_cpu_ns`], one system call)
+    /// brings it up to date; the error is then the few µs of the reads themselves.
     pub fn of_this_thread() -> io::Result<Self> {
+        thread_cpu_ns();
         read_parsed("/proc/thread-self/schedstat", Self::parse)
     }
 
@@ -61,6 +68,18 @@ impl SchedStat {
             timeslices: later.timeslices.saturating_sub(self.timeslices),
         }
     }
+}
+
+/// The calling thread's on-CPU time, ns (`CLOCK_THREAD_CPUTIME_ID`; reading it also
+/// brings the kernel's accounting of the current slice up to date).
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: ts is a valid timespec; the calling thread's CPU clock always exists.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 /// A thread's time over one interval, split by where it went.
@@ -235,5 +254,25 @@ mod tests {
         assert!(d.on_cpu_ns > 0);
         assert!(CtxSwitches::of_this_thread().is_ok());
         assert!(!cpu_steal_ns().unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_spinning_threads_on_cpu_time_is_read_up_to_date() {
+        // 20 ms of spinning: without the refresh the file's on-CPU time lags by up to a
+        // scheduler tick (ms). With it, the thread's CPU clock read right after differs
+        // only by the CPU time of the reads themselves (µs): CPU time, not wall time, so
+        // neither preemption nor steal between the two reads can add to it.
+        let t0 = monotonic_ns();
+        while monotonic_ns() - t0 < 20_000_000 {
+            std::hint::spin_loop();
+        }
+        let s = SchedStat::of_this_thread().unwrap();
+        let cpu = thread_cpu_ns();
+        assert!(cpu >= s.on_cpu_ns, "{cpu} < {}", s.on_cpu_ns);
+        assert!(
+            cpu - s.on_cpu_ns < 500_000,
+            "the on-CPU time read is {} ns of CPU time old",
+            cpu - s.on_cpu_ns
+        );
     }
 }
