@@ -7,6 +7,7 @@
 //!   machine's own timer floor.
 //! - `launch sweep`: seeks over a grid of lengths, modes, controllers and drives.
 //! - `launch faults`: the fault-injection suite.
+//! - `launch doctor`: what this host can do for a 40 kHz loop, checked and explained.
 //!
 //! The same executable is also every node process of a run: started as `launch
 //! plant-node …`, `launch servo-node …` or `launch monitor …` it is exactly the
@@ -110,6 +111,19 @@ enum Cmd {
     /// stays inside its stroke and the safe state comes at the M-th missed command.
     /// Exit 1 when a trial failed.
     Faults(crate::faults::FaultsArgs),
+    /// What this host can do for a 40 kHz loop, checked and explained (after LinuxCNC's
+    /// latency-test and rt-tests' cyclictest): static checks of /proc and /sys (cores
+    /// and SMT, isolcpus, nohz_full, rcu_nocbs, RT throttling, SCHED_FIFO and memlock
+    /// permission, cpufreq governor, cpuidle driver, clocksource, VM), then probes: a
+    /// spinning thread on every CPU for 1 s records each pause over 50 µs and who took
+    /// it (another task, the hypervisor, the kernel), 1000 timer sleeps and past-target
+    /// sleeps, and the plant's own pacer for --seconds on --cpu. Prints one verdict
+    /// (`can hold 40 kHz`, `marginal`, `cannot hold 40 kHz`), each finding with the
+    /// tuning step that would fix it, and the figures.
+    ///
+    /// Exit codes: 0 whatever the verdict; 2 a bad flag; 1 an I/O failure.
+    #[command(after_help = node_runtime::doctor::RULE)]
+    Doctor(crate::doctor::DoctorArgs),
 }
 
 enum Failure {
@@ -273,6 +287,10 @@ where
         Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
         Some(Cmd::Sweep(a)) => crate::sweep::cli::main(&a).map_err(Failure::Other),
         Some(Cmd::Faults(a)) => crate::faults::main(&a).map_err(Failure::Other),
+        Some(Cmd::Doctor(a)) => crate::doctor::run(&a).map_err(|e| match e {
+            crate::doctor::DoctorError::Usage(e) => Failure::Usage(e.into()),
+            e @ crate::doctor::DoctorError::Io(_) => Failure::Other(e.into()),
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,6 +13,8 @@
 //! - [`seek`]: the one seek protocol of `launch paper` and `launch sweep`.
 //! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
 //! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
+//! - [`doctor`]: `launch doctor`, what this host can do for a 40 kHz loop, and the quick
+//!   doctor before a real-time run ([`node_runtime::doctor`] is the library).
 //! - [`sweep`]: seeks over a grid of lengths, modes, controllers, drives and drive
 //!   families, in process on every core; the tuned schedule's search and goals.
 //! - [`cli`]: the `launch` command line, which is also every node process of a run.
@@ -33,6 +35,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod doctor;
 pub mod faults;
 pub mod inproc;
 pub mod paper;

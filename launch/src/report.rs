@@ -142,6 +142,10 @@ pub struct RunReport {
     /// CPU use.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub monitor: Option<MonitorBrief>,
+    /// What the quick doctor said of this host before a real-time ipc run (`None`:
+    /// lockstep or in process, no real time to judge).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub doctor: Option<node_runtime::doctor::DoctorVerdict>,
 }
 
 /// The monitor's run in one line: where its files are, what it lost, what it cost.
@@ -266,6 +270,7 @@ pub fn build(
         monitor_failed: None,
         servo_failed: None,
         monitor: None,
+        doctor: None,
     })
 }
 
@@ -411,6 +416,9 @@ pub fn render_text(r: &RunReport) -> String {
         g.writes_inhibited_pct
             .map_or(String::new(), |p| format!(", inhibited writes on {p:.1} % of the track following")),
     ));
+    if let Some(d) = &r.doctor {
+        s.push_str(&format!("host: {}\n", d.line()));
+    }
     if let Some(rt) = &r.rt {
         for node in ["plant", "servo"] {
             if let Some(v) = rt.get(node) {

@@ -17,6 +17,11 @@ fn rt_of(s: &Scenario, cpu: Option<usize>) -> RtArgs {
     }
 }
 
+/// The quick doctor's file, for a run that has one ([`super::needs_doctor`]).
+fn doctor_file(s: &Scenario, dir: &Path) -> Option<std::path::PathBuf> {
+    super::needs_doctor(s).then(|| dir.join(crate::doctor::DOCTOR_FILE))
+}
+
 /// The servo's options for this run (its command line is their [`to_args`]).
 ///
 /// [`to_args`]: servo_node::node::RunArgs::to_args
@@ -33,6 +38,7 @@ pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
         summary: Some(dir.join("servo.json")),
         trace_capacity: s.file.samples as usize,
         rt: rt_of(s, s.file.cpu.servo),
+        doctor: doctor_file(s, dir),
         ..servo_node::node::RunArgs::default()
     }
 }
@@ -58,6 +64,7 @@ pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
         trip_after_misses: s.file.safety.trip_after_misses,
         servo_loss: s.file.safety.servo_exit,
         rt: rt_of(s, s.file.cpu.plant),
+        doctor: doctor_file(s, dir),
         ..plant_node::node::RunArgs::new(s.instance.clone())
     }
 }
@@ -112,6 +119,10 @@ mod tests {
         assert_eq!(p.rt.cpu, f.cpu.plant);
         assert_eq!(p.trace.as_deref(), Some(dir.join("truth.csv").as_path()));
         assert_eq!(p.drive, None, "the paper's drive is built in");
+        // A real-time ipc run: both nodes embed the launcher's quick doctor.
+        let doctor = Some(dir.join("doctor.json"));
+        assert_eq!(p.doctor, doctor);
+        assert_eq!(servo_args(&s, dir).doctor, doctor);
 
         let v = servo_args(&s, dir);
         assert_eq!(v.mode, Some(s.controller.mode));

@@ -201,6 +201,12 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
         claim(&s.instance)?;
     }
     let dir = make_run_dir(s, opts)?;
+    // Real time only: what this host can do, before the nodes start; they embed it.
+    let doctor = if needs_doctor(s) {
+        Some(crate::doctor::quick(&dir, s.file.cpu.plant).map_err(RunError::Setup)?)
+    } else {
+        None
+    };
     let mut rep = match s.file.transport {
         Transport::Inproc => {
             let (truth, tele) = run_inproc(s)?;
@@ -250,10 +256,17 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
         }
     };
     rep.run_dir = Some(dir.display().to_string());
+    rep.doctor = doctor;
     let json = serde_json::to_string_pretty(&rep).map_err(|e| RunError::Setup(e.to_string()))?;
     std::fs::write(dir.join("report.json"), json + "\n")
         .map_err(|e| RunError::Setup(format!("cannot write the report: {e}")))?;
     Ok(rep)
+}
+
+/// Whether a run gets the quick doctor (and its nodes `--doctor`): an ipc run in real
+/// time. Lockstep and in-process runs have no real time to judge.
+pub fn needs_doctor(s: &Scenario) -> bool {
+    s.file.transport == Transport::Ipc && s.file.clock == node_runtime::ClockMode::Realtime
 }
 
 /// A diverged loop is an error that names what diverged (the traces stay in the run

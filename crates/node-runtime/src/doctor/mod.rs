@@ -244,6 +244,20 @@ impl DoctorVerdict {
         self.scope != Scope::StaticOnly
     }
 
+    /// Says on stderr, in one loud line, that this host cannot hold 40 kHz (nothing when
+    /// it can or is marginal); returns whether it said so.
+    pub fn warn(&self, who: &str) -> bool {
+        let cannot = self.verdict == Verdict::CannotHold;
+        if cannot {
+            eprintln!(
+                "{who}: !!! THIS HOST CANNOT HOLD 40 kHz ({}): {} (`launch doctor` explains)",
+                self.scope.as_str(),
+                self.reasons.join("; ")
+            );
+        }
+        cannot
+    }
+
     /// One line: `marginal (quick probes): steal: …; isolcpus: …`.
     pub fn line(&self) -> String {
         let mut s = format!("{} ({})", self.verdict.as_str(), self.scope.as_str());

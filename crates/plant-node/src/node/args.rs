@@ -5,6 +5,7 @@
 
 use std::path::PathBuf;
 
+use node_runtime::doctor::{node_verdict, DoctorVerdict};
 use node_runtime::safety::{check_trip_after_misses, SafeOutput};
 use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
@@ -107,6 +108,11 @@ pub struct RunArgs {
     /// recorded in the summary; the run goes on.
     #[command(flatten)]
     pub rt: RtArgs,
+    /// A doctor report (`doctor.json`: the launcher's quick doctor of this host) whose
+    /// verdict the summary embeds; without it the node runs the static checks itself
+    /// and says loudly before its first tick when the host cannot hold 40 kHz.
+    #[arg(long, value_name = "FILE")]
+    pub doctor: Option<PathBuf>,
     /// Do not print the summary line.
     #[arg(long)]
     pub quiet: bool,
@@ -122,6 +128,8 @@ pub(crate) struct Plan {
     pub(crate) peer_timeout_ns: u64,
     pub(crate) trace_capacity: usize,
     pub(crate) inject_nonfinite_at: Option<u64>,
+    /// The verdict of the `--doctor` file (`None`: no file, the static checks decide).
+    pub(crate) doctor: Option<DoctorVerdict>,
 }
 
 impl RunArgs {
@@ -148,6 +156,7 @@ impl RunArgs {
             servo_loss: ServoLoss::Stop,
             inject_nonfinite_sample: None,
             rt: RtArgs::default(),
+            doctor: None,
             quiet: false,
         }
     }
@@ -207,6 +216,9 @@ impl RunArgs {
             a.extend(["--inject-nonfinite-sample".into(), n.to_string()]);
         }
         a.extend(self.rt.to_args());
+        if let Some(p) = &self.doctor {
+            a.extend(["--doctor".into(), p.display().to_string()]);
+        }
         if self.quiet {
             a.push("--quiet".into());
         }
@@ -350,7 +362,12 @@ impl RunArgs {
                 .into());
             }
         }
+        let doctor = match &self.doctor {
+            Some(p) => Some(node_verdict("--doctor", Some(p))?),
+            None => None,
+        };
         Ok(Plan {
+            doctor,
             drive,
             samples,
             timing,
@@ -412,6 +429,7 @@ mod tests {
                 lock_memory: true,
                 priority: Some(80),
             },
+            doctor: Some("run dir/doctor.json".into()),
             quiet: true,
         };
         let by_duration = RunArgs {

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 use node_runtime::clock::monotonic_ns;
+use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
@@ -85,6 +86,15 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     let mut task = PlantTask::new(drive, lockstep);
     let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("plant-node");
+    let doctor = match &plan.doctor {
+        Some(v) => v.clone(),
+        None => {
+            // No launcher's doctor: the static checks, and a loud line if they block.
+            let v = node_verdict("--doctor", None)?;
+            v.warn("plant-node");
+            v
+        }
+    };
 
     // One live plant per instance; a dead one's resources are removed, never a block.
     if let Some(msg) = wire::guard::claim_role("plant", &opts.instance)?.message(&opts.instance) {
@@ -127,6 +137,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         servo_losses: 0,
         servo_takeovers: 0,
         rt,
+        doctor,
     };
 
     // Wait for a ready servo.

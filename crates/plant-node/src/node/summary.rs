@@ -1,6 +1,7 @@
 //! What a plant run did: tick accounting, latency percentiles, the real-time knobs in
 //! effect. Written as JSON (`--summary`) and as one line on stdout.
 
+use node_runtime::doctor::DoctorVerdict;
 use node_runtime::fmt::fmt_ns;
 use node_runtime::safety::SafeOutput;
 use node_runtime::{ClockMode, LatencyStats, RtReport, WaitMode};
@@ -104,6 +105,9 @@ pub struct PlantSummary {
     pub servo_takeovers: u64,
     /// Which real-time knobs took effect.
     pub rt: RtReport,
+    /// What the doctor said of this host: the launcher's quick doctor (`--doctor`), or
+    /// the node's own static checks (`scope: static_only`).
+    pub doctor: DoctorVerdict,
 }
 
 impl PlantSummary {

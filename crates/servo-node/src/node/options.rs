@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use node_runtime::doctor::{node_verdict, DoctorVerdict};
 use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, RtArgs, WaitMode};
 use wire::Instance;
@@ -84,6 +85,11 @@ pub struct RunArgs {
     /// Real-time knobs.
     #[command(flatten)]
     pub rt: RtArgs,
+    /// A doctor report (`doctor.json`: the launcher's quick doctor of this host) whose
+    /// verdict the summary embeds; without it the node runs the static checks itself
+    /// and says loudly before its first sample when the host cannot hold 40 kHz.
+    #[arg(long, value_name = "FILE")]
+    pub doctor: Option<PathBuf>,
 }
 
 impl Default for RunArgs {
@@ -102,6 +108,7 @@ impl Default for RunArgs {
             summary: None,
             quiet: false,
             rt: RtArgs::default(),
+            doctor: None,
         }
     }
 }
@@ -132,7 +139,16 @@ impl RunArgs {
             }
         }
         self.rt.validate()?;
+        self.doctor_verdict_of_file()?;
         Ok(())
+    }
+
+    /// The verdict of the `--doctor` file, read and checked (`None` without the flag).
+    pub fn doctor_verdict_of_file(&self) -> Result<Option<DoctorVerdict>, NodeError> {
+        match &self.doctor {
+            Some(p) => Ok(Some(node_verdict("--doctor", Some(p))?)),
+            None => Ok(None),
+        }
     }
 
     /// How long to wait for the first sample (validated by [`RunArgs::validate`]).
@@ -174,6 +190,9 @@ impl RunArgs {
             a.push("--quiet".into());
         }
         a.extend(self.rt.to_args());
+        if let Some(p) = &self.doctor {
+            a.extend(["--doctor".into(), p.display().to_string()]);
+        }
         a
     }
 
@@ -242,6 +261,7 @@ mod tests {
                 lock_memory: true,
                 priority: Some(50),
             },
+            doctor: Some("run dir/doctor.json".into()),
         };
         for o in [RunArgs::default(), full] {
             assert_eq!(parse(o.to_args()), o);

@@ -3,6 +3,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use node_runtime::clock::monotonic_ns;
+use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::LatencyStats;
@@ -63,6 +64,15 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     // it all now (or is refused, harmlessly), instead of failing a later allocation.
     let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("servo-node");
+    let doctor = match opts.doctor_verdict_of_file()? {
+        Some(v) => v,
+        None => {
+            // No launcher's doctor: the static checks, and a loud line if they block.
+            let v = node_verdict("--doctor", None)?;
+            v.warn("servo-node");
+            v
+        }
+    };
 
     // LAST: its existence tells the plant and the launcher that the servo is ready.
     ports.become_ready()?;
@@ -245,6 +255,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         compute_ns: LatencyStats::of(&compute_hist),
         rt,
         safety: SafetyCounts::of(&c, plant_losses),
+        doctor,
     };
 
     let trace_result = match (&opts.trace, &trace) {

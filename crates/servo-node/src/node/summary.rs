@@ -1,5 +1,6 @@
 //! What a servo run did: the `--summary` JSON, and one line on stdout.
 
+use node_runtime::doctor::DoctorVerdict;
 use node_runtime::fmt::fmt_ns;
 use node_runtime::{LatencyStats, RtReport, WaitMode};
 use serde::{Deserialize, Serialize};
@@ -64,6 +65,9 @@ pub struct ServoSummary {
     pub rt: RtReport,
     /// What failing safely did.
     pub safety: SafetyCounts,
+    /// What the doctor said of this host: the launcher's quick doctor (`--doctor`), or
+    /// the node's own static checks (`scope: static_only`).
+    pub doctor: DoctorVerdict,
 }
 
 /// What failing safely did in a run (the `safety` object of the summary).
