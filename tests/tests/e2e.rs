@@ -186,6 +186,18 @@ lock_memory = false
     // The text report says the same as the JSON on stdout.
     let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(printed["timing"], r["timing"]);
+    // The launcher's quick doctor ran first; both nodes embed its verdict, and so does
+    // the report (whatever the verdict on this noisy host).
+    let doctor: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("doctor.json")).unwrap()).unwrap();
+    assert_eq!(doctor["scope"], "quick");
+    let servo: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("servo.json")).unwrap()).unwrap();
+    for embedded in [&r["doctor"], &plant["doctor"], &servo["doctor"]] {
+        assert_eq!(embedded["verdict"], doctor["verdict"], "{embedded}");
+        assert_eq!(embedded["reasons"], doctor["reasons"], "{embedded}");
+        assert_eq!(embedded["scope"], "quick");
+    }
     assert!(!services_exist(&inst));
 }
 

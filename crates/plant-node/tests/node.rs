@@ -295,6 +295,8 @@ fn realtime_misses_are_counted_held_and_published() {
     assert_eq!(ticks, answered + missed);
     assert!(missed >= 100, "{missed}");
     assert_eq!(s["clock"], "realtime");
+    // No --doctor: the node ran the static checks itself and says so.
+    assert_eq!(s["doctor"]["scope"], "static_only", "{}", s["doctor"]);
     assert_eq!(u(&s["round_trip_ns"], "count"), answered);
     assert_eq!(u(&s["lateness_ns"], "count"), ticks);
     assert_line_matches_json(&out.stdout, &inst, "realtime", &s);
@@ -698,6 +700,12 @@ fn bad_flags_exit_2_naming_the_flag() {
     std::fs::write(dir.path("slow.toml"), toml::to_string(&cfg).unwrap()).unwrap();
     let missing = dir.arg("missing.toml");
     let slow = dir.arg("slow.toml");
+    std::fs::write(
+        dir.path("garbage.json"),
+        "{\"verdict\": \"fine, trust me\"}",
+    )
+    .unwrap();
+    let garbage = dir.arg("garbage.json");
     let cases: Vec<(Vec<&str>, String)> = vec![
         (
             vec!["--spin-margin-us", "30000"],
@@ -741,6 +749,14 @@ fn bad_flags_exit_2_naming_the_flag() {
         (
             vec!["--drive", &slow],
             format!("plant-node: --drive {slow}:"),
+        ),
+        (
+            vec!["--doctor", &garbage],
+            format!("plant-node: --doctor {garbage}: not a doctor report"),
+        ),
+        (
+            vec!["--doctor", &missing],
+            format!("plant-node: --doctor {missing}: cannot read it"),
         ),
         (
             vec!["--trace", "/nonexistent-plant-node-dir/t.csv"],

@@ -470,10 +470,14 @@ fn bad_arguments_exit_2_naming_the_argument() {
     let bad_toml = dir.join("bad.toml");
     std::fs::write(&bad_toml, "[timing]\nts_s = -1.0\n").unwrap();
     let missing = dir.join("missing.toml");
-    let (bad_toml, missing) = (
+    let garbage = dir.join("garbage.json");
+    std::fs::write(&garbage, "not json at all").unwrap();
+    let (bad_toml, missing, garbage) = (
         bad_toml.display().to_string(),
         missing.display().to_string(),
+        garbage.display().to_string(),
     );
+    let garbage_err = format!("--doctor {garbage}: not a doctor report");
     let cases: &[(&[&str], &str)] = &[
         (&["run", "--mode", "fast"], "--mode"),
         (&["run", "--controller", &missing], "--controller"),
@@ -491,6 +495,7 @@ fn bad_arguments_exit_2_naming_the_argument() {
             "--priority 120 is outside 1..=99",
         ),
         (&["run", "--instance", "a/b"], "--instance"),
+        (&["run", "--doctor", &garbage], &garbage_err),
         (&["seek", "nan"], "YR_UM"),
         (
             &["seek", "--timeout-s", "-1", "1.0"],
