@@ -44,7 +44,12 @@ pub fn run(a: &DoctorArgs) -> Result<(), DoctorError> {
         "doctor: static checks, then {} s of pauses on every CPU, {} timer sleeps and a {} s floor on cpu {} ...",
         opts.gap_seconds, opts.sleeps, opts.floor_seconds, opts.cpu
     );
+    let t0_ns = node_runtime::clock::monotonic_ns();
     let r = doctor::run(&opts)?;
+    eprintln!(
+        "doctor: done in {:.2} s",
+        (node_runtime::clock::monotonic_ns() - t0_ns) as f64 * 1e-9
+    );
     if a.json {
         let text = serde_json::to_string_pretty(&r).map_err(std::io::Error::other)?;
         println!("{text}");
@@ -60,13 +65,15 @@ pub fn run(a: &DoctorArgs) -> Result<(), DoctorError> {
 pub fn quick(dir: &Path, cpu: Option<usize>) -> Result<DoctorVerdict, String> {
     let opts = DoctorOptions::quick(cpu.unwrap_or_else(doctor::default_cpu));
     opts.validate().map_err(|e| e.to_string())?;
+    let t0_ns = node_runtime::clock::monotonic_ns();
     let r: DoctorReport = doctor::run(&opts).map_err(|e| format!("the quick doctor: {e}"))?;
+    let took_s = (node_runtime::clock::monotonic_ns() - t0_ns) as f64 * 1e-9;
     let path = dir.join(DOCTOR_FILE);
     node_runtime::summary::write_json_atomic(&path, &r)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let v = r.verdict();
     if !v.warn("launch") {
-        eprintln!("launch: host {}", v.line());
+        eprintln!("launch: host {} [quick doctor {took_s:.2} s]", v.line());
     }
     Ok(v)
 }

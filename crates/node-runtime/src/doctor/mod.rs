@@ -3,7 +3,8 @@
 //!
 //! - [`checks`]: static checks from `/proc` and `/sys` (cores and SMT, isolated CPUs,
 //!   nohz_full, rcu_nocbs, RT throttling, SCHED_FIFO and memlock permission, cpufreq
-//!   governor, cpuidle driver, clocksource, VM), each a [`Finding`].
+//!   governor, cpuidle driver, clocksource, VM), each a [`Finding`]; [`sources`] reads
+//!   the files and the permissions they judge.
 //! - [`probes`]: measurements: a spinning thread on every CPU records its pauses and who
 //!   took them (another task, the hypervisor, the kernel), the cost of a timer sleep and
 //!   of a past-target one, and the floor of the node's own pacer.
@@ -46,6 +47,7 @@
 pub mod checks;
 pub mod probes;
 pub mod render;
+pub mod sources;
 
 use std::path::Path;
 
@@ -53,8 +55,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ArgError;
 
-pub use checks::{static_findings, HostFiles, Permissions};
+pub use checks::static_findings;
 pub use probes::Probes;
+pub use sources::{HostFiles, Permissions};
 
 /// The loop's period the doctor judges for, ns (40 kHz).
 pub const LOOP_TS_NS: u64 = 25_000;
