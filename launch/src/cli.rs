@@ -116,7 +116,7 @@ enum Cmd {
     /// and SMT, isolcpus, nohz_full, rcu_nocbs, RT throttling, SCHED_FIFO and memlock
     /// permission, cpufreq governor, cpuidle driver, clocksource, VM), then probes: a
     /// spinning thread on every CPU for 1 s records each pause over 50 µs and who took
-    /// it (another task, the hypervisor, the kernel), 1000 timer sleeps and past-target
+    /// it (another task, the hypervisor, or this kernel and VM exits), 1000 timer sleeps and past-target
     /// sleeps, and the plant's own pacer for --seconds on --cpu. Prints one verdict
     /// (`can hold 40 kHz`, `marginal`, `cannot hold 40 kHz`), each finding with the
     /// tuning step that would fix it, and the figures.

@@ -72,8 +72,8 @@ pub fn quick(dir: &Path, cpu: Option<usize>) -> Result<DoctorVerdict, String> {
     node_runtime::summary::write_json_atomic(&path, &r)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let v = r.verdict();
-    if !v.warn("launch") {
-        eprintln!("launch: host {} [quick doctor {took_s:.2} s]", v.line());
+    if !v.warn(&format!("launch [quick doctor, {took_s:.2} s]")) {
+        eprintln!("launch [quick doctor, {took_s:.2} s]: host {}", v.line());
     }
     Ok(v)
 }

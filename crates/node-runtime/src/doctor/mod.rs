@@ -6,7 +6,8 @@
 //!   governor, cpuidle driver, clocksource, VM), each a [`Finding`]; [`sources`] reads
 //!   the files and the permissions they judge.
 //! - [`probes`]: measurements: a spinning thread on every CPU records its pauses and who
-//!   took them (another task, the hypervisor, the kernel), the cost of a timer sleep and
+//!   took them (another task, the hypervisor, or time charged to the thread: this kernel's
+//!   interrupts or the host's handling of VM exits), the cost of a timer sleep and
 //!   of a past-target one, and the floor of the node's own pacer.
 //! - [`render`]: the report as text.
 //!

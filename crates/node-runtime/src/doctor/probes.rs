@@ -31,8 +31,9 @@ pub enum GapCause {
     Neighbour,
     /// Mostly neither on the CPU nor waiting for it: the hypervisor took the CPU (steal).
     Hypervisor,
-    /// Neither: the time went to this kernel itself (interrupts, softirqs), charged to
-    /// the thread.
+    /// Neither: the time was charged to the thread as on-CPU time: this kernel's
+    /// interrupts and softirqs or, in a VM, the host handling this vCPU's exits (which
+    /// the guest does not see as steal). The two cannot be told apart from inside.
     Kernel,
 }
 
@@ -68,7 +69,8 @@ pub struct CpuGaps {
     pub neighbour: CauseTotals,
     /// Taken by the hypervisor.
     pub hypervisor: CauseTotals,
-    /// Taken by this kernel (interrupts, softirqs).
+    /// Charged to the thread: this kernel's interrupts, or the host's handling of this
+    /// vCPU's exits.
     pub kernel: CauseTotals,
     /// `/proc/stat` steal of this CPU over the probe, ns (in 10 ms ticks).
     pub proc_stat_steal_ns: u64,
@@ -381,9 +383,10 @@ fn cause_finding(p: &GapProbe, cause: GapCause) -> Finding {
             "run on bare metal or a VM with dedicated vCPUs (pinned, not overcommitted)",
         ),
         GapCause::Kernel => (
-            "kernel_interruptions",
+            "kernel_or_vm_exits",
             "nohz_full and rcu_nocbs for the loop's CPUs, and irqaffinity= the others, on the \
-             kernel command line",
+             kernel command line; in a VM, dedicated vCPUs (the host's handling of exits is \
+             charged to the guest)",
         ),
     };
     let mut parts = Vec::new();

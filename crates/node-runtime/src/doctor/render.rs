@@ -92,7 +92,7 @@ fn probes_text(p: &Probes) -> String {
         "longest",
         "other task",
         "hypervisor",
-        "kernel",
+        "kernel/exits",
         "/proc/stat steal"
     );
     for c in &g.cpus {

@@ -98,7 +98,7 @@ fn a_pause_of_a_millisecond_cannot_hold_and_names_its_cause() {
     for (cause, name) in [
         (0, "preempted_by_task"),
         (1, "steal"),
-        (2, "kernel_interruptions"),
+        (2, "kernel_or_vm_exits"),
     ] {
         let mut p = clean_probes();
         let c = &mut p.gaps.cpus[1];
