@@ -218,6 +218,18 @@ lock_memory = false
             + n["lost_ms"].as_f64().unwrap();
         assert!((parts - wall).abs() < 10.0, "{node}: {n} over {wall} ms");
     }
+    // The launcher's quick doctor ran first; both nodes embed its verdict, and so does
+    // the report (whatever the verdict on this noisy host).
+    let doctor: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("doctor.json")).unwrap()).unwrap();
+    assert_eq!(doctor["scope"], "quick");
+    let servo: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("servo.json")).unwrap()).unwrap();
+    for embedded in [&r["doctor"], &plant["doctor"], &servo["doctor"]] {
+        assert_eq!(embedded["verdict"], doctor["verdict"], "{embedded}");
+        assert_eq!(embedded["reasons"], doctor["reasons"], "{embedded}");
+        assert_eq!(embedded["scope"], "quick");
+    }
     assert!(!services_exist(&inst));
 }
 

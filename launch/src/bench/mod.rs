@@ -46,7 +46,7 @@ use crate::report::read_monitor_summary;
 use crate::run::LaunchOptions;
 use crate::scenario::Scenario;
 
-use baselines::{floor, pingpong, validity};
+use baselines::{pingpong, validity};
 use cost::monitor_cost;
 
 pub use baselines::{echo_main, Validity, MIN_ANSWERED_FRACTION, STALL_NS};
@@ -268,7 +268,7 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         ..Default::default()
     });
     me.warn("bench");
-    let (fh, fticks, flate, flate_period) = floor(a.seconds, td_ns);
+    let f = node_runtime::pacer::floor(a.seconds, TS_NS, SPIN_MARGIN_NS, td_ns);
 
     eprintln!(
         "bench: raw iceoryx2 ping-pong, {} s, cpu {} ↔ cpu {} ...",
@@ -288,12 +288,12 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     } else {
         None
     };
-    let v = validity(&fh, fticks, &pp);
+    let v = validity(&f.lateness, f.ticks, &pp);
     let floor = FloorFigures {
-        ticks: fticks,
-        late_pct: 100.0 * flate as f64 / fticks.max(1) as f64,
-        late_period_pct: 100.0 * flate_period as f64 / fticks.max(1) as f64,
-        lateness_ns: percentiles(&fh).map(Tails::from),
+        ticks: f.ticks,
+        late_pct: f.late_td_pct(),
+        late_period_pct: f.late_period_pct(),
+        lateness_ns: percentiles(&f.lateness).map(Tails::from),
     };
     let pingpong = PingPongFigures {
         sent: pp.sent,

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 use node_runtime::clock::monotonic_ns;
+use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
@@ -20,8 +21,9 @@ use super::{NodeError, Outcome, PlantSummary, RunArgs};
 use crate::task::{PlantTask, TickStamps};
 use crate::Drive;
 
-/// Realtime: the first deadline is this long after the start, ns.
-pub const START_DELAY_NS: u64 = 1_000_000;
+/// Realtime: the first deadline is this long after the start, ns (it lives in
+/// `node_runtime::pacer`, beside the timer floor that starts as the plant does).
+pub use node_runtime::pacer::START_DELAY_NS;
 /// Lockstep: how often a plant waiting for a command checks that the servo still exists
 /// and that no stop was asked, ns.
 pub const CHECK_INTERVAL_NS: u64 = 2_000_000;
@@ -84,6 +86,15 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     let mut task = PlantTask::new(drive, lockstep);
     let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("plant-node");
+    let doctor = match &plan.doctor {
+        Some(v) => v.clone(),
+        None => {
+            // No launcher's doctor: the static checks, and a loud line if they block.
+            let v = node_verdict("--doctor", None)?;
+            v.warn("plant-node");
+            v
+        }
+    };
 
     // One live plant per instance; a dead one's resources are removed, never a block.
     if let Some(msg) = wire::guard::claim_role("plant", &opts.instance)?.message(&opts.instance) {
@@ -126,6 +137,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         servo_losses: 0,
         servo_takeovers: 0,
         rt,
+        doctor,
     };
 
     // Wait for a ready servo.
