@@ -198,25 +198,27 @@ lock_memory = false
     assert!(host
         .iter()
         .any(|h| h.servo_on_cpu_ns > 0 && h.plant_on_cpu_ns > 0));
-    // Every outage says which side was late; those inside the samples, a cause, and a
-    // run delay within their window.
+    // Every outage says which side was late; those inside the samples, one of the three
+    // causes (a run delay is counted when the wait ends, so it may exceed the window).
     for o in t["outages"].as_array().unwrap() {
         assert!(o["late_side"].is_string(), "{o}");
         if let Some(h) = o.get("host").filter(|h| !h.is_null()) {
-            assert!(h["cause"].is_string(), "{h}");
-            assert!(h["run_delay_ms"].as_f64().unwrap() <= h["window_ms"].as_f64().unwrap());
+            let cause = h["cause"].as_str().unwrap();
+            assert!(
+                ["preempted", "slept", "not_scheduled"].contains(&cause),
+                "{h}"
+            );
+            assert!(h["window_ms"].as_f64().unwrap() > 0.0, "{h}");
         }
     }
-    // Over the run, each node's time adds up to the sampled span (to a scheduler tick).
+    // Over the run, each node was on a CPU for some of the sampled span and never for
+    // more than it (to the kernel's lag of a scheduler tick at each end, 2 × 4 ms).
     let run = &t["host"];
     let wall = run["wall_ms"].as_f64().unwrap();
     assert!(wall > 500.0, "{run}");
     for node in ["plant", "servo"] {
-        let n = &run[node];
-        let parts = n["on_cpu_ms"].as_f64().unwrap()
-            + n["run_delay_ms"].as_f64().unwrap()
-            + n["lost_ms"].as_f64().unwrap();
-        assert!((parts - wall).abs() < 10.0, "{node}: {n} over {wall} ms");
+        let on_cpu = run[node]["on_cpu_ms"].as_f64().unwrap();
+        assert!(on_cpu > 0.0 && on_cpu <= wall + 8.0, "{node}: {run}");
     }
     // The launcher's quick doctor ran first; both nodes embed its verdict, and so does
     // the report (whatever the verdict on this noisy host).

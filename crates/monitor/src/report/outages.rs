@@ -105,8 +105,9 @@ pub struct OutageHost {
     pub node: NodeSide,
     /// The sampled window that holds the outage, ms.
     pub window_ms: f64,
-    /// Runnable but waiting while another task of this kernel had its CPU, ms (exact:
-    /// the kernel adds each wait when the node gets its CPU back).
+    /// Runnable but waiting while another task of this kernel had its CPU, ms: the waits
+    /// that ended in the window (the kernel adds a wait, exactly, when the node gets its
+    /// CPU back; one that began before the window counts whole, so this may exceed it).
     pub run_delay_ms: f64,
     /// Times it was preempted.
     pub involuntary: u64,
