@@ -6,8 +6,8 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::messages::{
-    Arm, Command, Disarm, Fault, Hello, HelloAck, Kind, Message, ProtocolId, Reject, Reset,
-    Sample, Stats,
+    Arm, Command, Disarm, Fault, Hello, HelloAck, Kind, Message, ProtocolId, Reject, Reset, Sample,
+    Stats,
 };
 use crate::{HEADER_LEN, MAGIC, PROTOCOL_MAJOR, PROTOCOL_MINOR, SCHEMA_HASH};
 
@@ -270,9 +270,7 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
     let error = |error| DecodeError::Body { kind, error };
     let message = match kind {
         Kind::Hello => Message::Hello(postcard::from_bytes::<Hello>(body).map_err(error)?),
-        Kind::HelloAck => {
-            Message::HelloAck(postcard::from_bytes::<HelloAck>(body).map_err(error)?)
-        }
+        Kind::HelloAck => Message::HelloAck(postcard::from_bytes::<HelloAck>(body).map_err(error)?),
         Kind::Reject => Message::Reject(postcard::from_bytes::<Reject>(body).map_err(error)?),
         Kind::Sample => Message::Sample(postcard::from_bytes::<Sample>(body).map_err(error)?),
         Kind::Command => Message::Command(postcard::from_bytes::<Command>(body).map_err(error)?),

@@ -41,8 +41,8 @@ mod tick;
 
 pub use codec::{decode, encode, peek_reject, DecodeError, EncodeError, Frame};
 pub use messages::{
-    Arm, Command, Disarm, Fault, Hello, HelloAck, Kind, Message, ProtocolId, Reject,
-    RejectReason, Reset, Sample, SoftwareVersion, Stats,
+    Arm, Command, Disarm, Fault, Hello, HelloAck, Kind, Message, ProtocolId, Reject, RejectReason,
+    Reset, Sample, SoftwareVersion, Stats,
 };
 pub use schema::{fnv1a_32, SCHEMA_HASH, SCHEMA_TEXT};
 pub use tick::{tick_after, tick_delta};

@@ -103,7 +103,10 @@ mod tests {
 
     #[test]
     fn adding_a_field_to_the_text_changes_the_hash() {
-        let added = SCHEMA_TEXT.replace("6 Arm: session_id u64le", "6 Arm: session_id u64le, spare u8");
+        let added = SCHEMA_TEXT.replace(
+            "6 Arm: session_id u64le",
+            "6 Arm: session_id u64le, spare u8",
+        );
         assert_ne!(added, SCHEMA_TEXT);
         assert_ne!(fnv1a_32(added.as_bytes()), SCHEMA_HASH);
         let reordered = SCHEMA_TEXT.replace("code u16le, tick u32le", "tick u32le, code u16le");
