@@ -172,3 +172,16 @@ fn the_golden_set_covers_every_kind_once() {
     let kinds: Vec<_> = golden().iter().map(|(_, m, _)| m.kind()).collect();
     assert_eq!(kinds, dsa_protocol::Kind::ALL.to_vec());
 }
+
+#[test]
+fn protocol_md_shows_every_golden_frame_the_schema_text_and_its_hash() {
+    let md = include_str!("../PROTOCOL.md");
+    for (name, _, expected) in golden() {
+        assert!(
+            md.contains(&format!("```text\n{expected}\n```")),
+            "PROTOCOL.md lacks the {name} example"
+        );
+    }
+    assert!(md.contains(&format!("```text\n{}```", dsa_protocol::SCHEMA_TEXT)));
+    assert!(md.contains(&format!("{:#010X}", dsa_protocol::SCHEMA_HASH).replace("0X", "0x")));
+}
