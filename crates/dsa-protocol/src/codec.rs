@@ -58,9 +58,9 @@ pub enum EncodeError {
     BufferTooSmall {
         /// The message kind being encoded.
         kind: Kind,
-        /// The frame's length [bytes].
+        /// The frame's length, bytes.
         needed: usize,
-        /// The buffer's length [bytes].
+        /// The buffer's length, bytes.
         available: usize,
     },
     /// postcard refused the value (not expected with these types; reported, not hidden).
@@ -100,7 +100,7 @@ impl std::error::Error for EncodeError {}
 pub enum DecodeError {
     /// Shorter than a header.
     TooShort {
-        /// The datagram's length [bytes].
+        /// The datagram's length, bytes.
         len: usize,
         /// [`HEADER_LEN`].
         header_len: usize,
@@ -135,7 +135,7 @@ pub enum DecodeError {
     BodyLength {
         /// The kind from the header.
         kind: Kind,
-        /// The body's length [bytes].
+        /// The body's length, bytes.
         found: usize,
         /// [`Kind::body_len`].
         expected: usize,

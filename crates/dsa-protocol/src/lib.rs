@@ -58,10 +58,10 @@ pub const PROTOCOL_MAJOR: u8 = 1;
 /// that keep every layout: new status or flag bits, new reject or fault codes.
 pub const PROTOCOL_MINOR: u8 = 0;
 
-/// The header's length [bytes], the same in every version.
+/// The header's length, bytes, the same in every version.
 pub const HEADER_LEN: usize = 12;
 
-/// The longest frame of this version [bytes]: a buffer this long holds any of them.
+/// The longest frame of this version, bytes: a buffer this long holds any of them.
 pub const MAX_FRAME_LEN: usize = {
     let mut max = 0;
     let mut i = 0;

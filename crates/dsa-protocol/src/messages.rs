@@ -122,10 +122,10 @@ pub struct Hello {
     /// session must carry it, and an armed board drops datagrams of any other.
     #[serde(with = "postcard::fixint::le")]
     pub session_id: u64,
-    /// The sample period Ts [ns] (25 000 at 40 kHz).
+    /// The sample period Ts, ns (25 000 at 40 kHz).
     #[serde(with = "postcard::fixint::le")]
     pub ts_ns: u32,
-    /// The computation delay Td [ns]: the command for tick k is applied at
+    /// The computation delay Td, ns: the command for tick k is applied at
     /// t_k + Td + D·Ts.
     #[serde(with = "postcard::fixint::le")]
     pub td_ns: u32,
@@ -145,13 +145,13 @@ pub struct HelloAck {
     /// The `Hello`'s session id, echoed.
     #[serde(with = "postcard::fixint::le")]
     pub session_id: u64,
-    /// The accepted sample period Ts [ns].
+    /// The accepted sample period Ts, ns.
     #[serde(with = "postcard::fixint::le")]
     pub ts_ns: u32,
-    /// The accepted computation delay Td [ns].
+    /// The accepted computation delay Td, ns.
     #[serde(with = "postcard::fixint::le")]
     pub td_ns: u32,
-    /// The accepted extra delay D [whole sample periods].
+    /// The accepted extra delay D, whole sample periods.
     #[serde(with = "postcard::fixint::le")]
     pub delay_periods: u16,
     /// The board firmware's version (its protocol version is the frame header's).
@@ -262,10 +262,10 @@ pub struct Sample {
     /// The board's tick k (wrapping; compare with [`crate::tick_delta`]).
     #[serde(with = "postcard::fixint::le")]
     pub tick: u32,
-    /// When the ADC latched, on the board's clock [ns].
+    /// When the ADC latched, on the board's clock, ns.
     #[serde(with = "postcard::fixint::le")]
     pub latch_time_ns: u64,
-    /// Measured head position [µm].
+    /// Measured head position, µm.
     pub y_meas_um: f64,
     /// `STATUS_*` bits; bits not defined here are sent as 0 and ignored.
     #[serde(with = "postcard::fixint::le")]
@@ -298,14 +298,14 @@ pub struct Command {
     /// it is dropped and counted.
     #[serde(with = "postcard::fixint::le")]
     pub for_tick: u32,
-    /// VCM amplifier input [V].
+    /// VCM amplifier input, V.
     pub u_vcm_v: f64,
-    /// PZT amplifier input [V].
+    /// PZT amplifier input, V.
     pub u_pzt_v: f64,
-    /// When the host received sample `answers_tick`, on the host's clock [ns].
+    /// When the host received sample `answers_tick`, on the host's clock, ns.
     #[serde(with = "postcard::fixint::le")]
     pub host_rx_ns: u64,
-    /// When the host sent this command, on the host's clock [ns].
+    /// When the host sent this command, on the host's clock, ns.
     #[serde(with = "postcard::fixint::le")]
     pub host_tx_ns: u64,
     /// `FLAG_*` bits; bits not defined here are sent as 0 and ignored.
@@ -384,13 +384,13 @@ pub struct Stats {
     /// Datagrams refused by `decode` or from a foreign address or session.
     #[serde(with = "postcard::fixint::le")]
     pub bad: u32,
-    /// Mean round trip over the last second [ns]; 0 if none was measured.
+    /// Mean round trip over the last second, ns; 0 if none was measured.
     #[serde(with = "postcard::fixint::le")]
     pub rtt_mean_ns: u32,
-    /// Largest round trip over the last second [ns]; 0 if none was measured.
+    /// Largest round trip over the last second, ns; 0 if none was measured.
     #[serde(with = "postcard::fixint::le")]
     pub rtt_max_ns: u32,
-    /// Host clock minus board clock [ns], the latest estimate (PROTOCOL.md, "Clocks").
+    /// Host clock minus board clock, ns, the latest estimate (PROTOCOL.md, "Timing and clocks").
     #[serde(with = "postcard::fixint::le")]
     pub clock_offset_ns: i64,
 }
