@@ -248,10 +248,18 @@ proptest! {
     fn a_valid_header_with_any_body_decodes_iff_the_length_fits_and_is_canonical(
         tag in 0u16..=12,
         minor: u8,
-        body in proptest::collection::vec(any::<u8>(), 0..64),
+        bytes in any::<[u8; 64]>(),
+        len in 0usize..64,
+        fit: bool,
     ) {
+        // Half the cases get the kind's exact body length, so the canonical branch runs.
+        let len = match Kind::from_tag(tag) {
+            Some(kind) if fit => kind.body_len(),
+            _ => len,
+        };
+        let body = &bytes[..len];
         let mut datagram = header(tag, minor);
-        datagram.extend(&body);
+        datagram.extend(body);
         match (Kind::from_tag(tag), decode(&datagram)) {
             (None, Err(e)) => prop_assert_eq!(e, dsa_protocol::DecodeError::UnknownKind { tag }),
             (Some(kind), Ok(frame)) => {
