@@ -107,16 +107,7 @@ fn isolation_fix(cpus_online: usize, params: &str) -> String {
 }
 
 fn finding(name: &str, severity: Severity, observed: String, fix: &str) -> Finding {
-    Finding {
-        name: name.into(),
-        severity,
-        observed,
-        fix: if severity == Severity::Ok {
-            String::new()
-        } else {
-            fix.into()
-        },
-    }
+    Finding::new(name, severity, observed, fix)
 }
 
 /// Every static finding, in the order of the report.

@@ -145,6 +145,22 @@ pub struct Finding {
     pub fix: String,
 }
 
+impl Finding {
+    /// A finding; `fix` is kept only when the severity is not ok.
+    pub fn new(name: &str, severity: Severity, observed: String, fix: impl Into<String>) -> Self {
+        Self {
+            name: name.into(),
+            severity,
+            observed,
+            fix: if severity == Severity::Ok {
+                String::new()
+            } else {
+                fix.into()
+            },
+        }
+    }
+}
+
 /// What this host can do for a 40 kHz loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

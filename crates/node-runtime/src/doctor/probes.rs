@@ -427,16 +427,7 @@ fn cause_finding(p: &GapProbe, cause: GapCause) -> Finding {
     if cause == GapCause::Hypervisor {
         observed.push_str(&format!("; /proc/stat steal {}", fmt_ns(steal_ns)));
     }
-    Finding {
-        name: name.into(),
-        severity,
-        observed,
-        fix: if severity == Severity::Ok {
-            String::new()
-        } else {
-            fix.into()
-        },
-    }
+    Finding::new(name, severity, observed, fix)
 }
 
 /// The findings of the measurements: one per cause of pauses, the floor, the sleep.
@@ -453,10 +444,10 @@ pub fn probe_findings(p: &Probes) -> Vec<Finding> {
     } else {
         Severity::Ok
     };
-    out.push(Finding {
-        name: "timer_floor".into(),
+    out.push(Finding::new(
+        "timer_floor",
         severity,
-        observed: format!(
+        format!(
             "{:.4} % of {} ticks late by > Td ({}), {:.4} % by > a period; max {}",
             f.late_td_pct,
             f.ticks,
@@ -464,14 +455,9 @@ pub fn probe_findings(p: &Probes) -> Vec<Finding> {
             f.late_period_pct,
             fmt_ns(f.lateness.max_ns)
         ),
-        fix: if severity == Severity::Ok {
-            String::new()
-        } else {
-            "the fixes of the pauses above (isolated CPUs, SCHED_FIFO without throttling, \
-             dedicated vCPUs)"
-                .into()
-        },
-    });
+        "the fixes of the pauses above (isolated CPUs, SCHED_FIFO without throttling, \
+         dedicated vCPUs)",
+    ));
     let s = &p.timer_sleep.stats;
     let margin_ns = DEFAULT_SPIN_MARGIN_US * 1_000;
     let late = s.p99_ns > margin_ns;
