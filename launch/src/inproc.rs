@@ -3,12 +3,14 @@
 //!
 //! It calls exactly what the node processes call ([`PlantTask`], [`ServoTask`]): at tick
 //! k the drive is sampled (sample k), the servo answers with command k, and the drive
-//! applies it at t_k + Td while the previous command acts on [t_k, t_k + Td). No clock,
+//! applies it at t_k + Td while the previous command acts on [t_k, t_k + Td); with the
+//! controller's link delay D (`timing.delay_periods`) at t_k + Td + D·Ts, as a board
+//! behind a link would. No clock,
 //! no transport: the wall-clock stamps are 0, everything else of the messages is what a
 //! lockstep run over iceoryx2 records, bit for bit (a test checks every column), and a
 //! run is deterministic for a given seed and as fast as the two libraries allow.
 
-use node_runtime::{check_timing, TimingMismatch};
+use node_runtime::{check_timing, LoopDelay, TimingMismatch};
 use plant_node::task::{PlantTask, TickStamps};
 use plant_node::{Applied, Drive, DriveConfig, DriveModelError, Sample};
 use servo_node::task::{ServoStep, ServoTask, SEEK_QUEUE_CAPACITY};
@@ -58,17 +60,17 @@ impl ClosedLoop {
         ctrl_cfg: &ControllerConfig,
         seed: u64,
     ) -> Result<Self, ClosedLoopError> {
-        let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true);
         let servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
+        // The drive emulates a board behind the controller's link delay D (0 unless the
+        // controller file says `timing.delay_periods`); the controller validated D.
+        let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true)
+            .with_delay_periods(ctrl_cfg.timing.delay_periods)
+            .expect("ControllerConfig::validate checked timing.delay_periods");
         // The same check, on the same nanoseconds, as the servo makes on the plant's
         // first sample: once it passes here, `ServoTask::on_sample` cannot refuse.
         let (ts_ns, td_ns) = plant.timing_ns();
-        check_timing(
-            ts_ns as f64 * 1e-9,
-            td_ns as f64 * 1e-9,
-            ctrl_cfg.timing.ts_s,
-            ctrl_cfg.timing.td_s,
-        )?;
+        let plant_delay = LoopDelay::from_ns(ts_ns, td_ns, plant.delay_periods());
+        check_timing(plant_delay, ctrl_cfg.timing.loop_delay())?;
         Ok(Self { plant, servo })
     }
 
@@ -105,12 +107,11 @@ impl ClosedLoop {
             .expect("ClosedLoop::new checked the timing the servo checks");
         // A servo that stays silent (it refused more samples in a row than it holds
         // for) sends nothing: the plant misses the tick, as over IPC.
-        let command = step.sends().then_some(&step.command);
-        if let Some(c) = command {
-            let accepted = self.plant.offer(c);
+        if step.sends() {
+            let accepted = self.plant.offer(&step.command, 0);
             debug_assert!(accepted, "the servo answers the tick in progress");
         }
-        let truth = self.plant.end_tick(command, TickStamps::default());
+        let truth = self.plant.end_tick(TickStamps::default());
         (step, truth)
     }
 

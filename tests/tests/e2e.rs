@@ -285,7 +285,7 @@ fn bench_json_has_the_keys_scripts_rely_on_and_no_ratio_from_an_invalid_baseline
 #[test]
 fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
     let _serial = serial();
-    // A next-version (v3) plant is up; the (v2) servo-node must refuse it, naming both versions.
+    // A next-version (v4) plant is up; the (v3) servo-node must refuse it, naming both versions.
     let inst = unique("v");
     {
         let i = Instance::new(&inst).unwrap();
@@ -301,9 +301,9 @@ fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
         ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
-        assert!(err.contains("v2") && err.contains("v3"), "{err}");
+        assert!(err.contains("v3") && err.contains("v4"), "{err}");
     }
-    // A next-version (v3) servo is up; the (v2) plant-node must refuse it, naming both versions.
+    // A next-version (v4) servo is up; the (v3) plant-node must refuse it, naming both versions.
     let inst = unique("v");
     {
         let i = Instance::new(&inst).unwrap();
@@ -323,7 +323,7 @@ fn a_plant_and_a_servo_of_different_contract_versions_refuse_each_other() {
         ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(4), "{}", explain(&o));
-        assert!(err.contains("v2") && err.contains("v3"), "{err}");
+        assert!(err.contains("v3") && err.contains("v4"), "{err}");
     }
     assert!(!services_exist(&inst));
 }

@@ -15,7 +15,8 @@
 //! - [`safety`]: the amplifier watchdog and the safe outputs (hold, coast, retract) of a
 //!   drive, one state machine for the emulated drive and the coming board emulator.
 //! - [`stats`]: latency histograms and their percentiles ([`LatencyStats`]).
-//! - [`timing`]: Ts and Td in whole nanoseconds, and the one plant/controller check.
+//! - [`timing`]: Ts and Td in whole nanoseconds, the link delay D, and the one
+//!   plant/controller check.
 //! - [`modes`]: [`ClockMode`] (realtime, lockstep) and [`WaitMode`] (spin, event).
 //! - [`doctor`]: what this host can do for a 40 kHz loop, checked and explained
 //!   (`launch doctor`; the verdict every node embeds in its summary).
@@ -54,4 +55,4 @@ pub use modes::{ClockMode, WaitMode};
 pub use pacer::{Tick, TickPacer};
 pub use rt::{RtArgs, RtReport};
 pub use stats::LatencyStats;
-pub use timing::{check_timing, Timing, TimingMismatch};
+pub use timing::{check_timing, LoopDelay, Timing, TimingMismatch, MAX_DELAY_PERIODS};

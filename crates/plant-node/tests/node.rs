@@ -799,7 +799,7 @@ fn a_peer_of_another_contract_version_is_refused_with_exit_4() {
     );
     assert_eq!(out.status.code(), Some(4), "{}", out.stderr);
     assert!(
-        out.stderr.contains("contract mismatch") && out.stderr.contains("v3"),
+        out.stderr.contains("contract mismatch") && out.stderr.contains("v4"),
         "{}",
         out.stderr
     );

@@ -112,8 +112,61 @@ pub struct Controller {
     ptos: Ptos,
     gains: Gains,
     yr_um: f64,
-    u_prev: Input,
+    in_flight: InFlight,
     gamma_override: Option<f64>,
+}
+
+/// The law outputs still in flight to the drive, newest first: `u[j]` = u_{k−1−j} for
+/// j = 0..=D, where D is the link delay (`timing.delay_periods`); a fixed array, so a
+/// step allocates nothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct InFlight {
+    u: [Input; node_runtime::MAX_DELAY_PERIODS as usize + 1],
+    d: usize,
+}
+
+impl InFlight {
+    fn new(delay_periods: u32) -> Self {
+        Self {
+            u: [Input::zeros(); node_runtime::MAX_DELAY_PERIODS as usize + 1],
+            d: delay_periods as usize,
+        }
+    }
+
+    /// u_{k−1}, …, u_{k−D−1}.
+    #[inline]
+    fn all(&self) -> &[Input] {
+        &self.u[..=self.d]
+    }
+
+    /// The command acting on [t_k, t_k + Td): u_{k−D−1}.
+    #[inline]
+    fn acting(&self) -> Input {
+        self.u[self.d]
+    }
+
+    /// The command taking effect at t_k + Td: u_{k−D}, or `new` (u_k) with D = 0.
+    #[inline]
+    fn taking_effect(&self, new: &Input) -> Input {
+        if self.d == 0 {
+            *new
+        } else {
+            self.u[self.d - 1]
+        }
+    }
+
+    /// The newest sent, u_{k−1}.
+    #[inline]
+    fn newest(&self) -> Input {
+        self.u[0]
+    }
+
+    /// u_k was sent: it becomes u[0], the oldest leaves.
+    #[inline]
+    fn push(&mut self, u: Input) {
+        self.u.copy_within(0..self.d, 1);
+        self.u[0] = u;
+    }
 }
 
 impl Controller {
@@ -158,7 +211,7 @@ impl Controller {
             ptos,
             gains,
             yr_um: 0.0,
-            u_prev: Input::zeros(),
+            in_flight: InFlight::new(cfg.timing.delay_periods),
             gamma_override: None,
         })
     }
@@ -222,14 +275,14 @@ impl Controller {
 
     /// One sample: the measured head position y = yV + yP [µm] in, both commands out.
     ///
-    /// Measurement update, prediction to t_k + Td (if `predict_delay`), PTOS (eq. 9) and
+    /// Measurement update, prediction to t_k + Td + D·Ts (if `predict_delay`), PTOS (eq. 9) and
     /// CNF (eq. 23) on that state, saturation, estimator time update with the saturated
     /// law outputs, then the notches (eq. 1).
     pub fn step(&mut self, y_meas_um: f64) -> ControlOutput {
         let cfg = &self.fixed.cfg;
         let x_hat = self.estimator.measure(y_meas_um);
         let x = if cfg.predict_delay {
-            self.estimator.predict(&x_hat, &self.u_prev)
+            self.estimator.predict(&x_hat, self.in_flight.all())
         } else {
             x_hat
         };
@@ -257,8 +310,9 @@ impl Controller {
             }
         };
         let u = Input::new(u1, u2);
-        self.estimator.time_update(&x_hat, &self.u_prev, &u);
-        self.u_prev = u;
+        let (u_old, u_new) = (self.in_flight.acting(), self.in_flight.taking_effect(&u));
+        self.estimator.time_update(&x_hat, &u_old, &u_new);
+        self.in_flight.push(u);
 
         let u_vcm_v = self.notch_vcm.process(u1);
         let u_pzt_v = match cfg.mode {
@@ -292,10 +346,16 @@ impl Controller {
     /// the whole period (the prediction with the command last sent). The reference, the
     /// notches and the law are untouched; the next [`Controller::step`] corrects the
     /// prediction with its measurement as usual.
+    ///
+    /// Over a link delay D the drive applies the commands already in flight meanwhile
+    /// (u_{k−D−1}, u_{k−D}), and D periods later it holds the last one it got: the
+    /// unseen sample's slot in flight is that command again.
     pub fn coast(&mut self) {
         let x = self.estimator.prior();
-        let u = self.u_prev;
-        self.estimator.time_update(&x, &u, &u);
+        let held = self.in_flight.newest();
+        let (u_old, u_new) = (self.in_flight.acting(), self.in_flight.taking_effect(&held));
+        self.estimator.time_update(&x, &u_old, &u_new);
+        self.in_flight.push(held);
     }
 
     /// Resynchronises the controller to a drive whose state it lost track of (a
@@ -314,7 +374,7 @@ impl Controller {
     pub fn resync(&mut self, y_um: f64, v_um_per_s: f64) {
         self.estimator
             .set_prior(crate::estimator::State::new(y_um, v_um_per_s, 0.0, 0.0));
-        self.u_prev = Input::zeros();
+        self.in_flight = InFlight::new(self.fixed.cfg.timing.delay_periods);
         self.notch_vcm = self.fixed.notch_vcm;
         self.notch_pzt = self.fixed.notch_pzt;
     }
@@ -346,7 +406,7 @@ impl Controller {
         self.ptos = Self::ptos_for(cfg, zeta1);
         self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
         self.yr_um = 0.0;
-        self.u_prev = Input::zeros();
+        self.in_flight = InFlight::new(cfg.timing.delay_periods);
         self.gamma_override = None;
     }
 

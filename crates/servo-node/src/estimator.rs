@@ -12,7 +12,9 @@
 //! Euler), computed on a balanced state scaling.
 //!
 //! Current estimator: x̂_k = x̄_k + M (y_k − C x̄_k); x̄_{k+1} = Φ x̂_k + Γ_old u_{k−1} +
-//! Γ_new u_k. The paper's continuous gain L fixes the error poles (of A_D − L C_D: 3.14 kHz
+//! Γ_new u_k. Over a link delay of D whole periods (command k acts from t_k + Td + D·Ts)
+//! the same holds with u_{k−D−1} and u_{k−D} in place of u_{k−1} and u_k, and the law's
+//! prediction spans Td + D·Ts with the commands still in flight ([`Estimator::predict`]). The paper's continuous gain L fixes the error poles (of A_D − L C_D: 3.14 kHz
 //! ζ 0.92 and 5.76 kHz ζ 0.89); they are mapped by z = exp(s·Ts) and placed on (Φ, C) by
 //! Ackermann's formula, giving L_p with eig(Φ − L_p C) = those z, and M = Φ⁻¹ L_p so that
 //! Φ − Φ M C = Φ − L_p C. The input u is the saturated law output before the notches:
@@ -89,6 +91,9 @@ pub struct DelayedZoh {
     pub e_td: Matrix4<f64>,
     /// ∫_0^{Td} e^{Aτ}dτ B: the old command's effect up to that instant.
     pub gamma_td: Matrix4x2<f64>,
+    /// Γ_old + Γ_new = ∫_0^{Ts} e^{Aτ}dτ B: the effect of one command held a whole period
+    /// (from t_j + Td to t_{j+1} + Td), for the prediction over a link delay D.
+    pub gamma_ts: Matrix4x2<f64>,
 }
 
 impl DelayedZoh {
@@ -97,12 +102,14 @@ impl DelayedZoh {
         let scale = (-a[(3, 2)]).abs().sqrt().max(1.0);
         let (e_new, gamma_new) = zoh(a, b, ts_s - td_s, scale);
         let (e_td, gamma_td) = zoh(a, b, td_s, scale);
+        let gamma_old = e_new * gamma_td;
         Self {
             phi: e_new * e_td,
-            gamma_old: e_new * gamma_td,
+            gamma_old,
             gamma_new,
             e_td,
             gamma_td,
+            gamma_ts: gamma_old + gamma_new,
         }
     }
 }
@@ -241,14 +248,26 @@ impl Estimator {
         self.x_bar + self.m * innovation
     }
 
-    /// The state at t_k + Td, when the new command takes effect, with the old command
-    /// still applied: e^{A Td} x̂_k + (∫_0^{Td} e^{Aτ}dτ B) u_{k−1}.
+    /// The state at t_k + Td + D·Ts, when the command computed now takes effect, from the
+    /// D + 1 commands still in flight, newest first: `in_flight[j]` = u_{k−1−j}, so
+    /// `in_flight[D]` = u_{k−D−1} acts on [t_k, t_k + Td) and each u_{k−D+i} for one whole
+    /// period after it:
+    /// x = e^{A Td} x̂_k + (∫_0^{Td} e^{Aτ}dτ B) u_{k−D−1}, then D times
+    /// x ← Φ x + (∫_0^{Ts} e^{Aτ}dτ B) u_j for j = k−D … k−1.
+    /// With D = 0 (`in_flight` = [u_{k−1}]) this is e^{A Td} x̂_k + (∫_0^{Td}) u_{k−1}.
     #[inline]
-    pub fn predict(&self, x_hat: &State, u_old: &Input) -> State {
-        self.zoh.e_td * x_hat + self.zoh.gamma_td * u_old
+    pub fn predict(&self, x_hat: &State, in_flight: &[Input]) -> State {
+        let d = in_flight.len() - 1;
+        let mut x = self.zoh.e_td * x_hat + self.zoh.gamma_td * in_flight[d];
+        for u in in_flight[..d].iter().rev() {
+            x = self.zoh.phi * x + self.zoh.gamma_ts * u;
+        }
+        x
     }
 
-    /// Time update: x̄_{k+1} = Φ x̂_k + Γ_old u_{k−1} + Γ_new u_k.
+    /// Time update: x̄_{k+1} = Φ x̂_k + Γ_old u_old + Γ_new u_new, where u_old acts on
+    /// [t_k, t_k + Td) and u_new on [t_k + Td, t_{k+1}) (u_{k−1} and u_k with D = 0;
+    /// u_{k−D−1} and u_{k−D} over a link delay D).
     #[inline]
     pub fn time_update(&mut self, x_hat: &State, u_old: &Input, u_new: &Input) {
         self.x_bar = self.zoh.phi * x_hat + self.zoh.gamma_old * u_old + self.zoh.gamma_new * u_new;

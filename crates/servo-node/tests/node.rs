@@ -532,7 +532,7 @@ fn a_plant_of_another_contract_version_exits_4_naming_both() {
     let exit = servo.wait_exit(Duration::from_secs(10));
     assert_exit(&exit, 4);
     assert!(
-        exit.stderr.contains("v2") && exit.stderr.contains("v3"),
+        exit.stderr.contains("v3") && exit.stderr.contains("v4"),
         "{}",
         exit.stderr
     );

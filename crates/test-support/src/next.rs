@@ -11,7 +11,7 @@ pub const NEXT_VERSION: u32 = wire::CONTRACT_VERSION + 1;
 /// `PositionSample`'s layout under the next version's type name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v3/PositionSample")]
+#[type_name("hdd-dual-stage/wire/v4/PositionSample")]
 pub struct PositionSampleNext {
     /// As `PositionSample::seq`.
     pub seq: u64,
@@ -31,17 +31,21 @@ pub struct PositionSampleNext {
     pub safe_state: u32,
     /// As `PositionSample::plant_run_id`.
     pub plant_run_id: u64,
+    /// As `PositionSample::delay_periods`.
+    pub delay_periods: u32,
+    /// As `PositionSample::reserved`.
+    pub reserved: u32,
 }
 
 impl Message for PositionSampleNext {
     const TOPIC: Topic = Topic::Sample;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v3/PositionSample";
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v4/PositionSample";
 }
 
 /// `Command`'s layout under the next version's type name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("hdd-dual-stage/wire/v3/Command")]
+#[type_name("hdd-dual-stage/wire/v4/Command")]
 pub struct CommandNext {
     /// As `Command::seq`.
     pub seq: u64,
@@ -63,7 +67,7 @@ pub struct CommandNext {
 
 impl Message for CommandNext {
     const TOPIC: Topic = Topic::Command;
-    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v3/Command";
+    const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v4/Command";
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //!
 //! Every message is `#[repr(C)]`, fixed size, made only of `u64`/`i64`/`f64`/`u32` fields
 //! laid out without implicit padding, and (feature `ipc`) iceoryx2's `ZeroCopySend`. Its type name
-//! carries the contract version (`hdd-dual-stage/wire/v2/…`), so a node built from a
+//! carries the contract version (`hdd-dual-stage/wire/v3/…`), so a node built from a
 //! different contract is refused when it opens the service, instead of misreading bytes
 //! (see [`crate::services`]). Field names carry their units.
 //!
@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 /// The version of this contract. Every message type name contains `/v{CONTRACT_VERSION}/`;
 /// bump it (and the type names) whenever a message's layout or meaning changes.
-pub const CONTRACT_VERSION: u32 = 2;
+pub const CONTRACT_VERSION: u32 = 3;
 
 /// Common to every message of the contract. With feature `ipc`, a message is also
 /// iceoryx2's `ZeroCopySend`, under the type name [`Message::TYPE_NAME`].
@@ -24,7 +24,7 @@ pub const CONTRACT_VERSION: u32 = 2;
 pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
     /// The topic (service) this message travels on.
     const TOPIC: crate::names::Topic;
-    /// The type name the services compare on open (`hdd-dual-stage/wire/v2/…`).
+    /// The type name the services compare on open (`hdd-dual-stage/wire/v3/…`).
     const TYPE_NAME: &'static str;
 }
 
@@ -34,7 +34,7 @@ pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
 pub trait Message: Copy + Default + core::fmt::Debug + 'static {
     /// The topic (service) this message travels on.
     const TOPIC: crate::names::Topic;
-    /// The type name the services compare on open (`hdd-dual-stage/wire/v2/…`).
+    /// The type name the services compare on open (`hdd-dual-stage/wire/v3/…`).
     const TYPE_NAME: &'static str;
 }
 
@@ -71,7 +71,7 @@ pub const FLAG_LOCKSTEP: u32 = 2;
 
 message! {
     /// plant → servo, monitor: the measured head position at tick k (t_k = k·Ts).
-    pub struct PositionSample: Sample = "hdd-dual-stage/wire/v2/PositionSample" {
+    pub struct PositionSample: Sample = "hdd-dual-stage/wire/v3/PositionSample" {
         /// Tick number k, from 0, one per sample period.
         pub seq: u64,
         /// Simulated time t_k = k·Ts, s.
@@ -95,12 +95,19 @@ message! {
         /// Drawn at random when the plant starts: a new value is a new plant (its seq
         /// starts again from 0), which the servo detects and resynchronises to.
         pub plant_run_id: u64,
+        /// The link delay D, whole periods: command k is applied at t_k + Td + D·Ts (0 for
+        /// the emulated drive; a board behind a network link runs D ≥ 1). The servo
+        /// refuses a plant whose D differs from its own, since its prediction spans
+        /// Td + D·Ts.
+        pub delay_periods: u32,
+        /// Always 0 (keeps the layout free of implicit padding).
+        pub reserved: u32,
     }
 }
 
 message! {
     /// servo → plant, monitor: the command that answers sample `seq`.
-    pub struct Command: Command = "hdd-dual-stage/wire/v2/Command" {
+    pub struct Command: Command = "hdd-dual-stage/wire/v3/Command" {
         /// The sample this command answers.
         pub seq: u64,
         /// VCM amplifier input, V (after the notch).
@@ -251,7 +258,7 @@ pub fn mode_code(name: &str) -> Option<u32> {
 
 message! {
     /// servo → monitor: what the controller did with sample `seq`.
-    pub struct ServoTelemetry: Telemetry = "hdd-dual-stage/wire/v2/ServoTelemetry" {
+    pub struct ServoTelemetry: Telemetry = "hdd-dual-stage/wire/v3/ServoTelemetry" {
         /// The sample answered.
         pub seq: u64,
         /// Reference position yr, µm.
@@ -316,7 +323,7 @@ pub const CLOCK_LOCKSTEP: u32 = 1;
 
 message! {
     /// plant → monitor: what really happened at tick `seq`, which the servo never sees.
-    pub struct PlantTruth: Truth = "hdd-dual-stage/wire/v2/PlantTruth" {
+    pub struct PlantTruth: Truth = "hdd-dual-stage/wire/v3/PlantTruth" {
         /// Tick number k.
         pub seq: u64,
         /// Simulated time t_k, s.
@@ -369,7 +376,7 @@ message! {
 
 message! {
     /// anyone → servo, monitor: move the head (a seek), or change the track to follow.
-    pub struct SeekRequest: Reference = "hdd-dual-stage/wire/v2/SeekRequest" {
+    pub struct SeekRequest: Reference = "hdd-dual-stage/wire/v3/SeekRequest" {
         /// Chosen by the sender; echoed in nothing, for the sender's own records.
         pub request_id: u64,
         /// New absolute reference position yr, µm. Non-finite values are refused.
@@ -463,7 +470,7 @@ mod tests {
     fn layouts_have_no_implicit_padding() {
         // Sum of the field sizes equals the struct size: no hidden bytes that a
         // different compiler could fill differently.
-        assert_eq!(core::mem::size_of::<PositionSample>(), 5 * 8 + 4 * 4);
+        assert_eq!(core::mem::size_of::<PositionSample>(), 5 * 8 + 6 * 4);
         assert_eq!(core::mem::size_of::<Command>(), 6 * 8 + 2 * 4);
         assert_eq!(core::mem::size_of::<ServoTelemetry>(), 22 * 8 + 2 * 4);
         assert_eq!(core::mem::size_of::<PlantTruth>(), 19 * 8 + 4 * 4);

@@ -128,7 +128,7 @@ pub enum WireError {
         service: String,
         /// This node's contract version.
         ours: u32,
-        /// The other side's contract version, as found in its type name ("v2", or
+        /// The other side's contract version, as found in its type name ("v3", or
         /// "an unversioned contract").
         theirs: String,
         /// This node's type name.

@@ -19,7 +19,7 @@
 //! that does not busy-poll waits on.
 //!
 //! A node built from a different contract version opens a service whose type name differs
-//! (`…/v2/…` against `…/v3/…`); iceoryx2 refuses it as incompatible, and
+//! (`…/v3/…` against `…/v4/…`); iceoryx2 refuses it as incompatible, and
 //! [`open_pubsub`] turns that into [`WireError::ContractMismatch`], which names both
 //! versions.
 

@@ -354,8 +354,8 @@ mod tests {
             })
         ));
         assert!(matches!(
-            PositionSample::parse_csv_row("1,0.0,0,0,1,1,0,0,7,9"),
-            Err(ParseRowError::ExtraColumns { expected: 9 })
+            PositionSample::parse_csv_row("1,0.0,0,0,1,1,0,0,7,0,0,9"),
+            Err(ParseRowError::ExtraColumns { expected: 11 })
         ));
     }
 

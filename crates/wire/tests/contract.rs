@@ -46,9 +46,9 @@ fn a_peer_of_another_contract_version_is_refused_naming_both() {
     let err = open_pubsub::<PositionSampleNext>(&node, &inst).unwrap_err();
     let text = err.to_string();
     assert!(
-        matches!(err, WireError::ContractMismatch { ours: 3, .. }),
+        matches!(err, WireError::ContractMismatch { ours: 4, .. }),
         "{text}"
     );
-    assert!(text.contains("v3") && text.contains("v2"), "{text}");
+    assert!(text.contains("v4") && text.contains("v3"), "{text}");
     assert!(text.contains(&inst.service_name(Topic::Sample)), "{text}");
 }

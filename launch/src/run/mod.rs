@@ -310,7 +310,9 @@ fn claim(instance: &wire::Instance) -> Result<(), RunError> {
 }
 
 fn check_timing(s: &Scenario) -> Result<(), RunError> {
-    let (d, c) = (&s.drive.timing, &s.controller.timing);
-    node_runtime::check_timing(d.ts_s, d.td_s, c.ts_s, c.td_s)
+    // plant-node is the emulated drive: D = 0, its own contract.
+    let d = &s.drive.timing;
+    let plant = node_runtime::LoopDelay::new(d.ts_s, d.td_s);
+    node_runtime::check_timing(plant, s.controller.timing.loop_delay())
         .map_err(|e| RunError::Setup(e.to_string()))
 }

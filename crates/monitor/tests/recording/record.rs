@@ -492,7 +492,7 @@ fn a_plant_of_another_contract_version_exits_4_naming_both() {
     assert_eq!(wait(&mut child, Duration::from_secs(30)), 4);
     let stderr = std::fs::read_to_string(&log).unwrap();
     assert!(
-        stderr.contains("contract mismatch") && stderr.contains("v2") && stderr.contains("v3"),
+        stderr.contains("contract mismatch") && stderr.contains("v3") && stderr.contains("v4"),
         "{stderr}"
     );
     drop((v2, node));

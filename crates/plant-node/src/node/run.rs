@@ -12,7 +12,7 @@ use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
 use wire::services::create_node;
 use wire::trace::TraceBuffer;
-use wire::{Command, PlantTruth, SafeStateCode, SAFE_NONE};
+use wire::{PlantTruth, SafeStateCode, SAFE_NONE};
 
 use super::args::Plan;
 use super::ports::Ports;
@@ -37,8 +37,8 @@ pub const RECONNECT_EVERY_TICKS: u64 = 40;
 
 /// What the wait for command k found.
 enum Got {
-    /// Command k, and when the plant had it (monotonic ns).
-    Command(Command, u64),
+    /// Command k came: the task holds it, with when the plant had it.
+    Command,
     /// Realtime: not there by t_k + Td.
     Miss,
     /// Lockstep: no command within the peer timeout.
@@ -49,16 +49,16 @@ enum Got {
     Stopped,
 }
 
-/// Reads every command waiting until the one for the tick in progress is found; the
-/// task counts and drops the others.
+/// Reads every command waiting until the one for the tick in progress is found (`true`:
+/// the task keeps it, stamped with its arrival); the task counts and drops the others.
 #[inline]
-fn drain(ports: &Ports, task: &mut PlantTask) -> Result<Option<(Command, u64)>, NodeError> {
+fn drain(ports: &Ports, task: &mut PlantTask) -> Result<bool, NodeError> {
     while let Some(c) = ports.receive_command()? {
-        if task.offer(&c) {
-            return Ok(Some((c, monotonic_ns())));
+        if task.offer(&c, monotonic_ns()) {
+            return Ok(true);
         }
     }
-    Ok(None)
+    Ok(false)
 }
 
 /// Runs the plant until the bounded run ends, `stop` is raised (SIGINT/SIGTERM), or the
@@ -312,8 +312,8 @@ fn tick_loop(
             let give_up = monotonic_ns().saturating_add(plan.peer_timeout_ns);
             let mut next_check = monotonic_ns() + CHECK_INTERVAL_NS;
             loop {
-                if let Some((c, at)) = drain(ports, task)? {
-                    break Got::Command(c, at);
+                if drain(ports, task)? {
+                    break Got::Command;
                 }
                 let now = monotonic_ns();
                 if now >= next_check {
@@ -324,8 +324,8 @@ fn tick_loop(
                     if !ports.servo_present() {
                         // Its last commands stay readable after it went: look once more.
                         match drain(ports, task)? {
-                            Some((c, at)) => break Got::Command(c, at),
-                            None => break Got::Vanished,
+                            true => break Got::Command,
+                            false => break Got::Vanished,
                         }
                     }
                     if now >= give_up {
@@ -349,8 +349,8 @@ fn tick_loop(
             let command_deadline = deadline_ns.max(sent_ns) + td_ns;
             loop {
                 let now = monotonic_ns();
-                if let Some((c, at)) = drain(ports, task)? {
-                    break Got::Command(c, at);
+                if drain(ports, task)? {
+                    break Got::Command;
                 }
                 if now >= command_deadline {
                     // A miss; a servo that is gone (and not because we are stopping)
@@ -370,24 +370,20 @@ fn tick_loop(
             }
         };
         // Lockstep: a wait that ended without command k leaves tick k uncompleted.
-        let (command, arrival_ns) = match got {
+        match got {
             Got::Stopped => return Ok((Outcome::StoppedBySignal, k)),
             Got::TimedOut => return Ok((Outcome::ServoStoppedAnswering, k)),
             Got::Vanished => return Ok((Outcome::ServoVanished, k)),
-            Got::Command(c, at) => (Some(c), at),
-            Got::Miss => (None, 0),
-        };
+            // Command k is in the task (offered, with its arrival), or it missed.
+            Got::Command | Got::Miss => {}
+        }
 
         // 4. Apply or hold; publish the truth; record.
-        let truth = task.end_tick(
-            command.as_ref(),
-            TickStamps {
-                deadline_ns,
-                wake_ns,
-                published_ns,
-                command_arrival_ns: arrival_ns,
-            },
-        );
+        let truth = task.end_tick(TickStamps {
+            deadline_ns,
+            wake_ns,
+            published_ns,
+        });
         ports.publish_truth(truth)?;
         if truth.miss == 0 && servo_gone {
             servo_gone = false;

@@ -20,14 +20,16 @@
 //! let sample = plant.begin_tick(false);
 //! assert_eq!((sample.seq, sample.ts_ns, sample.td_ns), (0, 25_000, 10_000));
 //! let c = Command { seq: 0, u_vcm_v: 0.1, ..Default::default() };
-//! assert!(plant.offer(&c));
-//! let truth = plant.end_tick(Some(&c), TickStamps::default());
+//! assert!(plant.offer(&c, 0));
+//! let truth = plant.end_tick(TickStamps::default());
 //! assert_eq!((truth.miss, truth.u_vcm_applied_v), (0, 0.1));
 //! assert_eq!(plant.counts().answered, 1);
 //! # Ok::<(), plant_node::DriveModelError>(())
 //! ```
 
+use node_runtime::error::ArgError;
 use node_runtime::safety::{Action, Offered, SafetyMachine};
+use node_runtime::timing::check_delay_periods;
 use serde::{Deserialize, Serialize};
 use wire::{
     Command, EventBit, PlantTruth, PositionSample, SafeStateCode, CLOCK_LOCKSTEP, CLOCK_REALTIME,
@@ -92,13 +94,17 @@ fn random_run_id() -> u64 {
     h.finish().max(1)
 }
 
-/// The tick counters. Invariant: `ticks == answered + missed`.
+/// The tick counters. Invariant: `ticks == answered + missed + priming`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PlantCounts {
     /// Ticks completed (sample published, model stepped, truth built).
     pub ticks: u64,
     /// Ticks whose command was applied.
     pub answered: u64,
+    /// The first D ticks over a link delay D: no command can be due yet (the first one,
+    /// for tick 0, acts at t_D + Td), so the drive holds its initial 0 V and the tick is
+    /// neither answered nor missed. Always 0 with D = 0.
+    pub priming: u64,
     /// Ticks that held the previous command (no command in time, or a refused one).
     pub missed: u64,
     /// Commands for an earlier tick that came after their deadline, dropped.
@@ -121,7 +127,8 @@ pub struct PlantCounts {
 }
 
 /// The wall-clock stamps of one tick, which only a real-time or IPC adapter has (the
-/// in-process runner leaves them 0). All monotonic ns.
+/// in-process runner leaves them 0). All monotonic ns. When each command arrived is
+/// given to [`PlantTask::offer`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct TickStamps {
     /// The tick's deadline (lockstep: the wake-up itself).
@@ -130,8 +137,18 @@ pub struct TickStamps {
     pub wake_ns: u64,
     /// When its sample was published.
     pub published_ns: u64,
-    /// When its command reached the plant (0 on a miss).
-    pub command_arrival_ns: u64,
+}
+
+/// The pipeline's length: a command waits at most D ≤ `MAX_DELAY_PERIODS` ticks.
+const PIPELINE: usize = node_runtime::MAX_DELAY_PERIODS as usize + 1;
+
+/// One command accepted by [`PlantTask::offer`], waiting for the tick it acts at.
+#[derive(Debug, Clone, Copy, Default)]
+struct Pending {
+    /// `Some(seq)` once a command for tick `seq` is here.
+    seq: Option<u64>,
+    command: Command,
+    arrival_ns: u64,
 }
 
 /// The drive and its tick accounting.
@@ -145,6 +162,13 @@ pub struct PlantTask {
     sample: Sample,
     applied: Applied,
     last_answered: Option<u64>,
+    /// D, whole periods: the command answering sample k acts at tick k + D.
+    delay_periods: u32,
+    /// Accepted commands by `seq % PIPELINE`, until their tick.
+    pending: [Pending; PIPELINE],
+    /// Each tick's sample publication stamp by `k % PIPELINE` (the round trip of a
+    /// command applied D ticks after its sample).
+    published_ns: [u64; PIPELINE],
     counts: PlantCounts,
     run_id: u64,
     safety: SafetyMachine,
@@ -168,12 +192,29 @@ impl PlantTask {
             sample,
             applied: Applied::default(),
             last_answered: None,
+            delay_periods: 0,
+            pending: [Pending::default(); PIPELINE],
+            published_ns: [0; PIPELINE],
             counts: PlantCounts::default(),
             run_id: random_run_id(),
             safety: drive.protection().machine,
             events: Vec::with_capacity(EVENT_LOG_CAPACITY),
             drive,
         }
+    }
+
+    /// Applies each command D whole periods later than the drive's own contract: the
+    /// command answering sample k acts at t_k + Td + D·Ts, as a board behind a network
+    /// link does (D = 0 is the default). Its samples carry D. Refused outside
+    /// 0..=`node_runtime::MAX_DELAY_PERIODS`. Call before the first tick.
+    pub fn with_delay_periods(mut self, delay_periods: u32) -> Result<Self, ArgError> {
+        self.delay_periods = check_delay_periods("delay_periods", delay_periods)?;
+        Ok(self)
+    }
+
+    /// D, whole periods.
+    pub fn delay_periods(&self) -> u32 {
+        self.delay_periods
     }
 
     /// This plant's run id, drawn at random when it was made: every sample carries it, and
@@ -254,19 +295,34 @@ impl PlantTask {
             flags,
             safe_state: self.safety.state(),
             plant_run_id: self.run_id,
+            delay_periods: self.delay_periods,
+            reserved: 0,
         }
     }
 
-    /// Sorts one received command: `true` when it answers the tick in progress (the
-    /// adapter then ends the tick with it); otherwise it is dropped and counted, as
-    /// late (for an earlier tick that was not answered) or unexpected (for a tick not
-    /// yet sampled, or a repeat of an answered one).
+    /// Sorts one received command, which reached the plant at `arrival_ns`: `true` when
+    /// it answers a sample whose command is still to act (with D = 0 the tick in
+    /// progress; over a link delay D, ticks k − D ..= k) and is the first for it: it is
+    /// kept and acts at its tick's [`PlantTask::end_tick`]. Otherwise it is dropped and
+    /// counted, as late (for an earlier tick whose instant has passed unanswered) or
+    /// unexpected (for a tick not yet sampled, or a repeat of an answered one).
     #[inline]
-    pub fn offer(&mut self, c: &Command) -> bool {
-        if c.seq == self.k {
+    pub fn offer(&mut self, c: &Command, arrival_ns: u64) -> bool {
+        let oldest = self.k.saturating_sub(u64::from(self.delay_periods));
+        if (oldest..=self.k).contains(&c.seq) {
+            let slot = &mut self.pending[(c.seq % PIPELINE as u64) as usize];
+            if slot.seq == Some(c.seq) {
+                self.counts.unexpected += 1;
+                return false;
+            }
+            *slot = Pending {
+                seq: Some(c.seq),
+                command: *c,
+                arrival_ns,
+            };
             true
         } else {
-            if c.seq < self.k && Some(c.seq) != self.last_answered {
+            if c.seq < oldest && Some(c.seq) != self.last_answered {
                 self.counts.late += 1;
             } else {
                 self.counts.unexpected += 1;
@@ -275,14 +331,27 @@ impl PlantTask {
         }
     }
 
-    /// Tick k ends: `command` (the one [`PlantTask::offer`] accepted, in time) is applied
-    /// at t_k + Td, unless it is refused (not finite: counted, and the tick is a miss) or
-    /// a retract is latched (see `node_runtime::safety`). A miss holds the previous command
-    /// until the M-th miss in a row trips the amplifier watchdog, which applies the drive's
-    /// safe output. The drive then integrates to t_{k+1} (its crash stops included).
+    /// Tick k ends: the command due now (the one [`PlantTask::offer`] accepted for sample
+    /// k − D, in time; with D = 0 for this tick) is applied at t_k + Td, unless it is
+    /// refused (not finite: counted, and the tick is a miss) or a retract is latched (see
+    /// `node_runtime::safety`). A miss holds the previous command until the M-th miss in
+    /// a row trips the amplifier watchdog, which applies the drive's safe output. In the
+    /// first D ticks nothing can be due: the drive holds its initial 0 V (counted as
+    /// `priming`). The drive then integrates to t_{k+1} (its crash stops included).
     /// Returns the truth of tick k with `stamps`.
     #[inline]
-    pub fn end_tick(&mut self, command: Option<&Command>, stamps: TickStamps) -> PlantTruth {
+    pub fn end_tick(&mut self, stamps: TickStamps) -> PlantTruth {
+        let at = (self.k % PIPELINE as u64) as usize;
+        self.published_ns[at] = stamps.published_ns;
+        let Some(due) = self.k.checked_sub(u64::from(self.delay_periods)) else {
+            return self.prime(stamps);
+        };
+        let slot = self.pending[(due % PIPELINE as u64) as usize];
+        let (command, arrival_ns) = match slot.seq {
+            Some(seq) if seq == due => (Some(&slot.command), slot.arrival_ns),
+            _ => (None, 0),
+        };
+        let sample_published_ns = self.published_ns[(due % PIPELINE as u64) as usize];
         let valid = command.filter(|c| c.u_vcm_v.is_finite() && c.u_pzt_v.is_finite());
         let offered = match valid {
             Some(c) => Offered::Valid {
@@ -311,13 +380,8 @@ impl PlantTask {
             if safety.action != Action::Apply {
                 c.latched += 1;
             }
-            self.last_answered = Some(self.k);
+            self.last_answered = Some(due);
         }
-        let arrival_ns = if command.is_some() {
-            stamps.command_arrival_ns
-        } else {
-            0
-        };
         let applied = self.drive.step(u_vcm_v, u_pzt_v);
         let mut events = safety.events;
         if applied.crash_stop {
@@ -330,9 +394,52 @@ impl PlantTask {
             self.log_events(events, safety.state);
         }
         self.applied = applied;
+        let round_trip_ns = if miss {
+            0
+        } else {
+            arrival_ns.saturating_sub(sample_published_ns)
+        };
+        let truth = self.truth(&applied, stamps, arrival_ns, round_trip_ns, miss, safety.state, events);
+        self.k += 1;
+        truth
+    }
+
+    /// One of the first D ticks: nothing is due, the drive holds what it holds (0 V from
+    /// its start) and integrates to t_{k+1}; no safety transition, no miss.
+    fn prime(&mut self, stamps: TickStamps) -> PlantTruth {
+        let (u_vcm_v, u_pzt_v) = self.drive.held_command_v();
+        let applied = self.drive.step(u_vcm_v, u_pzt_v);
+        let c = &mut self.counts;
+        c.ticks += 1;
+        c.priming += 1;
+        c.crash_stops = self.drive.crash_stops_total();
+        let events = if applied.crash_stop { EVENT_CRASH_STOP } else { 0 };
+        let state = self.safety.state();
+        if events != 0 {
+            self.log_events(events, state);
+        }
+        self.applied = applied;
+        let truth = self.truth(&applied, stamps, 0, 0, false, state, events);
+        self.k += 1;
+        truth
+    }
+
+    /// The truth of tick k: the sample, what was applied, the stamps and the counters.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn truth(
+        &self,
+        applied: &Applied,
+        stamps: TickStamps,
+        command_arrival_ns: u64,
+        round_trip_ns: u64,
+        miss: bool,
+        safe_state: u32,
+        events: u32,
+    ) -> PlantTruth {
         let c = &self.counts;
         let s = &self.sample;
-        let truth = PlantTruth {
+        PlantTruth {
             seq: self.k,
             t_s: s.t_s,
             y_um: s.y_um,
@@ -346,12 +453,8 @@ impl PlantTask {
             wake_ns: stamps.wake_ns,
             lateness_ns: stamps.wake_ns as i64 - stamps.deadline_ns as i64,
             published_ns: stamps.published_ns,
-            command_arrival_ns: arrival_ns,
-            round_trip_ns: if miss {
-                0
-            } else {
-                arrival_ns.saturating_sub(stamps.published_ns)
-            },
+            command_arrival_ns,
+            round_trip_ns,
             misses_total: c.missed,
             late_commands_total: c.late,
             miss: miss as u32,
@@ -362,11 +465,9 @@ impl PlantTask {
             },
             crash_stops_total: c.crash_stops,
             watchdog_trips_total: c.watchdog_trips,
-            safe_state: safety.state,
+            safe_state,
             events,
-        };
-        self.k += 1;
-        truth
+        }
     }
 
     /// Logs each event bit of tick k (no allocation: the log was reserved up front).

@@ -21,13 +21,10 @@ fn cmd(seq: u64, u: f64) -> Command {
 #[test]
 fn every_tick_is_answered_or_missed_and_holds_on_a_miss() {
     let mut p = plant();
-    p.begin_tick(false);
-    p.end_tick(Some(&cmd(0, 0.2)), TickStamps::default());
-    p.begin_tick(false);
-    let t = p.end_tick(None, TickStamps::default());
+    tick(&mut p, Some(cmd(0, 0.2)));
+    let t = tick(&mut p, None);
     assert_eq!((t.miss, t.u_vcm_applied_v, t.misses_total), (1, 0.2, 1));
-    p.begin_tick(true);
-    let t = p.end_tick(Some(&cmd(2, f64::NAN)), TickStamps::default());
+    let t = tick(&mut p, Some(cmd(2, f64::NAN)));
     assert_eq!((t.miss, t.u_vcm_applied_v), (1, 0.2));
     let c = p.counts();
     assert_eq!((c.ticks, c.answered, c.missed, c.rejected), (3, 1, 2, 1));
@@ -38,16 +35,18 @@ fn every_tick_is_answered_or_missed_and_holds_on_a_miss() {
 fn commands_for_other_ticks_are_late_or_unexpected() {
     let mut p = plant();
     p.begin_tick(false);
-    p.end_tick(None, TickStamps::default()); // tick 0 missed
+    p.end_tick(TickStamps::default()); // tick 0 missed
     p.begin_tick(false);
-    assert!(!p.offer(&cmd(0, 0.0))); // late: tick 0 was never answered
-    assert!(!p.offer(&cmd(5, 0.0))); // unexpected: not sampled yet
-    assert!(p.offer(&cmd(1, 0.0)));
-    p.end_tick(Some(&cmd(1, 0.0)), TickStamps::default());
+    assert!(!p.offer(&cmd(0, 0.0), 0)); // late: tick 0 was never answered
+    assert!(!p.offer(&cmd(5, 0.0), 0)); // unexpected: not sampled yet
+    assert!(p.offer(&cmd(1, 0.0), 0));
+    assert!(!p.offer(&cmd(1, 0.5), 0)); // unexpected: a second answer to tick 1
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!((t.miss, t.u_vcm_applied_v), (0, 0.0), "the first answer acts");
     p.begin_tick(false);
-    assert!(!p.offer(&cmd(1, 0.0))); // unexpected: a repeat of an answered tick
+    assert!(!p.offer(&cmd(1, 0.0), 0)); // unexpected: a repeat of an answered tick
     let c = p.counts();
-    assert_eq!((c.late, c.unexpected), (1, 2));
+    assert_eq!((c.late, c.unexpected), (1, 3));
 }
 
 fn plant_with(f: impl FnOnce(&mut crate::ProtectionConfig)) -> PlantTask {
@@ -58,7 +57,10 @@ fn plant_with(f: impl FnOnce(&mut crate::ProtectionConfig)) -> PlantTask {
 
 fn tick(p: &mut PlantTask, c: Option<Command>) -> PlantTruth {
     p.begin_tick(false);
-    p.end_tick(c.as_ref(), TickStamps::default())
+    if let Some(c) = c {
+        assert!(p.offer(&c, 0), "{c:?} answers tick {}", p.tick());
+    }
+    p.end_tick(TickStamps::default())
 }
 
 #[test]
@@ -81,7 +83,8 @@ fn coast_after_the_fourth_miss_in_a_row_and_commands_apply_again() {
     );
     // The next sample tells the servo.
     assert_eq!(p.begin_tick(false).safe_state, SAFE_COAST);
-    let t = p.end_tick(Some(&cmd(5, -0.2)), TickStamps::default());
+    assert!(p.offer(&cmd(5, -0.2), 0));
+    let t = p.end_tick(TickStamps::default());
     assert_eq!(
         (t.u_vcm_applied_v, t.safe_state, t.events),
         (-0.2, SAFE_NONE, EVENT_RECOVERED)
@@ -208,15 +211,86 @@ fn the_stamps_give_lateness_and_round_trip() {
     let mut p = plant();
     let s = p.begin_tick(true);
     assert_eq!(s.flags, FLAG_LOCKSTEP | FLAG_LAST);
-    let t = p.end_tick(
-        Some(&cmd(0, 0.0)),
-        TickStamps {
-            deadline_ns: 1_000,
-            wake_ns: 1_200,
-            published_ns: 1_300,
-            command_arrival_ns: 2_800,
-        },
-    );
+    assert!(p.offer(&cmd(0, 0.0), 2_800));
+    let t = p.end_tick(TickStamps {
+        deadline_ns: 1_000,
+        wake_ns: 1_200,
+        published_ns: 1_300,
+    });
     assert_eq!((t.lateness_ns, t.round_trip_ns), (200, 1_500));
     assert_eq!(t.clock, CLOCK_LOCKSTEP);
+}
+
+fn delayed(d: u32) -> PlantTask {
+    plant().with_delay_periods(d).unwrap()
+}
+
+#[test]
+fn over_a_link_delay_d_the_command_for_sample_k_acts_at_tick_k_plus_d() {
+    let mut p = delayed(3);
+    let mut applied = Vec::new();
+    for k in 0..10u64 {
+        let s = p.begin_tick(false);
+        assert_eq!((s.seq, s.delay_periods), (k, 3));
+        assert!(p.offer(&cmd(k, 0.01 * (k + 1) as f64), 100 + k));
+        let t = p.end_tick(TickStamps {
+            published_ns: 10 * k,
+            ..TickStamps::default()
+        });
+        assert_eq!(t.miss, 0, "tick {k}");
+        applied.push(t.u_vcm_applied_v);
+        if k >= 3 {
+            // Command k − 3 came at 100 + k − 3; its sample went out at 10 (k − 3).
+            assert_eq!(t.command_arrival_ns, 100 + k - 3);
+            assert_eq!(t.round_trip_ns, 100 + k - 3 - 10 * (k - 3));
+        }
+    }
+    // The first three ticks hold the drive's initial 0 V; then 0.01, 0.02, ...
+    let want: Vec<f64> = (0..10)
+        .map(|k| if k < 3 { 0.0 } else { 0.01 * (k - 2) as f64 })
+        .collect();
+    assert_eq!(applied, want);
+    let c = p.counts();
+    assert_eq!((c.ticks, c.priming, c.answered, c.missed), (10, 3, 7, 0));
+    assert_eq!(c.ticks, c.answered + c.missed + c.priming);
+}
+
+#[test]
+fn over_a_link_delay_a_command_may_come_until_its_tick_and_not_after() {
+    let mut p = delayed(2);
+    // Tick 0: nothing from the servo yet.
+    p.begin_tick(false);
+    p.end_tick(TickStamps::default());
+    // Tick 1: command 0 arrives one tick late, still within D = 2.
+    p.begin_tick(false);
+    assert!(p.offer(&cmd(0, 0.1), 0));
+    assert!(!p.offer(&cmd(0, 0.9), 0), "a second answer to sample 0");
+    assert!(!p.offer(&cmd(2, 0.0), 0), "sample 2 is not taken yet");
+    p.end_tick(TickStamps::default());
+    // Tick 2: command 0 acts; commands 1 and 2 are not here.
+    p.begin_tick(false);
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!((t.miss, t.u_vcm_applied_v), (0, 0.1));
+    // Tick 3: command 1's instant (t_1 + Td + 2 Ts) is now; it never came: a miss.
+    p.begin_tick(false);
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!((t.miss, t.u_vcm_applied_v), (1, 0.1));
+    // Tick 4: command 1 comes after its tick: late; command 2 is still in time.
+    p.begin_tick(false);
+    assert!(!p.offer(&cmd(1, 0.5), 0));
+    assert!(p.offer(&cmd(2, 0.2), 0));
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!((t.miss, t.u_vcm_applied_v), (0, 0.2));
+    let c = p.counts();
+    assert_eq!(
+        (c.priming, c.answered, c.missed, c.late, c.unexpected),
+        (2, 2, 1, 1, 2)
+    );
+}
+
+#[test]
+fn a_link_delay_beyond_the_pipeline_is_refused_naming_the_range() {
+    let e = plant().with_delay_periods(9).unwrap_err().to_string();
+    assert!(e.contains("allowed 0..=8"), "{e}");
+    assert_eq!(delayed(8).delay_periods(), 8);
 }

@@ -133,6 +133,12 @@ pub struct TimingConfig {
     /// [t_k, t_k + Td). Allowed 0 ≤ Td < Ts. Default 10e-6 (RECONSTRUCTED: the paper does
     /// not state its DSP's delay; this is the emulated drive's default).
     pub td_s: f64,
+    /// Link delay D [whole periods]: command k acts from t_k + Td + D·Ts (a board behind
+    /// a network link; the emulated drive runs D = 0). The estimator predicts over the
+    /// whole Td + D·Ts with the D commands still in flight, and the servo refuses a plant
+    /// whose samples carry another D. Allowed 0..=8 (`node_runtime::MAX_DELAY_PERIODS`).
+    /// Default 0.
+    pub delay_periods: u32,
 }
 
 impl Default for TimingConfig {
@@ -140,7 +146,15 @@ impl Default for TimingConfig {
         Self {
             ts_s: 25e-6,
             td_s: 10e-6,
+            delay_periods: 0,
         }
+    }
+}
+
+impl TimingConfig {
+    /// Ts, Td and D as `node_runtime::check_timing` compares them.
+    pub fn loop_delay(&self) -> node_runtime::LoopDelay {
+        node_runtime::LoopDelay::new(self.ts_s, self.td_s).with_delay_periods(self.delay_periods)
     }
 }
 

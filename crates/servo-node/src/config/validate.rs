@@ -151,6 +151,16 @@ impl ControllerConfig {
             |v| (0.0..t.ts_s).contains(&v),
             format!("0 <= td_s < timing.ts_s = {:e}", t.ts_s),
         )?;
+        if t.delay_periods > node_runtime::MAX_DELAY_PERIODS {
+            return Err(ControllerConfigError::OutOfRange {
+                field: "timing.delay_periods".to_owned(),
+                value: f64::from(t.delay_periods),
+                allowed: format!(
+                    "0..={} (whole periods beyond Td)",
+                    node_runtime::MAX_DELAY_PERIODS
+                ),
+            });
+        }
         let nyquist_hz = 0.5 / t.ts_s;
 
         let p = &self.plant;

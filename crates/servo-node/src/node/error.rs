@@ -144,8 +144,11 @@ mod tests {
             NodeError::Wire(Instance::new("a b").unwrap_err()).exit_code(),
             ExitCode::BadInput
         );
-        let t =
-            NodeError::from(node_runtime::check_timing(20e-6, 10e-6, 25e-6, 10e-6).unwrap_err());
+        let (plant, ctrl) = (
+            node_runtime::LoopDelay::new(20e-6, 10e-6),
+            node_runtime::LoopDelay::new(25e-6, 10e-6),
+        );
+        let t = NodeError::from(node_runtime::check_timing(plant, ctrl).unwrap_err());
         assert_eq!(t.exit_code(), ExitCode::BadInput);
     }
 }

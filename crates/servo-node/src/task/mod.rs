@@ -52,7 +52,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use node_runtime::timing::{check_timing, TimingMismatch};
+use node_runtime::timing::{check_timing, LoopDelay, TimingMismatch};
 use wire::{
     Command, PositionSample, SeekRequest, ServoTelemetry, CMD_RESET, SAFE_NONE, SAFE_PARKED,
     SAFE_RETRACT,
@@ -146,7 +146,7 @@ pub struct ServoTask {
     link: Link,
     gate: WriteGate,
     /// Ts and Td of the first plant, as its samples said them (checked then).
-    timing_ns: Option<(u32, u32)>,
+    timing_ns: Option<(u32, u32, u32)>,
     max_abs_y_um: f64,
     hold_refused: u32,
     release_retract: bool,
@@ -262,7 +262,7 @@ impl ServoTask {
         now_ns: impl Fn() -> u64,
     ) -> Result<ServoStep, TimingMismatch> {
         let seq = sample.seq;
-        let timing = (sample.ts_ns, sample.td_ns);
+        let timing = (sample.ts_ns, sample.td_ns, sample.delay_periods);
         let timing_ok = match self.timing_ns {
             None => {
                 self.check_timing(sample)?;
@@ -364,13 +364,8 @@ impl ServoTask {
     }
 
     fn check_timing(&self, sample: &PositionSample) -> Result<(), TimingMismatch> {
-        let t = &self.controller.config().timing;
-        check_timing(
-            sample.ts_ns as f64 * 1e-9,
-            sample.td_ns as f64 * 1e-9,
-            t.ts_s,
-            t.td_s,
-        )
+        let plant = LoopDelay::from_ns(sample.ts_ns, sample.td_ns, sample.delay_periods);
+        check_timing(plant, self.controller.config().timing.loop_delay())
     }
 
     /// Advances the estimator over `n` samples without a measurement (already counted in

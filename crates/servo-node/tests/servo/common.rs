@@ -64,6 +64,10 @@ pub struct NominalSim {
     pub x2: [f64; 2],
     /// The commands in force (applied at the previous t_k + Td).
     pub u_applied: [f64; 2],
+    /// The link delay D: the command answering sample k acts at t_k + Td + D·Ts.
+    pub delay_periods: usize,
+    /// Commands sent and not yet acting, oldest first.
+    pub in_flight: std::collections::VecDeque<[f64; 2]>,
 }
 
 impl NominalSim {
@@ -85,7 +89,16 @@ impl NominalSim {
             x1: [0.0; 2],
             x2: [0.0; 2],
             u_applied: [0.0; 2],
+            delay_periods: 0,
+            in_flight: std::collections::VecDeque::new(),
         }
+    }
+
+    /// The same plant behind a link delay of `d` periods (the first `d` samples hold 0 V,
+    /// as a board with nothing due yet does).
+    pub fn with_delay_periods(mut self, d: usize) -> Self {
+        self.delay_periods = d;
+        self
     }
 
     /// The head position y = yV + yP [µm] at this sample.
@@ -93,13 +106,20 @@ impl NominalSim {
         self.x1[0] + self.x2[0]
     }
 
-    /// Advances one sample: the old command acts for Td, then `u` for Ts − Td.
+    /// Advances one sample: the old command acts for Td, then for Ts − Td the one due now:
+    /// `u` with D = 0, else the one sent D samples ago (held while none is due).
     pub fn advance(&mut self, u_vcm_v: f64, u_pzt_v: f64) {
+        self.in_flight.push_back([u_vcm_v, u_pzt_v]);
+        let due = if self.in_flight.len() > self.delay_periods {
+            self.in_flight.pop_front().unwrap()
+        } else {
+            self.u_applied
+        };
         let x1 = self.vcm[0].apply(self.x1, self.u_applied[0]);
         let x2 = self.pzt[0].apply(self.x2, self.u_applied[1]);
-        self.x1 = self.vcm[1].apply(x1, u_vcm_v);
-        self.x2 = self.pzt[1].apply(x2, u_pzt_v);
-        self.u_applied = [u_vcm_v, u_pzt_v];
+        self.x1 = self.vcm[1].apply(x1, due[0]);
+        self.x2 = self.pzt[1].apply(x2, due[1]);
+        self.u_applied = due;
     }
 }
 

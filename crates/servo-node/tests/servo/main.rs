@@ -3,6 +3,7 @@
 mod common;
 
 mod config;
+mod delay;
 mod estimator;
 mod gains;
 mod loops;
