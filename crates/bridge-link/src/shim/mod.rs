@@ -252,21 +252,20 @@ impl Worker {
                     return;
                 }
             };
-            match direction {
-                Direction::HostToBoard => self.host = Some(from),
-                Direction::BoardToHost if from != self.board => {
-                    extra.foreign += 1;
-                    continue;
-                }
-                Direction::BoardToHost => {}
+            if direction == Direction::HostToBoard {
+                self.host = Some(from);
             }
-            let mut sink = Sockets {
-                listen: &self.listen,
-                board_side: &self.board_side,
-                board: self.board,
-                host: self.host,
-            };
-            engine.on_datagram(direction, &buf[..], len, &mut sink);
+            if direction == Direction::BoardToHost && from != self.board {
+                extra.foreign += 1;
+            } else {
+                let mut sink = Sockets {
+                    listen: &self.listen,
+                    board_side: &self.board_side,
+                    board: self.board,
+                    host: self.host,
+                };
+                engine.on_datagram(direction, &buf[..], len, &mut sink);
+            }
             let mut live = *engine.counts();
             live.foreign = extra.foreign;
             live.recv_errors = extra.recv_errors;
