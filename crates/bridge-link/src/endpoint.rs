@@ -207,7 +207,7 @@ pub fn wait_any_readable<const N: usize>(
     });
     let ts = libc::timespec {
         tv_sec: timeout.as_secs().min(i64::MAX as u64) as libc::time_t,
-        tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
     };
     // SAFETY: `polls` is a valid array of N pollfd for the duration of the call; the
     // timespec is valid; a null signal mask keeps the caller's mask (plain poll).

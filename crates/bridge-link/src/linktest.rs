@@ -92,9 +92,9 @@ pub enum LinkTestError {
     ZeroTimeout,
     /// The board refused the `Hello`: its reason and both protocol versions.
     #[error(
-        "the board refused the link test's Hello: reason code {} ({:?}); the board speaks \
-         {}.{} (schema {:#010x}), it read {}.{} (schema {:#010x}) in our Hello",
-        .0.reason_code, .0.reason(), .0.sender.major, .0.sender.minor, .0.sender.schema_hash,
+        "the board refused the link test's Hello: {}; the board speaks {}.{} (schema \
+         {:#010x}), it read {}.{} (schema {:#010x}) in our Hello",
+        reason_text(.0), .0.sender.major, .0.sender.minor, .0.sender.schema_hash,
         .0.received.major, .0.received.minor, .0.received.schema_hash
     )]
     Rejected(Reject),
@@ -106,6 +106,14 @@ pub enum LinkTestError {
         /// The kernel's error.
         source: io::Error,
     },
+}
+
+/// A reject's reason by name, or by number for a code this version does not know.
+fn reason_text(reject: &Reject) -> String {
+    match reject.reason() {
+        Ok(reason) => format!("{reason:?}"),
+        Err(code) => format!("reason code {code} (unknown to this version)"),
+    }
 }
 
 /// Runs the link test against `board` through `endpoint` (which nothing else may read

@@ -183,7 +183,10 @@ fn a_refusal_ends_the_test_naming_both_versions() {
     let err = run_link_test(&host, echo.addr, &config(10, Duration::from_secs(5))).unwrap_err();
     assert!(matches!(err, LinkTestError::Rejected(_)), "{err:?}");
     let text = err.to_string();
-    assert!(text.contains("SchemaMismatch"), "{text}");
+    assert!(
+        text.contains("refused the link test's Hello: SchemaMismatch;"),
+        "{text}"
+    );
     assert!(text.contains("schema 0x12345678"), "{text}");
     assert!(text.contains("schema 0xf3948762"), "{text}");
     assert_eq!(echo.stop(), 1, "no ping after the refusal");
