@@ -82,3 +82,13 @@ mod tests {
         assert!(!sleep_until_ns(0));
     }
 }
+
+/// A random non-zero 64-bit id (a plant's run id, a bridge's session id): std's
+/// per-process random hasher keys (drawn from the OS once), mixed with the monotonic
+/// clock so two ids drawn in one process differ too. Not for cryptography.
+pub fn random_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(monotonic_ns());
+    h.finish().max(1)
+}

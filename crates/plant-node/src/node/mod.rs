@@ -38,7 +38,7 @@
 
 mod args;
 mod error;
-mod ports;
+pub mod ports;
 mod run;
 mod summary;
 

@@ -1,4 +1,6 @@
-//! The plant's iceoryx2 ports, opened before the first tick and dropped after the last.
+//! The plant side of the loop's iceoryx2 services, opened before the first tick and
+//! dropped after the last: plant-node's, and bridge-node's, which takes the plant's place
+//! in front of a board (one implementation of the plant side of the contract).
 
 use core::time::Duration;
 
@@ -14,23 +16,28 @@ use wire::{Command, Instance, PlantTruth, PositionSample, Topic};
 use crate::node::error::NodeError;
 
 /// The shortest wait handed to iceoryx2's `timed_wait` (see [`Ports::wait_command_event`]).
-pub(crate) const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
+pub const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
 
 /// Every port of the plant: `Sample` and `Truth` publishers, the `Command` subscriber, the
 /// `Sample` event notifier and, when waiting on events, the `Command` event listener.
-pub(crate) struct Ports {
+pub struct Ports {
     instance: Instance,
-    pub(crate) sample_pub: Publisher<Ipc, PositionSample, ()>,
-    pub(crate) truth_pub: Publisher<Ipc, PlantTruth, ()>,
-    pub(crate) command_sub: Subscriber<Ipc, Command, ()>,
-    pub(crate) sample_notifier: Notifier<Ipc>,
-    pub(crate) command_listener: Option<Listener<Ipc>>,
+    /// `Sample` publisher (one per instance: the plant).
+    pub sample_pub: Publisher<Ipc, PositionSample, ()>,
+    /// `Truth` publisher.
+    pub truth_pub: Publisher<Ipc, PlantTruth, ()>,
+    /// `Command` subscriber.
+    pub command_sub: Subscriber<Ipc, Command, ()>,
+    /// `Sample` event notifier.
+    pub sample_notifier: Notifier<Ipc>,
+    /// `Command` event listener, when waiting on events.
+    pub command_listener: Option<Listener<Ipc>>,
     command_service: PubSub<Command>,
 }
 
 impl Ports {
     /// Opens the services of `instance` and creates the plant's ports.
-    pub(crate) fn open(
+    pub fn open(
         node: &iceoryx2::node::Node<Ipc>,
         instance: &Instance,
         listen: bool,
@@ -87,12 +94,12 @@ impl Ports {
     /// Whether a servo is ready: it creates its command publisher last, so one publisher
     /// on `Command` means all its ports exist.
     #[inline]
-    pub(crate) fn servo_present(&self) -> bool {
+    pub fn servo_present(&self) -> bool {
         self.command_service.dynamic_config().number_of_publishers() >= 1
     }
 
     /// Connects every port to the peers that appeared since it was created.
-    pub(crate) fn update_connections(&self) -> Result<(), NodeError> {
+    pub fn update_connections(&self) -> Result<(), NodeError> {
         let inst = &self.instance;
         let fail = |topic, e| NodeError::transport("update_connections", inst, topic, e);
         self.sample_pub
@@ -114,7 +121,7 @@ impl Ports {
     /// Sends sample `msg`, stamping `published_ns` just before the send; notifies the
     /// sample event. Returns the stamp.
     #[inline]
-    pub(crate) fn publish_sample(&self, mut msg: PositionSample) -> Result<(u64, u64), NodeError> {
+    pub fn publish_sample(&self, mut msg: PositionSample) -> Result<(u64, u64), NodeError> {
         let inst = &self.instance;
         let uninit = self
             .sample_pub
@@ -135,7 +142,7 @@ impl Ports {
 
     /// Sends the truth of one tick.
     #[inline]
-    pub(crate) fn publish_truth(&self, truth: PlantTruth) -> Result<(), NodeError> {
+    pub fn publish_truth(&self, truth: PlantTruth) -> Result<(), NodeError> {
         let inst = &self.instance;
         self.truth_pub
             .loan_uninit()
@@ -148,7 +155,7 @@ impl Ports {
 
     /// The next command in the subscriber's buffer, if any.
     #[inline]
-    pub(crate) fn receive_command(&self) -> Result<Option<Command>, NodeError> {
+    pub fn receive_command(&self) -> Result<Option<Command>, NodeError> {
         match self.command_sub.receive() {
             Ok(Some(sample)) => Ok(Some(*sample)),
             Ok(None) => Ok(None),
@@ -169,7 +176,7 @@ impl Ports {
     /// until the next notification, maybe forever. Such a wait returns at once instead
     /// (the caller polls again).
     #[inline]
-    pub(crate) fn wait_command_event(&self, timeout: Duration) -> Result<(), NodeError> {
+    pub fn wait_command_event(&self, timeout: Duration) -> Result<(), NodeError> {
         let Some(listener) = &self.command_listener else {
             return Ok(());
         };

@@ -85,15 +85,6 @@ pub enum EventCause {
     OuterStop,
 }
 
-/// A random non-zero run id: std's per-process random hasher keys (drawn from the OS
-/// once), mixed with the monotonic clock so two plants of one process differ too.
-fn random_run_id() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u64(node_runtime::clock::monotonic_ns());
-    h.finish().max(1)
-}
-
 /// The tick counters. Invariant: `ticks == answered + missed + priming`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PlantCounts {
@@ -196,7 +187,7 @@ impl PlantTask {
             pending: [Pending::default(); PIPELINE],
             published_ns: [0; PIPELINE],
             counts: PlantCounts::default(),
-            run_id: random_run_id(),
+            run_id: node_runtime::clock::random_id(),
             safety: drive.protection().machine,
             events: Vec::with_capacity(EVENT_LOG_CAPACITY),
             drive,

@@ -1,0 +1,514 @@
+//! The bridge's algorithm without its transports: a board [`Sample`] in, the loop's
+//! [`PositionSample`] out (and the [`PlantTruth`] of the tick before it); a servo
+//! [`wire::Command`] in, a board [`Command`] out. The adapter (`run`) moves them between
+//! iceoryx2 and UDP; everything the bridge decides and counts is here, testable without
+//! either, and allocation-free.
+//!
+//! Ticks: the board counts in wrapping u32 from the tick of its first sample; the loop
+//! counts seq in u64 from 0. `seq = tick_delta(tick, first_tick)` accumulated, so a run
+//! may cross the board's wrap. A sample whose tick is not after the last one (a
+//! duplicate, or reordered) is stale: dropped and counted. A gap is counted as lost
+//! samples, each an error of the leaky counter.
+//!
+//! The truth of tick k is known when sample k + 1 comes: its status says whether the
+//! board held at tick k (`STATUS_HELD`) and which safe state it is in; its counters are
+//! the board's misses and drops. The bridge knows no physics: the true positions, the
+//! runout and what reached the amplifiers are NaN in its truth; what it fills in is the
+//! link: the sample's arrival, the servo's answer time, the board's misses and drops.
+
+use dsa_protocol::messages::{FLAG_SAFE_STATE_REQUEST, STATUS_HELD, STATUS_SAFE_STATE};
+use dsa_protocol::{tick_delta, Command, Sample};
+use wire::{
+    PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,
+    SAFE_COAST, SAFE_NONE, SAFE_PARKED,
+};
+
+use bridge_link::LeakyCounter;
+
+/// Where a board's `Sample.status` carries the safe state it applies: bits 8–11 hold the
+/// `wire::SAFE_*` code (PROTOCOL.md, status table).
+pub const STATUS_SAFE_CODE_SHIFT: u32 = 8;
+
+/// How many ticks of stamps the bridge keeps (a servo answers within a few ticks or not
+/// at all; older answers are late anyway).
+const STAMPS: usize = 64;
+
+/// The contract the bridge and its board agreed on (`HelloAck`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Contract {
+    /// Sample period Ts, ns.
+    pub ts_ns: u32,
+    /// Computation delay Td, ns.
+    pub td_ns: u32,
+    /// Link delay D, periods.
+    pub delay_periods: u32,
+    /// The session (also the loop's `plant_run_id`: a new session is a new plant to the
+    /// servo).
+    pub session_id: u64,
+}
+
+/// What the bridge counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LinkCounts {
+    /// Board samples taken into the loop.
+    pub samples: u64,
+    /// Board samples not after the last one (duplicate or reordered): dropped.
+    pub stale_samples: u64,
+    /// Ticks the board sent that never came (gaps in the ticks).
+    pub lost_samples: u64,
+    /// Servo commands forwarded to the board.
+    pub commands_forwarded: u64,
+    /// Of them, sent after the host-side deadline (sample arrival + Td + D·Ts − the link
+    /// test's median round trip): the board most likely dropped them as late.
+    pub commands_late: u64,
+    /// Servo commands for a sample the bridge never published (or too old to map):
+    /// dropped.
+    pub commands_unmapped: u64,
+    /// Datagrams refused before they reached the forwarder (foreign peer or session,
+    /// undecodable), as the adapter reports them.
+    pub refused_datagrams: u64,
+    /// Ticks the board held (no command to apply), from its status.
+    pub board_held: u64,
+    /// The board's cumulative miss count, as last reported.
+    pub board_misses: u32,
+    /// The board's cumulative drop count (datagrams it refused), as last reported.
+    pub board_errors: u32,
+    /// Errors the leaky counter was charged with.
+    pub leaky_errors: u64,
+}
+
+/// A sample the bridge takes into the loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fresh {
+    /// The loop's sample, to publish (its `published_ns` stamped by the adapter).
+    pub sample: PositionSample,
+    /// The truth of the tick before, now that this sample's status tells it.
+    pub truth_before: Option<PlantTruth>,
+    /// The leaky counter tripped on this sample's errors (the bridge must fault).
+    pub tripped: bool,
+}
+
+/// The bridge's state.
+#[derive(Debug, Clone)]
+pub struct Forwarder {
+    contract: Contract,
+    lockstep: bool,
+    last_seq: Option<u64>,
+    first_tick: u32,
+    last_tick: u32,
+    seq: u64,
+    /// The host-side deadline margin: Td + D·Ts − the link's median round trip, ns.
+    deadline_after_rx_ns: u64,
+    rx_ns: [u64; STAMPS],
+    published_ns: [u64; STAMPS],
+    answered_ns: [u64; STAMPS],
+    last_sample: Option<(Sample, PositionSample)>,
+    leaky: LeakyCounter,
+    counts: LinkCounts,
+    safe_requested: bool,
+}
+
+impl Forwarder {
+    /// A forwarder for `contract`; `link_rtt_p50_ns` is the link test's median round
+    /// trip (the host-side deadline leaves it for the way back); `last_seq` marks the
+    /// run's last sample (`FLAG_LAST`), as a bounded plant run does.
+    pub fn new(
+        contract: Contract,
+        lockstep: bool,
+        link_rtt_p50_ns: u64,
+        last_seq: Option<u64>,
+        leaky: LeakyCounter,
+    ) -> Self {
+        let budget = u64::from(contract.td_ns)
+            + u64::from(contract.delay_periods) * u64::from(contract.ts_ns);
+        Self {
+            contract,
+            lockstep,
+            last_seq,
+            first_tick: 0,
+            last_tick: 0,
+            seq: 0,
+            deadline_after_rx_ns: budget.saturating_sub(link_rtt_p50_ns),
+            rx_ns: [0; STAMPS],
+            published_ns: [0; STAMPS],
+            answered_ns: [0; STAMPS],
+            last_sample: None,
+            leaky,
+            counts: LinkCounts::default(),
+            safe_requested: false,
+        }
+    }
+
+    /// The counters so far.
+    pub fn counts(&self) -> LinkCounts {
+        self.counts
+    }
+
+    /// The leaky counter.
+    pub fn leaky(&self) -> &LeakyCounter {
+        &self.leaky
+    }
+
+    /// The seq of the newest sample taken (None before the first).
+    pub fn newest_seq(&self) -> Option<u64> {
+        self.last_sample.map(|(_, s)| s.seq)
+    }
+
+    /// The board tick of the loop's sample `seq`.
+    pub fn tick_of(&self, seq: u64) -> u32 {
+        self.first_tick.wrapping_add(seq as u32)
+    }
+
+    /// One board sample, received at `rx_ns`: taken (a [`Fresh`]) or stale (`None`).
+    pub fn on_sample(&mut self, s: &Sample, rx_ns: u64) -> Option<Fresh> {
+        let mut errors = 0u64;
+        match self.last_sample {
+            None => {
+                self.first_tick = s.tick;
+                self.seq = 0;
+            }
+            Some(_) => {
+                let delta = tick_delta(s.tick, self.last_tick);
+                if delta <= 0 {
+                    self.counts.stale_samples += 1;
+                    self.charge(1);
+                    return None;
+                }
+                let gap = (delta - 1) as u64;
+                self.counts.lost_samples += gap;
+                errors += gap;
+                self.seq += delta as u64;
+            }
+        }
+        self.last_tick = s.tick;
+        let seq = self.seq;
+        let at = (seq % STAMPS as u64) as usize;
+        self.rx_ns[at] = rx_ns;
+        self.answered_ns[at] = 0;
+        self.published_ns[at] = 0;
+        let held = s.status & STATUS_HELD != 0;
+        if held {
+            self.counts.board_held += 1;
+        }
+        self.counts.board_misses = s.miss_count;
+        self.counts.board_errors = s.error_count;
+        self.counts.samples += 1;
+        // The truth of the tick before: its HELD bit and counters are this sample's.
+        let truth_before = self
+            .last_sample
+            .map(|(prev, prev_loop)| self.truth_of(&prev, &prev_loop, s));
+        let mut flags = if self.lockstep { FLAG_LOCKSTEP } else { 0 };
+        if self.last_seq == Some(seq) {
+            flags |= FLAG_LAST;
+        }
+        let sample = PositionSample {
+            seq,
+            t_s: seq as f64 * (self.contract.ts_ns as f64 * 1e-9),
+            y_meas_um: s.y_meas_um,
+            published_ns: 0,
+            ts_ns: self.contract.ts_ns,
+            td_ns: self.contract.td_ns,
+            flags,
+            safe_state: safe_state_of(s.status),
+            plant_run_id: self.contract.session_id,
+            delay_periods: self.contract.delay_periods,
+            reserved: 0,
+        };
+        self.last_sample = Some((*s, sample));
+        // One clean cycle, or the errors this sample revealed (held ticks are the
+        // board's misses: errors of the link as hm2_eth counts them).
+        let tripped = self.charge(errors + u64::from(held));
+        Some(Fresh {
+            sample,
+            truth_before,
+            tripped,
+        })
+    }
+
+    /// The adapter published sample `seq` at `published_ns`.
+    pub fn published(&mut self, seq: u64, published_ns: u64) {
+        if self.newest_seq() == Some(seq) {
+            self.published_ns[(seq % STAMPS as u64) as usize] = published_ns;
+        }
+    }
+
+    /// The servo's answer time for sample `seq` seen now: its publication to `now_ns`
+    /// (None: unknown or too old).
+    pub fn servo_round_trip_ns(&self, seq: u64, now_ns: u64) -> Option<u64> {
+        let newest = self.newest_seq()?;
+        if seq > newest || newest - seq >= STAMPS as u64 {
+            return None;
+        }
+        let published = self.published_ns[(seq % STAMPS as u64) as usize];
+        (published != 0).then(|| now_ns.saturating_sub(published))
+    }
+
+    /// A datagram was refused before it reached the forwarder (pinning, decoding):
+    /// counted and charged to the leaky counter. Returns whether it tripped now.
+    pub fn refused(&mut self) -> bool {
+        self.counts.refused_datagrams += 1;
+        self.charge(1)
+    }
+
+    /// The servo's command `c`, seen at `now_ns`: the board frame to send (None: it
+    /// answers no sample the bridge published, or one too old to stamp; dropped and
+    /// counted). After [`Forwarder::request_safe_state`], every frame asks for the safe
+    /// state.
+    pub fn on_command(&mut self, c: &wire::Command, now_ns: u64) -> Option<Command> {
+        let newest = self.newest_seq()?;
+        if c.seq > newest || newest - c.seq >= STAMPS as u64 {
+            self.counts.commands_unmapped += 1;
+            return None;
+        }
+        let at = (c.seq % STAMPS as u64) as usize;
+        let rx = self.rx_ns[at];
+        if self.answered_ns[at] == 0 {
+            self.answered_ns[at] = now_ns;
+        }
+        self.counts.commands_forwarded += 1;
+        if !self.lockstep && now_ns > rx + self.deadline_after_rx_ns {
+            self.counts.commands_late += 1;
+        }
+        let tick = self.tick_of(c.seq);
+        Some(Command {
+            answers_tick: tick,
+            for_tick: tick,
+            u_vcm_v: c.u_vcm_v,
+            u_pzt_v: c.u_pzt_v,
+            host_rx_ns: rx,
+            host_tx_ns: now_ns,
+            flags: if self.safe_requested {
+                FLAG_SAFE_STATE_REQUEST
+            } else {
+                0
+            },
+        })
+    }
+
+    /// From now on every command asks the board for its safe state (the bridge is in
+    /// its fault state).
+    pub fn request_safe_state(&mut self) {
+        self.safe_requested = true;
+    }
+
+    /// A command frame for the newest sample that asks the board for its safe state at
+    /// once (0 V: the board applies its own safe output, not these values).
+    pub fn safe_state_command(&self, now_ns: u64) -> Option<Command> {
+        let (s, l) = self.last_sample?;
+        Some(Command {
+            answers_tick: s.tick,
+            for_tick: s.tick,
+            u_vcm_v: 0.0,
+            u_pzt_v: 0.0,
+            host_rx_ns: self.rx_ns[(l.seq % STAMPS as u64) as usize],
+            host_tx_ns: now_ns,
+            flags: FLAG_SAFE_STATE_REQUEST,
+        })
+    }
+
+    /// The truth of the newest sample's tick, with what is known of it so far (for the
+    /// run's end, when no later sample will tell more): its miss is unknown, taken as
+    /// answered when the servo answered.
+    pub fn last_truth(&self) -> Option<PlantTruth> {
+        let (s, l) = self.last_sample?;
+        let mut next = s;
+        next.status &= !STATUS_HELD;
+        Some(self.truth_of(&s, &l, &next))
+    }
+
+    fn charge(&mut self, errors: u64) -> bool {
+        if errors == 0 {
+            self.leaky.clean();
+            return false;
+        }
+        let mut tripped = false;
+        for _ in 0..errors {
+            self.counts.leaky_errors += 1;
+            tripped |= self.leaky.error();
+        }
+        tripped
+    }
+
+    fn truth_of(&self, s: &Sample, l: &PositionSample, next: &Sample) -> PlantTruth {
+        let at = (l.seq % STAMPS as u64) as usize;
+        let (rx, published, answered) =
+            (self.rx_ns[at], self.published_ns[at], self.answered_ns[at]);
+        let miss = next.status & STATUS_HELD != 0;
+        PlantTruth {
+            seq: l.seq,
+            t_s: l.t_s,
+            y_um: f64::NAN,
+            yv_um: f64::NAN,
+            yp_um: f64::NAN,
+            d_um: f64::NAN,
+            y_meas_um: s.y_meas_um,
+            u_vcm_applied_v: f64::NAN,
+            u_pzt_applied_v: f64::NAN,
+            deadline_ns: rx + self.deadline_after_rx_ns,
+            wake_ns: rx,
+            lateness_ns: 0,
+            published_ns: published,
+            command_arrival_ns: answered,
+            round_trip_ns: if answered == 0 {
+                0
+            } else {
+                answered.saturating_sub(published)
+            },
+            misses_total: u64::from(next.miss_count),
+            late_commands_total: u64::from(next.error_count),
+            miss: miss as u32,
+            clock: if self.lockstep {
+                CLOCK_LOCKSTEP
+            } else {
+                CLOCK_REALTIME
+            },
+            crash_stops_total: 0,
+            watchdog_trips_total: 0,
+            safe_state: safe_state_of(next.status),
+            events: 0,
+        }
+    }
+}
+
+/// The loop's safe-state code of a board status: bits 8–11 when the board sets them; a
+/// board in its safe state that does not say which is taken as coasting (0 V), the
+/// protocol's default safe output.
+pub fn safe_state_of(status: u32) -> u32 {
+    let code = (status >> STATUS_SAFE_CODE_SHIFT) & 0xF;
+    if code != SAFE_NONE && code <= SAFE_PARKED {
+        code
+    } else if status & STATUS_SAFE_STATE != 0 {
+        SAFE_COAST
+    } else {
+        SAFE_NONE
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bridge_link::LeakyConfig;
+    use dsa_protocol::messages::STATUS_ARMED;
+
+    fn fwd(last: Option<u64>) -> Forwarder {
+        let c = Contract {
+            ts_ns: 25_000,
+            td_ns: 10_000,
+            delay_periods: 2,
+            session_id: 0xABCD,
+        };
+        Forwarder::new(
+            c,
+            false,
+            5_000,
+            last,
+            LeakyCounter::new(LeakyConfig::default()).unwrap(),
+        )
+    }
+
+    fn sample(tick: u32, status: u32) -> Sample {
+        Sample {
+            tick,
+            latch_time_ns: 0,
+            y_meas_um: tick as f64 * 0.5,
+            status,
+            last_tick_applied: 0,
+            miss_count: 0,
+            error_count: 0,
+        }
+    }
+
+    #[test]
+    fn ticks_become_seqs_across_the_wrap_and_gaps_are_counted_as_lost() {
+        let mut f = fwd(None);
+        let first = u32::MAX - 1;
+        let a = f.on_sample(&sample(first, STATUS_ARMED), 100).unwrap();
+        assert_eq!((a.sample.seq, a.sample.delay_periods), (0, 2));
+        assert_eq!(a.sample.plant_run_id, 0xABCD);
+        assert!(a.truth_before.is_none());
+        let b = f.on_sample(&sample(u32::MAX, STATUS_ARMED), 200).unwrap();
+        assert_eq!(b.sample.seq, 1);
+        // 0 and 1 lost: ticks MAX → 2 is a step of 3.
+        let c = f.on_sample(&sample(2, STATUS_ARMED), 300).unwrap();
+        assert_eq!(c.sample.seq, 4);
+        assert_eq!(f.tick_of(4), 2);
+        assert!(
+            f.on_sample(&sample(1, STATUS_ARMED), 400).is_none(),
+            "stale"
+        );
+        let n = f.counts();
+        assert_eq!((n.samples, n.lost_samples, n.stale_samples), (3, 2, 1));
+        assert_eq!(n.leaky_errors, 3);
+    }
+
+    #[test]
+    fn a_command_maps_back_to_its_tick_and_late_ones_are_counted() {
+        let mut f = fwd(None);
+        f.on_sample(&sample(10, STATUS_ARMED), 1_000).unwrap();
+        f.published(0, 1_100);
+        // Budget: Td + 2 Ts − 5 µs median round trip = 55 µs after the arrival.
+        let c = wire::Command {
+            seq: 0,
+            u_vcm_v: 0.25,
+            ..Default::default()
+        };
+        let frame = f.on_command(&c, 2_000).unwrap();
+        assert_eq!((frame.answers_tick, frame.for_tick), (10, 10));
+        assert_eq!(
+            (frame.host_rx_ns, frame.host_tx_ns, frame.u_vcm_v),
+            (1_000, 2_000, 0.25)
+        );
+        assert_eq!(f.counts().commands_late, 0);
+        f.on_command(&c, 1_000 + 55_001).unwrap();
+        assert_eq!(f.counts().commands_late, 1);
+        let unknown = wire::Command {
+            seq: 7,
+            ..Default::default()
+        };
+        assert!(f.on_command(&unknown, 0).is_none());
+        assert_eq!(f.counts().commands_unmapped, 1);
+        // The next sample says tick 10 was held: its truth is a miss with the round trip.
+        let next = f
+            .on_sample(&sample(11, STATUS_ARMED | STATUS_HELD), 26_000)
+            .unwrap();
+        let t = next.truth_before.unwrap();
+        assert_eq!((t.seq, t.miss, t.round_trip_ns), (0, 1, 900));
+        assert!(t.y_um.is_nan() && t.u_vcm_applied_v.is_nan(), "no physics");
+        assert_eq!(t.y_meas_um, 5.0);
+    }
+
+    #[test]
+    fn the_board_safe_state_reaches_the_servo_and_the_last_sample_is_marked() {
+        let mut f = fwd(Some(1));
+        let a = f.on_sample(&sample(0, STATUS_ARMED), 0).unwrap();
+        assert_eq!(
+            (a.sample.safe_state, a.sample.flags & FLAG_LAST),
+            (SAFE_NONE, 0)
+        );
+        let status = STATUS_ARMED | STATUS_SAFE_STATE | (wire::SAFE_RETRACT << 8);
+        let b = f.on_sample(&sample(1, status), 0).unwrap();
+        assert_eq!(b.sample.safe_state, wire::SAFE_RETRACT);
+        assert_eq!(b.sample.flags & FLAG_LAST, FLAG_LAST);
+        assert_eq!(safe_state_of(STATUS_SAFE_STATE), SAFE_COAST);
+        assert_eq!(
+            safe_state_of(15 << 8),
+            SAFE_NONE,
+            "an unknown code is ignored"
+        );
+    }
+
+    #[test]
+    fn repeated_errors_trip_the_leaky_counter_at_hm2_eths_limit() {
+        let mut f = fwd(None);
+        f.on_sample(&sample(0, STATUS_ARMED), 0).unwrap();
+        // Each refused datagram is +2; the limit 10 is reached at the fifth.
+        for n in 1..=4 {
+            assert!(!f.refused(), "{n}");
+        }
+        assert!(f.refused());
+        assert!(f.leaky().is_tripped());
+        f.request_safe_state();
+        let c = wire::Command::default();
+        assert_eq!(f.on_command(&c, 1).unwrap().flags, FLAG_SAFE_STATE_REQUEST);
+    }
+}

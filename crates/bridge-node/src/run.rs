@@ -1,0 +1,368 @@
+//! The bridge's adapter: plant-node's ports on the loop's side, a UDP endpoint on the
+//! board's, and the [`Forwarder`] between them.
+//!
+//! Before the first sample: check the knobs, open the plant side's services (the same
+//! [`Ports`] plant-node opens: the servo cannot tell the two apart), bind the endpoint,
+//! wait for a ready servo, run the link test (Hellos of a fresh random session; the
+//! first answer is the board's `HelloAck` or its `Reject`), judge the asked D against its
+//! p99.9 round trip plus the servo's compute (realtime: refuse to arm a D the link cannot
+//! meet, naming the D that would fit), pin the board's address and the session, `Arm`.
+//!
+//! Then, spinning: each datagram from the board is classified by the pin filter (foreign
+//! peers and sessions, undecodable frames: dropped, counted, charged to the leaky error
+//! counter); a `Sample` becomes the loop's sample (and the truth of the tick before it);
+//! each servo command becomes a board `Command` at once. The board, the clock master,
+//! decides what is late; the bridge only counts what it forwarded after its host-side
+//! deadline. No allocation of ours, no lock, no print; system calls: the transports'
+//! (iceoryx2's, and one non-blocking `recvfrom` per turn, one `sendto` per command) and
+//! the clock's (vDSO).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use bridge_link::{
+    run_link_test, DelayBudget, Endpoint, LeakyCounter, LinkTestConfig, PinFilter, Verdict,
+};
+use dsa_protocol::{Arm, Disarm, Frame, Message, MAX_FRAME_LEN};
+use node_runtime::clock::{monotonic_ns, random_id};
+use node_runtime::stats::{latency_histogram, LatencyStats};
+use node_runtime::ClockMode;
+use plant_node::node::ports::Ports;
+use wire::services::create_node;
+
+use crate::args::BridgeArgs;
+use crate::error::BridgeError;
+use crate::forward::{Contract, Forwarder};
+use crate::summary::{BoardFault, BridgeOutcome, BridgeSummary, LinkTestSummary};
+
+/// How long a bounded run waits, after the last command, for the sample that tells
+/// whether the board applied it.
+const LAST_STATUS_WAIT: Duration = Duration::from_millis(200);
+
+/// Runs the bridge until the bounded run ends, `stop` is raised, or the link fails.
+pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, BridgeError> {
+    let plan = args.plan()?;
+    let rt = node_runtime::rt::apply(&args.rt);
+    let lockstep = args.clock == ClockMode::Lockstep;
+    let node = create_node("bridge", &args.instance)?;
+    let ports = Ports::open(&node, &args.instance, false)?;
+    let endpoint = Endpoint::bind(&plan.endpoint)?;
+    let board = args.board;
+    let mut summary = BridgeSummary {
+        instance: args.instance.to_string(),
+        board: board.to_string(),
+        board_id: String::new(),
+        session_id: 0,
+        clock: if lockstep { "lockstep" } else { "realtime" }.to_string(),
+        ts_ns: plan.timing.ts_ns,
+        td_ns: plan.timing.td_ns,
+        delay_periods: plan.delay_periods,
+        link_test: None,
+        outcome: BridgeOutcome::NotStarted,
+        counts: Default::default(),
+        refused_foreign_peer: 0,
+        refused_foreign_session: 0,
+        refused_undecodable: 0,
+        unexpected_frames: 0,
+        faults: Vec::with_capacity(1024),
+        board_stats: None,
+        servo_round_trip_ns: LatencyStats::default(),
+        rt: format!("{rt:?}"),
+    };
+
+    // A ready servo first: the board starts ticking at Arm.
+    let give_up = monotonic_ns().saturating_add(plan.peer_timeout.as_nanos() as u64);
+    while !ports.servo_present() {
+        if stop.load(Ordering::Relaxed) {
+            summary.outcome = BridgeOutcome::StoppedBySignal;
+            return Ok(summary);
+        }
+        if monotonic_ns() >= give_up {
+            return Err(BridgeError::NoServo {
+                instance: args.instance.to_string(),
+                timeout_s: args.peer_timeout_s,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    ports.update_connections()?;
+
+    // The link test: its Hellos open the session.
+    let session_id = random_id();
+    summary.session_id = session_id;
+    let mut test = LinkTestConfig::new(
+        session_id,
+        plan.timing.ts_ns,
+        plan.timing.td_ns,
+        plan.delay_periods as u16,
+    );
+    test.pings = args.link_test_pings;
+    let result = run_link_test(&endpoint, board, &test)?;
+    if result.rtt.count == 0 {
+        return Err(BridgeError::BoardSilent {
+            board,
+            pings: result.sent,
+            timeout_ms: test.timeout.as_millis() as u64,
+        });
+    }
+    let budget = DelayBudget {
+        rtt_p999_ns: result.rtt.p999_ns,
+        servo_compute_ns: plan.servo_compute_ns,
+        ts_ns: u64::from(plan.timing.ts_ns),
+        td_ns: u64::from(plan.timing.td_ns),
+    };
+    let verdict = budget.fits(plan.delay_periods);
+    summary.link_test = Some(LinkTestSummary {
+        sent: result.sent,
+        lost: result.lost,
+        round_trip_ns: result.rtt,
+        required_delay_periods: verdict.required,
+        verdict: verdict.to_string(),
+        fits: verdict.fits,
+    });
+    if !args.quiet {
+        eprintln!(
+            "bridge-node: link test to {board}: {} pings, {} lost, round trip p50 {} ns p99.9 {} ns max {} ns; {}",
+            result.sent, result.lost, result.rtt.p50_ns, result.rtt.p999_ns, result.rtt.max_ns, verdict
+        );
+    }
+    if !lockstep && !verdict.fits && !args.arm_anyway {
+        return Err(BridgeError::LinkTooSlow {
+            board,
+            verdict: verdict.to_string(),
+            required: verdict.required,
+        });
+    }
+
+    // Arm, pinned to the board and the session.
+    let mut pin = PinFilter::new();
+    pin.arm(board, session_id);
+    let mut out = [0u8; MAX_FRAME_LEN];
+    let send = |frame: &Frame, out: &mut [u8; MAX_FRAME_LEN]| {
+        endpoint
+            .send_frame(frame, out, board)
+            .map(|_| ())
+            .map_err(|source| BridgeError::Udp {
+                op: "send",
+                board,
+                source,
+            })
+    };
+    send(&Frame::new(Message::Arm(Arm { session_id })), &mut out)?;
+    let contract = Contract {
+        ts_ns: plan.timing.ts_ns,
+        td_ns: plan.timing.td_ns,
+        delay_periods: plan.delay_periods,
+        session_id,
+    };
+    let leaky = LeakyCounter::new(plan.leaky).expect("BridgeArgs::plan validated it");
+    let mut fwd = Forwarder::new(
+        contract,
+        lockstep,
+        result.rtt.p50_ns,
+        args.samples.map(|n| n - 1),
+        leaky,
+    );
+    let mut rtt = latency_histogram();
+    let outcome = forward_loop(
+        args,
+        &plan,
+        &ports,
+        &endpoint,
+        &mut pin,
+        &mut fwd,
+        &mut summary,
+        &mut rtt,
+        stop,
+    );
+    // Whatever ended the run: tell the board (a disarmed board stops ticking; after a
+    // fault the bridge asked for its safe state first).
+    let _ = send(
+        &Frame::new(Message::Disarm(Disarm { session_id })),
+        &mut out,
+    );
+    let pins = pin.counts();
+    summary.refused_foreign_peer = pins.foreign_peer;
+    summary.refused_foreign_session = pins.foreign_session;
+    summary.refused_undecodable = pins.undecodable;
+    summary.counts = fwd.counts();
+    summary.servo_round_trip_ns = LatencyStats::of(&rtt);
+    let outcome = outcome?;
+    summary.outcome = outcome;
+    let seq = fwd.newest_seq().unwrap_or(0);
+    let boxed = || Box::new(summary.clone());
+    match outcome {
+        BridgeOutcome::BoardStopped => Err(BridgeError::BoardStopped {
+            board,
+            timeout_s: args.peer_timeout_s,
+            last_seq: fwd.newest_seq(),
+            summary: boxed(),
+        }),
+        BridgeOutcome::ServoVanished => Err(BridgeError::ServoVanished {
+            instance: args.instance.to_string(),
+            seq,
+            summary: boxed(),
+        }),
+        BridgeOutcome::LinkFaulted => Err(BridgeError::LinkFaulted {
+            limit: plan.leaky.limit,
+            seq,
+            errors: fwd.counts().leaky_errors,
+            summary: boxed(),
+        }),
+        _ => Ok(summary),
+    }
+}
+
+/// The armed run, until it ends; returns how.
+#[allow(clippy::too_many_arguments)]
+fn forward_loop(
+    args: &BridgeArgs,
+    plan: &crate::args::Plan,
+    ports: &Ports,
+    endpoint: &Endpoint,
+    pin: &mut PinFilter,
+    fwd: &mut Forwarder,
+    summary: &mut BridgeSummary,
+    rtt: &mut hdrhistogram::Histogram<u64>,
+    stop: &AtomicBool,
+) -> Result<BridgeOutcome, BridgeError> {
+    let board = args.board;
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let mut out = [0u8; MAX_FRAME_LEN];
+    let silence_ns = plan.peer_timeout.as_nanos() as u64;
+    let mut last_rx_ns = monotonic_ns();
+    let mut next_check_ns = last_rx_ns;
+    // Set once the bounded run's last sample was answered: when to stop waiting for the
+    // sample that tells whether the board applied it.
+    let mut ending_at: Option<u64> = None;
+    let last_seq = args.samples.map(|n| n - 1);
+    loop {
+        // 1. The board.
+        let got = endpoint.recv(&mut buf).map_err(|source| BridgeError::Udp {
+            op: "recv",
+            board,
+            source,
+        })?;
+        if let Some((len, from)) = got {
+            let rx_ns = monotonic_ns();
+            match pin.classify_received(&buf, len, from) {
+                Verdict::Accepted(frame) => match frame.message {
+                    Message::Sample(s) => {
+                        last_rx_ns = rx_ns;
+                        if ending_at.is_some() {
+                            // The status after the last tick: its truth, then done.
+                            if let Some(f) = fwd.on_sample(&s, rx_ns) {
+                                if let Some(t) = f.truth_before {
+                                    ports.publish_truth(t)?;
+                                }
+                            }
+                            return Ok(BridgeOutcome::Completed);
+                        }
+                        if let Some(f) = fwd.on_sample(&s, rx_ns) {
+                            if let Some(t) = f.truth_before {
+                                ports.publish_truth(t)?;
+                            }
+                            let (published_ns, _) = ports.publish_sample(f.sample)?;
+                            fwd.published(f.sample.seq, published_ns);
+                            if f.tripped {
+                                return fault(fwd, endpoint, board, &mut out);
+                            }
+                        }
+                    }
+                    Message::Fault(f) => {
+                        if summary.faults.len() < summary.faults.capacity() {
+                            summary.faults.push(BoardFault {
+                                code: f.code,
+                                tick: f.tick,
+                            });
+                        }
+                    }
+                    Message::Stats(s) => summary.board_stats = Some(s.into()),
+                    Message::Reject(r) => {
+                        return Err(bridge_link::LinkTestError::Rejected(r).into());
+                    }
+                    _ => summary.unexpected_frames += 1,
+                },
+                _ => {
+                    if fwd.refused() {
+                        return fault(fwd, endpoint, board, &mut out);
+                    }
+                }
+            }
+        }
+
+        // 2. The servo.
+        while let Some(c) = ports.receive_command()? {
+            let now = monotonic_ns();
+            if let Some(frame) = fwd.on_command(&c, now) {
+                endpoint
+                    .send_frame(&Frame::new(Message::Command(frame)), &mut out, board)
+                    .map_err(|source| BridgeError::Udp {
+                        op: "send",
+                        board,
+                        source,
+                    })?;
+                if last_seq == Some(c.seq) && ending_at.is_none() {
+                    ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
+                }
+            }
+            if let Some(ns) = fwd.servo_round_trip_ns(c.seq, now) {
+                rtt.saturating_record(ns);
+            }
+        }
+
+        // 3. Now and then: the end, the stop flag, a silent board, a vanished servo.
+        let now = monotonic_ns();
+        if now >= next_check_ns {
+            next_check_ns = now + 1_000_000;
+            if let Some(end) = ending_at {
+                if now >= end {
+                    if let Some(t) = fwd.last_truth() {
+                        ports.publish_truth(t)?;
+                    }
+                    return Ok(BridgeOutcome::Completed);
+                }
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(BridgeOutcome::StoppedBySignal);
+            }
+            if now.saturating_sub(last_rx_ns) >= silence_ns {
+                return Ok(BridgeOutcome::BoardStopped);
+            }
+            if !ports.servo_present() && ending_at.is_none() {
+                request_safe_state(fwd, endpoint, board, &mut out)?;
+                return Ok(BridgeOutcome::ServoVanished);
+            }
+        }
+        core::hint::spin_loop();
+    }
+}
+
+fn request_safe_state(
+    fwd: &mut Forwarder,
+    endpoint: &Endpoint,
+    board: std::net::SocketAddr,
+    out: &mut [u8; MAX_FRAME_LEN],
+) -> Result<(), BridgeError> {
+    fwd.request_safe_state();
+    if let Some(c) = fwd.safe_state_command(monotonic_ns()) {
+        endpoint
+            .send_frame(&Frame::new(Message::Command(c)), out, board)
+            .map_err(|source| BridgeError::Udp {
+                op: "send",
+                board,
+                source,
+            })?;
+    }
+    Ok(())
+}
+
+fn fault(
+    fwd: &mut Forwarder,
+    endpoint: &Endpoint,
+    board: std::net::SocketAddr,
+    out: &mut [u8; MAX_FRAME_LEN],
+) -> Result<BridgeOutcome, BridgeError> {
+    request_safe_state(fwd, endpoint, board, out)?;
+    Ok(BridgeOutcome::LinkFaulted)
+}
