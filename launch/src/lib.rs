@@ -34,6 +34,7 @@
 #![deny(missing_docs)]
 
 pub mod bench;
+pub mod bridge;
 pub mod cli;
 pub mod doctor;
 pub mod faults;

@@ -196,6 +196,10 @@ pub struct ScenarioFile {
     /// The drive's safe output and what happens when the servo exits.
     #[serde(default)]
     pub safety: crate::safety::SafetyConfig,
+    /// The plant swapped for a board behind a UDP link (bridge-node and a board or the
+    /// board emulator), with its link delay D; absent: the emulated drive (plant-node).
+    #[serde(default)]
+    pub bridge: Option<crate::bridge::BridgeConfig>,
 }
 
 fn default_transport() -> Transport {
@@ -471,6 +475,11 @@ impl Scenario {
         };
         if let Some(mode) = file.mode {
             controller.mode = mode;
+        }
+        if let Some(b) = &file.bridge {
+            b.check().map_err(|(f, v, a)| field(&f, v, a))?;
+            // The controller is told the link's delay: its prediction spans Td + D·Ts.
+            controller.timing.delay_periods = b.delay_periods;
         }
         let pitch_nm = controller.write_gate.track_pitch_um * 1e3;
         if let Some(p) = file.monitor.track_pitch_nm {

@@ -52,6 +52,11 @@ pub struct RunArgs {
     /// Overrides the controller file's mode.
     #[arg(long, value_enum)]
     pub mode: Option<Mode>,
+    /// Overrides the controller file's link delay D (`timing.delay_periods`, 0..=8): the
+    /// plant behind a link applies command k at t_k + Td + D·Ts, and the servo refuses
+    /// samples that carry another D.
+    #[arg(long = "delay-periods", value_name = "D")]
+    pub delay_periods: Option<u32>,
     /// Busy-poll the sample subscriber, or block on the sample event.
     #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
     pub wait: WaitMode,
@@ -98,6 +103,7 @@ impl Default for RunArgs {
             instance: Instance::new("default").expect("`default` is a valid instance name"),
             controller_file: None,
             mode: None,
+            delay_periods: None,
             wait: WaitMode::Spin,
             peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
             plant_timeout_ms: DEFAULT_PLANT_TIMEOUT_MS,
@@ -165,6 +171,9 @@ impl RunArgs {
         if let Some(m) = self.mode {
             a.extend(["--mode".into(), m.as_str().into()]);
         }
+        if let Some(d) = self.delay_periods {
+            a.extend(["--delay-periods".into(), d.to_string()]);
+        }
         a.extend(["--wait".into(), self.wait.as_str().into()]);
         a.extend([
             "--peer-timeout-s".into(),
@@ -209,6 +218,9 @@ impl RunArgs {
         if let Some(m) = self.mode {
             cfg.mode = m;
         }
+        if let Some(d) = self.delay_periods {
+            cfg.timing.delay_periods = d;
+        }
         cfg.validate().map_err(err)?;
         Ok(cfg)
     }
@@ -247,6 +259,7 @@ mod tests {
             instance: Instance::new("bench-1").unwrap(),
             controller_file: Some("c d.toml".into()),
             mode: Some(Mode::VcmOnly),
+            delay_periods: Some(3),
             wait: WaitMode::Event,
             peer_timeout_s: 0.1,
             plant_timeout_ms: 25,
