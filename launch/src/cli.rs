@@ -241,7 +241,8 @@ fn paper(
     Ok(())
 }
 
-/// Runs the launcher (or, as `launch plant-node|servo-node|monitor …`, that node).
+/// Runs the launcher (or, as `launch plant-node|servo-node|monitor|bridge-node|board-emu …`,
+/// that node).
 pub fn main<I, T>(args: I) -> ExitCode
 where
     I: IntoIterator<Item = T>,
@@ -255,6 +256,8 @@ where
             "plant-node" => return plant_node::cli::main(rest),
             "servo-node" => return servo_node::cli::main(rest),
             "monitor" => return monitor::cli::main(rest),
+            "bridge-node" => return bridge_node::main(rest),
+            "board-emu" => return board_emu::cli::main(rest),
             "iox-echo" => return crate::bench::echo_main(&rest),
             _ => {}
         }

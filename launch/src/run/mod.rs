@@ -12,6 +12,7 @@
 //! `monitor` (see [`crate::cli`]), so `cargo run -p launch` needs nothing else built.
 
 mod args;
+pub mod bridge;
 pub mod diverged;
 mod host;
 mod supervise;
@@ -39,6 +40,10 @@ pub enum Role {
     Servo,
     /// The recorder.
     Monitor,
+    /// The DSP bridge, in the plant's place (a `[bridge]` run).
+    Bridge,
+    /// The board emulator behind the bridge.
+    Board,
 }
 
 impl Role {
@@ -48,13 +53,16 @@ impl Role {
             Role::Plant => "plant-node",
             Role::Servo => "servo-node",
             Role::Monitor => "monitor",
+            Role::Bridge => "bridge-node",
+            Role::Board => "board-emu",
         }
     }
 
     /// The launcher's exit code when this child failed.
     pub fn failure_exit_code(self) -> ExitCode {
         match self {
-            Role::Plant => ExitCode::PlantFailed,
+            // The bridge and its board are the plant side of the loop.
+            Role::Plant | Role::Bridge | Role::Board => ExitCode::PlantFailed,
             Role::Servo => ExitCode::ServoFailed,
             Role::Monitor => ExitCode::MonitorFailed,
         }
@@ -310,9 +318,11 @@ fn claim(instance: &wire::Instance) -> Result<(), RunError> {
 }
 
 fn check_timing(s: &Scenario) -> Result<(), RunError> {
-    // plant-node is the emulated drive: D = 0, its own contract.
+    // plant-node is the emulated drive: D = 0, its own contract; a board behind the
+    // bridge runs the [bridge] table's D.
     let d = &s.drive.timing;
-    let plant = node_runtime::LoopDelay::new(d.ts_s, d.td_s);
+    let delay = s.file.bridge.as_ref().map_or(0, |b| b.delay_periods);
+    let plant = node_runtime::LoopDelay::new(d.ts_s, d.td_s).with_delay_periods(delay);
     node_runtime::check_timing(plant, s.controller.timing.loop_delay())
         .map_err(|e| RunError::Setup(e.to_string()))
 }

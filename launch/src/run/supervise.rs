@@ -254,9 +254,33 @@ fn supervise(
     // its queue when the plant starts.
     std::thread::sleep(Duration::from_millis(10));
 
-    let mut plant = vec!["run".to_string()];
-    plant.extend(plant_args(s, dir).to_args());
-    children.push(spawn(exe, Role::Plant, &plant, dir)?);
+    match super::bridge::of(s) {
+        None => {
+            let mut plant = vec!["run".to_string()];
+            plant.extend(plant_args(s, dir).to_args());
+            children.push(spawn(exe, Role::Plant, &plant, dir)?);
+        }
+        Some((b, at)) => {
+            let board = match at {
+                crate::bridge::Board::At(addr) => addr,
+                crate::bridge::Board::Emulator => {
+                    let args = super::bridge::board_args(s, b, dir)?;
+                    children.push(spawn(exe, Role::Board, &args, dir)?);
+                    let out = dir.join(format!("{}.out", Role::Board.as_str()));
+                    super::bridge::wait_listening(&out, READY_TIMEOUT, || {
+                        for c in children.iter_mut() {
+                            if let Some(st) = poll(c) {
+                                return Err(child_failed(c, st));
+                            }
+                        }
+                        Ok(())
+                    })?
+                }
+            };
+            let args = super::bridge::bridge_args(s, b, board, dir);
+            children.push(spawn(exe, Role::Bridge, &args, dir)?);
+        }
+    }
     let realtime = s.file.clock == node_runtime::ClockMode::Realtime;
     let mut watch = realtime.then(|| {
         let pid = |role: Role| {
@@ -266,7 +290,8 @@ fn supervise(
                 .map(|c| c.child.id() as i32)
         };
         let expected = (s.file.samples as f64 * s.ts_s() / POLL.as_secs_f64()) as usize + 1000;
-        HostWatch::new(pid(Role::Plant), pid(Role::Servo), expected)
+        let plant_side = pid(Role::Plant).or_else(|| pid(Role::Board));
+        HostWatch::new(plant_side, pid(Role::Servo), expected)
     });
     if realtime {
         eprintln!("launch: watching the run {}", step_aside(s));
@@ -316,7 +341,7 @@ fn supervise(
                 }
                 Some(st) if !st.success() && !interrupted => return Err(child_failed(c, st)),
                 Some(_) => {
-                    if c.role == Role::Plant && plant_done_at.is_none() {
+                    if matches!(c.role, Role::Plant | Role::Bridge) && plant_done_at.is_none() {
                         plant_done_at = Some(Instant::now());
                     }
                 }
