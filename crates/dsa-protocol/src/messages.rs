@@ -256,6 +256,19 @@ pub const STATUS_HELD: u32 = 1 << 4;
 /// `Arm`); while clear, `last_tick_applied` is 0 and means nothing.
 pub const STATUS_APPLIED_VALID: u32 = 1 << 5;
 
+/// [`Sample::status`] bits 8–11: the safe-state code the board's outputs are in (the
+/// drive contract's codes: 0 none, 1 hold, 2 coast, 3 retract, 4 parked; 5–15 are
+/// reserved), so a host can tell its servo which safe state the drive took. Added in a
+/// minor-compatible way: a receiver that does not know these bits ignores them.
+pub const STATUS_SAFE_STATE_CODE_SHIFT: u32 = 8;
+/// The mask of [`STATUS_SAFE_STATE_CODE_SHIFT`]'s four bits, `0xF00`.
+pub const STATUS_SAFE_STATE_CODE_MASK: u32 = 0xF << STATUS_SAFE_STATE_CODE_SHIFT;
+
+/// The safe-state code in a [`Sample::status`] (bits 8–11).
+pub const fn status_safe_state_code(status: u32) -> u32 {
+    (status & STATUS_SAFE_STATE_CODE_MASK) >> STATUS_SAFE_STATE_CODE_SHIFT
+}
+
 /// One ADC latch of the board, sent at once.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sample {

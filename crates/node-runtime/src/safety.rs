@@ -276,6 +276,20 @@ impl SafetyMachine {
         }
     }
 
+    /// Takes the configured safe output now, without waiting for the M-th miss (a
+    /// board's link watchdog, a host's request), counted as a trip; nothing changes when
+    /// a safe state is already taken. Returns the events (`wire::EVENT_WATCHDOG_TRIPPED`
+    /// or 0). The state then behaves as after a trip by misses: misses keep it, and a
+    /// valid command recovers from hold or coast (retract stays latched until a reset).
+    pub fn trip_now(&mut self) -> u32 {
+        if self.state != SAFE_NONE {
+            return 0;
+        }
+        self.state = self.output.state_code();
+        self.trips_total += 1;
+        EVENT_WATCHDOG_TRIPPED
+    }
+
     fn latched_action(&self) -> Action {
         if self.state == SAFE_PARKED {
             Action::Coast
@@ -373,6 +387,26 @@ mod tests {
         // A reset flag on an ordinary command changes nothing.
         let t = s.tick(RESET, false);
         assert_eq!((t.state, t.action, t.events), (SAFE_NONE, Action::Apply, 0));
+    }
+
+    #[test]
+    fn trip_now_takes_the_safe_output_at_once_and_only_once() {
+        let mut s = SafetyMachine::new(SafeOutput::Coast, 4).unwrap();
+        s.tick(VALID, false);
+        assert_eq!(s.trip_now(), EVENT_WATCHDOG_TRIPPED);
+        assert_eq!((s.state(), s.trips_total()), (SAFE_COAST, 1));
+        // Already safe: nothing more, and misses up to M and beyond do not trip again.
+        assert_eq!(s.trip_now(), 0);
+        for _ in 0..5 {
+            let t = s.tick(Offered::Nothing, false);
+            assert_eq!((t.state, t.action, t.events), (SAFE_COAST, Action::Coast, 0));
+        }
+        assert_eq!(s.trips_total(), 1);
+        let t = s.tick(VALID, false);
+        assert_eq!((t.state, t.events), (SAFE_NONE, EVENT_RECOVERED));
+        let mut r = SafetyMachine::new(SafeOutput::Retract, 4).unwrap();
+        r.trip_now();
+        assert_eq!(r.tick(VALID, false).action, Action::Retract);
     }
 
     #[test]

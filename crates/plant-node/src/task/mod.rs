@@ -83,6 +83,9 @@ pub enum EventCause {
     InnerStop,
     /// The arm hit the outer crash stop.
     OuterStop,
+    /// Taken at once by the runner ([`PlantTask::take_safe_state_now`]: a board's link
+    /// watchdog, a host's request), not by missed commands.
+    Forced,
 }
 
 /// A random non-zero run id: std's per-process random hasher keys (drawn from the OS
@@ -235,6 +238,31 @@ impl PlantTask {
     /// [`PlantCounts::events_dropped`]).
     pub fn events(&self) -> &[SafetyEvent] {
         &self.events
+    }
+
+    /// Takes the drive's safe output now, between ticks, without waiting for M misses
+    /// (a board's link watchdog, a host's request): the next [`PlantTask::end_tick`]
+    /// applies it. Counted as a watchdog trip and logged with cause
+    /// [`EventCause::Forced`]; nothing changes when a safe state is already taken.
+    /// Returns whether it changed the state.
+    pub fn take_safe_state_now(&mut self) -> bool {
+        let events = self.safety.trip_now();
+        if events == 0 {
+            return false;
+        }
+        self.counts.watchdog_trips = self.safety.trips_total();
+        if self.events.len() < EVENT_LOG_CAPACITY {
+            self.events.push(SafetyEvent {
+                tick: self.k,
+                t_s: self.sample.t_s,
+                event: EventBit(events),
+                safe_state: SafeStateCode(self.safety.state()),
+                cause: EventCause::Forced,
+            });
+        } else {
+            self.counts.events_dropped += 1;
+        }
+        true
     }
 
     /// The safe state now (`wire::SAFE_*`).

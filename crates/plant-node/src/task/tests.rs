@@ -294,3 +294,18 @@ fn a_link_delay_beyond_the_pipeline_is_refused_naming_the_range() {
     assert!(e.contains("allowed 0..=8"), "{e}");
     assert_eq!(delayed(8).delay_periods(), 8);
 }
+
+#[test]
+fn the_safe_state_taken_at_once_applies_at_the_next_tick_and_is_logged_as_forced() {
+    let mut p = plant_with(|c| c.trip_after_misses = 1000);
+    tick(&mut p, Some(cmd(0, 0.3)));
+    assert!(p.take_safe_state_now());
+    assert!(!p.take_safe_state_now(), "already safe: nothing more");
+    // Far fewer than M misses, yet the next tick coasts.
+    let t = tick(&mut p, None);
+    assert_eq!((t.safe_state, t.u_vcm_applied_v), (SAFE_COAST, 0.0));
+    assert_eq!((t.watchdog_trips_total, p.counts().watchdog_trips), (1, 1));
+    let e = p.events();
+    assert_eq!((e.len(), e[0].tick, e[0].cause), (1, 1, EventCause::Forced));
+    assert_eq!(e[0].safe_state, SafeStateCode(SAFE_COAST));
+}

@@ -1,0 +1,919 @@
+//! [`Board`]: the board's protocol and drive as a socket-free state machine. A datagram
+//! goes in ([`Board::on_datagram`]) and replies come out in an [`Outbox`]; a tick goes
+//! in ([`Board::begin_tick`], [`Board::end_tick`]) and its `Sample`, `Fault` and `Stats`
+//! come out. The clock and the socket are the adapter's ([`crate::run`]).
+//!
+//! Nothing here allocates after [`Board::new`], prints or locks.
+
+use std::net::SocketAddr;
+
+use bridge_link::{decode_received, PinCounts, PinFilter, Verdict};
+use dsa_protocol::messages::{
+    FAULT_COMMAND_MISSES, FAULT_HOST_REQUEST, FAULT_WATCHDOG, FLAG_SAFE_STATE_REQUEST,
+    STATUS_APPLIED_VALID, STATUS_ARMED, STATUS_FAULT_LATCHED, STATUS_HELD, STATUS_SAFE_STATE,
+    STATUS_SAFE_STATE_CODE_MASK, STATUS_SAFE_STATE_CODE_SHIFT, STATUS_WATCHDOG_TRIPPED,
+};
+use dsa_protocol::{
+    tick_delta, Command, DecodeError, Fault, Frame, Hello, HelloAck, Message, ProtocolId, Reject,
+    RejectReason, Sample, SoftwareVersion, Stats, MAX_FRAME_LEN,
+};
+use node_runtime::MAX_DELAY_PERIODS;
+use plant_node::task::{PlantCounts, PlantTask, TickStamps};
+use plant_node::Drive;
+use serde::Serialize;
+use wire::{PlantTruth, CMD_RESET, EVENT_WATCHDOG_TRIPPED, SAFE_NONE};
+
+/// The most replies one call can leave in an [`Outbox`] before it is drained.
+pub const OUTBOX_CAPACITY: usize = 8;
+/// Faults kept for the summary (preallocated); later ones are only counted.
+pub const FAULT_LOG_CAPACITY: usize = 256;
+/// Refusals kept for the summary (preallocated); later ones are only counted.
+pub const REFUSAL_LOG_CAPACITY: usize = 256;
+/// Sample latch times kept for the round trip of a command (by tick).
+const LATCH_RING: usize = 16;
+
+/// The board firmware's version, as `HelloAck` carries it: this crate's.
+pub const SOFTWARE: SoftwareVersion = SoftwareVersion {
+    major: 0,
+    minor: 1,
+    patch: 0,
+};
+
+/// The datagrams one call produced, with their destinations, in order.
+#[derive(Debug)]
+pub struct Outbox {
+    items: [Option<(Message, SocketAddr)>; OUTBOX_CAPACITY],
+    len: usize,
+    overflow: u64,
+}
+
+impl Default for Outbox {
+    fn default() -> Self {
+        Outbox {
+            items: [None; OUTBOX_CAPACITY],
+            len: 0,
+            overflow: 0,
+        }
+    }
+}
+
+impl Outbox {
+    /// An empty outbox.
+    pub fn new() -> Outbox {
+        Outbox::default()
+    }
+
+    fn push(&mut self, message: Message, to: SocketAddr) {
+        if self.len < OUTBOX_CAPACITY {
+            self.items[self.len] = Some((message, to));
+            self.len += 1;
+        } else {
+            self.overflow += 1;
+        }
+    }
+
+    /// The datagrams in order, emptying the outbox.
+    pub fn drain(&mut self) -> impl Iterator<Item = (Message, SocketAddr)> + '_ {
+        let n = self.len;
+        self.len = 0;
+        self.items[..n].iter_mut().filter_map(Option::take)
+    }
+
+    /// How many are waiting.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether none is waiting.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Replies that did not fit (not sent).
+    pub fn overflow(&self) -> u64 {
+        self.overflow
+    }
+}
+
+/// What a [`Board`] is made of.
+#[derive(Debug)]
+pub struct BoardSetup {
+    /// The drive (its protection gives M and the safe output).
+    pub drive: Drive,
+    /// Quiet before sample N ([`PlantTask::set_disturbances_from`]).
+    pub disturbances_from_sample: u64,
+    /// `HelloAck.board_id`.
+    pub board_id: [u8; 16],
+    /// The board tick of the first armed tick.
+    pub first_tick: u32,
+    /// W: armed ticks in a row without a valid datagram that trip the link watchdog.
+    pub watchdog_ticks: u32,
+    /// Virtual clock: the truth rows are marked lockstep.
+    pub virtual_clock: bool,
+}
+
+/// The contract of an acknowledged `Hello`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Session {
+    /// The host's address.
+    pub peer: SocketAddr,
+    /// Its session id.
+    pub session_id: u64,
+    /// The D it asked for.
+    pub delay_periods: u32,
+}
+
+/// Where the board's session stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Link {
+    /// No `Hello` accepted yet.
+    Idle,
+    /// A `Hello` accepted, not armed (also after `Disarm` and `Reset`).
+    Acked(Session),
+    /// Armed: ticking, pinned to the session's peer and id.
+    Armed(Session),
+}
+
+/// Why the board stopped ticking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stopped {
+    /// The host sent `Disarm`.
+    Disarm,
+    /// The host sent `Reset` (the latches cleared).
+    Reset,
+}
+
+/// A latched fault, as the summary lists it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct FaultRecord {
+    /// `FAULT_*` code.
+    pub code: u16,
+    /// Its name (`command-misses`, `watchdog`, `host-request`).
+    pub name: &'static str,
+    /// The board tick it latched at.
+    pub tick: u32,
+    /// The task's tick k (from 0 at the first Arm).
+    pub k: u64,
+}
+
+/// A refused frame, as the summary lists it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Refusal {
+    /// Who sent it.
+    pub from: SocketAddr,
+    /// The session it named (0 if none could be read).
+    pub session_id: u64,
+    /// The `Reject` reason code sent.
+    pub reason_code: u16,
+    /// What was asked (Ts or Td, ns; D, periods; the major or schema hash found; the
+    /// session for `UnknownSession` and `Busy`).
+    pub asked: u64,
+    /// What the board runs (Ts or Td, ns; the largest D, or the D it already runs; its
+    /// major or schema hash; its session, 0 if none).
+    pub supported: u64,
+}
+
+fn fault_name(code: u16) -> &'static str {
+    match code {
+        FAULT_COMMAND_MISSES => "command-misses",
+        FAULT_WATCHDOG => "watchdog",
+        FAULT_HOST_REQUEST => "host-request",
+        _ => "other",
+    }
+}
+
+/// The board's own counts (the task keeps the tick counts).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct BoardCounts {
+    /// Commands for a tick before the first armed tick, dropped.
+    pub stale: u64,
+    /// Commands received while a fault was latched, not applied.
+    pub withheld: u64,
+    /// Commands for a tick older than one already received.
+    pub out_of_order: u64,
+    /// Frames a host never sends (`HelloAck`, `Sample`, `Fault`) received while armed.
+    pub unexpected_kind: u64,
+    /// Commands received while not armed, dropped.
+    pub unarmed_commands: u64,
+    /// Link-watchdog trips (W ticks without a valid datagram).
+    pub link_watchdog_trips: u64,
+    /// `SAFE_STATE_REQUEST` commands.
+    pub host_requests: u64,
+    /// `HelloAck`s sent.
+    pub hello_acks: u64,
+    /// `Reject`s sent.
+    pub rejects: u64,
+    /// `Fault`s sent.
+    pub faults_sent: u64,
+    /// `Stats` sent.
+    pub stats_sent: u64,
+    /// Arms (ticking started).
+    pub arms: u64,
+    /// Faults beyond [`FAULT_LOG_CAPACITY`].
+    pub faults_dropped: u64,
+    /// Refusals beyond [`REFUSAL_LOG_CAPACITY`].
+    pub refusals_dropped: u64,
+}
+
+/// Cumulative counts at the last Arm, so that the frames report counts since Arm.
+#[derive(Debug, Clone, Copy, Default)]
+struct Base {
+    missed: u64,
+    errors: u64,
+    accepted: u64,
+    refused: u64,
+    late: u64,
+    unexpected: u64,
+    dropped: u64,
+    out_of_order: u64,
+}
+
+/// The emulated board (see the [module documentation](self)).
+#[derive(Debug)]
+pub struct Board {
+    link: Link,
+    filter: PinFilter,
+    drive: Option<Drive>,
+    task: Option<PlantTask>,
+    disturbances_from_sample: u64,
+    virtual_clock: bool,
+    ts_ns: u32,
+    td_ns: u32,
+    board_id: [u8; 16],
+    first_tick: u32,
+    watchdog_ticks: u32,
+    ticks_per_second: u64,
+    in_tick: bool,
+    pending_stop: Option<Stopped>,
+    stopped: Option<Stopped>,
+    fault_latched: bool,
+    watchdog_tripped: bool,
+    latched_codes: u32,
+    release_pending: bool,
+    silent_ticks: u32,
+    heard: bool,
+    newest_seen: Option<u64>,
+    applied_valid: bool,
+    last_applied_seq: u64,
+    last_miss: bool,
+    latch_ns: [(u64, u64); LATCH_RING],
+    rtt_sum_ns: u64,
+    rtt_n: u64,
+    rtt_max_ns: u64,
+    clock_offset_ns: i64,
+    counts: BoardCounts,
+    base: Base,
+    faults: Vec<FaultRecord>,
+    refusals: Vec<Refusal>,
+    first_session: Option<u64>,
+}
+
+impl Board {
+    /// A board, idle (no session), its drive at rest.
+    pub fn new(setup: BoardSetup) -> Board {
+        let ts_ns = (setup.drive.ts_s() * 1e9).round() as u32;
+        let td_ns = (setup.drive.td_s() * 1e9).round() as u32;
+        Board {
+            link: Link::Idle,
+            filter: PinFilter::new(),
+            drive: Some(setup.drive),
+            task: None,
+            disturbances_from_sample: setup.disturbances_from_sample,
+            virtual_clock: setup.virtual_clock,
+            ts_ns,
+            td_ns,
+            board_id: setup.board_id,
+            first_tick: setup.first_tick,
+            watchdog_ticks: setup.watchdog_ticks.max(1),
+            ticks_per_second: (1e9 / f64::from(ts_ns.max(1))).round().max(1.0) as u64,
+            in_tick: false,
+            pending_stop: None,
+            stopped: None,
+            fault_latched: false,
+            watchdog_tripped: false,
+            latched_codes: 0,
+            release_pending: false,
+            silent_ticks: 0,
+            heard: false,
+            newest_seen: None,
+            applied_valid: false,
+            last_applied_seq: 0,
+            last_miss: false,
+            latch_ns: [(u64::MAX, 0); LATCH_RING],
+            rtt_sum_ns: 0,
+            rtt_n: 0,
+            rtt_max_ns: 0,
+            clock_offset_ns: 0,
+            counts: BoardCounts::default(),
+            base: Base::default(),
+            faults: Vec::with_capacity(FAULT_LOG_CAPACITY),
+            refusals: Vec::with_capacity(REFUSAL_LOG_CAPACITY),
+            first_session: None,
+        }
+    }
+
+    /// The session state.
+    pub fn link(&self) -> Link {
+        self.link
+    }
+
+    /// Whether it is armed (ticking).
+    pub fn armed(&self) -> bool {
+        matches!(self.link, Link::Armed(_))
+    }
+
+    /// Why it last stopped ticking, taken once (the adapter ends a bounded run on
+    /// [`Stopped::Disarm`]).
+    pub fn take_stopped(&mut self) -> Option<Stopped> {
+        self.stopped.take()
+    }
+
+    /// The drive task, once the first `Arm` made it.
+    pub fn task(&self) -> Option<&PlantTask> {
+        self.task.as_ref()
+    }
+
+    /// The task's counts (all 0 before the first `Arm`).
+    pub fn plant_counts(&self) -> PlantCounts {
+        self.task.as_ref().map(PlantTask::counts).unwrap_or_default()
+    }
+
+    /// The board's own counts.
+    pub fn counts(&self) -> BoardCounts {
+        self.counts
+    }
+
+    /// The pin filter's counts per class, since the board started.
+    pub fn pin_counts(&self) -> PinCounts {
+        self.filter.counts()
+    }
+
+    /// The faults latched so far (at most [`FAULT_LOG_CAPACITY`]).
+    pub fn faults(&self) -> &[FaultRecord] {
+        &self.faults
+    }
+
+    /// The frames refused so far (at most [`REFUSAL_LOG_CAPACITY`]).
+    pub fn refusals(&self) -> &[Refusal] {
+        &self.refusals
+    }
+
+    /// The session of the first `Arm`.
+    pub fn first_session(&self) -> Option<u64> {
+        self.first_session
+    }
+
+    /// The board's configured first tick.
+    pub fn first_tick(&self) -> u32 {
+        self.first_tick
+    }
+
+    /// Whether a fault is latched.
+    pub fn fault_latched(&self) -> bool {
+        self.fault_latched
+    }
+
+    /// The board tick of task tick `k`.
+    pub fn board_tick(&self, k: u64) -> u32 {
+        self.first_tick.wrapping_add(k as u32)
+    }
+
+    /// Ts and Td the board runs, ns.
+    pub fn timing_ns(&self) -> (u32, u32) {
+        (self.ts_ns, self.td_ns)
+    }
+
+    /// Datagrams dropped since the last Arm, as `Sample.error_count` counts them.
+    fn errors_total(&self) -> u64 {
+        let c = self.plant_counts();
+        self.filter.counts().refused()
+            + c.late
+            + c.unexpected
+            + c.rejected
+            + self.counts.stale
+            + self.counts.unexpected_kind
+    }
+
+    /// One received datagram, as [`bridge_link::Endpoint::recv`] gave it, at `now_ns`
+    /// (board monotonic clock). Replies go to `out`.
+    pub fn on_datagram(
+        &mut self,
+        buf: &[u8; MAX_FRAME_LEN],
+        len: usize,
+        from: SocketAddr,
+        now_ns: u64,
+        out: &mut Outbox,
+    ) {
+        match self.filter.classify_received(buf, len, from) {
+            Verdict::Accepted(frame) => {
+                if self.armed() {
+                    self.heard = true;
+                }
+                self.on_frame(frame, from, now_ns, out);
+            }
+            // Armed: dropped and counted; a Hello gets a Busy, so a second host knows.
+            Verdict::ForeignPeer { .. } | Verdict::ForeignSession { .. } => {
+                if let Ok(Frame {
+                    message: Message::Hello(h),
+                    sender_minor,
+                }) = decode_received(buf, len)
+                {
+                    let ours = self.session().map_or(0, |s| s.session_id);
+                    self.reject(
+                        from,
+                        h.session_id,
+                        RejectReason::Busy,
+                        received_id(sender_minor),
+                        (h.session_id, ours),
+                        out,
+                    );
+                }
+            }
+            Verdict::Undecodable(e) => match e {
+                DecodeError::MajorMismatch { found, .. } => self.reject(
+                    from,
+                    0,
+                    RejectReason::MajorMismatch,
+                    found,
+                    (found.major.into(), ProtocolId::OURS.major.into()),
+                    out,
+                ),
+                DecodeError::SchemaMismatch { found, .. } => self.reject(
+                    from,
+                    0,
+                    RejectReason::SchemaMismatch,
+                    found,
+                    (found.schema_hash.into(), ProtocolId::OURS.schema_hash.into()),
+                    out,
+                ),
+                _ => {}
+            },
+        }
+    }
+
+    fn session(&self) -> Option<Session> {
+        match self.link {
+            Link::Idle => None,
+            Link::Acked(s) | Link::Armed(s) => Some(s),
+        }
+    }
+
+    fn on_frame(&mut self, frame: Frame, from: SocketAddr, now_ns: u64, out: &mut Outbox) {
+        let minor = frame.sender_minor;
+        match frame.message {
+            Message::Hello(h) => self.on_hello(h, from, minor, out),
+            Message::Arm(a) => match self.link {
+                Link::Armed(_) => {} // the pinned session again: already armed
+                Link::Acked(s) if s.peer == from && s.session_id == a.session_id => self.arm(s),
+                _ => self.unknown_session(from, a.session_id, minor, out),
+            },
+            Message::Disarm(d) => match self.link {
+                Link::Armed(_) => self.stop(Stopped::Disarm),
+                Link::Acked(s) if s.peer == from && s.session_id == d.session_id => {}
+                _ => self.unknown_session(from, d.session_id, minor, out),
+            },
+            Message::Reset(r) => match self.link {
+                Link::Armed(_) => self.stop(Stopped::Reset),
+                Link::Acked(s) if s.peer == from && s.session_id == r.session_id => {
+                    self.clear_latches();
+                }
+                _ => self.unknown_session(from, r.session_id, minor, out),
+            },
+            Message::Command(c) => {
+                if self.armed() {
+                    self.on_command(&c, now_ns, out);
+                } else {
+                    self.counts.unarmed_commands += 1;
+                }
+            }
+            Message::Stats(_) | Message::Reject(_) => {}
+            Message::HelloAck(_) | Message::Sample(_) | Message::Fault(_) => {
+                if self.armed() {
+                    self.counts.unexpected_kind += 1;
+                }
+            }
+        }
+    }
+
+    fn on_hello(&mut self, h: Hello, from: SocketAddr, minor: u8, out: &mut Outbox) {
+        let refusal = if h.ts_ns != self.ts_ns {
+            Some((RejectReason::TsUnsupported, h.ts_ns.into(), self.ts_ns.into()))
+        } else if h.td_ns != self.td_ns {
+            Some((RejectReason::TdUnsupported, h.td_ns.into(), self.td_ns.into()))
+        } else if u32::from(h.delay_periods) > MAX_DELAY_PERIODS {
+            Some((
+                RejectReason::DelayUnsupported,
+                h.delay_periods.into(),
+                MAX_DELAY_PERIODS.into(),
+            ))
+        } else {
+            // The drive's pipeline is fixed once it ticked: a later session keeps its D.
+            match &self.task {
+                Some(t) if t.delay_periods() != u32::from(h.delay_periods) => Some((
+                    RejectReason::DelayUnsupported,
+                    h.delay_periods.into(),
+                    t.delay_periods().into(),
+                )),
+                _ => None,
+            }
+        };
+        if let Some((reason, asked, supported)) = refusal {
+            self.reject(
+                from,
+                h.session_id,
+                reason,
+                received_id(minor),
+                (asked, supported),
+                out,
+            );
+            return;
+        }
+        let session = Session {
+            peer: from,
+            session_id: h.session_id,
+            delay_periods: h.delay_periods.into(),
+        };
+        if !self.armed() {
+            self.link = Link::Acked(session);
+        }
+        self.counts.hello_acks += 1;
+        out.push(
+            Message::HelloAck(HelloAck {
+                board_id: self.board_id,
+                session_id: h.session_id,
+                ts_ns: self.ts_ns,
+                td_ns: self.td_ns,
+                delay_periods: h.delay_periods,
+                software: SOFTWARE,
+            }),
+            from,
+        );
+    }
+
+    fn unknown_session(&mut self, from: SocketAddr, session_id: u64, minor: u8, out: &mut Outbox) {
+        let ours = self.session().map_or(0, |s| s.session_id);
+        self.reject(
+            from,
+            session_id,
+            RejectReason::UnknownSession,
+            received_id(minor),
+            (session_id, ours),
+            out,
+        );
+    }
+
+    fn reject(
+        &mut self,
+        from: SocketAddr,
+        session_id: u64,
+        reason: RejectReason,
+        received: ProtocolId,
+        (asked, supported): (u64, u64),
+        out: &mut Outbox,
+    ) {
+        self.counts.rejects += 1;
+        if self.refusals.len() < REFUSAL_LOG_CAPACITY {
+            self.refusals.push(Refusal {
+                from,
+                session_id,
+                reason_code: reason as u16,
+                asked,
+                supported,
+            });
+        } else {
+            self.counts.refusals_dropped += 1;
+        }
+        out.push(
+            Message::Reject(Reject {
+                session_id,
+                reason_code: reason as u16,
+                sender: ProtocolId::OURS,
+                received,
+            }),
+            from,
+        );
+    }
+
+    fn arm(&mut self, s: Session) {
+        if self.task.is_none() {
+            let Some(drive) = self.drive.take() else {
+                return;
+            };
+            // D was checked against MAX_DELAY_PERIODS when the Hello was accepted.
+            let Ok(mut task) =
+                PlantTask::new(drive, self.virtual_clock).with_delay_periods(s.delay_periods)
+            else {
+                return;
+            };
+            task.set_disturbances_from(self.disturbances_from_sample);
+            self.task = Some(task);
+        }
+        self.filter.arm(s.peer, s.session_id);
+        self.link = Link::Armed(s);
+        self.first_session.get_or_insert(s.session_id);
+        self.counts.arms += 1;
+        self.silent_ticks = 0;
+        self.heard = false;
+        self.stopped = None;
+        let c = self.plant_counts();
+        let p = self.filter.counts();
+        self.base = Base {
+            missed: c.missed,
+            errors: self.errors_total(),
+            accepted: p.accepted,
+            refused: p.refused() + self.counts.unexpected_kind,
+            late: c.late + self.counts.stale,
+            unexpected: c.unexpected,
+            dropped: dropped(&c),
+            out_of_order: self.counts.out_of_order,
+        };
+    }
+
+    /// Disarm or Reset: at the end of the tick in progress, or now between ticks.
+    fn stop(&mut self, why: Stopped) {
+        if self.in_tick {
+            self.pending_stop = Some(why);
+        } else {
+            self.apply_stop(why);
+        }
+    }
+
+    fn apply_stop(&mut self, why: Stopped) {
+        if let Link::Armed(s) = self.link {
+            self.link = Link::Acked(s);
+        }
+        self.filter.disarm();
+        if why == Stopped::Reset {
+            self.clear_latches();
+        }
+        self.stopped = Some(why);
+    }
+
+    fn clear_latches(&mut self) {
+        if self.fault_latched || self.watchdog_tripped {
+            // The drive leaves its safe state with the first command applied after the
+            // next Arm; a latched retract needs the reset flag for that.
+            self.release_pending = true;
+        }
+        self.fault_latched = false;
+        self.watchdog_tripped = false;
+        self.latched_codes = 0;
+        self.silent_ticks = 0;
+    }
+
+    fn on_command(&mut self, c: &Command, now_ns: u64, out: &mut Outbox) {
+        if c.flags & FLAG_SAFE_STATE_REQUEST != 0 {
+            self.counts.host_requests += 1;
+            self.force_safe(FAULT_HOST_REQUEST, out);
+            return;
+        }
+        let Some(task) = self.task.as_mut() else {
+            return;
+        };
+        let k = task.tick();
+        let seq = k as i64 + i64::from(tick_delta(c.for_tick, self.first_tick.wrapping_add(k as u32)));
+        if seq < 0 {
+            self.counts.stale += 1;
+            return;
+        }
+        let seq = seq as u64;
+        // Only a command for a tick already sampled proves anything about the older ones
+        // (one for a tick to come is the task's `unexpected`).
+        if seq <= k {
+            match self.newest_seen {
+                Some(n) if seq < n => self.counts.out_of_order += 1,
+                _ => self.newest_seen = Some(seq),
+            }
+        }
+        if self.fault_latched {
+            self.counts.withheld += 1;
+            return;
+        }
+        let command = wire::Command {
+            seq,
+            u_vcm_v: c.u_vcm_v,
+            u_pzt_v: c.u_pzt_v,
+            received_ns: c.host_rx_ns,
+            sent_ns: c.host_tx_ns,
+            skipped_total: 0,
+            flags: if self.release_pending { CMD_RESET } else { 0 },
+            reserved: 0,
+        };
+        if !task.offer(&command, now_ns) {
+            return;
+        }
+        // NTP-style: t1 the latch of the sample it answers, t2/t3 the host's, t4 now.
+        let answers = k as i64
+            + i64::from(tick_delta(
+                c.answers_tick,
+                self.first_tick.wrapping_add(k as u32),
+            ));
+        if answers >= 0 {
+            let (tick, t1) = self.latch_ns[answers as usize % LATCH_RING];
+            if tick == answers as u64 {
+                let (t2, t3, t4) = (c.host_rx_ns as i64, c.host_tx_ns as i64, now_ns as i64);
+                let rtt = (t4 - t1 as i64) - (t3 - t2);
+                if rtt >= 0 {
+                    self.rtt_sum_ns += rtt as u64;
+                    self.rtt_n += 1;
+                    self.rtt_max_ns = self.rtt_max_ns.max(rtt as u64);
+                }
+                self.clock_offset_ns = ((t2 - t1 as i64) + (t3 - t4)) / 2;
+            }
+        }
+    }
+
+    /// The safe output now and a latched fault `code` (its `Fault` sent once per latch).
+    fn force_safe(&mut self, code: u16, out: &mut Outbox) {
+        if let Some(t) = self.task.as_mut() {
+            t.take_safe_state_now();
+        }
+        if code == FAULT_WATCHDOG {
+            self.watchdog_tripped = true;
+            self.counts.link_watchdog_trips += 1;
+        }
+        self.latch_fault(code, out);
+    }
+
+    fn latch_fault(&mut self, code: u16, out: &mut Outbox) {
+        self.fault_latched = true;
+        let bit = 1u32 << (code & 31);
+        if self.latched_codes & bit != 0 {
+            return;
+        }
+        self.latched_codes |= bit;
+        let k = self.task.as_ref().map_or(0, PlantTask::tick);
+        let tick = self.board_tick(k);
+        if self.faults.len() < FAULT_LOG_CAPACITY {
+            self.faults.push(FaultRecord {
+                code,
+                name: fault_name(code),
+                tick,
+                k,
+            });
+        } else {
+            self.counts.faults_dropped += 1;
+        }
+        if let Some(s) = self.session() {
+            self.counts.faults_sent += 1;
+            out.push(Message::Fault(Fault { code, tick }), s.peer);
+        }
+    }
+
+    /// The status bits a `Sample` carries now.
+    pub fn status(&self) -> u32 {
+        let safe = self.task.as_ref().map_or(SAFE_NONE, PlantTask::safe_state);
+        let mut s = (safe << STATUS_SAFE_STATE_CODE_SHIFT) & STATUS_SAFE_STATE_CODE_MASK;
+        let bits = [
+            (self.armed(), STATUS_ARMED),
+            (self.fault_latched, STATUS_FAULT_LATCHED),
+            (safe != SAFE_NONE, STATUS_SAFE_STATE),
+            (self.watchdog_tripped, STATUS_WATCHDOG_TRIPPED),
+            (self.last_miss, STATUS_HELD),
+            (self.applied_valid, STATUS_APPLIED_VALID),
+        ];
+        for (on, bit) in bits {
+            if on {
+                s |= bit;
+            }
+        }
+        s
+    }
+
+    /// Tick k begins (armed only; otherwise nothing): the ADC latches at `latch_ns`
+    /// (board monotonic clock) and `Sample` k goes to `out`.
+    pub fn begin_tick(&mut self, latch_ns: u64, out: &mut Outbox) {
+        let Link::Armed(s) = self.link else {
+            return;
+        };
+        let Some(task) = self.task.as_mut() else {
+            return;
+        };
+        self.in_tick = true;
+        let sample = task.begin_tick(false);
+        let k = sample.seq;
+        self.latch_ns[k as usize % LATCH_RING] = (k, latch_ns);
+        let c = task.counts();
+        let sample = Sample {
+            tick: self.board_tick(k),
+            latch_time_ns: latch_ns,
+            y_meas_um: sample.y_meas_um,
+            status: self.status(),
+            last_tick_applied: if self.applied_valid {
+                self.board_tick(self.last_applied_seq)
+            } else {
+                0
+            },
+            miss_count: (c.missed - self.base.missed) as u32,
+            error_count: (self.errors_total() - self.base.errors) as u32,
+        };
+        out.push(Message::Sample(sample), s.peer);
+    }
+
+    /// Virtual clock: whether tick k may end. True when nothing is due yet (the first D
+    /// ticks), when the due command (for tick k − D) was offered, or when a command for
+    /// a later tick arrived (on a FIFO link, proof the due one was lost).
+    pub fn due_settled(&self) -> bool {
+        let Some(task) = self.task.as_ref().filter(|_| self.in_tick) else {
+            return true;
+        };
+        match task.tick().checked_sub(task.delay_periods().into()) {
+            None => true,
+            Some(due) => self.newest_seen.is_some_and(|n| n >= due),
+        }
+    }
+
+    /// Whether a tick is in progress.
+    pub fn in_tick(&self) -> bool {
+        self.in_tick
+    }
+
+    /// Tick k ends at t_k + Td: the link watchdog is judged (W silent ticks: safe now,
+    /// `Fault` WATCHDOG), the task applies the command due (or holds, or its safe
+    /// output), M misses latch `Fault` COMMAND_MISSES, `Stats` once a second, and a
+    /// `Disarm` or `Reset` of this tick takes effect. Returns the truth of tick k (`None`
+    /// when no tick was in progress).
+    pub fn end_tick(&mut self, stamps: TickStamps, out: &mut Outbox) -> Option<PlantTruth> {
+        if !self.in_tick {
+            return None;
+        }
+        if self.heard {
+            self.silent_ticks = 0;
+        } else {
+            self.silent_ticks = self.silent_ticks.saturating_add(1);
+        }
+        if self.silent_ticks >= self.watchdog_ticks && !self.watchdog_tripped {
+            self.force_safe(FAULT_WATCHDOG, out);
+        }
+        let task = self.task.as_mut()?;
+        let before = task.counts();
+        let truth = task.end_tick(stamps);
+        let after = task.counts();
+        let delay = u64::from(task.delay_periods());
+        if truth.events & EVENT_WATCHDOG_TRIPPED != 0 {
+            self.latch_fault(FAULT_COMMAND_MISSES, out);
+        }
+        if after.answered > before.answered && after.latched == before.latched {
+            self.applied_valid = true;
+            self.last_applied_seq = truth.seq - delay;
+            if truth.safe_state == SAFE_NONE {
+                self.release_pending = false;
+            }
+        }
+        self.last_miss = truth.miss != 0;
+        if (truth.seq + 1) % self.ticks_per_second == 0 {
+            self.send_stats(truth.seq, out);
+        }
+        self.heard = false;
+        self.in_tick = false;
+        if let Some(why) = self.pending_stop.take() {
+            self.apply_stop(why);
+        }
+        Some(truth)
+    }
+
+    fn send_stats(&mut self, k: u64, out: &mut Outbox) {
+        let Some(s) = self.session() else {
+            return;
+        };
+        let c = self.plant_counts();
+        let p = self.filter.counts();
+        let b = self.base;
+        let w = |v: u64| v as u32;
+        let stats = Stats {
+            tick: self.board_tick(k),
+            received: w(p.accepted - b.accepted),
+            dropped: w(dropped(&c) - b.dropped),
+            late: w(c.late + self.counts.stale - b.late),
+            duplicate: w(c.unexpected - b.unexpected),
+            out_of_order: w(self.counts.out_of_order - b.out_of_order),
+            bad: w(p.refused() + self.counts.unexpected_kind - b.refused),
+            rtt_mean_ns: w(self.rtt_sum_ns.checked_div(self.rtt_n).unwrap_or(0)),
+            rtt_max_ns: w(self.rtt_max_ns),
+            clock_offset_ns: self.clock_offset_ns,
+        };
+        self.rtt_sum_ns = 0;
+        self.rtt_n = 0;
+        self.rtt_max_ns = 0;
+        self.counts.stats_sent += 1;
+        out.push(Message::Stats(stats), s.peer);
+    }
+}
+
+/// Missed ticks whose command never came (missed, less those that came late or were
+/// refused as not finite), as `Stats.dropped` counts them.
+fn dropped(c: &PlantCounts) -> u64 {
+    c.missed.saturating_sub(c.late + c.rejected)
+}
+
+/// The identity found in a decodable frame's header: our major and hash, its minor.
+fn received_id(minor: u8) -> ProtocolId {
+    ProtocolId {
+        minor,
+        ..ProtocolId::OURS
+    }
+}
+
+#[cfg(test)]
+mod tests;
