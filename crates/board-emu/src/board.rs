@@ -724,7 +724,7 @@ impl Board {
         }
     }
 
-    /// The safe output now and a latched fault `code` (its `Fault` sent once per latch).
+    /// The safe output now and a latched fault `code` at the tick in progress.
     fn force_safe(&mut self, code: u16, out: &mut Outbox) {
         if let Some(t) = self.task.as_mut() {
             t.take_safe_state_now();
@@ -733,17 +733,18 @@ impl Board {
             self.watchdog_tripped = true;
             self.counts.link_watchdog_trips += 1;
         }
-        self.latch_fault(code, out);
+        let k = self.task.as_ref().map_or(0, PlantTask::tick);
+        self.latch_fault(code, k, out);
     }
 
-    fn latch_fault(&mut self, code: u16, out: &mut Outbox) {
+    /// Latches fault `code` at task tick `k` (its `Fault` sent once per latch).
+    fn latch_fault(&mut self, code: u16, k: u64, out: &mut Outbox) {
         self.fault_latched = true;
         let bit = 1u32 << (code & 31);
         if self.latched_codes & bit != 0 {
             return;
         }
         self.latched_codes |= bit;
-        let k = self.task.as_ref().map_or(0, PlantTask::tick);
         let tick = self.board_tick(k);
         if self.faults.len() < FAULT_LOG_CAPACITY {
             self.faults.push(FaultRecord {
@@ -852,7 +853,7 @@ impl Board {
         let after = task.counts();
         let delay = u64::from(task.delay_periods());
         if truth.events & EVENT_WATCHDOG_TRIPPED != 0 {
-            self.latch_fault(FAULT_COMMAND_MISSES, out);
+            self.latch_fault(FAULT_COMMAND_MISSES, truth.seq, out);
         }
         if after.answered > before.answered && after.latched == before.latched {
             self.applied_valid = true;
