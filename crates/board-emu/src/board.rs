@@ -336,7 +336,10 @@ impl Board {
 
     /// The task's counts (all 0 before the first `Arm`).
     pub fn plant_counts(&self) -> PlantCounts {
-        self.task.as_ref().map(PlantTask::counts).unwrap_or_default()
+        self.task
+            .as_ref()
+            .map(PlantTask::counts)
+            .unwrap_or_default()
     }
 
     /// The board's own counts.
@@ -444,7 +447,10 @@ impl Board {
                     0,
                     RejectReason::SchemaMismatch,
                     found,
-                    (found.schema_hash.into(), ProtocolId::OURS.schema_hash.into()),
+                    (
+                        found.schema_hash.into(),
+                        ProtocolId::OURS.schema_hash.into(),
+                    ),
                     out,
                 ),
                 _ => {}
@@ -498,9 +504,17 @@ impl Board {
 
     fn on_hello(&mut self, h: Hello, from: SocketAddr, minor: u8, out: &mut Outbox) {
         let refusal = if h.ts_ns != self.ts_ns {
-            Some((RejectReason::TsUnsupported, h.ts_ns.into(), self.ts_ns.into()))
+            Some((
+                RejectReason::TsUnsupported,
+                h.ts_ns.into(),
+                self.ts_ns.into(),
+            ))
         } else if h.td_ns != self.td_ns {
-            Some((RejectReason::TdUnsupported, h.td_ns.into(), self.td_ns.into()))
+            Some((
+                RejectReason::TdUnsupported,
+                h.td_ns.into(),
+                self.td_ns.into(),
+            ))
         } else if u32::from(h.delay_periods) > MAX_DELAY_PERIODS {
             Some((
                 RejectReason::DelayUnsupported,
@@ -672,7 +686,11 @@ impl Board {
             return;
         };
         let k = task.tick();
-        let seq = k as i64 + i64::from(tick_delta(c.for_tick, self.first_tick.wrapping_add(k as u32)));
+        let seq = k as i64
+            + i64::from(tick_delta(
+                c.for_tick,
+                self.first_tick.wrapping_add(k as u32),
+            ));
         if seq < 0 {
             self.counts.stale += 1;
             return;

@@ -261,7 +261,12 @@ impl BoardConfig {
             1,
             WATCHDOG_TICKS_MAX.into(),
         )?;
-        range("loss_timeout_ms", self.loss_timeout_ms, 1, LOSS_TIMEOUT_MAX_MS)?;
+        range(
+            "loss_timeout_ms",
+            self.loss_timeout_ms,
+            1,
+            LOSS_TIMEOUT_MAX_MS,
+        )?;
         range("spin_margin_us", self.spin_margin_us, 0, SPIN_MARGIN_MAX_US)?;
         if let Some(n) = self.samples {
             range("samples", n, 1, SAMPLES_MAX)?;
@@ -338,8 +343,14 @@ mod tests {
             ("watchdog_ticks = 0", ["watchdog_ticks", "0", "1..=400000"]),
             ("loss_timeout_ms = 0", ["loss_timeout_ms", "0", "1..=60000"]),
             ("samples = 0", ["samples", "0", "1..=1000000000000"]),
-            ("trip_after_misses = 0", ["trip_after_misses", "0", "1..=40000"]),
-            ("spin_margin_us = 30000", ["spin_margin_us", "30000", "0..=25000"]),
+            (
+                "trip_after_misses = 0",
+                ["trip_after_misses", "0", "1..=40000"],
+            ),
+            (
+                "spin_margin_us = 30000",
+                ["spin_margin_us", "30000", "0..=25000"],
+            ),
             (
                 "board_id = \"0123456789abcdefX\"",
                 ["board_id", "17 bytes", "1 to 16"],

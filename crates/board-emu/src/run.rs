@@ -167,7 +167,9 @@ impl BoundBoard {
                 continue;
             }
             let end = match config.clock {
-                BoardClock::Realtime => realtime_ticks(&plan, &mut board, &mut io, &mut trace, stop),
+                BoardClock::Realtime => {
+                    realtime_ticks(&plan, &mut board, &mut io, &mut trace, stop)
+                }
                 BoardClock::Virtual => virtual_ticks(&plan, &mut board, &mut io, &mut trace, stop)?,
             };
             match end {

@@ -71,7 +71,10 @@ fn tick(b: &mut Board, during: &[Message]) -> (Sample, PlantTruth, Vec<Message>)
 
 fn armed(m: u32, w: u32) -> Board {
     let mut b = board(m, w);
-    assert!(matches!(send(&mut b, hello(25_000, 10_000, 0))[..], [Message::HelloAck(_)]));
+    assert!(matches!(
+        send(&mut b, hello(25_000, 10_000, 0))[..],
+        [Message::HelloAck(_)]
+    ));
     assert!(send(&mut b, Message::Arm(Arm { session_id: 9 })).is_empty());
     assert!(b.armed());
     b
@@ -81,9 +84,24 @@ fn armed(m: u32, w: u32) -> Board {
 fn a_hello_of_another_ts_td_or_d_is_refused_with_its_reason_and_both_values() {
     let mut b = board(4, 200);
     for (m, reason, asked, supported) in [
-        (hello(20_000, 10_000, 0), RejectReason::TsUnsupported, 20_000, 25_000),
-        (hello(25_000, 9_000, 0), RejectReason::TdUnsupported, 9_000, 10_000),
-        (hello(25_000, 10_000, 9), RejectReason::DelayUnsupported, 9, 8),
+        (
+            hello(20_000, 10_000, 0),
+            RejectReason::TsUnsupported,
+            20_000,
+            25_000,
+        ),
+        (
+            hello(25_000, 9_000, 0),
+            RejectReason::TdUnsupported,
+            9_000,
+            10_000,
+        ),
+        (
+            hello(25_000, 10_000, 9),
+            RejectReason::DelayUnsupported,
+            9,
+            8,
+        ),
     ] {
         let got = send(&mut b, m);
         let [Message::Reject(r)] = got[..] else {
@@ -97,7 +115,9 @@ fn a_hello_of_another_ts_td_or_d_is_refused_with_its_reason_and_both_values() {
     assert_eq!(b.link(), Link::Idle);
     // An Arm without an accepted Hello: unknown session.
     let got = send(&mut b, Message::Arm(Arm { session_id: 9 }));
-    assert!(matches!(got[..], [Message::Reject(r)] if r.reason() == Ok(RejectReason::UnknownSession)));
+    assert!(
+        matches!(got[..], [Message::Reject(r)] if r.reason() == Ok(RejectReason::UnknownSession))
+    );
 }
 
 #[test]
@@ -108,18 +128,30 @@ fn commands_apply_a_miss_holds_and_m_misses_take_the_safe_state_with_one_fault()
     assert_eq!(t.u_vcm_applied_v, 0.2);
     let (s, t, _) = tick(&mut b, &[]);
     assert_eq!(s.status, STATUS_ARMED | STATUS_APPLIED_VALID);
-    assert_eq!((s.last_tick_applied, t.miss, t.u_vcm_applied_v), (100, 1, 0.2));
+    assert_eq!(
+        (s.last_tick_applied, t.miss, t.u_vcm_applied_v),
+        (100, 1, 0.2)
+    );
     let (s, _, sent) = tick(&mut b, &[]);
     assert_eq!(s.status & STATUS_HELD, STATUS_HELD);
     assert!(sent.is_empty());
     let (_, t, sent) = tick(&mut b, &[]); // the 3rd miss in a row
     assert_eq!((t.safe_state, t.u_vcm_applied_v), (SAFE_COAST, 0.0));
-    assert_eq!(sent, [Message::Fault(Fault { code: FAULT_COMMAND_MISSES, tick: 103 })]);
+    assert_eq!(
+        sent,
+        [Message::Fault(Fault {
+            code: FAULT_COMMAND_MISSES,
+            tick: 103
+        })]
+    );
     // Latched: a command is withheld, the safe state stays, no second Fault.
     let (s, t, sent) = tick(&mut b, &[command(104, 0.5, 0)]);
     assert_eq!(status_safe_state_code(s.status), SAFE_COAST);
     assert_ne!(s.status & STATUS_FAULT_LATCHED, 0);
-    assert_eq!((t.safe_state, t.u_vcm_applied_v, sent.len()), (SAFE_COAST, 0.0, 0));
+    assert_eq!(
+        (t.safe_state, t.u_vcm_applied_v, sent.len()),
+        (SAFE_COAST, 0.0, 0)
+    );
     assert_eq!((b.counts().withheld, s.miss_count), (1, 3));
     // Reset during a tick: at its end, disarmed and the latch cleared.
     tick(&mut b, &[Message::Reset(Reset { session_id: 9 })]);
@@ -135,8 +167,17 @@ fn w_silent_ticks_trip_the_link_watchdog_and_the_output_is_safe_at_once() {
     assert_eq!(t.safe_state, SAFE_NONE);
     tick(&mut b, &[]);
     let (_, t, sent) = tick(&mut b, &[]); // the 3rd silent tick
-    assert_eq!(sent, [Message::Fault(Fault { code: FAULT_WATCHDOG, tick: 103 })]);
-    assert_eq!((t.safe_state, t.u_vcm_applied_v, t.misses_total), (SAFE_COAST, 0.0, 3));
+    assert_eq!(
+        sent,
+        [Message::Fault(Fault {
+            code: FAULT_WATCHDOG,
+            tick: 103
+        })]
+    );
+    assert_eq!(
+        (t.safe_state, t.u_vcm_applied_v, t.misses_total),
+        (SAFE_COAST, 0.0, 3)
+    );
     let (s, _, _) = tick(&mut b, &[]);
     let want = STATUS_WATCHDOG_TRIPPED | STATUS_FAULT_LATCHED | STATUS_SAFE_STATE;
     assert_eq!(s.status & want, want);
@@ -148,7 +189,13 @@ fn a_safe_state_request_latches_a_host_request_fault() {
     let mut out = Outbox::new();
     b.begin_tick(0, &mut out);
     let got = send(&mut b, command(100, 0.1, FLAG_SAFE_STATE_REQUEST));
-    assert_eq!(got, [Message::Fault(Fault { code: FAULT_HOST_REQUEST, tick: 100 })]);
+    assert_eq!(
+        got,
+        [Message::Fault(Fault {
+            code: FAULT_HOST_REQUEST,
+            tick: 100
+        })]
+    );
     let t = b.end_tick(TickStamps::default(), &mut out).unwrap();
     assert_eq!((t.safe_state, t.u_vcm_applied_v), (SAFE_COAST, 0.0));
 }

@@ -32,7 +32,9 @@ fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
     let mut buf = [0u8; MAX_FRAME_LEN];
     let mut send = |m| host.send_frame(&Frame::new(m), &mut out, addr).unwrap();
     send(hello(SESSION, 25_000, 10_000, 0));
-    send(Message::Arm(Arm { session_id: SESSION }));
+    send(Message::Arm(Arm {
+        session_id: SESSION,
+    }));
     let start = std::time::Instant::now();
     let mut n = 0;
     while n < 5 {
@@ -54,7 +56,10 @@ fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
     assert_eq!(rows.len(), 5);
     let json = std::fs::read_to_string(dir.0.join("summary.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!((v["ticks"].as_u64(), v["outcome"].as_str()), (Some(5), Some("completed")));
+    assert_eq!(
+        (v["ticks"].as_u64(), v["outcome"].as_str()),
+        (Some(5), Some("completed"))
+    );
     assert_eq!(v["session_id"].as_u64(), Some(SESSION));
 }
 
@@ -63,8 +68,15 @@ fn a_bad_configuration_is_refused_naming_the_field_with_exit_2() {
     let dir = Scratch::new("cli-bad");
     let path = dir.0.join("board.toml");
     std::fs::write(&path, "watchdog_ticks = 0\n").unwrap();
-    let out = Command::new(BIN).arg("--config").arg(&path).output().unwrap();
+    let out = Command::new(BIN)
+        .arg("--config")
+        .arg(&path)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("watchdog_ticks 0 is outside 1..=400000"), "{err}");
+    assert!(
+        err.contains("watchdog_ticks 0 is outside 1..=400000"),
+        "{err}"
+    );
 }

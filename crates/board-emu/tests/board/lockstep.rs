@@ -20,7 +20,12 @@ fn bit_identical_for(d: u16) {
         assert_eq!(s.y_meas_um.to_bits(), t.y_meas_um.to_bits());
     }
     assert_eq!(
-        (summary.ticks, summary.answered, summary.missed, summary.priming),
+        (
+            summary.ticks,
+            summary.answered,
+            summary.missed,
+            summary.priming
+        ),
         (N, N - u64::from(d), 0, u64::from(d))
     );
     assert!(summary.faults.is_empty(), "{:?}", summary.faults);

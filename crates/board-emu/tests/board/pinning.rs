@@ -5,10 +5,8 @@ use std::time::Duration;
 
 use crate::rig::{command_for, hello, in_process, physics, virtual_config, Rig, SESSION, WATCHDOG};
 use bridge_link::{Endpoint, EndpointConfig};
-use dsa_protocol::{
-    Arm, Disarm, Frame, Message, RejectReason, Reset, Stats, MAX_FRAME_LEN,
-};
 use dsa_protocol::messages::FLAG_SAFE_STATE_REQUEST;
+use dsa_protocol::{Arm, Disarm, Frame, Message, RejectReason, Reset, Stats, MAX_FRAME_LEN};
 
 #[test]
 fn a_third_sockets_frames_of_the_right_session_change_nothing_but_the_foreign_count() {
@@ -29,9 +27,15 @@ fn a_third_sockets_frames_of_the_right_session_change_nothing_but_the_foreign_co
                 crate::rig::command(s.tick, 3.0, 1.0, 0),
                 crate::rig::command(s.tick.wrapping_sub(2), -3.0, 0.0, 0),
                 crate::rig::command(s.tick, 0.0, 0.0, FLAG_SAFE_STATE_REQUEST),
-                Message::Arm(Arm { session_id: SESSION }),
-                Message::Reset(Reset { session_id: SESSION }),
-                Message::Disarm(Disarm { session_id: SESSION }),
+                Message::Arm(Arm {
+                    session_id: SESSION,
+                }),
+                Message::Reset(Reset {
+                    session_id: SESSION,
+                }),
+                Message::Disarm(Disarm {
+                    session_id: SESSION,
+                }),
                 Message::Stats(Stats {
                     tick: s.tick,
                     received: 0,
@@ -47,7 +51,9 @@ fn a_third_sockets_frames_of_the_right_session_change_nothing_but_the_foreign_co
                 hello(SESSION, 25_000, 10_000, 3),
             ];
             for f in frames {
-                stranger.send_frame(&Frame::new(f), &mut out, rig.board).unwrap();
+                stranger
+                    .send_frame(&Frame::new(f), &mut out, rig.board)
+                    .unwrap();
                 sent += 1;
             }
         }
@@ -72,8 +78,14 @@ fn a_third_sockets_frames_of_the_right_session_change_nothing_but_the_foreign_co
     assert!(stranger.recv(&mut buf).unwrap().is_none());
     let (summary, rows) = rig.finish();
     assert_eq!(summary.pin.foreign_peer, sent);
-    assert_eq!((summary.pin.foreign_session, summary.pin.undecodable), (0, 0));
-    assert_eq!((summary.late, summary.unexpected, summary.missed), (0, 0, 0));
+    assert_eq!(
+        (summary.pin.foreign_session, summary.pin.undecodable),
+        (0, 0)
+    );
+    assert_eq!(
+        (summary.late, summary.unexpected, summary.missed),
+        (0, 0, 0)
+    );
     assert!(summary.faults.is_empty(), "{:?}", summary.faults);
     assert_eq!(summary.board.host_requests, 0);
     let oracle = in_process(3, N);

@@ -35,10 +35,16 @@ fn a_short_realtime_run_completes_with_every_tick_answered_missed_or_priming() {
     let (summary, rows) = rig.finish();
     assert_eq!(summary.outcome, Outcome::Completed);
     assert_eq!(summary.ticks, N);
-    assert_eq!(summary.ticks, summary.answered + summary.missed + summary.priming);
+    assert_eq!(
+        summary.ticks,
+        summary.answered + summary.missed + summary.priming
+    );
     assert_eq!(summary.priming, 3);
     assert_eq!(rows.len() as u64, N);
-    assert_eq!(rows.iter().map(|r| u64::from(r.miss)).sum::<u64>(), summary.missed);
+    assert_eq!(
+        rows.iter().map(|r| u64::from(r.miss)).sum::<u64>(),
+        summary.missed
+    );
     assert_eq!(rows.last().unwrap().misses_total, summary.missed);
     println!(
         "realtime: {} ticks, {} answered, {} missed, {} late",

@@ -51,7 +51,9 @@ fn a_hello_of_another_major_or_schema_hash_is_refused_naming_both_versions() {
     assert_eq!(r.sender, ProtocolId::OURS);
     assert_eq!(r.received.schema_hash, 0xDEAD_BEEF);
     // Nothing was accepted: an Arm of that session is an unknown session.
-    rig.send(dsa_protocol::Message::Arm(dsa_protocol::Arm { session_id: SESSION }));
+    rig.send(dsa_protocol::Message::Arm(dsa_protocol::Arm {
+        session_id: SESSION,
+    }));
     match rig.recv() {
         dsa_protocol::Message::Reject(r) => {
             assert_eq!(r.reason(), Ok(RejectReason::UnknownSession))
@@ -63,9 +65,15 @@ fn a_hello_of_another_major_or_schema_hash_is_refused_naming_both_versions() {
     assert!(rows.is_empty());
     assert_eq!(summary.pin.undecodable, 2);
     let reasons: Vec<_> = summary.refusals.iter().map(|r| r.reason).collect();
-    assert_eq!(reasons, ["major-mismatch", "schema-mismatch", "unknown-session"]);
     assert_eq!(
-        (summary.refusals[1].refusal.asked, summary.refusals[1].refusal.supported),
+        reasons,
+        ["major-mismatch", "schema-mismatch", "unknown-session"]
+    );
+    assert_eq!(
+        (
+            summary.refusals[1].refusal.asked,
+            summary.refusals[1].refusal.supported
+        ),
         (0xDEAD_BEEF, u64::from(SCHEMA_HASH))
     );
 }
@@ -74,9 +82,18 @@ fn a_hello_of_another_major_or_schema_hash_is_refused_naming_both_versions() {
 fn a_hello_asking_another_ts_td_or_too_long_a_delay_is_refused_with_its_reason() {
     let mut rig = Rig::start("contract", virtual_config(10));
     for (m, reason) in [
-        (hello(SESSION, 20_000, 10_000, 3), RejectReason::TsUnsupported),
-        (hello(SESSION, 25_000, 12_000, 3), RejectReason::TdUnsupported),
-        (hello(SESSION, 25_000, 10_000, 9), RejectReason::DelayUnsupported),
+        (
+            hello(SESSION, 20_000, 10_000, 3),
+            RejectReason::TsUnsupported,
+        ),
+        (
+            hello(SESSION, 25_000, 12_000, 3),
+            RejectReason::TdUnsupported,
+        ),
+        (
+            hello(SESSION, 25_000, 10_000, 9),
+            RejectReason::DelayUnsupported,
+        ),
     ] {
         rig.send(m);
         match rig.recv() {
@@ -90,7 +107,9 @@ fn a_hello_asking_another_ts_td_or_too_long_a_delay_is_refused_with_its_reason()
     // The link test: every repeated Hello of one session gets its HelloAck.
     for _ in 0..5 {
         rig.send(hello(SESSION, 25_000, 10_000, 3));
-        assert!(matches!(rig.recv(), dsa_protocol::Message::HelloAck(a) if a.session_id == SESSION));
+        assert!(
+            matches!(rig.recv(), dsa_protocol::Message::HelloAck(a) if a.session_id == SESSION)
+        );
     }
     rig.stop();
     let (summary, _) = rig.finish();

@@ -11,9 +11,7 @@ use std::time::{Duration, Instant};
 
 use board_emu::{BoardClock, BoardConfig, BoardSummary, BoundBoard, RunError};
 use bridge_link::{decode_received, Endpoint, EndpointConfig};
-use dsa_protocol::{
-    Arm, Command, Frame, Hello, Message, Sample, SoftwareVersion, MAX_FRAME_LEN,
-};
+use dsa_protocol::{Arm, Command, Frame, Hello, Message, Sample, SoftwareVersion, MAX_FRAME_LEN};
 use plant_node::task::{PlantTask, TickStamps};
 use plant_node::{Drive, DriveConfig};
 use wire::PlantTruth;
@@ -114,7 +112,8 @@ impl Rig {
 
     /// The next datagram, within the watchdog.
     pub fn recv(&mut self) -> Message {
-        self.recv_within(WATCHDOG).expect("watchdog: no datagram from the board")
+        self.recv_within(WATCHDOG)
+            .expect("watchdog: no datagram from the board")
     }
 
     /// `Hello` (Ts 25 µs, Td 10 µs, D) and `Arm`.
@@ -124,7 +123,9 @@ impl Rig {
             Message::HelloAck(a) => assert_eq!((a.session_id, a.delay_periods), (SESSION, d)),
             m => panic!("expected HelloAck, got {m:?}"),
         }
-        self.send(Message::Arm(Arm { session_id: SESSION }));
+        self.send(Message::Arm(Arm {
+            session_id: SESSION,
+        }));
     }
 
     pub fn finished(&self) -> bool {
@@ -140,10 +141,19 @@ impl Rig {
     pub fn finish(mut self) -> (BoardSummary, Vec<PlantTruth>) {
         let start = Instant::now();
         while !self.finished() {
-            assert!(start.elapsed() < WATCHDOG, "watchdog: the board did not end");
+            assert!(
+                start.elapsed() < WATCHDOG,
+                "watchdog: the board did not end"
+            );
             std::thread::sleep(Duration::from_millis(1));
         }
-        let summary = self.thread.take().unwrap().join().unwrap().expect("board run");
+        let summary = self
+            .thread
+            .take()
+            .unwrap()
+            .join()
+            .unwrap()
+            .expect("board run");
         let rows = wire::trace::read_csv(&self.scratch.0.join("truth.csv")).expect("truth.csv");
         let json = std::fs::read_to_string(self.scratch.0.join("summary.json")).unwrap();
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
@@ -245,13 +255,10 @@ pub fn physics(t: &PlantTruth) -> [u64; 17] {
 pub fn answer_all(rig: &mut Rig) -> Vec<Sample> {
     let mut seen = Vec::new();
     while !rig.finished() {
-        match rig.recv_within(Duration::from_millis(20)) {
-            Some(Message::Sample(s)) => {
-                let c = command_for(&s, seen.len() as u64);
-                rig.send(c);
-                seen.push(s);
-            }
-            Some(_) | None => {}
+        if let Some(Message::Sample(s)) = rig.recv_within(Duration::from_millis(20)) {
+            let c = command_for(&s, seen.len() as u64);
+            rig.send(c);
+            seen.push(s);
         }
     }
     seen

@@ -36,7 +36,9 @@ fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_
         let Some(m) = rig.recv_within(Duration::from_millis(200)) else {
             if reset_sent_at.is_some() && !rearmed {
                 // The board is disarmed and quiet: arm the same session again.
-                rig.send(Message::Arm(Arm { session_id: SESSION }));
+                rig.send(Message::Arm(Arm {
+                    session_id: SESSION,
+                }));
                 rearmed = true;
             }
             continue;
@@ -63,7 +65,9 @@ fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_
         if !faults.is_empty() && reset_sent_at.is_none() {
             latched_samples.push(s);
             if latched_samples.len() == 5 {
-                rig.send(Message::Reset(Reset { session_id: SESSION }));
+                rig.send(Message::Reset(Reset {
+                    session_id: SESSION,
+                }));
                 reset_sent_at = Some(n);
             }
         }
@@ -84,8 +88,17 @@ fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_
         assert_eq!(r.u_vcm_applied_v, held_u, "tick {k} holds");
     }
     let r = &rows[trip as usize];
-    assert_eq!((r.miss, r.safe_state, r.u_vcm_applied_v, r.u_pzt_applied_v), (1, SAFE_COAST, 0.0, 0.0));
-    assert_eq!(faults, [Fault { code: FAULT_COMMAND_MISSES, tick: trip as u32 }]);
+    assert_eq!(
+        (r.miss, r.safe_state, r.u_vcm_applied_v, r.u_pzt_applied_v),
+        (1, SAFE_COAST, 0.0, 0.0)
+    );
+    assert_eq!(
+        faults,
+        [Fault {
+            code: FAULT_COMMAND_MISSES,
+            tick: trip as u32
+        }]
+    );
     // Latched until Reset: the prompt commands after the Fault are not applied.
     for s in &latched_samples {
         let want = STATUS_FAULT_LATCHED | STATUS_SAFE_STATE | STATUS_HELD;
@@ -101,12 +114,21 @@ fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_
     assert_eq!((last.safe_state, last.miss), (SAFE_NONE, 0));
     let last_sample = after_rearm.last().unwrap();
     assert_eq!(last_sample.status & (STATUS_SAFE_STATE | STATUS_HELD), 0);
-    assert_eq!(summary.late, 3, "commands 21, 22, 23 came after their instants");
+    assert_eq!(
+        summary.late, 3,
+        "commands 21, 22, 23 came after their instants"
+    );
     assert!(summary.board.withheld >= 5);
     assert_eq!((summary.board.arms, summary.ticks), (2, 70));
-    assert_eq!(summary.ticks, summary.answered + summary.missed + summary.priming);
+    assert_eq!(
+        summary.ticks,
+        summary.answered + summary.missed + summary.priming
+    );
     assert_eq!(summary.faults.len(), 1);
-    assert_eq!((summary.faults[0].name, summary.faults[0].tick), ("command-misses", trip as u32));
+    assert_eq!(
+        (summary.faults[0].name, summary.faults[0].tick),
+        ("command-misses", trip as u32)
+    );
 }
 
 #[test]
@@ -136,20 +158,36 @@ fn a_silent_host_trips_the_link_watchdog_after_w_ticks_and_the_outputs_are_safe_
     let (summary, rows) = rig.finish();
     // The last datagram came in tick 15; ticks 16..=25 are the W silent ones.
     let trip = LAST_ANSWERED + u64::from(W);
-    assert_eq!(faults, [Fault { code: FAULT_WATCHDOG, tick: trip as u32 }]);
+    assert_eq!(
+        faults,
+        [Fault {
+            code: FAULT_WATCHDOG,
+            tick: trip as u32
+        }]
+    );
     let held_u = rows[LAST_ANSWERED as usize].u_vcm_applied_v;
     for k in LAST_ANSWERED + 1..trip {
         let r = &rows[k as usize];
-        assert_eq!((r.safe_state, r.u_vcm_applied_v), (SAFE_NONE, held_u), "tick {k}");
+        assert_eq!(
+            (r.safe_state, r.u_vcm_applied_v),
+            (SAFE_NONE, held_u),
+            "tick {k}"
+        );
     }
     // At the trip itself, not M = 1000 misses later.
     let r = &rows[trip as usize];
-    assert_eq!((r.safe_state, r.u_vcm_applied_v, r.u_pzt_applied_v), (SAFE_COAST, 0.0, 0.0));
+    assert_eq!(
+        (r.safe_state, r.u_vcm_applied_v, r.u_pzt_applied_v),
+        (SAFE_COAST, 0.0, 0.0)
+    );
     assert_eq!(r.misses_total, u64::from(W));
     for s in &samples[trip as usize + 1..] {
         let want = STATUS_WATCHDOG_TRIPPED | STATUS_FAULT_LATCHED | STATUS_SAFE_STATE;
         assert_eq!(s.status & want, want, "sample {}", s.tick);
     }
-    assert_eq!((summary.board.link_watchdog_trips, summary.amplifier_trips), (1, 1));
+    assert_eq!(
+        (summary.board.link_watchdog_trips, summary.amplifier_trips),
+        (1, 1)
+    );
     assert_eq!(summary.faults[0].name, "watchdog");
 }
