@@ -399,7 +399,10 @@ mod tests {
         assert_eq!(s.trip_now(), 0);
         for _ in 0..5 {
             let t = s.tick(Offered::Nothing, false);
-            assert_eq!((t.state, t.action, t.events), (SAFE_COAST, Action::Coast, 0));
+            assert_eq!(
+                (t.state, t.action, t.events),
+                (SAFE_COAST, Action::Coast, 0)
+            );
         }
         assert_eq!(s.trips_total(), 1);
         let t = s.tick(VALID, false);
