@@ -47,7 +47,7 @@ fn a_short_realtime_run_completes_with_every_tick_answered_missed_or_priming() {
     );
     assert_eq!(rows.last().unwrap().misses_total, summary.missed);
     println!(
-        "realtime: {} ticks, {} answered, {} missed, {} late",
-        summary.ticks, summary.answered, summary.missed, summary.late
+        "realtime: {} ticks, {} answered, {} missed, {} late, {} unexpected, {} withheld, faults {:?}",
+        summary.ticks, summary.answered, summary.missed, summary.late, summary.unexpected, summary.board.withheld, summary.faults
     );
 }
