@@ -25,10 +25,6 @@ use wire::{
 
 use bridge_link::LeakyCounter;
 
-/// Where a board's `Sample.status` carries the safe state it applies: bits 8–11 hold the
-/// `wire::SAFE_*` code (PROTOCOL.md, status table).
-pub const STATUS_SAFE_CODE_SHIFT: u32 = 8;
-
 /// How many ticks of stamps the bridge keeps (a servo answers within a few ticks or not
 /// at all; older answers are late anyway).
 const STAMPS: usize = 64;
@@ -374,7 +370,7 @@ impl Forwarder {
 /// board in its safe state that does not say which is taken as coasting (0 V), the
 /// protocol's default safe output.
 pub fn safe_state_of(status: u32) -> u32 {
-    let code = (status >> STATUS_SAFE_CODE_SHIFT) & 0xF;
+    let code = dsa_protocol::messages::status_safe_state_code(status);
     if code != SAFE_NONE && code <= SAFE_PARKED {
         code
     } else if status & STATUS_SAFE_STATE != 0 {
