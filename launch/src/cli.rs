@@ -6,6 +6,7 @@
 //! - `launch bench`: the loop's round trip and miss rate beside raw iceoryx2 and the
 //!   machine's own timer floor.
 //! - `launch sweep`: seeks over a grid of lengths, modes, controllers and drives.
+//! - `launch delay`: the paper's controller behind a link delay D = 0…4 (margins, PES, seeks).
 //! - `launch faults`: the fault-injection suite.
 //! - `launch doctor`: what this host can do for a 40 kHz loop, checked and explained.
 //!
@@ -104,6 +105,11 @@ enum Cmd {
     /// seed, in process on every core; writes cases.csv, summary.txt and SVG plots
     /// (`launch sweep --help`; `merge`, `tune`, `goals`).
     Sweep(Box<crate::sweep::cli::SweepArgs>),
+    /// The paper's controller behind a link delay of D = 0..=--max-delay periods, in
+    /// process on the emulated drive: the PZT and VCM loops' crossover, phase and gain
+    /// margins measured by sine injection (controller told D, and not told), PES 3σ in
+    /// track following and the Table I settling times (told D).
+    Delay(crate::delay::DelayArgs),
     /// The fault-injection suite: SIGKILL of each process at a random moment, SIGSTOP of
     /// the servo for 50 ms, a plant restarted under a running servo, a non-finite
     /// sample, a second launch on a busy instance; every trial checks that nothing is
@@ -286,6 +292,7 @@ where
         }) => paper(json, plant, controller, seed).map_err(Failure::Other),
         Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
         Some(Cmd::Sweep(a)) => crate::sweep::cli::main(&a).map_err(Failure::Other),
+        Some(Cmd::Delay(a)) => crate::delay::main(&a).map_err(Failure::Other),
         Some(Cmd::Faults(a)) => crate::faults::main(&a).map_err(Failure::Other),
         Some(Cmd::Doctor(a)) => crate::doctor::run(&a).map_err(|e| match e {
             crate::doctor::DoctorError::Usage(e) => Failure::Usage(e.into()),

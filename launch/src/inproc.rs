@@ -33,6 +33,9 @@ pub enum ClosedLoopError {
     /// (the controller predicts over the drive's delay).
     #[error(transparent)]
     TimingMismatch(#[from] TimingMismatch),
+    /// The drive's link delay of [`ClosedLoop::with_untold_link_delay`] is out of range.
+    #[error(transparent)]
+    LinkDelay(#[from] node_runtime::error::ArgError),
 }
 
 /// One sample of the in-process closed loop, as the two libraries see it (the joined
@@ -49,6 +52,9 @@ pub struct LoopStep {
 pub struct ClosedLoop {
     plant: PlantTask,
     servo: ServoTask,
+    /// ANALYSIS HOOK ([`ClosedLoop::with_untold_link_delay`]): the D the samples announce
+    /// to the servo instead of the drive's own; `None` in every runner.
+    announced_delay: Option<u32>,
 }
 
 impl ClosedLoop {
@@ -71,7 +77,45 @@ impl ClosedLoop {
         let (ts_ns, td_ns) = plant.timing_ns();
         let plant_delay = LoopDelay::from_ns(ts_ns, td_ns, plant.delay_periods());
         check_timing(plant_delay, ctrl_cfg.timing.loop_delay())?;
-        Ok(Self { plant, servo })
+        Ok(Self {
+            plant,
+            servo,
+            announced_delay: None,
+        })
+    }
+
+    /// ANALYSIS HOOK, not a runner's: the drive behind a link delay of
+    /// `drive_delay_periods` (0..=8) while the controller is told its own
+    /// `timing.delay_periods` (a controller NOT told the drive's D, for `launch delay`).
+    /// The samples announce the controller's D, so the servo's timing check passes, as
+    /// over a link whose delay nobody configured; Ts and Td are checked as in
+    /// [`ClosedLoop::new`].
+    pub fn with_untold_link_delay(
+        drive_cfg: &DriveConfig,
+        ctrl_cfg: &ControllerConfig,
+        seed: u64,
+        drive_delay_periods: u32,
+    ) -> Result<Self, ClosedLoopError> {
+        let servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
+        let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true)
+            .with_delay_periods(drive_delay_periods)?;
+        let (ts_ns, td_ns) = plant.timing_ns();
+        let told = ctrl_cfg.timing.delay_periods;
+        check_timing(
+            LoopDelay::from_ns(ts_ns, td_ns, told),
+            ctrl_cfg.timing.loop_delay(),
+        )?;
+        Ok(Self {
+            plant,
+            servo,
+            announced_delay: Some(told),
+        })
+    }
+
+    /// ANALYSIS HOOK: fixes γ of the CNF law (1: the PZT loop, 0: the VCM loop), or
+    /// restores the law with `None` ([`servo_node::Controller::set_gamma_override`]).
+    pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
+        self.servo.set_gamma_override(gamma);
     }
 
     /// The sample period, s.
@@ -98,9 +142,14 @@ impl ClosedLoop {
         self.plant.set_disturbances_from(k);
     }
 
+    /// `w` = [VCM, PZT] V is added to the commands sent (the analysis hook of
+    /// [`ClosedLoop::step_injected`]); [0, 0] sends them untouched, bit for bit.
     #[inline]
-    fn tick(&mut self, last: bool) -> (ServoStep, PlantTruth) {
-        let sample = self.plant.begin_tick(last);
+    fn tick(&mut self, last: bool, w: [f64; 2]) -> (ServoStep, PlantTruth) {
+        let mut sample = self.plant.begin_tick(last);
+        if let Some(d) = self.announced_delay {
+            sample.delay_periods = d;
+        }
         let step = self
             .servo
             .on_sample(&sample, 0, || 0)
@@ -108,7 +157,12 @@ impl ClosedLoop {
         // A servo that stays silent (it refused more samples in a row than it holds
         // for) sends nothing: the plant misses the tick, as over IPC.
         if step.sends() {
-            let accepted = self.plant.offer(&step.command, 0);
+            let mut command = step.command;
+            if w != [0.0; 2] {
+                command.u_vcm_v += w[0];
+                command.u_pzt_v += w[1];
+            }
+            let accepted = self.plant.offer(&command, 0);
             debug_assert!(accepted, "the servo answers the tick in progress");
         }
         let truth = self.plant.end_tick(TickStamps::default());
@@ -120,7 +174,7 @@ impl ClosedLoop {
     /// telemetry when the servo stayed silent, as over IPC. Allocates nothing.
     #[inline]
     pub fn step_messages(&mut self, last: bool) -> (PlantTruth, Option<ServoTelemetry>) {
-        let (step, truth) = self.tick(last);
+        let (step, truth) = self.tick(last, [0.0; 2]);
         (truth, step.sends().then_some(step.telemetry))
     }
 
@@ -128,7 +182,16 @@ impl ClosedLoop {
     /// t_k + Td and advance to t_{k+1}. Allocates nothing.
     #[inline]
     pub fn step(&mut self) -> LoopStep {
-        let (step, _) = self.tick(false);
+        self.step_injected(0.0, 0.0)
+    }
+
+    /// ANALYSIS HOOK, the sine injection of a loop measurement: [`ClosedLoop::step`]
+    /// with `w_vcm_v` and `w_pzt_v` added to the commands sent to the drive (u_total =
+    /// u_ctrl + w, the controller unaware of w). The returned output is u_ctrl, the
+    /// controller's own commands. Allocates nothing.
+    #[inline]
+    pub fn step_injected(&mut self, w_vcm_v: f64, w_pzt_v: f64) -> LoopStep {
+        let (step, _) = self.tick(false, [w_vcm_v, w_pzt_v]);
         LoopStep {
             sample: *self.plant.sample(),
             output: step.output,

@@ -35,6 +35,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod delay;
 pub mod doctor;
 pub mod faults;
 pub mod inproc;

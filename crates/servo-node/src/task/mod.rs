@@ -536,4 +536,11 @@ impl ServoTask {
     pub fn controller(&self) -> &Controller {
         &self.controller
     }
+
+    /// ANALYSIS HOOK, not part of a runner: [`Controller::set_gamma_override`] on the
+    /// task's controller (γ fixed, for measuring the PZT loop at γ = 1 or the VCM loop at
+    /// γ = 0; `None` restores the law). Allocates nothing.
+    pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
+        self.controller.set_gamma_override(gamma);
+    }
 }
