@@ -120,11 +120,13 @@ pub fn measure_tone(
     let n = inj.window_samples as f64;
     // Mean square of u_total less its tone's (|U|·2/N)²/2.
     let tone_amp = 2.0 * all.total.norm() / n;
-    let residual_rms = (all.total_sq / n - 0.5 * tone_amp * tone_amp).max(0.0).sqrt();
+    let residual_rms = (all.total_sq / n - 0.5 * tone_amp * tone_amp)
+        .max(0.0)
+        .sqrt();
     // Relative to |L|, but never below 1: a gain far under 0 dB (−40 dB, say) is not
     // worth 5 % of itself, and the margins are read near 0 dB.
-    let agree = (ratio(&halves[0]) - ratio(&halves[1])).norm()
-        <= HALVES_TOLERANCE * l.norm().max(1.0);
+    let agree =
+        (ratio(&halves[0]) - ratio(&halves[1])).norm() <= HALVES_TOLERANCE * l.norm().max(1.0);
     let steady = l.re.is_finite()
         && l.im.is_finite()
         && agree
@@ -333,7 +335,11 @@ pub fn margins(points: &[LoopPoint]) -> Margins {
         let mut k = ((lo + 180.0) / 360.0).ceil();
         while -180.0 + 360.0 * k <= hi {
             let target = -180.0 + 360.0 * k;
-            let t = if hi > lo { (target - a.phase_deg) / (b.phase_deg - a.phase_deg) } else { 0.0 };
+            let t = if hi > lo {
+                (target - a.phase_deg) / (b.phase_deg - a.phase_deg)
+            } else {
+                0.0
+            };
             let gm = -(a.mag_db + t * (b.mag_db - a.mag_db));
             if gm > 0.0 && m.gain_margin_db.map_or(true, |best| gm < best) {
                 m.gain_margin_db = Some(gm);

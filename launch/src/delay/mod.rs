@@ -246,7 +246,12 @@ fn thresholds(rows: &[DelayRow], pick: impl Fn(&DelayRow) -> &Margins + Copy) ->
 pub fn run(setup: &DelaySetup) -> Result<DelayReport, DelayError> {
     let (lo, hi, n) = setup.grid;
     let ts_s = setup.paper.drive.timing.ts_s;
-    let freqs = log_grid(lo, hi, n, setup.pzt.bin_hz(ts_s).max(setup.vcm.bin_hz(ts_s)));
+    let freqs = log_grid(
+        lo,
+        hi,
+        n,
+        setup.pzt.bin_hz(ts_s).max(setup.vcm.bin_hz(ts_s)),
+    );
     let mut rows = Vec::new();
     let mut points = Vec::new();
     for d in 0..=setup.max_delay {
@@ -273,9 +278,7 @@ pub fn run(setup: &DelaySetup) -> Result<DelayReport, DelayError> {
         let mut paper = setup.paper.clone();
         paper.controller = with_delay(&paper.controller, d);
         let tf = run_track_following(&paper, Mode::Proposed)?;
-        let pes_3sigma_nm = pes_stats(&tf.pes_um(0))
-            .ok()
-            .map(|s| s.three_sigma * 1e3);
+        let pes_3sigma_nm = pes_stats(&tf.pes_um(0)).ok().map(|s| s.three_sigma * 1e3);
         let mut seeks = Vec::with_capacity(TABLE1_LENGTHS_UM.len());
         for &len in &TABLE1_LENGTHS_UM {
             seeks.push(match run_seek(&paper, Mode::Proposed, true, len) {

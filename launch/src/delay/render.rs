@@ -36,7 +36,10 @@ fn seek_cell(o: &SeekOutcome) -> String {
 
 fn threshold_line(who: &str, t: &Thresholds, max_d: u32) -> String {
     let at = |d: Option<u32>| {
-        d.map_or_else(|| format!("not for D <= {max_d}"), |d| format!("from D = {d}"))
+        d.map_or_else(
+            || format!("not for D <= {max_d}"),
+            |d| format!("from D = {d}"),
+        )
     };
     format!(
         "PZT loop, controller {who}: phase margin below {MARGINAL_PHASE_MARGIN_DEG:.0}° {}; below 0 (unstable) {}\n",
