@@ -12,6 +12,8 @@
 //!   simulated time.
 //! - [`seek`]: the one seek protocol of `launch paper` and `launch sweep`.
 //! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
+//! - [`delay`]: `launch delay`, the paper's controller behind a link delay D: its loops
+//!   measured by sine injection, PES and seeks, told D and not.
 //! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
 //! - [`doctor`]: `launch doctor`, what this host can do for a 40 kHz loop, and the quick
 //!   doctor before a real-time run ([`node_runtime::doctor`] is the library).
