@@ -85,7 +85,7 @@ pub const HALVES_TOLERANCE: f64 = 0.05;
 pub const RESIDUAL_TOLERANCE: f64 = 0.1;
 
 /// Measures L at `freq_hz` on a loop stepped by `step`: called once per sample with the
-/// injected w [V], it returns (u_ctrl, u_total) of that sample. `freq_hz` should be a
+/// injected w (V), it returns (u_ctrl, u_total) of that sample. `freq_hz` should be a
 /// whole multiple of [`Injection::bin_hz`].
 pub fn measure_tone(
     mut step: impl FnMut(f64) -> (f64, f64),
