@@ -830,17 +830,16 @@ impl Board {
         out.push(Message::Sample(sample), s.peer);
     }
 
-    /// Virtual clock: whether tick k may end. True when nothing is due yet (the first D
-    /// ticks), when the due command (for tick k − D) was offered, or when a command for
-    /// a later tick arrived (on a FIFO link, proof the due one was lost).
+    /// Virtual clock: whether tick k may end: once the host answered sample k (a
+    /// command for tick k, or a later one: on a FIFO link, proof that k's was lost). This
+    /// is lockstep: the host sees one sample at a time and answers each, as the
+    /// in-process runner's servo does, whatever D is; the command for k still acts D
+    /// ticks later, and the command due now (k − D) came before its own tick ended.
     pub fn due_settled(&self) -> bool {
         let Some(task) = self.task.as_ref().filter(|_| self.in_tick) else {
             return true;
         };
-        match task.tick().checked_sub(task.delay_periods().into()) {
-            None => true,
-            Some(due) => self.newest_seen.is_some_and(|n| n >= due),
-        }
+        self.newest_seen.is_some_and(|n| n >= task.tick())
     }
 
     /// Whether a tick is in progress.

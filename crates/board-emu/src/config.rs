@@ -39,8 +39,9 @@ pub enum BoardClock {
     /// by t_k + Td (+ D·Ts for its own tick) is a miss.
     #[default]
     Realtime,
-    /// No wall pacing: at tick k the board waits for the command due (or proof it was
-    /// lost, or the loss timeout), so a lossless run is deterministic to the bit.
+    /// No wall pacing: at tick k the board waits for the host's answer to sample k (or
+    /// proof it was lost, or the loss timeout), lockstep, so a lossless run is
+    /// deterministic to the bit; the answer still acts D ticks later.
     Virtual,
 }
 

@@ -160,9 +160,16 @@ impl BoundBoard {
                 break Outcome::StoppedBySignal;
             }
             if !board.armed() {
-                endpoint
-                    .wait_readable(POLL_SLICE)
-                    .map_err(RunError::Socket)?;
+                // Realtime: a board answers at once, as a DSP's loop does; the host's link
+                // test measures that, not this process's wake-up from poll(2).
+                match config.clock {
+                    BoardClock::Realtime => core::hint::spin_loop(),
+                    BoardClock::Virtual => {
+                        endpoint
+                            .wait_readable(POLL_SLICE)
+                            .map_err(RunError::Socket)?;
+                    }
+                }
                 io.drain(&mut board);
                 continue;
             }

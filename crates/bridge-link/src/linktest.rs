@@ -31,6 +31,10 @@ pub struct LinkTestConfig {
     pub timeout: Duration,
     /// The `Hello` every ping sends (its session id is the one the answers must echo).
     pub hello: Hello,
+    /// Busy-poll for each answer instead of sleeping in `poll(2)`. Default false. A
+    /// bridge that spins in its armed loop measures the link the way it will use it:
+    /// sleeping adds the scheduler's wake-up (tens of µs on a VM) to every round trip.
+    pub spin: bool,
 }
 
 impl LinkTestConfig {
@@ -39,6 +43,7 @@ impl LinkTestConfig {
         LinkTestConfig {
             pings: 1000,
             timeout: Duration::from_millis(10),
+            spin: false,
             hello: Hello {
                 session_id,
                 ts_ns,
@@ -117,7 +122,7 @@ fn reason_text(reject: &Reject) -> String {
 }
 
 /// Runs the link test against `board` through `endpoint` (which nothing else may read
-/// meanwhile). Blocks in `poll` between datagrams; takes at most about
+/// meanwhile). Blocks in `poll` between datagrams (or spins, with `spin`); takes at most about
 /// `pings × timeout` plus one timeout per lost ping.
 pub fn run_link_test(
     endpoint: &Endpoint,
@@ -147,7 +152,7 @@ pub fn run_link_test(
         result.sent += 1;
         let deadline = sent_ns.saturating_add(timeout_ns);
         let answered = loop {
-            match next_answer(endpoint, &mut buf, board, session, deadline)? {
+            match next_answer(endpoint, &mut buf, board, session, deadline, config.spin)? {
                 Answer::Ack(at_ns) => break Some(at_ns),
                 Answer::Other => result.ignored += 1,
                 Answer::Timeout => break None,
@@ -162,7 +167,7 @@ pub fn run_link_test(
                 // Quarantine: anything that answers now is the lost ping's late answer.
                 let until = monotonic_ns().saturating_add(timeout_ns);
                 loop {
-                    match next_answer(endpoint, &mut buf, board, session, until)? {
+                    match next_answer(endpoint, &mut buf, board, session, until, config.spin)? {
                         Answer::Ack(_) => result.late += 1,
                         Answer::Other => result.ignored += 1,
                         Answer::Timeout => break,
@@ -190,6 +195,7 @@ fn next_answer(
     board: SocketAddr,
     session: u64,
     deadline_ns: u64,
+    spin: bool,
 ) -> Result<Answer, LinkTestError> {
     loop {
         let got = endpoint
@@ -222,6 +228,10 @@ fn next_answer(
         let now = monotonic_ns();
         if now >= deadline_ns {
             return Ok(Answer::Timeout);
+        }
+        if spin {
+            core::hint::spin_loop();
+            continue;
         }
         endpoint
             .wait_readable(Duration::from_nanos(deadline_ns - now))

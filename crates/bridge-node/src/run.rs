@@ -97,6 +97,8 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         plan.delay_periods as u16,
     );
     test.pings = args.link_test_pings;
+    // The armed loop spins: measure the link as it will be used.
+    test.spin = true;
     let result = run_link_test(&endpoint, board, &test)?;
     if result.rtt.count == 0 {
         return Err(BridgeError::BoardSilent {

@@ -33,6 +33,8 @@ pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
             Source::Paper => None,
         },
         mode: Some(s.controller.mode),
+        // A board behind the bridge applies command k at t_k + Td + D·Ts: tell the servo.
+        delay_periods: s.file.bridge.as_ref().map(|b| b.delay_periods),
         wait: s.file.realtime.wait,
         trace: Some(dir.join("telemetry.csv")),
         summary: Some(dir.join("servo.json")),
