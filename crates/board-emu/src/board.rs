@@ -188,7 +188,8 @@ fn fault_name(code: u16) -> &'static str {
 pub struct BoardCounts {
     /// Commands for a tick before the first armed tick, dropped.
     pub stale: u64,
-    /// Commands received while a fault was latched, not applied.
+    /// Commands received while the outputs were forced safe (link watchdog, host
+    /// request) until `Reset`, not applied.
     pub withheld: u64,
     /// Commands for a tick older than one already received.
     pub out_of_order: u64,
@@ -248,6 +249,11 @@ pub struct Board {
     pending_stop: Option<Stopped>,
     stopped: Option<Stopped>,
     fault_latched: bool,
+    /// The outputs are held in the safe state until `Reset` (the link watchdog or the
+    /// host's request); after M missed commands only the report is latched, and the
+    /// drive follows its safe output's own rule (coast: commands apply again when they
+    /// return; retract: latched until a command with the reset flag), as plant-node's.
+    outputs_forced: bool,
     watchdog_tripped: bool,
     latched_codes: u32,
     release_pending: bool,
@@ -291,6 +297,7 @@ impl Board {
             pending_stop: None,
             stopped: None,
             fault_latched: false,
+            outputs_forced: false,
             watchdog_tripped: false,
             latched_codes: 0,
             release_pending: false,
@@ -671,6 +678,7 @@ impl Board {
             self.release_pending = true;
         }
         self.fault_latched = false;
+        self.outputs_forced = false;
         self.watchdog_tripped = false;
         self.latched_codes = 0;
         self.silent_ticks = 0;
@@ -704,7 +712,7 @@ impl Board {
                 _ => self.newest_seen = Some(seq),
             }
         }
-        if self.fault_latched {
+        if self.outputs_forced {
             self.counts.withheld += 1;
             return;
         }
@@ -751,6 +759,7 @@ impl Board {
             self.watchdog_tripped = true;
             self.counts.link_watchdog_trips += 1;
         }
+        self.outputs_forced = true;
         let k = self.task.as_ref().map_or(0, PlantTask::tick);
         self.latch_fault(code, k, out);
     }

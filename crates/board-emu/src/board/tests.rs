@@ -144,15 +144,18 @@ fn commands_apply_a_miss_holds_and_m_misses_take_the_safe_state_with_one_fault()
             tick: 103
         })]
     );
-    // Latched: a command is withheld, the safe state stays, no second Fault.
+    // The report is latched; the drive follows coast's own rule, as plant-node's: the
+    // next command applies again (no second Fault, nothing withheld).
     let (s, t, sent) = tick(&mut b, &[command(104, 0.5, 0)]);
     assert_eq!(status_safe_state_code(s.status), SAFE_COAST);
     assert_ne!(s.status & STATUS_FAULT_LATCHED, 0);
     assert_eq!(
         (t.safe_state, t.u_vcm_applied_v, sent.len()),
-        (SAFE_COAST, 0.0, 0)
+        (SAFE_NONE, 0.5, 0)
     );
-    assert_eq!((b.counts().withheld, s.miss_count), (1, 3));
+    assert_eq!((b.counts().withheld, s.miss_count), (0, 3));
+    let (s, _, _) = tick(&mut b, &[]);
+    assert_ne!(s.status & STATUS_FAULT_LATCHED, 0, "latched until Reset");
     // Reset during a tick: at its end, disarmed and the latch cleared.
     tick(&mut b, &[Message::Reset(Reset { session_id: 9 })]);
     assert_eq!(b.take_stopped(), Some(Stopped::Reset));

@@ -14,7 +14,7 @@ use dsa_protocol::{Arm, Fault, Message, Reset};
 use wire::{SAFE_COAST, SAFE_NONE};
 
 #[test]
-fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_reset() {
+fn a_command_later_than_d_holds_then_m_misses_coast_with_the_fault_latched_until_reset() {
     const D: u16 = 1;
     const M: u64 = 4;
     const LAST_PROMPT: u64 = 20;
@@ -99,12 +99,19 @@ fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_
             tick: trip as u32
         }]
     );
-    // Latched until Reset: the prompt commands after the Fault are not applied.
+    // The report is latched until Reset; the drive follows coast's own rule, as
+    // plant-node's: the prompt commands after the Fault apply again, D ticks on.
     for s in &latched_samples {
-        let want = STATUS_FAULT_LATCHED | STATUS_SAFE_STATE | STATUS_HELD;
-        assert_eq!(s.status & want, want, "sample {}", s.tick);
-        assert_eq!(status_safe_state_code(s.status), SAFE_COAST);
+        assert_ne!(s.status & STATUS_FAULT_LATCHED, 0, "sample {}", s.tick);
     }
+    let first = latched_samples[0];
+    assert_eq!(status_safe_state_code(first.status), SAFE_COAST);
+    let recovered = latched_samples.last().unwrap();
+    assert_eq!(
+        recovered.status & (STATUS_SAFE_STATE | STATUS_HELD),
+        0,
+        "coasting ends with the first command applied again"
+    );
     // After Reset and a new Arm: no latch, and the drive applies commands again.
     assert!(rearmed && !after_rearm.is_empty());
     for s in &after_rearm {
@@ -118,7 +125,7 @@ fn a_command_later_than_d_holds_then_m_misses_take_the_safe_state_latched_until_
         summary.late, 3,
         "commands 21, 22, 23 came after their instants"
     );
-    assert!(summary.board.withheld >= 5);
+    assert_eq!(summary.board.withheld, 0, "nothing withheld after command misses");
     assert_eq!((summary.board.arms, summary.ticks), (2, 70));
     assert_eq!(
         summary.ticks,
