@@ -129,7 +129,11 @@ impl BridgeConfig {
             );
         }
         if !(1..=100_000).contains(&self.link_test_pings) {
-            return bad("link_test_pings", self.link_test_pings.to_string(), "must be in 1..=100000");
+            return bad(
+                "link_test_pings",
+                self.link_test_pings.to_string(),
+                "must be in 1..=100000",
+            );
         }
         if !(self.servo_compute_us.is_finite() && (0.0..=1000.0).contains(&self.servo_compute_us)) {
             return bad(
@@ -146,10 +150,18 @@ impl BridgeConfig {
             );
         }
         if !(1..=40_000).contains(&self.watchdog_ticks) {
-            return bad("watchdog_ticks", self.watchdog_ticks.to_string(), "must be in 1..=40000");
+            return bad(
+                "watchdog_ticks",
+                self.watchdog_ticks.to_string(),
+                "must be in 1..=40000",
+            );
         }
         if !(1..=60_000).contains(&self.loss_timeout_ms) {
-            return bad("loss_timeout_ms", self.loss_timeout_ms.to_string(), "must be in 1..=60000");
+            return bad(
+                "loss_timeout_ms",
+                self.loss_timeout_ms.to_string(),
+                "must be in 1..=60000",
+            );
         }
         Ok(board)
     }
@@ -167,7 +179,10 @@ mod tests {
     fn the_defaults_are_an_emulator_on_loopback_with_hm2_eths_limits() {
         let b = parse("");
         assert_eq!(b.check(), Ok(Board::Emulator));
-        assert_eq!((b.delay_periods, b.error_limit, b.watchdog_ticks), (0, 10, 200));
+        assert_eq!(
+            (b.delay_periods, b.error_limit, b.watchdog_ticks),
+            (0, 10, 200)
+        );
         assert_eq!(b.bind, "127.0.0.1:0");
     }
 
@@ -175,10 +190,26 @@ mod tests {
     fn bad_keys_are_named_with_what_is_allowed() {
         for (text, key, allowed) in [
             ("delay_periods = 9", "bridge.delay_periods", "0..=8"),
-            ("board = \"dsp\"", "bridge.board", "\"emulator\" or a UDP address"),
-            ("bind = \"0.0.0.0:7000\"", "bridge.bind", "allow_any_interface"),
-            ("link_test_pings = 0", "bridge.link_test_pings", "1..=100000"),
-            ("servo_compute_us = -1.0", "bridge.servo_compute_us", "0..=1000"),
+            (
+                "board = \"dsp\"",
+                "bridge.board",
+                "\"emulator\" or a UDP address",
+            ),
+            (
+                "bind = \"0.0.0.0:7000\"",
+                "bridge.bind",
+                "allow_any_interface",
+            ),
+            (
+                "link_test_pings = 0",
+                "bridge.link_test_pings",
+                "1..=100000",
+            ),
+            (
+                "servo_compute_us = -1.0",
+                "bridge.servo_compute_us",
+                "0..=1000",
+            ),
             ("error_limit = 2", "bridge.error_limit", "3..=1000"),
             ("watchdog_ticks = 0", "bridge.watchdog_ticks", "1..=40000"),
             ("loss_timeout_ms = 0", "bridge.loss_timeout_ms", "1..=60000"),
@@ -187,7 +218,10 @@ mod tests {
             assert_eq!(k, key, "{text}");
             assert!(a.contains(allowed), "{text}: {a}");
         }
-        assert!(toml::from_str::<BridgeConfig>("delay = 3").is_err(), "unknown keys refused");
+        assert!(
+            toml::from_str::<BridgeConfig>("delay = 3").is_err(),
+            "unknown keys refused"
+        );
         let any = parse("bind = \"0.0.0.0:7000\"\nallow_any_interface = true");
         assert!(any.check().is_ok());
         let at = parse("board = \"10.0.0.2:7401\"").check().unwrap();

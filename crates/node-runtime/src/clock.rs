@@ -61,6 +61,16 @@ pub fn spin_until_ns(deadline_ns: u64) -> u64 {
     }
 }
 
+/// A random non-zero 64-bit id (a plant's run id, a bridge's session id): std's
+/// per-process random hasher keys (drawn from the OS once), mixed with the monotonic
+/// clock so two ids drawn in one process differ too. Not for cryptography.
+pub fn random_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(monotonic_ns());
+    h.finish().max(1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -81,14 +91,4 @@ mod tests {
         assert!(!sleep_until_ns(now.saturating_sub(1_000)));
         assert!(!sleep_until_ns(0));
     }
-}
-
-/// A random non-zero 64-bit id (a plant's run id, a bridge's session id): std's
-/// per-process random hasher keys (drawn from the OS once), mixed with the monotonic
-/// clock so two ids drawn in one process differ too. Not for cryptography.
-pub fn random_id() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u64(monotonic_ns());
-    h.finish().max(1)
 }

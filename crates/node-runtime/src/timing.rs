@@ -216,7 +216,11 @@ mod tests {
              configured for Ts = 25 µs, Td = 10 µs, D = 0 periods"
         );
         let e = check_timing(plant(25_000, 10_000), ctrl(25e-6, 12.5e-6)).unwrap_err();
-        assert!(e.to_string().ends_with("Ts = 25 µs, Td = 12.5 µs, D = 0 periods"), "{e}");
+        assert!(
+            e.to_string()
+                .ends_with("Ts = 25 µs, Td = 12.5 µs, D = 0 periods"),
+            "{e}"
+        );
         assert!(check_timing(plant(25_001, 10_000), ctrl(25e-6, 10e-6)).is_ok());
         assert!(check_timing(plant(25_002, 10_000), ctrl(25e-6, 10e-6)).is_err());
         let nan = LoopDelay::new(f64::NAN, 10e-6);
@@ -236,7 +240,9 @@ mod tests {
         assert!(check_timing(board, ctrl).is_ok());
         assert!((ctrl.effective_delay_s() - 85e-6).abs() < 1e-15);
         assert_eq!(check_delay_periods("bridge.delay_periods", 8), Ok(8));
-        let e = check_delay_periods("bridge.delay_periods", 9).unwrap_err().to_string();
+        let e = check_delay_periods("bridge.delay_periods", 9)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("bridge.delay_periods: 9 periods is out of range: allowed 0..=8"),
             "{e}"

@@ -64,7 +64,11 @@ pub fn board_args(s: &Scenario, b: &BridgeConfig, dir: &Path) -> Result<Vec<Stri
     let path = dir.join(BOARD_TOML);
     std::fs::write(&path, text)
         .map_err(|e| RunError::Setup(format!("cannot write {}: {e}", path.display())))?;
-    Ok(vec!["--config".into(), path.display().to_string(), "--quiet".into()])
+    Ok(vec![
+        "--config".into(),
+        path.display().to_string(),
+        "--quiet".into(),
+    ])
 }
 
 /// The address the emulator printed in `out` (its stdout file), once it is there.
@@ -160,13 +164,22 @@ mod tests {
         let s = scenario("link_test_pings = 50");
         let (b, at) = of(&s).unwrap();
         assert_eq!(at, Board::Emulator);
-        assert_eq!(s.controller.timing.delay_periods, 3, "the controller is told D");
+        assert_eq!(
+            s.controller.timing.delay_periods, 3,
+            "the controller is told D"
+        );
         let addr: SocketAddr = "127.0.0.1:7401".parse().unwrap();
         let mut argv = vec!["bridge-node".to_string()];
         argv.extend(bridge_args(&s, b, addr, Path::new("/tmp/run")));
         let parsed = bridge_node::BridgeArgs::try_parse_from(argv).unwrap();
-        assert_eq!((parsed.ts_ns, parsed.td_ns, parsed.delay_periods), (25_000, 10_000, 3));
-        assert_eq!((parsed.board, parsed.samples, parsed.link_test_pings), (addr, Some(400), 50));
+        assert_eq!(
+            (parsed.ts_ns, parsed.td_ns, parsed.delay_periods),
+            (25_000, 10_000, 3)
+        );
+        assert_eq!(
+            (parsed.board, parsed.samples, parsed.link_test_pings),
+            (addr, Some(400), 50)
+        );
         assert_eq!(parsed.clock, ClockMode::Lockstep);
         assert!(parsed.plan().is_ok());
     }
@@ -176,7 +189,10 @@ mod tests {
         let s = scenario("watchdog_ticks = 40");
         let (b, _) = of(&s).unwrap();
         let c = board_config(&s, b, Path::new("/tmp/run"));
-        assert_eq!((c.clock, c.watchdog_ticks, c.samples), (BoardClock::Virtual, 40, Some(400)));
+        assert_eq!(
+            (c.clock, c.watchdog_ticks, c.samples),
+            (BoardClock::Virtual, 40, Some(400))
+        );
         let text = toml::to_string(&c).unwrap();
         let back: BoardConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, c, "board.toml reads back as written");

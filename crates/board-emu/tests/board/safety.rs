@@ -125,7 +125,10 @@ fn a_command_later_than_d_holds_then_m_misses_coast_with_the_fault_latched_until
         summary.late, 3,
         "commands 21, 22, 23 came after their instants"
     );
-    assert_eq!(summary.board.withheld, 0, "nothing withheld after command misses");
+    assert_eq!(
+        summary.board.withheld, 0,
+        "nothing withheld after command misses"
+    );
     assert_eq!((summary.board.arms, summary.ticks), (2, 70));
     assert_eq!(
         summary.ticks,

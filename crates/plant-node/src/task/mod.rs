@@ -418,7 +418,15 @@ impl PlantTask {
         } else {
             arrival_ns.saturating_sub(sample_published_ns)
         };
-        let truth = self.truth(&applied, stamps, arrival_ns, round_trip_ns, miss, safety.state, events);
+        let truth = self.truth(
+            &applied,
+            stamps,
+            arrival_ns,
+            round_trip_ns,
+            miss,
+            safety.state,
+            events,
+        );
         self.k += 1;
         truth
     }
@@ -432,7 +440,11 @@ impl PlantTask {
         c.ticks += 1;
         c.priming += 1;
         c.crash_stops = self.drive.crash_stops_total();
-        let events = if applied.crash_stop { EVENT_CRASH_STOP } else { 0 };
+        let events = if applied.crash_stop {
+            EVENT_CRASH_STOP
+        } else {
+            0
+        };
         let state = self.safety.state();
         if events != 0 {
             self.log_events(events, state);

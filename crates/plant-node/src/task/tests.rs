@@ -42,7 +42,11 @@ fn commands_for_other_ticks_are_late_or_unexpected() {
     assert!(p.offer(&cmd(1, 0.0), 0));
     assert!(!p.offer(&cmd(1, 0.5), 0)); // unexpected: a second answer to tick 1
     let t = p.end_tick(TickStamps::default());
-    assert_eq!((t.miss, t.u_vcm_applied_v), (0, 0.0), "the first answer acts");
+    assert_eq!(
+        (t.miss, t.u_vcm_applied_v),
+        (0, 0.0),
+        "the first answer acts"
+    );
     p.begin_tick(false);
     assert!(!p.offer(&cmd(1, 0.0), 0)); // unexpected: a repeat of an answered tick
     let c = p.counts();

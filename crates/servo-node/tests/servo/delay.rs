@@ -60,7 +60,10 @@ fn told_the_delay_the_loop_is_the_undelayed_one_shifted_by_d_samples() {
                 );
             }
             // Not trivially: the head moved (by about the seek) within the window.
-            assert!((y0[SAMPLES - 1 - d] - yr).abs() < 0.02 * yr, "{yr}: settled");
+            assert!(
+                (y0[SAMPLES - 1 - d] - yr).abs() < 0.02 * yr,
+                "{yr}: settled"
+            );
         }
     }
 }
@@ -93,5 +96,8 @@ fn a_delay_beyond_the_pipeline_is_refused_naming_the_field_and_range() {
     );
     let cfg = ControllerConfig::from_toml_str("[timing]\ndelay_periods = 3").unwrap();
     assert_eq!(cfg.timing.delay_periods, 3);
-    assert_eq!(cfg.timing.td_s, 10e-6, "the other timing keys keep their defaults");
+    assert_eq!(
+        cfg.timing.td_s, 10e-6,
+        "the other timing keys keep their defaults"
+    );
 }

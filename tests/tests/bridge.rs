@@ -1,0 +1,184 @@
+//! The plant swapped for a board: servo-node (unchanged) ⇄ iceoryx2 ⇄ bridge-node ⇄ UDP
+//! ⇄ board-emu, started by the launcher from a scenario's `[bridge]` table.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use common::*;
+use launch::run::run_inproc;
+use launch::scenario::Scenario;
+
+fn bridge_text(instance: &str, d: u32, samples: u64) -> String {
+    format!(
+        r#"
+name = "bridge-test"
+instance = "{instance}"
+clock = "lockstep"
+transport = "ipc"
+seed = 7
+samples = {samples}
+disturbances_from_sample = 3000
+
+[[seek]]
+at_sample = 200
+yr_um = 2.0
+
+[[seek]]
+at_sample = 1600
+yr_um = 1.5
+
+[[track_following]]
+from_sample = 4000
+to_sample = {samples}
+
+[bridge]
+delay_periods = {d}
+link_test_pings = 50
+"#
+    )
+}
+
+fn inproc(path: &Path) -> (Vec<wire::PlantTruth>, Vec<wire::ServoTelemetry>) {
+    run_inproc(&Scenario::load(path).unwrap()).unwrap()
+}
+
+#[test]
+fn lockstep_through_the_bridge_and_the_board_is_bit_identical_to_the_in_process_runner() {
+    // Every column of the board's truth and of the servo's telemetry but the wall-clock
+    // stamps, equal to the in-process runner with the same D: the protocol carries every
+    // bit of the measurement and of the commands, the board applies command k at tick
+    // k + D exactly as the in-process drive does, and the servo, told D, predicts the
+    // same. D = 0 is the plant's own contract; D = 3 an Ethernet board's.
+    let _serial = serial();
+    for d in [0u32, 3] {
+        let dir = Scratch::new("bridge");
+        let inst = unique("br");
+        let file = scenario(&dir, "s", &bridge_text(&inst, d, 6000));
+        let out = dir.path("run");
+        let o = launch(&[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "D = {d}: {}", explain(&o));
+        let ipc = traces(&out);
+        assert_eq!(ipc.0.len(), 6000, "D = {d}");
+        let inp = inproc(&file);
+        assert_same_run(&ipc, &inp);
+        // The in-process drive of D = 3 is not the plant's: it is a different run.
+        if d == 3 {
+            let plain = dir.path("plain.toml");
+            let text = bridge_text(&inst, 0, 6000);
+            std::fs::write(&plain, text).unwrap();
+            let undelayed = inproc(&plain);
+            assert_ne!(
+                undelayed.0[2000].y_um, inp.0[2000].y_um,
+                "D = 3 changes the physics"
+            );
+        }
+        // The bridge's own record: the link test ran and nothing was lost or refused.
+        let b: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("bridge.json")).unwrap())
+                .unwrap();
+        assert_eq!(b["outcome"], "completed", "D = {d}: {b}");
+        assert_eq!(b["delay_periods"], d);
+        assert_eq!(b["link_test"]["sent"], 50);
+        assert_eq!(b["counts"]["samples"], 6000);
+        assert_eq!(b["counts"]["lost_samples"], 0);
+        assert_eq!(b["counts"]["board_held"], 0);
+        assert_eq!(b["counts"]["refused_datagrams"], 0);
+        assert!(!services_exist(&inst), "D = {d}");
+    }
+}
+
+#[test]
+fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
+    // The nodes by hand: the board and the bridge run D = 2, the servo is told D = 0.
+    // The servo checks the D that every sample carries on the first one and exits 2
+    // (bad input) naming both contracts; nothing is applied.
+    let _serial = serial();
+    let dir = Scratch::new("bridge-d");
+    let inst = unique("brd");
+    let mut board = Command::new(exe())
+        .args([
+            "board-emu",
+            "--clock",
+            "virtual",
+            "--samples",
+            "400",
+            "--quiet",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(board.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("board-emu: listening on ")
+        .unwrap()
+        .to_string();
+    let servo = Command::new(exe())
+        .args([
+            "servo-node",
+            "run",
+            "--instance",
+            &inst,
+            "--delay-periods",
+            "0",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bridge = Command::new(exe())
+        .args([
+            "bridge-node",
+            "--instance",
+            &inst,
+            "--board",
+            &addr,
+            "--delay-periods",
+            "2",
+            "--clock",
+            "lockstep",
+            "--samples",
+            "400",
+            "--link-test-pings",
+            "5",
+            "--peer-timeout-s",
+            "5",
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let servo = servo.wait_with_output().unwrap();
+    let servo_err = String::from_utf8_lossy(&servo.stderr);
+    assert_eq!(servo.status.code(), Some(2), "{servo_err}");
+    assert!(
+        servo_err.contains("D = 2 periods") && servo_err.contains("D = 0 periods"),
+        "{servo_err}"
+    );
+    let bridge = bridge.wait_with_output().unwrap();
+    // The bridge sees its servo vanish (exit 3, peer) and asks the board for its safe
+    // state; the board ends at the bridge's Disarm.
+    assert_eq!(
+        bridge.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&bridge.stderr)
+    );
+    let _ = board.kill();
+    let _ = board.wait();
+    drop(dir);
+    assert!(!services_exist(&inst));
+}
