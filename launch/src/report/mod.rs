@@ -151,6 +151,10 @@ pub struct RunReport {
     /// lockstep or in process, no real time to judge).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub doctor: Option<node_runtime::doctor::DoctorVerdict>,
+    /// A `[bridge]` run: the bridge's summary (`bridge.json`: the link test before
+    /// arming, the link's counts, the board's faults and statistics).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<serde_json::Value>,
 }
 
 /// The monitor's run in one line: where its files are, what it lost, what it cost.
@@ -275,6 +279,7 @@ pub fn build(
         servo_failed: None,
         monitor: None,
         doctor: None,
+        link: None,
     })
 }
 
@@ -404,6 +409,9 @@ pub fn render_text(r: &RunReport) -> String {
             }
         }
     }
+    if let Some(l) = &r.link {
+        s.push_str(&link_lines(l));
+    }
     if let Some(d) = &r.run_dir {
         s.push_str(&format!("\nrun directory: {d}\n"));
     }
@@ -424,6 +432,41 @@ pub fn render_text(r: &RunReport) -> String {
         ));
     }
     s
+}
+
+/// The link of a `[bridge]` run, from the bridge's summary.
+fn link_lines(l: &serde_json::Value) -> String {
+    let n = |v: &serde_json::Value| v.as_u64().map_or("?".to_string(), |x| x.to_string());
+    let us = |v: &serde_json::Value| {
+        v.as_u64()
+            .map_or("?".to_string(), |x| format!("{:.1} µs", x as f64 / 1e3))
+    };
+    let t = &l["link_test"];
+    let c = &l["counts"];
+    let rt = &t["round_trip_ns"];
+    let faults = l["faults"].as_array().map_or(0, Vec::len);
+    format!(
+        "link: bridge → board {}, D = {}: link test {} pings, {} lost, round trip p50 {} p99.9 {} max {}; {}\n  \
+         samples {}, lost {}, stale {}; commands {} forwarded, {} after the host-side deadline; \
+         the board held {} ticks; {} datagrams refused; {} board faults; outcome {}\n",
+        l["board"].as_str().unwrap_or("?"),
+        n(&l["delay_periods"]),
+        n(&t["sent"]),
+        n(&t["lost"]),
+        us(&rt["p50_ns"]),
+        us(&rt["p999_ns"]),
+        us(&rt["max_ns"]),
+        t["verdict"].as_str().unwrap_or("no verdict"),
+        n(&c["samples"]),
+        n(&c["lost_samples"]),
+        n(&c["stale_samples"]),
+        n(&c["commands_forwarded"]),
+        n(&c["commands_late"]),
+        n(&c["board_held"]),
+        n(&c["refused_datagrams"]),
+        faults,
+        l["outcome"].as_str().unwrap_or("?"),
+    )
 }
 
 fn rt_line(v: &serde_json::Value) -> String {

@@ -260,6 +260,9 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 }
             }
             rep.rt = Some(serde_json::Value::Object(rt));
+            if s.file.bridge.is_some() {
+                rep.link = read("bridge.json");
+            }
             if monitor_failed.is_none() && s.file.monitor.enabled {
                 // The monitor's summary as its type: a summary it could not write whole,
                 // or one that does not read, is the monitor's failure, said with the file.
