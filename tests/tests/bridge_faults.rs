@@ -391,31 +391,43 @@ fn each_command_the_shim_drops_is_exactly_one_board_miss_d_ticks_after_its_own_t
     assert_eq!(u(&r.bridge["counts"]["lost_samples"]), 0);
 }
 
+/// The delay run's knobs: D, the link test's pings, and the seed (see [`delay_run`]).
+const DELAY_D: u32 = 2;
+const DELAY_SEED: u64 = 152_262;
+/// The first command the seed delays.
+const DELAY_T: u64 = 8;
+
+/// A lockstep run whose commands T..=T+4 the shim delays by D + 1 ticks.
+///
+/// The shim has no "from tick T on" for delays: its delay draw applies to every
+/// datagram, and a Hello or the Arm delayed before the board's first Sample is held
+/// until a Sample that never comes. So the seed is chosen (by searching the shim's
+/// documented ChaCha8 draws, stream 0, the 4th of the 7 values per datagram) such that,
+/// at a delay rate of 1/4, neither the 4 Hellos nor the Arm nor commands 0..T are
+/// delayed, commands T..=T+4 are, commands T+5 and T+6 are not, nor the two frames the
+/// bridge sends when it faults. The test checks the shim's log says so.
+fn delay_run() -> Run {
+    lockstep(
+        "delay",
+        DELAY_D,
+        400,
+        4,
+        |c| {
+            c.seed = DELAY_SEED;
+            c.host_to_board.delay = 0.25;
+            c.host_to_board.delay_ticks = DELAY_D + 1;
+        },
+        |_, _, _| {},
+    )
+}
+
 #[test]
 fn a_delay_beyond_d_holds_then_coasts_at_the_m_th_miss_in_a_row_and_the_bridge_faults_the_link() {
     let _serial = serial();
-    const D: u32 = 2;
-    const PINGS: u32 = 4;
-    // The shim has no "from tick T on" for delays: its delay draw applies to every
-    // datagram, and a Hello or the Arm delayed before the board's first Sample is held
-    // until a Sample that never comes. So the seed is chosen (by searching the shim's
-    // documented ChaCha8 draws) such that, at a delay rate of 1/4, neither the 4 Hellos
-    // nor the Arm nor commands 0..T are delayed, commands T..=T+4 are (by D + 1 ticks),
-    // commands T+5 and T+6 are not, nor the two frames the bridge sends when it faults.
-    const SEED: u64 = 152_262;
-    const T: u64 = 8;
-    let r = lockstep(
-        "delay",
-        D,
-        400,
-        PINGS,
-        |c| {
-            c.seed = SEED;
-            c.host_to_board.delay = 0.25;
-            c.host_to_board.delay_ticks = D + 1;
-        },
-        |_, _, _| {},
-    );
+    const D: u32 = DELAY_D;
+    const SEED: u64 = DELAY_SEED;
+    const T: u64 = DELAY_T;
+    let r = delay_run();
     let d = u64::from(D);
     let delayed = command_ticks(&r.shim, |a| matches!(a, Action::Delayed { .. }));
     assert_eq!(
@@ -518,10 +530,25 @@ fn a_delay_beyond_d_holds_then_coasts_at_the_m_th_miss_in_a_row_and_the_bridge_f
     assert!(u(&safety["resyncs"]) >= 1, "{safety}");
     let seen: Vec<u64> = r.telemetry.iter().map(|t| t.seq).collect();
     assert_eq!(seen, (0..=faulted).collect::<Vec<_>>());
-    // After the host's request the outputs stay safe until Reset (PROTOCOL.md,
-    // "Sessions"): the tick of the request applies no command, though the one due
-    // then (command T+5) had come in time, before the request.
-    let last = &t[faulted as usize];
+}
+
+#[test]
+fn after_the_hosts_safe_state_request_the_board_applies_no_command_it_already_held() {
+    let _serial = serial();
+    let r = delay_run();
+    // The run of the test above: the bridge's leaky counter trips at sample T+D+5 and it
+    // sends a Command with SAFE_STATE_REQUEST, then Disarm; both reach the board in that
+    // tick, before its end. After the host's request the outputs stay safe until Reset
+    // (PROTOCOL.md, "Sessions": "after WATCHDOG and HOST_REQUEST the outputs stay in the
+    // safe state and commands are not applied until Reset"). The command due at that
+    // tick (command T+5, not delayed) had come two ticks before the request: it must not
+    // be applied either.
+    let faulted = DELAY_T + u64::from(DELAY_D) + 5;
+    let faults = r.board["faults"].as_array().unwrap();
+    assert_eq!(faults[1]["name"], "host-request", "{}", r.board);
+    assert_eq!(u(&faults[1]["k"]), faulted);
+    assert_eq!(r.truth.len() as u64, faulted + 1);
+    let last = &r.truth[faulted as usize];
     assert_eq!(
         (last.safe_state, last.u_vcm_applied_v, last.u_pzt_applied_v),
         (SAFE_COAST, 0.0, 0.0),
@@ -711,17 +738,15 @@ fn a_hello_of_another_version_is_refused_and_the_bridge_exits_4_naming_both_vers
             "{}",
             report.counts
         );
-        assert!(
-            !dir.path("bridge.json").exists()
-                || json(&dir.path("bridge.json"))["outcome"] == "not-started"
-        );
-        if let Ok(text) = std::fs::read_to_string(dir.path("servo.json")) {
-            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-            assert_eq!(u(&v["answered"]), 0, "{v}");
-        }
-        eprintln!(
-            "servo after SIGINT: {servo_status:?}: {}",
-            procs.text(servo)
+        // A refused link test is no run: the bridge writes no summary.
+        assert!(!dir.path("bridge.json").exists());
+        assert!(servo_status.success(), "{}", procs.text(servo));
+        let v = json(&dir.path("servo.json"));
+        assert_eq!(v["ended_by"], "signal", "{v}");
+        assert_eq!(
+            (u(&v["answered"]), u(&v["safety"]["samples_seen"])),
+            (0, 0),
+            "{v}"
         );
         drop(procs);
         assert!(
