@@ -101,6 +101,9 @@ pub struct CpuConfig {
     pub servo: Option<usize>,
     /// CPU of the monitor.
     pub monitor: Option<usize>,
+    /// CPU of the board emulator of a `[bridge]` run (the bridge takes `plant`'s).
+    #[serde(default)]
+    pub board: Option<usize>,
 }
 
 /// The monitor process of a run.

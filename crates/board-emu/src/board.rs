@@ -754,6 +754,9 @@ impl Board {
     fn force_safe(&mut self, code: u16, out: &mut Outbox) {
         if let Some(t) = self.task.as_mut() {
             t.take_safe_state_now();
+            // Nothing sent before the fault may bring the drive out of it: the commands
+            // already in the link-delay pipeline are dropped (their ticks miss).
+            t.discard_pending();
         }
         if code == FAULT_WATCHDOG {
             self.watchdog_tripped = true;

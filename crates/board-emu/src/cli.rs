@@ -49,6 +49,10 @@ pub struct Args {
     /// Do not print the summary line.
     #[arg(long)]
     pub quiet: bool,
+    /// Real-time knobs (`--cpu`, `--lock-memory`, `--priority`), best effort, as the
+    /// other nodes take them: a board emulated on the host wants a core of its own.
+    #[command(flatten)]
+    pub rt: node_runtime::RtArgs,
 }
 
 impl Args {
@@ -116,6 +120,11 @@ where
             return Exit::Failure.into();
         }
     };
+    if let Err(e) = args.rt.validate() {
+        eprintln!("board-emu: {e}");
+        return Exit::BadInput.into();
+    }
+    node_runtime::rt::apply(&args.rt).warn("board-emu");
     let board = match BoundBoard::bind(&config) {
         Ok(b) => b,
         Err(e) => return fail(e),

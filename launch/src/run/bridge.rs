@@ -64,11 +64,20 @@ pub fn board_args(s: &Scenario, b: &BridgeConfig, dir: &Path) -> Result<Vec<Stri
     let path = dir.join(BOARD_TOML);
     std::fs::write(&path, text)
         .map_err(|e| RunError::Setup(format!("cannot write {}: {e}", path.display())))?;
-    Ok(vec![
+    let mut a = vec![
         "--config".into(),
         path.display().to_string(),
         "--quiet".into(),
-    ])
+    ];
+    a.extend(
+        node_runtime::RtArgs {
+            cpu: s.file.cpu.board,
+            lock_memory: s.file.realtime.lock_memory,
+            priority: s.file.realtime.priority,
+        }
+        .to_args(),
+    );
+    Ok(a)
 }
 
 /// The address the emulator printed in `out` (its stdout file), once it is there.

@@ -231,6 +231,24 @@ impl PlantTask {
         &self.events
     }
 
+    /// Drops every command waiting in the link-delay pipeline (up to D accepted ones not
+    /// yet applied): their ticks become misses. A board whose outputs are forced safe
+    /// (its link watchdog, the host's request) calls this with
+    /// [`PlantTask::take_safe_state_now`], so that no command sent before the fault
+    /// brings the drive out of its safe state. Returns how many were dropped.
+    pub fn discard_pending(&mut self) -> usize {
+        let mut n = 0;
+        for p in self.pending.iter_mut() {
+            if let Some(seq) = p.seq {
+                if seq + u64::from(self.delay_periods) >= self.k {
+                    n += 1;
+                }
+                p.seq = None;
+            }
+        }
+        n
+    }
+
     /// Takes the drive's safe output now, between ticks, without waiting for M misses
     /// (a board's link watchdog, a host's request): the next [`PlantTask::end_tick`]
     /// applies it. Counted as a watchdog trip and logged with cause

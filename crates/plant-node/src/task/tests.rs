@@ -313,3 +313,21 @@ fn the_safe_state_taken_at_once_applies_at_the_next_tick_and_is_logged_as_forced
     assert_eq!((e.len(), e[0].tick, e[0].cause), (1, 1, EventCause::Forced));
     assert_eq!(e[0].safe_state, SafeStateCode(SAFE_COAST));
 }
+
+#[test]
+fn discarded_pending_commands_are_not_applied_and_their_ticks_miss() {
+    let mut p = delayed(2);
+    for k in 0..2 {
+        p.begin_tick(false);
+        assert!(p.offer(&cmd(k, 0.3), 0));
+        p.end_tick(TickStamps::default());
+    }
+    // Commands 0 and 1 wait for ticks 2 and 3; the board's outputs are forced safe.
+    p.begin_tick(false);
+    assert_eq!(p.discard_pending(), 2);
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!((t.miss, t.u_vcm_applied_v), (1, 0.0));
+    p.begin_tick(false);
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!(t.miss, 1, "command 1 is gone too");
+}
