@@ -304,7 +304,7 @@ fn a_plant_with_another_timing_is_refused_naming_both() {
     assert_exit(&exit, 2);
     assert!(
         exit.stderr.contains(
-            "plant runs Ts = 20 µs, Td = 10 µs; the controller is configured for Ts = 25 µs, Td = 10 µs"
+            "plant runs Ts = 20 µs, Td = 10 µs, D = 0 periods; the controller is configured for Ts = 25 µs, Td = 10 µs, D = 0 periods"
         ),
         "{}",
         exit.stderr

@@ -179,7 +179,7 @@ mod tests {
         );
         let addr: SocketAddr = "127.0.0.1:7401".parse().unwrap();
         let mut argv = vec!["bridge-node".to_string()];
-        argv.extend(bridge_args(&s, b, addr, Path::new("/tmp/run")));
+        argv.extend(bridge_args(&s, b, addr, &std::env::temp_dir()));
         let parsed = bridge_node::BridgeArgs::try_parse_from(argv).unwrap();
         assert_eq!(
             (parsed.ts_ns, parsed.td_ns, parsed.delay_periods),
