@@ -135,6 +135,12 @@ impl Forwarder {
         }
     }
 
+    /// The host-side deadline after a sample's arrival, ns: Td + D·Ts less the link
+    /// test's median round trip (what the command's way back needs).
+    pub fn deadline_after_rx_ns(&self) -> u64 {
+        self.deadline_after_rx_ns
+    }
+
     /// The counters so far.
     pub fn counts(&self) -> LinkCounts {
         self.counts

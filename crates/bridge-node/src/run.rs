@@ -261,13 +261,36 @@ fn forward_loop(
                             return Ok(BridgeOutcome::Completed);
                         }
                         if let Some(f) = fwd.on_sample(&s, rx_ns) {
-                            if let Some(t) = f.truth_before {
-                                ports.publish_truth(t)?;
-                            }
                             let (published_ns, _) = ports.publish_sample(f.sample)?;
                             fwd.published(f.sample.seq, published_ns);
                             if f.tripped {
+                                if let Some(t) = f.truth_before {
+                                    ports.publish_truth(t)?;
+                                }
                                 return fault(fwd, endpoint, board, &mut out);
+                            }
+                            // The servo answers within µs: take its command first, with
+                            // no UDP system call in between, until the host-side
+                            // deadline; the truth of the tick before waits until then.
+                            let until = rx_ns + fwd.deadline_after_rx_ns();
+                            loop {
+                                if let Some(c) = ports.receive_command()? {
+                                    let now = forward(fwd, endpoint, board, &mut out, rtt, &c)?;
+                                    if last_seq == Some(c.seq) && ending_at.is_none() {
+                                        ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
+                                    }
+                                    if c.seq == f.sample.seq {
+                                        break;
+                                    }
+                                    continue;
+                                }
+                                if monotonic_ns() >= until {
+                                    break;
+                                }
+                                core::hint::spin_loop();
+                            }
+                            if let Some(t) = f.truth_before {
+                                ports.publish_truth(t)?;
                             }
                         }
                     }
@@ -295,21 +318,9 @@ fn forward_loop(
 
         // 2. The servo.
         while let Some(c) = ports.receive_command()? {
-            let now = monotonic_ns();
-            if let Some(frame) = fwd.on_command(&c, now) {
-                endpoint
-                    .send_frame(&Frame::new(Message::Command(frame)), &mut out, board)
-                    .map_err(|source| BridgeError::Udp {
-                        op: "send",
-                        board,
-                        source,
-                    })?;
-                if last_seq == Some(c.seq) && ending_at.is_none() {
-                    ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
-                }
-            }
-            if let Some(ns) = fwd.servo_round_trip_ns(c.seq, now) {
-                rtt.saturating_record(ns);
+            let now = forward(fwd, endpoint, board, &mut out, rtt, &c)?;
+            if last_seq == Some(c.seq) && ending_at.is_none() {
+                ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
             }
         }
 
@@ -338,6 +349,32 @@ fn forward_loop(
         }
         core::hint::spin_loop();
     }
+}
+
+/// One servo command to the board at once; records the servo's answer time. Returns
+/// when it was seen.
+fn forward(
+    fwd: &mut Forwarder,
+    endpoint: &Endpoint,
+    board: std::net::SocketAddr,
+    out: &mut [u8; MAX_FRAME_LEN],
+    rtt: &mut hdrhistogram::Histogram<u64>,
+    c: &wire::Command,
+) -> Result<u64, BridgeError> {
+    let now = monotonic_ns();
+    if let Some(frame) = fwd.on_command(c, now) {
+        endpoint
+            .send_frame(&Frame::new(Message::Command(frame)), out, board)
+            .map_err(|source| BridgeError::Udp {
+                op: "send",
+                board,
+                source,
+            })?;
+    }
+    if let Some(ns) = fwd.servo_round_trip_ns(c.seq, now) {
+        rtt.saturating_record(ns);
+    }
+    Ok(now)
 }
 
 fn request_safe_state(
