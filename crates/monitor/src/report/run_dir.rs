@@ -124,7 +124,12 @@ pub fn write_plots(
             });
         }
     }
-    if series.iter().any(|s| !s.pes_um.is_empty()) {
+    // A plant side that publishes no physics (a bridge in front of a board: its truth's
+    // positions are NaN) has no PES to draw; the summary says so for each stretch.
+    if series
+        .iter()
+        .any(|s| s.pes_um.iter().any(|v| v.is_finite()))
+    {
         let svg = pes_svg("Track following: PES = y − d − yr and its PSD", &series)?;
         write_file(&dir.join(files::PES_SVG), svg.as_bytes())?;
         written.push(files::PES_SVG.to_string());
