@@ -34,6 +34,9 @@ yr_um = 1.5
 from_sample = 4000
 to_sample = {samples}
 
+[monitor]
+enabled = true
+
 [bridge]
 delay_periods = {d}
 link_test_pings = 50
@@ -91,6 +94,12 @@ fn lockstep_through_the_bridge_and_the_board_is_bit_identical_to_the_in_process_
         assert_eq!(b["counts"]["lost_samples"], 0);
         assert_eq!(b["counts"]["board_held"], 0);
         assert_eq!(b["counts"]["refused_datagrams"], 0);
+        // The monitor recorded the bridge's truth (the link) to its end: every tick.
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("monitor").join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(m["monitor_lost_total"], 0, "D = {d}: {m}");
         assert!(!services_exist(&inst), "D = {d}");
     }
 }
