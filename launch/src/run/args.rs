@@ -9,7 +9,8 @@ use node_runtime::RtArgs;
 
 use crate::scenario::{Scenario, Source};
 
-fn rt_of(s: &Scenario, cpu: Option<usize>) -> RtArgs {
+/// The scenario's real-time knobs for a node on `cpu`.
+pub(super) fn rt_of(s: &Scenario, cpu: Option<usize>) -> RtArgs {
     RtArgs {
         cpu,
         lock_memory: s.file.realtime.lock_memory,

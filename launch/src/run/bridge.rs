@@ -69,14 +69,7 @@ pub fn board_args(s: &Scenario, b: &BridgeConfig, dir: &Path) -> Result<Vec<Stri
         path.display().to_string(),
         "--quiet".into(),
     ];
-    a.extend(
-        node_runtime::RtArgs {
-            cpu: s.file.cpu.board,
-            lock_memory: s.file.realtime.lock_memory,
-            priority: s.file.realtime.priority,
-        }
-        .to_args(),
-    );
+    a.extend(super::args::rt_of(s, s.file.cpu.board).to_args());
     Ok(a)
 }
 
@@ -146,12 +139,7 @@ pub fn bridge_args(s: &Scenario, b: &BridgeConfig, board: SocketAddr, dir: &Path
     if b.arm_anyway {
         a.push("--arm-anyway".into());
     }
-    let rt = node_runtime::RtArgs {
-        cpu: s.file.cpu.plant,
-        lock_memory: s.file.realtime.lock_memory,
-        priority: s.file.realtime.priority,
-    };
-    a.extend(rt.to_args());
+    a.extend(super::args::rt_of(s, s.file.cpu.plant).to_args());
     a
 }
 
