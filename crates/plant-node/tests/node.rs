@@ -144,6 +144,11 @@ fn assert_line_matches_json(stdout: &str, inst: &Instance, clock: &str, s: &serd
         line.contains("; rt cpu=off mlock=off fifo=off slack="),
         "{line}"
     );
+    // The host's verdict (a node started by hand: static checks only).
+    assert!(
+        line.contains("; host ") && line.contains(" (static checks only)"),
+        "{line}"
+    );
 }
 
 /// The fake controller of the lockstep tests: it depends on the measurement, so a wrong

@@ -279,6 +279,13 @@ impl DoctorVerdict {
     }
 
     /// One line: `marginal (quick probes): steal: …; isolcpus: …`.
+    /// The verdict and its scope alone, as a node's summary line ends: `host cannot
+    /// hold 40 kHz (quick probes)`.
+    pub fn short(&self) -> String {
+        format!("host {} ({})", self.verdict.as_str(), self.scope.as_str())
+    }
+
+    /// The verdict, its scope and the findings that decided it, on one line.
     pub fn line(&self) -> String {
         let mut s = format!("{} ({})", self.verdict.as_str(), self.scope.as_str());
         if !self.reasons.is_empty() {

@@ -123,7 +123,8 @@ impl PlantSummary {
     /// The one-line summary printed on stdout:
     /// `plant-node[bench] realtime: 40000 ticks, 39990 answered, 10 missed (0.025 %), 0
     /// late dropped, 0 rejected, 0 unexpected; round trip p50 1.3 µs p99 2.9 µs p99.9 8.1 µs
-    /// max 21 µs; lateness p50 … max …; rt cpu=off mlock=off fifo=off slack=1ns`, with
+    /// max 21 µs; lateness p50 … max …; rt cpu=off mlock=off fifo=off slack=1ns; host
+    /// cannot hold 40 kHz (static checks only)`, with
     /// `; trace dropped N` and `; stopped by signal` / `; servo vanished` appended when
     /// they apply.
     pub fn line(&self) -> String {
@@ -132,7 +133,7 @@ impl PlantSummary {
         let mut s = format!(
             "plant-node[{}] {}: {} ticks, {} answered, {} missed ({:.3} %), {} late dropped, \
              {} rejected, {} unexpected; round trip p50 {} p99 {} p99.9 {} max {}; \
-             lateness p50 {} p99 {} p99.9 {} max {}; rt {}",
+             lateness p50 {} p99 {} p99.9 {} max {}; rt {}; {}",
             self.instance,
             self.clock.as_str(),
             self.ticks,
@@ -151,6 +152,7 @@ impl PlantSummary {
             fmt_ns(la.p999_ns),
             fmt_ns(la.max_ns),
             self.rt.summary(),
+            self.doctor.short(),
         );
         if self.watchdog_trips > 0
             || self.crash_stops > 0

@@ -132,7 +132,7 @@ impl ServoSummary {
         format!(
             "servo-node[{}] {}: {} answered, {} skipped, {} seeks applied, {} rejected; \
              wake-up p50 {} p99 {} p99.9 {} max {}; compute p50 {} p99 {} max {}; rt {}; \
-             {} refused, {} plant restarts, {} resyncs, writes inhibited {:.1} %",
+             {} refused, {} plant restarts, {} resyncs, writes inhibited {:.1} %; {}",
             self.instance,
             self.mode,
             self.answered,
@@ -151,6 +151,7 @@ impl ServoSummary {
             self.safety.plant_restarts,
             self.safety.resyncs,
             100.0 * self.safety.write_inhibited_share,
+            self.doctor.short(),
         )
     }
 }
