@@ -7,6 +7,9 @@
 //! the board ends tick k only once the host answered sample k (a command for k or a later
 //! one) or the loss timeout passed, and every datagram is in flight alone, so what the
 //! shim did to which datagram decides, to the tick, what the board does.
+//!
+//! About 850 lines, one binary: six fault cases that share one harness (the processes,
+//! their Drop guard, the shim, the board's files), each case's oracle beside its setup.
 
 mod common;
 
