@@ -2,7 +2,8 @@
 //! the loop's timing, from the complete traces the nodes write (or the in-process runner
 //! produces). The analysis is the monitor library's ([`monitor::report::analyze_traces`],
 //! the code of the monitor's own report); this module only arranges its figures in the
-//! rows the launcher prints.
+//! rows the launcher prints. About 600 lines: the report's rows, their text and the
+//! link of a `[bridge]` run, one concept (what the launcher prints of a run).
 
 use std::path::Path;
 
@@ -225,16 +226,7 @@ pub fn build(
     let f = &scenario.file;
     let ts_s = scenario.ts_s();
     // The schedule as the launcher sends it to the servo (`run::supervise`).
-    let seeks: Vec<SeekRequest> = f
-        .seek
-        .iter()
-        .enumerate()
-        .map(|(i, e)| SeekRequest {
-            request_id: i as u64,
-            yr_um: e.yr_um,
-            at_seq: e.at_sample,
-        })
-        .collect();
+    let seeks: Vec<SeekRequest> = crate::run::seek_requests(scenario);
     let stretches: Vec<SeqRange> = f
         .track_following
         .iter()
