@@ -75,6 +75,16 @@ enum Cmd {
         /// Overrides the scenario's transport.
         #[arg(long, value_enum)]
         transport: Option<Transport>,
+        /// A `[bridge]` run: arm even when the link test says the link cannot meet D
+        /// (the verdict is still printed and in bridge.json).
+        #[arg(long, conflicts_with = "plant_node")]
+        arm_anyway: bool,
+        /// A `[bridge]` scenario run over IPC instead, against plant-node: the same drive,
+        /// seed, seeks, window, wait and monitor, plant-node on the board's CPU
+        /// (`[cpu] board`), D = 0 (plant-node's contract). The run to set beside the
+        /// bridge's.
+        #[arg(long)]
+        plant_node: bool,
         /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -138,29 +148,61 @@ enum Failure {
     Other(anyhow::Error),
 }
 
-fn apply_overrides(
-    s: &mut Scenario,
+/// What `launch run` changes in the scenario file.
+#[derive(Debug, Default)]
+struct Overrides {
     seed: Option<u64>,
     instance: Option<String>,
     clock: Option<ClockMode>,
     transport: Option<Transport>,
-) -> anyhow::Result<()> {
+    arm_anyway: bool,
+    plant_node: bool,
+}
+
+impl Overrides {
+    fn any(&self) -> bool {
+        self.seed.is_some()
+            || self.instance.is_some()
+            || self.clock.is_some()
+            || self.transport.is_some()
+            || self.arm_anyway
+            || self.plant_node
+    }
+}
+
+fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
     let mut f = s.file.clone();
-    if let Some(v) = seed {
+    if let Some(v) = o.seed {
         f.seed = v;
     }
-    if let Some(v) = instance {
+    if let Some(v) = o.instance {
         f.instance = Some(v);
     }
-    if let Some(c) = clock {
+    if let Some(c) = o.clock {
         f.clock = c;
     }
-    if let Some(t) = transport {
+    if let Some(t) = o.transport {
         f.transport = t;
         if f.transport == Transport::Inproc && f.monitor.enabled {
             // An in-process run has no processes to monitor; its report is the same.
             f.monitor.enabled = false;
             eprintln!("launch: --transport inproc: no monitor process (the report is complete)");
+        }
+    }
+    if o.arm_anyway || o.plant_node {
+        let flag = if o.plant_node {
+            "--plant-node"
+        } else {
+            "--arm-anyway"
+        };
+        let Some(b) = f.bridge.as_mut() else {
+            anyhow::bail!("{flag}: the scenario has no [bridge] table");
+        };
+        if o.plant_node {
+            f.cpu.plant = f.cpu.board.take();
+            f.bridge = None;
+        } else {
+            b.arm_anyway = true;
         }
     }
     // Re-check with the overrides (an inproc realtime run is refused, say).
@@ -171,27 +213,25 @@ fn apply_overrides(
     )?;
     s.file = resolved.file;
     s.instance = resolved.instance;
+    if o.plant_node {
+        // The controller was told the bridge's D; plant-node's contract is D = 0.
+        s.controller.timing.delay_periods = 0;
+    }
     Ok(())
 }
 
 fn run_scenario(
     file: Option<PathBuf>,
     out: Option<PathBuf>,
-    overrides: (
-        Option<u64>,
-        Option<String>,
-        Option<ClockMode>,
-        Option<Transport>,
-    ),
+    overrides: Overrides,
     json: bool,
 ) -> Result<(), Failure> {
     let mut s = match &file {
         Some(p) => Scenario::load(p).map_err(|e| Failure::Usage(e.into()))?,
         None => Scenario::default_scenario().map_err(|e| Failure::Usage(e.into()))?,
     };
-    let (seed, instance, clock, transport) = overrides;
-    if seed.is_some() || instance.is_some() || clock.is_some() || transport.is_some() {
-        apply_overrides(&mut s, seed, instance, clock, transport).map_err(Failure::Usage)?;
+    if overrides.any() {
+        apply_overrides(&mut s, overrides).map_err(Failure::Usage)?;
     }
     let stop = node_runtime::rt::stop_flag().map_err(|e| Failure::Other(anyhow::anyhow!(e)))?;
     let opts = LaunchOptions {
@@ -277,7 +317,7 @@ where
         }
     };
     let result = match cli.command {
-        None => run_scenario(None, None, (None, None, None, None), false),
+        None => run_scenario(None, None, Overrides::default(), false),
         Some(Cmd::Run {
             file,
             out,
@@ -285,8 +325,22 @@ where
             instance,
             clock,
             transport,
+            arm_anyway,
+            plant_node,
             json,
-        }) => run_scenario(file, out, (seed, instance, clock, transport), json),
+        }) => run_scenario(
+            file,
+            out,
+            Overrides {
+                seed,
+                instance,
+                clock,
+                transport,
+                arm_anyway,
+                plant_node,
+            },
+            json,
+        ),
         Some(Cmd::Paper {
             json,
             plant,

@@ -356,6 +356,11 @@ impl Board {
             return;
         }
         let seq = seq as u64;
+        if !self.in_tick && seq >= k {
+            // Between two ticks k is the tick to come: not sampled yet.
+            task.count_unexpected();
+            return;
+        }
         // Only a command for a tick already sampled proves anything about the older ones
         // (one for a tick to come is the task's `unexpected`).
         if seq <= k {
@@ -504,6 +509,21 @@ impl Board {
             return true;
         };
         self.newest_seen.is_some_and(|n| n >= task.tick())
+    }
+
+    /// Real-time clock: whether tick k may end before t_k + Td: the command due now (for
+    /// tick k − D) came, or a later one did (on a FIFO link, proof that it was lost), or
+    /// nothing can be due yet (the first D ticks). Nothing that arrives later can change
+    /// what tick k applies, so a board that waits on does nothing but fall behind when
+    /// it is itself late.
+    pub fn due_arrived(&self) -> bool {
+        let Some(task) = self.task.as_ref().filter(|_| self.in_tick) else {
+            return true;
+        };
+        match task.tick().checked_sub(u64::from(task.delay_periods())) {
+            None => true,
+            Some(due) => self.newest_seen.is_some_and(|n| n >= due),
+        }
     }
 
     /// Whether a tick is in progress.

@@ -23,6 +23,11 @@ use crate::summary::{BoardSummary, Outcome};
 /// stop flag is looked at again.
 const POLL_SLICE: Duration = Duration::from_millis(5);
 
+/// Real-time clock: between ticks the link is read until this long before the next
+/// latch (one `recvfrom` and one datagram's handling fit in it), so that the latch is
+/// not delayed by a read.
+const DRAIN_GUARD_NS: u64 = 2_000;
+
 /// Why a run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -249,9 +254,11 @@ fn after_tick(
 
 /// Real time: tick k at t0 + k·Ts on the shared pacer (it never sleeps on a target
 /// already past); the sample sent at once; datagrams polled (non-blocking, spinning)
-/// until t_k + Td (from the sample's send, when the board itself woke late); then the
-/// task's end of tick. No allocation, print or lock; system calls: the clock's, the
-/// pacer's sleep, `recvfrom` and `sendto`.
+/// until the command due now has come ([`Board::due_arrived`]) or t_k + Td passes (from
+/// the sample's send, when the board itself woke late); then the task's end of tick;
+/// then the link is read on until [`DRAIN_GUARD_NS`] before the next latch, so that
+/// every command is stamped when it comes, not at the next tick. No allocation, print or
+/// lock; system calls: the clock's, the pacer's sleep, `recvfrom` and `sendto`.
 fn realtime_ticks(
     plan: &Plan,
     board: &mut Board,
@@ -275,7 +282,7 @@ fn realtime_ticks(
         let window_end = t.deadline_ns.max(sent_ns) + td_ns;
         loop {
             io.drain(board);
-            if monotonic_ns() >= window_end {
+            if board.due_arrived() || monotonic_ns() >= window_end {
                 break;
             }
             core::hint::spin_loop();
@@ -291,6 +298,11 @@ fn realtime_ticks(
         io.flush();
         if let Some(end) = after_tick(plan, board, truth, trace, stop) {
             return end;
+        }
+        let next_latch = pacer.deadline_ns(k + 1 - k0);
+        while monotonic_ns().saturating_add(DRAIN_GUARD_NS) < next_latch {
+            io.drain(board);
+            core::hint::spin_loop();
         }
     }
 }

@@ -18,6 +18,7 @@ use dsa_protocol::{peek_reject, Frame, Hello, Message, Reject, SoftwareVersion, 
 use node_runtime::clock::monotonic_ns;
 use node_runtime::fmt::fmt_ns;
 use node_runtime::stats::{latency_histogram, LatencyStats};
+use node_runtime::WaitMode;
 
 use crate::endpoint::{decode_received, Endpoint};
 
@@ -31,10 +32,11 @@ pub struct LinkTestConfig {
     pub timeout: Duration,
     /// The `Hello` every ping sends (its session id is the one the answers must echo).
     pub hello: Hello,
-    /// Busy-poll for each answer instead of sleeping in `poll(2)`. Default false. A
-    /// bridge that spins in its armed loop measures the link the way it will use it:
-    /// sleeping adds the scheduler's wake-up (tens of µs on a VM) to every round trip.
-    pub spin: bool,
+    /// How to wait for each answer: `event` (the default) sleeps in `poll(2)`; `spin`
+    /// busy-polls; `yield` polls and gives the CPU up between polls. A bridge measures
+    /// the link the way its armed loop will use it: sleeping adds the scheduler's
+    /// wake-up (tens of µs on a VM) to every round trip.
+    pub wait: WaitMode,
 }
 
 impl LinkTestConfig {
@@ -43,7 +45,7 @@ impl LinkTestConfig {
         LinkTestConfig {
             pings: 1000,
             timeout: Duration::from_millis(10),
-            spin: false,
+            wait: WaitMode::Event,
             hello: Hello {
                 session_id,
                 ts_ns,
@@ -122,7 +124,7 @@ fn reason_text(reject: &Reject) -> String {
 }
 
 /// Runs the link test against `board` through `endpoint` (which nothing else may read
-/// meanwhile). Blocks in `poll` between datagrams (or spins, with `spin`); takes at most about
+/// meanwhile). Waits for each answer as `config.wait` says; takes at most about
 /// `pings × timeout` plus one timeout per lost ping.
 pub fn run_link_test(
     endpoint: &Endpoint,
@@ -152,7 +154,7 @@ pub fn run_link_test(
         result.sent += 1;
         let deadline = sent_ns.saturating_add(timeout_ns);
         let answered = loop {
-            match next_answer(endpoint, &mut buf, board, session, deadline, config.spin)? {
+            match next_answer(endpoint, &mut buf, board, session, deadline, config.wait)? {
                 Answer::Ack(at_ns) => break Some(at_ns),
                 Answer::Other => result.ignored += 1,
                 Answer::Timeout => break None,
@@ -167,7 +169,7 @@ pub fn run_link_test(
                 // Quarantine: anything that answers now is the lost ping's late answer.
                 let until = monotonic_ns().saturating_add(timeout_ns);
                 loop {
-                    match next_answer(endpoint, &mut buf, board, session, until, config.spin)? {
+                    match next_answer(endpoint, &mut buf, board, session, until, config.wait)? {
                         Answer::Ack(_) => result.late += 1,
                         Answer::Other => result.ignored += 1,
                         Answer::Timeout => break,
@@ -195,7 +197,7 @@ fn next_answer(
     board: SocketAddr,
     session: u64,
     deadline_ns: u64,
-    spin: bool,
+    wait: WaitMode,
 ) -> Result<Answer, LinkTestError> {
     loop {
         let got = endpoint
@@ -229,8 +231,8 @@ fn next_answer(
         if now >= deadline_ns {
             return Ok(Answer::Timeout);
         }
-        if spin {
-            core::hint::spin_loop();
+        if wait != WaitMode::Event {
+            wait.pause();
             continue;
         }
         endpoint

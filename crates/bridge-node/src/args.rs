@@ -8,7 +8,7 @@ use std::time::Duration;
 use bridge_link::{EndpointConfig, LeakyConfig};
 use node_runtime::summary::check_output_path;
 use node_runtime::timing::check_delay_periods;
-use node_runtime::{ArgError, ClockMode, RtArgs, Timing};
+use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
 use wire::Instance;
 
 /// Default peer timeout (servo before the first sample, board answers), s.
@@ -51,6 +51,13 @@ pub struct BridgeArgs {
     /// virtual clock waits for every command; samples carry FLAG_LOCKSTEP).
     #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
     pub clock: ClockMode,
+    /// How to wait: spin busy-polls the socket and the command subscriber (a core spent,
+    /// the lowest latency, and the link test spins too); event sleeps in poll(2) for the
+    /// board's datagrams and on the command event for the servo's answer (for a host
+    /// without a core to spare: the servo waits on its events on the same core, and the
+    /// link test measures the link with the wake-up it will have).
+    #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
+    pub wait: WaitMode,
     /// Run this many samples (the last carries FLAG_LAST), then disarm the board.
     #[arg(long, value_name = "N")]
     pub samples: Option<u64>,

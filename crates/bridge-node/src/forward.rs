@@ -84,6 +84,53 @@ pub struct Fresh {
     pub tripped: bool,
 }
 
+/// Samples in one window of [`LinkClock`]: 0.1 s at 40 kHz, over which a board crystal
+/// 50 ppm off the host's moves 5 µs.
+const CLOCK_WINDOW: u64 = 4000;
+
+/// The board's latch times on the host's clock: the least of (arrival − latch time)
+/// seen is the clock offset plus the link's fastest one-way trip, so a sample's latch
+/// time plus it is when the sample came, or would have come had it not waited in a
+/// queue. Kept as the least over the current and the last window of [`CLOCK_WINDOW`]
+/// samples, so that a board clock that drifts against the host's is followed. A sample
+/// read from a backlog then gets the deadline of its latch, not one counted from when
+/// the bridge read it; a board that latched late gives its late tick the time it gives.
+#[derive(Debug, Clone, Copy)]
+struct LinkClock {
+    current: i64,
+    last: i64,
+    in_window: u64,
+}
+
+impl LinkClock {
+    fn new() -> Self {
+        Self {
+            current: i64::MAX,
+            last: i64::MAX,
+            in_window: 0,
+        }
+    }
+
+    #[inline]
+    fn observe(&mut self, latch_ns: u64, rx_ns: u64) {
+        let offset = (rx_ns as i64).wrapping_sub(latch_ns as i64);
+        self.current = self.current.min(offset);
+        self.in_window += 1;
+        if self.in_window == CLOCK_WINDOW {
+            self.last = self.current;
+            self.current = i64::MAX;
+            self.in_window = 0;
+        }
+    }
+
+    /// When a sample latched at `latch_ns` (board clock) came without queueing, host ns.
+    #[inline]
+    fn arrival_ns(&self, latch_ns: u64) -> u64 {
+        let offset = self.current.min(self.last);
+        (latch_ns as i64).saturating_add(offset).max(0) as u64
+    }
+}
+
 /// The bridge's state.
 #[derive(Debug, Clone)]
 pub struct Forwarder {
@@ -95,6 +142,8 @@ pub struct Forwarder {
     seq: u64,
     /// The host-side deadline margin: Td + D·Ts − the link's median round trip, ns.
     deadline_after_rx_ns: u64,
+    clock: LinkClock,
+    latch_ns: [u64; STAMPS],
     rx_ns: [u64; STAMPS],
     published_ns: [u64; STAMPS],
     answered_ns: [u64; STAMPS],
@@ -125,6 +174,8 @@ impl Forwarder {
             last_tick: 0,
             seq: 0,
             deadline_after_rx_ns: budget.saturating_sub(link_rtt_p50_ns),
+            clock: LinkClock::new(),
+            latch_ns: [0; STAMPS],
             rx_ns: [0; STAMPS],
             published_ns: [0; STAMPS],
             answered_ns: [0; STAMPS],
@@ -139,6 +190,23 @@ impl Forwarder {
     /// test's median round trip (what the command's way back needs).
     pub fn deadline_after_rx_ns(&self) -> u64 {
         self.deadline_after_rx_ns
+    }
+
+    /// The host-side deadline of sample `seq`'s command, host ns: when the sample came
+    /// without queueing (its latch time on the host's clock, from the earliest
+    /// arrivals) plus [`Forwarder::deadline_after_rx_ns`]. A sample read late from a
+    /// backlog has less time left, or none: a bridge that waited for its command would
+    /// make the samples behind it late too. 0 for a seq not stamped (none, or too old).
+    pub fn command_deadline_ns(&self, seq: u64) -> u64 {
+        match self.newest_seq() {
+            Some(newest) if seq <= newest && newest - seq < STAMPS as u64 => {
+                let latch = self.latch_ns[(seq % STAMPS as u64) as usize];
+                self.clock
+                    .arrival_ns(latch)
+                    .saturating_add(self.deadline_after_rx_ns)
+            }
+            _ => 0,
+        }
     }
 
     /// The counters so far.
@@ -186,6 +254,8 @@ impl Forwarder {
         let seq = self.seq;
         let at = (seq % STAMPS as u64) as usize;
         self.rx_ns[at] = rx_ns;
+        self.latch_ns[at] = s.latch_time_ns;
+        self.clock.observe(s.latch_time_ns, rx_ns);
         self.answered_ns[at] = 0;
         self.published_ns[at] = 0;
         let held = s.status & STATUS_HELD != 0;
@@ -268,7 +338,7 @@ impl Forwarder {
             self.answered_ns[at] = now_ns;
         }
         self.counts.commands_forwarded += 1;
-        if !self.lockstep && now_ns > rx + self.deadline_after_rx_ns {
+        if !self.lockstep && now_ns > self.command_deadline_ns(c.seq) {
             self.counts.commands_late += 1;
         }
         let tick = self.tick_of(c.seq);
@@ -512,5 +582,53 @@ mod tests {
         f.request_safe_state();
         let c = wire::Command::default();
         assert_eq!(f.on_command(&c, 1).unwrap().flags, FLAG_SAFE_STATE_REQUEST);
+    }
+
+    #[test]
+    fn a_backlogged_sample_keeps_its_latchs_deadline_and_a_late_latch_moves_it() {
+        // The board latches tick k at 1 s + k·Ts on its clock; the host's clock reads
+        // 7 ms more, and the link takes 4 µs (6 µs for one sample that queued a little).
+        let mut f = fwd(None);
+        let latch = |k: u64| 1_000_000_000 + k * 25_000;
+        let host = |k: u64| latch(k) + 7_000_000;
+        let s = |f: &mut Forwarder, k: u64, rx_ns: u64| {
+            let mut m = sample(k as u32, STATUS_ARMED);
+            m.latch_time_ns = latch(k);
+            f.on_sample(&m, rx_ns).unwrap();
+        };
+        s(&mut f, 0, host(0) + 6_000);
+        s(&mut f, 1, host(1) + 4_000);
+        s(&mut f, 2, host(2) + 4_000);
+        // Budget after arrival: Td + 2 Ts − the 5 µs median round trip = 55 µs.
+        assert_eq!(f.command_deadline_ns(2), host(2) + 4_000 + 55_000);
+        assert_eq!(
+            f.command_deadline_ns(0),
+            host(0) + 4_000 + 55_000,
+            "the fastest arrival places every latch"
+        );
+        // Ticks 3..=5 wait in the socket while the bridge is off its CPU for 150 µs: read
+        // at once afterwards, their deadlines are their latches', two of them past.
+        let back = host(5) + 40_000;
+        for k in 3..=5 {
+            s(&mut f, k, back);
+        }
+        for k in 3..=5 {
+            assert_eq!(f.command_deadline_ns(k), host(k) + 4_000 + 55_000);
+        }
+        assert!(f.command_deadline_ns(3) < back && f.command_deadline_ns(5) > back);
+        // A command sent after its deadline is counted late; one in time is not.
+        let c = |seq| wire::Command {
+            seq,
+            ..Default::default()
+        };
+        f.on_command(&c(3), back + 1).unwrap();
+        f.on_command(&c(5), back + 1).unwrap();
+        assert_eq!(f.counts().commands_late, 1);
+        // A board that itself latched tick 6 late by 30 µs gives it 30 µs more.
+        let mut m = sample(6, STATUS_ARMED);
+        m.latch_time_ns = latch(6) + 30_000;
+        f.on_sample(&m, host(6) + 34_000).unwrap();
+        assert_eq!(f.command_deadline_ns(6), host(6) + 30_000 + 4_000 + 55_000);
+        assert_eq!(f.command_deadline_ns(99), 0, "no such sample");
     }
 }

@@ -8,14 +8,24 @@
 //! p99.9 round trip plus the servo's compute (realtime: refuse to arm a D the link cannot
 //! meet, naming the D that would fit), pin the board's address and the session, `Arm`.
 //!
-//! Then, spinning: each datagram from the board is classified by the pin filter (foreign
-//! peers and sessions, undecodable frames: dropped, counted, charged to the leaky error
-//! counter); a `Sample` becomes the loop's sample (and the truth of the tick before it);
-//! each servo command becomes a board `Command` at once. The board, the clock master,
-//! decides what is late; the bridge only counts what it forwarded after its host-side
-//! deadline. No allocation of ours, no lock, no print; system calls: the transports'
-//! (iceoryx2's, and one non-blocking `recvfrom` per turn, one `sendto` per command) and
-//! the clock's (vDSO).
+//! Then, waiting as `--wait` says (spin: busy-polling; yield: polling, the CPU handed
+//! over between polls, for a core shared with the servo; event: asleep in poll(2)
+//! between the board's datagrams and on the command event while the servo computes):
+//! each datagram from the board is classified by the pin filter (foreign peers and
+//! sessions, undecodable frames: dropped, counted, charged to the leaky error counter);
+//! a `Sample` becomes the loop's sample (and the truth of the tick before it); the bridge
+//! waits for its command until the host-side deadline of the sample's tick (placed by
+//! the earliest arrivals: see [`Forwarder::command_deadline_ns`]); each servo command
+//! becomes a board `Command` at once. A backlog (samples queued while the bridge was off
+//! its CPU) is forwarded at full speed, without waiting for commands that could not be
+//! in time: the servo answers the newest it has, as it does when plant-node is late;
+//! only a turn that found nothing pauses. The board, the
+//! clock master, decides what is late; the bridge only counts what it forwarded after
+//! its host-side deadline. No allocation of ours, no lock, no print; system calls: the
+//! transports' (iceoryx2's; one non-blocking `recvfrom` per turn; one `sendto` per
+//! command; with `yield`, `sched_yield` between polls;
+//! with `event`, one `ppoll` per datagram awaited and iceoryx2's event wait) and the
+//! clock's (vDSO).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -26,7 +36,7 @@ use bridge_link::{
 use dsa_protocol::{Arm, Disarm, Frame, Message, MAX_FRAME_LEN};
 use node_runtime::clock::{monotonic_ns, random_id};
 use node_runtime::stats::{latency_histogram, LatencyStats};
-use node_runtime::ClockMode;
+use node_runtime::{ClockMode, WaitMode};
 use plant_node::node::ports::Ports;
 use wire::services::create_node;
 
@@ -45,7 +55,8 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     let rt = node_runtime::rt::apply(&args.rt);
     let lockstep = args.clock == ClockMode::Lockstep;
     let node = create_node("bridge", &args.instance)?;
-    let ports = Ports::open(&node, &args.instance, false)?;
+    let event = args.wait == WaitMode::Event;
+    let ports = Ports::open(&node, &args.instance, event)?;
     let endpoint = Endpoint::bind(&plan.endpoint)?;
     let board = args.board;
     let mut summary = BridgeSummary {
@@ -97,8 +108,9 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         plan.delay_periods as u16,
     );
     test.pings = args.link_test_pings;
-    // The armed loop spins: measure the link as it will be used.
-    test.spin = true;
+    // Measure the link as the armed loop will use it: spinning, yielding, or waking from
+    // poll(2).
+    test.wait = args.wait;
     let result = run_link_test(&endpoint, board, &test)?;
     if result.rtt.count == 0 {
         return Err(BridgeError::BoardSilent {
@@ -229,6 +241,7 @@ fn forward_loop(
     stop: &AtomicBool,
 ) -> Result<BridgeOutcome, BridgeError> {
     let board = args.board;
+    let event = args.wait == WaitMode::Event;
     let mut buf = [0u8; MAX_FRAME_LEN];
     let mut out = [0u8; MAX_FRAME_LEN];
     let silence_ns = plan.peer_timeout.as_nanos() as u64;
@@ -238,13 +251,19 @@ fn forward_loop(
     // sample that tells whether the board applied it.
     let mut ending_at: Option<u64> = None;
     let last_seq = args.samples.map(|n| n - 1);
-    loop {
-        // 1. The board.
-        let got = endpoint.recv(&mut buf).map_err(|source| BridgeError::Udp {
+    let recv = |buf: &mut [u8; MAX_FRAME_LEN]| {
+        endpoint.recv(buf).map_err(|source| BridgeError::Udp {
             op: "recv",
             board,
             source,
-        })?;
+        })
+    };
+    loop {
+        // 1. The board.
+        let got = recv(&mut buf)?;
+        // A turn that found work goes round again at once: a backlog is forwarded at
+        // full speed, only an idle turn pauses.
+        let mut busy = got.is_some();
         if let Some((len, from)) = got {
             let rx_ns = monotonic_ns();
             match pin.classify_received(&buf, len, from) {
@@ -269,10 +288,14 @@ fn forward_loop(
                                 }
                                 return fault(fwd, endpoint, board, &mut out);
                             }
-                            // The servo answers within µs: take its command first, with
-                            // no UDP system call in between, until the host-side
-                            // deadline; the truth of the tick before waits until then.
-                            let until = rx_ns + fwd.deadline_after_rx_ns();
+                            // The servo answers within µs: take its command first,
+                            // with no UDP system call in between, until the host-side
+                            // deadline of this sample's tick (none left for one read
+                            // from a backlog, whose command could not be in time: the
+                            // samples behind it go on at once, and the servo answers
+                            // the newest it has, as it does when plant-node is late);
+                            // the truth of the tick before waits until then.
+                            let until = fwd.command_deadline_ns(f.sample.seq);
                             loop {
                                 if let Some(c) = ports.receive_command()? {
                                     let now = forward(fwd, endpoint, board, &mut out, rtt, &c)?;
@@ -284,10 +307,17 @@ fn forward_loop(
                                     }
                                     continue;
                                 }
-                                if monotonic_ns() >= until {
+                                let now = monotonic_ns();
+                                if now >= until {
                                     break;
                                 }
-                                core::hint::spin_loop();
+                                if event {
+                                    // Asleep on the command event: the servo may share
+                                    // this core.
+                                    ports.wait_command_event(Duration::from_nanos(until - now))?;
+                                } else {
+                                    args.wait.pause();
+                                }
                             }
                             if let Some(t) = f.truth_before {
                                 ports.publish_truth(t)?;
@@ -318,6 +348,7 @@ fn forward_loop(
 
         // 2. The servo.
         while let Some(c) = ports.receive_command()? {
+            busy = true;
             let now = forward(fwd, endpoint, board, &mut out, rtt, &c)?;
             if last_seq == Some(c.seq) && ending_at.is_none() {
                 ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
@@ -347,7 +378,23 @@ fn forward_loop(
                 return Ok(BridgeOutcome::ServoVanished);
             }
         }
-        core::hint::spin_loop();
+        if busy {
+            continue;
+        }
+        if event {
+            // Asleep in poll(2) until the board's next datagram, at most until the next
+            // look at the end, the stop flag and the peers.
+            let wait_ns = next_check_ns.saturating_sub(monotonic_ns()).max(1_000);
+            endpoint
+                .wait_readable(Duration::from_nanos(wait_ns))
+                .map_err(|source| BridgeError::Udp {
+                    op: "poll",
+                    board,
+                    source,
+                })?;
+        } else {
+            args.wait.pause();
+        }
     }
 }
 

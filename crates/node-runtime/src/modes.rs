@@ -38,14 +38,30 @@ pub enum WaitMode {
     Spin,
     /// Block on the iceoryx2 event that follows each message, then drain the subscriber.
     Event,
+    /// Poll as `spin` does, but give the CPU up (`sched_yield(2)`) between polls: two
+    /// nodes that wait in turn for each other share one core, each handing it to the
+    /// other at once instead of for a scheduler slice.
+    Yield,
 }
 
 impl WaitMode {
-    /// `spin` or `event`, as files and command lines spell it.
+    /// `spin`, `event` or `yield`, as files and command lines spell it.
     pub fn as_str(self) -> &'static str {
         match self {
             WaitMode::Spin => "spin",
             WaitMode::Event => "event",
+            WaitMode::Yield => "yield",
+        }
+    }
+
+    /// Between two polls that found nothing: `yield` gives the CPU up (`sched_yield(2)`,
+    /// one system call, no allocation); `spin` and `event` (whose blocking waits are
+    /// the callers' own) spin once.
+    #[inline]
+    pub fn pause(self) {
+        match self {
+            WaitMode::Yield => std::thread::yield_now(),
+            WaitMode::Spin | WaitMode::Event => core::hint::spin_loop(),
         }
     }
 }
@@ -64,7 +80,7 @@ mod tests {
             );
             assert_eq!(ClockMode::from_str(c.as_str(), false).unwrap(), c);
         }
-        for w in [WaitMode::Spin, WaitMode::Event] {
+        for w in [WaitMode::Spin, WaitMode::Event, WaitMode::Yield] {
             assert_eq!(
                 serde_json::to_string(&w).unwrap(),
                 format!("\"{}\"", w.as_str())

@@ -130,6 +130,8 @@ pub fn bridge_args(s: &Scenario, b: &BridgeConfig, board: SocketAddr, dir: &Path
         format!("{:?}", b.servo_compute_us),
         "--error-limit".into(),
         b.error_limit.to_string(),
+        "--wait".into(),
+        s.file.realtime.wait.as_str().into(),
         "--summary".into(),
         dir.join("bridge.json").display().to_string(),
     ];
@@ -158,7 +160,8 @@ mod tests {
 
     #[test]
     fn the_bridges_command_line_parses_back_to_the_scenarios_contract() {
-        let s = scenario("link_test_pings = 50");
+        let mut s = scenario("link_test_pings = 50");
+        s.file.realtime.wait = node_runtime::WaitMode::Event;
         let (b, at) = of(&s).unwrap();
         assert_eq!(at, Board::Emulator);
         assert_eq!(
@@ -178,6 +181,11 @@ mod tests {
             (addr, Some(400), 50)
         );
         assert_eq!(parsed.clock, ClockMode::Lockstep);
+        assert_eq!(
+            parsed.wait,
+            node_runtime::WaitMode::Event,
+            "the bridge waits as the servo does"
+        );
         assert!(parsed.plan().is_ok());
     }
 

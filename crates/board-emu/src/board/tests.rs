@@ -202,3 +202,68 @@ fn a_safe_state_request_latches_a_host_request_fault() {
     let t = b.end_tick(TickStamps::default(), &mut out).unwrap();
     assert_eq!((t.safe_state, t.u_vcm_applied_v), (SAFE_COAST, 0.0));
 }
+
+fn armed_with_delay(d: u16) -> Board {
+    let mut b = board(4, 200);
+    assert!(matches!(
+        send(&mut b, hello(25_000, 10_000, d))[..],
+        [Message::HelloAck(_)]
+    ));
+    assert!(send(&mut b, Message::Arm(Arm { session_id: 9 })).is_empty());
+    b
+}
+
+#[test]
+fn a_real_time_tick_may_end_once_the_command_due_now_came_and_not_before() {
+    // D = 2: ticks 0 and 1 (board ticks 100, 101) have nothing due; tick 2 is due the
+    // command for tick 0, and so on.
+    let mut b = armed_with_delay(2);
+    let mut out = Outbox::new();
+    assert!(b.due_arrived(), "between ticks nothing is due");
+    for k in 0..6u32 {
+        b.begin_tick(0, &mut out);
+        out.drain().for_each(drop);
+        // Ticks 0 and 1 prime; from tick 2 the command due (for k − 2) came two ticks ago.
+        assert!(b.due_arrived(), "tick {k}");
+        // The host answers tick k at once.
+        send(&mut b, command(100 + k, 0.01, 0));
+        b.end_tick(TickStamps::default(), &mut out).unwrap();
+    }
+    let c = b.task().unwrap().counts();
+    assert_eq!((c.answered, c.missed, c.priming), (4, 0, 2));
+
+    // Ticks 6 and 7 go unanswered; their due commands (for 4 and 5) came.
+    for k in 6..8 {
+        b.begin_tick(0, &mut out);
+        assert!(b.due_arrived(), "tick {k}");
+        b.end_tick(TickStamps::default(), &mut out).unwrap();
+    }
+    // Tick 8 waits for 6's; a later one (for 7) proves it lost on a FIFO link.
+    b.begin_tick(0, &mut out);
+    assert!(!b.due_arrived(), "tick 8: the command for 6 never came");
+    send(&mut b, command(107, 0.01, 0));
+    assert!(b.due_arrived(), "a command for 7 settles 6's as lost");
+    let truth = b.end_tick(TickStamps::default(), &mut out).unwrap();
+    assert_eq!(
+        (truth.seq, truth.miss),
+        (8, 1),
+        "tick 8 had nothing to apply"
+    );
+}
+
+#[test]
+fn between_two_ticks_a_command_for_the_tick_to_come_is_refused_and_an_earlier_one_kept() {
+    let mut b = armed_with_delay(1);
+    let mut out = Outbox::new();
+    b.begin_tick(0, &mut out);
+    b.end_tick(TickStamps::default(), &mut out).unwrap();
+    // Between tick 0 and tick 1 (board ticks 100 and 101): 101 is not sampled yet.
+    send(&mut b, command(101, 0.02, 0));
+    assert_eq!(b.task().unwrap().counts().unexpected, 1);
+    // The command for tick 0 arriving now is still in time for tick 1, where it acts.
+    send(&mut b, command(100, 0.01, 0));
+    let (_, truth, _) = tick(&mut b, &[]);
+    assert_eq!((truth.seq, truth.miss), (1, 0));
+    assert_eq!(truth.u_vcm_applied_v, 0.01);
+    assert_eq!(b.task().unwrap().counts().unexpected, 1);
+}

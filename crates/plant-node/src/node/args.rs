@@ -68,7 +68,9 @@ pub struct RunArgs {
     #[arg(long = "spin-margin-us", value_name = "U", default_value_t = DEFAULT_SPIN_MARGIN_US)]
     pub spin_margin_us: u64,
     /// How to wait for a command: spin busy-polls the subscriber (spends a core, lowest
-    /// latency); event blocks on the command event (realtime: until t_k + Td), then drains.
+    /// latency); yield polls it giving the CPU up between polls (a core shared with
+    /// another node); event blocks on the command event (realtime: until t_k + Td), then
+    /// drains.
     #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
     pub wait: WaitMode,
     /// Seconds to wait for a ready servo before the first tick, and in lockstep the

@@ -336,7 +336,7 @@ fn tick_loop(
                     ports
                         .wait_command_event(Duration::from_nanos(next_check.saturating_sub(now)))?;
                 } else {
-                    core::hint::spin_loop();
+                    opts.wait.pause();
                 }
             }
         } else {
@@ -365,7 +365,7 @@ fn tick_loop(
                 if event {
                     ports.wait_command_event(Duration::from_nanos(command_deadline - now))?;
                 } else {
-                    core::hint::spin_loop();
+                    opts.wait.pause();
                 }
             }
         };

@@ -337,6 +337,15 @@ impl PlantTask {
         }
     }
 
+    /// Counts a command its caller refused without offering it because it is for a tick
+    /// not yet sampled (a board between two ticks, where [`PlantTask::tick`] is already
+    /// the next one): the task's `unexpected`, as [`PlantTask::offer`] counts such a
+    /// command during a tick.
+    #[inline]
+    pub fn count_unexpected(&mut self) {
+        self.counts.unexpected += 1;
+    }
+
     /// Sorts one received command, which reached the plant at `arrival_ns`: `true` when
     /// it answers a sample whose command is still to act (with D = 0 the tick in
     /// progress; over a link delay D, ticks k − D ..= k) and is the first for it: it is

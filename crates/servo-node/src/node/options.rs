@@ -57,7 +57,8 @@ pub struct RunArgs {
     /// samples that carry another D.
     #[arg(long = "delay-periods", value_name = "D")]
     pub delay_periods: Option<u32>,
-    /// Busy-poll the sample subscriber, or block on the sample event.
+    /// Busy-poll the sample subscriber (spin), poll it giving the CPU up between polls
+    /// (yield: for a core shared with the bridge), or block on the sample event (event).
     #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
     pub wait: WaitMode,
     /// How long to wait for the first sample, s, in (0, 3600].

@@ -117,7 +117,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
                 }
                 true
             } else {
-                core::hint::spin_loop();
+                opts.wait.pause();
                 polls = polls.wrapping_add(1);
                 polls % 64 == 0
             };
