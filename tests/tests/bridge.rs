@@ -105,6 +105,117 @@ fn lockstep_through_the_bridge_and_the_board_is_bit_identical_to_the_in_process_
 }
 
 #[test]
+fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenario_over_ipc() {
+    // launch/scenarios/bridge.toml's layout on any host with two CPUs: the servo and the
+    // bridge hand CPU 0 to each other (wait = yield), the board spins on CPU 1. Armed
+    // whatever the link test says (--arm-anyway: on a shared VM its p99.9 rarely fits
+    // D = 2); what is checked is that every tick is accounted for, by the board, the
+    // bridge and the report alike, and that the link's figures are in the report. Then
+    // the same scenario over IPC against plant-node (--plant-node), as the README sets
+    // the two side by side. No timing is asserted: the host decides the misses.
+    let _serial = serial();
+    let dir = Scratch::new("bridge-rt");
+    let inst = unique("brt");
+    let samples = 8000u64;
+    let text = bridge_text(&inst, 2, samples)
+        .replace("clock = \"lockstep\"", "clock = \"realtime\"")
+        .replace("from_sample = 4000", "from_sample = 6000")
+        .replace(
+            "[bridge]\n",
+            "[realtime]\nwait = \"yield\"\nlock_memory = false\n\n\
+             [cpu]\nplant = 0\nservo = 0\nboard = 1\nmonitor = 1\n\n\
+             [bridge]\nerror_limit = 1000\n",
+        );
+    let file = scenario(&dir, "rt", &text);
+    let out = dir.path("bridge");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--arm-anyway",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r = report(&out);
+    assert_eq!(r["clock"], "realtime");
+    let t = &r["timing"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
+    assert_eq!(n(&t["ticks"]), samples);
+    assert_eq!(n(&t["answered"]) + n(&t["missed"]), samples);
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap()
+    };
+    // The board: every tick answered, missed or priming (the first D), its misses the
+    // report's.
+    let board = read("summary.json");
+    assert_eq!(
+        n(&board["answered"]) + n(&board["missed"]) + n(&board["priming"]),
+        samples,
+        "{board}"
+    );
+    assert_eq!(n(&board["priming"]), 2);
+    assert_eq!(n(&board["missed"]), n(&t["missed"]), "{board}");
+    // The bridge forwarded every sample, and its count of the board's held ticks (from
+    // the HELD bit of each next sample; the last tick has none after it) and the board's
+    // own miss counter agree with the board.
+    let link = &r["link"];
+    assert_eq!(link["outcome"], "completed", "{link}");
+    assert_eq!(link["link_test"]["sent"], 50);
+    assert_eq!(
+        link["rt"]
+            .as_str()
+            .map(|s| s.contains("cpu: Applied(\"0\")")),
+        Some(true)
+    );
+    let c = &link["counts"];
+    assert_eq!(n(&c["samples"]), samples, "{c}");
+    assert_eq!(n(&c["lost_samples"]) + n(&c["stale_samples"]), 0, "{c}");
+    let missed = n(&board["missed"]);
+    assert!(
+        (missed.saturating_sub(1)..=missed).contains(&n(&c["board_held"])),
+        "held {} of the board's {missed} misses",
+        c["board_held"]
+    );
+    // Its round trips: the link test's and the servo's answers, ordered percentiles.
+    for rt in [
+        &link["link_test"]["round_trip_ns"],
+        &link["servo_round_trip_ns"],
+    ] {
+        let p = |k: &str| n(&rt[k]);
+        assert!(p("count") > 0, "{rt}");
+        assert!(
+            p("p50_ns") <= p("p99_ns")
+                && p("p99_ns") <= p("p999_ns")
+                && p("p999_ns") <= p("max_ns"),
+            "{rt}"
+        );
+    }
+    assert!(n(&link["servo_round_trip_ns"]["count"]) <= n(&c["commands_forwarded"]));
+    assert!(!services_exist(&inst));
+
+    // The same scenario over IPC: plant-node on the board's CPU, D = 0, no link.
+    let ipc = dir.path("ipc");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--plant-node",
+        "--out",
+        ipc.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r = report(&ipc);
+    assert_eq!(n(&r["timing"]["ticks"]), samples);
+    assert!(r["link"].is_null(), "no bridge: {}", r["link"]);
+    assert!(ipc.join("plant.json").exists() && !ipc.join("bridge.json").exists());
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ipc.join("plant.json")).unwrap()).unwrap();
+    assert_eq!(n(&plant["missed"]), n(&r["timing"]["missed"]));
+    assert!(!services_exist(&inst));
+}
+
+#[test]
 fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
     // The nodes by hand: the board and the bridge run D = 2, the servo is told D = 0.
     // The servo checks the D that every sample carries on the first one and exits 2
