@@ -18,6 +18,7 @@ use dsa_protocol::{peek_reject, Frame, Hello, Message, Reject, SoftwareVersion, 
 use node_runtime::clock::monotonic_ns;
 use node_runtime::fmt::fmt_ns;
 use node_runtime::stats::{latency_histogram, LatencyStats};
+use node_runtime::timing::MAX_DELAY_PERIODS;
 use node_runtime::WaitMode;
 
 use crate::endpoint::{decode_received, Endpoint};
@@ -343,6 +344,13 @@ impl fmt::Display for DelayVerdict {
         )?;
         if self.required == u32::MAX {
             write!(f, "; no D fits")
+        } else if self.required > MAX_DELAY_PERIODS {
+            write!(
+                f,
+                "; the smallest D that fits is {}, beyond the contract's {MAX_DELAY_PERIODS}: \
+                 no D the loop can run fits",
+                self.required
+            )
         } else {
             write!(f, "; the smallest D that fits is {}", self.required)
         }
@@ -408,6 +416,39 @@ mod tests {
                 "D = {d}"
             );
         }
+    }
+
+    #[test]
+    fn a_link_that_needs_more_than_the_contracts_d_is_told_so_not_asked_for_it() {
+        // 234.6 µs + 10 µs over Td: 10 periods, beyond D ≤ 8.
+        let slow = DelayBudget {
+            rtt_p999_ns: 234_600,
+            servo_compute_ns: 10_000,
+            ts_ns: 25_000,
+            td_ns: 10_000,
+        }
+        .fits(2);
+        assert_eq!(slow.required, 10);
+        assert!(
+            slow.to_string().ends_with(
+                "the smallest D that fits is 10, beyond the contract's 8: no D the loop can \
+                 run fits"
+            ),
+            "{slow}"
+        );
+        // Exactly 8 is named as the D to run.
+        let edge = DelayBudget {
+            rtt_p999_ns: 210_000 - 5_000,
+            servo_compute_ns: 5_000,
+            ts_ns: 25_000,
+            td_ns: 10_000,
+        }
+        .fits(2);
+        assert_eq!(edge.required, 8);
+        assert!(
+            edge.to_string().ends_with("the smallest D that fits is 8"),
+            "{edge}"
+        );
     }
 
     #[test]

@@ -50,7 +50,7 @@ pub enum BridgeError {
         timeout_ms: u64,
     },
     /// The link cannot carry the asked D (realtime); says which D would fit.
-    #[error("the link to {board} cannot meet the contract: {verdict} (measure again, or run with --delay-periods {required} and the controller's timing.delay_periods = {required}; --arm-anyway arms regardless)")]
+    #[error("the link to {board} cannot meet the contract: {verdict} ({})", too_slow_hint(*.required))]
     LinkTooSlow {
         /// The board's address.
         board: std::net::SocketAddr,
@@ -129,5 +129,42 @@ impl BridgeError {
             | BridgeError::LinkFaulted { summary, .. } => Some(summary),
             _ => None,
         }
+    }
+}
+
+/// What to do about a link that cannot carry the asked D: the D that would fit, if the
+/// contract allows one.
+fn too_slow_hint(required: u32) -> String {
+    if required <= node_runtime::timing::MAX_DELAY_PERIODS {
+        format!(
+            "measure again, or run with --delay-periods {required} and the controller's \
+             timing.delay_periods = {required}; --arm-anyway arms regardless"
+        )
+    } else {
+        "measure again, or improve the link or the host (README: \"A tuned host\"); \
+         --arm-anyway arms regardless"
+            .to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_too_slow_link_names_a_d_to_run_only_when_the_contract_has_one() {
+        let board = "127.0.0.1:7401".parse().unwrap();
+        let e = |required| {
+            BridgeError::LinkTooSlow {
+                board,
+                verdict: "D = 2 does not fit".into(),
+                required,
+            }
+            .to_string()
+        };
+        assert!(e(3).contains("--delay-periods 3 and the controller's timing.delay_periods = 3"));
+        let beyond = e(10);
+        assert!(!beyond.contains("--delay-periods"), "{beyond}");
+        assert!(beyond.contains("A tuned host") && beyond.contains("--arm-anyway"));
     }
 }
