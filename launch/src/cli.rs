@@ -372,3 +372,79 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bridge_scenario() -> Scenario {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bridge.toml");
+        Scenario::load(&path).unwrap()
+    }
+
+    #[test]
+    fn plant_node_runs_a_bridge_scenario_over_ipc_on_the_boards_cpu_with_d_0() {
+        let mut s = bridge_scenario();
+        let board_cpu = s.file.cpu.board;
+        assert!(s.controller.timing.delay_periods > 0);
+        apply_overrides(
+            &mut s,
+            Overrides {
+                plant_node: true,
+                ..Overrides::default()
+            },
+        )
+        .unwrap();
+        assert!(s.file.bridge.is_none());
+        assert_eq!(s.file.cpu.plant, board_cpu);
+        assert_eq!(s.file.cpu.board, None);
+        assert_eq!(
+            s.controller.timing.delay_periods, 0,
+            "plant-node's contract"
+        );
+        // Everything else is the scenario's own.
+        let f = bridge_scenario().file;
+        assert_eq!(
+            (
+                s.file.samples,
+                s.file.seed,
+                &s.file.seek,
+                s.file.realtime.wait
+            ),
+            (f.samples, f.seed, &f.seek, f.realtime.wait)
+        );
+        assert_eq!(s.file.monitor.enabled, f.monitor.enabled);
+    }
+
+    #[test]
+    fn arm_anyway_sets_the_bridges_flag_and_both_need_a_bridge() {
+        let mut s = bridge_scenario();
+        apply_overrides(
+            &mut s,
+            Overrides {
+                arm_anyway: true,
+                ..Overrides::default()
+            },
+        )
+        .unwrap();
+        assert!(s.file.bridge.as_ref().unwrap().arm_anyway);
+        assert!(
+            s.controller.timing.delay_periods > 0,
+            "D stays the bridge's"
+        );
+        for o in [
+            Overrides {
+                arm_anyway: true,
+                ..Overrides::default()
+            },
+            Overrides {
+                plant_node: true,
+                ..Overrides::default()
+            },
+        ] {
+            let mut plain = Scenario::default_scenario().unwrap();
+            let e = apply_overrides(&mut plain, o).unwrap_err().to_string();
+            assert!(e.contains("has no [bridge] table"), "{e}");
+        }
+    }
+}
