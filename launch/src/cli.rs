@@ -250,6 +250,9 @@ fn run_scenario(
     if let Some(how) = &report.servo_failed {
         return Err(Failure::Run(crate::run::RunError::ServoFailed(how.clone())));
     }
+    if let Some(how) = &report.link_failed {
+        return Err(Failure::Run(crate::run::RunError::LinkFaulted(how.clone())));
+    }
     if let Some(how) = &report.monitor_failed {
         // The loop's own report is complete; the exit code says that the monitor's
         // record is not.

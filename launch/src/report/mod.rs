@@ -144,6 +144,10 @@ pub struct RunReport {
     /// plant ran on in its safe state, and its part of this report is complete.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub servo_failed: Option<String>,
+    /// How the bridge ended, when it faulted the link: the board took its safe state at
+    /// the bridge's request, and this report covers the run up to the fault.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_failed: Option<String>,
     /// What the monitor recorded, when it ran: its run directory, its own loss and its
     /// CPU use.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -269,6 +273,7 @@ pub fn build(
         run_dir: None,
         monitor_failed: None,
         servo_failed: None,
+        link_failed: None,
         monitor: None,
         doctor: None,
         link: None,
@@ -416,6 +421,11 @@ pub fn render_text(r: &RunReport) -> String {
     if let Some(how) = &r.servo_failed {
         s.push_str(&format!(
             "servo: FAILED ({how}); the plant ran on in its safe state (servo_exit = keep-running)\n"
+        ));
+    }
+    if let Some(how) = &r.link_failed {
+        s.push_str(&format!(
+            "link: FAULTED ({how}); the bridge's error counter passed its limit, the board took its safe state; this report covers the run up to the fault\n"
         ));
     }
     if let Some(how) = &r.monitor_failed {

@@ -89,6 +89,10 @@ pub enum RunError {
     /// (`servo_exit = "keep-running"`); the plant ran to its end in its safe state.
     #[error("the servo failed ({0}); the plant ran to its end in its safe state (servo_exit = \"keep-running\"), and the report above is the plant's")]
     ServoFailed(String),
+    /// The bridge faulted the link (its error counter passed its limit) and asked the
+    /// board for its safe state; the report covers the run up to the fault.
+    #[error("the bridge faulted the link ({0}): its error counter passed its limit and the board was asked for its safe state; the report above covers the run up to the fault")]
+    LinkFaulted(String),
     /// The monitor failed during the run; the loop ran to its end without it.
     #[error("the monitor failed ({0}); the loop ran to its end without it, and the report above comes from the nodes' complete traces")]
     MonitorFailed(String),
@@ -116,6 +120,7 @@ impl RunError {
             RunError::Child { code, .. } => *code,
             RunError::MonitorFailed(_) => ExitCode::MonitorFailed,
             RunError::ServoFailed(_) => ExitCode::ServoFailed,
+            RunError::LinkFaulted(_) => ExitCode::PlantFailed,
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
@@ -273,6 +278,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
             }
             rep.monitor_failed = monitor_failed;
             rep.servo_failed = without.servo;
+            rep.link_failed = without.link;
             rep
         }
     };

@@ -111,6 +111,18 @@ pub(super) struct RanOnWithout {
     /// How the servo ended, if it failed under `[safety] servo_exit = "keep-running"`
     /// (the plant ticked on in its safe state).
     pub servo: Option<String>,
+    /// How the bridge ended, if it faulted the link (its error counter passed its
+    /// limit; the board was asked for its safe state): the others were stopped, and the
+    /// traces cover the run up to the fault.
+    pub link: Option<String>,
+}
+
+/// Whether the bridge's summary in `dir` says that it faulted the link.
+fn link_faulted(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("bridge.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["outcome"] == "link-faulted")
 }
 
 /// Runs the node processes; on success, says which children failed while the loop ran
@@ -314,8 +326,27 @@ fn supervise(
             }
         }
         let mut all_done = true;
+        let mut stop_the_rest = false;
         for c in children.iter_mut() {
             match poll(c) {
+                Some(st)
+                    if !st.success()
+                        && !interrupted
+                        && c.role == Role::Bridge
+                        && without.link.is_none()
+                        && link_faulted(dir) =>
+                {
+                    let how = describe(st);
+                    eprintln!(
+                        "launch: the bridge faulted the link ({how}); the board was asked for \
+                         its safe state; the others are stopped, and the report covers the run \
+                         up to the fault"
+                    );
+                    without.link = Some(how);
+                    stop_the_rest = true;
+                }
+                // After a link fault the others were asked to stop: however they end.
+                Some(_) if without.link.is_some() => {}
                 Some(st) if !st.success() && !interrupted && c.role == Role::Monitor => {
                     if without.monitor.is_none() {
                         let how = describe(st);
@@ -346,6 +377,12 @@ fn supervise(
                     }
                 }
                 None => all_done = false,
+            }
+        }
+        if stop_the_rest {
+            // The board ends at the bridge's Disarm; the servo and the monitor are told.
+            for c in children.iter().filter(|c| c.role != Role::Board) {
+                signal(c, libc::SIGINT);
             }
         }
         if all_done {
