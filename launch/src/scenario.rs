@@ -62,6 +62,10 @@ pub struct RealtimeConfig {
     /// The plant sleeps until this long before each deadline, then spins, µs.
     #[serde(default = "default_spin_margin_us")]
     pub spin_margin_us: u32,
+    /// The plant gives its CPU up between ticks until this long before each deadline,
+    /// µs (none: it never yields); for the monitor on the plant's CPU.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yield_margin_us: Option<u32>,
     /// How the servo waits for samples (and the plant for commands).
     #[serde(default = "default_wait")]
     pub wait: WaitMode,
@@ -84,6 +88,7 @@ impl Default for RealtimeConfig {
     fn default() -> Self {
         Self {
             spin_margin_us: default_spin_margin_us(),
+            yield_margin_us: None,
             wait: default_wait(),
             lock_memory: false,
             priority: None,
@@ -417,6 +422,13 @@ impl Scenario {
                 "must be in 0..=25000".into(),
             ));
         }
+        if let Some(u) = rt.yield_margin_us.filter(|u| *u > 25_000) {
+            return Err(field(
+                "realtime.yield_margin_us",
+                u.to_string(),
+                "must be in 0..=25000".into(),
+            ));
+        }
         if let Some(p) = rt.priority {
             if !node_runtime::rt::PRIORITY_RANGE.contains(&p) {
                 return Err(field(
@@ -608,6 +620,7 @@ mod tests {
             ("samples = 1000", "samples = 1000\n[[seek]]\nat_sample = 1\nyr_um = nan", "seek[0].yr_um"),
             ("samples = 1000", "samples = 1000\n[[track_following]]\nfrom_sample = 5\nto_sample = 5", "track_following[0]"),
             ("samples = 1000", "samples = 1000\n[realtime]\nspin_margin_us = 30000", "realtime.spin_margin_us"),
+            ("samples = 1000", "samples = 1000\n[realtime]\nyield_margin_us = 30000", "realtime.yield_margin_us"),
             ("samples = 1000", "samples = 1000\n[realtime]\npriority = 100", "realtime.priority"),
             ("samples = 1000", "samples = 1000\ninstance = \"a/b\"", "instance"),
             ("clock = \"lockstep\"", "clock = \"realtime\"\ntransport = \"inproc\"", "transport"),

@@ -61,6 +61,7 @@ pub struct TickPacer {
     t0_ns: u64,
     ts_ns: u64,
     spin_margin_ns: u64,
+    yield_margin_ns: Option<u64>,
     sleeps: u64,
     waits: u64,
 }
@@ -74,9 +75,21 @@ impl TickPacer {
             t0_ns,
             ts_ns,
             spin_margin_ns,
+            yield_margin_ns: None,
             sleeps: 0,
             waits: 0,
         }
+    }
+
+    /// Gives the CPU up (`sched_yield`) between the sleep and the spin of each wait,
+    /// until `yield_margin_ns` before the deadline (None: never; the default). A
+    /// neighbour on the same CPU (the monitor, which yields back every few messages)
+    /// then runs in the gaps between ticks instead of taking the CPU for a scheduler
+    /// slice when it wakes; alone on its CPU a yield returns at once. The margin is
+    /// what a neighbour's turn may take: one `sched_yield` round and its work.
+    pub fn yielding(mut self, yield_margin_ns: Option<u64>) -> Self {
+        self.yield_margin_ns = yield_margin_ns;
+        self
     }
 
     /// [`TickPacer::starting_at`] with tick 0 due `delay_ns` from now.
@@ -101,14 +114,21 @@ impl TickPacer {
     }
 
     /// Waits for tick `k`: sleeps until its deadline − the spin margin if that is still
-    /// ahead, then spins to the deadline. No system call but the clock's and, when it
-    /// sleeps, one `clock_nanosleep`; no allocation.
+    /// ahead, yields (when [`TickPacer::yielding`]) until the deadline − the yield
+    /// margin, then spins to the deadline. No system call but the clock's, when it
+    /// sleeps one `clock_nanosleep`, and the yields; no allocation.
     #[inline]
     pub fn wait(&mut self, k: u64) -> Tick {
         let deadline_ns = self.deadline_ns(k);
         self.waits += 1;
         if sleep_until_ns(deadline_ns.saturating_sub(self.spin_margin_ns)) {
             self.sleeps += 1;
+        }
+        if let Some(margin) = self.yield_margin_ns {
+            let until = deadline_ns.saturating_sub(margin);
+            while monotonic_ns() < until {
+                std::thread::yield_now();
+            }
         }
         Tick {
             k,
@@ -155,17 +175,24 @@ impl Floor {
 }
 
 /// The timer floor, what cyclictest would see for this loop: a [`TickPacer`] at one
-/// tick every `ts_ns`, sleeping until `spin_margin_ns` before each deadline as the plant
-/// does, first tick [`START_DELAY_NS`] from now, for `seconds` of ticks, on the calling
+/// tick every `ts_ns`, sleeping until `spin_margin_ns` before each deadline and yielding
+/// until `yield_margin_ns` before it as the plant does, first tick [`START_DELAY_NS`] from now, for `seconds` of ticks, on the calling
 /// thread (pin it first), with no IPC and no work. A tick is late when it wakes more
 /// than `td_ns` after its deadline: even an infinitely fast servo could not have its
 /// command applied in time. The histogram is allocated and touched before the first
 /// tick; the loop allocates nothing.
-pub fn floor(seconds: f64, ts_ns: u64, spin_margin_ns: u64, td_ns: u64) -> Floor {
+pub fn floor(
+    seconds: f64,
+    ts_ns: u64,
+    spin_margin_ns: u64,
+    yield_margin_ns: Option<u64>,
+    td_ns: u64,
+) -> Floor {
     let mut lateness = latency_histogram();
     let ticks = (seconds * 1e9 / ts_ns.max(1) as f64) as u64;
     let (mut late_td, mut late_period) = (0, 0);
-    let mut pacer = TickPacer::starting_in(ts_ns, spin_margin_ns, START_DELAY_NS);
+    let mut pacer =
+        TickPacer::starting_in(ts_ns, spin_margin_ns, START_DELAY_NS).yielding(yield_margin_ns);
     for k in 0..ticks {
         let t = pacer.wait(k);
         let late_ns = t.wake_ns - t.deadline_ns;
@@ -221,12 +248,12 @@ mod tests {
     fn the_floor_counts_every_tick_and_its_late_ones_are_a_subset() {
         // 20 ms of 25 µs ticks: 800 of them, each recorded; a tick later than a period
         // is also later than Td (10 µs), whatever this machine did to the loop.
-        let f = floor(0.02, 25_000, 50_000, 10_000);
+        let f = floor(0.02, 25_000, 50_000, None, 10_000);
         assert_eq!(f.ticks, 800);
         assert_eq!(f.lateness.len(), 800);
         assert!(f.late_period <= f.late_td && f.late_td <= f.ticks, "{f:?}");
         assert!((0.0..=100.0).contains(&f.late_td_pct()));
-        assert_eq!(floor(0.0, 25_000, 50_000, 10_000).late_td_pct(), 0.0);
+        assert_eq!(floor(0.0, 25_000, 50_000, None, 10_000).late_td_pct(), 0.0);
     }
 
     #[test]

@@ -11,12 +11,11 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
 use node_runtime::clock::monotonic_ns;
 use node_runtime::rt::{apply, RtArgs};
-use node_runtime::TickPacer;
 use serde::Serialize;
 use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PositionSample};
 
-use super::{histogram, BenchArgs, SPIN_MARGIN_NS, START_DELAY_NS, TS_NS};
+use super::{histogram, BenchArgs, Pacing, TS_NS};
 
 /// A tick later than this is a stall of the machine, not a latency: a baseline that saw
 /// one cannot be compared with a run that did not (400 periods).
@@ -103,7 +102,12 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
     }
 }
 
-pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Result<PingPong> {
+pub(super) fn pingpong(
+    a: &BenchArgs,
+    td_ns: u64,
+    pacing: Pacing,
+    exe: &PathBuf,
+) -> anyhow::Result<PingPong> {
     let inst = Instance::new(&format!("bench-raw-{}", std::process::id()))?;
     let node = create_node("ping", &inst)?;
     let pings = open_pubsub::<PositionSample>(&node, &inst)?;
@@ -139,7 +143,7 @@ pub(super) fn pingpong(a: &BenchArgs, td_ns: u64, exe: &PathBuf) -> anyhow::Resu
     let n = (a.pingpong_seconds * 1e9 / TS_NS as f64) as u64;
     let mut late = 0;
     let mut stall_ns = 0;
-    let mut pacer = TickPacer::starting_in(TS_NS, SPIN_MARGIN_NS, START_DELAY_NS);
+    let mut pacer = pacing.pacer();
     for k in 0..n {
         let tick = pacer.wait(k);
         let deadline = tick.deadline_ns;

@@ -231,8 +231,33 @@ fn percentiles(h: &hdrhistogram::Histogram<u64>) -> Option<LatencyStats> {
 }
 
 const TS_NS: u64 = 25_000;
-/// The plant's default spin margin (`plant-node run --spin-margin-us`), ns.
-const SPIN_MARGIN_NS: u64 = plant_node::node::DEFAULT_SPIN_MARGIN_US * 1_000;
+
+/// How the plant of the default scenario waits between ticks (`[realtime]
+/// spin_margin_us`, `yield_margin_us`): the floor and the ping side pace as it does.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Pacing {
+    pub(super) spin_margin_ns: u64,
+    pub(super) yield_margin_ns: Option<u64>,
+}
+
+impl Pacing {
+    fn of(s: &Scenario) -> Self {
+        Self {
+            spin_margin_ns: u64::from(s.file.realtime.spin_margin_us) * 1_000,
+            yield_margin_ns: s
+                .file
+                .realtime
+                .yield_margin_us
+                .map(|u| u64::from(u) * 1_000),
+        }
+    }
+
+    /// A pacer of tick 0 at [`START_DELAY_NS`] from now.
+    pub(super) fn pacer(&self) -> node_runtime::pacer::TickPacer {
+        node_runtime::pacer::TickPacer::starting_in(TS_NS, self.spin_margin_ns, START_DELAY_NS)
+            .yielding(self.yield_margin_ns)
+    }
+}
 /// The plant's delay before its first tick, ns.
 const START_DELAY_NS: u64 = plant_node::node::START_DELAY_NS;
 
@@ -268,13 +293,20 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         ..Default::default()
     });
     me.warn("bench");
-    let f = node_runtime::pacer::floor(a.seconds, TS_NS, SPIN_MARGIN_NS, td_ns);
+    let pacing = Pacing::of(&scenario);
+    let f = node_runtime::pacer::floor(
+        a.seconds,
+        TS_NS,
+        pacing.spin_margin_ns,
+        pacing.yield_margin_ns,
+        td_ns,
+    );
 
     eprintln!(
         "bench: raw iceoryx2 ping-pong, {} s, cpu {} ↔ cpu {} ...",
         a.pingpong_seconds, a.cpu_plant, a.cpu_servo
     );
-    let pp = pingpong(a, td_ns, &exe)?;
+    let pp = pingpong(a, td_ns, pacing, &exe)?;
 
     eprintln!(
         "bench: our loop (default scenario, real time), {} s ...",

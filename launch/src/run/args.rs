@@ -60,6 +60,7 @@ pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
         clock: s.file.clock,
         samples: Some(s.file.samples),
         spin_margin_us: u64::from(s.file.realtime.spin_margin_us),
+        yield_margin_us: s.file.realtime.yield_margin_us.map(u64::from),
         wait: s.file.realtime.wait,
         trace: Some(dir.join("truth.csv")),
         summary: Some(dir.join("plant.json")),

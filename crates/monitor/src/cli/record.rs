@@ -290,15 +290,27 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`.
+/// Real time: the drain gives the CPU up (`sched_yield`) after every this many
+/// messages, so that a plant on the same CPU that yields between its ticks
+/// (`--yield-margin-us`) gets it back within a few µs (8 messages take about 3 µs here)
+/// instead of after the whole drain (hundreds of µs). Alone on its CPU a yield returns at
+/// once; in lockstep the drain does not yield (the nodes spin there: a yield would give
+/// them the CPU until a scheduler tick).
+const YIELD_EVERY: u64 = 8;
+
+/// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`,
+/// giving the CPU up after every `$yield_every` messages (0: never).
 macro_rules! drain {
-    ($sub:expr, $rec:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr) => {{
+    ($sub:expr, $rec:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr, $yield_every:expr) => {{
         let mut n = 0_u64;
         while n < $cap {
             match $sub.receive() {
                 Ok(Some(sample)) => {
                     $rec.$on(&*sample);
                     n += 1;
+                    if $yield_every != 0 && n % $yield_every == 0 {
+                        std::thread::yield_now();
+                    }
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -415,19 +427,26 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         }
         wakeups += 1;
         let t0 = monotonic_ns();
-        let mut n = drain!(reference_sub, rec, on_seek, cap, Topic::Reference, &inst);
+        // Known to be real time (the samples say): yield; lockstep, or not known yet: not.
+        let y = if rec.lockstep() == Some(false) {
+            YIELD_EVERY
+        } else {
+            0
+        };
+        let mut n = drain!(reference_sub, rec, on_seek, cap, Topic::Reference, &inst, y);
         let per_topic = [
-            drain!(sample_sub, rec, on_sample, cap, Topic::Sample, &inst),
+            drain!(sample_sub, rec, on_sample, cap, Topic::Sample, &inst, y),
             drain!(
                 telemetry_sub,
                 rec,
                 on_telemetry,
                 cap,
                 Topic::Telemetry,
-                &inst
+                &inst,
+                y
             ),
-            drain!(truth_sub, rec, on_truth, cap, Topic::Truth, &inst),
-            drain!(command_sub, rec, on_command, cap, Topic::Command, &inst),
+            drain!(truth_sub, rec, on_truth, cap, Topic::Truth, &inst, y),
+            drain!(command_sub, rec, on_command, cap, Topic::Command, &inst, y),
         ];
         n += per_topic.iter().sum::<u64>();
         last_n = n;

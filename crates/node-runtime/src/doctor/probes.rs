@@ -355,6 +355,7 @@ pub fn floor_probe(cpu: usize, seconds: f64) -> std::io::Result<FloorProbe> {
             seconds,
             LOOP_TS_NS,
             DEFAULT_SPIN_MARGIN_US * 1_000,
+            None,
             LOOP_TD_NS,
         );
         FloorProbe {

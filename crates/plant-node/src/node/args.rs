@@ -67,6 +67,12 @@ pub struct RunArgs {
     /// margin of one period or more never sleeps, the lowest lateness).
     #[arg(long = "spin-margin-us", value_name = "U", default_value_t = DEFAULT_SPIN_MARGIN_US)]
     pub spin_margin_us: u64,
+    /// Realtime: between ticks, give the CPU up (sched_yield) until U µs before each
+    /// deadline, then spin (0..=25000; none: never yield). For a CPU shared with the
+    /// monitor, which yields back every few messages: it then runs in the gaps between
+    /// ticks instead of for a scheduler slice; alone on its CPU a yield returns at once.
+    #[arg(long = "yield-margin-us", value_name = "U")]
+    pub yield_margin_us: Option<u64>,
     /// How to wait for a command: spin busy-polls the subscriber (spends a core, lowest
     /// latency); yield polls it giving the CPU up between polls (a core shared with
     /// another node); event blocks on the command event (realtime: until t_k + Td), then
@@ -127,6 +133,7 @@ pub(crate) struct Plan {
     pub(crate) samples: Option<u64>,
     pub(crate) timing: Timing,
     pub(crate) spin_margin_ns: u64,
+    pub(crate) yield_margin_ns: Option<u64>,
     pub(crate) peer_timeout_ns: u64,
     pub(crate) trace_capacity: usize,
     pub(crate) inject_nonfinite_at: Option<u64>,
@@ -148,6 +155,7 @@ impl RunArgs {
             samples: None,
             duration_s: None,
             spin_margin_us: DEFAULT_SPIN_MARGIN_US,
+            yield_margin_us: None,
             wait: WaitMode::Spin,
             peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
             trace: None,
@@ -193,6 +201,9 @@ impl RunArgs {
             a.extend(["--duration-s".into(), format!("{s:?}")]);
         }
         a.extend(["--spin-margin-us".into(), self.spin_margin_us.to_string()]);
+        if let Some(u) = self.yield_margin_us {
+            a.extend(["--yield-margin-us".into(), u.to_string()]);
+        }
         a.extend(["--wait".into(), self.wait.as_str().into()]);
         a.extend([
             "--peer-timeout-s".into(),
@@ -311,6 +322,14 @@ impl RunArgs {
             )
             .into());
         }
+        if let Some(u) = self.yield_margin_us.filter(|u| *u > SPIN_MARGIN_MAX_US) {
+            return Err(ArgError::range(
+                "--yield-margin-us",
+                u,
+                format!("0..={SPIN_MARGIN_MAX_US}"),
+            )
+            .into());
+        }
         let t = self.peer_timeout_s;
         if !(t.is_finite() && t > 0.0 && t <= PEER_TIMEOUT_MAX_S) {
             return Err(ArgError::range(
@@ -374,6 +393,7 @@ impl RunArgs {
             samples,
             timing,
             spin_margin_ns: self.spin_margin_us * 1_000,
+            yield_margin_ns: self.yield_margin_us.map(|u| u * 1_000),
             peer_timeout_ns,
             trace_capacity: trace_capacity as usize,
             inject_nonfinite_at: self.inject_nonfinite_sample,
@@ -417,6 +437,7 @@ mod tests {
             samples: Some(2000),
             duration_s: None,
             spin_margin_us: 0,
+            yield_margin_us: Some(3),
             wait: WaitMode::Event,
             peer_timeout_s: 0.5,
             trace: Some("t.csv".into()),
@@ -474,6 +495,9 @@ mod tests {
         let mut o = args();
         o.spin_margin_us = 30_000;
         assert_eq!(err(&o), "--spin-margin-us 30000 is outside 0..=25000");
+        let mut o = args();
+        o.yield_margin_us = Some(30_000);
+        assert_eq!(err(&o), "--yield-margin-us 30000 is outside 0..=25000");
         let mut o = args();
         o.samples = Some(0);
         assert!(

@@ -123,6 +123,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         trace_dropped: 0,
         wall_s: 0.0,
         spin_margin_us: opts.spin_margin_us,
+        yield_margin_us: opts.yield_margin_us,
         round_trip_ns: LatencyStats::default(),
         lateness_ns: LatencyStats::default(),
         safe_output: task.drive().protection().safe_output,
@@ -287,7 +288,8 @@ fn tick_loop(
         u64::from(plan.timing.ts_ns),
         plan.spin_margin_ns,
         START_DELAY_NS,
-    );
+    )
+    .yielding(plan.yield_margin_ns);
     loop {
         let k = task.tick();
         // 1. Wake at the deadline.

@@ -75,6 +75,9 @@ pub struct PlantSummary {
     pub wall_s: f64,
     /// Spin margin of the realtime pacing, µs.
     pub spin_margin_us: u64,
+    /// Yield margin of the realtime pacing, µs (None: it never yielded).
+    #[serde(default)]
+    pub yield_margin_us: Option<u64>,
     /// Command arrival minus sample publication, ns, over answered ticks.
     pub round_trip_ns: LatencyStats,
     /// Wake-up minus deadline, ns, over all ticks (lockstep: all 0).
