@@ -292,11 +292,13 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
 
 /// Real time: the drain gives the CPU up (`sched_yield`) after every this many
 /// messages, so that a plant on the same CPU that yields between its ticks
-/// (`--yield-margin-us`) gets it back within a few µs (8 messages take about 3 µs here)
-/// instead of after the whole drain (hundreds of µs). Alone on its CPU a yield returns at
-/// once; in lockstep the drain does not yield (the nodes spin there: a yield would give
-/// them the CPU until a scheduler tick).
-const YIELD_EVERY: u64 = 8;
+/// (`--yield-margin-us`) gets it back within about 10 µs (32 messages at about 340 ns)
+/// instead of after the whole drain (hundreds of µs). 8 did as well for the plant's
+/// lateness at more system calls; 64 let it exceed twice the run without the monitor
+/// (README, "The monitor's cost"). Alone on its CPU a yield returns at once; in lockstep
+/// the drain does not yield (the nodes spin there: a yield would give them the CPU until
+/// a scheduler tick).
+const YIELD_EVERY: u64 = 32;
 
 /// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`,
 /// giving the CPU up after every `$yield_every` messages (0: never).
