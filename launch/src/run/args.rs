@@ -93,6 +93,7 @@ pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
         disturbances_from_sample: (s.file.disturbances_from_sample > 0)
             .then_some(s.file.disturbances_from_sample),
         drain_interval_ms: u64::from(m.drain_interval_ms),
+        yield_every: monitor_yield_every(s),
         nice: m.nice,
         sched: m.sched,
         cpu: s.file.cpu.monitor,
@@ -102,10 +103,49 @@ pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
     }
 }
 
+/// The monitor takes turns with the plant (yields every
+/// [`monitor::cli::SHARED_CPU_YIELD_EVERY`] messages) only when the two are
+/// pinned to one CPU and the plant yields between its ticks; beside a node that spins
+/// (a board emulator, a plant without `yield_margin_us`) or on a CPU of its own it does
+/// not, or it would wait a scheduler slice for every turn.
+fn monitor_yield_every(s: &Scenario) -> u64 {
+    let cpu = &s.file.cpu;
+    let beside_the_plant = cpu.monitor.is_some() && cpu.monitor == cpu.plant;
+    let plant_yields = s.file.realtime.yield_margin_us.is_some() && s.file.bridge.is_none();
+    if beside_the_plant && plant_yields {
+        monitor::cli::SHARED_CPU_YIELD_EVERY
+    } else {
+        0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use node_runtime::{ClockMode, WaitMode};
+
+    #[test]
+    fn the_monitor_takes_turns_only_with_a_plant_that_yields_on_its_cpu() {
+        let default = Scenario::default_scenario().unwrap();
+        assert_eq!(
+            monitor_args(&default, Path::new("d")).yield_every,
+            monitor::cli::SHARED_CPU_YIELD_EVERY
+        );
+        let mut spins = default.clone();
+        spins.file.realtime.yield_margin_us = None;
+        assert_eq!(monitor_args(&spins, Path::new("d")).yield_every, 0);
+        let mut apart = default.clone();
+        apart.file.cpu.monitor = Some(0);
+        assert_eq!(monitor_args(&apart, Path::new("d")).yield_every, 0);
+        let bridge =
+            Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bridge.toml"))
+                .unwrap();
+        assert_eq!(
+            monitor_args(&bridge, Path::new("d")).yield_every,
+            0,
+            "beside a spinning board"
+        );
+    }
 
     #[test]
     fn each_child_gets_what_the_scenario_says() {

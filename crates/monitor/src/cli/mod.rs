@@ -24,7 +24,7 @@ use crate::report::{report_dir, tracking_text, OptionOverrides, ReportError, Seq
 mod record;
 mod sched;
 
-pub use record::RecordArgs;
+pub use record::{RecordArgs, SHARED_CPU_YIELD_EVERY};
 pub use sched::Sched;
 
 use record::record;

@@ -108,6 +108,13 @@ pub struct RecordArgs {
     /// (51 ms at 40 kHz).
     #[arg(long, default_value_t = 10, value_name = "MS")]
     pub drain_interval_ms: u64,
+    /// Real time: give the CPU up (sched_yield) after every N messages of a drain
+    /// (0..=4096; 0, the default: never). Only for a CPU shared with a node that yields
+    /// back between its ticks (plant-node --yield-margin-us; the launcher sets
+    /// SHARED_CPU_YIELD_EVERY then): beside a node that spins, a monitor that yields
+    /// waits a scheduler slice for each turn and loses messages.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub yield_every: u64,
     /// Nice value of the monitor process (−20 … 19; below 0 needs privilege).
     #[arg(
         long,
@@ -161,6 +168,7 @@ impl RecordArgs {
             samples_per_rev: None,
             disturbances_from_sample: None,
             drain_interval_ms: 10,
+            yield_every: 0,
             nice: 0,
             sched: Sched::Batch,
             cpu: None,
@@ -198,6 +206,8 @@ impl RecordArgs {
         a.extend([
             "--drain-interval-ms".into(),
             self.drain_interval_ms.to_string(),
+            "--yield-every".into(),
+            self.yield_every.to_string(),
             "--nice".into(),
             self.nice.to_string(),
             "--sched".into(),
@@ -263,6 +273,12 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
             a.drain_interval_ms, a.ts_s
         ));
     }
+    if a.yield_every > YIELD_EVERY_MAX {
+        return bad(format!(
+            "--yield-every {} is outside 0..={YIELD_EVERY_MAX} (messages; 0: never)",
+            a.yield_every
+        ));
+    }
     if !(-20..=19).contains(&a.nice) {
         return bad(format!("--nice {} is outside -20..=19", a.nice));
     }
@@ -290,15 +306,17 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Real time: the drain gives the CPU up (`sched_yield`) after every this many
-/// messages, so that a plant on the same CPU that yields between its ticks
-/// (`--yield-margin-us`) gets it back within about 10 µs (32 messages at about 340 ns)
-/// instead of after the whole drain (hundreds of µs). 8 did as well for the plant's
-/// lateness at more system calls; 64 let it exceed twice the run without the monitor
-/// (README, "The monitor's cost"). Alone on its CPU a yield returns at once; in lockstep
-/// the drain does not yield (the nodes spin there: a yield would give them the CPU until
-/// a scheduler tick).
-const YIELD_EVERY: u64 = 32;
+/// `--yield-every` for a monitor on the CPU of a plant that yields between its ticks
+/// (`--yield-margin-us`): the plant gets the CPU back within about 10 µs (32 messages at
+/// about 340 ns) instead of after the whole drain (hundreds of µs). 8 did as well for
+/// the plant's lateness at more system calls; 64 let it exceed twice the run without
+/// the monitor (README, "The monitor's cost"). In lockstep the drain never yields (the
+/// nodes spin there: a yield would give them the CPU until a scheduler tick).
+pub const SHARED_CPU_YIELD_EVERY: u64 = 32;
+
+/// The most messages `--yield-every` may name (a drain's bound per topic is twice the
+/// 4096-message buffer; more would never yield).
+const YIELD_EVERY_MAX: u64 = 4096;
 
 /// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`,
 /// giving the CPU up after every `$yield_every` messages (0: never).
@@ -431,7 +449,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         let t0 = monotonic_ns();
         // Known to be real time (the samples say): yield; lockstep, or not known yet: not.
         let y = if rec.lockstep() == Some(false) {
-            YIELD_EVERY
+            a.yield_every
         } else {
             0
         };

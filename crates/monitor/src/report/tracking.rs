@@ -75,7 +75,8 @@ pub struct SeekReport {
     pub at_seq: Option<u64>,
     /// The sample at which the servo's reference became the target.
     pub effective_seq: u64,
-    /// Its simulated time, s.
+    /// Its simulated time, s (NaN, `null` in JSON, when the monitor lost that sample).
+    #[serde(deserialize_with = "crate::json::f64_or_nan")]
     pub t_start_s: f64,
     /// The servo's reference before the seek, µm (0 for a change at the first telemetry
     /// recorded: the servo starts at yr = 0); the seek's length as commanded is
@@ -537,6 +538,36 @@ pub(super) fn analyze(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_seek_whose_samples_were_all_lost_reads_back_with_its_nans() {
+        // The monitor lost the seek's samples: its start time and position are NaN,
+        // written as null, and the summary must still read (it once did not: exit 13).
+        let lost = SeekReport {
+            index: 0,
+            source: SeekSource::Trace,
+            request_id: None,
+            at_seq: None,
+            effective_seq: 11035,
+            t_start_s: f64::NAN,
+            yr_before_um: 0.0,
+            mode: "proposed".into(),
+            y_start_um: f64::NAN,
+            y_target_um: 2.5,
+            samples: 983,
+            missing_samples: 983,
+            paper_band: None,
+            paper_band_half_width_um: f64::NAN,
+            settling_time_track_window_s: None,
+            track_window_half_width_um: 0.025,
+            note: Some("no metrics".into()),
+        };
+        let text = serde_json::to_string(&lost).unwrap();
+        assert!(text.contains("\"t_start_s\":null"), "{text}");
+        let back: SeekReport = serde_json::from_str(&text).unwrap();
+        assert!(back.t_start_s.is_nan() && back.y_start_um.is_nan());
+        assert_eq!((back.effective_seq, back.missing_samples), (11035, 983));
+    }
 
     #[test]
     fn mode_names_are_the_contracts_and_every_mode_has_a_label() {
