@@ -380,6 +380,20 @@ where
 mod tests {
     use super::*;
 
+    fn arm_anyway() -> Overrides {
+        Overrides {
+            arm_anyway: true,
+            ..Overrides::default()
+        }
+    }
+
+    fn plant_node() -> Overrides {
+        Overrides {
+            plant_node: true,
+            ..Overrides::default()
+        }
+    }
+
     fn bridge_scenario() -> Scenario {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bridge.toml");
         Scenario::load(&path).unwrap()
@@ -390,14 +404,7 @@ mod tests {
         let mut s = bridge_scenario();
         let board_cpu = s.file.cpu.board;
         assert!(s.controller.timing.delay_periods > 0);
-        apply_overrides(
-            &mut s,
-            Overrides {
-                plant_node: true,
-                ..Overrides::default()
-            },
-        )
-        .unwrap();
+        apply_overrides(&mut s, plant_node()).unwrap();
         assert!(s.file.bridge.is_none());
         assert_eq!(s.file.cpu.plant, board_cpu);
         assert_eq!(s.file.cpu.board, None);
@@ -422,29 +429,13 @@ mod tests {
     #[test]
     fn arm_anyway_sets_the_bridges_flag_and_both_need_a_bridge() {
         let mut s = bridge_scenario();
-        apply_overrides(
-            &mut s,
-            Overrides {
-                arm_anyway: true,
-                ..Overrides::default()
-            },
-        )
-        .unwrap();
+        apply_overrides(&mut s, arm_anyway()).unwrap();
         assert!(s.file.bridge.as_ref().unwrap().arm_anyway);
         assert!(
             s.controller.timing.delay_periods > 0,
             "D stays the bridge's"
         );
-        for o in [
-            Overrides {
-                arm_anyway: true,
-                ..Overrides::default()
-            },
-            Overrides {
-                plant_node: true,
-                ..Overrides::default()
-            },
-        ] {
+        for o in [arm_anyway(), plant_node()] {
             let mut plain = Scenario::default_scenario().unwrap();
             let e = apply_overrides(&mut plain, o).unwrap_err().to_string();
             assert!(e.contains("has no [bridge] table"), "{e}");

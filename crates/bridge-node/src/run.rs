@@ -19,13 +19,12 @@
 //! becomes a board `Command` at once. A backlog (samples queued while the bridge was off
 //! its CPU) is forwarded at full speed, without waiting for commands that could not be
 //! in time: the servo answers the newest it has, as it does when plant-node is late;
-//! only a turn that found nothing pauses. The board, the
-//! clock master, decides what is late; the bridge only counts what it forwarded after
-//! its host-side deadline. No allocation of ours, no lock, no print; system calls: the
-//! transports' (iceoryx2's; one non-blocking `recvfrom` per turn; one `sendto` per
-//! command; with `yield`, `sched_yield` between polls;
-//! with `event`, one `ppoll` per datagram awaited and iceoryx2's event wait) and the
-//! clock's (vDSO).
+//! only a turn that found nothing pauses. The board, the clock master, decides what is
+//! late; the bridge only counts what it forwarded after its host-side deadline. No
+//! allocation of ours, no lock, no print; system calls: the transports' (iceoryx2's; one
+//! non-blocking `recvfrom` per turn; one `sendto` per command; with `yield`,
+//! `sched_yield` between polls; with `event`, one `ppoll` per datagram awaited and
+//! iceoryx2's event wait) and the clock's (vDSO).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;

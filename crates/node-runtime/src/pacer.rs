@@ -176,10 +176,10 @@ impl Floor {
 
 /// The timer floor, what cyclictest would see for this loop: a [`TickPacer`] at one
 /// tick every `ts_ns`, sleeping until `spin_margin_ns` before each deadline and yielding
-/// until `yield_margin_ns` before it as the plant does, first tick [`START_DELAY_NS`] from now, for `seconds` of ticks, on the calling
-/// thread (pin it first), with no IPC and no work. A tick is late when it wakes more
-/// than `td_ns` after its deadline: even an infinitely fast servo could not have its
-/// command applied in time. The histogram is allocated and touched before the first
+/// until `yield_margin_ns` before it as the plant does, first tick [`START_DELAY_NS`]
+/// from now, for `seconds` of ticks, on the calling thread (pin it first), with no IPC
+/// and no work. A tick is late when it wakes more than `td_ns` after its deadline: even
+/// an infinitely fast servo could not have its command applied in time. The histogram is allocated and touched before the first
 /// tick; the loop allocates nothing.
 pub fn floor(
     seconds: f64,
