@@ -48,6 +48,24 @@ pub struct LoopStep {
     pub output: ControlOutput,
 }
 
+/// A fault the in-process loop injects at one tick ([`ClosedLoop::step_faulted`]): what
+/// `launch faults` does to the processes at a moment of wall-clock time, here at an exact
+/// tick of simulated time, so that the physics of each fault (the watchdog at the M-th
+/// miss, coasting in free flight, a resynchronisation) can be asserted to the sample on
+/// any host.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TickFault {
+    /// None: the tick as [`ClosedLoop::step_messages`] runs it.
+    #[default]
+    None,
+    /// The servo does not run this tick (a stopped or killed process): it never sees the
+    /// sample, and the drive misses the command.
+    ServoSilent,
+    /// The sample's measured position reaches the servo as NaN (as `plant-node
+    /// --inject-nonfinite-sample` sends it).
+    NonfiniteSample,
+}
+
 /// The servo's and the drive's tasks, coupled in simulated time.
 pub struct ClosedLoop {
     plant: PlantTask,
@@ -146,9 +164,18 @@ impl ClosedLoop {
     /// [`ClosedLoop::step_injected`]); [0, 0] sends them untouched, bit for bit.
     #[inline]
     fn tick(&mut self, last: bool, w: [f64; 2]) -> (ServoStep, PlantTruth) {
+        self.tick_sample(last, w, false)
+    }
+
+    /// [`ClosedLoop::tick`], with the sample's measurement made NaN when `nonfinite`.
+    #[inline]
+    fn tick_sample(&mut self, last: bool, w: [f64; 2], nonfinite: bool) -> (ServoStep, PlantTruth) {
         let mut sample = self.plant.begin_tick(last);
         if let Some(d) = self.announced_delay {
             sample.delay_periods = d;
+        }
+        if nonfinite {
+            sample.y_meas_um = f64::NAN;
         }
         let step = self
             .servo
@@ -176,6 +203,61 @@ impl ClosedLoop {
     pub fn step_messages(&mut self, last: bool) -> (PlantTruth, Option<ServoTelemetry>) {
         let (step, truth) = self.tick(last, [0.0; 2]);
         (truth, step.sends().then_some(step.telemetry))
+    }
+
+    /// FAULT HOOK: [`ClosedLoop::step_messages`] with `fault` injected at this tick
+    /// ([`TickFault`]). Allocates nothing.
+    pub fn step_faulted(
+        &mut self,
+        last: bool,
+        fault: TickFault,
+    ) -> (PlantTruth, Option<ServoTelemetry>) {
+        match fault {
+            TickFault::None => self.step_messages(last),
+            TickFault::ServoSilent => {
+                self.plant.begin_tick(last);
+                (self.plant.end_tick(TickStamps::default()), None)
+            }
+            TickFault::NonfiniteSample => {
+                let (step, truth) = self.tick_sample(last, [0.0; 2], true);
+                (truth, step.sends().then_some(step.telemetry))
+            }
+        }
+    }
+
+    /// FAULT HOOK: a new servo of `ctrl_cfg` takes over the running drive at the next
+    /// tick (a killed servo-node started again by hand: nothing of the old one's state,
+    /// seeks or counters is kept).
+    pub fn restart_servo(&mut self, ctrl_cfg: &ControllerConfig) -> Result<(), ClosedLoopError> {
+        self.servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
+        Ok(())
+    }
+
+    /// FAULT HOOK: a new drive of `drive_cfg` (seeded with `seed`, run id `run_id`)
+    /// replaces the running one at the next tick, from tick 0 and at rest (a killed
+    /// plant-node started again): the servo sees the new run id and resynchronises.
+    /// The drive keeps the link delay D of the one it replaces.
+    pub fn restart_plant(
+        &mut self,
+        drive_cfg: &DriveConfig,
+        seed: u64,
+        run_id: u64,
+    ) -> Result<(), ClosedLoopError> {
+        let d = self.plant.delay_periods();
+        self.plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true)
+            .with_delay_periods(d)?
+            .with_run_id(run_id);
+        Ok(())
+    }
+
+    /// The drive's task (its counters, safety events, run id).
+    pub fn plant(&self) -> &PlantTask {
+        &self.plant
+    }
+
+    /// The servo's task (its counters: refused samples, plant restarts).
+    pub fn servo(&self) -> &ServoTask {
+        &self.servo
     }
 
     /// One sample of the loop: sample the drive, compute the command, apply it at

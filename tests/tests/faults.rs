@@ -1,16 +1,23 @@
-//! The fault-injection suite (`launch faults`), 20 seeded trials of every case against
-//! the real processes. Each trial checks, on its own instance: nothing left running or
-//! in shared memory, ticks = answered + missed, the survivors' records complete, the arm
-//! inside its stroke, the safe state at the M-th missed command (see
-//! `launch::faults`). `launch faults --trials N` runs them longer.
+//! The fault-injection suite (`launch faults`) against the real processes, a few seeded
+//! trials of every case, checking only what any host gives, however busy
+//! ([`FaultChecks::AnyHost`]): the exit codes, nothing left running or in shared memory,
+//! ticks = answered + missed, the survivors' records complete, the arm inside its
+//! stroke, the safe state at the M-th missed command of every run of misses
+//! (`plant_node::protection::verify_trace`).
+//!
+//! What depends on how the host schedules the processes in wall-clock time (a 50 ms
+//! stop seen as one outage of 2000 ticks, the arm's free flight over it, a take-over's
+//! ticks) is asserted exactly in simulated time, with the fault at a tick
+//! (`launch/tests/faults_sim.rs`); `launch faults` runs every check, longer, with its
+//! table.
 //!
 //! The cases run one at a time (the serial lock): each trial is a real-time loop that
 //! busy-polls both cores.
 
-use launch::faults::{render_text, run_faults, FaultCase, FaultsOptions, TrialResult};
+use launch::faults::{render_text, run_faults, FaultCase, FaultChecks, FaultsOptions, TrialResult};
 
-/// Trials of each case here.
-const TRIALS: u32 = 20;
+/// Trials of each case here (each is a real-time run of 0.4 s, with its start and end).
+const TRIALS: u32 = 3;
 
 fn run(cases: &[FaultCase], tag: &str) -> Vec<TrialResult> {
     let _serial = test_support::serial();
@@ -21,6 +28,7 @@ fn run(cases: &[FaultCase], tag: &str) -> Vec<TrialResult> {
         seed: 20261215,
         exe: env!("CARGO_BIN_EXE_hil").into(),
         out: dir.path("trials"),
+        checks: FaultChecks::AnyHost,
     };
     let results = run_faults(&opts, |_| {});
     let table = render_text(&results);
@@ -48,7 +56,10 @@ fn a_killed_servo_makes_the_drive_coast_at_the_fourth_missed_command() {
     let r = run(&[FaultCase::KillServo], "kill-servo");
     for f in facts(&r, FaultCase::KillServo) {
         assert_eq!(f.exit, "exit 12");
+        // Counted in the plant's own ticks from its last answered one: the same on any
+        // host.
         assert_eq!(f.detect_ticks, Some(4), "{f:?}");
+        assert_eq!(f.safe_state.as_deref(), Some("coast"), "{f:?}");
     }
 }
 
@@ -74,40 +85,32 @@ fn a_killed_plant_monitor_or_launcher_leaves_complete_records_and_nothing_behind
 }
 
 #[test]
-fn a_stopped_servo_coasts_within_the_free_flight_bound_where_hold_drifts_away() {
+fn a_stopped_servo_is_survived_with_every_run_of_misses_safe_and_no_crash_stop() {
     let r = run(
         &[FaultCase::StopServo, FaultCase::StopServoHold],
         "stop-servo",
     );
-    let coast = facts(&r, FaultCase::StopServo);
-    let hold = facts(&r, FaultCase::StopServoHold);
-    for f in &coast {
-        assert_eq!(f.exit, "exit 0");
-        assert_eq!(f.detect_ticks, Some(4), "{f:?}");
-        assert_eq!(f.safe_state.as_deref(), Some("coast"));
-        assert!(f.drift_um.unwrap() <= f.bound_um.unwrap(), "{f:?}");
+    for f in facts(&r, FaultCase::StopServo) {
+        assert_eq!(f.exit, "exit 0", "{f:?}");
+        assert_eq!(f.crash_stops, Some(0), "{f:?}");
     }
-    // The same 50 ms with the last command held: the arm accelerates the whole time.
-    let median = |v: &[&launch::faults::Facts]| {
-        let mut d: Vec<f64> = v.iter().map(|f| f.drift_um.unwrap()).collect();
-        d.sort_by(f64::total_cmp);
-        d[d.len() / 2]
-    };
-    let (c, h) = (median(&coast), median(&hold));
-    assert!(
-        h > 10.0 * c,
-        "hold's median drift {h} µm is not 10× coast's {c} µm"
-    );
+    // Held, the arm may reach a crash stop: the launcher then says it lost the head.
+    for f in facts(&r, FaultCase::StopServoHold) {
+        let want = if f.crash_stops == Some(0) {
+            "exit 0"
+        } else {
+            "exit 16"
+        };
+        assert_eq!(f.exit, want, "{f:?}");
+    }
 }
 
 #[test]
-fn a_servo_started_again_takes_over_the_running_drive_within_a_few_ms() {
+fn a_servo_started_again_takes_over_the_running_drive() {
     let r = run(&[FaultCase::RestartServo], "restart-servo");
     for f in facts(&r, FaultCase::RestartServo) {
         assert_eq!(f.exit, "exit 12");
-        // The plant listens for a new servo every 40 ticks (1 ms) while none answers.
-        let t = f.takeover_ticks.unwrap();
-        assert!(t <= 2 * plant_node::node::RECONNECT_EVERY_TICKS, "{f:?}");
+        assert!(f.takeover_ticks.is_some(), "{f:?}");
     }
 }
 

@@ -14,12 +14,13 @@ use super::checks::{
     FREE_FLIGHT_RESIDUAL_UM,
 };
 use super::procs::{describe, signal_pid, wait_for, wait_for_ticks, Proc};
-use super::{Facts, FaultCase};
+use super::{Facts, FaultCase, FaultChecks};
 
-/// How long a trial's processes may take to start.
-const START_LIMIT: Duration = Duration::from_secs(20);
-/// How long a trial's run may take to end once its fault is in.
-const END_LIMIT: Duration = Duration::from_secs(40);
+/// How long a trial's processes may take to start (a watchdog against a hang, never a
+/// verdict on speed: a busy host may take seconds).
+const START_LIMIT: Duration = Duration::from_secs(60);
+/// How long a trial's run may take to end once its fault is in (a watchdog too).
+const END_LIMIT: Duration = Duration::from_secs(120);
 /// How long after a trial its processes may take to be gone.
 const GONE_LIMIT: Duration = Duration::from_secs(5);
 /// Samples of a trial's real-time run (0.4 s).
@@ -41,6 +42,8 @@ pub struct Trial {
     pub instance: Instance,
     /// Its random choices.
     pub rng: ChaCha8Rng,
+    /// What it fails on.
+    pub checks: FaultChecks,
 }
 
 impl Trial {
@@ -90,6 +93,18 @@ impl Trial {
         a.push(self.instance.to_string());
         a.extend(args.iter().map(|s| s.to_string()));
         Proc::start(&self.exe, &a, &self.dir, name)
+    }
+
+    /// A check whose verdict depends on how the host schedules the processes: an error
+    /// under [`FaultChecks::Full`], kept in `facts` under [`FaultChecks::AnyHost`].
+    fn host_dependent(&self, facts: &mut Facts, finding: String) -> Result<(), String> {
+        match self.checks {
+            FaultChecks::Full => Err(finding),
+            FaultChecks::AnyHost => {
+                facts.host_dependent.push(finding);
+                Ok(())
+            }
+        }
     }
 
     /// A random wait of `lo..hi` ms, said in the facts.
@@ -264,6 +279,7 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
     } else {
         node_runtime::safety::SafeOutput::Coast
     };
+    let m = protection(out).trip_after_misses;
     let p = plant_record(&run, &protection(out))?;
     let (_, tele) = servo_record(&run)?;
     monitor_record(&run)?;
@@ -271,52 +287,73 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
         wire::trace::read_csv(&run.join("host.csv"))
             .map_err(|e| format!("the launcher's host samples: {e}"))?;
     let outages = monitor::report::explain_outages(&p.trace, &tele, &host);
-    let longest = outages
-        .iter()
-        .max_by_key(|o| o.ticks)
-        .ok_or("no outage in the trace of a stopped servo")?;
+    let mut facts = Facts {
+        exit,
+        injected_at_ms: delay,
+        ticks: Some(p.summary.ticks),
+        trips: Some(p.safety.trips),
+        ..Facts::default()
+    };
+    // What the stop looks like in wall-clock time is the host's: on a busy machine the
+    // plant may be descheduled through part of the stop too, and see a shorter outage,
+    // or none. `plant_record` checked what holds on any host (every run of M misses took
+    // the safe state at the M-th).
     let stop_ticks = STOP_MS * 40;
+    let Some(longest) = outages.iter().max_by_key(|o| o.ticks) else {
+        t.host_dependent(
+            &mut facts,
+            "no outage in the trace of a stopped servo".into(),
+        )?;
+        return finish_stop_servo(&mut l, st, &p, facts, output);
+    };
+    facts.outage_ticks = Some(longest.ticks);
+    facts.peak_pes_um = Some(longest.peak_abs_pes_um);
+    facts.safe_state = wire::safe_state_name(longest.safe_state.0).map(str::to_string);
     if longest.ticks < stop_ticks / 2 {
-        return Err(format!(
-            "the longest outage is {} ticks, a {STOP_MS} ms stop is about {stop_ticks}",
-            longest.ticks
-        ));
+        t.host_dependent(
+            &mut facts,
+            format!(
+                "the longest outage is {} ticks, a {STOP_MS} ms stop is about {stop_ticks}",
+                longest.ticks
+            ),
+        )?;
     }
     // The report must put the stop where it was: on the servo, which was not running
     // (a stopped process has slept, as the kernel counts it).
     if longest.late_side != monitor::report::LateSide::Servo
         || longest.host.map(|h| h.cause) != Some(monitor::report::OutageCause::Slept)
     {
-        return Err(format!(
-            "the stop is not explained as the servo's: late side {:?}, host {:?}",
-            longest.late_side, longest.host
-        ));
+        t.host_dependent(
+            &mut facts,
+            format!(
+                "the stop is not explained as the servo's: late side {:?}, host {:?}",
+                longest.late_side, longest.host
+            ),
+        )?;
     }
     let from = longest.from_seq as usize;
-    let detect = ticks_to_safe_state(&p.trace, from + 1).ok_or("no safe state in the outage")?;
-    let mut facts = Facts {
-        exit: exit.clone(),
-        injected_at_ms: delay,
-        ticks: Some(p.summary.ticks),
-        trips: Some(p.safety.trips),
-        detect_ticks: Some(detect),
-        outage_ticks: Some(longest.ticks),
-        peak_pes_um: Some(longest.peak_abs_pes_um),
-        ..Facts::default()
-    };
-    facts.safe_state = wire::safe_state_name(longest.safe_state.0).map(str::to_string);
+    facts.detect_ticks = ticks_to_safe_state(&p.trace, from + 1);
+    if longest.ticks >= u64::from(m) && facts.detect_ticks.is_none() {
+        return Err("no safe state in an outage of M missed commands or more".into());
+    }
     if output == "coast" {
-        let d = coast_drift(&p.trace).ok_or("no coasting stretch in the trace")?;
-        if d.residual_um > FREE_FLIGHT_RESIDUAL_UM || d.drift_um > d.bound_um {
-            return Err(format!(
-                "coasting is not free flight: yV {:.3} µm off its line (at most \
-                 {FREE_FLIGHT_RESIDUAL_UM}), drift {:.3} µm against the bound {:.3} µm",
-                d.residual_um, d.drift_um, d.bound_um
-            ));
+        if let Some(d) = coast_drift(&p.trace) {
+            if d.residual_um > FREE_FLIGHT_RESIDUAL_UM || d.drift_um > d.bound_um {
+                t.host_dependent(
+                    &mut facts,
+                    format!(
+                        "coasting is not free flight: yV {:.3} µm off its line (at most \
+                         {FREE_FLIGHT_RESIDUAL_UM}), drift {:.3} µm against the bound {:.3} µm",
+                        d.residual_um, d.drift_um, d.bound_um
+                    ),
+                )?;
+            }
+            facts.drift_um = Some(d.drift_um);
+            facts.bound_um = Some(d.bound_um);
+            facts.velocity_um_s = Some(d.velocity_um_s);
+        } else {
+            t.host_dependent(&mut facts, "no coasting stretch in the trace".into())?;
         }
-        facts.drift_um = Some(d.drift_um);
-        facts.bound_um = Some(d.bound_um);
-        facts.velocity_um_s = Some(d.velocity_um_s);
     } else {
         let t0 = from;
         let y0 = p.trace[t0].y_um;
@@ -327,6 +364,19 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
             .fold(0.0, f64::max);
         facts.drift_um = Some(drift);
     }
+    finish_stop_servo(&mut l, st, &p, facts, output)
+}
+
+/// The end of a `stop-servo` trial, on any host: the exit code the crash stops call for,
+/// and none for a coasting drive.
+fn finish_stop_servo(
+    l: &mut Proc,
+    st: std::process::ExitStatus,
+    p: &super::checks::PlantRecord,
+    mut facts: Facts,
+    output: &str,
+) -> Result<Facts, String> {
+    let exit = facts.exit.clone();
     facts.crash_stops = Some(p.summary.crash_stops);
     let want = if p.summary.crash_stops > 0 { 16 } else { 0 };
     if st.code() != Some(want) {

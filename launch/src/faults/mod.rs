@@ -48,6 +48,24 @@ pub enum FaultCase {
     BusyInstance,
 }
 
+/// What a trial fails on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultChecks {
+    /// Every check (`launch faults`): also those whose verdict depends on how the host
+    /// schedules the processes in wall-clock time: a 50 ms stop seen as one outage of
+    /// about 2000 ticks and explained as the servo's, a coasting arm in free flight over
+    /// it, a hot restart's take-over within two reconnect periods.
+    #[default]
+    Full,
+    /// Only what any host gives, however busy (the gating test suite): the exit codes,
+    /// nothing left behind, ticks = answered + missed, the records complete, the arm
+    /// inside its stroke, the safe state at the M-th missed command. The other checks
+    /// still run; what they found is kept in [`Facts::host_dependent`], not failed on.
+    /// Their physics is asserted exactly in simulated time (`launch/tests/faults_sim.rs`).
+    AnyHost,
+}
+
 /// Every case, in the order the suite runs them.
 pub const ALL_CASES: [FaultCase; 10] = [
     FaultCase::KillServo,
@@ -121,6 +139,9 @@ pub struct Facts {
     /// kill-launcher: whether the dead launcher's resources were still there for the
     /// next start to remove (it must then say so).
     pub stale_cleaned: Option<bool>,
+    /// [`FaultChecks::AnyHost`]: the host-dependent checks that did not hold (what a
+    /// [`FaultChecks::Full`] run would have failed on), each saying why.
+    pub host_dependent: Vec<String>,
 }
 
 /// One trial's result.
@@ -149,6 +170,8 @@ pub struct FaultsOptions {
     pub exe: PathBuf,
     /// Where each trial's folder goes (`{out}/{case}/{trial}`).
     pub out: PathBuf,
+    /// What a trial fails on.
+    pub checks: FaultChecks,
 }
 
 /// Runs every trial of every case, calling `each` after each trial.
@@ -161,6 +184,7 @@ pub fn run_faults(opts: &FaultsOptions, mut each: impl FnMut(&TrialResult)) -> V
                 exe: opts.exe.clone(),
                 dir: opts.out.join(case.as_str()).join(trial.to_string()),
                 instance: trial_instance(case, trial),
+                checks: opts.checks,
                 rng: rand_chacha::ChaCha8Rng::seed_from_u64(
                     opts.seed ^ ((ci as u64) << 40) ^ u64::from(trial),
                 ),
@@ -258,6 +282,13 @@ pub fn render_text(results: &[TrialResult]) -> String {
         if let Some(e) = &r.failure {
             s.push_str(&format!("FAILED {} #{}: {e}\n", r.case.as_str(), r.trial));
         }
+        for e in r.facts.iter().flat_map(|f| &f.host_dependent) {
+            s.push_str(&format!(
+                "host-dependent, not failed on {} #{}: {e}\n",
+                r.case.as_str(),
+                r.trial
+            ));
+        }
     }
     s
 }
@@ -280,6 +311,10 @@ pub struct FaultsArgs {
     /// Print every trial as JSON instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// What a trial fails on: `full` (every check), or `any-host` (only what any host
+    /// gives, however busy; the others are reported).
+    #[arg(long, value_enum, default_value_t = FaultChecks::Full)]
+    pub checks: FaultChecks,
 }
 
 /// Runs `launch faults`; an error when a trial failed (the table says which, and why).
@@ -301,6 +336,7 @@ pub fn main(a: &FaultsArgs) -> anyhow::Result<()> {
         seed: a.seed,
         exe: std::env::current_exe()?,
         out: out.clone(),
+        checks: a.checks,
     };
     let results = run_faults(&opts, |r| {
         eprintln!(
