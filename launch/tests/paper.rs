@@ -127,7 +127,7 @@ fn both_stages_lower_the_track_following_pes_by_at_least_ten_percent() {
 
 #[test]
 fn the_pzt_stays_inside_its_stroke_while_track_following() {
-    // The paper's stroke is ±0.5 µm (PAPER-NOTES: 1.25 V × 0.43 µm/V = 0.54 µm).
+    // The paper's stroke is ±0.5 µm (docs/paper-notes.md: 1.25 V × 0.43 µm/V = 0.54 µm).
     let t = &report().track_following;
     assert!(
         t.pzt_stroke_used_um < 0.5,

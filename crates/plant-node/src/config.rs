@@ -14,7 +14,7 @@ use crate::error::DriveModelError;
 
 /// A complete drive: timing, both actuators, sensor, DAC and disturbances.
 ///
-/// `Default` is the drive of the paper (PAPER-NOTES.md, eq. 2–7) with reconstructed
+/// `Default` is the drive of the paper (`docs/paper-notes.md`, eq. 2–7) with reconstructed
 /// resonances and disturbance amplitudes (see the field docs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -113,9 +113,9 @@ fn amplify(u_v: f64, limit_v: f64, dac_bits: Option<u32>) -> f64 {
 }
 
 /// The emulated dual-stage drive: the exactly discretized continuous model of both
-/// actuators (PAPER-NOTES eq. 1–7, as parallel 2-state blocks: modes, and series
-/// resonances expanded in partial fractions), the computation-delay split of
-/// each sample, amplifier clip and DAC, the disturbance generators and the sensor.
+/// actuators (`docs/paper-notes.md`, eq. 1–7, as parallel 2-state blocks: modes, and
+/// series resonances expanded in partial fractions), the computation-delay split of each
+/// sample, amplifier clip and DAC, the disturbance generators and the sensor.
 ///
 /// The loop is: read [`Drive::sample`] at t_k, compute a command, call [`Drive::step`].
 /// Construction discretizes everything; `sample` and `step` allocate nothing.
@@ -403,8 +403,8 @@ impl Drive {
             .sum()
     }
 
-    /// Response of the resonance-compensation notches of `path` at `freq_hz` (PAPER-NOTES
-    /// §II-A): F(s) = Π (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), one notch per mode with
+    /// Response of the resonance-compensation notches of `path` at `freq_hz`
+    /// (`docs/paper-notes.md`, §II-A): F(s) = Π (s² + 2ζ1 ω s + ω²)/(s² + 2ζ2 ω s + ω²), one notch per mode with
     /// a non-zero frequency (not the nominal part nor a 0 Hz rigid body) and one per series
     /// resonance, ω its frequency, ζ1 its (pole) damping and ζ2 the actuator's
     /// `notch_damping` (defaults 0.05 VCM and 0.05 PZT, the controller's default notches in

@@ -2,8 +2,8 @@
 //! TCST 2008), as a library (this crate) and the `plant-node` binary.
 //!
 //! The drive has two actuators, a voice-coil motor (VCM) and a piezo-electric
-//! micro-actuator (PZT), whose head-position contributions add: y = yV + yP (PAPER-NOTES
-//! eq. 2–7). Each actuator is an optional nominal part (the paper's b1/s² and
+//! micro-actuator (PZT), whose head-position contributions add: y = yV + yP
+//! (`docs/paper-notes.md`, eq. 2–7). Each actuator is an optional nominal part (the paper's b1/s² and
 //! b2/(s² − a2 s − a1)) plus any number of modes κ/(s² + 2ζω s + ω²) (eq. 1; the rigid
 //! body may be a 0 Hz mode, modes may lie above the Nyquist frequency), times any number
 //! of series resonances (s² + 2ζz ω s + ω²)/(s² + 2ζp ω s + ω²) (the default drive's form:

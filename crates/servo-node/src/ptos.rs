@@ -81,8 +81,8 @@ mod tests {
 
     #[test]
     fn gains_match_the_decoded_values() {
-        // Decoded to 3 significant digits in PAPER-NOTES: 0.2 % relative covers rounding
-        // of the last digit (0.334 ± 0.0005 is 0.15 %).
+        // Decoded to 3 significant digits in docs/paper-notes.md: 0.2 % relative covers
+        // rounding of the last digit (0.334 ± 0.0005 is 0.15 %).
         for zeta1 in [0.3, 0.527, 0.9] {
             let p = paper(zeta1);
             approx::assert_relative_eq!(p.k1, 0.334, max_relative = 2e-3);

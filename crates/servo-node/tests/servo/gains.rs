@@ -1,4 +1,4 @@
-//! The controller's gains against the values decoded in PAPER-NOTES.md.
+//! The controller's gains against the values decoded in `docs/paper-notes.md`.
 
 use std::f64::consts::PI;
 
