@@ -109,7 +109,7 @@ enum Cmd {
         seed: u64,
     },
     /// Measures the loop against raw iceoryx2 and the machine's timer floor, in one run
-    /// on the same cores, and prints a table (see the README's performance section).
+    /// on the same cores, and prints a table (see docs/guide.md, "Measuring the loop").
     Bench(crate::bench::BenchArgs),
     /// Sweeps seeks over seek length, mode, controller, drive or drive family, Td and
     /// seed, in process on every core; writes cases.csv, summary.txt and SVG plots

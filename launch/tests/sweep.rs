@@ -1,8 +1,8 @@
 //! `launch sweep`: what a user relies on. The sweep gives `launch paper`'s settling times
 //! to the sample, a sharded sweep merges into the unsharded one byte for byte, the tuned
 //! schedule meets the goals (on a subset of the lengths that CI can afford; the
-//! README has the full run), and the split notches keep every Table I length settling with
-//! the resonances 5 % off.
+//! full run is in docs/results.md), and the split notches keep every Table I length
+//! settling with the resonances 5 % off.
 
 use std::path::{Path, PathBuf};
 

@@ -64,7 +64,7 @@ impl ExitCode {
         Self::ALL.into_iter().find(|c| i32::from(c.code()) == code)
     }
 
-    /// What the code means, in a few words (for `--help` texts and the README).
+    /// What the code means, in a few words (for `--help` texts and `docs/reference.md`).
     pub fn meaning(self) -> &'static str {
         match self {
             ExitCode::Ok => "done",

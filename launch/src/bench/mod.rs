@@ -85,7 +85,7 @@ pub struct BenchArgs {
 
 /// What `launch bench` measured. Its JSON (`--json`) is the interface scripts rely on:
 /// `floor.late_pct`, `pingpong.round_trip_ns.p99`, `loop.miss_pct`, `ratios.p50`,
-/// `valid`… (a key is never renamed without a note in the README).
+/// `valid`… (a key is never renamed without a note in `CHANGELOG.md`).
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
     /// CPU model, cores, kernel.

@@ -193,7 +193,7 @@ fn trial_instance(case: FaultCase, trial: u32) -> wire::Instance {
     wire::Instance::new(&name).expect("a valid instance name")
 }
 
-/// What the loop does in each case, as the README's faults table says it.
+/// What the loop does in each case, as the faults table of `docs/reference.md` says it.
 pub fn what_happens(case: FaultCase) -> &'static str {
     match case {
         FaultCase::KillServo => "drive coasts at the 4th missed command; launcher stops the run, exit 12",

@@ -42,7 +42,7 @@ enum SweepCommand {
         shards: Vec<PathBuf>,
     },
     /// Searches the tuned schedule ζ1(L), β(L) over a drive family and writes it as a
-    /// controller file (see the README's "tuned schedule").
+    /// controller file (see docs/guide.md, "A tuned schedule").
     Tune(super::tune::TuneArgs),
     /// Checks the goals of a tuned schedule against conventional control and the
     /// paper's schedule, and prints the goals table.

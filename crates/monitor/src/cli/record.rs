@@ -310,8 +310,8 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
 /// (`--yield-margin-us`): the plant gets the CPU back within about 10 µs (32 messages at
 /// about 340 ns) instead of after the whole drain (hundreds of µs). 8 did as well for
 /// the plant's lateness at more system calls; 64 let it exceed twice the run without
-/// the monitor (README, "The monitor's cost"). In lockstep the drain never yields (the
-/// nodes spin there: a yield would give them the CPU until a scheduler tick).
+/// the monitor (`docs/results.md`, "The monitor's cost"). In lockstep the drain never
+/// yields (the nodes spin there: a yield would give them the CPU until a scheduler tick).
 pub const SHARED_CPU_YIELD_EVERY: u64 = 32;
 
 /// The most messages `--yield-every` may name (a drain's bound per topic is twice the

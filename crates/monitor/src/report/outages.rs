@@ -15,10 +15,10 @@
 //! The cause, from the late node's scheduler accounting over the host samples around the
 //! outage ([`OutageCause`]): another task of this kernel had its CPU (run delay), it
 //! slept or was stopped, or neither: the hypervisor took the CPU or an interrupt ran
-//! (the guest cannot tell the two apart per outage; an ftrace of the run can, see the
-//! README). Over the whole run, [`HostRun`] gives the time each node lost (neither on a
-//! CPU nor waiting: for a node that never sleeps, what the hypervisor took) beside the
-//! host's steal.
+//! (the guest cannot tell the two apart per outage; an ftrace of the run can, see
+//! `docs/guide.md`, "Why the loop misses"). Over the whole run, [`HostRun`] gives the
+//! time each node lost (neither on a CPU nor waiting: for a node that never sleeps, what
+//! the hypervisor took) beside the host's steal.
 
 use node_runtime::host::sched::{HostSample, NodeSide};
 use serde::{Deserialize, Serialize};
