@@ -3,6 +3,13 @@
 //! in ([`Board::begin_tick`], [`Board::end_tick`]) and its `Sample`, `Fault` and `Stats`
 //! come out. The clock and the socket are the adapter's ([`crate::run`]).
 //!
+//! Its parts: the session ([`Link`], `Hello`/`Arm`/`Disarm`/`Reset` in `session`),
+//! the host's commands (`commands`), the drive ([`PlantTask`], with the drive's own
+//! `node_runtime::safety` machine), the board's safety latches and link watchdog as one
+//! state beside it (`latches`: why they compose the drive's machine and do not extend
+//! it), the round trip and clock offset (`clock`), and the counts and records its frames
+//! and summary report (`records`).
+//!
 //! Nothing here allocates after [`Board::new`], prints or locks.
 
 use std::net::SocketAddr;
@@ -28,9 +35,6 @@ pub const OUTBOX_CAPACITY: usize = 8;
 pub const FAULT_LOG_CAPACITY: usize = 256;
 /// Refusals kept for the summary (preallocated); later ones are only counted.
 pub const REFUSAL_LOG_CAPACITY: usize = 256;
-/// Sample latch times kept for the round trip of a command (by tick).
-const LATCH_RING: usize = 16;
-
 /// The board firmware's version, as `HelloAck` carries it: this crate's.
 pub const SOFTWARE: SoftwareVersion = SoftwareVersion {
     major: 0,
@@ -38,10 +42,14 @@ pub const SOFTWARE: SoftwareVersion = SoftwareVersion {
     patch: 0,
 };
 
+mod clock;
 mod commands;
+mod latches;
 mod records;
 mod session;
 
+use clock::RoundTrip;
+use latches::{Latches, LinkWatchdog, Outputs};
 use records::fault_name;
 pub use records::{BoardCounts, BoardSetup, FaultRecord, Link, Outbox, Refusal, Session, Stopped};
 
@@ -58,49 +66,65 @@ struct Base {
     out_of_order: u64,
 }
 
+/// What a board is, fixed at [`Board::new`]: its timing, identity and first tick, and
+/// how its task is made at the first `Arm`.
+#[derive(Debug, Clone, Copy)]
+struct Fixed {
+    ts_ns: u32,
+    td_ns: u32,
+    ticks_per_second: u64,
+    board_id: [u8; 16],
+    first_tick: u32,
+    disturbances_from_sample: u64,
+    virtual_clock: bool,
+}
+
+/// Where the board is in its tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Between two ticks (or not armed).
+    Between,
+    /// Sample k sent, tick k not ended; `stop`: a `Disarm` or `Reset` for its end.
+    InTick { stop: Option<Stopped> },
+}
+
+/// What the host's commands told so far, as the status and `Sample` report it.
+#[derive(Debug, Clone, Copy, Default)]
+struct Answers {
+    /// The newest seq a command came for (only ticks already sampled count).
+    newest_seen: Option<u64>,
+    /// The seq of the newest command applied.
+    last_applied: Option<u64>,
+    /// The last tick ended without its command (status `HELD`).
+    last_miss: bool,
+}
+
+/// What the summary lists (preallocated at [`Board::new`]).
+#[derive(Debug)]
+struct Records {
+    faults: Vec<FaultRecord>,
+    refusals: Vec<Refusal>,
+    first_session: Option<u64>,
+}
+
 /// The emulated board (see the [module documentation](self)).
 #[derive(Debug)]
 pub struct Board {
     link: Link,
     filter: PinFilter,
+    /// The drive, until the first `Arm` makes the task of it.
     drive: Option<Drive>,
     task: Option<PlantTask>,
-    disturbances_from_sample: u64,
-    virtual_clock: bool,
-    ts_ns: u32,
-    td_ns: u32,
-    board_id: [u8; 16],
-    first_tick: u32,
-    watchdog_ticks: u32,
-    ticks_per_second: u64,
-    in_tick: bool,
-    pending_stop: Option<Stopped>,
+    fixed: Fixed,
+    phase: Phase,
     stopped: Option<Stopped>,
-    fault_latched: bool,
-    /// The outputs are held in the safe state until `Reset` (the link watchdog or the
-    /// host's request); after M missed commands only the report is latched, and the
-    /// drive follows its safe output's own rule (coast: commands apply again when they
-    /// return; retract: latched until a command with the reset flag), as plant-node's.
-    outputs_forced: bool,
-    watchdog_tripped: bool,
-    latched_codes: u32,
-    release_pending: bool,
-    silent_ticks: u32,
-    heard: bool,
-    newest_seen: Option<u64>,
-    applied_valid: bool,
-    last_applied_seq: u64,
-    last_miss: bool,
-    latch_ns: [(u64, u64); LATCH_RING],
-    rtt_sum_ns: u64,
-    rtt_n: u64,
-    rtt_max_ns: u64,
-    clock_offset_ns: i64,
+    latches: Latches,
+    link_watchdog: LinkWatchdog,
+    answers: Answers,
+    round_trip: RoundTrip,
     counts: BoardCounts,
     base: Base,
-    faults: Vec<FaultRecord>,
-    refusals: Vec<Refusal>,
-    first_session: Option<u64>,
+    records: Records,
 }
 
 impl Board {
@@ -113,38 +137,28 @@ impl Board {
             filter: PinFilter::new(),
             drive: Some(setup.drive),
             task: None,
-            disturbances_from_sample: setup.disturbances_from_sample,
-            virtual_clock: setup.virtual_clock,
-            ts_ns,
-            td_ns,
-            board_id: setup.board_id,
-            first_tick: setup.first_tick,
-            watchdog_ticks: setup.watchdog_ticks.max(1),
-            ticks_per_second: (1e9 / f64::from(ts_ns.max(1))).round().max(1.0) as u64,
-            in_tick: false,
-            pending_stop: None,
+            fixed: Fixed {
+                ts_ns,
+                td_ns,
+                ticks_per_second: (1e9 / f64::from(ts_ns.max(1))).round().max(1.0) as u64,
+                board_id: setup.board_id,
+                first_tick: setup.first_tick,
+                disturbances_from_sample: setup.disturbances_from_sample,
+                virtual_clock: setup.virtual_clock,
+            },
+            phase: Phase::Between,
             stopped: None,
-            fault_latched: false,
-            outputs_forced: false,
-            watchdog_tripped: false,
-            latched_codes: 0,
-            release_pending: false,
-            silent_ticks: 0,
-            heard: false,
-            newest_seen: None,
-            applied_valid: false,
-            last_applied_seq: 0,
-            last_miss: false,
-            latch_ns: [(u64::MAX, 0); LATCH_RING],
-            rtt_sum_ns: 0,
-            rtt_n: 0,
-            rtt_max_ns: 0,
-            clock_offset_ns: 0,
+            latches: Latches::default(),
+            link_watchdog: LinkWatchdog::new(setup.watchdog_ticks),
+            answers: Answers::default(),
+            round_trip: RoundTrip::default(),
             counts: BoardCounts::default(),
             base: Base::default(),
-            faults: Vec::with_capacity(FAULT_LOG_CAPACITY),
-            refusals: Vec::with_capacity(REFUSAL_LOG_CAPACITY),
-            first_session: None,
+            records: Records {
+                faults: Vec::with_capacity(FAULT_LOG_CAPACITY),
+                refusals: Vec::with_capacity(REFUSAL_LOG_CAPACITY),
+                first_session: None,
+            },
         }
     }
 
@@ -189,37 +203,37 @@ impl Board {
 
     /// The faults latched so far (at most [`FAULT_LOG_CAPACITY`]).
     pub fn faults(&self) -> &[FaultRecord] {
-        &self.faults
+        &self.records.faults
     }
 
     /// The frames refused so far (at most [`REFUSAL_LOG_CAPACITY`]).
     pub fn refusals(&self) -> &[Refusal] {
-        &self.refusals
+        &self.records.refusals
     }
 
     /// The session of the first `Arm`.
     pub fn first_session(&self) -> Option<u64> {
-        self.first_session
+        self.records.first_session
     }
 
     /// The board's configured first tick.
     pub fn first_tick(&self) -> u32 {
-        self.first_tick
+        self.fixed.first_tick
     }
 
     /// Whether a fault is latched.
     pub fn fault_latched(&self) -> bool {
-        self.fault_latched
+        self.latches.fault_latched()
     }
 
     /// The board tick of task tick `k`.
     pub fn board_tick(&self, k: u64) -> u32 {
-        self.first_tick.wrapping_add(k as u32)
+        self.fixed.first_tick.wrapping_add(k as u32)
     }
 
     /// Ts and Td the board runs, ns.
     pub fn timing_ns(&self) -> (u32, u32) {
-        (self.ts_ns, self.td_ns)
+        (self.fixed.ts_ns, self.fixed.td_ns)
     }
 
     /// Datagrams dropped since the last Arm, as `Sample.error_count` counts them.
@@ -246,7 +260,7 @@ impl Board {
         match self.filter.classify_received(buf, len, from) {
             Verdict::Accepted(frame) => {
                 if self.armed() {
-                    self.heard = true;
+                    self.link_watchdog.heard();
                 }
                 self.on_frame(frame, from, now_ns, out);
             }
@@ -346,25 +360,21 @@ impl Board {
             t.discard_pending();
         }
         if code == FAULT_WATCHDOG {
-            self.watchdog_tripped = true;
             self.counts.link_watchdog_trips += 1;
         }
-        self.outputs_forced = true;
+        self.latches.force();
         let k = self.task.as_ref().map_or(0, PlantTask::tick);
         self.latch_fault(code, k, out);
     }
 
     /// Latches fault `code` at task tick `k` (its `Fault` sent once per latch).
     fn latch_fault(&mut self, code: u16, k: u64, out: &mut Outbox) {
-        self.fault_latched = true;
-        let bit = 1u32 << (code & 31);
-        if self.latched_codes & bit != 0 {
+        if !self.latches.latch(code) {
             return;
         }
-        self.latched_codes |= bit;
         let tick = self.board_tick(k);
-        if self.faults.len() < FAULT_LOG_CAPACITY {
-            self.faults.push(FaultRecord {
+        if self.records.faults.len() < FAULT_LOG_CAPACITY {
+            self.records.faults.push(FaultRecord {
                 code,
                 name: fault_name(code),
                 tick,
@@ -385,11 +395,11 @@ impl Board {
         let mut s = (safe << STATUS_SAFE_STATE_CODE_SHIFT) & STATUS_SAFE_STATE_CODE_MASK;
         let bits = [
             (self.armed(), STATUS_ARMED),
-            (self.fault_latched, STATUS_FAULT_LATCHED),
+            (self.latches.fault_latched(), STATUS_FAULT_LATCHED),
             (safe != SAFE_NONE, STATUS_SAFE_STATE),
-            (self.watchdog_tripped, STATUS_WATCHDOG_TRIPPED),
-            (self.last_miss, STATUS_HELD),
-            (self.applied_valid, STATUS_APPLIED_VALID),
+            (self.latches.link_watchdog_tripped(), STATUS_WATCHDOG_TRIPPED),
+            (self.answers.last_miss, STATUS_HELD),
+            (self.answers.last_applied.is_some(), STATUS_APPLIED_VALID),
         ];
         for (on, bit) in bits {
             if on {
@@ -408,21 +418,17 @@ impl Board {
         let Some(task) = self.task.as_mut() else {
             return;
         };
-        self.in_tick = true;
+        self.phase = Phase::InTick { stop: None };
         let sample = task.begin_tick(false);
         let k = sample.seq;
-        self.latch_ns[k as usize % LATCH_RING] = (k, latch_ns);
+        self.round_trip.latched(k, latch_ns);
         let c = task.counts();
         let sample = Sample {
             tick: self.board_tick(k),
             latch_time_ns: latch_ns,
             y_meas_um: sample.y_meas_um,
             status: self.status(),
-            last_tick_applied: if self.applied_valid {
-                self.board_tick(self.last_applied_seq)
-            } else {
-                0
-            },
+            last_tick_applied: self.answers.last_applied.map_or(0, |a| self.board_tick(a)),
             miss_count: (c.missed - self.base.missed) as u32,
             error_count: (self.errors_total() - self.base.errors) as u32,
         };
@@ -435,10 +441,10 @@ impl Board {
     /// in-process runner's servo does, whatever D is; the command for k still acts D
     /// ticks later, and the command due now (k − D) came before its own tick ended.
     pub fn due_settled(&self) -> bool {
-        let Some(task) = self.task.as_ref().filter(|_| self.in_tick) else {
+        let Some(task) = self.task.as_ref().filter(|_| self.in_tick()) else {
             return true;
         };
-        self.newest_seen.is_some_and(|n| n >= task.tick())
+        self.answers.newest_seen.is_some_and(|n| n >= task.tick())
     }
 
     /// Real-time clock: whether tick k may end before t_k + Td: the command due now (for
@@ -447,18 +453,18 @@ impl Board {
     /// what tick k applies, so a board that waits on does nothing but fall behind when
     /// it is itself late.
     pub fn due_arrived(&self) -> bool {
-        let Some(task) = self.task.as_ref().filter(|_| self.in_tick) else {
+        let Some(task) = self.task.as_ref().filter(|_| self.in_tick()) else {
             return true;
         };
         match task.tick().checked_sub(u64::from(task.delay_periods())) {
             None => true,
-            Some(due) => self.newest_seen.is_some_and(|n| n >= due),
+            Some(due) => self.answers.newest_seen.is_some_and(|n| n >= due),
         }
     }
 
     /// Whether a tick is in progress.
     pub fn in_tick(&self) -> bool {
-        self.in_tick
+        matches!(self.phase, Phase::InTick { .. })
     }
 
     /// Tick k ends at t_k + Td: the link watchdog is judged (W silent ticks: safe now,
@@ -467,15 +473,10 @@ impl Board {
     /// `Disarm` or `Reset` of this tick takes effect. Returns the truth of tick k (`None`
     /// when no tick was in progress).
     pub fn end_tick(&mut self, stamps: TickStamps, out: &mut Outbox) -> Option<PlantTruth> {
-        if !self.in_tick {
+        if !self.in_tick() {
             return None;
         }
-        if self.heard {
-            self.silent_ticks = 0;
-        } else {
-            self.silent_ticks = self.silent_ticks.saturating_add(1);
-        }
-        if self.silent_ticks >= self.watchdog_ticks && !self.watchdog_tripped {
+        if self.link_watchdog.end_tick() && !self.latches.link_watchdog_tripped() {
             self.force_safe(FAULT_WATCHDOG, out);
         }
         let task = self.task.as_mut()?;
@@ -487,19 +488,17 @@ impl Board {
             self.latch_fault(FAULT_COMMAND_MISSES, truth.seq, out);
         }
         if after.answered > before.answered && after.latched == before.latched {
-            self.applied_valid = true;
-            self.last_applied_seq = truth.seq - delay;
+            self.answers.last_applied = Some(truth.seq - delay);
             if truth.safe_state == SAFE_NONE {
-                self.release_pending = false;
+                self.latches.applied_outside_safe_state();
             }
         }
-        self.last_miss = truth.miss != 0;
-        if (truth.seq + 1) % self.ticks_per_second == 0 {
+        self.answers.last_miss = truth.miss != 0;
+        if (truth.seq + 1) % self.fixed.ticks_per_second == 0 {
             self.send_stats(truth.seq, out);
         }
-        self.heard = false;
-        self.in_tick = false;
-        if let Some(why) = self.pending_stop.take() {
+        let phase = std::mem::replace(&mut self.phase, Phase::Between);
+        if let Phase::InTick { stop: Some(why) } = phase {
             self.apply_stop(why);
         }
         Some(truth)
@@ -513,6 +512,7 @@ impl Board {
         let p = self.filter.counts();
         let b = self.base;
         let w = |v: u64| v as u32;
+        let clock = self.round_trip.take_stats();
         let stats = Stats {
             tick: self.board_tick(k),
             received: w(p.accepted - b.accepted),
@@ -521,13 +521,10 @@ impl Board {
             duplicate: w(c.unexpected - b.unexpected),
             out_of_order: w(self.counts.out_of_order - b.out_of_order),
             bad: w(p.refused() + self.counts.unexpected_kind - b.refused),
-            rtt_mean_ns: w(self.rtt_sum_ns.checked_div(self.rtt_n).unwrap_or(0)),
-            rtt_max_ns: w(self.rtt_max_ns),
-            clock_offset_ns: self.clock_offset_ns,
+            rtt_mean_ns: w(clock.rtt_mean_ns),
+            rtt_max_ns: w(clock.rtt_max_ns),
+            clock_offset_ns: clock.clock_offset_ns,
         };
-        self.rtt_sum_ns = 0;
-        self.rtt_n = 0;
-        self.rtt_max_ns = 0;
         self.counts.stats_sent += 1;
         out.push(Message::Stats(stats), s.peer);
     }

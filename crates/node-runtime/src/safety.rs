@@ -120,6 +120,17 @@ impl Watchdog {
         })
     }
 
+    /// A watchdog that trips at the `trip_after`-th miss in a row (at least the first),
+    /// outside the amplifier's [`TRIP_AFTER_MISSES_RANGE`]: for a count its owner checked
+    /// against its own range (a board's link watchdog counts silent ticks, W up to
+    /// 400 000, with this counter).
+    pub fn at_least_one(trip_after: u32) -> Self {
+        Self {
+            trip_after: trip_after.max(1),
+            missed_in_row: 0,
+        }
+    }
+
     /// M: the missed commands in a row at which it trips.
     pub fn trip_after(&self) -> u32 {
         self.trip_after
@@ -316,6 +327,17 @@ mod tests {
             );
         }
         assert_eq!(Watchdog::new(1).unwrap().trip_after(), 1);
+    }
+
+    #[test]
+    fn an_unranged_watchdog_trips_at_least_at_the_first_miss_and_once() {
+        assert_eq!(Watchdog::at_least_one(0).trip_after(), 1);
+        let mut w = Watchdog::at_least_one(400_000);
+        assert!((1..400_000).all(|_| !w.missed()));
+        assert!(w.missed());
+        assert!(!w.missed(), "only exactly at the W-th");
+        w.fed();
+        assert_eq!(w.missed_in_row(), 0);
     }
 
     #[test]

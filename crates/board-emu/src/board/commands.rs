@@ -13,6 +13,7 @@ impl Board {
             self.force_safe(FAULT_HOST_REQUEST, out);
             return;
         }
+        let in_tick = self.in_tick();
         let Some(task) = self.task.as_mut() else {
             return;
         };
@@ -20,14 +21,14 @@ impl Board {
         let seq = k as i64
             + i64::from(tick_delta(
                 c.for_tick,
-                self.first_tick.wrapping_add(k as u32),
+                self.fixed.first_tick.wrapping_add(k as u32),
             ));
         if seq < 0 {
             self.counts.stale += 1;
             return;
         }
         let seq = seq as u64;
-        if !self.in_tick && seq >= k {
+        if !in_tick && seq >= k {
             // Between two ticks k is the tick to come: not sampled yet.
             task.count_unexpected();
             return;
@@ -35,12 +36,13 @@ impl Board {
         // Only a command for a tick already sampled proves anything about the older ones
         // (one for a tick to come is the task's `unexpected`).
         if seq <= k {
-            match self.newest_seen {
+            match self.answers.newest_seen {
                 Some(n) if seq < n => self.counts.out_of_order += 1,
-                _ => self.newest_seen = Some(seq),
+                _ => self.answers.newest_seen = Some(seq),
             }
         }
-        if self.outputs_forced {
+        let outputs = self.latches.outputs();
+        if outputs == Outputs::Forced {
             self.counts.withheld += 1;
             return;
         }
@@ -51,7 +53,11 @@ impl Board {
             received_ns: c.host_rx_ns,
             sent_ns: c.host_tx_ns,
             skipped_total: 0,
-            flags: if self.release_pending { CMD_RESET } else { 0 },
+            flags: if outputs == Outputs::Releasing {
+                CMD_RESET
+            } else {
+                0
+            },
             reserved: 0,
         };
         if !task.offer(&command, now_ns) {
@@ -61,20 +67,9 @@ impl Board {
         let answers = k as i64
             + i64::from(tick_delta(
                 c.answers_tick,
-                self.first_tick.wrapping_add(k as u32),
+                self.fixed.first_tick.wrapping_add(k as u32),
             ));
-        if answers >= 0 {
-            let (tick, t1) = self.latch_ns[answers as usize % LATCH_RING];
-            if tick == answers as u64 {
-                let (t2, t3, t4) = (c.host_rx_ns as i64, c.host_tx_ns as i64, now_ns as i64);
-                let rtt = (t4 - t1 as i64) - (t3 - t2);
-                if rtt >= 0 {
-                    self.rtt_sum_ns += rtt as u64;
-                    self.rtt_n += 1;
-                    self.rtt_max_ns = self.rtt_max_ns.max(rtt as u64);
-                }
-                self.clock_offset_ns = ((t2 - t1 as i64) + (t3 - t4)) / 2;
-            }
-        }
+        self.round_trip
+            .answered(answers, c.host_rx_ns, c.host_tx_ns, now_ns);
     }
 }

@@ -7,18 +7,11 @@ use super::*;
 
 impl Board {
     pub(super) fn on_hello(&mut self, h: Hello, from: SocketAddr, minor: u8, out: &mut Outbox) {
-        let refusal = if h.ts_ns != self.ts_ns {
-            Some((
-                RejectReason::TsUnsupported,
-                h.ts_ns.into(),
-                self.ts_ns.into(),
-            ))
-        } else if h.td_ns != self.td_ns {
-            Some((
-                RejectReason::TdUnsupported,
-                h.td_ns.into(),
-                self.td_ns.into(),
-            ))
+        let Fixed { ts_ns, td_ns, .. } = self.fixed;
+        let refusal = if h.ts_ns != ts_ns {
+            Some((RejectReason::TsUnsupported, h.ts_ns.into(), ts_ns.into()))
+        } else if h.td_ns != td_ns {
+            Some((RejectReason::TdUnsupported, h.td_ns.into(), td_ns.into()))
         } else if u32::from(h.delay_periods) > MAX_DELAY_PERIODS {
             Some((
                 RejectReason::DelayUnsupported,
@@ -58,10 +51,10 @@ impl Board {
         self.counts.hello_acks += 1;
         out.push(
             Message::HelloAck(HelloAck {
-                board_id: self.board_id,
+                board_id: self.fixed.board_id,
                 session_id: h.session_id,
-                ts_ns: self.ts_ns,
-                td_ns: self.td_ns,
+                ts_ns,
+                td_ns,
                 delay_periods: h.delay_periods,
                 software: SOFTWARE,
             }),
@@ -97,8 +90,8 @@ impl Board {
         out: &mut Outbox,
     ) {
         self.counts.rejects += 1;
-        if self.refusals.len() < REFUSAL_LOG_CAPACITY {
-            self.refusals.push(Refusal {
+        if self.records.refusals.len() < REFUSAL_LOG_CAPACITY {
+            self.records.refusals.push(Refusal {
                 from,
                 session_id,
                 reason_code: reason as u16,
@@ -126,19 +119,18 @@ impl Board {
             };
             // D was checked against MAX_DELAY_PERIODS when the Hello was accepted.
             let Ok(mut task) =
-                PlantTask::new(drive, self.virtual_clock).with_delay_periods(s.delay_periods)
+                PlantTask::new(drive, self.fixed.virtual_clock).with_delay_periods(s.delay_periods)
             else {
                 return;
             };
-            task.set_disturbances_from(self.disturbances_from_sample);
+            task.set_disturbances_from(self.fixed.disturbances_from_sample);
             self.task = Some(task);
         }
         self.filter.arm(s.peer, s.session_id);
         self.link = Link::Armed(s);
-        self.first_session.get_or_insert(s.session_id);
+        self.records.first_session.get_or_insert(s.session_id);
         self.counts.arms += 1;
-        self.silent_ticks = 0;
-        self.heard = false;
+        self.link_watchdog.arm();
         self.stopped = None;
         let c = self.plant_counts();
         let p = self.filter.counts();
@@ -156,10 +148,9 @@ impl Board {
 
     /// Disarm or Reset: at the end of the tick in progress, or now between ticks.
     pub(super) fn stop(&mut self, why: Stopped) {
-        if self.in_tick {
-            self.pending_stop = Some(why);
-        } else {
-            self.apply_stop(why);
+        match &mut self.phase {
+            Phase::InTick { stop } => *stop = Some(why),
+            Phase::Between => self.apply_stop(why),
         }
     }
 
@@ -174,16 +165,11 @@ impl Board {
         self.stopped = Some(why);
     }
 
+    /// `Reset`: the faults clear, and after one the drive leaves its safe state with
+    /// the first command applied after the next Arm (a latched retract needs the reset
+    /// flag for that); the link watchdog counts again.
     pub(super) fn clear_latches(&mut self) {
-        if self.fault_latched || self.watchdog_tripped {
-            // The drive leaves its safe state with the first command applied after the
-            // next Arm; a latched retract needs the reset flag for that.
-            self.release_pending = true;
-        }
-        self.fault_latched = false;
-        self.outputs_forced = false;
-        self.watchdog_tripped = false;
-        self.latched_codes = 0;
-        self.silent_ticks = 0;
+        self.latches.reset();
+        self.link_watchdog.restart();
     }
 }
