@@ -397,7 +397,10 @@ impl Board {
             (self.armed(), STATUS_ARMED),
             (self.latches.fault_latched(), STATUS_FAULT_LATCHED),
             (safe != SAFE_NONE, STATUS_SAFE_STATE),
-            (self.latches.link_watchdog_tripped(), STATUS_WATCHDOG_TRIPPED),
+            (
+                self.latches.link_watchdog_tripped(),
+                STATUS_WATCHDOG_TRIPPED,
+            ),
             (self.answers.last_miss, STATUS_HELD),
             (self.answers.last_applied.is_some(), STATUS_APPLIED_VALID),
         ];

@@ -32,14 +32,14 @@ use std::time::Duration;
 use bridge_link::{
     run_link_test, DelayBudget, Endpoint, LeakyCounter, LinkTestConfig, PinFilter, Verdict,
 };
-use dsa_protocol::{Arm, Disarm, Frame, Message, MAX_FRAME_LEN};
+use dsa_protocol::{Arm, Disarm, Frame, Message, Sample, MAX_FRAME_LEN};
 use node_runtime::clock::{monotonic_ns, random_id};
 use node_runtime::stats::{latency_histogram, LatencyStats};
 use node_runtime::{ClockMode, WaitMode};
 use plant_node::node::ports::Ports;
 use wire::services::create_node;
 
-use crate::args::BridgeArgs;
+use crate::args::{BridgeArgs, Plan};
 use crate::error::BridgeError;
 use crate::forward::{Contract, Forwarder};
 use crate::summary::{BoardFault, BridgeOutcome, BridgeSummary, LinkTestSummary};
@@ -58,27 +58,7 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     let ports = Ports::open(&node, &args.instance, event)?;
     let endpoint = Endpoint::bind(&plan.endpoint)?;
     let board = args.board;
-    let mut summary = BridgeSummary {
-        instance: args.instance.to_string(),
-        board: board.to_string(),
-        board_id: String::new(),
-        session_id: 0,
-        clock: if lockstep { "lockstep" } else { "realtime" }.to_string(),
-        ts_ns: plan.timing.ts_ns,
-        td_ns: plan.timing.td_ns,
-        delay_periods: plan.delay_periods,
-        link_test: None,
-        outcome: BridgeOutcome::NotStarted,
-        counts: Default::default(),
-        refused_foreign_peer: 0,
-        refused_foreign_session: 0,
-        refused_undecodable: 0,
-        unexpected_frames: 0,
-        faults: Vec::with_capacity(1024),
-        board_stats: None,
-        servo_round_trip_ns: LatencyStats::default(),
-        rt: format!("{rt:?}"),
-    };
+    let mut summary = summary_before_start(args, &plan, format!("{rt:?}"));
 
     // A ready servo first: the board starts ticking at Arm.
     let give_up = monotonic_ns().saturating_add(plan.peer_timeout.as_nanos() as u64);
@@ -100,6 +80,382 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     // The link test: its Hellos open the session.
     let session_id = random_id();
     summary.session_id = session_id;
+    let rtt_p50_ns = link_test(args, &plan, &endpoint, session_id, &mut summary)?;
+
+    // Arm, pinned to the board and the session.
+    let mut pin = PinFilter::new();
+    pin.arm(board, session_id);
+    let mut out = [0u8; MAX_FRAME_LEN];
+    let send = |frame: &Frame, out: &mut [u8; MAX_FRAME_LEN]| {
+        endpoint
+            .send_frame(frame, out, board)
+            .map(|_| ())
+            .map_err(|source| BridgeError::Udp {
+                op: "send",
+                board,
+                source,
+            })
+    };
+    send(&Frame::new(Message::Arm(Arm { session_id })), &mut out)?;
+    let contract = Contract {
+        ts_ns: plan.timing.ts_ns,
+        td_ns: plan.timing.td_ns,
+        delay_periods: plan.delay_periods,
+        session_id,
+    };
+    let leaky = LeakyCounter::new(plan.leaky).expect("BridgeArgs::plan validated it");
+    let mut fwd = Forwarder::new(
+        contract,
+        lockstep,
+        rtt_p50_ns,
+        args.samples.map(|n| n - 1),
+        leaky,
+    );
+    let mut rtt = latency_histogram();
+    let outcome = forward_loop(
+        args,
+        &plan,
+        &ports,
+        &endpoint,
+        &mut pin,
+        &mut fwd,
+        &mut summary,
+        &mut rtt,
+        stop,
+    );
+    // Whatever ended the run: tell the board (a disarmed board stops ticking; after a
+    // fault the bridge asked for its safe state first).
+    let _ = send(
+        &Frame::new(Message::Disarm(Disarm { session_id })),
+        &mut out,
+    );
+    let pins = pin.counts();
+    summary.refused_foreign_peer = pins.foreign_peer;
+    summary.refused_foreign_session = pins.foreign_session;
+    summary.refused_undecodable = pins.undecodable;
+    summary.counts = fwd.counts();
+    summary.servo_round_trip_ns = LatencyStats::of(&rtt);
+    let outcome = outcome?;
+    summary.outcome = outcome;
+    finish(args, &plan, &fwd, summary, outcome)
+}
+
+/// The armed run, until it ends; returns how. Each turn: (1) a datagram from the
+/// board ([`Armed::on_datagram`]; a sample waits for its command), (2) the servo's
+/// commands, (3) now and then the end, the stop flag and the peers ([`Armed::check`]),
+/// and a pause when the turn found nothing.
+#[allow(clippy::too_many_arguments)]
+fn forward_loop(
+    args: &BridgeArgs,
+    plan: &Plan,
+    ports: &Ports,
+    endpoint: &Endpoint,
+    pin: &mut PinFilter,
+    fwd: &mut Forwarder,
+    summary: &mut BridgeSummary,
+    rtt: &mut hdrhistogram::Histogram<u64>,
+    stop: &AtomicBool,
+) -> Result<BridgeOutcome, BridgeError> {
+    let board = args.board;
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let silence_ns = plan.peer_timeout.as_nanos() as u64;
+    let mut armed = Armed {
+        args,
+        ports,
+        endpoint,
+        fwd,
+        rtt,
+        out: [0u8; MAX_FRAME_LEN],
+        event: args.wait == WaitMode::Event,
+        last_seq: args.samples.map(|n| n - 1),
+        ending_at: None,
+        last_rx_ns: monotonic_ns(),
+    };
+    let mut next_check_ns = armed.last_rx_ns;
+    let recv = |buf: &mut [u8; MAX_FRAME_LEN]| {
+        endpoint.recv(buf).map_err(|source| BridgeError::Udp {
+            op: "recv",
+            board,
+            source,
+        })
+    };
+    loop {
+        // 1. The board.
+        let got = recv(&mut buf)?;
+        // A turn that found work goes round again at once: a backlog is forwarded at
+        // full speed, only an idle turn pauses.
+        let mut busy = got.is_some();
+        if let Some((len, from)) = got {
+            let rx_ns = monotonic_ns();
+            let verdict = pin.classify_received(&buf, len, from);
+            if let Some(outcome) = armed.on_datagram(verdict, rx_ns, summary)? {
+                return Ok(outcome);
+            }
+        }
+
+        // 2. The servo.
+        while let Some(c) = ports.receive_command()? {
+            busy = true;
+            armed.forward_command(&c)?;
+        }
+
+        // 3. Now and then: the end, the stop flag, a silent board, a vanished servo.
+        let now = monotonic_ns();
+        if now >= next_check_ns {
+            next_check_ns = now + 1_000_000;
+            if let Some(outcome) = armed.check(now, silence_ns, stop)? {
+                return Ok(outcome);
+            }
+        }
+        if busy {
+            continue;
+        }
+        if armed.event {
+            // Asleep in poll(2) until the board's next datagram, at most until the next
+            // look at the end, the stop flag and the peers.
+            let wait_ns = next_check_ns.saturating_sub(monotonic_ns()).max(1_000);
+            endpoint
+                .wait_readable(Duration::from_nanos(wait_ns))
+                .map_err(|source| BridgeError::Udp {
+                    op: "poll",
+                    board,
+                    source,
+                })?;
+        } else {
+            args.wait.pause();
+        }
+    }
+}
+
+/// What the armed run keeps between its turns: the two sides, the forwarder, and when
+/// a bounded run ends.
+struct Armed<'a> {
+    args: &'a BridgeArgs,
+    ports: &'a Ports,
+    endpoint: &'a Endpoint,
+    fwd: &'a mut Forwarder,
+    rtt: &'a mut hdrhistogram::Histogram<u64>,
+    out: [u8; MAX_FRAME_LEN],
+    event: bool,
+    /// The bounded run's last seq.
+    last_seq: Option<u64>,
+    /// Set once the bounded run's last sample was answered: when to stop waiting for the
+    /// sample that tells whether the board applied it.
+    ending_at: Option<u64>,
+    /// When the board's last sample came.
+    last_rx_ns: u64,
+}
+
+impl Armed<'_> {
+    /// One datagram from the board, as the pin filter classified it at `rx_ns`: a
+    /// `Sample` is forwarded (see [`Armed::on_sample`]), a `Fault` or `Stats` goes to the
+    /// summary, a `Reject` ends the run; a refused datagram is charged to the leaky
+    /// error counter. Returns the outcome when the run ends.
+    fn on_datagram(
+        &mut self,
+        verdict: Verdict,
+        rx_ns: u64,
+        summary: &mut BridgeSummary,
+    ) -> Result<Option<BridgeOutcome>, BridgeError> {
+        match verdict {
+            Verdict::Accepted(frame) => match frame.message {
+                Message::Sample(s) => {
+                    self.last_rx_ns = rx_ns;
+                    return self.on_sample(&s, rx_ns);
+                }
+                Message::Fault(f) => {
+                    if summary.faults.len() < summary.faults.capacity() {
+                        summary.faults.push(BoardFault {
+                            code: f.code,
+                            tick: f.tick,
+                        });
+                    }
+                }
+                Message::Stats(s) => summary.board_stats = Some(s.into()),
+                Message::Reject(r) => {
+                    return Err(bridge_link::LinkTestError::Rejected(r).into());
+                }
+                _ => summary.unexpected_frames += 1,
+            },
+            _ => {
+                if self.fwd.refused() {
+                    return self.fault().map(Some);
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// The board's sample `s`, received at `rx_ns`: published as the loop's sample, its
+    /// command awaited ([`Armed::await_command`]), then the truth of the tick before it.
+    /// After the bounded run's last command, the sample that tells whether the board
+    /// applied it ends the run.
+    fn on_sample(&mut self, s: &Sample, rx_ns: u64) -> Result<Option<BridgeOutcome>, BridgeError> {
+        if self.ending_at.is_some() {
+            // The status after the last tick: its truth, then done.
+            if let Some(f) = self.fwd.on_sample(s, rx_ns) {
+                if let Some(t) = f.truth_before {
+                    self.ports.publish_truth(t)?;
+                }
+            }
+            return Ok(Some(BridgeOutcome::Completed));
+        }
+        let Some(f) = self.fwd.on_sample(s, rx_ns) else {
+            return Ok(None);
+        };
+        let (published_ns, _) = self.ports.publish_sample(f.sample)?;
+        self.fwd.published(f.sample.seq, published_ns);
+        if f.tripped {
+            if let Some(t) = f.truth_before {
+                self.ports.publish_truth(t)?;
+            }
+            return self.fault().map(Some);
+        }
+        self.await_command(f.sample.seq)?;
+        if let Some(t) = f.truth_before {
+            self.ports.publish_truth(t)?;
+        }
+        Ok(None)
+    }
+
+    /// The servo answers within µs: its commands are taken first, with no UDP system
+    /// call in between, until the one for sample `seq` or the host-side deadline of its
+    /// tick (none left for a sample read from a backlog, whose command could not be in
+    /// time: the samples behind it go on at once, and the servo answers the newest it
+    /// has, as it does when plant-node is late).
+    fn await_command(&mut self, seq: u64) -> Result<(), BridgeError> {
+        let until = self.fwd.command_deadline_ns(seq);
+        loop {
+            if let Some(c) = self.ports.receive_command()? {
+                self.forward_command(&c)?;
+                if c.seq == seq {
+                    return Ok(());
+                }
+                continue;
+            }
+            let now = monotonic_ns();
+            if now >= until {
+                return Ok(());
+            }
+            if self.event {
+                // Asleep on the command event: the servo may share this core.
+                self.ports
+                    .wait_command_event(Duration::from_nanos(until - now))?;
+            } else {
+                self.args.wait.pause();
+            }
+        }
+    }
+
+    /// One servo command to the board at once; records the servo's answer time, and
+    /// after the bounded run's last command when to stop waiting.
+    fn forward_command(&mut self, c: &wire::Command) -> Result<(), BridgeError> {
+        let now = monotonic_ns();
+        if let Some(frame) = self.fwd.on_command(c, now) {
+            self.send(&Frame::new(Message::Command(frame)))?;
+        }
+        if let Some(ns) = self.fwd.servo_round_trip_ns(c.seq, now) {
+            self.rtt.saturating_record(ns);
+        }
+        if self.last_seq == Some(c.seq) && self.ending_at.is_none() {
+            self.ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
+        }
+        Ok(())
+    }
+
+    /// Now and then, at `now`: the bounded run's end, the stop flag, a board silent
+    /// for `silence_ns`, a vanished servo (the board asked for its safe state first).
+    fn check(
+        &mut self,
+        now: u64,
+        silence_ns: u64,
+        stop: &AtomicBool,
+    ) -> Result<Option<BridgeOutcome>, BridgeError> {
+        if let Some(end) = self.ending_at {
+            if now >= end {
+                if let Some(t) = self.fwd.last_truth() {
+                    self.ports.publish_truth(t)?;
+                }
+                return Ok(Some(BridgeOutcome::Completed));
+            }
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Ok(Some(BridgeOutcome::StoppedBySignal));
+        }
+        if now.saturating_sub(self.last_rx_ns) >= silence_ns {
+            return Ok(Some(BridgeOutcome::BoardStopped));
+        }
+        if !self.ports.servo_present() && self.ending_at.is_none() {
+            self.request_safe_state()?;
+            return Ok(Some(BridgeOutcome::ServoVanished));
+        }
+        Ok(None)
+    }
+
+    fn request_safe_state(&mut self) -> Result<(), BridgeError> {
+        self.fwd.request_safe_state();
+        if let Some(c) = self.fwd.safe_state_command(monotonic_ns()) {
+            self.send(&Frame::new(Message::Command(c)))?;
+        }
+        Ok(())
+    }
+
+    fn fault(&mut self) -> Result<BridgeOutcome, BridgeError> {
+        self.request_safe_state()?;
+        Ok(BridgeOutcome::LinkFaulted)
+    }
+
+    fn send(&mut self, frame: &Frame) -> Result<(), BridgeError> {
+        let board = self.args.board;
+        self.endpoint
+            .send_frame(frame, &mut self.out, board)
+            .map(|_| ())
+            .map_err(|source| BridgeError::Udp {
+                op: "send",
+                board,
+                source,
+            })
+    }
+}
+
+/// The summary of a run that has not started yet (what the arguments say).
+fn summary_before_start(args: &BridgeArgs, plan: &Plan, rt: String) -> BridgeSummary {
+    let lockstep = args.clock == ClockMode::Lockstep;
+    BridgeSummary {
+        instance: args.instance.to_string(),
+        board: args.board.to_string(),
+        board_id: String::new(),
+        session_id: 0,
+        clock: if lockstep { "lockstep" } else { "realtime" }.to_string(),
+        ts_ns: plan.timing.ts_ns,
+        td_ns: plan.timing.td_ns,
+        delay_periods: plan.delay_periods,
+        link_test: None,
+        outcome: BridgeOutcome::NotStarted,
+        counts: Default::default(),
+        refused_foreign_peer: 0,
+        refused_foreign_session: 0,
+        refused_undecodable: 0,
+        unexpected_frames: 0,
+        faults: Vec::with_capacity(1024),
+        board_stats: None,
+        servo_round_trip_ns: LatencyStats::default(),
+        rt,
+    }
+}
+
+/// The link test of session `session_id` (its Hellos open the session), into
+/// `summary`; refuses (realtime) a D the link cannot meet. Returns the round trip's
+/// p50, ns.
+fn link_test(
+    args: &BridgeArgs,
+    plan: &Plan,
+    endpoint: &Endpoint,
+    session_id: u64,
+    summary: &mut BridgeSummary,
+) -> Result<u64, BridgeError> {
+    let board = args.board;
+    let lockstep = args.clock == ClockMode::Lockstep;
     let mut test = LinkTestConfig::new(
         session_id,
         plan.timing.ts_ns,
@@ -110,7 +466,7 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     // Measure the link as the armed loop will use it: spinning, yielding, or waking from
     // poll(2).
     test.wait = args.wait;
-    let result = run_link_test(&endpoint, board, &test)?;
+    let result = run_link_test(endpoint, board, &test)?;
     if result.rtt.count == 0 {
         return Err(BridgeError::BoardSilent {
             board,
@@ -146,62 +502,18 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
             required: verdict.required,
         });
     }
+    Ok(result.rtt.p50_ns)
+}
 
-    // Arm, pinned to the board and the session.
-    let mut pin = PinFilter::new();
-    pin.arm(board, session_id);
-    let mut out = [0u8; MAX_FRAME_LEN];
-    let send = |frame: &Frame, out: &mut [u8; MAX_FRAME_LEN]| {
-        endpoint
-            .send_frame(frame, out, board)
-            .map(|_| ())
-            .map_err(|source| BridgeError::Udp {
-                op: "send",
-                board,
-                source,
-            })
-    };
-    send(&Frame::new(Message::Arm(Arm { session_id })), &mut out)?;
-    let contract = Contract {
-        ts_ns: plan.timing.ts_ns,
-        td_ns: plan.timing.td_ns,
-        delay_periods: plan.delay_periods,
-        session_id,
-    };
-    let leaky = LeakyCounter::new(plan.leaky).expect("BridgeArgs::plan validated it");
-    let mut fwd = Forwarder::new(
-        contract,
-        lockstep,
-        result.rtt.p50_ns,
-        args.samples.map(|n| n - 1),
-        leaky,
-    );
-    let mut rtt = latency_histogram();
-    let outcome = forward_loop(
-        args,
-        &plan,
-        &ports,
-        &endpoint,
-        &mut pin,
-        &mut fwd,
-        &mut summary,
-        &mut rtt,
-        stop,
-    );
-    // Whatever ended the run: tell the board (a disarmed board stops ticking; after a
-    // fault the bridge asked for its safe state first).
-    let _ = send(
-        &Frame::new(Message::Disarm(Disarm { session_id })),
-        &mut out,
-    );
-    let pins = pin.counts();
-    summary.refused_foreign_peer = pins.foreign_peer;
-    summary.refused_foreign_session = pins.foreign_session;
-    summary.refused_undecodable = pins.undecodable;
-    summary.counts = fwd.counts();
-    summary.servo_round_trip_ns = LatencyStats::of(&rtt);
-    let outcome = outcome?;
-    summary.outcome = outcome;
+/// The run's result: its summary, or the error its outcome is (with the summary).
+fn finish(
+    args: &BridgeArgs,
+    plan: &Plan,
+    fwd: &Forwarder,
+    summary: BridgeSummary,
+    outcome: BridgeOutcome,
+) -> Result<BridgeSummary, BridgeError> {
+    let board = args.board;
     let seq = fwd.newest_seq().unwrap_or(0);
     let boxed = || Box::new(summary.clone());
     match outcome {
@@ -224,230 +536,4 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         }),
         _ => Ok(summary),
     }
-}
-
-/// The armed run, until it ends; returns how.
-#[allow(clippy::too_many_arguments)]
-fn forward_loop(
-    args: &BridgeArgs,
-    plan: &crate::args::Plan,
-    ports: &Ports,
-    endpoint: &Endpoint,
-    pin: &mut PinFilter,
-    fwd: &mut Forwarder,
-    summary: &mut BridgeSummary,
-    rtt: &mut hdrhistogram::Histogram<u64>,
-    stop: &AtomicBool,
-) -> Result<BridgeOutcome, BridgeError> {
-    let board = args.board;
-    let event = args.wait == WaitMode::Event;
-    let mut buf = [0u8; MAX_FRAME_LEN];
-    let mut out = [0u8; MAX_FRAME_LEN];
-    let silence_ns = plan.peer_timeout.as_nanos() as u64;
-    let mut last_rx_ns = monotonic_ns();
-    let mut next_check_ns = last_rx_ns;
-    // Set once the bounded run's last sample was answered: when to stop waiting for the
-    // sample that tells whether the board applied it.
-    let mut ending_at: Option<u64> = None;
-    let last_seq = args.samples.map(|n| n - 1);
-    let recv = |buf: &mut [u8; MAX_FRAME_LEN]| {
-        endpoint.recv(buf).map_err(|source| BridgeError::Udp {
-            op: "recv",
-            board,
-            source,
-        })
-    };
-    loop {
-        // 1. The board.
-        let got = recv(&mut buf)?;
-        // A turn that found work goes round again at once: a backlog is forwarded at
-        // full speed, only an idle turn pauses.
-        let mut busy = got.is_some();
-        if let Some((len, from)) = got {
-            let rx_ns = monotonic_ns();
-            match pin.classify_received(&buf, len, from) {
-                Verdict::Accepted(frame) => match frame.message {
-                    Message::Sample(s) => {
-                        last_rx_ns = rx_ns;
-                        if ending_at.is_some() {
-                            // The status after the last tick: its truth, then done.
-                            if let Some(f) = fwd.on_sample(&s, rx_ns) {
-                                if let Some(t) = f.truth_before {
-                                    ports.publish_truth(t)?;
-                                }
-                            }
-                            return Ok(BridgeOutcome::Completed);
-                        }
-                        if let Some(f) = fwd.on_sample(&s, rx_ns) {
-                            let (published_ns, _) = ports.publish_sample(f.sample)?;
-                            fwd.published(f.sample.seq, published_ns);
-                            if f.tripped {
-                                if let Some(t) = f.truth_before {
-                                    ports.publish_truth(t)?;
-                                }
-                                return fault(fwd, endpoint, board, &mut out);
-                            }
-                            // The servo answers within µs: take its command first,
-                            // with no UDP system call in between, until the host-side
-                            // deadline of this sample's tick (none left for one read
-                            // from a backlog, whose command could not be in time: the
-                            // samples behind it go on at once, and the servo answers
-                            // the newest it has, as it does when plant-node is late);
-                            // the truth of the tick before waits until then.
-                            let until = fwd.command_deadline_ns(f.sample.seq);
-                            loop {
-                                if let Some(c) = ports.receive_command()? {
-                                    let now = forward(fwd, endpoint, board, &mut out, rtt, &c)?;
-                                    if last_seq == Some(c.seq) && ending_at.is_none() {
-                                        ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
-                                    }
-                                    if c.seq == f.sample.seq {
-                                        break;
-                                    }
-                                    continue;
-                                }
-                                let now = monotonic_ns();
-                                if now >= until {
-                                    break;
-                                }
-                                if event {
-                                    // Asleep on the command event: the servo may share
-                                    // this core.
-                                    ports.wait_command_event(Duration::from_nanos(until - now))?;
-                                } else {
-                                    args.wait.pause();
-                                }
-                            }
-                            if let Some(t) = f.truth_before {
-                                ports.publish_truth(t)?;
-                            }
-                        }
-                    }
-                    Message::Fault(f) => {
-                        if summary.faults.len() < summary.faults.capacity() {
-                            summary.faults.push(BoardFault {
-                                code: f.code,
-                                tick: f.tick,
-                            });
-                        }
-                    }
-                    Message::Stats(s) => summary.board_stats = Some(s.into()),
-                    Message::Reject(r) => {
-                        return Err(bridge_link::LinkTestError::Rejected(r).into());
-                    }
-                    _ => summary.unexpected_frames += 1,
-                },
-                _ => {
-                    if fwd.refused() {
-                        return fault(fwd, endpoint, board, &mut out);
-                    }
-                }
-            }
-        }
-
-        // 2. The servo.
-        while let Some(c) = ports.receive_command()? {
-            busy = true;
-            let now = forward(fwd, endpoint, board, &mut out, rtt, &c)?;
-            if last_seq == Some(c.seq) && ending_at.is_none() {
-                ending_at = Some(now + LAST_STATUS_WAIT.as_nanos() as u64);
-            }
-        }
-
-        // 3. Now and then: the end, the stop flag, a silent board, a vanished servo.
-        let now = monotonic_ns();
-        if now >= next_check_ns {
-            next_check_ns = now + 1_000_000;
-            if let Some(end) = ending_at {
-                if now >= end {
-                    if let Some(t) = fwd.last_truth() {
-                        ports.publish_truth(t)?;
-                    }
-                    return Ok(BridgeOutcome::Completed);
-                }
-            }
-            if stop.load(Ordering::Relaxed) {
-                return Ok(BridgeOutcome::StoppedBySignal);
-            }
-            if now.saturating_sub(last_rx_ns) >= silence_ns {
-                return Ok(BridgeOutcome::BoardStopped);
-            }
-            if !ports.servo_present() && ending_at.is_none() {
-                request_safe_state(fwd, endpoint, board, &mut out)?;
-                return Ok(BridgeOutcome::ServoVanished);
-            }
-        }
-        if busy {
-            continue;
-        }
-        if event {
-            // Asleep in poll(2) until the board's next datagram, at most until the next
-            // look at the end, the stop flag and the peers.
-            let wait_ns = next_check_ns.saturating_sub(monotonic_ns()).max(1_000);
-            endpoint
-                .wait_readable(Duration::from_nanos(wait_ns))
-                .map_err(|source| BridgeError::Udp {
-                    op: "poll",
-                    board,
-                    source,
-                })?;
-        } else {
-            args.wait.pause();
-        }
-    }
-}
-
-/// One servo command to the board at once; records the servo's answer time. Returns
-/// when it was seen.
-fn forward(
-    fwd: &mut Forwarder,
-    endpoint: &Endpoint,
-    board: std::net::SocketAddr,
-    out: &mut [u8; MAX_FRAME_LEN],
-    rtt: &mut hdrhistogram::Histogram<u64>,
-    c: &wire::Command,
-) -> Result<u64, BridgeError> {
-    let now = monotonic_ns();
-    if let Some(frame) = fwd.on_command(c, now) {
-        endpoint
-            .send_frame(&Frame::new(Message::Command(frame)), out, board)
-            .map_err(|source| BridgeError::Udp {
-                op: "send",
-                board,
-                source,
-            })?;
-    }
-    if let Some(ns) = fwd.servo_round_trip_ns(c.seq, now) {
-        rtt.saturating_record(ns);
-    }
-    Ok(now)
-}
-
-fn request_safe_state(
-    fwd: &mut Forwarder,
-    endpoint: &Endpoint,
-    board: std::net::SocketAddr,
-    out: &mut [u8; MAX_FRAME_LEN],
-) -> Result<(), BridgeError> {
-    fwd.request_safe_state();
-    if let Some(c) = fwd.safe_state_command(monotonic_ns()) {
-        endpoint
-            .send_frame(&Frame::new(Message::Command(c)), out, board)
-            .map_err(|source| BridgeError::Udp {
-                op: "send",
-                board,
-                source,
-            })?;
-    }
-    Ok(())
-}
-
-fn fault(
-    fwd: &mut Forwarder,
-    endpoint: &Endpoint,
-    board: std::net::SocketAddr,
-    out: &mut [u8; MAX_FRAME_LEN],
-) -> Result<BridgeOutcome, BridgeError> {
-    request_safe_state(fwd, endpoint, board, out)?;
-    Ok(BridgeOutcome::LinkFaulted)
 }

@@ -176,12 +176,19 @@ mod tests {
     fn a_fault_latches_once_and_reset_releases_only_after_one() {
         let mut l = Latches::default();
         l.reset();
-        assert_eq!(l.outputs(), Outputs::Follow, "nothing latched, nothing to release");
+        assert_eq!(
+            l.outputs(),
+            Outputs::Follow,
+            "nothing latched, nothing to release"
+        );
         assert!(l.latch(FAULT_COMMAND_MISSES) && !l.latch(FAULT_COMMAND_MISSES));
         assert!(l.fault_latched() && !l.link_watchdog_tripped());
         assert_eq!(l.outputs(), Outputs::Follow, "the report only");
         l.reset();
-        assert_eq!((l.fault_latched(), l.outputs()), (false, Outputs::Releasing));
+        assert_eq!(
+            (l.fault_latched(), l.outputs()),
+            (false, Outputs::Releasing)
+        );
         // A Reset with nothing latched keeps the release pending.
         l.reset();
         assert_eq!(l.outputs(), Outputs::Releasing);

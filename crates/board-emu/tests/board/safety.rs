@@ -6,18 +6,34 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use crate::rig::{command_for, virtual_config, Rig, SESSION};
+use board_emu::BoardSummary;
 use dsa_protocol::messages::{
     status_safe_state_code, FAULT_COMMAND_MISSES, FAULT_WATCHDOG, STATUS_FAULT_LATCHED,
     STATUS_HELD, STATUS_SAFE_STATE, STATUS_WATCHDOG_TRIPPED,
 };
-use dsa_protocol::{Arm, Fault, Message, Reset};
-use wire::{SAFE_COAST, SAFE_NONE};
+use dsa_protocol::{Arm, Fault, Message, Reset, Sample};
+use wire::{PlantTruth, SAFE_COAST, SAFE_NONE};
 
-#[test]
-fn a_command_later_than_d_holds_then_m_misses_coast_with_the_fault_latched_until_reset() {
-    const D: u16 = 1;
-    const M: u64 = 4;
-    const LAST_PROMPT: u64 = 20;
+const D: u16 = 1;
+const M: u64 = 4;
+const LAST_PROMPT: u64 = 20;
+
+/// What the late host of [`late_host`] saw.
+struct LateRun {
+    summary: BoardSummary,
+    rows: Vec<PlantTruth>,
+    faults: Vec<Fault>,
+    /// The samples between the `Fault` and the `Reset`.
+    latched_samples: Vec<Sample>,
+    rearmed: bool,
+    /// The samples after the second `Arm`.
+    after_rearm: Vec<Sample>,
+}
+
+/// A host that answers promptly up to sample [`LAST_PROMPT`], then sends each command
+/// one tick later than D allows until the board latches a `Fault`, then promptly again;
+/// 5 samples after the `Fault` it sends `Reset`, and `Arm` again once the board is quiet.
+fn late_host() -> LateRun {
     let mut config = virtual_config(70);
     config.trip_after_misses = Some(M as u32);
     config.loss_timeout_ms = 30;
@@ -77,6 +93,26 @@ fn a_command_later_than_d_holds_then_m_misses_coast_with_the_fault_latched_until
         n += 1;
     }
     let (summary, rows) = rig.finish();
+    LateRun {
+        summary,
+        rows,
+        faults,
+        latched_samples,
+        rearmed,
+        after_rearm,
+    }
+}
+
+#[test]
+fn a_command_later_than_d_holds_then_m_misses_coast_with_the_fault_latched_until_reset() {
+    let LateRun {
+        summary,
+        rows,
+        faults,
+        latched_samples,
+        rearmed,
+        after_rearm,
+    } = late_host();
     // The first command held past its instant is for tick 21, due at tick 22: ticks
     // 22..=24 hold the last command, the 4th miss in a row (tick 25) coasts.
     let first_miss = LAST_PROMPT + 1 + u64::from(D);
