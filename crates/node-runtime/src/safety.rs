@@ -1,6 +1,8 @@
 //! The amplifier watchdog and the safe outputs of a drive: one state machine that the
-//! emulated drive (plant-node) runs at every tick, and that the coming board emulator
-//! of the DSP bridge runs too, so that both fail the same way.
+//! emulated drive (plant-node) runs at every tick, and that the board emulator of the
+//! DSP bridge (board-emu) runs in the same drive task, so that both fail the same way.
+//! The board's own latches (its link watchdog, a host's safe-state request, `Reset`)
+//! compose this machine rather than extend it: board-emu's `board::latches` says why.
 //!
 //! A drive's power amplifiers have a watchdog: when the servo's commands stop coming,
 //! the amplifier does not hold the last current for ever (the head would drift across
