@@ -1,6 +1,8 @@
 //! The amplifier watchdog and the safe outputs of a drive: one state machine that the
-//! emulated drive (plant-node) runs at every tick, and that the coming board emulator
-//! of the DSP bridge runs too, so that both fail the same way.
+//! emulated drive (plant-node) runs at every tick, and that the board emulator of the
+//! DSP bridge (board-emu) runs in the same drive task, so that both fail the same way.
+//! The board's own latches (its link watchdog, a host's safe-state request, `Reset`)
+//! compose this machine rather than extend it: board-emu's `board::latches` says why.
 //!
 //! A drive's power amplifiers have a watchdog: when the servo's commands stop coming,
 //! the amplifier does not hold the last current for ever (the head would drift across
@@ -118,6 +120,17 @@ impl Watchdog {
             trip_after: trip_after_misses,
             missed_in_row: 0,
         })
+    }
+
+    /// A watchdog that trips at the `trip_after`-th miss in a row (at least the first),
+    /// outside the amplifier's [`TRIP_AFTER_MISSES_RANGE`]: for a count its owner checked
+    /// against its own range (a board's link watchdog counts silent ticks, W up to
+    /// 400 000, with this counter).
+    pub fn at_least_one(trip_after: u32) -> Self {
+        Self {
+            trip_after: trip_after.max(1),
+            missed_in_row: 0,
+        }
     }
 
     /// M: the missed commands in a row at which it trips.
@@ -316,6 +329,17 @@ mod tests {
             );
         }
         assert_eq!(Watchdog::new(1).unwrap().trip_after(), 1);
+    }
+
+    #[test]
+    fn an_unranged_watchdog_trips_at_least_at_the_first_miss_and_once() {
+        assert_eq!(Watchdog::at_least_one(0).trip_after(), 1);
+        let mut w = Watchdog::at_least_one(400_000);
+        assert!((1..400_000).all(|_| !w.missed()));
+        assert!(w.missed());
+        assert!(!w.missed(), "only exactly at the W-th");
+        w.fed();
+        assert_eq!(w.missed_in_row(), 0);
     }
 
     #[test]
