@@ -8,9 +8,10 @@ pub enum BridgeError {
     /// A knob is out of range (names the flag and the allowed range).
     #[error(transparent)]
     Arg(#[from] ArgError),
-    /// The loop's services (the plant side: the same ports plant-node opens).
+    /// The loop's ports (the plant side: the same ports plant-node opens): refused, or
+    /// failed mid-run.
     #[error(transparent)]
-    Loop(#[from] plant_node::node::NodeError),
+    Loop(#[from] loop_ipc::IpcError),
     /// The contract's services could not be opened.
     #[error(transparent)]
     Wire(#[from] wire::WireError),
@@ -103,6 +104,12 @@ pub enum BridgeError {
         /// The error.
         source: std::io::Error,
     },
+}
+
+impl From<loop_ipc::TransportError> for BridgeError {
+    fn from(e: loop_ipc::TransportError) -> Self {
+        BridgeError::Loop(e.into())
+    }
 }
 
 impl BridgeError {

@@ -1,5 +1,6 @@
 //! `bridge-node`: the DSP bridge. It takes plant-node's place on the loop's iceoryx2
-//! services (the same ports, so the unchanged servo-node cannot tell) and forwards every
+//! services (`loop_ipc::PlantPorts`, the ports plant-node opens, so the unchanged
+//! servo-node cannot tell; the bridge does not import plant-node) and forwards every
 //! sample and command to a board over UDP in the `dsa-protocol` frames.
 //!
 //! - The board is the clock master: it latches at tick k, sends `Sample` k, and applies
@@ -68,7 +69,7 @@ pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> ExitCode {
             return ExitCode::from(node_runtime::ExitCode::Failure.code());
         }
     };
-    wire::services::quiet_iceoryx2_log();
+    loop_ipc::services::quiet_iceoryx2_log();
     let result = run::run(&args, &stop);
     let summary = match &result {
         Ok(s) => Some(s),

@@ -1,8 +1,8 @@
-//! The bridge's adapter: plant-node's ports on the loop's side, a UDP endpoint on the
+//! The bridge's adapter: the plant's ports on the loop's side, a UDP endpoint on the
 //! board's, and the [`Forwarder`] between them.
 //!
 //! Before the first sample: check the knobs, open the plant side's services (the same
-//! [`Ports`] plant-node opens: the servo cannot tell the two apart), bind the endpoint,
+//! [`PlantPorts`] plant-node opens: the servo cannot tell the two apart), bind the endpoint,
 //! wait for a ready servo, run the link test (Hellos of a fresh random session; the
 //! first answer is the board's `HelloAck` or its `Reject`), judge the asked D against its
 //! p99.9 round trip plus the servo's compute (realtime: refuse to arm a D the link cannot
@@ -36,8 +36,8 @@ use dsa_protocol::{Arm, Disarm, Frame, Message, MAX_FRAME_LEN};
 use node_runtime::clock::{monotonic_ns, random_id};
 use node_runtime::stats::{latency_histogram, LatencyStats};
 use node_runtime::{ClockMode, WaitMode};
-use plant_node::node::ports::Ports;
-use wire::services::create_node;
+use loop_ipc::services::create_node;
+use loop_ipc::PlantPorts;
 
 use crate::args::BridgeArgs;
 use crate::error::BridgeError;
@@ -55,7 +55,7 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     let lockstep = args.clock == ClockMode::Lockstep;
     let node = create_node("bridge", &args.instance)?;
     let event = args.wait == WaitMode::Event;
-    let ports = Ports::open(&node, &args.instance, event)?;
+    let ports = PlantPorts::open(&node, &args.instance, event)?;
     let endpoint = Endpoint::bind(&plan.endpoint)?;
     let board = args.board;
     let mut summary = BridgeSummary {
@@ -231,7 +231,7 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
 fn forward_loop(
     args: &BridgeArgs,
     plan: &crate::args::Plan,
-    ports: &Ports,
+    ports: &PlantPorts,
     endpoint: &Endpoint,
     pin: &mut PinFilter,
     fwd: &mut Forwarder,

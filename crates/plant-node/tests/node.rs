@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use plant_node::{Drive, DriveConfig};
-use wire::services::{create_node, instance_services_exist, open_pubsub};
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
 use wire::trace::read_csv;
 use wire::{
     Instance, PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,

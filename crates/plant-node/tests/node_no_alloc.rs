@@ -18,7 +18,7 @@ use std::sync::Arc;
 use test_support::alloc;
 
 use plant_node::node::{run, ClockMode, RunArgs, WaitMode};
-use wire::services::{create_node, instance_services_exist, open_pubsub};
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
 use wire::PositionSample;
 
 mod common;

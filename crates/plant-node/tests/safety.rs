@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use node_runtime::safety::SafeOutput;
 use plant_node::node::RECONNECT_EVERY_TICKS;
 use plant_node::protection::{verify_trace, Protection};
-use wire::services::instance_services_exist;
+use loop_ipc::services::instance_services_exist;
 use wire::trace::read_csv;
 use wire::{PlantTruth, EVENT_RECOVERED, SAFE_COAST, SAFE_NONE};
 

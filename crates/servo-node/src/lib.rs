@@ -27,7 +27,8 @@
 //! - `node`: the 40 kHz loop (`node::run`) and the seek request (`node::send_seek`);
 //! - `cli`: the command line (`servo-node run`, `servo-node seek`).
 //!
-//! Only those two modules touch the transport. The control law imports neither iceoryx2
+//! Only those two modules touch the transport, through `loop-ipc`'s port types
+//! (`ServoPorts`, `SeekPorts`). The control law imports neither iceoryx2
 //! nor `wire`; the task speaks `wire`'s messages as plain structs (without its `ipc`
 //! feature, so `cargo tree -e normal -p servo-node --no-default-features` lists no
 //! iceoryx2).

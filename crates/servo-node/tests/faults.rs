@@ -13,7 +13,7 @@ mod harness;
 use std::time::Duration;
 
 use harness::*;
-use test_support::fake_plant::FakePlant;
+use loop_ipc::fakes::FakePlant;
 use test_support::serial;
 use wire::{
     Command, PositionSample, ServoTelemetry, CMD_RESET, FLAG_LAST, FLAG_LOCKSTEP, SAFE_NONE,

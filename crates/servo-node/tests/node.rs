@@ -1,5 +1,5 @@
 //! `servo-node` as a process: the real binary against `test-support`'s fake plant (its
-//! own iceoryx2 node through `wire::services`, no plant model: servo-node never sees one).
+//! own iceoryx2 node through `loop_ipc::services`, no plant model: servo-node never sees one).
 //!
 //! The fake plant waits for the servo's `Command` publisher (readiness), publishes
 //! samples of a synthetic measured position and reads the commands; in the lockstep tests
@@ -20,10 +20,10 @@ use std::time::Duration;
 
 use harness::*;
 use servo_node::{Controller, ControllerConfig};
-use test_support::fake_plant::FakePlant;
+use loop_ipc::fakes::FakePlant;
 use test_support::next::PositionSampleNext;
 use test_support::serial;
-use wire::services::{create_node, open_pubsub};
+use loop_ipc::services::{create_node, open_pubsub};
 use wire::{
     Command, PositionSample, Topic, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL, MODE_PROPOSED,
 };

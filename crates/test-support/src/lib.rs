@@ -9,17 +9,15 @@
 //!   that nodes of different versions refuse each other.
 //! - [`alloc`]: a counting global allocator (install it with
 //!   [`count_allocations!`](crate::count_allocations)).
-//! - [`fake_servo`], [`fake_plant`]: the peers of the contract (a servo answering samples
-//!   as a test tells it; a plant publishing samples and reading commands), so that the
-//!   plant's tests need no controller and the servo's no drive model.
+//!
+//! The fake peers of the contract (a fake plant, a fake servo) are `loop-ipc`'s (feature
+//! `fakes`), beside the port types they open.
 //!
 //! It is a dev-dependency only, in its own crate so that a test build does not change
 //! the features (and so the build) of the crates the nodes are made of.
 #![deny(missing_docs)]
 
 pub mod alloc;
-pub mod fake_plant;
-pub mod fake_servo;
 pub mod next;
 
 use std::path::PathBuf;

@@ -4,15 +4,17 @@
 //! - [`messages`]: the `#[repr(C)]`, fixed-size, zero-copy messages (position sample,
 //!   command, servo telemetry, plant truth, seek request), with the contract version in
 //!   their type names, and the one table of servo mode names ([`MODES`]).
-//! - [`names`]: topics, per-instance service names, buffer depths, [`WireError`].
-//! - [`services`] (feature `ipc`, on by default): opening the services over iceoryx2 with
-//!   the quality of service all parties agree on, and the refusal of a peer built from
-//!   another contract version.
+//! - [`names`]: topics, per-instance service names, buffer depths, the node entries of
+//!   an instance, [`WireError`].
 //! - [`trace`]: traces as CSV, bit-exact, loadable by pandas and numpy, and the one
 //!   [`csv_record!`] macro every record type uses.
 //!
-//! Without the `ipc` feature the crate has no iceoryx2 anywhere: the drive model and the
-//! control law use the messages as plain structs (their pure tasks speak them), and
+//! It has no transport. With the `ipc` feature (on by default) each message also derives
+//! iceoryx2's `ZeroCopySend` under its type name, and nothing else: opening the services
+//! with the quality of service all parties agree on, the refusal of another contract
+//! version, the instance guard and the ports of each role are `loop-ipc`'s. Without
+//! `ipc` the crate has no iceoryx2 anywhere: the drive model and the control law use the
+//! messages as plain structs (their pure tasks speak them), and
 //! `cargo tree -e normal -p servo-node --no-default-features` lists no iceoryx2. The
 //! clock, the real-time knobs and the latency statistics are `node-runtime`'s.
 //!
@@ -31,12 +33,8 @@
 //! ```
 #![deny(missing_docs)]
 
-#[cfg(feature = "ipc")]
-pub mod guard;
 pub mod messages;
 pub mod names;
-#[cfg(feature = "ipc")]
-pub mod services;
 pub mod trace;
 
 pub use messages::{

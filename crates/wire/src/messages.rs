@@ -4,7 +4,7 @@
 //! laid out without implicit padding, and (feature `ipc`) iceoryx2's `ZeroCopySend`. Its type name
 //! carries the contract version (`hdd-dual-stage/wire/v3/…`), so a node built from a
 //! different contract is refused when it opens the service, instead of misreading bytes
-//! (see [`crate::services`]). Field names carry their units.
+//! (see `loop_ipc::services`). Field names carry their units.
 //!
 //! Timestamps named `*_ns` are `CLOCK_MONOTONIC` nanoseconds (`node_runtime::clock`), one clock
 //! that every process of the machine shares, so a difference of two stamps taken in two

@@ -1,8 +1,7 @@
 //! Names and limits of the contract that need no transport: topics, instance names,
 //! buffer depths, the contract version in a type name, and [`WireError`].
 //!
-//! The iceoryx2 side that opens services with these names is [`crate::services`]
-//! (feature `ipc`).
+//! The iceoryx2 side that opens services with these names is the `loop-ipc` crate.
 
 /// Subscriber buffer of the loop itself (servo on `sample`, plant on `command`): deep
 /// enough that a servo that fell behind can skip to the newest sample.

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use loop_ipc::{IpcError, TransportError};
 use node_runtime::{ArgError, ExitCode};
 use wire::WireError;
 
@@ -56,25 +57,13 @@ pub enum NodeError {
         /// The run up to the failure (also written to `--summary`).
         summary: Box<PlantSummary>,
     },
-    /// Another plant already runs on the instance (the sample service takes one publisher).
-    #[error("another plant-node is already running on instance `{instance}`: stop it, or use another --instance")]
-    InstanceBusy {
-        /// The instance.
-        instance: String,
-    },
     /// Setting up the iceoryx2 side failed (contract mismatch, service or port refused).
     #[error("{0}")]
     Wire(#[from] WireError),
-    /// The transport failed mid-run (loan, send, receive, notify, wait).
-    #[error("{operation} on `{service}` failed: {reason}")]
-    Transport {
-        /// What was attempted.
-        operation: &'static str,
-        /// The service.
-        service: String,
-        /// iceoryx2's reason.
-        reason: String,
-    },
+    /// Another plant already runs on the instance (the sample service takes one
+    /// publisher), or the transport failed mid-run (loan, send, receive, notify, wait).
+    #[error(transparent)]
+    Ipc(IpcError),
     /// A result file (trace, summary) could not be written.
     #[error("cannot write {}: {reason}", path.display())]
     Output {
@@ -97,15 +86,9 @@ impl NodeError {
             NodeError::NoServo { .. }
             | NodeError::ServoStoppedAnswering { .. }
             | NodeError::ServoVanished { .. } => ExitCode::Peer,
-            NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
-            NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
-            NodeError::Wire(WireError::InstanceBusy { .. }) | NodeError::InstanceBusy { .. } => {
-                ExitCode::InstanceBusy
-            }
-            NodeError::Wire(_)
-            | NodeError::Transport { .. }
-            | NodeError::Output { .. }
-            | NodeError::Setup(_) => ExitCode::Failure,
+            NodeError::Wire(e) => loop_ipc::wire_exit_code(e),
+            NodeError::Ipc(e) => e.exit_code(),
+            NodeError::Output { .. } | NodeError::Setup(_) => ExitCode::Failure,
         }
     }
 
@@ -117,18 +100,20 @@ impl NodeError {
             _ => None,
         }
     }
+}
 
-    pub(crate) fn transport(
-        operation: &'static str,
-        service: &wire::Instance,
-        topic: wire::Topic,
-        e: impl core::fmt::Debug,
-    ) -> Self {
-        NodeError::Transport {
-            operation,
-            service: service.service_name(topic),
-            reason: format!("{e:?}"),
+impl From<IpcError> for NodeError {
+    fn from(e: IpcError) -> Self {
+        match e {
+            IpcError::Wire(w) => NodeError::Wire(w),
+            e => NodeError::Ipc(e),
         }
+    }
+}
+
+impl From<TransportError> for NodeError {
+    fn from(e: TransportError) -> Self {
+        NodeError::Ipc(e.into())
     }
 }
 

@@ -38,7 +38,6 @@
 
 mod args;
 mod error;
-pub mod ports;
 mod run;
 mod summary;
 

@@ -1,4 +1,4 @@
-//! [`run`]: the plant's ticks, glue between its [`Ports`], the shared [`TickPacer`] and
+//! [`run`]: the plant's ticks, glue between its [`PlantPorts`], the shared [`TickPacer`] and
 //! its [`PlantTask`].
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -10,12 +10,12 @@ use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
-use wire::services::create_node;
+use loop_ipc::services::create_node;
+use loop_ipc::{PlantPorts, PLANT_ROLE};
 use wire::trace::TraceBuffer;
 use wire::{PlantTruth, SafeStateCode, SAFE_NONE};
 
 use super::args::Plan;
-use super::ports::Ports;
 use super::ServoLoss;
 use super::{NodeError, Outcome, PlantSummary, RunArgs};
 use crate::task::{PlantTask, TickStamps};
@@ -52,7 +52,7 @@ enum Got {
 /// Reads every command waiting until the one for the tick in progress is found (`true`:
 /// the task keeps it, stamped with its arrival); the task counts and drops the others.
 #[inline]
-fn drain(ports: &Ports, task: &mut PlantTask) -> Result<bool, NodeError> {
+fn drain(ports: &PlantPorts, task: &mut PlantTask) -> Result<bool, NodeError> {
     while let Some(c) = ports.receive_command()? {
         if task.offer(&c, monotonic_ns()) {
             return Ok(true);
@@ -97,11 +97,11 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     };
 
     // One live plant per instance; a dead one's resources are removed, never a block.
-    if let Some(msg) = wire::guard::claim_role("plant", &opts.instance)?.message(&opts.instance) {
+    if let Some(msg) = loop_ipc::guard::claim_role(PLANT_ROLE, &opts.instance)?.message(&opts.instance) {
         eprintln!("plant-node: {msg}");
     }
-    let node = create_node("plant", &opts.instance)?;
-    let ports = Ports::open(&node, &opts.instance, opts.wait == WaitMode::Event)?;
+    let node = create_node(PLANT_ROLE, &opts.instance)?;
+    let ports = PlantPorts::open(&node, &opts.instance, opts.wait == WaitMode::Event)?;
 
     let mut summary = PlantSummary {
         instance: opts.instance.to_string(),
@@ -273,7 +273,7 @@ struct Records<'a> {
 fn tick_loop(
     opts: &RunArgs,
     plan: &Plan,
-    ports: &Ports,
+    ports: &PlantPorts,
     task: &mut PlantTask,
     stop: &AtomicBool,
     rec: &mut Records<'_>,

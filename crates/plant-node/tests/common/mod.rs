@@ -3,7 +3,7 @@
 //! cores.
 #![allow(dead_code, unused_imports)]
 
-pub use test_support::fake_servo::{Answer, FakeServo, ServoLog};
+pub use loop_ipc::fakes::{Answer, FakeServo, ServoLog};
 pub use test_support::{serial, Scratch as TempDir};
 
 /// An instance name no other test uses.

@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
+use loop_ipc::{IpcError, TransportError};
 use node_runtime::{ArgError, ExitCode, TimingMismatch};
-use wire::{Instance, Topic, WireError};
+use wire::WireError;
 
 use crate::ControllerConfigError;
 
@@ -47,15 +48,8 @@ pub enum NodeError {
     #[error(transparent)]
     Wire(#[from] WireError),
     /// The transport failed mid-run (exit 1).
-    #[error("{what} on `{service}` failed: {reason}")]
-    Transport {
-        /// What was attempted.
-        what: &'static str,
-        /// The service.
-        service: String,
-        /// iceoryx2's reason.
-        reason: String,
-    },
+    #[error(transparent)]
+    Ipc(IpcError),
     /// The trace or the summary could not be written (exit 1).
     #[error("cannot write the {what} {}: {reason}", .path.display())]
     Output {
@@ -79,13 +73,9 @@ impl NodeError {
                 ExitCode::BadInput
             }
             NodeError::NoPlant { .. } | NodeError::NoServo { .. } => ExitCode::Peer,
-            NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
-            NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
-            NodeError::Wire(WireError::InstanceBusy { .. }) => ExitCode::InstanceBusy,
-            NodeError::Wire(_)
-            | NodeError::Transport { .. }
-            | NodeError::Output { .. }
-            | NodeError::Other(_) => ExitCode::Failure,
+            NodeError::Wire(e) => loop_ipc::wire_exit_code(e),
+            NodeError::Ipc(e) => e.exit_code(),
+            NodeError::Output { .. } | NodeError::Other(_) => ExitCode::Failure,
         }
     }
 }
@@ -97,23 +87,25 @@ fn controller_origin(path: &Option<PathBuf>) -> String {
     }
 }
 
-/// A transport failure on `topic` of `instance`.
-pub(crate) fn transport(
-    what: &'static str,
-    instance: &Instance,
-    topic: Topic,
-    e: impl core::fmt::Debug,
-) -> NodeError {
-    NodeError::Transport {
-        what,
-        service: instance.service_name(topic),
-        reason: format!("{e:?}"),
+impl From<IpcError> for NodeError {
+    fn from(e: IpcError) -> Self {
+        match e {
+            IpcError::Wire(w) => NodeError::Wire(w),
+            e => NodeError::Ipc(e),
+        }
+    }
+}
+
+impl From<TransportError> for NodeError {
+    fn from(e: TransportError) -> Self {
+        NodeError::Ipc(e.into())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use wire::Instance;
 
     #[test]
     fn exit_codes_follow_the_contract() {

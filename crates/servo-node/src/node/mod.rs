@@ -13,9 +13,9 @@
 //! sends and records. [`RunArgs`] is the command line itself (clap), with
 //! [`RunArgs::to_args`] for launchers.
 //!
-//! Readiness: [`run`] creates all its ports and its `Command` publisher last, so "a servo
-//! is ready" is "the `Command` service has a publisher"; its sample and reference
-//! subscribers exist by then.
+//! Readiness: [`run`] creates all its ports (`loop_ipc::ServoPorts`) and its `Command`
+//! publisher last, so "a servo is ready" is "the `Command` service has a publisher"; its
+//! sample and reference subscribers exist by then.
 //!
 //! Failing safely: what the servo does with bad samples, restarted plants and safe
 //! outputs is the task's (`crate::task`); the node adds the plant's loss. No sample for
@@ -36,7 +36,6 @@
 
 mod error;
 mod options;
-mod ports;
 mod run;
 mod seek;
 mod summary;

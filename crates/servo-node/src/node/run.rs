@@ -1,7 +1,9 @@
-//! [`run`]: the servo's 40 kHz loop, glue between its [`Ports`] and its [`ServoTask`].
+//! [`run`]: the servo's 40 kHz loop, glue between its [`ServoPorts`] and its [`ServoTask`].
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use loop_ipc::services::create_node;
+use loop_ipc::{ServoPorts, SERVO_ROLE};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
@@ -10,7 +12,6 @@ use node_runtime::LatencyStats;
 use wire::trace::{write_csv, TraceBuffer};
 use wire::{PositionSample, ServoTelemetry, FLAG_LAST};
 
-use super::ports::Ports;
 use super::summary::SafetyCounts;
 use super::{
     EndedBy, NodeError, PlantLoss, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH,
@@ -47,10 +48,11 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     task.set_release_retract(opts.release_retract);
     let inst = &opts.instance;
     // One live servo per instance; a dead one's resources are removed, never a block.
-    if let Some(msg) = wire::guard::claim_role("servo", inst)?.message(inst) {
+    if let Some(msg) = loop_ipc::guard::claim_role(SERVO_ROLE, inst)?.message(inst) {
         eprintln!("servo-node: {msg}");
     }
-    let mut ports = Ports::open(inst, opts.wait == node_runtime::WaitMode::Event)?;
+    let node = create_node(SERVO_ROLE, inst)?;
+    let mut ports = ServoPorts::open(node, inst, opts.wait == node_runtime::WaitMode::Event)?;
 
     // Everything the loop touches, allocated and touched now.
     let mut trace = opts
@@ -99,7 +101,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         let (sample, received_ns): (PositionSample, u64) = loop {
             let drained = match ports.newest_sample(|s| task.is_new_sample(s)) {
                 Ok(r) => r,
-                Err(e) => break 'run Err(e),
+                Err(e) => break 'run Err(e.into()),
             };
             stale_ignored += drained.stale;
             if let Some(s) = drained.newest {
@@ -113,7 +115,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
             }
             let check = if ports.listens() {
                 if let Err(e) = ports.wait_sample_event(EVENT_WAIT_SLICE) {
-                    break 'run Err(e);
+                    break 'run Err(e.into());
                 }
                 true
             } else {
@@ -191,7 +193,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
             match ports.receive_seek() {
                 Ok(Some(r)) => task.request_seek(&r),
                 Ok(None) => break,
-                Err(e) => break 'run Err(e),
+                Err(e) => break 'run Err(e.into()),
             }
         }
 
@@ -206,10 +208,10 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         // sample the task leaves unanswered: the drive's watchdog takes over).
         if step.sends() {
             if let Err(e) = ports.send_command(step.command) {
-                break 'run Err(e);
+                break 'run Err(e.into());
             }
             if let Err(e) = ports.send_telemetry(step.telemetry) {
-                break 'run Err(e);
+                break 'run Err(e.into());
             }
             if let Some(tr) = trace.as_mut() {
                 tr.push(step.telemetry);

@@ -14,15 +14,11 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::service::port_factory::PortFactory as _;
+use loop_ipc::services::{create_node, Ipc};
+use loop_ipc::{Confirm, SeekPorts};
 use node_runtime::clock::monotonic_ns;
-use wire::services::{create_node, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
-use wire::{Command, Instance, SeekRequest, ServoTelemetry, Topic};
+use wire::{Instance, SeekRequest};
 
-use super::error::transport;
 use super::NodeError;
 
 /// How long [`SeekSender::finish`] waits, at most, for the servo to take the requests
@@ -31,12 +27,9 @@ pub const SEEK_LINGER: Duration = Duration::from_millis(250);
 
 /// An open line to the servo of one instance, for seek requests.
 pub struct SeekSender {
-    instance: Instance,
-    publisher: Publisher<Ipc, SeekRequest, ()>,
-    telemetry: Subscriber<Ipc, ServoTelemetry, ()>,
+    ports: SeekPorts,
     last_sent_ns: Option<u64>,
     next_id: u64,
-    _services: (PubSub<SeekRequest>, PubSub<Command>, PubSub<ServoTelemetry>),
     _node: Node<Ipc>,
 }
 
@@ -46,23 +39,11 @@ impl SeekSender {
     /// [`NodeError::NoServo`] (exit 3).
     pub fn connect(instance: &Instance, timeout: Duration) -> Result<Self, NodeError> {
         let node = create_node("seek", instance)?;
-        let reference_svc = open_pubsub::<SeekRequest>(&node, instance)?;
-        let command_svc = open_pubsub::<Command>(&node, instance)?;
-        let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, instance)?;
-        // Before the first request, so that the servo's next telemetry reaches it.
-        let telemetry = telemetry_svc
-            .subscriber_builder()
-            .buffer_size(LOOP_BUFFER)
-            .create()
-            .map_err(|e| port_error(instance, Topic::Telemetry, "subscriber", e))?;
-        let publisher = reference_svc
-            .publisher_builder()
-            .create()
-            .map_err(|e| port_error(instance, Topic::Reference, "publisher", e))?;
+        // The telemetry subscriber before the first request, so that the servo's next
+        // telemetry reaches it.
+        let ports = SeekPorts::open(&node, instance, Confirm::Telemetry)?;
         let deadline = Instant::now() + timeout;
-        while reference_svc.dynamic_config().number_of_subscribers() == 0
-            || command_svc.dynamic_config().number_of_publishers() == 0
-        {
+        while !ports.servo_listens() || !ports.servo_ready() {
             if Instant::now() >= deadline {
                 return Err(NodeError::NoServo {
                     instance: instance.to_string(),
@@ -71,15 +52,11 @@ impl SeekSender {
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        let _ = publisher.update_connections();
-        let _ = telemetry.update_connections();
+        let _ = ports.update_connections();
         Ok(Self {
-            instance: instance.clone(),
-            publisher,
-            telemetry,
+            ports,
             last_sent_ns: None,
             next_id: u64::from(std::process::id()) << 32,
-            _services: (reference_svc, command_svc, telemetry_svc),
             _node: node,
         })
     }
@@ -93,9 +70,7 @@ impl SeekSender {
             yr_um,
             at_seq,
         };
-        self.publisher
-            .send_copy(request)
-            .map_err(|e| transport("sending a seek", &self.instance, Topic::Reference, e))?;
+        self.ports.send(request)?;
         self.next_id = self.next_id.wrapping_add(1);
         self.last_sent_ns = Some(monotonic_ns());
         Ok(())
@@ -106,11 +81,7 @@ impl SeekSender {
         let Some(sent_ns) = self.last_sent_ns else {
             return true;
         };
-        let mut taken = false;
-        while let Ok(Some(t)) = self.telemetry.receive() {
-            taken |= t.received_ns > sent_ns;
-        }
-        taken
+        self.ports.telemetry_after(sent_ns)
     }
 
     /// Closes the line once the servo has taken the requests, or after `linger`; says

@@ -2,7 +2,7 @@
 //! of another contract version is refused with both versions named.
 
 use test_support::next::PositionSampleNext;
-use wire::services::{create_node, instance_services_exist, open_pubsub};
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
 use wire::{Instance, PositionSample, Topic, WireError};
 
 fn unique(tag: &str) -> Instance {

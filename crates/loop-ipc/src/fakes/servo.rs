@@ -1,5 +1,5 @@
-//! A fake servo: the servo side of the contract on a thread of the test, for tests of
-//! the plant that must not depend on the controller.
+//! A fake servo: the servo's ports ([`ServoPorts`]) on a thread of the test, for tests
+//! of the plant that must not depend on the controller.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -7,8 +7,10 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use node_runtime::clock::monotonic_ns;
-use wire::services::{create_node, open_event, open_pubsub, LOOP_BUFFER};
-use wire::{Command, Instance, PositionSample, Topic, FLAG_LAST};
+use wire::{Command, Instance, PositionSample, FLAG_LAST};
+
+use crate::servo::ServoPorts;
+use crate::services::create_node;
 
 /// What the fake servo does with one sample.
 pub enum Answer {
@@ -52,23 +54,14 @@ impl FakeServo {
         let handle = std::thread::spawn(move || {
             let mut log = ServoLog::default();
             let node = create_node("fakeservo", &inst).unwrap();
-            let samples = open_pubsub::<PositionSample>(&node, &inst).unwrap();
-            let sub = samples
-                .subscriber_builder()
-                .buffer_size(LOOP_BUFFER)
-                .create()
-                .unwrap();
-            let event = open_event(&node, &inst, Topic::Command).unwrap();
-            let notifier = event.notifier_builder().create().unwrap();
-            let commands = open_pubsub::<Command>(&node, &inst).unwrap();
-            let publ = commands.publisher_builder().create().unwrap();
+            let mut ports = ServoPorts::open(node, &inst, false).unwrap();
+            ports.become_ready().unwrap();
             ready2.store(true, Ordering::Release);
             while !stop2.load(Ordering::Relaxed) {
-                let Some(s) = sub.receive().unwrap() else {
+                let Some(s) = ports.receive_sample().unwrap() else {
                     std::hint::spin_loop();
                     continue;
                 };
-                let s = *s;
                 let received_ns = monotonic_ns();
                 log.samples.push(s);
                 match law(&s) {
@@ -82,8 +75,7 @@ impl FakeServo {
                             skipped_total: 0,
                             ..Default::default()
                         };
-                        publ.send_copy(c).unwrap();
-                        notifier.notify().unwrap();
+                        ports.send_command(c).unwrap();
                         log.sent.push(c);
                         answered2.fetch_add(1, Ordering::Relaxed);
                     }
@@ -94,7 +86,7 @@ impl FakeServo {
                     break;
                 }
             }
-            drop((publ, commands, notifier, event, sub, samples, node));
+            drop(ports);
             log
         });
         let t = Instant::now();

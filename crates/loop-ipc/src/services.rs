@@ -7,11 +7,11 @@
 //!
 //! | topic | publisher | subscribers | overflow |
 //! |-------|-----------|-------------|----------|
-//! | `sample` ([`PositionSample`](crate::PositionSample)) | plant (1) | servo, monitor | safe (oldest dropped) |
-//! | `command` ([`Command`](crate::Command)) | servo (1) | plant, monitor | safe |
-//! | `telemetry` ([`ServoTelemetry`](crate::ServoTelemetry)) | servo (1) | monitor | safe |
-//! | `truth` ([`PlantTruth`](crate::PlantTruth)) | plant (1) | monitor | safe |
-//! | `reference` ([`SeekRequest`](crate::SeekRequest)) | launcher, CLI, tests (up to 8) | servo, monitor | safe |
+//! | `sample` ([`PositionSample`](wire::PositionSample)) | plant (1) | servo, monitor | safe (oldest dropped) |
+//! | `command` ([`Command`](wire::Command)) | servo (1) | plant, monitor | safe |
+//! | `telemetry` ([`ServoTelemetry`](wire::ServoTelemetry)) | servo (1) | monitor | safe |
+//! | `truth` ([`PlantTruth`](wire::PlantTruth)) | plant (1) | monitor | safe |
+//! | `reference` ([`SeekRequest`](wire::SeekRequest)) | launcher, CLI, tests (up to 8) | servo, monitor | safe |
 //!
 //! Safe overflow everywhere: a slow reader loses its oldest messages (and sees a gap in
 //! `seq`) but never stalls a writer; the loop never waits for the monitor. The `sample`
@@ -32,8 +32,8 @@ use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 
-use crate::messages::{Message, CONTRACT_VERSION};
-use crate::names::{Instance, Topic, WireError, MAX_NODES, MAX_SUBSCRIBERS};
+use wire::names::{MAX_NODES, MAX_SUBSCRIBERS};
+use wire::{Instance, Message, Topic, WireError, CONTRACT_VERSION};
 
 /// The iceoryx2 service flavour of every node: inter-process, shared memory.
 pub type Ipc = ipc::Service;
@@ -42,7 +42,7 @@ pub type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFac
 /// An event service (wake-ups for nodes that do not busy-poll).
 pub type Event = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
 
-pub use crate::names::{
+pub use wire::names::{
     contract_version_of, INSTANCE_MAX_LEN, LOOP_BUFFER, RECORDER_BUFFER, REFERENCE_BUFFER,
 };
 

@@ -7,10 +7,11 @@
 //! remove. Nothing here touches a live node or another instance.
 //!
 //! - [`claim_instance`]: a launcher's check before it starts anything: refused with
-//!   [`WireError::InstanceBusy`] while a node of a loop ([`LOOP_ROLES`]: a launcher, a
-//!   plant, a servo) of the instance is alive; otherwise the dead nodes of the instance
-//!   are cleaned and listed. Observers (a monitor, a test's probe, a seek CLI) only
-//!   read or send requests and never make an instance busy.
+//!   [`WireError::InstanceBusy`] while a node of a loop role of the instance is alive
+//!   (the roles the caller names: [`LOOP_NODE_ROLES`], the plant and the servo, and the
+//!   launcher's own); otherwise the dead nodes of the instance are cleaned and listed.
+//!   Observers (a monitor, a test's probe, a seek CLI) only read or send requests and
+//!   never make an instance busy.
 //! - [`claim_role`]: a node's check at start-up: refused while another live node of the
 //!   same role (a second plant, a second servo) holds the instance; a dead one never
 //!   blocks (a killed servo restarted by hand takes over a running plant).
@@ -20,7 +21,8 @@
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::prelude::*;
 
-use crate::names::{Instance, NodeEntry, WireError};
+use wire::{Instance, NodeEntry, WireError};
+
 use crate::services::Ipc;
 
 /// The instance part of a node name `{role}.{instance}`, with its role.
@@ -89,7 +91,7 @@ impl Cleaned {
             s += &format!(
                 "instance `{instance}`: removed the stale resources of {n} dead node{} ({}) left by a process that was killed",
                 if n == 1 { "" } else { "s" },
-                crate::names::list_nodes(&self.removed)
+                wire::names::list_nodes(&self.removed)
             );
         }
         for (e, why) in &self.failed {
@@ -124,14 +126,21 @@ pub fn clean_dead_nodes(instance: &Instance) -> Result<Cleaned, WireError> {
     Ok(cleaned)
 }
 
-/// The roles whose live nodes make an instance busy: the processes of a loop.
-pub const LOOP_ROLES: [&str; 3] = ["launch", "plant", "servo"];
+/// The node role of plant-node, as [`crate::services::create_node`] names its node
+/// (bridge-node, on the plant's side of the services, names its node `bridge`).
+pub const PLANT_ROLE: &str = "plant";
+/// The node role of a servo.
+pub const SERVO_ROLE: &str = "servo";
+/// The loop's own node roles: the processes of a loop that this crate knows of. A
+/// launcher adds its own role when it claims an instance ([`claim_instance`]).
+pub const LOOP_NODE_ROLES: [&str; 2] = [PLANT_ROLE, SERVO_ROLE];
 
-/// A launcher's claim on `instance` before it starts anything: refused while a node of a
-/// loop ([`LOOP_ROLES`]) of the instance is alive (nothing is touched then); otherwise the
-/// instance's dead nodes are cleaned and returned.
-pub fn claim_instance(instance: &Instance) -> Result<Cleaned, WireError> {
-    claim(instance, |e| LOOP_ROLES.contains(&e.role.as_str()))
+/// A launcher's claim on `instance` before it starts anything: refused while a node of
+/// one of `loop_roles` (its own role and [`LOOP_NODE_ROLES`]) of the instance is alive
+/// (nothing is touched then); otherwise the instance's dead nodes are cleaned and
+/// returned.
+pub fn claim_instance(instance: &Instance, loop_roles: &[&str]) -> Result<Cleaned, WireError> {
+    claim(instance, |e| loop_roles.contains(&e.role.as_str()))
 }
 
 /// A node's claim on its `role` of `instance` at start-up: refused while another live
@@ -169,13 +178,13 @@ pub fn others_alive(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
         .collect())
 }
 
-/// The live loop nodes ([`LOOP_ROLES`]) of `instance` of other processes than this one (a
+/// The live nodes of `loop_roles` of `instance` of other processes than this one (a
 /// launcher's re-check after it created its own node: two launchers that claimed the
 /// instance at the same moment both see each other and both stop).
-pub fn other_loops(instance: &Instance) -> Result<Vec<NodeEntry>, WireError> {
+pub fn other_loops(instance: &Instance, loop_roles: &[&str]) -> Result<Vec<NodeEntry>, WireError> {
     Ok(others_alive(instance)?
         .into_iter()
-        .filter(|e| LOOP_ROLES.contains(&e.role.as_str()))
+        .filter(|e| loop_roles.contains(&e.role.as_str()))
         .collect())
 }
 
@@ -192,26 +201,27 @@ mod tests {
     #[test]
     fn a_process_holds_its_instance_while_its_node_lives() {
         let inst = Instance::new(&format!("guard-{}", std::process::id())).unwrap();
-        assert!(claim_instance(&inst).unwrap().is_empty());
-        let node = crate::services::create_node("servo", &inst).unwrap();
+        let roles = LOOP_NODE_ROLES;
+        assert!(claim_instance(&inst, &roles).unwrap().is_empty());
+        let node = crate::services::create_node(SERVO_ROLE, &inst).unwrap();
         let held = alive_nodes(&inst).unwrap();
         assert_eq!(held.len(), 1);
         assert_eq!(held[0].name, format!("servo.{inst}"));
         assert_eq!(held[0].pid, std::process::id() as i32);
-        let e = claim_instance(&inst).unwrap_err().to_string();
+        let e = claim_instance(&inst, &roles).unwrap_err().to_string();
         assert!(e.contains(&format!("servo.{inst}")), "{e}");
         assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
         // This process never blocks itself, and another role is not refused.
-        assert!(claim_role("servo", &inst).is_ok());
-        assert!(claim_role("plant", &inst).is_ok());
+        assert!(claim_role(SERVO_ROLE, &inst).is_ok());
+        assert!(claim_role(PLANT_ROLE, &inst).is_ok());
         assert!(others_alive(&inst).unwrap().is_empty());
         // An observer (a monitor, a probe) never makes an instance busy.
         drop(node);
         let probe = crate::services::create_node("probe", &inst).unwrap();
         assert_eq!(alive_nodes(&inst).unwrap().len(), 1);
-        assert!(claim_instance(&inst).is_ok());
+        assert!(claim_instance(&inst, &roles).is_ok());
         drop(probe);
-        let node = crate::services::create_node("servo", &inst).unwrap();
+        let node = crate::services::create_node(SERVO_ROLE, &inst).unwrap();
         // Another instance whose name ends the same is not this one.
         let other = Instance::new(&format!("x.guard-{}", std::process::id())).unwrap();
         assert!(alive_nodes(&other).unwrap().is_empty());

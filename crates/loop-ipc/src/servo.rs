@@ -1,5 +1,6 @@
-//! The servo's iceoryx2 side: its services and ports, created in the order the
-//! readiness contract needs, and the few operations the loop makes on them.
+//! The servo's ports, created in the order the readiness contract needs, and the few
+//! operations the loop makes on them: servo-node's, the fake servo's of the plant's
+//! tests and the echo side of the bench's raw ping-pong.
 
 use std::time::Duration;
 
@@ -10,30 +11,28 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::service::port_factory::PortFactory as _;
-use wire::services::{
-    create_node, open_event, open_pubsub, port_error, Event, Ipc, PubSub, LOOP_BUFFER,
-    REFERENCE_BUFFER,
-};
 use wire::{Command, Instance, PositionSample, SeekRequest, ServoTelemetry, Topic};
 
-use super::error::transport;
-use super::NodeError;
+use crate::error::{IpcError, TransportError};
+use crate::services::{
+    open_event, open_pubsub, port_error, Event, Ipc, PubSub, LOOP_BUFFER, REFERENCE_BUFFER,
+};
 
 /// What one drain of the sample subscriber found.
 #[derive(Debug, Default, Clone, Copy)]
-pub(crate) struct Drained {
+pub struct Drained {
     /// The sample to answer.
-    pub(crate) newest: Option<PositionSample>,
+    pub newest: Option<PositionSample>,
     /// The first new sample received before it, if any (passed over).
-    pub(crate) first_passed_over: Option<PositionSample>,
+    pub first_passed_over: Option<PositionSample>,
     /// Samples that were not new.
-    pub(crate) stale: u64,
+    pub stale: u64,
 }
 
-/// Every service and port of the servo. The `Command` publisher is created last
-/// ([`Ports::become_ready`]): its existence tells the plant and the launcher that the
-/// servo is ready, its subscribers exist by then.
-pub(crate) struct Ports {
+/// Every service and port of the servo, and its node. The `Command` publisher is created
+/// last ([`ServoPorts::become_ready`]): its existence tells the plant and the launcher
+/// that the servo is ready, its subscribers exist by then.
+pub struct ServoPorts {
     instance: Instance,
     // Field order is drop order: the command publisher first (not ready any more), the
     // node last.
@@ -51,12 +50,12 @@ pub(crate) struct Ports {
     node: Node<Ipc>,
 }
 
-impl Ports {
-    /// Creates the node `servo.{instance}`, opens the services and creates every port
-    /// but the `Command` publisher. `listen`: also the sample event listener.
-    pub(crate) fn open(instance: &Instance, listen: bool) -> Result<Self, NodeError> {
+impl ServoPorts {
+    /// Takes the servo's `node` (`servo.{instance}` for servo-node: see
+    /// [`crate::services::create_node`]), opens the services and creates every port but
+    /// the `Command` publisher. `listen`: also the sample event listener.
+    pub fn open(node: Node<Ipc>, instance: &Instance, listen: bool) -> Result<Self, IpcError> {
         let inst = instance;
-        let node = create_node("servo", inst)?;
         let reference_svc = open_pubsub::<SeekRequest>(&node, inst)?;
         let sample_svc = open_pubsub::<PositionSample>(&node, inst)?;
         let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, inst)?;
@@ -112,7 +111,7 @@ impl Ports {
 
     /// Creates the `Command` publisher (the servo is ready from now on) and connects
     /// every port to the peers already there.
-    pub(crate) fn become_ready(&mut self) -> Result<(), NodeError> {
+    pub fn become_ready(&mut self) -> Result<(), IpcError> {
         let p = self
             .command_svc
             .publisher_builder()
@@ -132,10 +131,10 @@ impl Ports {
     /// passed over from the seq gap, and needs the first for a plant's first sample), and
     /// how many others were stale (a repeat of the last seen).
     #[inline]
-    pub(crate) fn newest_sample(
+    pub fn newest_sample(
         &self,
         is_new: impl Fn(&PositionSample) -> bool,
-    ) -> Result<Drained, NodeError> {
+    ) -> Result<Drained, TransportError> {
         let mut d = Drained::default();
         loop {
             match self.sample_sub.receive() {
@@ -152,7 +151,7 @@ impl Ports {
                 }
                 Ok(None) => return Ok(d),
                 Err(e) => {
-                    return Err(transport(
+                    return Err(TransportError::new(
                         "receiving a sample",
                         &self.instance,
                         Topic::Sample,
@@ -163,12 +162,41 @@ impl Ports {
         }
     }
 
+    /// The next sample in the subscriber's buffer, if any (a peer that answers every
+    /// sample in order, as the fake servo does; the servo answers the newest:
+    /// [`ServoPorts::newest_sample`]).
+    #[inline]
+    pub fn receive_sample(&self) -> Result<Option<PositionSample>, TransportError> {
+        match self.sample_sub.receive() {
+            Ok(s) => Ok(s.map(|s| *s)),
+            Err(e) => Err(TransportError::new(
+                "receiving a sample",
+                &self.instance,
+                Topic::Sample,
+                e,
+            )),
+        }
+    }
+
+    /// The `Sample` subscriber itself, for a peer that measures iceoryx2 bare (the
+    /// bench's raw ping-pong); the loop uses [`ServoPorts::newest_sample`].
+    pub fn sample_subscriber(&self) -> &Subscriber<Ipc, PositionSample, ()> {
+        &self.sample_sub
+    }
+
+    /// The `Command` publisher itself once [`ServoPorts::become_ready`] created it, for a
+    /// peer that measures iceoryx2 bare (no event notified); the loop uses
+    /// [`ServoPorts::send_command`].
+    pub fn command_publisher(&self) -> Option<&Publisher<Ipc, Command, ()>> {
+        self.command_pub.as_ref()
+    }
+
     /// The next seek request waiting, if any.
     #[inline]
-    pub(crate) fn receive_seek(&self) -> Result<Option<SeekRequest>, NodeError> {
+    pub fn receive_seek(&self) -> Result<Option<SeekRequest>, TransportError> {
         match self.reference_sub.receive() {
             Ok(r) => Ok(r.map(|r| *r)),
-            Err(e) => Err(transport(
+            Err(e) => Err(TransportError::new(
                 "receiving a seek",
                 &self.instance,
                 Topic::Reference,
@@ -178,10 +206,10 @@ impl Ports {
     }
 
     /// Blocks on the sample event for at most `timeout` (only with a listener).
-    pub(crate) fn wait_sample_event(&self, timeout: Duration) -> Result<(), NodeError> {
+    pub fn wait_sample_event(&self, timeout: Duration) -> Result<(), TransportError> {
         if let Some(l) = &self.sample_listener {
             l.timed_wait(|_| {}, timeout).map_err(|e| {
-                transport(
+                TransportError::new(
                     "waiting for a sample event",
                     &self.instance,
                     Topic::Sample,
@@ -193,14 +221,14 @@ impl Ports {
     }
 
     /// Whether the servo waits on events (else it busy-polls).
-    pub(crate) fn listens(&self) -> bool {
+    pub fn listens(&self) -> bool {
         self.sample_listener.is_some()
     }
 
     /// Sends `command` and notifies the command event. The first thing done with a
     /// computed sample: telemetry follows.
     #[inline]
-    pub(crate) fn send_command(&self, command: Command) -> Result<(), NodeError> {
+    pub fn send_command(&self, command: Command) -> Result<(), TransportError> {
         let inst = &self.instance;
         let p = self
             .command_pub
@@ -208,39 +236,39 @@ impl Ports {
             .expect("become_ready creates the command publisher before the loop");
         let loan = p
             .loan_uninit()
-            .map_err(|e| transport("loaning a command", inst, Topic::Command, e))?;
+            .map_err(|e| TransportError::new("loaning a command", inst, Topic::Command, e))?;
         loan.write_payload(command)
             .send()
-            .map_err(|e| transport("sending a command", inst, Topic::Command, e))?;
+            .map_err(|e| TransportError::new("sending a command", inst, Topic::Command, e))?;
         self.command_notifier
             .notify()
-            .map_err(|e| transport("notifying a command", inst, Topic::Command, e))?;
+            .map_err(|e| TransportError::new("notifying a command", inst, Topic::Command, e))?;
         Ok(())
     }
 
     /// Sends the telemetry of one answered sample.
     #[inline]
-    pub(crate) fn send_telemetry(&self, t: ServoTelemetry) -> Result<(), NodeError> {
+    pub fn send_telemetry(&self, t: ServoTelemetry) -> Result<(), TransportError> {
         let inst = &self.instance;
         let loan = self
             .telemetry_pub
             .loan_uninit()
-            .map_err(|e| transport("loaning telemetry", inst, Topic::Telemetry, e))?;
+            .map_err(|e| TransportError::new("loaning telemetry", inst, Topic::Telemetry, e))?;
         loan.write_payload(t)
             .send()
-            .map_err(|e| transport("sending telemetry", inst, Topic::Telemetry, e))?;
+            .map_err(|e| TransportError::new("sending telemetry", inst, Topic::Telemetry, e))?;
         Ok(())
     }
 
     /// Refreshes the reference subscriber's connections (a seek sender that appeared
     /// while no sample flows).
-    pub(crate) fn refresh_reference(&self) {
+    pub fn refresh_reference(&self) {
         let _ = self.reference_sub.update_connections();
     }
 
     /// Whether a plant still publishes samples (dead nodes are cleaned first: a plant
     /// that died holds its publisher until then).
-    pub(crate) fn plant_present(&self) -> bool {
+    pub fn plant_present(&self) -> bool {
         let _ = self.node.try_cleanup_dead_nodes();
         self.sample_svc.dynamic_config().number_of_publishers() > 0
     }

@@ -1,6 +1,7 @@
-//! The plant side of the loop's iceoryx2 services, opened before the first tick and
-//! dropped after the last: plant-node's, and bridge-node's, which takes the plant's place
-//! in front of a board (one implementation of the plant side of the contract).
+//! The plant's ports, opened before the first tick and dropped after the last:
+//! plant-node's, bridge-node's (which takes the plant's place in front of a board), the
+//! fake plant's of the servo's tests and the ping side of the bench's raw ping-pong (one
+//! implementation of the plant side of the contract).
 
 use core::time::Duration;
 
@@ -10,17 +11,18 @@ use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
-use wire::services::{open_event, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
 use wire::{Command, Instance, PlantTruth, PositionSample, Topic};
 
-use crate::node::error::NodeError;
+use crate::error::{IpcError, TransportError};
+use crate::services::{open_event, open_pubsub, port_error, Ipc, PubSub, LOOP_BUFFER};
 
-/// The shortest wait handed to iceoryx2's `timed_wait` (see [`Ports::wait_command_event`]).
+/// The shortest wait handed to iceoryx2's `timed_wait` (see
+/// [`PlantPorts::wait_command_event`]).
 pub const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
 
 /// Every port of the plant: `Sample` and `Truth` publishers, the `Command` subscriber, the
 /// `Sample` event notifier and, when waiting on events, the `Command` event listener.
-pub struct Ports {
+pub struct PlantPorts {
     instance: Instance,
     /// `Sample` publisher (one per instance: the plant).
     pub sample_pub: Publisher<Ipc, PositionSample, ()>,
@@ -35,13 +37,13 @@ pub struct Ports {
     command_service: PubSub<Command>,
 }
 
-impl Ports {
+impl PlantPorts {
     /// Opens the services of `instance` and creates the plant's ports.
     pub fn open(
         node: &iceoryx2::node::Node<Ipc>,
         instance: &Instance,
         listen: bool,
-    ) -> Result<Self, NodeError> {
+    ) -> Result<Self, IpcError> {
         let sample_service = open_pubsub::<PositionSample>(node, instance)?;
         let truth_service = open_pubsub::<PlantTruth>(node, instance)?;
         let command_service = open_pubsub::<Command>(node, instance)?;
@@ -51,7 +53,7 @@ impl Ports {
             .create()
             .map_err(|e| match e {
                 // The sample service takes one publisher: the plant of the instance.
-                PublisherCreateError::ExceedsMaxSupportedPublishers => NodeError::InstanceBusy {
+                PublisherCreateError::ExceedsMaxSupportedPublishers => IpcError::PlantBusy {
                     instance: instance.to_string(),
                 },
                 e => port_error(instance, Topic::Sample, "publisher", e).into(),
@@ -99,9 +101,9 @@ impl Ports {
     }
 
     /// Connects every port to the peers that appeared since it was created.
-    pub fn update_connections(&self) -> Result<(), NodeError> {
+    pub fn update_connections(&self) -> Result<(), TransportError> {
         let inst = &self.instance;
-        let fail = |topic, e| NodeError::transport("update_connections", inst, topic, e);
+        let fail = |topic, e| TransportError::new("update_connections", inst, topic, e);
         self.sample_pub
             .update_connections()
             .map_err(|e| fail(Topic::Sample, e))?;
@@ -121,45 +123,45 @@ impl Ports {
     /// Sends sample `msg`, stamping `published_ns` just before the send; notifies the
     /// sample event. Returns the stamp.
     #[inline]
-    pub fn publish_sample(&self, mut msg: PositionSample) -> Result<(u64, u64), NodeError> {
+    pub fn publish_sample(&self, mut msg: PositionSample) -> Result<(u64, u64), TransportError> {
         let inst = &self.instance;
         let uninit = self
             .sample_pub
             .loan_uninit()
-            .map_err(|e| NodeError::transport("loan", inst, Topic::Sample, e))?;
+            .map_err(|e| TransportError::new("loan", inst, Topic::Sample, e))?;
         let published_ns = node_runtime::clock::monotonic_ns();
         msg.published_ns = published_ns;
         uninit
             .write_payload(msg)
             .send()
-            .map_err(|e| NodeError::transport("send", inst, Topic::Sample, e))?;
+            .map_err(|e| TransportError::new("send", inst, Topic::Sample, e))?;
         let sent_ns = node_runtime::clock::monotonic_ns();
         self.sample_notifier
             .notify()
-            .map_err(|e| NodeError::transport("notify", inst, Topic::Sample, e))?;
+            .map_err(|e| TransportError::new("notify", inst, Topic::Sample, e))?;
         Ok((published_ns, sent_ns))
     }
 
     /// Sends the truth of one tick.
     #[inline]
-    pub fn publish_truth(&self, truth: PlantTruth) -> Result<(), NodeError> {
+    pub fn publish_truth(&self, truth: PlantTruth) -> Result<(), TransportError> {
         let inst = &self.instance;
         self.truth_pub
             .loan_uninit()
-            .map_err(|e| NodeError::transport("loan", inst, Topic::Truth, e))?
+            .map_err(|e| TransportError::new("loan", inst, Topic::Truth, e))?
             .write_payload(truth)
             .send()
-            .map_err(|e| NodeError::transport("send", inst, Topic::Truth, e))?;
+            .map_err(|e| TransportError::new("send", inst, Topic::Truth, e))?;
         Ok(())
     }
 
     /// The next command in the subscriber's buffer, if any.
     #[inline]
-    pub fn receive_command(&self) -> Result<Option<Command>, NodeError> {
+    pub fn receive_command(&self) -> Result<Option<Command>, TransportError> {
         match self.command_sub.receive() {
             Ok(Some(sample)) => Ok(Some(*sample)),
             Ok(None) => Ok(None),
-            Err(e) => Err(NodeError::transport(
+            Err(e) => Err(TransportError::new(
                 "receive",
                 &self.instance,
                 Topic::Command,
@@ -176,7 +178,7 @@ impl Ports {
     /// until the next notification, maybe forever. Such a wait returns at once instead
     /// (the caller polls again).
     #[inline]
-    pub fn wait_command_event(&self, timeout: Duration) -> Result<(), NodeError> {
+    pub fn wait_command_event(&self, timeout: Duration) -> Result<(), TransportError> {
         let Some(listener) = &self.command_listener else {
             return Ok(());
         };
@@ -186,7 +188,7 @@ impl Ports {
         }
         match listener.timed_wait(|_| {}, timeout) {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
-            Err(e) => Err(NodeError::transport(
+            Err(e) => Err(TransportError::new(
                 "timed_wait",
                 &self.instance,
                 Topic::Command,
