@@ -30,10 +30,10 @@ use bridge_link::{Endpoint, EndpointConfig};
 use dsa_protocol::{decode, Frame, HelloAck, Message, Sample, SoftwareVersion, MAX_FRAME_LEN};
 use hdrhistogram::Histogram;
 use iceoryx2::port::update_connections::UpdateConnections;
+use loop_ipc::services::{create_node, open_pubsub, LOOP_BUFFER};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::rt::{apply, RtArgs};
 use node_runtime::stats::{latency_histogram, LatencyStats};
-use wire::services::{create_node, open_pubsub, LOOP_BUFFER};
 use wire::{Command, Instance, PositionSample};
 
 /// A ping unanswered this long is lost.
@@ -359,7 +359,7 @@ fn main() {
         .collect();
     let rounds = nums.first().copied().unwrap_or(6);
     let pings = nums.get(1).copied().unwrap_or(5000);
-    wire::services::quiet_iceoryx2_log();
+    loop_ipc::services::quiet_iceoryx2_log();
     pin(0);
     let id = std::process::id();
     let ipc_inst = Instance::new(&format!("bench-rawipc-{id}")).unwrap();

@@ -7,7 +7,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use iceoryx2::port::update_connections::UpdateConnections;
-use wire::services::{create_node, open_pubsub, LOOP_BUFFER};
+use loop_ipc::services::{create_node, open_pubsub, LOOP_BUFFER};
 use wire::{Instance, PositionSample};
 
 fn legs(c: &mut Criterion) {

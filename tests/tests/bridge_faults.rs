@@ -144,7 +144,7 @@ impl Drop for Procs {
         }
         if killed {
             if let Ok(i) = wire::Instance::new(&self.instance) {
-                let _ = wire::guard::clean_dead_nodes(&i);
+                let _ = loop_ipc::guard::clean_dead_nodes(&i);
             }
         }
     }
@@ -673,7 +673,7 @@ fn killing_the_bridge_in_a_real_time_run_trips_the_boards_link_watchdog_w_ticks_
     assert_eq!(summary["final_safe_state"], "coast");
     // The killed bridge left its iceoryx2 resources; the launcher would clean them.
     drop(procs);
-    wire::guard::clean_dead_nodes(&wire::Instance::new(&inst).unwrap()).unwrap();
+    loop_ipc::guard::clean_dead_nodes(&wire::Instance::new(&inst).unwrap()).unwrap();
     assert!(
         !services_exist(&inst),
         "shared memory of {inst} left behind"

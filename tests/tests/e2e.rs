@@ -9,8 +9,8 @@ use std::time::Duration;
 use common::*;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
+use loop_ipc::services::{create_node, open_pubsub};
 use test_support::next::{CommandNext, PositionSampleNext};
-use wire::services::{create_node, open_pubsub};
 use wire::Instance;
 
 fn lockstep_text(instance: &str, seed: u64, samples: u64) -> String {

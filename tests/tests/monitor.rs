@@ -12,7 +12,7 @@ use common::*;
 use iceoryx2::prelude::*;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
-use wire::services::{create_node, open_pubsub};
+use loop_ipc::services::{create_node, open_pubsub};
 use wire::{Instance, PositionSample};
 
 /// A lockstep scenario: two seeks on the quiet drive, then runout and track following.

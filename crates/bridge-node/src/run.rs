@@ -33,11 +33,11 @@ use bridge_link::{
     run_link_test, DelayBudget, Endpoint, LeakyCounter, LinkTestConfig, PinFilter, Verdict,
 };
 use dsa_protocol::{Arm, Disarm, Frame, Message, MAX_FRAME_LEN};
+use loop_ipc::services::create_node;
+use loop_ipc::PlantPorts;
 use node_runtime::clock::{monotonic_ns, random_id};
 use node_runtime::stats::{latency_histogram, LatencyStats};
 use node_runtime::{ClockMode, WaitMode};
-use loop_ipc::services::create_node;
-use loop_ipc::PlantPorts;
 
 use crate::args::BridgeArgs;
 use crate::error::BridgeError;

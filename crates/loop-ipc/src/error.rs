@@ -85,7 +85,10 @@ mod tests {
         let inst = Instance::new("x").unwrap();
         let t = IpcError::from(TransportError::new("send", &inst, Topic::Sample, "gone"));
         assert_eq!(t.exit_code(), ExitCode::Failure);
-        assert_eq!(t.to_string(), "send on `hdd-servo/x/sample` failed: \"gone\"");
+        assert_eq!(
+            t.to_string(),
+            "send on `hdd-servo/x/sample` failed: \"gone\""
+        );
         let busy = IpcError::PlantBusy {
             instance: "x".into(),
         };

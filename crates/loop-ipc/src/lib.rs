@@ -37,14 +37,14 @@ pub mod guard;
 mod plant;
 mod recorder;
 mod seek;
-mod servo;
 pub mod services;
+mod servo;
 
 pub use error::{wire_exit_code, IpcError, TransportError};
 pub use guard::{LOOP_NODE_ROLES, PLANT_ROLE, SERVO_ROLE};
 pub use plant::{PlantPorts, MIN_EVENT_WAIT};
 pub use recorder::{RecorderPorts, Tap};
 pub use seek::{Confirm, SeekPorts};
-pub use servo::{Drained, ServoPorts};
 pub use services::{create_node, instance_services_exist, open_pubsub, Ipc, LOOP_BUFFER};
+pub use servo::{Drained, ServoPorts};
 pub use wire::WireError;

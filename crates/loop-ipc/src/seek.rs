@@ -41,7 +41,11 @@ pub struct SeekPorts {
 impl SeekPorts {
     /// Opens the services of `instance` and creates the `Reference` publisher (and,
     /// with [`Confirm::Telemetry`], first the `Telemetry` subscriber).
-    pub fn open(node: &Node<Ipc>, instance: &Instance, confirm: Confirm) -> Result<Self, WireError> {
+    pub fn open(
+        node: &Node<Ipc>,
+        instance: &Instance,
+        confirm: Confirm,
+    ) -> Result<Self, WireError> {
         let reference_svc = open_pubsub::<SeekRequest>(node, instance)?;
         let command_svc = open_pubsub::<Command>(node, instance)?;
         let (telemetry_svc, telemetry) = match confirm {

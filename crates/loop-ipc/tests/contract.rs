@@ -1,8 +1,8 @@
 //! The contract across nodes: messages arrive intact, instances are isolated, and a node
 //! of another contract version is refused with both versions named.
 
-use test_support::next::PositionSampleNext;
 use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use test_support::next::PositionSampleNext;
 use wire::{Instance, PositionSample, Topic, WireError};
 
 fn unique(tag: &str) -> Instance {

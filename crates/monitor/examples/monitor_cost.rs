@@ -21,8 +21,8 @@ use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
+use loop_ipc::services::{create_node, open_pubsub};
 use node_runtime::clock::{monotonic_ns, spin_until_ns};
-use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, FLAG_LAST};
 
 fn monitor_exe() -> PathBuf {

@@ -17,8 +17,8 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
-use plant_node::{Drive, DriveConfig};
 use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use plant_node::{Drive, DriveConfig};
 use wire::trace::read_csv;
 use wire::{
     Instance, PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,

@@ -17,8 +17,8 @@ use std::sync::Arc;
 
 use test_support::alloc;
 
-use plant_node::node::{run, ClockMode, RunArgs, WaitMode};
 use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use plant_node::node::{run, ClockMode, RunArgs, WaitMode};
 use wire::PositionSample;
 
 mod common;

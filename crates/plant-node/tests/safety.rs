@@ -9,10 +9,10 @@
 use std::process::{Command as Proc, Stdio};
 use std::time::{Duration, Instant};
 
+use loop_ipc::services::instance_services_exist;
 use node_runtime::safety::SafeOutput;
 use plant_node::node::RECONNECT_EVERY_TICKS;
 use plant_node::protection::{verify_trace, Protection};
-use loop_ipc::services::instance_services_exist;
 use wire::trace::read_csv;
 use wire::{PlantTruth, EVENT_RECOVERED, SAFE_COAST, SAFE_NONE};
 

@@ -19,11 +19,11 @@ use std::process::Command as Process;
 use std::time::Duration;
 
 use harness::*;
-use servo_node::{Controller, ControllerConfig};
 use loop_ipc::fakes::FakePlant;
+use loop_ipc::services::{create_node, open_pubsub};
+use servo_node::{Controller, ControllerConfig};
 use test_support::next::PositionSampleNext;
 use test_support::serial;
-use loop_ipc::services::{create_node, open_pubsub};
 use wire::{
     Command, PositionSample, Topic, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL, MODE_PROPOSED,
 };

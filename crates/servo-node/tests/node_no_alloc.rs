@@ -14,10 +14,12 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use loop_ipc::services::{
+    create_node, instance_services_exist, open_event, open_pubsub, LOOP_BUFFER,
+};
 use node_runtime::clock::monotonic_ns;
 use servo_node::node::{run, RunArgs};
 use test_support::alloc;
-use loop_ipc::services::{create_node, instance_services_exist, open_event, open_pubsub, LOOP_BUFFER};
 use wire::{Command, PositionSample, SeekRequest, ServoTelemetry, Topic, FLAG_LAST, FLAG_LOCKSTEP};
 
 test_support::count_allocations!();

@@ -7,12 +7,11 @@ use std::process::{Command as Process, Stdio};
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::PortFactory;
+use loop_ipc::services::create_node;
+use loop_ipc::{PlantPorts, ServoPorts};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::rt::{apply, RtArgs};
 use serde::Serialize;
-use wire::services::{create_node, open_pubsub};
 use wire::{Command, Instance, PositionSample};
 
 use super::{histogram, BenchArgs, Pacing, TS_NS};
@@ -23,7 +22,9 @@ pub const STALL_NS: u64 = 10_000_000;
 /// Fewest pings a valid ping-pong baseline answers, as a fraction of those sent.
 pub const MIN_ANSWERED_FRACTION: f64 = 0.99;
 
-/// The pong side of the raw ping-pong: answers every ping at once, busy-polling.
+/// The pong side of the raw ping-pong: answers every ping at once, busy-polling. It opens
+/// the servo's ports ([`ServoPorts`]) and uses its sample subscriber and command
+/// publisher bare (no event notified, nothing but the receive and the send).
 pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
     let inst = args
         .get(1)
@@ -48,19 +49,14 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
             return std::process::ExitCode::FAILURE;
         }
     };
-    let r = (|| -> Result<(), wire::WireError> {
+    let r = (|| -> Result<(), loop_ipc::IpcError> {
         let node = create_node("echo", &inst)?;
-        let pings = open_pubsub::<PositionSample>(&node, &inst)?;
-        let pongs = open_pubsub::<Command>(&node, &inst)?;
-        let sub = pings
-            .subscriber_builder()
-            .buffer_size(wire::services::LOOP_BUFFER)
-            .create()
-            .map_err(|e| wire::services::port_error(&inst, wire::Topic::Sample, "subscriber", e))?;
-        let publ = pongs
-            .publisher_builder()
-            .create()
-            .map_err(|e| wire::services::port_error(&inst, wire::Topic::Command, "publisher", e))?;
+        let mut ports = ServoPorts::open(node, &inst, false)?;
+        ports.become_ready()?;
+        let sub = ports.sample_subscriber();
+        let publ = ports
+            .command_publisher()
+            .expect("become_ready creates the command publisher");
         let mut idle: u64 = 0;
         while !stop.load(Ordering::Relaxed) {
             match sub.receive() {
@@ -110,17 +106,9 @@ pub(super) fn pingpong(
 ) -> anyhow::Result<PingPong> {
     let inst = Instance::new(&format!("bench-raw-{}", std::process::id()))?;
     let node = create_node("ping", &inst)?;
-    let pings = open_pubsub::<PositionSample>(&node, &inst)?;
-    let pongs = open_pubsub::<Command>(&node, &inst)?;
-    let sub = pongs
-        .subscriber_builder()
-        .buffer_size(wire::services::LOOP_BUFFER)
-        .create()
-        .map_err(|e| anyhow::anyhow!("pong subscriber: {e:?}"))?;
-    let publ = pings
-        .publisher_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("ping publisher: {e:?}"))?;
+    // The plant's ports, used bare: the sample publisher and the command subscriber.
+    let ports = PlantPorts::open(&node, &inst, false)?;
+    let (sub, publ) = (&ports.command_sub, &ports.sample_pub);
     let mut child = Process::new(exe)
         .arg("iox-echo")
         .arg(inst.as_str())
@@ -128,7 +116,7 @@ pub(super) fn pingpong(
         .stdin(Stdio::null())
         .spawn()?;
     let t_ready = monotonic_ns();
-    while pongs.dynamic_config().number_of_publishers() == 0 {
+    while !ports.servo_present() {
         if monotonic_ns() - t_ready > 20_000_000_000 {
             let _ = child.kill();
             let _ = child.wait();
@@ -136,8 +124,7 @@ pub(super) fn pingpong(
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    let _ = publ.update_connections();
-    let _ = sub.update_connections();
+    let _ = ports.update_connections();
     let mut h = histogram();
     let mut legs = Legs::new();
     let n = (a.pingpong_seconds * 1e9 / TS_NS as f64) as u64;

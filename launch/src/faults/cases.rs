@@ -220,7 +220,7 @@ fn kill_launcher(t: &mut Trial) -> Result<Facts, String> {
     // The next start on the instance cleans what the dead launcher held (when its
     // children's own exit has not already: iceoryx2 cleans dead nodes it meets), and says
     // so.
-    let stale = wire::services::instance_services_exist(&t.instance);
+    let stale = loop_ipc::services::instance_services_exist(&t.instance);
     let mut again = t.launch("again", "coast", 400)?;
     expect_exit(&mut again, 0)?;
     let said = again.stderr();

@@ -6,10 +6,10 @@
 use std::path::Path;
 use std::time::Duration;
 
+use loop_ipc::services::instance_services_exist;
 use plant_node::node::PlantSummary;
 use plant_node::protection::{verify_trace, Protection, TraceSafety};
 use servo_node::node::ServoSummary;
-use wire::services::instance_services_exist;
 use wire::trace::read_csv;
 use wire::{PlantTruth, ServoTelemetry, SAFE_NONE};
 

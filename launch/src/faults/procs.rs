@@ -200,15 +200,12 @@ pub fn wait_for_ticks(
     ticks: u64,
     limit: Duration,
 ) -> Result<(), String> {
-    use wire::services::{create_node, open_pubsub, LOOP_BUFFER};
+    use loop_ipc::services::{create_node, LOOP_BUFFER};
     let fail = |e: &dyn std::fmt::Display| format!("watching instance {instance}: {e}");
     let node = create_node("probe", instance).map_err(|e| fail(&e))?;
-    let truth = open_pubsub::<wire::PlantTruth>(&node, instance).map_err(|e| fail(&e))?;
-    let sub = truth
-        .subscriber_builder()
-        .buffer_size(LOOP_BUFFER)
-        .create()
-        .map_err(|e| fail(&format!("{e:?}")))?;
+    // The recorder's truth tap alone: no subscriber on the loop's other topics.
+    let sub = loop_ipc::Tap::<wire::PlantTruth>::open(&node, instance, LOOP_BUFFER)
+        .map_err(|e| fail(&e))?;
     let t0 = Instant::now();
     let mut seen = 0;
     while seen < ticks {

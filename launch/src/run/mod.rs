@@ -31,6 +31,13 @@ use crate::scenario::{Scenario, Transport};
 pub use args::{monitor_args, plant_args, servo_args};
 use supervise::run_ipc;
 
+/// The launcher's iceoryx2 node role (`launch.{instance}`, made while it supervises an
+/// ipc run).
+pub const LAUNCH_ROLE: &str = "launch";
+/// The roles whose live nodes make an instance busy: a launcher, a plant, a servo (the
+/// processes of a loop; observers such as a monitor or a probe never do).
+pub const LOOP_ROLES: [&str; 3] = [LAUNCH_ROLE, loop_ipc::PLANT_ROLE, loop_ipc::SERVO_ROLE];
+
 /// Which process of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
@@ -206,8 +213,8 @@ fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError>
 
 /// Runs a scenario as its file says, writes the run directory and returns the report.
 ///
-/// An ipc run first claims its instance ([`wire::guard::claim_instance`]): while live
-/// processes hold it the run is refused with [`RunError::InstanceBusy`] before anything
+/// An ipc run first claims its instance ([`loop_ipc::guard::claim_instance`] for the
+/// [`LOOP_ROLES`]): while live processes of a loop hold it the run is refused with [`RunError::InstanceBusy`] before anything
 /// (the run directory included) is made; the stale resources of the instance's dead
 /// nodes (a run that was killed) are removed, and said on stderr.
 pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
@@ -316,7 +323,7 @@ fn check_divergence(
 
 /// Claims the instance for an ipc run; says on stderr what stale resources were removed.
 fn claim(instance: &wire::Instance) -> Result<(), RunError> {
-    let cleaned = wire::guard::claim_instance(instance).map_err(|e| match e {
+    let cleaned = loop_ipc::guard::claim_instance(instance, &LOOP_ROLES).map_err(|e| match e {
         e @ wire::WireError::InstanceBusy { .. } => RunError::InstanceBusy(e),
         e => RunError::Setup(e.to_string()),
     })?;

@@ -8,14 +8,14 @@ use std::process::{Child, Command as Process, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::PortFactory;
-use wire::services::{create_node, instance_services_exist, open_pubsub};
-use wire::{Command, PlantTruth, SeekRequest};
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use loop_ipc::{Confirm, SeekPorts};
+use wire::PlantTruth;
 
 use super::args::{monitor_args, plant_args, servo_args};
 use super::host::{step_aside, HostWatch};
-use super::{seek_requests, LaunchOptions, Role, RunError};
+use super::{seek_requests, LaunchOptions, Role, RunError, LAUNCH_ROLE, LOOP_ROLES};
 use crate::scenario::Scenario;
 
 /// How often the launcher looks at its children (and samples the host) during a run.
@@ -145,14 +145,14 @@ pub(super) fn run_ipc(
     // a child that was killed: clean it, then check. What live processes of someone else
     // hold (a recorder that joined the run) is theirs, never a leftover of this run.
     if instance_services_exist(&s.instance) {
-        if let Ok(cleaned) = wire::guard::clean_dead_nodes(&s.instance) {
+        if let Ok(cleaned) = loop_ipc::guard::clean_dead_nodes(&s.instance) {
             if let Some(msg) = cleaned.message(&s.instance) {
                 eprintln!("launch: {msg}");
             }
         }
     }
     if instance_services_exist(&s.instance) {
-        let others = wire::guard::others_alive(&s.instance).unwrap_or_default();
+        let others = loop_ipc::guard::others_alive(&s.instance).unwrap_or_default();
         if others.is_empty() {
             return Err(RunError::Leftovers(s.instance.to_string()));
         }
@@ -213,34 +213,26 @@ fn supervise(
     children: &mut Vec<Running>,
 ) -> Result<RanOnWithout, RunError> {
     let setup = |e: wire::WireError| RunError::Setup(e.to_string());
-    let node = create_node("launch", &s.instance).map_err(setup)?;
+    let node = create_node(LAUNCH_ROLE, &s.instance).map_err(setup)?;
     // Another launcher that claimed the instance at the same moment: both see each
     // other here, and both stop before starting anything.
-    let others = wire::guard::other_loops(&s.instance).map_err(setup)?;
+    let others = loop_ipc::guard::other_loops(&s.instance, &LOOP_ROLES).map_err(setup)?;
     if !others.is_empty() {
         return Err(RunError::InstanceBusy(wire::WireError::InstanceBusy {
             instance: s.instance.to_string(),
             holders: others,
         }));
     }
-    let commands = open_pubsub::<Command>(&node, &s.instance).map_err(setup)?;
-    let reference = open_pubsub::<SeekRequest>(&node, &s.instance).map_err(setup)?;
+    // The seek schedule's sender (which also says when the servo is ready); it never
+    // drains telemetry, so it does not subscribe to it.
+    let seeks = SeekPorts::open(&node, &s.instance, Confirm::No).map_err(setup)?;
+    // No port: only whether a recorder subscribes to the truth.
     let truth = open_pubsub::<PlantTruth>(&node, &s.instance).map_err(setup)?;
-    let seek_pub = reference.publisher_builder().create().map_err(|e| {
-        setup(wire::services::port_error(
-            &s.instance,
-            wire::Topic::Reference,
-            "publisher",
-            e,
-        ))
-    })?;
 
     let mut servo = vec!["run".to_string()];
     servo.extend(servo_args(s, dir).to_args());
     children.push(spawn(exe, Role::Servo, &servo, dir)?);
-    wait_ready("servo-node", children, stop, || {
-        commands.dynamic_config().number_of_publishers() >= 1
-    })?;
+    wait_ready("servo-node", children, stop, || seeks.servo_ready())?;
     // The monitor before the schedule, so that it records the seek requests too.
     if s.file.monitor.enabled {
         let mut monitor = vec!["record".to_string()];
@@ -250,15 +242,15 @@ fn supervise(
             truth.dynamic_config().number_of_subscribers() >= 1
         })?;
     }
-    seek_pub.update_connections().map_err(|e| {
+    seeks.update_connections().map_err(|e| {
         RunError::Setup(format!(
-            "connecting to the servo's reference subscriber: {e:?}"
+            "connecting to the servo's reference subscriber: {e}"
         ))
     })?;
     for r in seek_requests(s) {
-        seek_pub
-            .send_copy(r)
-            .map_err(|e| RunError::Setup(format!("sending the seek schedule: {e:?}")))?;
+        seeks
+            .send(r)
+            .map_err(|e| RunError::Setup(format!("sending the seek schedule: {e}")))?;
     }
 
     // The servo refreshes its reference connections every millisecond while no sample

@@ -171,7 +171,7 @@ pub fn assert_same_run(
 /// resources (no node of ours holds them).
 pub fn services_exist(instance: &str) -> bool {
     let inst = Instance::new(instance).unwrap();
-    if wire::services::instance_services_exist(&inst) {
+    if loop_ipc::services::instance_services_exist(&inst) {
         return true;
     }
     use iceoryx2::prelude::*;

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use node_runtime::clock::monotonic_ns;
 use wire::{Command, Instance, PositionSample, FLAG_LAST};
 
-use crate::servo::ServoPorts;
 use crate::services::create_node;
+use crate::servo::ServoPorts;
 
 /// What the fake servo does with one sample.
 pub enum Answer {

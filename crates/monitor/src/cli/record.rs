@@ -51,11 +51,11 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::SystemTime;
 
-use iceoryx2::prelude::*;
+use loop_ipc::services::{create_node, port_error, RECORDER_BUFFER};
+use loop_ipc::RecorderPorts;
 use node_runtime::clock::{monotonic_ns, sleep_until_ns};
 use node_runtime::RtArgs;
-use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
-use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic};
+use wire::{Instance, Topic};
 
 pub use super::sched::Sched;
 use super::sched::{apply_scheduling, rusage};
@@ -370,43 +370,13 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     let started_ns = monotonic_ns();
     let cpu0 = rusage();
 
-    // iceoryx2's own warnings (no config file, …) only when asked for (IOX2_LOG_LEVEL).
-    set_log_level_from_env_or(LogLevel::Error);
+    // create_node quiets iceoryx2's own warnings (no config file, …) unless asked for
+    // (IOX2_LOG_LEVEL).
     let node = create_node("monitor", &inst)?;
-    let sample_svc = open_pubsub::<PositionSample>(&node, &inst)?;
-    let command_svc = open_pubsub::<Command>(&node, &inst)?;
-    let telemetry_svc = open_pubsub::<ServoTelemetry>(&node, &inst)?;
-    let truth_svc = open_pubsub::<PlantTruth>(&node, &inst)?;
-    let reference_svc = open_pubsub::<SeekRequest>(&node, &inst)?;
+    let ports = RecorderPorts::open(&node, &inst)?;
     // No plant before our subscribers exist: every tick from 0 on is ours to record,
     // and one we miss is lost. (A launcher starts the plant once it sees them.)
-    rec.set_listened_from_start(sample_svc.dynamic_config().number_of_publishers() == 0);
-    let sub = |e, topic| CliError::Other(port_error(&inst, topic, "subscriber", e).to_string());
-    let sample_sub = sample_svc
-        .subscriber_builder()
-        .buffer_size(RECORDER_BUFFER)
-        .create()
-        .map_err(|e| sub(format!("{e:?}"), Topic::Sample))?;
-    let command_sub = command_svc
-        .subscriber_builder()
-        .buffer_size(RECORDER_BUFFER)
-        .create()
-        .map_err(|e| sub(format!("{e:?}"), Topic::Command))?;
-    let telemetry_sub = telemetry_svc
-        .subscriber_builder()
-        .buffer_size(RECORDER_BUFFER)
-        .create()
-        .map_err(|e| sub(format!("{e:?}"), Topic::Telemetry))?;
-    let truth_sub = truth_svc
-        .subscriber_builder()
-        .buffer_size(RECORDER_BUFFER)
-        .create()
-        .map_err(|e| sub(format!("{e:?}"), Topic::Truth))?;
-    let reference_sub = reference_svc
-        .subscriber_builder()
-        .buffer_size(REFERENCE_BUFFER)
-        .create()
-        .map_err(|e| sub(format!("{e:?}"), Topic::Reference))?;
+    rec.set_listened_from_start(!ports.plant_was_there());
 
     let interval_ns = a.drain_interval_ms * 1_000_000;
     // Twice the buffer per topic and wake: more than arrives in a drain interval, and a
@@ -453,11 +423,19 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         } else {
             0
         };
-        let mut n = drain!(reference_sub, rec, on_seek, cap, Topic::Reference, &inst, y);
+        let mut n = drain!(
+            ports.reference,
+            rec,
+            on_seek,
+            cap,
+            Topic::Reference,
+            &inst,
+            y
+        );
         let per_topic = [
-            drain!(sample_sub, rec, on_sample, cap, Topic::Sample, &inst, y),
+            drain!(ports.sample, rec, on_sample, cap, Topic::Sample, &inst, y),
             drain!(
-                telemetry_sub,
+                ports.telemetry,
                 rec,
                 on_telemetry,
                 cap,
@@ -465,8 +443,16 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
                 &inst,
                 y
             ),
-            drain!(truth_sub, rec, on_truth, cap, Topic::Truth, &inst, y),
-            drain!(command_sub, rec, on_command, cap, Topic::Command, &inst, y),
+            drain!(ports.truth, rec, on_truth, cap, Topic::Truth, &inst, y),
+            drain!(
+                ports.command,
+                rec,
+                on_command,
+                cap,
+                Topic::Command,
+                &inst,
+                y
+            ),
         ];
         n += per_topic.iter().sum::<u64>();
         last_n = n;
@@ -484,7 +470,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         max_batch = max_batch.max(n);
         rec.end_batch();
 
-        let publishers = sample_svc.dynamic_config().number_of_publishers();
+        let publishers = ports.sample.publishers();
         if publishers > 0 || rec.counts().sample.received > 0 {
             plant_seen = true;
         }
@@ -527,21 +513,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         }
     }
     // Release the ports before the (slow) writing.
-    drop((
-        sample_sub,
-        command_sub,
-        telemetry_sub,
-        truth_sub,
-        reference_sub,
-    ));
-    drop((
-        sample_svc,
-        command_svc,
-        telemetry_svc,
-        truth_svc,
-        reference_svc,
-        node,
-    ));
+    drop((ports, node));
 
     let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
     let cpu1 = rusage();

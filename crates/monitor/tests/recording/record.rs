@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
-use wire::services::{create_node, instance_services_exist, open_pubsub, Ipc, PubSub};
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub, Ipc, PubSub};
 use wire::{
     Command, Instance, Message, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic,
     FLAG_LAST, FLAG_LOCKSTEP, MODE_PROPOSED,
@@ -282,7 +282,7 @@ fn an_overflowed_buffer_is_counted_as_the_monitors_loss() {
     // 4096-message buffers keeps the newest 4096 (safe overflow drops the oldest), and
     // the rest is its loss.
     const N: u64 = 10_000;
-    const BUFFER: u64 = wire::services::RECORDER_BUFFER as u64;
+    const BUFFER: u64 = loop_ipc::services::RECORDER_BUFFER as u64;
     wait_for_monitor(&inst);
     let pid = child.id() as i32;
     // SAFETY: kill with a valid pid and signal.

@@ -5,13 +5,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
+use loop_ipc::services::create_node;
+use loop_ipc::{PlantPorts, PLANT_ROLE};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
-use loop_ipc::services::create_node;
-use loop_ipc::{PlantPorts, PLANT_ROLE};
 use wire::trace::TraceBuffer;
 use wire::{PlantTruth, SafeStateCode, SAFE_NONE};
 
@@ -97,7 +97,9 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     };
 
     // One live plant per instance; a dead one's resources are removed, never a block.
-    if let Some(msg) = loop_ipc::guard::claim_role(PLANT_ROLE, &opts.instance)?.message(&opts.instance) {
+    if let Some(msg) =
+        loop_ipc::guard::claim_role(PLANT_ROLE, &opts.instance)?.message(&opts.instance)
+    {
         eprintln!("plant-node: {msg}");
     }
     let node = create_node(PLANT_ROLE, &opts.instance)?;

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command as Process, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use node_runtime::clock::monotonic_ns;
 use loop_ipc::services::instance_services_exist;
+use node_runtime::clock::monotonic_ns;
 use wire::trace::read_csv;
 use wire::{Instance, PositionSample, ServoTelemetry};
 
