@@ -8,10 +8,12 @@ pub enum BridgeError {
     /// A knob is out of range (names the flag and the allowed range).
     #[error(transparent)]
     Arg(#[from] ArgError),
-    /// The loop's ports (the plant side: the same ports plant-node opens): refused, or
-    /// failed mid-run.
+    /// The loop's ports (the plant side: the same ports plant-node opens) were refused.
     #[error(transparent)]
     Loop(#[from] loop_ipc::IpcError),
+    /// A port of the loop failed mid-run.
+    #[error(transparent)]
+    Transport(#[from] loop_ipc::TransportError),
     /// The contract's services could not be opened.
     #[error(transparent)]
     Wire(#[from] wire::WireError),
@@ -104,12 +106,6 @@ pub enum BridgeError {
         /// The error.
         source: std::io::Error,
     },
-}
-
-impl From<loop_ipc::TransportError> for BridgeError {
-    fn from(e: loop_ipc::TransportError) -> Self {
-        BridgeError::Loop(e.into())
-    }
 }
 
 impl BridgeError {

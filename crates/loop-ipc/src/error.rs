@@ -32,7 +32,7 @@ impl TransportError {
     }
 }
 
-/// What failed on the loop's iceoryx2 side.
+/// Why a role's ports could not be set up.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
     /// Setting up the node, a service or a port failed, or the service speaks another
@@ -46,19 +46,15 @@ pub enum IpcError {
         /// The instance.
         instance: String,
     },
-    /// A port failed mid-run.
-    #[error(transparent)]
-    Transport(#[from] TransportError),
 }
 
 impl IpcError {
     /// The process exit code of this failure class: a contract mismatch, a busy
-    /// instance, a bad instance name, or failure.
+    /// instance, a bad instance name, or failure. (A [`TransportError`] is a failure.)
     pub fn exit_code(&self) -> ExitCode {
         match self {
             IpcError::Wire(w) => wire_exit_code(w),
             IpcError::PlantBusy { .. } => ExitCode::InstanceBusy,
-            IpcError::Transport(_) => ExitCode::Failure,
         }
     }
 }
@@ -83,12 +79,17 @@ mod tests {
     #[test]
     fn each_class_has_its_exit_code() {
         let inst = Instance::new("x").unwrap();
-        let t = IpcError::from(TransportError::new("send", &inst, Topic::Sample, "gone"));
-        assert_eq!(t.exit_code(), ExitCode::Failure);
+        let t = TransportError::new("send", &inst, Topic::Sample, "gone");
         assert_eq!(
             t.to_string(),
             "send on `hdd-servo/x/sample` failed: \"gone\""
         );
+        let port = IpcError::from(WireError::Port {
+            service: inst.service_name(Topic::Sample),
+            port: "publisher",
+            reason: "?".into(),
+        });
+        assert_eq!(port.exit_code(), ExitCode::Failure);
         let busy = IpcError::PlantBusy {
             instance: "x".into(),
         };

@@ -101,6 +101,7 @@ impl PlantPorts {
     }
 
     /// Connects every port to the peers that appeared since it was created.
+    #[inline]
     pub fn update_connections(&self) -> Result<(), TransportError> {
         let inst = &self.instance;
         let fail = |topic, e| TransportError::new("update_connections", inst, topic, e);

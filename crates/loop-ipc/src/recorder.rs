@@ -47,6 +47,7 @@ impl<T: Message> Tap<T> {
     }
 
     /// How many publishers the service has now (a plant on `sample`: it publishes one).
+    #[inline]
     pub fn publishers(&self) -> usize {
         self.svc.dynamic_config().number_of_publishers()
     }

@@ -180,6 +180,7 @@ impl ServoPorts {
 
     /// The `Sample` subscriber itself, for a peer that measures iceoryx2 bare (the
     /// bench's raw ping-pong); the loop uses [`ServoPorts::newest_sample`].
+    #[inline]
     pub fn sample_subscriber(&self) -> &Subscriber<Ipc, PositionSample, ()> {
         &self.sample_sub
     }
@@ -187,6 +188,7 @@ impl ServoPorts {
     /// The `Command` publisher itself once [`ServoPorts::become_ready`] created it, for a
     /// peer that measures iceoryx2 bare (no event notified); the loop uses
     /// [`ServoPorts::send_command`].
+    #[inline]
     pub fn command_publisher(&self) -> Option<&Publisher<Ipc, Command, ()>> {
         self.command_pub.as_ref()
     }
@@ -206,6 +208,7 @@ impl ServoPorts {
     }
 
     /// Blocks on the sample event for at most `timeout` (only with a listener).
+    #[inline]
     pub fn wait_sample_event(&self, timeout: Duration) -> Result<(), TransportError> {
         if let Some(l) = &self.sample_listener {
             l.timed_wait(|_| {}, timeout).map_err(|e| {
@@ -221,6 +224,7 @@ impl ServoPorts {
     }
 
     /// Whether the servo waits on events (else it busy-polls).
+    #[inline]
     pub fn listens(&self) -> bool {
         self.sample_listener.is_some()
     }
@@ -262,12 +266,14 @@ impl ServoPorts {
 
     /// Refreshes the reference subscriber's connections (a seek sender that appeared
     /// while no sample flows).
+    #[inline]
     pub fn refresh_reference(&self) {
         let _ = self.reference_sub.update_connections();
     }
 
     /// Whether a plant still publishes samples (dead nodes are cleaned first: a plant
     /// that died holds its publisher until then).
+    #[inline]
     pub fn plant_present(&self) -> bool {
         let _ = self.node.try_cleanup_dead_nodes();
         self.sample_svc.dynamic_config().number_of_publishers() > 0

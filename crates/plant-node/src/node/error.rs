@@ -60,10 +60,13 @@ pub enum NodeError {
     /// Setting up the iceoryx2 side failed (contract mismatch, service or port refused).
     #[error("{0}")]
     Wire(#[from] WireError),
-    /// Another plant already runs on the instance (the sample service takes one
-    /// publisher), or the transport failed mid-run (loan, send, receive, notify, wait).
+    /// The plant's ports were refused: another plant already runs on the instance (the
+    /// sample service takes one publisher), or the setup failed.
     #[error(transparent)]
-    Ipc(IpcError),
+    Ipc(#[from] IpcError),
+    /// The transport failed mid-run (loan, send, receive, notify, wait).
+    #[error(transparent)]
+    Transport(#[from] TransportError),
     /// A result file (trace, summary) could not be written.
     #[error("cannot write {}: {reason}", path.display())]
     Output {
@@ -88,6 +91,7 @@ impl NodeError {
             | NodeError::ServoVanished { .. } => ExitCode::Peer,
             NodeError::Wire(e) => loop_ipc::wire_exit_code(e),
             NodeError::Ipc(e) => e.exit_code(),
+            NodeError::Transport(_) => ExitCode::Failure,
             NodeError::Output { .. } | NodeError::Setup(_) => ExitCode::Failure,
         }
     }
@@ -99,21 +103,6 @@ impl NodeError {
             | NodeError::ServoVanished { summary, .. } => Some(summary),
             _ => None,
         }
-    }
-}
-
-impl From<IpcError> for NodeError {
-    fn from(e: IpcError) -> Self {
-        match e {
-            IpcError::Wire(w) => NodeError::Wire(w),
-            e => NodeError::Ipc(e),
-        }
-    }
-}
-
-impl From<TransportError> for NodeError {
-    fn from(e: TransportError) -> Self {
-        NodeError::Ipc(e.into())
     }
 }
 

@@ -47,9 +47,12 @@ pub enum NodeError {
     /// instance name, 1 otherwise).
     #[error(transparent)]
     Wire(#[from] WireError),
-    /// The transport failed mid-run (exit 1).
+    /// The servo's ports were refused (exit codes as for [`NodeError::Wire`]).
     #[error(transparent)]
-    Ipc(IpcError),
+    Ipc(#[from] IpcError),
+    /// The transport failed mid-run: receive, send, notify, wait (exit 1).
+    #[error(transparent)]
+    Transport(#[from] TransportError),
     /// The trace or the summary could not be written (exit 1).
     #[error("cannot write the {what} {}: {reason}", .path.display())]
     Output {
@@ -75,6 +78,7 @@ impl NodeError {
             NodeError::NoPlant { .. } | NodeError::NoServo { .. } => ExitCode::Peer,
             NodeError::Wire(e) => loop_ipc::wire_exit_code(e),
             NodeError::Ipc(e) => e.exit_code(),
+            NodeError::Transport(_) => ExitCode::Failure,
             NodeError::Output { .. } | NodeError::Other(_) => ExitCode::Failure,
         }
     }
@@ -84,21 +88,6 @@ fn controller_origin(path: &Option<PathBuf>) -> String {
     match path {
         Some(p) => format!("--controller {}", p.display()),
         None => "controller".to_string(),
-    }
-}
-
-impl From<IpcError> for NodeError {
-    fn from(e: IpcError) -> Self {
-        match e {
-            IpcError::Wire(w) => NodeError::Wire(w),
-            e => NodeError::Ipc(e),
-        }
-    }
-}
-
-impl From<TransportError> for NodeError {
-    fn from(e: TransportError) -> Self {
-        NodeError::Ipc(e.into())
     }
 }
 
