@@ -22,9 +22,9 @@
 //! A command with a non-finite voltage is refused: the previous command is held, the tick
 //! is a miss, and `rejected_commands` counts it. In every case `ticks == answered + missed`.
 //!
-//! This module is a thin shell: what the plant does with a tick is
-//! [`crate::task::PlantTask`], which the in-process runner calls too, and the real-time
-//! ticks are paced by `node_runtime`'s [`node_runtime::TickPacer`], the same pacer the
+//! This module is a thin shell: its ports are `loop_ipc::PlantPorts` (the bridge opens
+//! the same), what the plant does with a tick is [`crate::task::PlantTask`], which the
+//! in-process runner calls too, and the real-time ticks are paced by `node_runtime`'s [`node_runtime::TickPacer`], the same pacer the
 //! bench's timer floor measures. [`RunArgs`] is the command line itself (clap), with
 //! [`RunArgs::to_args`] for launchers.
 //!

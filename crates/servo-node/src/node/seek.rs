@@ -62,7 +62,7 @@ impl SeekSender {
     }
 
     /// Sends one request: seek to `yr_um` at the first sample with seq ≥ `at_seq` (0: the
-    /// next sample). A non-finite `yr_um` is refused here ([`NodeError::BadInput`]).
+    /// next sample). A non-finite `yr_um` is refused here ([`NodeError::Arg`]).
     pub fn send(&mut self, yr_um: f64, at_seq: u64) -> Result<(), NodeError> {
         check_target(yr_um)?;
         let request = SeekRequest {
@@ -117,7 +117,7 @@ fn check_target(yr_um: f64) -> Result<(), NodeError> {
 /// `timeout` for a servo to be ready, then until it has taken the request or for
 /// [`SEEK_LINGER`].
 ///
-/// A non-finite `yr_um` is refused ([`NodeError::BadInput`], exit 2) before anything is
+/// A non-finite `yr_um` is refused ([`NodeError::Arg`], exit 2) before anything is
 /// opened; no servo in time is [`NodeError::NoServo`] (exit 3).
 pub fn send_seek(
     instance: &Instance,
