@@ -8,9 +8,12 @@ pub enum BridgeError {
     /// A knob is out of range (names the flag and the allowed range).
     #[error(transparent)]
     Arg(#[from] ArgError),
-    /// The loop's services (the plant side: the same ports plant-node opens).
+    /// The loop's ports (the plant side: the same ports plant-node opens) were refused.
     #[error(transparent)]
-    Loop(#[from] plant_node::node::NodeError),
+    Loop(#[from] loop_ipc::IpcError),
+    /// A port of the loop failed mid-run.
+    #[error(transparent)]
+    Transport(#[from] loop_ipc::TransportError),
     /// The contract's services could not be opened.
     #[error(transparent)]
     Wire(#[from] wire::WireError),

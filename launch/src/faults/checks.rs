@@ -6,6 +6,7 @@
 use std::path::Path;
 use std::time::Duration;
 
+use loop_ipc::services::instance_services_exist;
 use plant_node::node::PlantSummary;
 use plant_node::protection::{verify_trace, Protection, TraceSafety};
 // The physics of an outage on a truth trace, the plant's own (the in-process fault tests
@@ -14,7 +15,6 @@ pub use plant_node::protection::{
     coast_drift, ticks_to_safe_state, CoastDrift, FREE_FLIGHT_RESIDUAL_UM,
 };
 use servo_node::node::ServoSummary;
-use wire::services::instance_services_exist;
 use wire::trace::read_csv;
 use wire::{PlantTruth, ServoTelemetry};
 

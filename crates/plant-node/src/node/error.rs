@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use loop_ipc::{IpcError, TransportError};
 use node_runtime::{ArgError, ExitCode};
 use wire::WireError;
 
@@ -56,25 +57,16 @@ pub enum NodeError {
         /// The run up to the failure (also written to `--summary`).
         summary: Box<PlantSummary>,
     },
-    /// Another plant already runs on the instance (the sample service takes one publisher).
-    #[error("another plant-node is already running on instance `{instance}`: stop it, or use another --instance")]
-    InstanceBusy {
-        /// The instance.
-        instance: String,
-    },
     /// Setting up the iceoryx2 side failed (contract mismatch, service or port refused).
     #[error("{0}")]
     Wire(#[from] WireError),
+    /// The plant's ports were refused: another plant already runs on the instance (the
+    /// sample service takes one publisher), or the setup failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
     /// The transport failed mid-run (loan, send, receive, notify, wait).
-    #[error("{operation} on `{service}` failed: {reason}")]
-    Transport {
-        /// What was attempted.
-        operation: &'static str,
-        /// The service.
-        service: String,
-        /// iceoryx2's reason.
-        reason: String,
-    },
+    #[error(transparent)]
+    Transport(#[from] TransportError),
     /// A result file (trace, summary) could not be written.
     #[error("cannot write {}: {reason}", path.display())]
     Output {
@@ -97,15 +89,10 @@ impl NodeError {
             NodeError::NoServo { .. }
             | NodeError::ServoStoppedAnswering { .. }
             | NodeError::ServoVanished { .. } => ExitCode::Peer,
-            NodeError::Wire(WireError::ContractMismatch { .. }) => ExitCode::Contract,
-            NodeError::Wire(WireError::BadInstance { .. }) => ExitCode::BadInput,
-            NodeError::Wire(WireError::InstanceBusy { .. }) | NodeError::InstanceBusy { .. } => {
-                ExitCode::InstanceBusy
-            }
-            NodeError::Wire(_)
-            | NodeError::Transport { .. }
-            | NodeError::Output { .. }
-            | NodeError::Setup(_) => ExitCode::Failure,
+            NodeError::Wire(e) => loop_ipc::wire_exit_code(e),
+            NodeError::Ipc(e) => e.exit_code(),
+            NodeError::Transport(_) => ExitCode::Failure,
+            NodeError::Output { .. } | NodeError::Setup(_) => ExitCode::Failure,
         }
     }
 
@@ -115,19 +102,6 @@ impl NodeError {
             NodeError::ServoStoppedAnswering { summary, .. }
             | NodeError::ServoVanished { summary, .. } => Some(summary),
             _ => None,
-        }
-    }
-
-    pub(crate) fn transport(
-        operation: &'static str,
-        service: &wire::Instance,
-        topic: wire::Topic,
-        e: impl core::fmt::Debug,
-    ) -> Self {
-        NodeError::Transport {
-            operation,
-            service: service.service_name(topic),
-            reason: format!("{e:?}"),
         }
     }
 }
