@@ -138,7 +138,7 @@ enum Cmd {
     /// tuning step that would fix it, and the figures.
     ///
     /// Exit codes: 0 whatever the verdict; 2 a bad flag; 1 an I/O failure.
-    #[command(after_help = node_runtime::doctor::RULE)]
+    #[command(after_help = host_doctor::RULE)]
     Doctor(crate::doctor::DoctorArgs),
 }
 
@@ -233,7 +233,7 @@ fn run_scenario(
     if overrides.any() {
         apply_overrides(&mut s, overrides).map_err(Failure::Usage)?;
     }
-    let stop = node_runtime::rt::stop_flag().map_err(|e| Failure::Other(anyhow::anyhow!(e)))?;
+    let stop = node_shell::stop_flag().map_err(|e| Failure::Other(e.into()))?;
     let opts = LaunchOptions {
         run_dir: out,
         node_exe: None,

@@ -1,10 +1,10 @@
 //! `launch doctor`: what this host can do for a 40 kHz loop (the library is
-//! [`node_runtime::doctor`]); and the quick doctor the launcher runs before a real-time
+//! [`host_doctor`]); and the quick doctor the launcher runs before a real-time
 //! run, whose file the nodes embed.
 
 use std::path::Path;
 
-use node_runtime::doctor::{self, render, DoctorOptions, DoctorReport, DoctorVerdict};
+use host_doctor::{self as doctor, render, DoctorOptions, DoctorReport, DoctorVerdict};
 
 /// The quick doctor's file in a run directory.
 pub const DOCTOR_FILE: &str = "doctor.json";

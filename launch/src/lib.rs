@@ -16,7 +16,7 @@
 //!   measured by sine injection, PES and seeks, told D and not.
 //! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
 //! - [`doctor`]: `launch doctor`, what this host can do for a 40 kHz loop, and the quick
-//!   doctor before a real-time run ([`node_runtime::doctor`] is the library).
+//!   doctor before a real-time run ([`host_doctor`] is the library).
 //! - [`sweep`]: seeks over a grid of lengths, modes, controllers, drives and drive
 //!   families, in process on every core; the tuned schedule's search and goals.
 //! - [`cli`]: the `launch` command line, which is also every node process of a run.

@@ -4,7 +4,8 @@
 //! Exit codes (`node_runtime::exit`): 0 the run ended (its samples done, a `Disarm` of
 //! a bounded run, SIGINT/SIGTERM); 2 bad input (the configuration, the drive file); 1
 //! anything else (the socket, the result files). Errors are one line on stderr,
-//! `board-emu: …`, naming the field and the allowed range.
+//! `board-emu: …`, naming the field and the allowed range. The path from the arguments
+//! to the exit code is every node's ([`node_shell::main`]).
 
 use std::ffi::OsString;
 use std::io::Write;
@@ -12,8 +13,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::Parser;
 use node_runtime::ExitCode as Exit;
+use node_shell::{Ended, Failed};
 
 use crate::config::{BoardClock, BoardConfig};
 use crate::run::{BoundBoard, RunError};
@@ -23,9 +24,9 @@ use crate::run::{BoundBoard, RunError};
 /// It answers `Hello` with `HelloAck` (or `Reject`), ticks from `Arm` on (a `Sample`
 /// per tick, the command for tick k applied at t_k + Td + D·Ts), keeps the drive's
 /// amplifier watchdog (M misses) and its own link watchdog (W silent ticks), and writes
-/// `truth.csv` and `summary.json` into `out_dir`. It prints `board-emu: listening on
+/// `truth.csv` and `summary.json` into `out_dir` (`--out`). It prints `board-emu: listening on
 /// ADDR` once bound, and one summary line at the end.
-#[derive(Parser, Debug)]
+#[derive(clap::Parser, Debug)]
 #[command(name = "board-emu", bin_name = "board-emu", version)]
 pub struct Args {
     /// The board's configuration (TOML; every field optional, unknown fields refused).
@@ -43,8 +44,9 @@ pub struct Args {
     /// Override `first_tick`.
     #[arg(long, value_name = "TICK")]
     pub first_tick: Option<u32>,
-    /// Override `out_dir`.
-    #[arg(long, value_name = "DIR")]
+    /// Override `out_dir`: the run directory, `--out` as the monitor's (`--out-dir`
+    /// is its older spelling).
+    #[arg(long = "out", alias = "out-dir", value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Do not print the summary line.
     #[arg(long)]
@@ -81,10 +83,12 @@ impl Args {
     }
 }
 
-fn exit_of(e: &RunError) -> Exit {
-    match e {
-        RunError::Config(_) | RunError::Drive(_) => Exit::BadInput,
-        RunError::Bind(_) | RunError::Socket(_) | RunError::Output { .. } => Exit::Failure,
+impl node_shell::Failure for RunError {
+    fn exit_code(&self) -> Exit {
+        match self {
+            RunError::Config(_) | RunError::Drive(_) => Exit::BadInput,
+            RunError::Bind(_) | RunError::Socket(_) | RunError::Output { .. } => Exit::Failure,
+        }
     }
 }
 
@@ -94,50 +98,25 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let args = match Args::try_parse_from(args) {
-        Ok(a) => a,
-        Err(e) => {
-            let _ = e.print();
-            return if e.use_stderr() {
-                Exit::BadInput.into()
-            } else {
-                Exit::Ok.into()
-            };
+    node_shell::main("board-emu", args, |args: Args| {
+        let config = match args.config() {
+            Ok(c) => c,
+            Err(e) => return Ended::failed(true, &RunError::from(e)),
+        };
+        let stop = match node_shell::stop_flag() {
+            Ok(s) => s,
+            Err(e) => return Ended::failed(true, &e),
+        };
+        if let Err(e) = args.rt.validate() {
+            return Ended::failed(true, &Failed::bad_input(e));
         }
-    };
-    let fail = |e: RunError| -> ExitCode {
-        eprintln!("board-emu: {e}");
-        exit_of(&e).into()
-    };
-    let config = match args.config() {
-        Ok(c) => c,
-        Err(e) => return fail(e.into()),
-    };
-    let stop = match node_runtime::rt::stop_flag() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("board-emu: {e}");
-            return Exit::Failure.into();
-        }
-    };
-    if let Err(e) = args.rt.validate() {
-        eprintln!("board-emu: {e}");
-        return Exit::BadInput.into();
-    }
-    node_runtime::rt::apply(&args.rt).warn("board-emu");
-    let board = match BoundBoard::bind(&config) {
-        Ok(b) => b,
-        Err(e) => return fail(e),
-    };
-    println!("board-emu: listening on {}", board.local_addr());
-    let _ = std::io::stdout().flush();
-    match board.run(&stop) {
-        Ok(summary) => {
-            if !args.quiet {
-                println!("{}", summary.line());
-            }
-            Exit::Ok.into()
-        }
-        Err(e) => fail(e),
-    }
+        node_runtime::rt::apply(&args.rt).warn("board-emu");
+        let board = match BoundBoard::bind(&config) {
+            Ok(b) => b,
+            Err(e) => return Ended::failed(true, &e),
+        };
+        println!("board-emu: listening on {}", board.local_addr());
+        let _ = std::io::stdout().flush();
+        Ended::of(args.quiet, board.run(&stop), |s| s.line())
+    })
 }

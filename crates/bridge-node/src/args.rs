@@ -9,10 +9,13 @@ use bridge_link::{EndpointConfig, LeakyConfig};
 use node_runtime::summary::check_output_path;
 use node_runtime::timing::check_delay_periods;
 use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
-use wire::Instance;
+use node_shell::NodeArgs;
 
+/// bridge-node's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 10 s
+/// for the servo and the board by default.
+pub type BridgeNodeArgs = NodeArgs<10>;
 /// Default peer timeout (servo before the first sample, board answers), s.
-pub const DEFAULT_PEER_TIMEOUT_S: f64 = 10.0;
+pub const DEFAULT_PEER_TIMEOUT_S: f64 = BridgeNodeArgs::DEFAULT_PEER_TIMEOUT_S;
 /// Default pings of the link test before arming.
 pub const DEFAULT_LINK_TEST_PINGS: u32 = 2000;
 /// Default budget for the servo's compute in the link-test verdict, µs (its p99.9 on
@@ -24,9 +27,11 @@ pub const DEFAULT_SERVO_COMPUTE_US: f64 = 5.0;
 #[derive(clap::Parser, Debug, Clone, PartialEq)]
 #[command(name = "bridge-node", version, about)]
 pub struct BridgeArgs {
-    /// The loop's instance (the servo's `--instance`).
-    #[arg(long, value_name = "NAME", default_value = "default")]
-    pub instance: Instance,
+    /// The node flags every loop node shares (`--instance`: the servo's;
+    /// `--peer-timeout-s`: the servo, the board's answers and in lockstep each sample;
+    /// `--quiet`).
+    #[command(flatten)]
+    pub node: BridgeNodeArgs,
     /// The board's UDP address.
     #[arg(long, value_name = "ADDR")]
     pub board: SocketAddr,
@@ -37,12 +42,23 @@ pub struct BridgeArgs {
     /// Allow binding every interface (0.0.0.0 or ::).
     #[arg(long)]
     pub allow_any_interface: bool,
-    /// Sample period Ts asked of the board, ns.
-    #[arg(long = "ts-ns", value_name = "NS", default_value_t = 25_000)]
-    pub ts_ns: u32,
-    /// Computation delay Td asked of the board, ns.
-    #[arg(long = "td-ns", value_name = "NS", default_value_t = 10_000)]
-    pub td_ns: u32,
+    /// Sample period Ts asked of the board, s (a whole number of ns, as a drive file's
+    /// `timing.ts_s`).
+    #[arg(
+        long = "ts-s",
+        value_name = "S",
+        default_value_t = 25e-6,
+        allow_negative_numbers = true
+    )]
+    pub ts_s: f64,
+    /// Computation delay Td asked of the board, s (a whole number of ns below Ts).
+    #[arg(
+        long = "td-s",
+        value_name = "S",
+        default_value_t = 10e-6,
+        allow_negative_numbers = true
+    )]
+    pub td_s: f64,
     /// Link delay D, whole periods: command k acts at t_k + Td + D·Ts (0..=8). The
     /// servo's `timing.delay_periods` must be the same.
     #[arg(long = "delay-periods", value_name = "D", default_value_t = 0)]
@@ -74,18 +90,12 @@ pub struct BridgeArgs {
     /// Leaky error counter: limit (hm2_eth: 10; +2 per error, −1 per clean tick).
     #[arg(long = "error-limit", value_name = "N", default_value_t = 10)]
     pub error_limit: u32,
-    /// How long to wait for the servo, the board's answers and (lockstep) each sample, s.
-    #[arg(long = "peer-timeout-s", value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
-    pub peer_timeout_s: f64,
     /// Write the run's summary (JSON) here.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
     /// Real-time knobs.
     #[command(flatten)]
     pub rt: RtArgs,
-    /// Print nothing on success.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 /// The checked plan of a run.
@@ -108,8 +118,8 @@ pub struct Plan {
 impl BridgeArgs {
     /// Checks every knob; errors name the flag and the allowed range.
     pub fn plan(&self) -> Result<Plan, ArgError> {
-        let timing = Timing::from_seconds(self.ts_ns as f64 * 1e-9, self.td_ns as f64 * 1e-9)
-            .map_err(|e| ArgError::invalid("--ts-ns/--td-ns", e.to_string()))?;
+        let timing = Timing::from_seconds(self.ts_s, self.td_s)
+            .map_err(|e| ArgError::invalid("--ts-s/--td-s", e.to_string()))?;
         let delay_periods = check_delay_periods("--delay-periods", self.delay_periods)?;
         let endpoint = EndpointConfig {
             bind: self.bind,
@@ -139,16 +149,7 @@ impl BridgeArgs {
         leaky
             .validate()
             .map_err(|e| ArgError::invalid("--error-limit", e.to_string()))?;
-        if !(self.peer_timeout_s.is_finite()
-            && self.peer_timeout_s > 0.0
-            && self.peer_timeout_s <= 3600.0)
-        {
-            return Err(ArgError::range(
-                "--peer-timeout-s",
-                self.peer_timeout_s,
-                "(0, 3600]",
-            ));
-        }
+        let peer_timeout = self.node.peer_timeout()?;
         if self.samples == Some(0) {
             return Err(ArgError::range("--samples", 0, "1 or more"));
         }
@@ -161,7 +162,7 @@ impl BridgeArgs {
             delay_periods,
             endpoint,
             leaky,
-            peer_timeout: Duration::from_secs_f64(self.peer_timeout_s),
+            peer_timeout,
             servo_compute_ns: (self.servo_compute_us * 1e3).round() as u64,
         })
     }

@@ -105,6 +105,13 @@ pub enum BridgeError {
     },
 }
 
+/// The node shell's view: the message and the code.
+impl node_shell::Failure for BridgeError {
+    fn exit_code(&self) -> ExitCode {
+        BridgeError::exit_code(self)
+    }
+}
+
 impl BridgeError {
     /// The process exit status (`node_runtime::exit`'s table).
     pub fn exit_code(&self) -> ExitCode {

@@ -50,55 +50,29 @@ pub use summary::{BridgeOutcome, BridgeSummary};
 
 use std::process::ExitCode;
 
-/// The binary: parse, run, write the summary, print one line, map the exit code.
+use node_shell::{Ended, Failed};
+
+/// The binary: parse, run, write the summary, print one line, map the exit code (every
+/// node's path, [`node_shell::main`]: a run stopped by SIGINT/SIGTERM ends with 0, its
+/// summary's outcome `stopped-by-signal`).
 pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> ExitCode {
-    use clap::Parser;
-    let args = match BridgeArgs::try_parse_from(args) {
-        Ok(a) => a,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
-        }
-    };
-    let stop = match node_runtime::rt::stop_flag() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("bridge-node: {e}");
-            return ExitCode::from(node_runtime::ExitCode::Failure.code());
-        }
-    };
-    wire::services::quiet_iceoryx2_log();
-    let result = run::run(&args, &stop);
-    let summary = match &result {
-        Ok(s) => Some(s),
-        Err(e) => e.summary(),
-    };
-    if let (Some(path), Some(s)) = (&args.summary, summary) {
-        if let Err(e) = node_runtime::summary::write_json_atomic(path, s) {
-            eprintln!("bridge-node: --summary {}: {e}", path.display());
-            return ExitCode::from(node_runtime::ExitCode::Failure.code());
-        }
-    }
-    match result {
-        Ok(s) => {
-            if !args.quiet {
-                let c = &s.counts;
-                eprintln!(
-                    "bridge-node: {:?}: {} samples, {} commands ({} late), {} lost, board held {} ticks, {} datagrams refused",
-                    s.outcome, c.samples, c.commands_forwarded, c.commands_late, c.lost_samples, c.board_held, c.refused_datagrams
-                );
+    node_shell::main("bridge-node", args, |args: BridgeArgs| {
+        let stop = match node_shell::stop_flag() {
+            Ok(s) => s,
+            Err(e) => return Ended::failed(true, &e),
+        };
+        wire::services::quiet_iceoryx2_log();
+        let result = run::run(&args, &stop);
+        let summary = match &result {
+            Ok(s) => Some(s),
+            Err(e) => e.summary(),
+        };
+        if let (Some(path), Some(s)) = (&args.summary, summary) {
+            if let Err(e) = node_runtime::summary::write_json_atomic(path, s) {
+                let e = Failed::other(format!("--summary {}: {e}", path.display()));
+                return Ended::failed(true, &e);
             }
-            let code = if s.outcome == BridgeOutcome::StoppedBySignal {
-                node_runtime::ExitCode::Interrupted
-            } else {
-                node_runtime::ExitCode::Ok
-            };
-            ExitCode::from(code.code())
         }
-        Err(e) => {
-            eprintln!("bridge-node: {e}");
-            ExitCode::from(e.exit_code().code())
-        }
-    }
+        Ended::of(args.node.quiet, result, BridgeSummary::line)
+    })
 }

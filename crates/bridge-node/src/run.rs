@@ -53,13 +53,13 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     let plan = args.plan()?;
     let rt = node_runtime::rt::apply(&args.rt);
     let lockstep = args.clock == ClockMode::Lockstep;
-    let node = create_node("bridge", &args.instance)?;
+    let node = create_node("bridge", &args.node.instance)?;
     let event = args.wait == WaitMode::Event;
-    let ports = Ports::open(&node, &args.instance, event)?;
+    let ports = Ports::open(&node, &args.node.instance, event)?;
     let endpoint = Endpoint::bind(&plan.endpoint)?;
     let board = args.board;
     let mut summary = BridgeSummary {
-        instance: args.instance.to_string(),
+        instance: args.node.instance.to_string(),
         board: board.to_string(),
         board_id: String::new(),
         session_id: 0,
@@ -89,8 +89,8 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         }
         if monotonic_ns() >= give_up {
             return Err(BridgeError::NoServo {
-                instance: args.instance.to_string(),
-                timeout_s: args.peer_timeout_s,
+                instance: args.node.instance.to_string(),
+                timeout_s: args.node.peer_timeout_s,
             });
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -133,7 +133,7 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         verdict: verdict.to_string(),
         fits: verdict.fits,
     });
-    if !args.quiet {
+    if !args.node.quiet {
         eprintln!(
             "bridge-node: link test to {board}: {} pings, {} lost, round trip p50 {} ns p99.9 {} ns max {} ns; {}",
             result.sent, result.lost, result.rtt.p50_ns, result.rtt.p999_ns, result.rtt.max_ns, verdict
@@ -207,12 +207,12 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     match outcome {
         BridgeOutcome::BoardStopped => Err(BridgeError::BoardStopped {
             board,
-            timeout_s: args.peer_timeout_s,
+            timeout_s: args.node.peer_timeout_s,
             last_seq: fwd.newest_seq(),
             summary: boxed(),
         }),
         BridgeOutcome::ServoVanished => Err(BridgeError::ServoVanished {
-            instance: args.instance.to_string(),
+            instance: args.node.instance.to_string(),
             seq,
             summary: boxed(),
         }),

@@ -135,3 +135,21 @@ pub struct BridgeSummary {
     /// The real-time knobs as applied.
     pub rt: String,
 }
+
+impl BridgeSummary {
+    /// The run in one line: `bridge-node: Completed: 40000 samples, 40000 commands (0
+    /// late), 0 lost, board held 0 ticks, 0 datagrams refused`.
+    pub fn line(&self) -> String {
+        let c = &self.counts;
+        format!(
+            "bridge-node: {:?}: {} samples, {} commands ({} late), {} lost, board held {} ticks, {} datagrams refused",
+            self.outcome,
+            c.samples,
+            c.commands_forwarded,
+            c.commands_late,
+            c.lost_samples,
+            c.board_held,
+            c.refused_datagrams
+        )
+    }
+}

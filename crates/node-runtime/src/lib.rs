@@ -8,8 +8,8 @@
 //!   sleeps on a past target, and a spin.
 //! - [`pacer`]: the one 40 kHz [`TickPacer`] (the plant's real-time clock and the
 //!   bench's timer floor are the same code).
-//! - [`rt`]: the real-time knobs ([`RtArgs`], one clap struct every CLI flattens), what
-//!   took effect ([`RtReport`]), the SIGINT/SIGTERM stop flag.
+//! - [`rt`]: the real-time knobs ([`RtArgs`], the struct every CLI flattens), what took
+//!   effect ([`RtReport`]).
 //! - [`exit`]: the exit codes of every process ([`ExitCode`]).
 //! - [`summary`]: result-file checks and atomic JSON summaries.
 //! - [`safety`]: the amplifier watchdog and the safe outputs (hold, coast, retract) of a
@@ -18,12 +18,19 @@
 //! - [`timing`]: Ts and Td in whole nanoseconds, the link delay D, and the one
 //!   plant/controller check.
 //! - [`modes`]: [`ClockMode`] (realtime, lockstep) and [`WaitMode`] (spin, event).
-//! - [`doctor`]: what this host can do for a 40 kHz loop, checked and explained
-//!   (`launch doctor`; the verdict every node embeds in its summary).
-//! - [`fmt`], [`host`], [`error`]: durations as text, the machine, argument errors.
+//! - [`fmt`], [`host`], [`error`]: durations as text, the machine and where a thread's
+//!   time went, argument errors.
+//!
+//! What a host can do for the loop (`launch doctor`) is the `host-doctor` tool, over
+//! this crate's clock, pacer, knobs and [`host`] readers.
 //!
 //! It never imports iceoryx2: the transport is the shells' business (it uses `wire`'s
-//! contract constants only, without its `ipc` feature).
+//! contract constants only, without its `ipc` feature). Nor a CLI framework or a signal
+//! handler: the command line (clap) and the SIGINT/SIGTERM stop flag (ctrlc) are
+//! `node-shell`'s, the one shell of every node binary; this crate's optional `clap`
+//! feature, which only node-shell turns on, derives clap's traits for [`RtArgs`] and the
+//! enums the command lines take ([`ClockMode`], [`WaitMode`], [`safety::SafeOutput`],
+//! [`rt::Sched`]).
 //!
 //! ```
 //! use node_runtime::{fmt::fmt_ns, stats::LatencyStats, timing::Timing};
@@ -36,7 +43,6 @@
 #![deny(missing_docs)]
 
 pub mod clock;
-pub mod doctor;
 pub mod error;
 pub mod exit;
 pub mod fmt;

@@ -4,9 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 /// How ticks are paced.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum ClockMode {
     /// On the wall clock at 1/Ts; a command not there by t_k + Td is a deadline miss.
@@ -27,9 +26,8 @@ impl ClockMode {
 }
 
 /// How a node waits for its peer's next message.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum WaitMode {
     /// Busy-poll the subscriber: a core is spent, the lowest latency (the default: on a
@@ -69,23 +67,22 @@ impl WaitMode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::ValueEnum;
 
+    // The command lines' spelling (clap's `ValueEnum`, the `clap` feature) is checked
+    // against `as_str` in node-shell's tests.
     #[test]
-    fn names_are_the_same_in_files_and_on_command_lines() {
+    fn names_are_the_same_in_files_and_in_as_str() {
         for c in [ClockMode::Realtime, ClockMode::Lockstep] {
             assert_eq!(
                 serde_json::to_string(&c).unwrap(),
                 format!("\"{}\"", c.as_str())
             );
-            assert_eq!(ClockMode::from_str(c.as_str(), false).unwrap(), c);
         }
         for w in [WaitMode::Spin, WaitMode::Event, WaitMode::Yield] {
             assert_eq!(
                 serde_json::to_string(&w).unwrap(),
                 format!("\"{}\"", w.as_str())
             );
-            assert_eq!(WaitMode::from_str(w.as_str(), false).unwrap(), w);
         }
     }
 }

@@ -1,16 +1,14 @@
 //! Real-time knobs that every node applies before its first tick, best effort.
 //!
 //! Each knob is asked for on the command line ([`RtArgs`]: `--cpu`, `--lock-memory`,
-//! `--priority`; every node's CLI flattens the same struct); timer slack is always set
+//! `--priority`; every node's CLI flattens the same struct, through `node-shell`, which
+//! turns on this crate's `clap` feature); timer slack is always set
 //! to its minimum. Where the system refuses (no privilege, an offline CPU), the node
 //! says so once, loudly, and goes on; [`RtReport`] records which knobs took effect so
 //! that a run's summary can say how trustworthy its latency figures are. A SCHED_FIFO
 //! process is throttled by the kernel (`sched_rt_runtime_us` of every
 //! `sched_rt_period_us`, by default 950 ms of each second): a busy-polling node would
 //! lose 50 ms a second, so [`apply`] detects the limit and reports it.
-
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -20,18 +18,20 @@ use crate::host::cpus_online;
 /// The lowest and highest SCHED_FIFO priority accepted.
 pub const PRIORITY_RANGE: core::ops::RangeInclusive<i32> = 1..=99;
 
-/// What a node is asked to do: the real-time flags of every node's command line.
-#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// What a node is asked to do: the real-time flags of every node's command line (a
+/// clap struct with the `clap` feature; plain data, [`apply`]'s input, without it).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 #[serde(deny_unknown_fields)]
 pub struct RtArgs {
     /// Pin the process to this CPU.
-    #[arg(long, value_name = "N")]
+    #[cfg_attr(feature = "clap", arg(long, value_name = "N"))]
     pub cpu: Option<usize>,
     /// Lock all present and future memory (mlockall) and pre-fault the stack.
-    #[arg(long)]
+    #[cfg_attr(feature = "clap", arg(long))]
     pub lock_memory: bool,
     /// Run under SCHED_FIFO at this priority (1–99).
-    #[arg(long, value_name = "P")]
+    #[cfg_attr(feature = "clap", arg(long, value_name = "P"))]
     pub priority: Option<i32>,
 }
 
@@ -166,17 +166,8 @@ fn errno_text() -> String {
 
 /// A time-sharing scheduling policy: the monitor's (`--sched`, a scenario's
 /// `monitor.sched`) and the launcher's own while it watches a run.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    clap::ValueEnum,
-    serde::Serialize,
-    serde::Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Sched {
     /// SCHED_OTHER: the default time-sharing class.
@@ -349,26 +340,9 @@ pub fn prefault_stack() {
     std::hint::black_box(&buf);
 }
 
-/// Installs a SIGINT/SIGTERM handler that sets the returned flag; the node checks it at
-/// sample boundaries and ends cleanly (its ports and services are released on drop).
-pub fn stop_flag() -> Result<Arc<AtomicBool>, String> {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f = flag.clone();
-    ctrlc::set_handler(move || f.store(true, Ordering::Relaxed))
-        .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
-    Ok(flag)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::Parser;
-
-    #[derive(Parser, Debug)]
-    struct Cli {
-        #[command(flatten)]
-        rt: RtArgs,
-    }
 
     #[test]
     fn nothing_asked_changes_only_the_timer_slack() {
@@ -417,27 +391,6 @@ mod tests {
             ..Default::default()
         });
         assert_eq!(r.cpu, Knob::Applied("0".into()));
-    }
-
-    #[test]
-    fn the_flags_parse_back_to_the_same_options() {
-        for rt in [
-            RtArgs::default(),
-            RtArgs {
-                cpu: Some(1),
-                lock_memory: true,
-                priority: Some(80),
-            },
-            RtArgs {
-                cpu: None,
-                lock_memory: true,
-                priority: None,
-            },
-        ] {
-            let mut argv = vec!["x".to_string()];
-            argv.extend(rt.to_args());
-            assert_eq!(Cli::try_parse_from(argv).unwrap().rt, rt);
-        }
     }
 
     #[test]

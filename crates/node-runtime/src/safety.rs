@@ -67,9 +67,8 @@ pub fn check_trip_after_misses(field: &str, trip_after_misses: u32) -> Result<()
 }
 
 /// What the amplifiers do once the watchdog has tripped.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum SafeOutput {
     /// Keep the last command (no protection: the old behaviour, for comparison).
@@ -413,12 +412,11 @@ mod tests {
     }
 
     #[test]
-    fn names_are_the_same_in_files_and_on_command_lines() {
-        use clap::ValueEnum;
+    fn names_are_the_same_in_files_and_in_the_contract() {
+        // The command lines' spelling: node-shell's tests.
         for o in [SafeOutput::Hold, SafeOutput::Coast, SafeOutput::Retract] {
             let json = serde_json::to_string(&o).unwrap();
             assert_eq!(json, format!("\"{}\"", o.as_str()));
-            assert_eq!(o.to_possible_value().unwrap().get_name(), o.as_str());
             assert_eq!(wire::safe_state_name(o.state_code()), Some(o.as_str()));
         }
     }

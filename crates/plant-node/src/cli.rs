@@ -8,7 +8,8 @@
 //! input (arguments, drive file, command file); 3 the servo never appeared within the peer
 //! timeout, stopped answering (lockstep) or vanished; 4 a service speaks another contract
 //! version; 1 anything else. Errors are one line on stderr, `plant-node: …`, naming the
-//! flag or field and the allowed range.
+//! flag or field and the allowed range. The path from the arguments to the exit code is
+//! every node's ([`node_shell::main`]).
 
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -16,7 +17,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use node_runtime::ExitCode as Exit;
+use node_shell::{Ended, Failed};
 
 use crate::node::{self, RunArgs};
 use crate::replay::ReplayError;
@@ -126,14 +127,7 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let cli = match Cli::try_parse_from(args) {
-        Ok(cli) => cli,
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::from(e.exit_code().clamp(0, 255) as u8);
-        }
-    };
-    match cli.command {
+    node_shell::main("plant-node", args, |cli: Cli| match cli.command {
         Command::Run(args) => run(args),
         Command::Replay {
             plant,
@@ -146,36 +140,19 @@ where
             compensated,
             points,
         } => report(bode_cmd(plant, compensated, points)),
-    }
+    })
 }
 
-fn fail(message: impl std::fmt::Display, code: Exit) -> ExitCode {
-    eprintln!("plant-node: {message}");
-    code.into()
-}
-
-fn run(args: RunArgs) -> ExitCode {
+fn run(args: RunArgs) -> Ended {
+    let quiet = args.node.quiet;
     if let Err(e) = args.validate() {
-        return fail(&e, e.exit_code());
+        return Ended::failed(quiet, &e);
     }
-    let stop = match node_runtime::rt::stop_flag() {
+    let stop = match node_shell::stop_flag() {
         Ok(s) => s,
-        Err(e) => return fail(e, Exit::Failure),
+        Err(e) => return Ended::failed(quiet, &e),
     };
-    match node::run(&args, &stop) {
-        Ok(summary) => {
-            if !args.quiet {
-                println!("{}", summary.line());
-            }
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            if let (false, Some(summary)) = (args.quiet, e.partial_summary()) {
-                println!("{}", summary.line());
-            }
-            fail(&e, e.exit_code())
-        }
-    }
+    Ended::of(quiet, node::run(&args, &stop), |s| s.line())
 }
 
 /// Why `replay` or `bode` failed, with its exit code.
@@ -186,16 +163,16 @@ enum CmdError {
     Other(std::io::Error, String),
 }
 
-fn report(r: Result<(), CmdError>) -> ExitCode {
+fn report(r: Result<(), CmdError>) -> Ended {
     match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(CmdError::BadInput(m)) => fail(m, Exit::BadInput),
+        Ok(()) => Ended::ok(),
+        Err(CmdError::BadInput(m)) => Ended::failed(true, &Failed::bad_input(m)),
         // A reader that closed the pipe early (`plant-node bode | head`) got what it
         // wanted: end quietly, as other Unix tools do.
-        Err(CmdError::Other(e, _)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
-            ExitCode::SUCCESS
+        Err(CmdError::Other(e, _)) if e.kind() == std::io::ErrorKind::BrokenPipe => Ended::ok(),
+        Err(CmdError::Other(e, what)) => {
+            Ended::failed(true, &Failed::other(format!("{what}: {e}")))
         }
-        Err(CmdError::Other(e, what)) => fail(format!("{what}: {e}"), Exit::Failure),
     }
 }
 
@@ -271,6 +248,7 @@ mod tests {
         };
         assert_eq!(a.clock, node_runtime::ClockMode::Lockstep);
         assert_eq!((a.samples, a.rt.cpu), (Some(5), Some(0)));
+        assert_eq!(a.node.peer_timeout_s, 10.0);
     }
 
     #[test]

@@ -4,12 +4,14 @@
 //! Exit codes: 0 the run ended normally (last sample, SIGINT/SIGTERM, the plant ended or
 //! was lost with `--plant-loss stop`: the summary's `ended_by` is `plant_gone` then);
 //! 2 bad input (arguments, controller file, plant timing); 3 no peer within its timeout;
-//! 4 contract mismatch; 1 anything else. Errors go to stderr as one line.
+//! 4 contract mismatch; 1 anything else. Errors go to stderr as one line. The path from
+//! the arguments to the exit code is every node's ([`node_shell::main`]).
 
 use std::ffi::OsString;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use node_shell::Ended;
 use wire::Instance;
 
 use crate::node::{self, NodeError, RunArgs, DEFAULT_SEEK_TIMEOUT_S};
@@ -50,10 +52,14 @@ struct SeekArgs {
     yr_um: f64,
 }
 
-fn run_command(opts: RunArgs) -> Result<(), NodeError> {
-    opts.validate()?;
-    let stop = node_runtime::rt::stop_flag().map_err(NodeError::Other)?;
-    node::run(&opts, &stop).map(|_| ())
+fn run_command(opts: RunArgs) -> Ended {
+    let quiet = opts.node.quiet;
+    let run = || {
+        opts.validate()?;
+        let stop = node_shell::stop_flag().map_err(|e| NodeError::Other(e.to_string()))?;
+        node::run(&opts, &stop)
+    };
+    Ended::of(quiet, run(), |s| s.line())
 }
 
 fn seek_command(a: SeekArgs) -> Result<(), NodeError> {
@@ -72,24 +78,10 @@ where
     // iceoryx2 warns on every start that it found no config file (its defaults are what
     // the contract expects); its errors still show, and IOX2_LOG_LEVEL overrides.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let cli = match Cli::try_parse_from(args) {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
-        }
-    };
-    let result = match cli.command {
+    node_shell::main("servo-node", args, |cli: Cli| match cli.command {
         Cmd::Run(a) => run_command(a),
-        Cmd::Seek(a) => seek_command(a),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("servo-node: {e}");
-            e.exit_code().into()
-        }
-    }
+        Cmd::Seek(a) => seek_command(a).into(),
+    })
 }
 
 #[cfg(test)]
@@ -106,9 +98,9 @@ mod tests {
             panic!("not run")
         };
         assert_eq!(o, RunArgs::default());
-        assert_eq!(o.instance.as_str(), "default");
-        assert_eq!(o.peer_timeout_s, 30.0);
-        assert_eq!(o.trace_capacity, 4_000_000);
+        assert_eq!(o.node.instance.as_str(), "default");
+        assert_eq!(o.node.peer_timeout_s, 30.0);
+        assert_eq!(o.trace.trace_capacity, None, "a trace keeps 4000000 rows");
         assert_eq!(o.wait, node_runtime::WaitMode::Spin);
     }
 

@@ -36,9 +36,11 @@ fn a_sample_costs_the_servo_no_allocation() {
     alloc::set_counting(true);
     let stop = AtomicBool::new(false);
     let opts = RunArgs {
-        instance: inst.clone(),
-        quiet: true,
-        peer_timeout_s: 10.0,
+        node: servo_node::node::ServoNodeArgs {
+            instance: inst.clone(),
+            quiet: true,
+            peer_timeout_s: 10.0,
+        },
         ..RunArgs::default()
     };
 

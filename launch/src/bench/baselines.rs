@@ -41,7 +41,7 @@ pub fn echo_main(args: &[std::ffi::OsString]) -> std::process::ExitCode {
         cpu,
         ..Default::default()
     });
-    let stop = match node_runtime::rt::stop_flag() {
+    let stop = match node_shell::stop_flag() {
         Ok(s) => s,
         Err(e) => {
             eprintln!("iox-echo: {e}");

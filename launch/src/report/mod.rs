@@ -155,7 +155,7 @@ pub struct RunReport {
     /// What the quick doctor said of this host before a real-time ipc run (`None`:
     /// lockstep or in process, no real time to judge).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub doctor: Option<node_runtime::doctor::DoctorVerdict>,
+    pub doctor: Option<host_doctor::DoctorVerdict>,
     /// A `[bridge]` run: the bridge's summary (`bridge.json`: the link test before
     /// arming, the link's counts, the board's faults and statistics).
     #[serde(skip_serializing_if = "Option::is_none")]

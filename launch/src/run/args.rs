@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use node_runtime::RtArgs;
+use node_shell::TraceArgs;
 
 use crate::scenario::{Scenario, Source};
 
@@ -28,7 +29,7 @@ fn doctor_file(s: &Scenario, dir: &Path) -> Option<std::path::PathBuf> {
 /// [`to_args`]: servo_node::node::RunArgs::to_args
 pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
     servo_node::node::RunArgs {
-        instance: s.instance.clone(),
+        node: servo_node::node::ServoNodeArgs::new(s.instance.clone()),
         controller_file: match &s.controller_source {
             Source::File(p) => Some(p.clone()),
             Source::Paper => None,
@@ -37,9 +38,11 @@ pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
         // A board behind the bridge applies command k at t_k + Td + D·Ts: tell the servo.
         delay_periods: s.file.bridge.as_ref().map(|b| b.delay_periods),
         wait: s.file.realtime.wait,
-        trace: Some(dir.join("telemetry.csv")),
+        trace: TraceArgs {
+            trace: Some(dir.join("telemetry.csv")),
+            trace_capacity: Some(s.file.samples),
+        },
         summary: Some(dir.join("servo.json")),
-        trace_capacity: s.file.samples as usize,
         rt: rt_of(s, s.file.cpu.servo),
         doctor: doctor_file(s, dir),
         ..servo_node::node::RunArgs::default()
@@ -62,7 +65,10 @@ pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
         spin_margin_us: u64::from(s.file.realtime.spin_margin_us),
         yield_margin_us: s.file.realtime.yield_margin_us.map(u64::from),
         wait: s.file.realtime.wait,
-        trace: Some(dir.join("truth.csv")),
+        trace: TraceArgs {
+            trace: Some(dir.join("truth.csv")),
+            trace_capacity: None,
+        },
         summary: Some(dir.join("plant.json")),
         safe_output: s.file.safety.safe_output,
         trip_after_misses: s.file.safety.trip_after_misses,
@@ -99,7 +105,7 @@ pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
         cpu: s.file.cpu.monitor,
         expect_samples: Some(s.file.samples),
         scenario: Some(s.file.name.clone()),
-        ..monitor::cli::RecordArgs::new(s.instance.as_str(), dir.join("monitor"))
+        ..monitor::cli::RecordArgs::new(s.instance.clone(), dir.join("monitor"))
     }
 }
 
@@ -154,14 +160,17 @@ mod tests {
         let f = &s.file;
 
         let p = plant_args(&s, dir);
-        assert_eq!(p.instance, s.instance);
+        assert_eq!(p.node.instance, s.instance);
         assert_eq!(
             (p.seed, p.samples, p.clock),
             (f.seed, Some(f.samples), f.clock)
         );
         assert_eq!(p.disturbances_from_sample, f.disturbances_from_sample);
         assert_eq!(p.rt.cpu, f.cpu.plant);
-        assert_eq!(p.trace.as_deref(), Some(dir.join("truth.csv").as_path()));
+        assert_eq!(
+            p.trace.trace.as_deref(),
+            Some(dir.join("truth.csv").as_path())
+        );
         assert_eq!(p.drive, None, "the paper's drive is built in");
         // A real-time ipc run: both nodes embed the launcher's quick doctor.
         let doctor = Some(dir.join("doctor.json"));
@@ -171,7 +180,7 @@ mod tests {
         let v = servo_args(&s, dir);
         assert_eq!(v.mode, Some(s.controller.mode));
         assert_eq!(v.rt.cpu, f.cpu.servo);
-        assert_eq!(v.trace_capacity, f.samples as usize);
+        assert_eq!(v.trace.trace_capacity, Some(f.samples));
         assert_eq!(v.wait, f.realtime.wait);
 
         let m = monitor_args(&s, dir);

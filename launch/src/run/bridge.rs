@@ -106,7 +106,6 @@ pub fn wait_listening(
 /// The bridge's command line for this run, against the board at `board`.
 pub fn bridge_args(s: &Scenario, b: &BridgeConfig, board: SocketAddr, dir: &Path) -> Vec<String> {
     let t = &s.controller.timing;
-    let ns = |v: f64| ((v * 1e9).round() as u64).to_string();
     let mut a = vec![
         "--instance".to_string(),
         s.instance.to_string(),
@@ -114,10 +113,10 @@ pub fn bridge_args(s: &Scenario, b: &BridgeConfig, board: SocketAddr, dir: &Path
         board.to_string(),
         "--bind".into(),
         b.bind.clone(),
-        "--ts-ns".into(),
-        ns(t.ts_s),
-        "--td-ns".into(),
-        ns(t.td_s),
+        "--ts-s".into(),
+        format!("{:?}", t.ts_s),
+        "--td-s".into(),
+        format!("{:?}", t.td_s),
         "--delay-periods".into(),
         b.delay_periods.to_string(),
         "--clock".into(),
@@ -171,11 +170,14 @@ mod tests {
         let addr: SocketAddr = "127.0.0.1:7401".parse().unwrap();
         let mut argv = vec!["bridge-node".to_string()];
         argv.extend(bridge_args(&s, b, addr, &std::env::temp_dir()));
+        let t = &s.controller.timing;
         let parsed = bridge_node::BridgeArgs::try_parse_from(argv).unwrap();
         assert_eq!(
-            (parsed.ts_ns, parsed.td_ns, parsed.delay_periods),
-            (25_000, 10_000, 3)
+            (parsed.ts_s, parsed.td_s, parsed.delay_periods),
+            (t.ts_s, t.td_s, 3)
         );
+        let plan = parsed.plan().unwrap();
+        assert_eq!((plan.timing.ts_ns, plan.timing.td_ns), (25_000, 10_000));
         assert_eq!(
             (parsed.board, parsed.samples, parsed.link_test_pings),
             (addr, Some(400), 50)

@@ -15,7 +15,7 @@ const BIN: &str = env!("CARGO_BIN_EXE_board-emu");
 fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
     let dir = Scratch::new("cli");
     let mut child = Command::new(BIN)
-        .args(["--clock", "virtual", "--samples", "5", "--out-dir"])
+        .args(["--clock", "virtual", "--samples", "5", "--out"])
         .arg(&dir.0)
         .stdout(Stdio::piped())
         .spawn()

@@ -1,5 +1,7 @@
 //! The `dsa-shim` command line: the addresses, the seed and the fault rates in, the
-//! shim run until Ctrl-C or `--seconds`, the counts out.
+//! shim run until Ctrl-C or `--seconds`, the counts out. Every node's path from the
+//! arguments to the exit code ([`node_shell::main`]): 0 at the end of `--seconds` or at
+//! SIGINT/SIGTERM, 2 bad input, 1 anything else.
 
 use std::ffi::OsString;
 use std::net::SocketAddr;
@@ -7,8 +9,7 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use clap::Parser;
-use node_runtime::exit::ExitCode;
+use node_shell::{Ended, Failed};
 
 use super::config::{Blackout, Faults, ShimConfig, WrongVersion};
 use super::{Direction, Shim};
@@ -95,7 +96,7 @@ fn wrong_version(text: &str) -> Result<WrongVersion, String> {
 /// probability per datagram, for both directions (`0.01`) or per direction
 /// (`h2b=0.01,b2h=0.002`; h2b is host to board). Prints the listening address at the
 /// start and the counts at the end (Ctrl-C, or after --seconds).
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(name = "dsa-shim", version)]
 pub struct ShimArgs {
     /// The board's address (where host datagrams go).
@@ -211,51 +212,26 @@ impl ShimArgs {
 
 /// Runs `dsa-shim` with these arguments (the binary's whole `main`).
 pub fn main(args: impl IntoIterator<Item = OsString>) -> std::process::ExitCode {
-    let args = match ShimArgs::try_parse_from(args) {
-        Ok(args) => args,
-        Err(e) => {
-            let _ = e.print();
-            let code = if e.use_stderr() {
-                ExitCode::BadInput
-            } else {
-                ExitCode::Ok
-            };
-            return std::process::ExitCode::from(code.code());
-        }
-    };
-    std::process::ExitCode::from(run(&args).code())
+    node_shell::main("dsa-shim", args, |args: ShimArgs| match run(&args) {
+        Ok(counts) => Ended::with_line(false, || counts),
+        Err(e) => Ended::failed(true, &e),
+    })
 }
 
-fn run(args: &ShimArgs) -> ExitCode {
-    let config = match args.config() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("dsa-shim: {e}");
-            return ExitCode::BadInput;
-        }
-    };
+/// Runs the shim until `--seconds` or SIGINT/SIGTERM; the counts, as text.
+fn run(args: &ShimArgs) -> Result<String, Failed> {
+    let config = args.config().map_err(Failed::bad_input)?;
     let deadline = match args.seconds {
         Some(s) if s.is_finite() && s >= 0.0 => Some(Instant::now() + Duration::from_secs_f64(s)),
         Some(s) => {
-            eprintln!("dsa-shim: --seconds = {s}: allowed: 0 or more");
-            return ExitCode::BadInput;
+            return Err(Failed::bad_input(format!(
+                "--seconds = {s}: allowed: 0 or more"
+            )))
         }
         None => None,
     };
-    let stop = match node_runtime::rt::stop_flag() {
-        Ok(flag) => flag,
-        Err(e) => {
-            eprintln!("dsa-shim: {e}");
-            return ExitCode::Failure;
-        }
-    };
-    let shim = match Shim::spawn(config) {
-        Ok(shim) => shim,
-        Err(e) => {
-            eprintln!("dsa-shim: {e}");
-            return ExitCode::Failure;
-        }
-    };
+    let stop = node_shell::stop_flag().map_err(Failed::other)?;
+    let shim = Shim::spawn(config).map_err(Failed::other)?;
     println!(
         "dsa-shim: host sends to {}; board {} sees us as {}; seed {}",
         shim.listen_addr(),
@@ -263,27 +239,16 @@ fn run(args: &ShimArgs) -> ExitCode {
         shim.board_side_addr(),
         config.seed
     );
-    let interrupted = loop {
-        if stop.load(Ordering::Relaxed) {
-            break true;
-        }
-        if deadline.is_some_and(|d| Instant::now() >= d) {
-            break false;
-        }
+    while !stop.load(Ordering::Relaxed) && !deadline.is_some_and(|d| Instant::now() >= d) {
         std::thread::sleep(Duration::from_millis(20));
-    };
-    let report = shim.stop();
-    println!("{}", report.counts);
-    if interrupted {
-        ExitCode::Interrupted
-    } else {
-        ExitCode::Ok
     }
+    Ok(shim.stop().counts.to_string())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
 
     fn parse(extra: &[&str]) -> ShimArgs {
         let mut argv = vec!["dsa-shim", "--board", "127.0.0.1:9000"];

@@ -50,7 +50,11 @@ fn the_binary_forwards_until_ctrl_c_and_prints_the_counts() {
     let status = child.wait().unwrap();
     let mut rest = String::new();
     out.read_to_string(&mut rest).unwrap();
-    assert_eq!(status.code(), Some(130), "interrupted; stdout {rest}");
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "stopped by SIGINT, as asked; stdout {rest}"
+    );
     assert!(
         rest.contains("host_to_board: received 1, forwarded 1, dropped 0"),
         "{rest}"

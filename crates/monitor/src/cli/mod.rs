@@ -24,7 +24,7 @@ use crate::report::{report_dir, tracking_text, OptionOverrides, ReportError, Seq
 mod record;
 mod sched;
 
-pub use record::{RecordArgs, SHARED_CPU_YIELD_EVERY};
+pub use record::{MonitorNodeArgs, RecordArgs, SHARED_CPU_YIELD_EVERY};
 pub use sched::Sched;
 
 use record::record;
@@ -98,8 +98,8 @@ pub(super) enum CliError {
     Other(String),
 }
 
-impl CliError {
-    fn code(&self) -> RunExit {
+impl node_shell::Failure for CliError {
+    fn exit_code(&self) -> RunExit {
         match self {
             CliError::Usage(_) => RunExit::BadInput,
             CliError::NoPeer(_) => RunExit::Peer,
@@ -135,35 +135,20 @@ impl From<ReportError> for CliError {
 }
 
 /// Runs the `monitor` command with `args` (the program name first) and returns its exit
-/// code; errors go to stderr as one line starting with `monitor:`.
+/// code; errors go to stderr as one line starting with `monitor:` (every node's path,
+/// [`node_shell::main`]).
 pub fn main<I, T>(args: I) -> ExitCode
 where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let cli = match Cli::try_parse_from(args) {
-        Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() {
-                RunExit::BadInput
-            } else {
-                RunExit::Ok
-            };
-            let _ = e.print();
-            return code.into();
+    node_shell::main("monitor", args, |cli: Cli| {
+        match cli.command {
+            Cmd::Record(a) => record(a),
+            Cmd::Report(a) => report(a),
         }
-    };
-    let r = match cli.command {
-        Cmd::Record(a) => record(a),
-        Cmd::Report(a) => report(a),
-    };
-    match r {
-        Ok(()) => RunExit::Ok.into(),
-        Err(e) => {
-            eprintln!("monitor: {e}");
-            e.code().into()
-        }
-    }
+        .into()
+    })
 }
 
 fn report(a: ReportArgs) -> Result<(), CliError> {

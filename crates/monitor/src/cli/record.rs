@@ -54,6 +54,7 @@ use std::time::SystemTime;
 use iceoryx2::prelude::*;
 use node_runtime::clock::{monotonic_ns, sleep_until_ns};
 use node_runtime::RtArgs;
+use node_shell::NodeArgs;
 use wire::services::{create_node, open_pubsub, port_error, RECORDER_BUFFER, REFERENCE_BUFFER};
 use wire::{Command, Instance, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic};
 
@@ -71,9 +72,11 @@ use crate::report::{
 /// from typed options).
 #[derive(clap::Args, Debug, Clone, PartialEq)]
 pub struct RecordArgs {
-    /// Instance to record (the name the plant and the servo run under).
-    #[arg(long, value_name = "NAME")]
-    pub instance: String,
+    /// The node flags every loop node shares (`--instance`: the loop to record;
+    /// `--peer-timeout-s`: give up, exit 3, when no plant has published samples within
+    /// it; `--quiet`: no status line on stderr).
+    #[command(flatten)]
+    pub node: MonitorNodeArgs,
     /// Run directory to write (created; files in it are replaced).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -138,29 +141,21 @@ pub struct RecordArgs {
     /// status line shows the progress toward them.
     #[arg(long, value_name = "N")]
     pub expect_samples: Option<u64>,
-    /// Give up (exit 3) when no plant has published samples within this many seconds;
-    /// 0 waits forever.
-    #[arg(
-        long,
-        default_value_t = 60.0,
-        allow_negative_numbers = true,
-        value_name = "S"
-    )]
-    pub peer_timeout_s: f64,
     /// A name for the scenario, copied into summary.json (e.g. the launcher's scenario
     /// file).
     #[arg(long, value_name = "TEXT")]
     pub scenario: Option<String>,
-    /// No status line on stderr.
-    #[arg(long)]
-    pub quiet: bool,
 }
+
+/// The monitor's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 60 s
+/// for a plant's samples by default.
+pub type MonitorNodeArgs = NodeArgs<60>;
 
 impl RecordArgs {
     /// The defaults of `monitor record --instance INSTANCE --out OUT`.
-    pub fn new(instance: &str, out: PathBuf) -> Self {
+    pub fn new(instance: Instance, out: PathBuf) -> Self {
         Self {
-            instance: instance.to_string(),
+            node: MonitorNodeArgs::new(instance),
             out,
             ts_s: 25e-6,
             track_pitch_nm: DEFAULT_TRACK_PITCH_NM,
@@ -173,24 +168,21 @@ impl RecordArgs {
             sched: Sched::Batch,
             cpu: None,
             expect_samples: None,
-            peer_timeout_s: 60.0,
             scenario: None,
-            quiet: false,
         }
     }
 
     /// The flags that parse back to these options (`monitor record` followed by them).
     pub fn to_args(&self) -> Vec<String> {
-        let mut a = vec![
-            "--instance".to_string(),
-            self.instance.clone(),
+        let mut a = self.node.to_args();
+        a.extend([
             "--out".into(),
             self.out.display().to_string(),
             "--ts-s".into(),
             format!("{:?}", self.ts_s),
             "--track-pitch-nm".into(),
             format!("{:?}", self.track_pitch_nm),
-        ];
+        ]);
         for t in &self.track_following {
             a.extend([
                 "--track-following".into(),
@@ -219,15 +211,8 @@ impl RecordArgs {
         if let Some(n) = self.expect_samples {
             a.extend(["--expect-samples".into(), n.to_string()]);
         }
-        a.extend([
-            "--peer-timeout-s".into(),
-            format!("{:?}", self.peer_timeout_s),
-        ]);
         if let Some(t) = &self.scenario {
             a.extend(["--scenario".into(), t.clone()]);
-        }
-        if self.quiet {
-            a.push("--quiet".into());
         }
         a
     }
@@ -297,12 +282,9 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
     a.rt()
         .validate()
         .map_err(|e| CliError::Usage(e.to_string()))?;
-    if !(a.peer_timeout_s.is_finite() && (0.0..=86_400.0).contains(&a.peer_timeout_s)) {
-        return bad(format!(
-            "--peer-timeout-s {} is outside 0..=86400 (s)",
-            a.peer_timeout_s
-        ));
-    }
+    a.node
+        .validate()
+        .map_err(|e| CliError::Usage(e.to_string()))?;
     Ok(())
 }
 
@@ -346,13 +328,13 @@ macro_rules! drain {
 
 pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     validate(&a)?;
-    let inst = Instance::new(&a.instance)?;
+    let inst = a.node.instance.clone();
     // Scheduling first, so that every thread created later (the signal handler's)
     // inherits it.
     let scheduling = apply_scheduling(a.sched, a.nice);
     let rt = node_runtime::rt::apply(&a.rt());
-    let stop = node_runtime::rt::stop_flag().map_err(CliError::Other)?;
-    if !a.quiet {
+    let stop = node_shell::stop_flag().map_err(|e| CliError::Other(e.to_string()))?;
+    if !a.node.quiet {
         eprintln!(
             "monitor: recording instance {inst} into {} ({scheduling}, cpu {}, drain every {} ms)",
             a.out.display(),
@@ -508,17 +490,14 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
             end_reason = "the plant's sample publisher is gone".to_string();
             break;
         }
-        if !plant_seen
-            && a.peer_timeout_s > 0.0
-            && (now - started_ns) as f64 * 1e-9 > a.peer_timeout_s
-        {
+        if !plant_seen && (now - started_ns) as f64 * 1e-9 > a.node.peer_timeout_s {
             return Err(CliError::NoPeer(format!(
                 "no plant published samples on {} within --peer-timeout-s {} s",
                 inst.service_name(Topic::Sample),
-                a.peer_timeout_s
+                a.node.peer_timeout_s
             )));
         }
-        if !a.quiet && now >= next_status {
+        if !a.node.quiet && now >= next_status {
             next_status += 1_000_000_000;
             if next_status <= now {
                 next_status = now + 1_000_000_000;
@@ -580,7 +559,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         }),
     };
     let summary = write_run_dir(&a.out, &recording, &opts, &meta)?;
-    if !a.quiet {
+    if !a.node.quiet {
         eprintln!(
             "monitor: {end_reason}; wrote {} ({} rows; ticks {}, misses {}, monitor lost {}; monitor cpu {:.2} s = {:.1} % of {:.1} s)",
             a.out.display(),
@@ -609,7 +588,7 @@ mod tests {
     #[test]
     fn the_flags_parse_back_to_the_same_options() {
         use clap::Parser;
-        let plain = RecordArgs::new("lab", "runs/m".into());
+        let plain = RecordArgs::new(Instance::new("lab").unwrap(), "runs/m".into());
         let full = RecordArgs {
             ts_s: 20e-6,
             track_pitch_nm: 125.5,
@@ -630,9 +609,12 @@ mod tests {
             sched: Sched::Idle,
             cpu: Some(1),
             expect_samples: Some(8000),
-            peer_timeout_s: 0.5,
             scenario: Some("default run".into()),
-            quiet: true,
+            node: MonitorNodeArgs {
+                peer_timeout_s: 0.5,
+                quiet: true,
+                ..plain.node.clone()
+            },
             ..plain.clone()
         };
         for a in [plain, full] {

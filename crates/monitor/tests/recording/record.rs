@@ -590,7 +590,18 @@ fn bad_arguments_exit_2_naming_the_field_and_its_range() {
             &["record", "--instance", "a/b", "--out", out],
             "instance name `a/b` is not allowed",
         ),
-        (&["record", "--out", out], "--instance"),
+        (
+            &[
+                "record",
+                "--instance",
+                "x",
+                "--out",
+                out,
+                "--peer-timeout-s",
+                "0",
+            ],
+            "--peer-timeout-s 0 is outside (0, 3600]",
+        ),
         (
             &["record", "--instance", "x", "--out", out, "--bogus"],
             "--bogus",

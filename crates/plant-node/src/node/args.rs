@@ -5,10 +5,12 @@
 
 use std::path::PathBuf;
 
-use node_runtime::doctor::{node_verdict, DoctorVerdict};
+use host_doctor::{node_verdict, DoctorVerdict};
 use node_runtime::safety::{check_trip_after_misses, SafeOutput};
 use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
+pub use node_shell::args::{DEFAULT_TRACE_CAPACITY, PEER_TIMEOUT_MAX_S, TRACE_CAPACITY_MAX};
+use node_shell::{NodeArgs, TraceArgs};
 use wire::Instance;
 
 use super::{NodeError, ServoLoss};
@@ -19,14 +21,11 @@ use crate::DriveConfig;
 pub use node_runtime::pacer::DEFAULT_SPIN_MARGIN_US;
 /// Largest spin margin, µs.
 pub const SPIN_MARGIN_MAX_US: u64 = 25_000;
+/// plant-node's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 10 s
+/// for its servo by default.
+pub type PlantNodeArgs = NodeArgs<10>;
 /// Default peer timeout, s.
-pub const DEFAULT_PEER_TIMEOUT_S: f64 = 10.0;
-/// Largest peer timeout, s.
-pub const PEER_TIMEOUT_MAX_S: f64 = 3600.0;
-/// Trace rows kept by an unbounded run unless told otherwise (100 s at 40 kHz).
-pub const DEFAULT_TRACE_CAPACITY: u64 = 4_000_000;
-/// Largest trace buffer, rows (about 14 GiB of `PlantTruth`).
-pub const TRACE_CAPACITY_MAX: u64 = 100_000_000;
+pub const DEFAULT_PEER_TIMEOUT_S: f64 = PlantNodeArgs::DEFAULT_PEER_TIMEOUT_S;
 /// Largest bounded run, samples (289 days at 40 kHz).
 pub const SAMPLES_MAX: u64 = 1_000_000_000_000;
 /// Largest `--duration-s`, s.
@@ -36,10 +35,10 @@ pub const DURATION_MAX_S: f64 = 1e6;
 /// gives with no flags but `--instance`.
 #[derive(clap::Args, Debug, Clone, PartialEq)]
 pub struct RunArgs {
-    /// Instance name: the services are `hdd-servo/{NAME}/…` (1 to 64 characters of
-    /// A-Z a-z 0-9 . _ -); the servo and the monitor must use the same.
-    #[arg(long, value_name = "NAME", default_value = "default")]
-    pub instance: Instance,
+    /// The node flags every loop node shares (`--instance`, `--peer-timeout-s`: a ready
+    /// servo before the first tick, and in lockstep each command; `--quiet`).
+    #[command(flatten)]
+    pub node: PlantNodeArgs,
     /// Drive description (TOML, schema of crates/plant-node/drives/paper.toml); default:
     /// the paper's drive with its default disturbances.
     #[arg(long, value_name = "FILE")]
@@ -79,18 +78,9 @@ pub struct RunArgs {
     /// drains.
     #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
     pub wait: WaitMode,
-    /// Seconds to wait for a ready servo before the first tick, and in lockstep the
-    /// longest wait for one command ((0, 3600]). Exit 3 when exceeded.
-    #[arg(long = "peer-timeout-s", value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
-    pub peer_timeout_s: f64,
-    /// Write every PlantTruth of the run as CSV after the run (replaced atomically).
-    #[arg(long, value_name = "FILE")]
-    pub trace: Option<PathBuf>,
-    /// Rows the trace buffer holds (1..=100000000; default: the run's sample count, or
-    /// 4000000 = 100 s at 40 kHz when unbounded); what does not fit is counted as
-    /// trace_dropped in the summary.
-    #[arg(long = "trace-capacity", value_name = "N")]
-    pub trace_capacity: Option<u64>,
+    /// `--trace FILE` (every PlantTruth of the run) and `--trace-capacity N`.
+    #[command(flatten)]
+    pub trace: TraceArgs,
     /// Write the run's summary as pretty JSON (ticks, answered, missed, late, rejected,
     /// unexpected, round trip and lateness percentiles in ns, real-time knobs).
     #[arg(long, value_name = "FILE")]
@@ -121,9 +111,6 @@ pub struct RunArgs {
     /// and says loudly before its first tick when the host cannot hold 40 kHz.
     #[arg(long, value_name = "FILE")]
     pub doctor: Option<PathBuf>,
-    /// Do not print the summary line.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 /// The validated knobs, in the units of the loop, with the drive loaded.
@@ -147,7 +134,7 @@ impl RunArgs {
     /// real-time knobs.
     pub fn new(instance: Instance) -> Self {
         Self {
-            instance,
+            node: PlantNodeArgs::new(instance),
             drive: None,
             seed: 1,
             disturbances_from_sample: 0,
@@ -157,9 +144,7 @@ impl RunArgs {
             spin_margin_us: DEFAULT_SPIN_MARGIN_US,
             yield_margin_us: None,
             wait: WaitMode::Spin,
-            peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
-            trace: None,
-            trace_capacity: None,
+            trace: TraceArgs::default(),
             summary: None,
             safe_output: None,
             trip_after_misses: None,
@@ -167,7 +152,6 @@ impl RunArgs {
             inject_nonfinite_sample: None,
             rt: RtArgs::default(),
             doctor: None,
-            quiet: false,
         }
     }
 
@@ -184,7 +168,7 @@ impl RunArgs {
 
     /// The flags that parse back to these options (`plant-node run` followed by them).
     pub fn to_args(&self) -> Vec<String> {
-        let mut a = vec!["--instance".to_string(), self.instance.to_string()];
+        let mut a = self.node.to_args();
         if let Some(p) = &self.drive {
             a.extend(["--drive".into(), p.display().to_string()]);
         }
@@ -205,16 +189,7 @@ impl RunArgs {
             a.extend(["--yield-margin-us".into(), u.to_string()]);
         }
         a.extend(["--wait".into(), self.wait.as_str().into()]);
-        a.extend([
-            "--peer-timeout-s".into(),
-            format!("{:?}", self.peer_timeout_s),
-        ]);
-        if let Some(p) = &self.trace {
-            a.extend(["--trace".into(), p.display().to_string()]);
-        }
-        if let Some(n) = self.trace_capacity {
-            a.extend(["--trace-capacity".into(), n.to_string()]);
-        }
+        a.extend(self.trace.to_args());
         if let Some(p) = &self.summary {
             a.extend(["--summary".into(), p.display().to_string()]);
         }
@@ -231,9 +206,6 @@ impl RunArgs {
         a.extend(self.rt.to_args());
         if let Some(p) = &self.doctor {
             a.extend(["--doctor".into(), p.display().to_string()]);
-        }
-        if self.quiet {
-            a.push("--quiet".into());
         }
         a
     }
@@ -330,47 +302,12 @@ impl RunArgs {
             )
             .into());
         }
-        let t = self.peer_timeout_s;
-        if !(t.is_finite() && t > 0.0 && t <= PEER_TIMEOUT_MAX_S) {
-            return Err(ArgError::range(
-                "--peer-timeout-s",
-                t,
-                format!("(0, {PEER_TIMEOUT_MAX_S}]"),
-            )
-            .into());
-        }
+        let t = self.node.peer_timeout_s;
+        self.node.validate()?;
         let peer_timeout_ns = ((t * 1e9).round() as u64).max(1);
-        if let Some(c) = self.trace_capacity {
-            if !(1..=TRACE_CAPACITY_MAX).contains(&c) {
-                return Err(ArgError::range(
-                    "--trace-capacity",
-                    c,
-                    format!("1..={TRACE_CAPACITY_MAX}"),
-                )
-                .into());
-            }
-        }
-        let trace_capacity = match (&self.trace, self.trace_capacity, samples) {
-            (None, _, _) => 0,
-            (Some(_), Some(c), _) => c,
-            (Some(_), None, Some(n)) if n > TRACE_CAPACITY_MAX => {
-                return Err(ArgError::invalid(
-                    "--trace",
-                    format!(
-                        "a trace of all {n} samples would need more than the \
-                         {TRACE_CAPACITY_MAX} rows allowed: give --trace-capacity N to \
-                         keep the first N"
-                    ),
-                )
-                .into())
-            }
-            (Some(_), None, Some(n)) => n,
-            (Some(_), None, None) => DEFAULT_TRACE_CAPACITY,
-        };
-        for (flag, path) in [("--trace", &self.trace), ("--summary", &self.summary)] {
-            if let Some(path) = path {
-                check_output_path(flag, path)?;
-            }
+        let trace_capacity = self.trace.rows(samples)?;
+        if let Some(path) = &self.summary {
+            check_output_path("--summary", path)?;
         }
         self.rt.validate()?;
         if let (Some(k), Some(n)) = (self.inject_nonfinite_sample, samples) {
@@ -395,7 +332,7 @@ impl RunArgs {
             spin_margin_ns: self.spin_margin_us * 1_000,
             yield_margin_ns: self.yield_margin_us.map(|u| u * 1_000),
             peer_timeout_ns,
-            trace_capacity: trace_capacity as usize,
+            trace_capacity,
             inject_nonfinite_at: self.inject_nonfinite_sample,
         })
     }

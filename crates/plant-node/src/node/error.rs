@@ -88,6 +88,18 @@ pub enum NodeError {
     Setup(String),
 }
 
+/// The node shell's view: the message, the code, and the summary line of the ticks
+/// that ran before a mid-run failure.
+impl node_shell::Failure for NodeError {
+    fn exit_code(&self) -> ExitCode {
+        NodeError::exit_code(self)
+    }
+
+    fn partial_summary_line(&self) -> Option<String> {
+        self.partial_summary().map(|s| s.line())
+    }
+}
+
 impl NodeError {
     /// The process exit code of this failure class: bad input, peer missing or gone,
     /// contract mismatch, or failure.

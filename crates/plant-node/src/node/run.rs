@@ -5,8 +5,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
+use host_doctor::node_verdict;
 use node_runtime::clock::monotonic_ns;
-use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
@@ -97,14 +97,16 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     };
 
     // One live plant per instance; a dead one's resources are removed, never a block.
-    if let Some(msg) = wire::guard::claim_role("plant", &opts.instance)?.message(&opts.instance) {
+    if let Some(msg) =
+        wire::guard::claim_role("plant", &opts.node.instance)?.message(&opts.node.instance)
+    {
         eprintln!("plant-node: {msg}");
     }
-    let node = create_node("plant", &opts.instance)?;
-    let ports = Ports::open(&node, &opts.instance, opts.wait == WaitMode::Event)?;
+    let node = create_node("plant", &opts.node.instance)?;
+    let ports = Ports::open(&node, &opts.node.instance, opts.wait == WaitMode::Event)?;
 
     let mut summary = PlantSummary {
-        instance: opts.instance.to_string(),
+        instance: opts.node.instance.to_string(),
         clock: opts.clock,
         wait: opts.wait,
         ts_s: plan.timing.ts_s(),
@@ -158,8 +160,8 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         }
         if monotonic_ns() >= give_up {
             return Err(NodeError::NoServo {
-                instance: opts.instance.to_string(),
-                timeout_s: opts.peer_timeout_s,
+                instance: opts.node.instance.to_string(),
+                timeout_s: opts.node.peer_timeout_s,
             });
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -174,7 +176,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     let mut rec = Records {
         round_trip: &mut round_trip,
         lateness: &mut lateness,
-        trace: opts.trace.is_some().then_some(&mut trace),
+        trace: opts.trace.trace.is_some().then_some(&mut trace),
     };
     let mut loss = ServoLossCounts::default();
     let (outcome, end_seq) = tick_loop(opts, &plan, &ports, &mut task, stop, &mut rec, &mut loss)?;
@@ -210,13 +212,13 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     write_trace(opts, trace.rows())?;
     write_summary(opts, &summary)?;
 
-    let instance = opts.instance.to_string();
+    let instance = opts.node.instance.to_string();
     match outcome {
         Outcome::Completed | Outcome::StoppedBySignal => Ok(summary),
         Outcome::ServoStoppedAnswering => Err(NodeError::ServoStoppedAnswering {
             instance,
             seq: end_seq,
-            timeout_s: opts.peer_timeout_s,
+            timeout_s: opts.node.peer_timeout_s,
             summary: Box::new(summary),
         }),
         Outcome::ServoVanished => Err(NodeError::ServoVanished {
@@ -228,7 +230,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
 }
 
 fn write_trace(opts: &RunArgs, rows: &[PlantTruth]) -> Result<(), NodeError> {
-    let Some(path) = &opts.trace else {
+    let Some(path) = &opts.trace.trace else {
         return Ok(());
     };
     wire::trace::write_csv(path, rows).map_err(|e| NodeError::Output {

@@ -1,7 +1,7 @@
 //! What a plant run did: tick accounting, latency percentiles, the real-time knobs in
 //! effect. Written as JSON (`--summary`) and as one line on stdout.
 
-use node_runtime::doctor::DoctorVerdict;
+use host_doctor::DoctorVerdict;
 use node_runtime::fmt::fmt_ns;
 use node_runtime::safety::SafeOutput;
 use node_runtime::{ClockMode, LatencyStats, RtReport, WaitMode};

@@ -21,9 +21,9 @@ use crate::notch::NotchDiscretization;
 ///
 /// Files and command lines spell it `proposed`, `conventional`, `vcm-only`: the names of
 /// the contract's one table ([`wire::MODES`]).
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+// A clap value for the node's command line only: the bare library has no clap.
+#[cfg_attr(feature = "node", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
     /// The paper's proposed control: ζ1 scheduled on the seek length (eq. 36), CNF on the

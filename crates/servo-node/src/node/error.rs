@@ -71,6 +71,13 @@ pub enum NodeError {
     Other(String),
 }
 
+/// The node shell's view: the message and the code.
+impl node_shell::Failure for NodeError {
+    fn exit_code(&self) -> ExitCode {
+        NodeError::exit_code(self)
+    }
+}
+
 impl NodeError {
     /// The process exit status: bad input, peer absent, contract mismatch, or failure.
     pub fn exit_code(&self) -> ExitCode {

@@ -44,21 +44,20 @@ mod summary;
 use std::time::Duration;
 
 pub use error::NodeError;
-pub use options::{timeout_from_s, PlantLoss, RunArgs};
+pub use options::{timeout_from_s, PlantLoss, RunArgs, ServoNodeArgs};
 pub use run::run;
 pub use seek::{send_seek, SeekSender, SEEK_LINGER};
 pub use summary::{EndedBy, SafetyCounts, ServoSummary};
 
 pub use crate::seeks::{SeekQueue, SeekRefused};
 pub use crate::task::{MAX_COAST_SAMPLES, SEEK_QUEUE_CAPACITY};
-/// Default of `--peer-timeout-s`, s.
-pub const DEFAULT_PEER_TIMEOUT_S: f64 = 30.0;
-/// Largest `--peer-timeout-s`, s.
-pub const MAX_PEER_TIMEOUT_S: f64 = 3600.0;
-/// Default of `--trace-capacity`: 100 s at 40 kHz.
-pub const DEFAULT_TRACE_CAPACITY: usize = 4_000_000;
-/// Largest `--trace-capacity` (about 3.5 GB of telemetry).
-pub const MAX_TRACE_CAPACITY: usize = 20_000_000;
+/// Default of `--peer-timeout-s`, s (a servo waits for a plant started after it).
+pub const DEFAULT_PEER_TIMEOUT_S: f64 = ServoNodeArgs::DEFAULT_PEER_TIMEOUT_S;
+/// Largest `--peer-timeout-s`, s; default and largest `--trace-capacity` (every node's).
+pub use node_shell::args::{
+    DEFAULT_TRACE_CAPACITY, PEER_TIMEOUT_MAX_S as MAX_PEER_TIMEOUT_S,
+    TRACE_CAPACITY_MAX as MAX_TRACE_CAPACITY,
+};
 /// Default of `seek --timeout-s`, s.
 pub const DEFAULT_SEEK_TIMEOUT_S: f64 = 2.0;
 /// Default of `--plant-timeout-ms`: 20 000 samples at 40 kHz. A plant that runs never

@@ -5,15 +5,12 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use node_runtime::doctor::{node_verdict, DoctorVerdict};
+use host_doctor::{node_verdict, DoctorVerdict};
 use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, RtArgs, WaitMode};
-use wire::Instance;
+use node_shell::{NodeArgs, TraceArgs};
 
-use super::{
-    NodeError, DEFAULT_PEER_TIMEOUT_S, DEFAULT_PLANT_TIMEOUT_MS, DEFAULT_TRACE_CAPACITY,
-    MAX_PEER_TIMEOUT_S, MAX_PLANT_TIMEOUT_MS, MAX_TRACE_CAPACITY,
-};
+use super::{NodeError, DEFAULT_PLANT_TIMEOUT_MS, MAX_PEER_TIMEOUT_S, MAX_PLANT_TIMEOUT_MS};
 use crate::{ControllerConfig, Mode};
 
 /// What the servo does when its plant is lost (`--plant-loss`).
@@ -40,12 +37,17 @@ impl PlantLoss {
     }
 }
 
+/// servo-node's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 30 s
+/// for a plant's first sample by default (the launcher starts the servo first).
+pub type ServoNodeArgs = NodeArgs<30>;
+
 /// The flags of `servo-node run`. `Default` is what the command line gives with no flags.
 #[derive(clap::Args, Debug, Clone, PartialEq)]
 pub struct RunArgs {
-    /// The setup to join (1-64 of A-Z a-z 0-9 . _ -).
-    #[arg(long, value_name = "NAME", default_value = "default")]
-    pub instance: Instance,
+    /// The node flags every loop node shares (`--instance`, `--peer-timeout-s`: the
+    /// first sample; `--quiet`).
+    #[command(flatten)]
+    pub node: ServoNodeArgs,
     /// Controller parameters (TOML of ControllerConfig); default: the paper's controller.
     #[arg(long = "controller", value_name = "FILE")]
     pub controller_file: Option<PathBuf>,
@@ -61,9 +63,6 @@ pub struct RunArgs {
     /// (yield: for a core shared with the bridge), or block on the sample event (event).
     #[arg(long, value_enum, default_value_t = WaitMode::Spin)]
     pub wait: WaitMode,
-    /// How long to wait for the first sample, s, in (0, 3600].
-    #[arg(long, value_name = "S", default_value_t = DEFAULT_PEER_TIMEOUT_S, allow_negative_numbers = true)]
-    pub peer_timeout_s: f64,
     /// With no new sample for this long, ms, in 1..=3600000, the plant is lost (a plant
     /// that ended without a last sample is noticed after 100 ms already).
     #[arg(long, value_name = "MS", default_value_t = DEFAULT_PLANT_TIMEOUT_MS)]
@@ -75,19 +74,12 @@ pub struct RunArgs {
     /// parked, releasing its latch (default: off, an operator decides).
     #[arg(long)]
     pub release_retract: bool,
-    /// Write every ServoTelemetry of the run here as CSV after the run.
-    #[arg(long, value_name = "FILE")]
-    pub trace: Option<PathBuf>,
-    /// Telemetry rows the trace holds (allocated up front), 1..=20000000; later ones are
-    /// counted as dropped.
-    #[arg(long, value_name = "N", default_value_t = DEFAULT_TRACE_CAPACITY)]
-    pub trace_capacity: usize,
+    /// `--trace FILE` (every ServoTelemetry of the run) and `--trace-capacity N`.
+    #[command(flatten)]
+    pub trace: TraceArgs,
     /// Write the run's summary here as JSON (atomically).
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
-    /// Print nothing on success.
-    #[arg(long)]
-    pub quiet: bool,
     /// Real-time knobs.
     #[command(flatten)]
     pub rt: RtArgs,
@@ -101,19 +93,16 @@ pub struct RunArgs {
 impl Default for RunArgs {
     fn default() -> Self {
         Self {
-            instance: Instance::new("default").expect("`default` is a valid instance name"),
+            node: ServoNodeArgs::default(),
             controller_file: None,
             mode: None,
             delay_periods: None,
             wait: WaitMode::Spin,
-            peer_timeout_s: DEFAULT_PEER_TIMEOUT_S,
             plant_timeout_ms: DEFAULT_PLANT_TIMEOUT_MS,
             plant_loss: PlantLoss::Stop,
             release_retract: false,
-            trace: None,
-            trace_capacity: DEFAULT_TRACE_CAPACITY,
+            trace: TraceArgs::default(),
             summary: None,
-            quiet: false,
             rt: RtArgs::default(),
             doctor: None,
         }
@@ -123,7 +112,7 @@ impl Default for RunArgs {
 impl RunArgs {
     /// Checks every option against its allowed range; the error names the flag.
     pub fn validate(&self) -> Result<(), NodeError> {
-        timeout_from_s("--peer-timeout-s", self.peer_timeout_s)?;
+        self.node.validate()?;
         if !(1..=MAX_PLANT_TIMEOUT_MS).contains(&self.plant_timeout_ms) {
             return Err(ArgError::range(
                 "--plant-timeout-ms",
@@ -132,18 +121,9 @@ impl RunArgs {
             )
             .into());
         }
-        if !(1..=MAX_TRACE_CAPACITY).contains(&self.trace_capacity) {
-            return Err(ArgError::range(
-                "--trace-capacity",
-                self.trace_capacity,
-                format!("1..={MAX_TRACE_CAPACITY}"),
-            )
-            .into());
-        }
-        for (flag, path) in [("--trace", &self.trace), ("--summary", &self.summary)] {
-            if let Some(path) = path {
-                check_output_path(flag, path)?;
-            }
+        self.trace.rows(None)?;
+        if let Some(path) = &self.summary {
+            check_output_path("--summary", path)?;
         }
         self.rt.validate()?;
         self.doctor_verdict_of_file()?;
@@ -160,12 +140,12 @@ impl RunArgs {
 
     /// How long to wait for the first sample (validated by [`RunArgs::validate`]).
     pub fn peer_timeout(&self) -> Duration {
-        Duration::from_secs_f64(self.peer_timeout_s.clamp(0.0, MAX_PEER_TIMEOUT_S))
+        Duration::from_secs_f64(self.node.peer_timeout_s.clamp(0.0, MAX_PEER_TIMEOUT_S))
     }
 
     /// The flags that parse back to these options (`servo-node run` followed by them).
     pub fn to_args(&self) -> Vec<String> {
-        let mut a = vec!["--instance".to_string(), self.instance.to_string()];
+        let mut a = self.node.to_args();
         if let Some(p) = &self.controller_file {
             a.extend(["--controller".into(), p.display().to_string()]);
         }
@@ -177,10 +157,6 @@ impl RunArgs {
         }
         a.extend(["--wait".into(), self.wait.as_str().into()]);
         a.extend([
-            "--peer-timeout-s".into(),
-            format!("{:?}", self.peer_timeout_s),
-        ]);
-        a.extend([
             "--plant-timeout-ms".into(),
             self.plant_timeout_ms.to_string(),
             "--plant-loss".into(),
@@ -189,15 +165,9 @@ impl RunArgs {
         if self.release_retract {
             a.push("--release-retract".into());
         }
-        if let Some(p) = &self.trace {
-            a.extend(["--trace".into(), p.display().to_string()]);
-        }
-        a.extend(["--trace-capacity".into(), self.trace_capacity.to_string()]);
+        a.extend(self.trace.to_args());
         if let Some(p) = &self.summary {
             a.extend(["--summary".into(), p.display().to_string()]);
-        }
-        if self.quiet {
-            a.push("--quiet".into());
         }
         a.extend(self.rt.to_args());
         if let Some(p) = &self.doctor {
@@ -228,12 +198,9 @@ impl RunArgs {
 }
 
 /// A timeout given in seconds on the command line (`flag` names it in the error), in
-/// (0, 3600] s.
+/// (0, 3600] s: every node's ([`node_shell::timeout_from_s`]).
 pub fn timeout_from_s(flag: &str, s: f64) -> Result<Duration, NodeError> {
-    if !(s > 0.0 && s <= MAX_PEER_TIMEOUT_S) {
-        return Err(ArgError::range(flag, s, format!("(0, {MAX_PEER_TIMEOUT_S}]")).into());
-    }
-    Ok(Duration::from_secs_f64(s))
+    Ok(node_shell::timeout_from_s(flag, s)?)
 }
 
 #[cfg(test)]
@@ -257,19 +224,23 @@ mod tests {
     fn the_flags_parse_back_to_the_same_options() {
         assert_eq!(parse(vec![]), RunArgs::default());
         let full = RunArgs {
-            instance: Instance::new("bench-1").unwrap(),
+            node: ServoNodeArgs {
+                instance: wire::Instance::new("bench-1").unwrap(),
+                peer_timeout_s: 0.1,
+                quiet: true,
+            },
             controller_file: Some("c d.toml".into()),
             mode: Some(Mode::VcmOnly),
             delay_periods: Some(3),
             wait: WaitMode::Event,
-            peer_timeout_s: 0.1,
             plant_timeout_ms: 25,
             plant_loss: PlantLoss::Wait,
             release_retract: true,
-            trace: Some("t.csv".into()),
-            trace_capacity: 10,
+            trace: TraceArgs {
+                trace: Some("t.csv".into()),
+                trace_capacity: Some(10),
+            },
             summary: Some("s.json".into()),
-            quiet: true,
             rt: RtArgs {
                 cpu: Some(0),
                 lock_memory: true,
@@ -288,10 +259,13 @@ mod tests {
         let cases = [
             (
                 RunArgs {
-                    trace_capacity: 0,
+                    trace: TraceArgs {
+                        trace: None,
+                        trace_capacity: Some(0),
+                    },
                     ..RunArgs::default()
                 },
-                "--trace-capacity 0 is outside 1..=20000000",
+                "--trace-capacity 0 is outside 1..=100000000",
             ),
             (
                 RunArgs {
@@ -315,7 +289,10 @@ mod tests {
             ),
             (
                 RunArgs {
-                    peer_timeout_s: 0.0,
+                    node: ServoNodeArgs {
+                        peer_timeout_s: 0.0,
+                        ..Default::default()
+                    },
                     ..RunArgs::default()
                 },
                 "--peer-timeout-s 0 is outside (0, 3600]",
@@ -336,7 +313,10 @@ mod tests {
             ),
             (
                 RunArgs {
-                    trace: Some("/nonexistent-servo-dir/t.csv".into()),
+                    trace: TraceArgs {
+                        trace: Some("/nonexistent-servo-dir/t.csv".into()),
+                        trace_capacity: None,
+                    },
                     ..RunArgs::default()
                 },
                 "--trace /nonexistent-servo-dir/t.csv: folder /nonexistent-servo-dir does not exist",

@@ -2,8 +2,8 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use host_doctor::node_verdict;
 use node_runtime::clock::monotonic_ns;
-use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::LatencyStats;
@@ -19,8 +19,8 @@ use super::{
 use crate::task::ServoTask;
 
 /// Runs the servo until the plant's last sample, the stop flag, or the plant's loss
-/// (with `--plant-loss stop`); then writes the trace and the summary and (unless `quiet`)
-/// prints [`ServoSummary::line`].
+/// (with `--plant-loss stop`); then writes the trace and the summary, and returns it
+/// (the command line prints its [`ServoSummary::line`] unless `--quiet`).
 ///
 /// The plant is lost when no sample came for `--plant-timeout-ms` (a plant killed with
 /// SIGKILL and not yet reaped, hung or stopped still holds its publisher), or, sooner,
@@ -45,7 +45,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
             source,
         })?;
     task.set_release_retract(opts.release_retract);
-    let inst = &opts.instance;
+    let inst = &opts.node.instance;
     // One live servo per instance; a dead one's resources are removed, never a block.
     if let Some(msg) = wire::guard::claim_role("servo", inst)?.message(inst) {
         eprintln!("servo-node: {msg}");
@@ -53,10 +53,12 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     let mut ports = Ports::open(inst, opts.wait == node_runtime::WaitMode::Event)?;
 
     // Everything the loop touches, allocated and touched now.
+    let trace_rows = opts.trace.rows(None)?;
     let mut trace = opts
         .trace
+        .trace
         .as_ref()
-        .map(|_| TraceBuffer::<ServoTelemetry>::with_capacity(opts.trace_capacity));
+        .map(|_| TraceBuffer::<ServoTelemetry>::with_capacity(trace_rows));
     let mut wake_hist = latency_histogram();
     let mut compute_hist = latency_histogram();
 
@@ -134,7 +136,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
                     if now.saturating_sub(start_ns) > peer_timeout_ns {
                         break 'run Err(NodeError::NoPlant {
                             instance: inst.to_string(),
-                            timeout_s: opts.peer_timeout_s,
+                            timeout_s: opts.node.peer_timeout_s,
                         });
                     }
                 } else if !lost {
@@ -162,7 +164,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
                             }
                             PlantLoss::Wait => {
                                 lost = true;
-                                if !opts.quiet {
+                                if !opts.node.quiet {
                                     eprintln!(
                                         "servo-node: plant-node on instance `{inst}` is lost ({r}); \
                                          waiting for a plant (--plant-loss wait)"
@@ -178,7 +180,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         if lost {
             // Once per loss, not per sample.
             lost = false;
-            if !opts.quiet {
+            if !opts.node.quiet {
                 eprintln!(
                     "servo-node: a plant publishes on instance `{inst}` again (seq {}, run id {:#x}); resynchronising",
                     sample.seq, sample.plant_run_id
@@ -230,7 +232,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     drop(ports);
 
     let ended_by = ended_by?;
-    if ended_by == EndedBy::PlantGone && !opts.quiet {
+    if ended_by == EndedBy::PlantGone && !opts.node.quiet {
         let why = loss.map_or(String::new(), |r| format!(" ({r})"));
         eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping{why}");
     }
@@ -258,7 +260,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         doctor,
     };
 
-    let trace_result = match (&opts.trace, &trace) {
+    let trace_result = match (&opts.trace.trace, &trace) {
         (Some(path), Some(t)) => write_csv(path, t.rows()).map_err(|e| NodeError::Output {
             what: "trace",
             path: path.clone(),
@@ -276,9 +278,6 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     };
     trace_result?;
     summary_result?;
-    if !opts.quiet {
-        println!("{}", summary.line());
-    }
     Ok(summary)
 }
 

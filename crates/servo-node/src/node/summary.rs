@@ -1,6 +1,6 @@
 //! What a servo run did: the `--summary` JSON, and one line on stdout.
 
-use node_runtime::doctor::DoctorVerdict;
+use host_doctor::DoctorVerdict;
 use node_runtime::fmt::fmt_ns;
 use node_runtime::{LatencyStats, RtReport, WaitMode};
 use serde::{Deserialize, Serialize};

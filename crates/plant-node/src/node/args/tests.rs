@@ -26,7 +26,11 @@ fn the_flags_parse_back_to_the_same_options() {
     let default = RunArgs::new(Instance::new("default").unwrap());
     assert_eq!(parse(vec![]).unwrap(), default);
     let full = RunArgs {
-        instance: Instance::new("bench-1").unwrap(),
+        node: PlantNodeArgs {
+            instance: Instance::new("bench-1").unwrap(),
+            peer_timeout_s: 0.5,
+            quiet: true,
+        },
         drive: Some("my drive.toml".into()),
         seed: 9,
         disturbances_from_sample: 4000,
@@ -36,9 +40,10 @@ fn the_flags_parse_back_to_the_same_options() {
         spin_margin_us: 0,
         yield_margin_us: Some(3),
         wait: WaitMode::Event,
-        peer_timeout_s: 0.5,
-        trace: Some("t.csv".into()),
-        trace_capacity: Some(10),
+        trace: TraceArgs {
+            trace: Some("t.csv".into()),
+            trace_capacity: Some(10),
+        },
         summary: Some("s.json".into()),
         safe_output: Some(SafeOutput::Retract),
         trip_after_misses: Some(7),
@@ -50,7 +55,6 @@ fn the_flags_parse_back_to_the_same_options() {
             priority: Some(80),
         },
         doctor: Some("run dir/doctor.json".into()),
-        quiet: true,
     };
     let by_duration = RunArgs {
         samples: None,
@@ -115,12 +119,12 @@ fn every_range_is_checked_and_named() {
     assert!(err(&o).contains("half a sample period"), "{}", err(&o));
     for bad in [0.0, -1.0, 3601.0, f64::NAN] {
         let mut o = args();
-        o.peer_timeout_s = bad;
+        o.node.peer_timeout_s = bad;
         assert!(err(&o).starts_with("--peer-timeout-s"), "{}", err(&o));
     }
     let mut o = args();
-    o.trace = Some("t.csv".into());
-    o.trace_capacity = Some(0);
+    o.trace.trace = Some("t.csv".into());
+    o.trace.trace_capacity = Some(0);
     assert!(
         err(&o).starts_with("--trace-capacity 0 is outside"),
         "{}",
@@ -165,15 +169,15 @@ fn every_range_is_checked_and_named() {
 fn a_duration_becomes_whole_samples_and_a_trace_fits_the_run() {
     let mut o = args();
     o.duration_s = Some(0.25);
-    o.trace = Some("t.csv".into());
+    o.trace.trace = Some("t.csv".into());
     let p = o.plan().unwrap();
     assert_eq!(p.samples, Some(10_000));
     assert_eq!(p.trace_capacity, 10_000);
     o.duration_s = None;
     assert_eq!(o.plan().unwrap().trace_capacity, 4_000_000);
-    o.trace_capacity = Some(7);
+    o.trace.trace_capacity = Some(7);
     assert_eq!(o.plan().unwrap().trace_capacity, 7);
-    o.trace_capacity = None;
+    o.trace.trace_capacity = None;
     o.samples = Some(TRACE_CAPACITY_MAX + 1);
     assert!(err(&o).contains("--trace-capacity"), "{}", err(&o));
 }
@@ -204,7 +208,7 @@ fn timing_must_be_whole_nanoseconds_and_realtime_needs_a_delay() {
 #[test]
 fn result_files_must_have_a_folder_to_go_to() {
     let mut o = args();
-    o.trace = Some("/nonexistent-plant-node-dir/t.csv".into());
+    o.trace.trace = Some("/nonexistent-plant-node-dir/t.csv".into());
     assert_eq!(
         err(&o),
         "--trace /nonexistent-plant-node-dir/t.csv: folder /nonexistent-plant-node-dir \

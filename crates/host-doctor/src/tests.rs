@@ -2,7 +2,7 @@
 
 use super::probes::{probe_findings, CauseTotals, CpuGaps, FloorProbe, GapProbe, SleepProbe};
 use super::*;
-use crate::stats::LatencyStats;
+use node_runtime::stats::LatencyStats;
 
 fn stats(p50_ns: u64, p99_ns: u64, max_ns: u64) -> LatencyStats {
     LatencyStats {
@@ -192,7 +192,10 @@ fn the_rule_in_words_carries_the_constants() {
     let td = format!("Td ({} µs)", LOOP_TD_NS / 1_000);
     let gap_blocks = format!("pause of {} ms or longer", GAP_BLOCKS_NS / 1_000_000);
     let gap = format!("pause over {} µs", GAP_THRESHOLD_NS / 1_000);
-    let margin = format!("{} µs spin margin", crate::pacer::DEFAULT_SPIN_MARGIN_US);
+    let margin = format!(
+        "{} µs spin margin",
+        node_runtime::pacer::DEFAULT_SPIN_MARGIN_US
+    );
     for want in [floor_blocks, floor_degrades, td, gap_blocks, gap, margin] {
         assert!(RULE.contains(&want), "RULE lacks `{want}`");
     }
@@ -249,7 +252,7 @@ fn the_static_checks_run_on_this_host_and_serialize_in_snake_case() {
 
 #[test]
 fn options_out_of_range_name_the_flag() {
-    let n = crate::host::cpus_online();
+    let n = node_runtime::host::cpus_online();
     for bad in [0.0, -1.0, 61.0, f64::NAN] {
         let e = DoctorOptions::full(bad, 0)
             .validate()

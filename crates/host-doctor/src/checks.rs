@@ -5,7 +5,7 @@
 //! [`Permissions::probe`] ([`super::sources`]). [`static_findings`] turns both into
 //! findings.
 
-use crate::rt::RtBudget;
+use node_runtime::rt::RtBudget;
 
 use super::sources::{HostFiles, Permissions};
 use super::{Finding, Severity};

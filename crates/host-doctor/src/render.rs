@@ -1,8 +1,8 @@
 //! The doctor's report as text: the machine, the verdict in one loud line, the findings
 //! as a table (name, observed, fix), then the probes' figures.
 
-use crate::fmt::fmt_ns;
-use crate::stats::LatencyStats;
+use node_runtime::fmt::fmt_ns;
+use node_runtime::stats::LatencyStats;
 
 use super::probes::{CauseTotals, Probes, SLEEP_AHEAD_NS};
 use super::{DoctorReport, Severity, Verdict};

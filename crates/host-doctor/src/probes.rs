@@ -6,12 +6,12 @@ use std::sync::{Arc, Barrier};
 
 use serde::{Deserialize, Serialize};
 
-use crate::clock::{monotonic_ns, sleep_until_ns};
-use crate::fmt::fmt_ns;
-use crate::host::sched::{cpu_steal_ns, SchedStat};
-use crate::pacer::{floor, DEFAULT_SPIN_MARGIN_US};
-use crate::rt::{apply, Knob, RtArgs};
-use crate::stats::LatencyStats;
+use node_runtime::clock::{monotonic_ns, sleep_until_ns};
+use node_runtime::fmt::fmt_ns;
+use node_runtime::host::sched::{cpu_steal_ns, SchedStat};
+use node_runtime::pacer::{floor, DEFAULT_SPIN_MARGIN_US};
+use node_runtime::rt::{apply, Knob, RtArgs};
+use node_runtime::stats::LatencyStats;
 
 use super::{Finding, Severity, GAP_BLOCKS_NS, GAP_THRESHOLD_NS, LOOP_TD_NS, LOOP_TS_NS};
 use super::{FLOOR_BLOCKS_PCT, FLOOR_DEGRADES_PCT};
@@ -108,7 +108,7 @@ pub struct SleepProbe {
     pub stats: LatencyStats,
 }
 
-/// The node's own pacer, as the plant waits, with no IPC ([`crate::pacer::floor`]).
+/// The node's own pacer, as the plant waits, with no IPC ([`node_runtime::pacer::floor`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FloorProbe {
@@ -139,7 +139,7 @@ pub struct Probes {
     /// `clock_nanosleep` to [`SLEEP_AHEAD_NS`] ahead: how late it wakes.
     pub timer_sleep: SleepProbe,
     /// `clock_nanosleep` on a target already past: what the call costs (the pacer
-    /// never makes it: [`crate::clock::sleep_until_ns`] checks first).
+    /// never makes it: [`node_runtime::clock::sleep_until_ns`] checks first).
     pub past_target_sleep: SleepProbe,
     /// The pacer's floor.
     pub floor: FloorProbe,
@@ -274,7 +274,7 @@ fn totals(cpu: usize, pinned: bool, gaps: &[Gap], dropped: u64, steal_ns: u64) -
 /// `seconds`, each recording its pauses over [`GAP_THRESHOLD_NS`] and who took them;
 /// `/proc/stat` steal per CPU over the same time.
 pub fn gap_probe(seconds: f64) -> std::io::Result<GapProbe> {
-    let n = crate::host::cpus_online();
+    let n = node_runtime::host::cpus_online();
     let dur_ns = (seconds * 1e9) as u64;
     let start = Arc::new(Barrier::new(n + 1));
     let mut handles = Vec::with_capacity(n);
@@ -524,7 +524,7 @@ mod tests {
     #[test]
     fn the_probes_run_on_this_host_and_account_for_what_they_saw() {
         let p = gap_probe(0.05).unwrap();
-        assert_eq!(p.cpus.len(), crate::host::cpus_online());
+        assert_eq!(p.cpus.len(), node_runtime::host::cpus_online());
         for c in &p.cpus {
             assert!(c.pinned, "{c:?}");
             let split = c.neighbour.total_ns + c.hypervisor.total_ns + c.kernel.total_ns;

@@ -33,7 +33,7 @@ impl HostFiles {
     /// Reads this host's files (a few ms; nothing is written).
     pub fn read() -> Self {
         let read = |p: &str| std::fs::read_to_string(p).ok();
-        let n = crate::host::cpus_online();
+        let n = node_runtime::host::cpus_online();
         let cpu = |c: usize, f: &str| read(&format!("/sys/devices/system/cpu/cpu{c}/{f}"));
         Self {
             cpus_online: n,

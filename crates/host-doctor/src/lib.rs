@@ -1,5 +1,8 @@
-//! What this host can do for a 40 kHz loop, checked and explained (`launch doctor`), in
-//! the spirit of LinuxCNC's latency-test and rt-tests' cyclictest.
+//! `host-doctor`, a tool: what this host can do for a 40 kHz loop, checked and explained
+//! (`launch doctor`), in the spirit of LinuxCNC's latency-test and rt-tests' cyclictest.
+//! It stands on `node_runtime` (the clock, the pacer, the real-time knobs, the
+//! machine and scheduler readers of `node_runtime::host`) and is no part of it: a node
+//! links it only for the verdict its summary embeds.
 //!
 //! - [`checks`]: static checks from `/proc` and `/sys` (cores and SMT, isolated CPUs,
 //!   nohz_full, rcu_nocbs, RT throttling, SCHED_FIFO and memlock permission, cpufreq
@@ -32,7 +35,7 @@
 //! A probe's verdict is a sample: on a noisy host two runs can differ.
 //!
 //! ```
-//! use node_runtime::doctor::{decide, Finding, Severity, Verdict};
+//! use host_doctor::{decide, Finding, Severity, Verdict};
 //!
 //! let f = |name: &str, severity| Finding {
 //!     name: name.into(),
@@ -45,6 +48,8 @@
 //! assert_eq!(reasons, vec!["steal: seen"]);
 //! ```
 
+#![deny(missing_docs)]
+
 pub mod checks;
 pub mod probes;
 pub mod render;
@@ -54,7 +59,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::ArgError;
+use node_runtime::ArgError;
 
 pub use checks::static_findings;
 pub use probes::Probes;
@@ -354,7 +359,7 @@ impl DoctorOptions {
                 format!("(0, {FLOOR_MAX_S}]"),
             ));
         }
-        let n = crate::host::cpus_online();
+        let n = node_runtime::host::cpus_online();
         if self.cpu >= n {
             return Err(ArgError::range(
                 "--cpu",
@@ -369,7 +374,7 @@ impl DoctorOptions {
 /// The CPU the doctor's floor runs on by default: 1, the plant's in the default
 /// scenario (0 on a one-CPU machine).
 pub fn default_cpu() -> usize {
-    usize::from(crate::host::cpus_online() > 1)
+    usize::from(node_runtime::host::cpus_online() > 1)
 }
 
 impl DoctorReport {
@@ -377,7 +382,7 @@ impl DoctorReport {
     pub fn of(scope: Scope, findings: Vec<Finding>, probes: Option<Probes>) -> Self {
         let (verdict, reasons) = decide(&findings);
         Self {
-            machine: crate::host::machine_line(),
+            machine: node_runtime::host::machine_line(),
             scope,
             verdict,
             reasons,
