@@ -311,13 +311,10 @@ where
             _ => {}
         }
     }
-    let cli = match Cli::try_parse_from(&args) {
+    // The one path from a clap error to its exit code (2, or 0 for help and version).
+    let cli = match node_shell::parse::<Cli, _, _>(&args) {
         Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
-        }
+        Err(code) => return code.into(),
     };
     let result = match cli.command {
         None => run_scenario(None, None, Overrides::default(), false),
