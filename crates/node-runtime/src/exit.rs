@@ -3,7 +3,8 @@
 //! The nodes (plant-node, servo-node, monitor, the coming bridge) use 0–4; the launcher
 //! adds 11–14 (which child failed, or what was left behind) and 130 (interrupted, as a
 //! shell reports SIGINT). 15 (instance busy) is anyone's refusal of an instance that live
-//! processes hold; 16 is a loop that diverged.
+//! processes hold; 16 is a loop that diverged. A node stopped by SIGINT/SIGTERM ended as
+//! asked: 0 (node-shell's one main path); 130 is the launcher's alone.
 
 /// How a process ended. `code()` is the process exit status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -33,7 +34,7 @@ pub enum ExitCode {
     /// The closed loop diverged (a position, command or metric became non-finite or
     /// left the drive's range); the run's report names what.
     Diverged = 16,
-    /// Interrupted by SIGINT/SIGTERM; every process was stopped.
+    /// Launcher: interrupted by SIGINT/SIGTERM; every process was stopped.
     Interrupted = 130,
 }
 
