@@ -4,8 +4,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use loop_ipc::services::create_node;
 use loop_ipc::{ServoPorts, SERVO_ROLE};
+use host_doctor::node_verdict;
 use node_runtime::clock::monotonic_ns;
-use node_runtime::doctor::node_verdict;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
 use node_runtime::LatencyStats;
@@ -20,8 +20,8 @@ use super::{
 use crate::task::ServoTask;
 
 /// Runs the servo until the plant's last sample, the stop flag, or the plant's loss
-/// (with `--plant-loss stop`); then writes the trace and the summary and (unless `quiet`)
-/// prints [`ServoSummary::line`].
+/// (with `--plant-loss stop`); then writes the trace and the summary, and returns it
+/// (the command line prints its [`ServoSummary::line`] unless `--quiet`).
 ///
 /// The plant is lost when no sample came for `--plant-timeout-ms` (a plant killed with
 /// SIGKILL and not yet reaped, hung or stopped still holds its publisher), or, sooner,
@@ -46,7 +46,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
             source,
         })?;
     task.set_release_retract(opts.release_retract);
-    let inst = &opts.instance;
+    let inst = &opts.node.instance;
     // One live servo per instance; a dead one's resources are removed, never a block.
     if let Some(msg) = loop_ipc::guard::claim_role(SERVO_ROLE, inst)?.message(inst) {
         eprintln!("servo-node: {msg}");
@@ -55,10 +55,12 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     let mut ports = ServoPorts::open(node, inst, opts.wait == node_runtime::WaitMode::Event)?;
 
     // Everything the loop touches, allocated and touched now.
+    let trace_rows = opts.trace.rows(None)?;
     let mut trace = opts
         .trace
+        .trace
         .as_ref()
-        .map(|_| TraceBuffer::<ServoTelemetry>::with_capacity(opts.trace_capacity));
+        .map(|_| TraceBuffer::<ServoTelemetry>::with_capacity(trace_rows));
     let mut wake_hist = latency_histogram();
     let mut compute_hist = latency_histogram();
 
@@ -136,7 +138,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
                     if now.saturating_sub(start_ns) > peer_timeout_ns {
                         break 'run Err(NodeError::NoPlant {
                             instance: inst.to_string(),
-                            timeout_s: opts.peer_timeout_s,
+                            timeout_s: opts.node.peer_timeout_s,
                         });
                     }
                 } else if !lost {
@@ -164,7 +166,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
                             }
                             PlantLoss::Wait => {
                                 lost = true;
-                                if !opts.quiet {
+                                if !opts.node.quiet {
                                     eprintln!(
                                         "servo-node: plant-node on instance `{inst}` is lost ({r}); \
                                          waiting for a plant (--plant-loss wait)"
@@ -180,7 +182,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         if lost {
             // Once per loss, not per sample.
             lost = false;
-            if !opts.quiet {
+            if !opts.node.quiet {
                 eprintln!(
                     "servo-node: a plant publishes on instance `{inst}` again (seq {}, run id {:#x}); resynchronising",
                     sample.seq, sample.plant_run_id
@@ -232,7 +234,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     drop(ports);
 
     let ended_by = ended_by?;
-    if ended_by == EndedBy::PlantGone && !opts.quiet {
+    if ended_by == EndedBy::PlantGone && !opts.node.quiet {
         let why = loss.map_or(String::new(), |r| format!(" ({r})"));
         eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping{why}");
     }
@@ -260,7 +262,7 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
         doctor,
     };
 
-    let trace_result = match (&opts.trace, &trace) {
+    let trace_result = match (&opts.trace.trace, &trace) {
         (Some(path), Some(t)) => write_csv(path, t.rows()).map_err(|e| NodeError::Output {
             what: "trace",
             path: path.clone(),
@@ -278,9 +280,6 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     };
     trace_result?;
     summary_result?;
-    if !opts.quiet {
-        println!("{}", summary.line());
-    }
     Ok(summary)
 }
 
