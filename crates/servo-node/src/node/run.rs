@@ -2,9 +2,9 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use host_doctor::node_verdict;
 use loop_ipc::services::create_node;
 use loop_ipc::{ServoPorts, SERVO_ROLE};
-use host_doctor::node_verdict;
 use node_runtime::clock::monotonic_ns;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
