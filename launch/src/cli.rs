@@ -25,7 +25,7 @@ use clap::{Parser, Subcommand};
 use plant_node::DriveConfig;
 use servo_node::ControllerConfig;
 
-use crate::paper::{render_text as render_paper, reproduce, PaperSetup};
+use lab::paper::{render_text as render_paper, reproduce, PaperSetup};
 use crate::report::render_text;
 use crate::run::{run, LaunchOptions};
 use crate::scenario::{ClockMode, Scenario, Transport};
@@ -114,12 +114,12 @@ enum Cmd {
     /// Sweeps seeks over seek length, mode, controller, drive or drive family, Td and
     /// seed, in process on every core; writes cases.csv, summary.txt and SVG plots
     /// (`launch sweep --help`; `merge`, `tune`, `goals`).
-    Sweep(Box<crate::sweep::cli::SweepArgs>),
+    Sweep(Box<lab::sweep::cli::SweepArgs>),
     /// The paper's controller behind a link delay of D = 0..=--max-delay periods, in
     /// process on the emulated drive: the PZT and VCM loops' crossover, phase and gain
     /// margins measured by sine injection (controller told D, and not told), PES 3σ in
     /// track following and the Table I settling times (told D).
-    Delay(crate::delay::DelayArgs),
+    Delay(lab::delay::DelayArgs),
     /// The fault-injection suite: SIGKILL of each process at a random moment, SIGSTOP of
     /// the servo for 50 ms, a plant restarted under a running servo, a non-finite
     /// sample, a second launch on a busy instance; every trial checks that nothing is
@@ -351,8 +351,8 @@ where
             seed,
         }) => paper(json, plant, controller, seed).map_err(Failure::Other),
         Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
-        Some(Cmd::Sweep(a)) => crate::sweep::cli::main(&a).map_err(Failure::Other),
-        Some(Cmd::Delay(a)) => crate::delay::main(&a).map_err(Failure::Other),
+        Some(Cmd::Sweep(a)) => lab::sweep::cli::main(&a).map_err(Failure::Other),
+        Some(Cmd::Delay(a)) => lab::delay::main(&a).map_err(Failure::Other),
         Some(Cmd::Faults(a)) => crate::faults::main(&a).map_err(Failure::Other),
         Some(Cmd::Doctor(a)) => crate::doctor::run(&a).map_err(|e| match e {
             crate::doctor::DoctorError::Usage(e) => Failure::Usage(e.into()),
@@ -424,6 +424,12 @@ mod tests {
             (f.samples, f.seed, &f.seek, f.realtime.wait)
         );
         assert_eq!(s.file.monitor.enabled, f.monitor.enabled);
+    }
+
+    #[test]
+    fn a_max_delay_beyond_the_pipeline_is_refused() {
+        let code = main(["launch", "delay", "--max-delay", "9"]);
+        assert_eq!(code, ExitCode::from(2));
     }
 
     #[test]

@@ -16,7 +16,9 @@
 //! - [`hgrm`], [`hlog`]: HdrHistogram's `.hgrm` text (byte for byte as Java's
 //!   `outputPercentileDistribution`) and interval logs.
 //! - [`plot`]: the SVG plots; [`trace`]: `trace.csv` and `seeks.csv`.
-//! - [`cli`]: the `monitor` binary (`monitor record`, `monitor report`).
+//! - `cli` (feature `node`, the default): the `monitor` binary (`monitor record` over
+//!   iceoryx2, `monitor report`). Without the feature the crate is everything above,
+//!   with no iceoryx2, clap or libc.
 //!
 //! The metrics:
 //!
@@ -55,6 +57,7 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(feature = "node")]
 pub mod cli;
 pub mod hgrm;
 pub mod hlog;

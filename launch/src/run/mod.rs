@@ -139,9 +139,9 @@ pub struct LaunchOptions {
 }
 
 /// Runs a scenario in process (lockstep): the traces the nodes would write, from the
-/// same tasks the nodes run ([`crate::inproc::run_schedule`]).
+/// same tasks the nodes run ([`lab::inproc::run_schedule`]).
 pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), RunError> {
-    crate::inproc::run_schedule(
+    lab::inproc::run_schedule(
         &s.drive,
         &s.controller,
         s.file.seed,

@@ -36,7 +36,7 @@ use std::collections::VecDeque;
 use std::time::{Duration, SystemTime};
 
 use hdrhistogram::Histogram;
-use wire::services::RECORDER_BUFFER;
+use wire::names::RECORDER_BUFFER;
 use wire::{
     Command, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, FLAG_LAST, FLAG_LOCKSTEP,
 };
@@ -223,7 +223,7 @@ impl Recorder {
             pending_truth: VecDeque::with_capacity(JOIN_CAPACITY),
             pending_telemetry: VecDeque::with_capacity(JOIN_CAPACITY),
             rows,
-            seeks: Vec::with_capacity(wire::services::REFERENCE_BUFFER),
+            seeks: Vec::with_capacity(wire::names::REFERENCE_BUFFER),
             wall_origin: (SystemTime::now(), node_runtime::clock::monotonic_ns()),
             base_time: None,
             listened_from_start: false,

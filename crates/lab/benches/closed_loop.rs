@@ -2,7 +2,7 @@
 //! samples per second. Goal: above 2 million, i.e. 50× real time at 40 kHz.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use launch::inproc::ClosedLoop;
+use lab::inproc::ClosedLoop;
 use plant_node::DriveConfig;
 use servo_node::ControllerConfig;
 

@@ -8,11 +8,11 @@
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
-use launch::delay::loopgain::{
+use lab::delay::loopgain::{
     log_grid, margins, measure_loop, measure_tone, unwrap_phase, Injection, LoopPoint, Path,
 };
-use launch::delay::{run, DelayReport, DelaySetup, SeekOutcome};
-use launch::paper::{reproduce, PaperSetup};
+use lab::delay::{run, DelayReport, DelaySetup, SeekOutcome};
+use lab::paper::{reproduce, PaperSetup};
 use plant_node::{Complex, DriveConfig};
 use servo_node::{Controller, ControllerConfig};
 
@@ -376,8 +376,8 @@ fn not_told_the_delay_the_loops_are_worse_than_told_from_one_period_on() {
     // about. At D = 0 the two are the same controller and must measure the same (to the
     // bit: the same runs); from D = 1 every loop has less phase margin, or none.
     let r = report();
-    let worse = |told: &launch::delay::loopgain::Margins,
-                 not: &launch::delay::loopgain::Margins| {
+    let worse = |told: &lab::delay::loopgain::Margins,
+                 not: &lab::delay::loopgain::Margins| {
         !not.stable || not.phase_margin_deg.unwrap() < told.phase_margin_deg.unwrap()
     };
     assert_eq!(r.rows[0].pzt.told, r.rows[0].pzt.not_told);
@@ -419,10 +419,4 @@ fn at_d_zero_the_study_runs_what_launch_paper_runs() {
             s.length_um
         );
     }
-}
-
-#[test]
-fn a_max_delay_beyond_the_pipeline_is_refused() {
-    let code = launch::cli::main(["launch", "delay", "--max-delay", "9"]);
-    assert_eq!(code, std::process::ExitCode::from(2));
 }

@@ -4,17 +4,17 @@
 //! not prove a stable loop; this does.
 //!
 //! ```sh
-//! cargo run --release -p launch --example notch_pes
+//! cargo run --release -p lab --example notch_pes
 //! ```
 
 use std::path::Path;
 
-use launch::paper::{reproduce, PaperSetup};
+use lab::paper::{reproduce, PaperSetup};
 use plant_node::family::DriveFamily;
 use servo_node::ControllerConfig;
 
 fn main() -> anyhow::Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let family = DriveFamily::load(&root.join("crates/plant-node/drives/family-shift.toml"))?;
     let robust =
         ControllerConfig::load(&root.join("crates/servo-node/controllers/robust-notch.toml"))?;

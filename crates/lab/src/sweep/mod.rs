@@ -28,8 +28,8 @@
 //! the same bytes as the unsharded sweep.
 //!
 //! ```
-//! use launch::sweep::grid::{LengthsFile, Plan, SweepFile};
-//! use launch::sweep::run::run_case;
+//! use lab::sweep::grid::{LengthsFile, Plan, SweepFile};
+//! use lab::sweep::run::run_case;
 //! use servo_node::Mode;
 //!
 //! let file = SweepFile {

@@ -1,7 +1,7 @@
 //! The paper's results on the full emulated drive (resonances, notches, estimator,
 //! computation delay, sensor quantization): what `launch paper` prints, checked.
 
-use launch::paper::{
+use lab::paper::{
     reproduce, run_seek, PaperReport, PaperSetup, PAPER_CONVENTIONAL_MS, PAPER_PROPOSED_MS,
     TABLE1_LENGTHS_UM,
 };

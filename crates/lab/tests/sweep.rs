@@ -7,19 +7,19 @@
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
-use launch::paper::{reproduce, PaperSetup, TABLE1_LENGTHS_UM};
-use launch::sweep::goals::{check, GoalsSetup};
-use launch::sweep::grid::{Directions, LengthsFile, Plan, SweepFile, PAPER};
-use launch::sweep::run::run_cases;
-use launch::sweep::shard::{merge, read_dir, Shard};
-use launch::sweep::write_outputs;
+use lab::paper::{reproduce, PaperSetup, TABLE1_LENGTHS_UM};
+use lab::sweep::goals::{check, GoalsSetup};
+use lab::sweep::grid::{Directions, LengthsFile, Plan, SweepFile, PAPER};
+use lab::sweep::run::run_cases;
+use lab::sweep::shard::{merge, read_dir, Shard};
+use lab::sweep::write_outputs;
 use plant_node::family::{DriveFamily, Variation};
 use plant_node::DriveConfig;
 use servo_node::{ControllerConfig, Mode};
 
 fn repo(p: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
+        .join("../..")
         .join(p)
         .to_string_lossy()
         .into_owned()
@@ -33,7 +33,7 @@ fn lengths(values: &[f64], directions: Directions) -> LengthsFile {
     }
 }
 
-fn run_all(file: &SweepFile) -> (Plan, Vec<launch::sweep::run::CaseRow>) {
+fn run_all(file: &SweepFile) -> (Plan, Vec<lab::sweep::run::CaseRow>) {
     let plan = Plan::resolve(file).expect("the grid resolves");
     let all: Vec<usize> = (0..plan.grid.cases).collect();
     let rows = run_cases(&plan, &all, &ProgressBar::hidden()).expect("every case runs");
@@ -153,7 +153,7 @@ fn merging_refuses_a_missing_or_doubled_shard() {
         let shard = Shard { index: i, count: 2 };
         let idx = shard.cases(plan.grid.cases);
         let part = run_cases(&plan, &idx, &ProgressBar::hidden()).unwrap();
-        let m = launch::sweep::shard::Manifest::new(plan.grid.clone(), Some(shard));
+        let m = lab::sweep::shard::Manifest::new(plan.grid.clone(), Some(shard));
         parts.push((PathBuf::from(format!("s{i}")), m, part));
     }
     let e = merge(parts.clone()).unwrap_err().to_string();
@@ -201,7 +201,7 @@ fn split_notches_keep_every_table1_length_settling_five_percent_off() {
         ..SweepFile::default()
     });
     let within =
-        |r: &&launch::sweep::run::CaseRow| r.variation.vcm_resonance_shift_pct.abs() <= 5.0;
+        |r: &&lab::sweep::run::CaseRow| r.variation.vcm_resonance_shift_pct.abs() <= 5.0;
     for r in rows.iter().filter(within) {
         if r.controller != PAPER {
             assert!(
@@ -274,7 +274,7 @@ fn the_shipped_family_and_sweep_files_load() {
     // Member 0 is the nominal drive itself.
     assert_eq!(m[0].drive, DriveConfig::default());
     for name in ["default.toml", "notch-robustness.toml"] {
-        let file = launch::sweep::grid::SweepFile::load(Path::new(&repo(&format!(
+        let file = lab::sweep::grid::SweepFile::load(Path::new(&repo(&format!(
             "launch/sweeps/{name}"
         ))))
         .unwrap();

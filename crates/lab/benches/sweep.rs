@@ -4,8 +4,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use indicatif::ProgressBar;
-use launch::sweep::grid::{Directions, LengthsFile, Plan, SweepFile};
-use launch::sweep::run::run_cases;
+use lab::sweep::grid::{Directions, LengthsFile, Plan, SweepFile};
+use lab::sweep::run::run_cases;
 
 fn sweep(c: &mut Criterion) {
     let file = SweepFile {
