@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 use plant_node::DriveConfig;
 use serde::{Deserialize, Serialize};
 use servo_node::{ControllerConfig, Mode};
+use wire::SeekRequest;
 
 /// The default scenario, as shipped (`launch/scenarios/default.toml`).
 pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../scenarios/default.toml");
@@ -540,6 +541,20 @@ impl Scenario {
     pub fn ts_s(&self) -> f64 {
         self.drive.timing.ts_s
     }
+}
+
+/// The scenario's seek schedule as the requests the launcher sends the servo.
+pub fn seek_requests(s: &Scenario) -> Vec<SeekRequest> {
+    s.file
+        .seek
+        .iter()
+        .enumerate()
+        .map(|(i, e)| SeekRequest {
+            request_id: i as u64,
+            yr_um: e.yr_um,
+            at_seq: e.at_sample,
+        })
+        .collect()
 }
 
 #[cfg(test)]

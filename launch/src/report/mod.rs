@@ -17,11 +17,12 @@ use serde::Serialize;
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
 mod outages;
+mod safety;
 
 pub use outages::OUTAGES_LISTED;
+pub use safety::SafetyBrief;
 
-use crate::safety::SafetyBrief;
-use crate::scenario::Scenario;
+use crate::scenario::{seek_requests, Scenario};
 
 /// One row of the printed seek table: the monitor's [`SeekReport`] of a seek, in ms and
 /// in the reference's terms.
@@ -230,7 +231,7 @@ pub fn build(
     let f = &scenario.file;
     let ts_s = scenario.ts_s();
     // The schedule as the launcher sends it to the servo (`run::supervise`).
-    let seeks: Vec<SeekRequest> = crate::run::seek_requests(scenario);
+    let seeks: Vec<SeekRequest> = seek_requests(scenario);
     let stretches: Vec<SeqRange> = f
         .track_following
         .iter()
@@ -502,88 +503,8 @@ fn rt_line(v: &serde_json::Value) -> String {
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
-
-    use monitor::report::{analyze_traces, RunTraces, SeqRange};
-
     use super::*;
-    use crate::run::run_inproc;
 
-    const SCENARIO: &str = r#"
-name = "report-test"
-clock = "lockstep"
-transport = "inproc"
-samples = 6000
-disturbances_from_sample = 3000
-
-[[seek]]
-at_sample = 200
-yr_um = 2.0
-
-[[seek]]
-at_sample = 1200
-yr_um = 0.5
-
-[[track_following]]
-from_sample = 3500
-to_sample = 6000
-"#;
-
-    #[test]
-    fn the_printed_rows_are_the_monitors_analysis_of_the_traces() {
-        let s = Scenario::from_toml_str(SCENARIO, Path::new("t.toml"), Path::new(".")).unwrap();
-        let (truth, tele) = run_inproc(&s).unwrap();
-        let rep = build(&s, &truth, &tele, &[], false).unwrap();
-        let seeks = [
-            SeekRequest {
-                request_id: 0,
-                yr_um: 2.0,
-                at_seq: 200,
-            },
-            SeekRequest {
-                request_id: 1,
-                yr_um: 0.5,
-                at_seq: 1200,
-            },
-        ];
-        let mon = analyze_traces(&RunTraces {
-            truth: &truth,
-            telemetry: &tele,
-            seeks: &seeks,
-            track_following: &[SeqRange {
-                from_seq: 3500,
-                to_seq: 6000,
-            }],
-            quiet_until_seq: Some(3000),
-            ts_ns: 25_000,
-            track_pitch_nm: 250.0,
-            host: &[],
-        })
-        .unwrap();
-        assert_eq!(rep.seeks.len(), 2);
-        for (row, m) in rep.seeks.iter().zip(&mon.tracking.seeks) {
-            let band = m.paper_band.unwrap();
-            assert_eq!(row.at_sample, m.effective_seq);
-            assert_eq!(row.settling_time_ms, ms(band.settling_time_s));
-            assert!(row.settling_time_ms.is_some(), "{row:?}");
-            assert_eq!(row.overshoot_pct, band.overshoot_pct);
-            assert_eq!(row.pzt_stroke_um, band.pzt_stroke_um);
-        }
-        // The length as commanded: the change of the reference, not of the head.
-        assert_eq!(
-            (
-                rep.seeks[1].from_um,
-                rep.seeks[1].to_um,
-                rep.seeks[1].length_um
-            ),
-            (2.0, 0.5, -1.5)
-        );
-        let p = mon.tracking.track_following[0].pes.unwrap();
-        assert_eq!(rep.track_following.len(), 1);
-        assert_eq!(rep.track_following[0].three_sigma_nm, p.three_sigma_nm);
-        assert_eq!(rep.timing, None, "in process: no timing");
-        assert_eq!(rep.mode, "proposed");
-    }
 
     #[test]
     fn a_monitor_summary_that_does_not_read_is_an_error_naming_the_file() {

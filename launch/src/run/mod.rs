@@ -23,10 +23,10 @@ use std::sync::atomic::AtomicBool;
 use node_runtime::host::sched::HostSample;
 use node_runtime::ExitCode;
 use wire::trace::{read_csv, write_csv};
-use wire::{PlantTruth, SeekRequest, ServoTelemetry};
+use wire::{PlantTruth, ServoTelemetry};
 
 use crate::report::{self, RunReport};
-use crate::scenario::{Scenario, Transport};
+use crate::scenario::{seek_requests, Scenario, Transport};
 
 pub use args::{monitor_args, plant_args, servo_args};
 use supervise::run_ipc;
@@ -150,20 +150,6 @@ pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>)
         &seek_requests(s),
     )
     .map_err(|e| RunError::Setup(e.to_string()))
-}
-
-/// The scenario's seek schedule as the requests the launcher sends the servo.
-pub fn seek_requests(s: &Scenario) -> Vec<SeekRequest> {
-    s.file
-        .seek
-        .iter()
-        .enumerate()
-        .map(|(i, e)| SeekRequest {
-            request_id: i as u64,
-            yr_um: e.yr_um,
-            at_seq: e.at_sample,
-        })
-        .collect()
 }
 
 /// UTC `YYYYmmddTHHMMSS` of now (for run directory names).

@@ -1,16 +1,14 @@
 //! The `launch sweep` command line: `launch sweep [FILE] [overrides]`, `launch sweep
 //! merge`, `launch sweep tune` and `launch sweep goals`.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Context;
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use servo_node::Mode;
 
 use super::grid::{Directions, Plan, SweepFile};
+use super::run::{pool, progress_bar};
 use super::shard::Shard;
 
 /// Runs seeks over a grid of seek lengths, modes, controllers, drives or drive
@@ -171,30 +169,6 @@ fn apply(args: &RunArgs) -> anyhow::Result<SweepFile> {
         f.disturbances = Some(true);
     }
     Ok(f)
-}
-
-/// A progress bar on stderr when it is a terminal, hidden otherwise.
-pub fn progress_bar(len: usize, enabled: bool) -> ProgressBar {
-    if !enabled || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let pb = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr());
-    if let Ok(style) = ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:40}] {pos}/{len} cases ({per_sec}, eta {eta})",
-    ) {
-        pb.set_style(style.progress_chars("=> "));
-    }
-    pb
-}
-
-/// A rayon pool of `jobs` threads (every core when `None`).
-pub fn pool(jobs: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if let Some(j) = jobs {
-        anyhow::ensure!(j >= 1, "--jobs = {j} is out of range (allowed: >= 1)");
-        b = b.num_threads(j);
-    }
-    b.build().context("starting the worker threads")
 }
 
 fn run_sweep(args: &RunArgs) -> anyhow::Result<()> {

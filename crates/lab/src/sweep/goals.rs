@@ -351,7 +351,7 @@ pub fn main(a: &GoalsArgs) -> anyhow::Result<()> {
         family_lengths: LengthsFile::default(),
         pes: true,
     };
-    let pool = super::cli::pool(a.jobs)?;
+    let pool = super::run::pool(a.jobs)?;
     let report = pool.install(|| check(&setup))?;
     print!("{}", render(&report));
     let failed = report.goals.iter().filter(|g| !g.met).count();

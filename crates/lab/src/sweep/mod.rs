@@ -4,7 +4,7 @@
 //! - [`grid`]: the sweep file, the command line's overrides and the resolved [`Plan`]
 //!   that numbers the cases.
 //! - [`run`]: one case (a seek from rest on the in-process closed loop, its figures from
-//!   the monitor's metrics) and many in parallel (rayon).
+//!   the monitor's metrics) and many in parallel (a rayon pool, a progress bar).
 //! - [`csv`]: `cases.csv`, one row per case, written to read back exactly.
 //! - [`summary`]: worst and best settling per series and length (or shift), the text
 //!   tables of `summary.txt`.

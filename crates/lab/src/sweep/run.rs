@@ -2,7 +2,10 @@
 //! loop, every case on its own (so any subset, in any order, on any core, gives the same
 //! rows), the figures from the monitor's metrics.
 
-use indicatif::ProgressBar;
+use std::io::IsTerminal;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use monitor::report::{DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION};
 use monitor::settling_time_abs_s;
 use plant_node::family::Variation;
@@ -202,4 +205,28 @@ pub fn run_cases(
             row
         })
         .collect()
+}
+
+/// A progress bar on stderr when it is a terminal, hidden otherwise.
+pub fn progress_bar(len: usize, enabled: bool) -> ProgressBar {
+    if !enabled || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr());
+    if let Ok(style) = ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} cases ({per_sec}, eta {eta})",
+    ) {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb
+}
+
+/// A rayon pool of `jobs` threads (every core when `None`).
+pub fn pool(jobs: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = jobs {
+        anyhow::ensure!(j >= 1, "--jobs = {j} is out of range (allowed: >= 1)");
+        b = b.num_threads(j);
+    }
+    b.build().context("starting the worker threads")
 }

@@ -454,7 +454,7 @@ pub fn main(a: &TuneArgs) -> anyhow::Result<()> {
         betas: beta_candidates(),
         protocol: SeekProtocol::default(),
     };
-    let pool = super::cli::pool(a.jobs)?;
+    let pool = super::run::pool(a.jobs)?;
     let rows = pool.install(|| tune(&setup, |line| eprintln!("{line}")))?;
     let text = render_table(&rows);
     match &a.out {
