@@ -91,31 +91,21 @@ fn epoch_s(t: SystemTime) -> f64 {
     }
 }
 
-/// `t` as ISO 8601 UTC with milliseconds, `2023-11-14T22:13:20.000Z`.
+/// `t` as ISO 8601 UTC with milliseconds, `2023-11-14T22:13:20.000Z` (the instant
+/// truncated to the ms toward the epoch, as Java's `Date` stamps print). Years outside
+/// 0000–9999, which `time` does not format, read `unknown-time`.
 pub fn iso8601_utc(t: SystemTime) -> String {
     let ms = match t.duration_since(UNIX_EPOCH) {
-        Ok(d) => d.as_millis() as i64,
-        Err(e) => -(e.duration().as_millis() as i64),
+        Ok(d) => d.as_millis() as i128,
+        Err(e) => -(e.duration().as_millis() as i128),
     };
-    let days = ms.div_euclid(86_400_000);
-    let ms_of_day = ms.rem_euclid(86_400_000);
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
-        ms_of_day / 3_600_000,
-        ms_of_day / 60_000 % 60,
-        ms_of_day / 1000 % 60,
-        ms_of_day % 1000
-    )
+    let format = time::macros::format_description!(
+        "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:3]Z"
+    );
+    time::OffsetDateTime::from_unix_timestamp_nanos(ms * 1_000_000)
+        .ok()
+        .and_then(|d| d.format(&format).ok())
+        .unwrap_or_else(|| "unknown-time".into())
 }
 
 /// Writes the header: each of `comments` as a `#` line, the format version, StartTime,
@@ -327,10 +317,23 @@ mod tests {
 
     #[test]
     fn iso_dates_are_utc_civil_dates() {
-        assert_eq!(iso8601_utc(UNIX_EPOCH), "1970-01-01T00:00:00.000Z");
-        let t = UNIX_EPOCH + Duration::from_millis(1_700_000_000_123);
-        assert_eq!(iso8601_utc(t), "2023-11-14T22:13:20.123Z");
-        let leap = UNIX_EPOCH + Duration::from_secs(951_782_400); // 2000-02-29
-        assert_eq!(iso8601_utc(leap), "2000-02-29T00:00:00.000Z");
+        // What the hand-written civil calendar this replaced printed for each instant.
+        let after = |ms: u64| UNIX_EPOCH + Duration::from_millis(ms);
+        let before = |us: u64| UNIX_EPOCH - Duration::from_micros(us);
+        for (t, old) in [
+            (UNIX_EPOCH, "1970-01-01T00:00:00.000Z"),
+            (after(1_700_000_000_123), "2023-11-14T22:13:20.123Z"),
+            (after(951_782_400_000), "2000-02-29T00:00:00.000Z"),
+            (after(1_709_251_199_999), "2024-02-29T23:59:59.999Z"),
+            (after(4_107_542_400_000), "2100-03-01T00:00:00.000Z"),
+            (before(1_500), "1969-12-31T23:59:59.999Z"),
+            (before(2_203_891_200_000_000), "1900-03-01T00:00:00.000Z"),
+            (
+                UNIX_EPOCH + Duration::from_nanos(1_234_567_890_999_999),
+                "1970-01-15T06:56:07.890Z",
+            ),
+        ] {
+            assert_eq!(iso8601_utc(t), old, "{t:?}");
+        }
     }
 }
