@@ -10,15 +10,24 @@
 //! A node fills a [`TraceBuffer`] (allocated before the first tick, never grown in the
 //! loop) and writes it after the run with [`write_csv`], to a temporary file renamed into
 //! place, so a reader never sees half a trace.
+//!
+//! The CSV itself (records, delimiters, line ends, and quoted cells when reading) is the
+//! `csv` crate's; this module gives each cell its exact text.
 
+use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{self, BufRead, BufReader, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+
+/// The `csv` crate, for the code [`csv_record!`](crate::csv_record) writes in other
+/// crates.
+#[doc(hidden)]
+pub use csv;
 
 /// A field of a message that can be written to and read from one CSV cell.
 pub trait CsvField: Sized {
-    /// Writes the value, exactly.
-    fn write_field<W: Write>(&self, w: &mut W) -> io::Result<()>;
+    /// Appends the value's cell text, exactly, to `cell`.
+    fn write_field(&self, cell: &mut String);
     /// Parses a cell written by [`CsvField::write_field`].
     fn parse_field(cell: &str) -> Option<Self>;
 }
@@ -26,8 +35,8 @@ pub trait CsvField: Sized {
 macro_rules! int_field {
     ($($t:ty),*) => {$(
         impl CsvField for $t {
-            fn write_field<W: Write>(&self, w: &mut W) -> io::Result<()> {
-                write!(w, "{self}")
+            fn write_field(&self, cell: &mut String) {
+                let _ = write!(cell, "{self}");
             }
             fn parse_field(cell: &str) -> Option<Self> {
                 cell.trim().parse().ok()
@@ -38,10 +47,10 @@ macro_rules! int_field {
 int_field!(u64, i64, u32);
 
 impl CsvField for f64 {
-    fn write_field<W: Write>(&self, w: &mut W) -> io::Result<()> {
+    fn write_field(&self, cell: &mut String) {
         // Debug is the shortest round-trip form and switches to exponent notation for
         // very small or large magnitudes (Display would print 300 zeros for 1e-300).
-        write!(w, "{self:?}")
+        let _ = write!(cell, "{self:?}");
     }
     fn parse_field(cell: &str) -> Option<Self> {
         cell.trim().parse().ok()
@@ -73,18 +82,58 @@ pub enum ParseRowError {
     },
 }
 
-/// A message that a trace can hold, one CSV line each.
+/// A message that a trace can hold, one CSV record (line) each.
 pub trait CsvRecord: Sized {
     /// The field names, in layout order: the header of the file.
     const COLUMNS: &'static [&'static str];
-    /// Writes one line (with its newline).
-    fn write_csv_row<W: Write>(&self, w: &mut W) -> io::Result<()>;
+    /// Writes one record (its cells, then the line end); `cell` is scratch space for
+    /// each cell's text.
+    fn write_record<W: Write>(&self, w: &mut csv::Writer<W>, cell: &mut String) -> csv::Result<()>;
+    /// Reads one record written by [`CsvRecord::write_record`].
+    fn from_record(record: &csv::StringRecord) -> Result<Self, ParseRowError>;
+    /// Writes one line (with its newline), as [`write_csv`] writes it.
+    fn write_csv_row<W: Write>(&self, w: &mut W) -> io::Result<()> {
+        let mut csv = csv::Writer::from_writer(w);
+        self.write_record(&mut csv, &mut String::new())
+            .map_err(io_error)?;
+        csv.flush()
+    }
     /// Reads one line written by [`CsvRecord::write_csv_row`].
-    fn parse_csv_row(line: &str) -> Result<Self, ParseRowError>;
+    fn parse_csv_row(line: &str) -> Result<Self, ParseRowError> {
+        let mut record = csv::StringRecord::new();
+        let mut rd = reader(line.as_bytes());
+        // A line that is not text of a record reads as no cells.
+        if !rd.read_record(&mut record).unwrap_or(false) {
+            record.clear();
+        }
+        Self::from_record(&record)
+    }
     /// The header line, without newline.
     fn csv_header() -> String {
         Self::COLUMNS.join(",")
     }
+}
+
+/// The reader of every trace: no header row of its own (the header is checked against
+/// the message's columns), any number of cells (a record of the wrong length is a
+/// [`ParseRowError`], not a CSV error).
+fn reader<R: io::Read>(r: R) -> csv::Reader<R> {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .buffer_capacity(1 << 20)
+        .from_reader(r)
+}
+
+/// A CSV error as the I/O error it is, or as invalid data (a cell that is not UTF-8).
+fn io_error(e: csv::Error) -> io::Error {
+    if e.is_io_error() {
+        if let csv::ErrorKind::Io(e) = e.into_kind() {
+            return e;
+        }
+        unreachable!("is_io_error");
+    }
+    io::Error::new(io::ErrorKind::InvalidData, e)
 }
 
 /// Implements [`CsvRecord`] for a struct whose fields are all [`CsvField`]s: the header
@@ -110,21 +159,23 @@ macro_rules! csv_record {
         impl $crate::trace::CsvRecord for $name {
             const COLUMNS: &'static [&'static str] = &[$(stringify!($field)),*];
 
-            fn write_csv_row<W: std::io::Write>(&self, w: &mut W) -> std::io::Result<()> {
-                let mut first = true;
+            fn write_record<W: std::io::Write>(
+                &self,
+                w: &mut $crate::trace::csv::Writer<W>,
+                cell: &mut String,
+            ) -> $crate::trace::csv::Result<()> {
                 $(
-                    if !first {
-                        w.write_all(b",")?;
-                    }
-                    first = false;
-                    $crate::trace::CsvField::write_field(&self.$field, w)?;
+                    cell.clear();
+                    $crate::trace::CsvField::write_field(&self.$field, cell);
+                    w.write_field(cell.as_bytes())?;
                 )*
-                let _ = first;
-                w.write_all(b"\n")
+                w.write_record(None::<&[u8]>)
             }
 
-            fn parse_csv_row(line: &str) -> Result<Self, $crate::trace::ParseRowError> {
-                let mut cells = line.trim_end_matches(['\r', '\n']).split(',');
+            fn from_record(
+                record: &$crate::trace::csv::StringRecord,
+            ) -> Result<Self, $crate::trace::ParseRowError> {
+                let mut cells = record.iter();
                 let row = Self {
                     $(
                         $field: {
@@ -195,15 +246,17 @@ pub fn write_csv<T: CsvRecord>(path: &Path, rows: &[T]) -> Result<(), TraceError
     tmp.push(".partial");
     let tmp = PathBuf::from(tmp);
     let file = File::create(&tmp).map_err(io_err)?;
-    let mut w = BufWriter::with_capacity(1 << 20, file);
     let body = (|| -> io::Result<()> {
-        w.write_all(T::csv_header().as_bytes())?;
-        w.write_all(b"\n")?;
+        let mut w = csv::WriterBuilder::new()
+            .buffer_capacity(1 << 20)
+            .from_writer(file);
+        w.write_record(T::COLUMNS).map_err(io_error)?;
+        let mut cell = String::new();
         for r in rows {
-            r.write_csv_row(&mut w)?;
+            r.write_record(&mut w, &mut cell).map_err(io_error)?;
         }
-        w.flush()?;
-        w.get_ref().sync_all()
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()
     })();
     if let Err(e) = body {
         let _ = std::fs::remove_file(&tmp);
@@ -218,13 +271,17 @@ pub fn read_csv<T: CsvRecord>(path: &Path) -> Result<Vec<T>, TraceError> {
         path: path.to_path_buf(),
         source,
     };
-    let mut lines = BufReader::new(File::open(path).map_err(io_err)?).lines();
+    let mut rd = reader(File::open(path).map_err(io_err)?);
+    let mut record = csv::StringRecord::new();
     let expected = T::csv_header();
-    let header = lines
-        .next()
-        .transpose()
-        .map_err(io_err)?
-        .unwrap_or_default();
+    let header = if rd
+        .read_record(&mut record)
+        .map_err(|e| io_err(io_error(e)))?
+    {
+        record.iter().collect::<Vec<_>>().join(",")
+    } else {
+        String::new()
+    };
     if header.trim_end() != expected {
         return Err(TraceError::Header {
             path: path.to_path_buf(),
@@ -233,14 +290,17 @@ pub fn read_csv<T: CsvRecord>(path: &Path) -> Result<Vec<T>, TraceError> {
         });
     }
     let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let line = line.map_err(io_err)?;
-        if line.trim().is_empty() {
+    while rd
+        .read_record(&mut record)
+        .map_err(|e| io_err(io_error(e)))?
+    {
+        // A line of blanks (csv skips empty ones).
+        if record.len() == 1 && record[0].trim().is_empty() {
             continue;
         }
-        rows.push(T::parse_csv_row(&line).map_err(|source| TraceError::Row {
+        rows.push(T::from_record(&record).map_err(|source| TraceError::Row {
             path: path.to_path_buf(),
-            line: i + 2,
+            line: record.position().map_or(0, |p| p.line() as usize),
             source,
         })?);
     }
@@ -323,6 +383,123 @@ mod tests {
             assert_eq!(a, b);
         }
         assert!(!dir.join("truth.csv.partial").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[derive(Debug, Default, PartialEq)]
+    struct Row {
+        seq: u64,
+        lateness_ns: i64,
+        miss: u32,
+        y_um: f64,
+    }
+    crate::csv_record!(Row {
+        seq,
+        lateness_ns,
+        miss,
+        y_um
+    });
+
+    #[test]
+    fn the_file_is_the_hand_written_writers_byte_for_byte() {
+        // What the writer before the `csv` crate wrote: the names, then `{}` of the
+        // integers and `{:?}` of the floats, comma-separated, `\n` after each line.
+        let dir = std::env::temp_dir().join(format!("wire-trace-b-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("rows.csv");
+        let ys = [
+            0.1 + 0.2,
+            1e-300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -0.0,
+            1e16,
+            123_456.0,
+            -std::f64::consts::PI,
+            f64::MIN_POSITIVE,
+        ];
+        let rows: Vec<Row> = ys
+            .iter()
+            .enumerate()
+            .map(|(k, &y_um)| Row {
+                seq: k as u64 * 1_000_000_007,
+                lateness_ns: -(k as i64) * 12,
+                miss: k as u32 % 2,
+                y_um,
+            })
+            .collect();
+        write_csv(&path, &rows).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            "seq,lateness_ns,miss,y_um\n\
+             0,0,0,0.30000000000000004\n\
+             1000000007,-12,1,1e-300\n\
+             2000000014,-24,0,inf\n\
+             3000000021,-36,1,-inf\n\
+             4000000028,-48,0,NaN\n\
+             5000000035,-60,1,-0.0\n\
+             6000000042,-72,0,1e16\n\
+             7000000049,-84,1,123456.0\n\
+             8000000056,-96,0,-3.141592653589793\n\
+             9000000063,-108,1,2.2250738585072014e-308\n"
+        );
+        let back: Vec<Row> = read_csv(&path).unwrap();
+        for (a, b) in rows.iter().zip(&back) {
+            assert_eq!(
+                (a.seq, a.lateness_ns, a.miss, a.y_um.to_bits()),
+                (b.seq, b.lateness_ns, b.miss, b.y_um.to_bits())
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn blank_lines_are_skipped_and_a_bad_line_is_named_by_its_number() {
+        let dir = std::env::temp_dir().join(format!("wire-trace-l-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("rows.csv");
+        std::fs::write(
+            &path,
+            "seq,lateness_ns,miss,y_um\n\n0,0,0,1.0\r\n   \n1,2,3,4.5\n2,0,0,x\n",
+        )
+        .unwrap();
+        let err = read_csv::<Row>(&path).unwrap_err();
+        match err {
+            TraceError::Row { line, source, .. } => {
+                assert_eq!(line, 6);
+                assert_eq!(
+                    source,
+                    ParseRowError::BadValue {
+                        column: "y_um",
+                        value: "x".into()
+                    }
+                );
+            }
+            e => panic!("{e}"),
+        }
+        std::fs::write(
+            &path,
+            "seq,lateness_ns,miss,y_um\n\n0,0,0,1.0\r\n   \n1,2,3,4.5\n",
+        )
+        .unwrap();
+        let rows: Vec<Row> = read_csv(&path).unwrap();
+        assert_eq!(
+            rows,
+            [
+                Row {
+                    y_um: 1.0,
+                    ..Row::default()
+                },
+                Row {
+                    seq: 1,
+                    lateness_ns: 2,
+                    miss: 3,
+                    y_um: 4.5
+                }
+            ]
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
