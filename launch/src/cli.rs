@@ -25,10 +25,10 @@ use clap::{Parser, Subcommand};
 use plant_node::DriveConfig;
 use servo_node::ControllerConfig;
 
-use lab::paper::{render_text as render_paper, reproduce, PaperSetup};
 use crate::report::render_text;
 use crate::run::{run, LaunchOptions};
 use crate::scenario::{ClockMode, Scenario, Transport};
+use lab::paper::{render_text as render_paper, reproduce, PaperSetup};
 use node_runtime::ExitCode as Exit;
 
 /// Runs the dual-stage servo of Zheng, Fu, Wang and Du (IEEE TCST 2008) against an

@@ -88,7 +88,6 @@ fn the_printed_rows_are_the_monitors_analysis_of_the_traces() {
     assert_eq!(rep.mode, "proposed");
 }
 
-
 #[test]
 fn the_servo_gates_writes_on_the_pitch_the_monitor_settles_on() {
     let servo_um = servo_node::ControllerConfig::default()
@@ -99,13 +98,9 @@ fn the_servo_gates_writes_on_the_pitch_the_monitor_settles_on() {
     assert_eq!(s.track_pitch_nm(), monitor::report::DEFAULT_TRACK_PITCH_NM);
     let mut f = s.file.clone();
     f.monitor.track_pitch_nm = Some(300.0);
-    let e = Scenario::from_file(
-        f,
-        std::path::Path::new("t.toml"),
-        std::path::Path::new("."),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = Scenario::from_file(f, std::path::Path::new("t.toml"), std::path::Path::new("."))
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("monitor.track_pitch_nm") && e.contains("write_gate.track_pitch_um"),
         "{e}"

@@ -376,8 +376,7 @@ fn not_told_the_delay_the_loops_are_worse_than_told_from_one_period_on() {
     // about. At D = 0 the two are the same controller and must measure the same (to the
     // bit: the same runs); from D = 1 every loop has less phase margin, or none.
     let r = report();
-    let worse = |told: &lab::delay::loopgain::Margins,
-                 not: &lab::delay::loopgain::Margins| {
+    let worse = |told: &lab::delay::loopgain::Margins, not: &lab::delay::loopgain::Margins| {
         !not.stable || not.phase_margin_deg.unwrap() < told.phase_margin_deg.unwrap()
     };
     assert_eq!(r.rows[0].pzt.told, r.rows[0].pzt.not_told);

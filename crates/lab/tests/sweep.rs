@@ -200,8 +200,7 @@ fn split_notches_keep_every_table1_length_settling_five_percent_off() {
         families: Some(vec![repo("crates/plant-node/drives/family-shift.toml")]),
         ..SweepFile::default()
     });
-    let within =
-        |r: &&lab::sweep::run::CaseRow| r.variation.vcm_resonance_shift_pct.abs() <= 5.0;
+    let within = |r: &&lab::sweep::run::CaseRow| r.variation.vcm_resonance_shift_pct.abs() <= 5.0;
     for r in rows.iter().filter(within) {
         if r.controller != PAPER {
             assert!(
@@ -274,10 +273,9 @@ fn the_shipped_family_and_sweep_files_load() {
     // Member 0 is the nominal drive itself.
     assert_eq!(m[0].drive, DriveConfig::default());
     for name in ["default.toml", "notch-robustness.toml"] {
-        let file = lab::sweep::grid::SweepFile::load(Path::new(&repo(&format!(
-            "launch/sweeps/{name}"
-        ))))
-        .unwrap();
+        let file =
+            lab::sweep::grid::SweepFile::load(Path::new(&repo(&format!("launch/sweeps/{name}"))))
+                .unwrap();
         Plan::resolve(&file).unwrap();
     }
     // The default sweep file is the default sweep.

@@ -505,7 +505,6 @@ fn rt_line(v: &serde_json::Value) -> String {
 mod tests {
     use super::*;
 
-
     #[test]
     fn a_monitor_summary_that_does_not_read_is_an_error_naming_the_file() {
         let dir = std::env::temp_dir().join(format!("launch-report-{}", std::process::id()));
