@@ -8,7 +8,7 @@
 //! What depends on how the host schedules the processes in wall-clock time (a 50 ms
 //! stop seen as one outage of 2000 ticks, the arm's free flight over it, a take-over's
 //! ticks) is asserted exactly in simulated time, with the fault at a tick
-//! (`launch/tests/faults_sim.rs`); `launch faults` runs every check, longer, with its
+//! (`crates/lab/tests/faults_sim.rs`); `launch faults` runs every check, longer, with its
 //! table.
 //!
 //! The cases run one at a time (the serial lock): each trial is a real-time loop that

@@ -62,7 +62,7 @@ pub enum FaultChecks {
     /// nothing left behind, ticks = answered + missed, the records complete, the arm
     /// inside its stroke, the safe state at the M-th missed command. The other checks
     /// still run; what they found is kept in [`Facts::host_dependent`], not failed on.
-    /// Their physics is asserted exactly in simulated time (`launch/tests/faults_sim.rs`).
+    /// Their physics is asserted exactly in simulated time (`crates/lab/tests/faults_sim.rs`).
     AnyHost,
 }
 

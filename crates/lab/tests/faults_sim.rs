@@ -11,7 +11,7 @@
 //! checks what any host gives the processes: nothing left behind, ticks = answered +
 //! missed, the safe state taken, the exit codes.
 
-use launch::inproc::{ClosedLoop, TickFault};
+use lab::inproc::{ClosedLoop, TickFault};
 use node_runtime::safety::SafeOutput;
 use plant_node::protection::{
     coast_drift, ticks_to_safe_state, verify_trace, Protection, FREE_FLIGHT_RESIDUAL_UM,
