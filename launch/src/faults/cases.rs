@@ -1,5 +1,6 @@
 //! One trial of each fault case: start the loop, inject the fault at a random moment,
-//! let it end, and check what the survivors wrote ([`super::checks`]).
+//! let it end, and check what the survivors wrote ([`super::checks`]). About 600 lines: one
+//! function per case with its own checks, each read top to bottom as the trial runs.
 
 use std::path::PathBuf;
 use std::time::Duration;
