@@ -19,7 +19,10 @@
 //!
 //! - [`task`]: the servo as a pure task ([`task::ServoTask`]: a `wire::PositionSample`
 //!   in, a `wire::Command` and `wire::ServoTelemetry` out), which every runner calls;
-//! - [`seeks`]: the queue of seek requests waiting for their sample.
+//! - [`seeks`]: the queue of seek requests waiting for their sample;
+//! - [`liveness`]: whether the plant is alive, lost or back, and how long to wait
+//!   for it ([`liveness::PlantLiveness`], `--plant-loss`), as a pure policy the node's
+//!   loop asks.
 //!
 //! With the default feature `node`, the crate is also the node that runs this controller
 //! against a plant over iceoryx2 (the `servo-node` binary):
@@ -64,6 +67,7 @@ pub mod cnf;
 pub mod config;
 pub mod controller;
 pub mod estimator;
+pub mod liveness;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod notch;

@@ -18,7 +18,8 @@
 //! sample and reference subscribers exist by then.
 //!
 //! Failing safely: what the servo does with bad samples, restarted plants and safe
-//! outputs is the task's (`crate::task`); the node adds the plant's loss. No sample for
+//! outputs is the task's (`crate::task`); the node adds the plant's loss, whose policy is
+//! [`crate::liveness::PlantLiveness`] (pure, tested on its own). No sample for
 //! `--plant-timeout-ms` (default [`DEFAULT_PLANT_TIMEOUT_MS`]), or for
 //! [`PLANT_GONE_AFTER`] with no sample publisher left, and the plant is lost:
 //! `--plant-loss stop` ends the run ([`EndedBy::PlantGone`]), `--plant-loss wait` says
@@ -43,11 +44,12 @@ mod summary;
 use std::time::Duration;
 
 pub use error::NodeError;
-pub use options::{timeout_from_s, PlantLoss, RunArgs, ServoNodeArgs};
+pub use options::{timeout_from_s, RunArgs, ServoNodeArgs};
 pub use run::run;
 pub use seek::{send_seek, SeekSender, SEEK_LINGER};
 pub use summary::{EndedBy, SafetyCounts, ServoSummary};
 
+pub use crate::liveness::PlantLoss;
 pub use crate::seeks::{SeekQueue, SeekRefused};
 pub use crate::task::{MAX_COAST_SAMPLES, SEEK_QUEUE_CAPACITY};
 /// Default of `--peer-timeout-s`, s (a servo waits for a plant started after it).

@@ -11,31 +11,8 @@ use node_runtime::{ArgError, RtArgs, WaitMode};
 use node_shell::{NodeArgs, TraceArgs};
 
 use super::{NodeError, DEFAULT_PLANT_TIMEOUT_MS, MAX_PEER_TIMEOUT_S, MAX_PLANT_TIMEOUT_MS};
+use crate::liveness::PlantLoss;
 use crate::{ControllerConfig, Mode};
-
-/// What the servo does when its plant is lost (`--plant-loss`).
-#[derive(
-    clap::ValueEnum, serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum PlantLoss {
-    /// Stop: end the run (`ended_by` = `plant_gone`, exit 0, as for a plant that ended),
-    /// saying why on stderr.
-    Stop,
-    /// Say so once on stderr and wait for a plant (forever, or until SIGINT/SIGTERM);
-    /// the next one is resynchronised to at its first sample.
-    Wait,
-}
-
-impl PlantLoss {
-    /// The name on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PlantLoss::Stop => "stop",
-            PlantLoss::Wait => "wait",
-        }
-    }
-}
 
 /// servo-node's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 30 s
 /// for a plant's first sample by default (the launcher starts the servo first).

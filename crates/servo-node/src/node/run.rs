@@ -1,22 +1,29 @@
 //! [`run`]: the servo's 40 kHz loop, glue between its [`ServoPorts`] and its [`ServoTask`].
+//!
+//! [`run`] is three steps: [`set_up`] (everything the loop touches, then readiness),
+//! [`Servo::serve`] (the loop: [`Servo::next_sample`] waits, [`Servo::answer`] is one
+//! period) and [`Servo::finish`] (the summary, the trace and the summary file). Whether
+//! the plant is alive is [`PlantLiveness`]'s to say; the loop asks it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use host_doctor::node_verdict;
+use hdrhistogram::Histogram;
+use host_doctor::{node_verdict, DoctorVerdict};
 use loop_ipc::services::create_node;
 use loop_ipc::{ServoPorts, SERVO_ROLE};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
-use node_runtime::LatencyStats;
+use node_runtime::{LatencyStats, RtReport};
 use wire::trace::{write_csv, TraceBuffer};
-use wire::{PositionSample, ServoTelemetry, FLAG_LAST};
+use wire::{PositionSample, ServoTelemetry};
 
 use super::summary::SafetyCounts;
 use super::{
-    EndedBy, NodeError, PlantLoss, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH,
-    PLANT_GONE_AFTER, SEEK_QUEUE_CAPACITY,
+    EndedBy, NodeError, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH, PLANT_GONE_AFTER,
+    SEEK_QUEUE_CAPACITY,
 };
+use crate::liveness::{Idle, LivenessLimits, PlantLiveness};
 use crate::task::ServoTask;
 
 /// Runs the servo until the plant's last sample, the stop flag, or the plant's loss
@@ -38,6 +45,45 @@ use crate::task::ServoTask;
 /// prints nothing and makes no system call but the transport's and the clock's
 /// (`clock_gettime` goes through the vDSO). Allocation: see the module documentation.
 pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError> {
+    let (ports, mut servo) = set_up(opts, stop)?;
+    let ended_by = servo.serve(&ports);
+    let end_ns = monotonic_ns();
+    drop(ports);
+    let ended_by = ended_by?;
+    servo.finish(ended_by, end_ns)
+}
+
+/// A running servo's state, but its ports (dropped as soon as the loop ends, before the
+/// files are written).
+struct Servo<'a> {
+    opts: &'a RunArgs,
+    stop: &'a AtomicBool,
+    task: ServoTask,
+    trace: Option<TraceBuffer<ServoTelemetry>>,
+    wake_hist: Histogram<u64>,
+    compute_hist: Histogram<u64>,
+    rt: RtReport,
+    doctor: DoctorVerdict,
+    liveness: PlantLiveness,
+    stale_ignored: u64,
+    last_refresh_ns: u64,
+    polls: u32,
+}
+
+/// How waiting for a sample ended.
+enum Next {
+    /// A sample to answer, and when it was received, ns.
+    Sample(PositionSample, u64),
+    /// The run ends without one.
+    End(EndedBy),
+}
+
+/// Everything the loop touches, allocated and touched; the real-time knobs; the doctor's
+/// verdict; then readiness (the `Command` publisher), last.
+fn set_up<'a>(
+    opts: &'a RunArgs,
+    stop: &'a AtomicBool,
+) -> Result<(ServoPorts, Servo<'a>), NodeError> {
     opts.validate()?;
     let cfg = opts.load_config()?;
     let mut task =
@@ -56,13 +102,13 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
 
     // Everything the loop touches, allocated and touched now.
     let trace_rows = opts.trace.rows(None)?;
-    let mut trace = opts
+    let trace = opts
         .trace
         .trace
         .as_ref()
         .map(|_| TraceBuffer::<ServoTelemetry>::with_capacity(trace_rows));
-    let mut wake_hist = latency_histogram();
-    let mut compute_hist = latency_histogram();
+    let wake_hist = latency_histogram();
+    let compute_hist = latency_histogram();
 
     // The real-time knobs once everything is mapped and allocated: mlockall then locks
     // it all now (or is refused, harmlessly), instead of failing a later allocation.
@@ -81,226 +127,213 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
     // LAST: its existence tells the plant and the launcher that the servo is ready.
     ports.become_ready()?;
 
-    let start_ns = monotonic_ns();
-    let peer_timeout_ns = opts.peer_timeout().as_nanos().min(u64::MAX as u128) as u64;
-    let gone_after_ns = PLANT_GONE_AFTER.as_nanos() as u64;
-    let plant_timeout_ns = opts.plant_timeout_ms.saturating_mul(1_000_000);
-    // Set while a lost plant is waited for (`--plant-loss wait`).
-    let mut lost = false;
-    let mut plant_losses: u64 = 0;
-    let mut loss: Option<LossReason> = None;
-    let idle_refresh_ns = IDLE_REFRESH.as_nanos() as u64;
-
-    let mut stale_ignored: u64 = 0;
-    let mut first_received_ns: Option<u64> = None;
-    let mut last_received_ns: u64 = 0;
-    let mut last_gone_check_ns: u64 = 0;
-    let mut last_refresh_ns: u64 = 0;
-    let mut polls: u32 = 0;
-
-    let ended_by = 'run: loop {
-        // 1. Wait for a sample; answer the newest one waiting.
-        let (sample, received_ns): (PositionSample, u64) = loop {
-            let drained = match ports.newest_sample(|s| task.is_new_sample(s)) {
-                Ok(r) => r,
-                Err(e) => break 'run Err(e.into()),
-            };
-            stale_ignored += drained.stale;
-            if let Some(s) = drained.newest {
-                if let Some(p) = &drained.first_passed_over {
-                    task.passed_over(p);
-                }
-                break (s, monotonic_ns());
-            }
-            if stop.load(Ordering::Relaxed) {
-                break 'run Ok(EndedBy::Signal);
-            }
-            let check = if ports.listens() {
-                if let Err(e) = ports.wait_sample_event(EVENT_WAIT_SLICE) {
-                    break 'run Err(e.into());
-                }
-                true
-            } else {
-                opts.wait.pause();
-                polls = polls.wrapping_add(1);
-                polls % 64 == 0
-            };
-            if check {
-                let now = monotonic_ns();
-                let idle_since_ns = first_received_ns.map_or(start_ns, |_| last_received_ns);
-                if now.saturating_sub(idle_since_ns) > idle_refresh_ns
-                    && now.saturating_sub(last_refresh_ns) > idle_refresh_ns
-                {
-                    last_refresh_ns = now;
-                    ports.refresh_reference();
-                }
-                if first_received_ns.is_none() {
-                    if now.saturating_sub(start_ns) > peer_timeout_ns {
-                        break 'run Err(NodeError::NoPlant {
-                            instance: inst.to_string(),
-                            timeout_s: opts.node.peer_timeout_s,
-                        });
-                    }
-                } else if !lost {
-                    let silent_ns = now.saturating_sub(last_received_ns);
-                    let mut reason = None;
-                    if silent_ns > gone_after_ns
-                        && now.saturating_sub(last_gone_check_ns) > gone_after_ns
-                    {
-                        last_gone_check_ns = now;
-                        if !ports.plant_present() {
-                            reason = Some(LossReason::PublisherGone);
-                        }
-                    }
-                    if reason.is_none() && silent_ns > plant_timeout_ns {
-                        reason = Some(LossReason::Silent {
-                            timeout_ms: opts.plant_timeout_ms,
-                        });
-                    }
-                    if let Some(r) = reason {
-                        plant_losses += 1;
-                        match opts.plant_loss {
-                            PlantLoss::Stop => {
-                                loss = Some(r);
-                                break 'run Ok(EndedBy::PlantGone);
-                            }
-                            PlantLoss::Wait => {
-                                lost = true;
-                                if !opts.node.quiet {
-                                    eprintln!(
-                                        "servo-node: plant-node on instance `{inst}` is lost ({r}); \
-                                         waiting for a plant (--plant-loss wait)"
-                                    );
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        };
-        last_received_ns = received_ns;
-        if lost {
-            // Once per loss, not per sample.
-            lost = false;
-            if !opts.node.quiet {
-                eprintln!(
-                    "servo-node: a plant publishes on instance `{inst}` again (seq {}, run id {:#x}); resynchronising",
-                    sample.seq, sample.plant_run_id
-                );
-            }
-        }
-
-        // 2. Seek requests that arrived: into the task's queue.
-        loop {
-            match ports.receive_seek() {
-                Ok(Some(r)) => task.request_seek(&r),
-                Ok(None) => break,
-                Err(e) => break 'run Err(e.into()),
-            }
-        }
-
-        // 3. The task: timing check on the first sample, seeks due, coast, the law.
-        let step = match task.on_sample(&sample, received_ns, monotonic_ns) {
-            Ok(s) => s,
-            Err(e) => break 'run Err(e.into()),
-        };
-        first_received_ns.get_or_insert(received_ns);
-
-        // 4. Command first, then telemetry, then the records (nothing for a refused
-        // sample the task leaves unanswered: the drive's watchdog takes over).
-        if step.sends() {
-            if let Err(e) = ports.send_command(step.command) {
-                break 'run Err(e.into());
-            }
-            if let Err(e) = ports.send_telemetry(step.telemetry) {
-                break 'run Err(e.into());
-            }
-            if let Some(tr) = trace.as_mut() {
-                tr.push(step.telemetry);
-            }
-            wake_hist.saturating_record(received_ns.saturating_sub(sample.published_ns));
-            compute_hist.saturating_record(step.telemetry.compute_ns);
-        }
-
-        // 5. The end?
-        if sample.flags & FLAG_LAST != 0 {
-            break 'run Ok(EndedBy::LastSample);
-        }
-        if stop.load(Ordering::Relaxed) {
-            break 'run Ok(EndedBy::Signal);
-        }
+    let limits = LivenessLimits {
+        first_sample_within_ns: opts.peer_timeout().as_nanos().min(u64::MAX as u128) as u64,
+        gone_check_after_ns: PLANT_GONE_AFTER.as_nanos() as u64,
+        plant_timeout_ms: opts.plant_timeout_ms,
+        on_loss: opts.plant_loss,
     };
-    let end_ns = monotonic_ns();
-    drop(ports);
+    let servo = Servo {
+        opts,
+        stop,
+        task,
+        trace,
+        wake_hist,
+        compute_hist,
+        rt,
+        doctor,
+        liveness: PlantLiveness::new(limits, monotonic_ns()),
+        stale_ignored: 0,
+        last_refresh_ns: 0,
+        polls: 0,
+    };
+    Ok((ports, servo))
+}
 
-    let ended_by = ended_by?;
-    if ended_by == EndedBy::PlantGone && !opts.node.quiet {
-        let why = loss.map_or(String::new(), |r| format!(" ({r})"));
-        eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping{why}");
+impl Servo<'_> {
+    /// The loop: until the last sample, the stop flag, the plant's loss (`stop`) or an
+    /// error.
+    fn serve(&mut self, ports: &ServoPorts) -> Result<EndedBy, NodeError> {
+        loop {
+            let (sample, received_ns) = match self.next_sample(ports)? {
+                Next::Sample(s, received_ns) => (s, received_ns),
+                Next::End(e) => return Ok(e),
+            };
+            if let Some(e) = self.answer(ports, &sample, received_ns)? {
+                return Ok(e);
+            }
+        }
     }
 
-    let c = task.counts();
-    let summary = ServoSummary {
-        instance: inst.to_string(),
-        mode: task.mode(),
-        wait: opts.wait,
-        answered: c.answered,
-        skipped: c.skipped,
-        stale_ignored,
-        seeks_applied: c.seeks_applied,
-        seeks_rejected: c.seeks_rejected,
-        seeks_pending: task.seeks_pending() as u64,
-        first_seq: c.first_seq,
-        last_seq: c.last_seq,
-        ended_by,
-        trace_dropped: trace.as_ref().map_or(0, |t| t.dropped()),
-        wall_s: first_received_ns.map_or(0.0, |f| end_ns.saturating_sub(f) as f64 * 1e-9),
-        wake_latency_ns: LatencyStats::of(&wake_hist),
-        compute_ns: LatencyStats::of(&compute_hist),
-        rt,
-        safety: SafetyCounts::of(&c, plant_losses),
-        doctor,
-    };
-
-    let trace_result = match (&opts.trace.trace, &trace) {
-        (Some(path), Some(t)) => write_csv(path, t.rows()).map_err(|e| NodeError::Output {
-            what: "trace",
-            path: path.clone(),
-            reason: e.to_string(),
-        }),
-        _ => Ok(()),
-    };
-    let summary_result = match &opts.summary {
-        Some(path) => write_json_atomic(path, &summary).map_err(|e| NodeError::Output {
-            what: "summary",
-            path: path.clone(),
-            reason: e.to_string(),
-        }),
-        None => Ok(()),
-    };
-    trace_result?;
-    summary_result?;
-    Ok(summary)
-}
-
-/// Why the plant was declared lost.
-#[derive(Debug, Clone, Copy)]
-enum LossReason {
-    /// No sample for [`PLANT_GONE_AFTER`], and no plant publishes samples any more.
-    PublisherGone,
-    /// No sample for `--plant-timeout-ms`, its publisher still there.
-    Silent { timeout_ms: u64 },
-}
-
-impl core::fmt::Display for LossReason {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            LossReason::PublisherGone => f.write_str("no plant publishes samples any more"),
-            LossReason::Silent { timeout_ms } => write!(
-                f,
-                "no sample for {timeout_ms} ms (--plant-timeout-ms) though its publisher is still \
-                 there: hung, stopped, or killed and not yet reaped"
-            ),
+    /// Waits for a sample and returns the newest one waiting; or the end, when the stop
+    /// flag is set or the plant is gone while none comes.
+    fn next_sample(&mut self, ports: &ServoPorts) -> Result<Next, NodeError> {
+        loop {
+            let task = &mut self.task;
+            let drained = ports.newest_sample(|s| task.is_new_sample(s))?;
+            self.stale_ignored += drained.stale;
+            if let Some(s) = drained.newest {
+                if let Some(p) = &drained.first_passed_over {
+                    self.task.passed_over(p);
+                }
+                return Ok(Next::Sample(s, monotonic_ns()));
+            }
+            if self.stop.load(Ordering::Relaxed) {
+                return Ok(Next::End(EndedBy::Signal));
+            }
+            let check = if ports.listens() {
+                ports.wait_sample_event(EVENT_WAIT_SLICE)?;
+                true
+            } else {
+                self.opts.wait.pause();
+                self.polls = self.polls.wrapping_add(1);
+                self.polls % 64 == 0
+            };
+            if check {
+                if let Some(e) = self.on_idle(ports, monotonic_ns())? {
+                    return Ok(Next::End(e));
+                }
+            }
         }
+    }
+
+    /// No sample at `now_ns`: refresh the reference subscriber's connections now and
+    /// then, and ask [`PlantLiveness`] whether the plant is still there.
+    fn on_idle(&mut self, ports: &ServoPorts, now_ns: u64) -> Result<Option<EndedBy>, NodeError> {
+        let idle_refresh_ns = IDLE_REFRESH.as_nanos() as u64;
+        if now_ns.saturating_sub(self.liveness.idle_since_ns()) > idle_refresh_ns
+            && now_ns.saturating_sub(self.last_refresh_ns) > idle_refresh_ns
+        {
+            self.last_refresh_ns = now_ns;
+            ports.refresh_reference();
+        }
+        let opts = self.opts;
+        match self.liveness.on_idle(now_ns, || ports.plant_present()) {
+            Idle::Wait => Ok(None),
+            Idle::NoPlant => Err(NodeError::NoPlant {
+                instance: opts.node.instance.to_string(),
+                timeout_s: opts.node.peer_timeout_s,
+            }),
+            Idle::Gone(_) => Ok(Some(EndedBy::PlantGone)),
+            Idle::Lost(r) => {
+                if !opts.node.quiet {
+                    eprintln!(
+                        "servo-node: plant-node on instance `{}` is lost ({r}); \
+                         waiting for a plant (--plant-loss wait)",
+                        opts.node.instance
+                    );
+                }
+                Ok(None)
+            }
+        }
+    }
+
+    /// One period: the seek requests that arrived, the task, the command, the telemetry,
+    /// the records; then whether the run ends.
+    fn answer(
+        &mut self,
+        ports: &ServoPorts,
+        sample: &PositionSample,
+        received_ns: u64,
+    ) -> Result<Option<EndedBy>, NodeError> {
+        let arrival = self.liveness.on_sample(received_ns, sample.flags);
+        if arrival.resumed && !self.opts.node.quiet {
+            // Once per loss, not per sample.
+            eprintln!(
+                "servo-node: a plant publishes on instance `{}` again (seq {}, run id {:#x}); resynchronising",
+                self.opts.node.instance, sample.seq, sample.plant_run_id
+            );
+        }
+
+        // Seek requests that arrived: into the task's queue.
+        while let Some(r) = ports.receive_seek()? {
+            self.task.request_seek(&r);
+        }
+
+        // The task: timing check on the first sample, seeks due, coast, the law.
+        let step = self.task.on_sample(sample, received_ns, monotonic_ns)?;
+
+        // Command first, then telemetry, then the records (nothing for a refused
+        // sample the task leaves unanswered: the drive's watchdog takes over).
+        if step.sends() {
+            ports.send_command(step.command)?;
+            ports.send_telemetry(step.telemetry)?;
+            if let Some(tr) = self.trace.as_mut() {
+                tr.push(step.telemetry);
+            }
+            self.wake_hist
+                .saturating_record(received_ns.saturating_sub(sample.published_ns));
+            self.compute_hist
+                .saturating_record(step.telemetry.compute_ns);
+        }
+
+        // The end?
+        if arrival.last {
+            return Ok(Some(EndedBy::LastSample));
+        }
+        if self.stop.load(Ordering::Relaxed) {
+            return Ok(Some(EndedBy::Signal));
+        }
+        Ok(None)
+    }
+
+    /// After the loop (its ports gone): says why a lost plant ended the run, writes the
+    /// trace and the summary, and returns the summary.
+    fn finish(self, ended_by: EndedBy, end_ns: u64) -> Result<ServoSummary, NodeError> {
+        let opts = self.opts;
+        let inst = &opts.node.instance;
+        if ended_by == EndedBy::PlantGone && !opts.node.quiet {
+            let why = self
+                .liveness
+                .last_loss()
+                .map_or(String::new(), |r| format!(" ({r})"));
+            eprintln!("servo-node: plant-node on instance `{inst}` is gone; stopping{why}");
+        }
+
+        let c = self.task.counts();
+        let summary = ServoSummary {
+            instance: inst.to_string(),
+            mode: self.task.mode(),
+            wait: opts.wait,
+            answered: c.answered,
+            skipped: c.skipped,
+            stale_ignored: self.stale_ignored,
+            seeks_applied: c.seeks_applied,
+            seeks_rejected: c.seeks_rejected,
+            seeks_pending: self.task.seeks_pending() as u64,
+            first_seq: c.first_seq,
+            last_seq: c.last_seq,
+            ended_by,
+            trace_dropped: self.trace.as_ref().map_or(0, |t| t.dropped()),
+            wall_s: self
+                .liveness
+                .first_received_ns()
+                .map_or(0.0, |f| end_ns.saturating_sub(f) as f64 * 1e-9),
+            wake_latency_ns: LatencyStats::of(&self.wake_hist),
+            compute_ns: LatencyStats::of(&self.compute_hist),
+            rt: self.rt,
+            safety: SafetyCounts::of(&c, self.liveness.losses()),
+            doctor: self.doctor,
+        };
+
+        let trace_result = match (&opts.trace.trace, &self.trace) {
+            (Some(path), Some(t)) => write_csv(path, t.rows()).map_err(|e| NodeError::Output {
+                what: "trace",
+                path: path.clone(),
+                reason: e.to_string(),
+            }),
+            _ => Ok(()),
+        };
+        let summary_result = match &opts.summary {
+            Some(path) => write_json_atomic(path, &summary).map_err(|e| NodeError::Output {
+                what: "summary",
+                path: path.clone(),
+                reason: e.to_string(),
+            }),
+            None => Ok(()),
+        };
+        trace_result?;
+        summary_result?;
+        Ok(summary)
     }
 }
