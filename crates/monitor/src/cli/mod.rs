@@ -8,8 +8,9 @@
 //! `--peer-timeout-s`; 4 contract mismatch (a node of another `wire` contract version
 //! holds a service); 1 anything else.
 //!
-//! How `monitor record` wakes and why (the drain interval, SCHED_BATCH, nice 0): the
-//! header of `src/cli/record.rs`.
+//! How `monitor record` wakes and why (the drain interval): the header of
+//! `src/cli/drain.rs`; how it is scheduled (SCHED_BATCH, nice 0): that of
+//! `src/cli/record.rs`.
 
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -21,6 +22,7 @@ use wire::WireError;
 
 use crate::report::{report_dir, tracking_text, OptionOverrides, ReportError, SeqRange};
 
+mod drain;
 mod record;
 mod sched;
 

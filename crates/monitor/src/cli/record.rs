@@ -1,37 +1,11 @@
 //! `monitor record`: subscribe to an instance, record every message, write the run
 //! directory.
 //!
-//! Just over this project's ~600 lines: the recorder's command line, its checks and the
-//! drain loop they configure are one process's concept; its tests are in
-//! `tests/recording`.
+//! The drain loop (when it wakes, how it drains, when it ends) is `src/cli/drain.rs`;
+//! this file holds the command line, its checks, and the setup and the end of a
+//! recording around that loop. Its tests are in `tests/recording`.
 //!
-//! # How it wakes
-//!
-//! On a 2-core machine where the plant and the servo each spin on a core, every
-//! wake-up of a third process preempts one of them. The monitor therefore never waits on
-//! a message: it sleeps (`clock_nanosleep`, absolute) for `--drain-interval-ms`, then
-//! drains every subscriber in one go and sleeps again. Each subscriber holds
-//! [`RECORDER_BUFFER`] (4096) messages, about 100 ms at 40 kHz; the interval may be at
-//! most half of that, so that a monitor delayed by the scheduler for as long again still
-//! loses nothing. The default, 10 ms (400 ticks, a tenth of the buffer), makes 100
-//! wake-ups a second and leaves 90 ms of slack. It is short for another reason: every
-//! message the monitor drops returns a chunk to its publisher, and iceoryx2 reclaims
-//! all returned chunks in that publisher's next loan or send. After a 20 ms drain
-//! (800 per topic) the servo's next command took 12 µs instead of 0.3 µs to send, more
-//! than Td, and missed; after a 10 ms drain the reclaim is about 6 µs, inside Td. Shorter
-//! is not better: at 5 ms the reclaims touch twice as many ticks and the round-trip p99
-//! rose 1.6× (`launch bench`); 10 ms kept both it and the misses within 1.05×.
-//!
-//! A drain that finds a buffer more than a quarter full (a monitor held up by the
-//! scheduler) brings the next wake-up forward in proportion, down to 0.5 ms, so that the
-//! buffers do not fill; at 40 kHz with the default interval a drain takes 400 of each.
-//!
-//! In a lockstep run (the samples say so) there is no deadline to protect and the loop
-//! runs many times faster than 40 kHz, faster than any sleep could follow: the monitor
-//! drains without sleeping, and yields the CPU (`sched_yield`) after a drain that found
-//! nothing. It then
-//! takes its share of the CPU from the nodes, which slows the simulation but changes
-//! nothing in it.
+//! # How it is scheduled
 //!
 //! By default the process runs as `SCHED_BATCH` at nice 0. A batch task does not
 //! preempt a running one when it wakes: it waits for the scheduler's next decision, so
@@ -51,13 +25,14 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::SystemTime;
 
-use loop_ipc::services::{create_node, port_error, RECORDER_BUFFER};
+use loop_ipc::services::{create_node, RECORDER_BUFFER};
 use loop_ipc::RecorderPorts;
-use node_runtime::clock::{monotonic_ns, sleep_until_ns};
+use node_runtime::clock::monotonic_ns;
 use node_runtime::RtArgs;
 use node_shell::NodeArgs;
-use wire::{Instance, Topic};
+use wire::Instance;
 
+use super::drain::{Drain, DrainStats, EndWatch};
 pub use super::sched::Sched;
 use super::sched::{apply_scheduling, rusage};
 use super::CliError;
@@ -226,13 +201,6 @@ impl RecordArgs {
     }
 }
 
-/// How long the truth and telemetry of the plant's last tick may take after its sample,
-/// ns.
-const LAST_GRACE_NS: u64 = 200_000_000;
-
-/// The shortest sleep between two drains when the buffers fill fast, ns.
-const MIN_WAKE_NS: u64 = 500_000;
-
 /// The longest drain interval for a period: half the time the recorder buffer covers.
 fn max_drain_interval_ms(ts_s: f64) -> u64 {
     ((RECORDER_BUFFER as f64 / 2.0) * ts_s * 1e3)
@@ -300,32 +268,6 @@ pub const SHARED_CPU_YIELD_EVERY: u64 = 32;
 /// 4096-message buffer; more would never yield).
 const YIELD_EVERY_MAX: u64 = 4096;
 
-/// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`,
-/// giving the CPU up after every `$yield_every` messages (0: never).
-macro_rules! drain {
-    ($sub:expr, $rec:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr, $yield_every:expr) => {{
-        let mut n = 0_u64;
-        while n < $cap {
-            match $sub.receive() {
-                Ok(Some(sample)) => {
-                    $rec.$on(&*sample);
-                    n += 1;
-                    if $yield_every != 0 && n % $yield_every == 0 {
-                        std::thread::yield_now();
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    return Err(CliError::Other(
-                        port_error($inst, $topic, "subscriber", e).to_string(),
-                    ))
-                }
-            }
-        }
-        n
-    }};
-}
-
 pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     validate(&a)?;
     let inst = a.node.instance.clone();
@@ -348,9 +290,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         expected_samples: a.expect_samples,
     })
     .map_err(|e| CliError::Usage(e.to_string()))?;
-    let started_wall = SystemTime::now();
-    let started_ns = monotonic_ns();
-    let cpu0 = rusage();
+    let started = Started::now();
 
     // create_node quiets iceoryx2's own warnings (no config file, …) unless asked for
     // (IOX2_LOG_LEVEL).
@@ -360,142 +300,84 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     // and one we miss is lost. (A launcher starts the plant once it sees them.)
     rec.set_listened_from_start(!ports.plant_was_there());
 
-    let interval_ns = a.drain_interval_ms * 1_000_000;
-    // Twice the buffer per topic and wake: more than arrives in a drain interval, and a
-    // bound on the trace rows a batch can add (reserved by end_batch).
-    let cap = 2 * RECORDER_BUFFER as u64;
-    let mut next_wake = monotonic_ns() + interval_ns;
+    let mut drain = Drain::new(&ports, &inst, a.drain_interval_ms, a.yield_every);
+    let mut end = EndWatch::new(&inst, started.ns, a.node.peer_timeout_s);
     let mut next_status = monotonic_ns() + 1_000_000_000;
-    let mut plant_seen = false;
-    let mut last_seen_at: Option<u64> = None;
-    let mut wakeups = 0_u64;
-    let mut max_batch = 0_u64;
-    let mut max_drain_ns = 0_u64;
-    let end_reason: String;
-    let mut short_wakes = 0_u64;
-    let mut last_n = 0_u64;
-    loop {
-        if rec.lockstep() == Some(true) && !rec.saw_last_sample() {
-            // Lockstep: no deadline to protect, and the loop runs many times faster than
-            // 40 kHz; drain without sleeping, giving way to the nodes only when the last
-            // drain found nothing.
-            if last_n == 0 {
-                std::thread::yield_now();
-            }
-            next_wake = monotonic_ns();
-        } else if rec.counts().sample.received == 0 {
-            // No sample yet: no loop to disturb, and the first ones may be a lockstep
-            // run's, thousands a millisecond. Look often.
-            sleep_until_ns(monotonic_ns() + MIN_WAKE_NS);
-            next_wake = monotonic_ns();
-        } else {
-            sleep_until_ns(next_wake);
+    let end_reason = loop {
+        let now = drain.wait(&rec);
+        let n = drain.turn(&mut rec)?;
+        let stopped = stop.load(Ordering::Relaxed);
+        if let Some(reason) = end.check(&rec, ports.sample.publishers(), n, now, stopped)? {
+            break reason;
         }
-        let now = monotonic_ns();
-        next_wake += interval_ns;
-        if next_wake <= now {
-            // Late by more than an interval (suspended, starved): resume the grid from now.
-            next_wake = now + interval_ns;
-        }
-        wakeups += 1;
-        let t0 = monotonic_ns();
-        // Known to be real time (the samples say): yield; lockstep, or not known yet: not.
-        let y = if rec.lockstep() == Some(false) {
-            a.yield_every
-        } else {
-            0
-        };
-        let mut n = drain!(
-            ports.reference,
-            rec,
-            on_seek,
-            cap,
-            Topic::Reference,
-            &inst,
-            y
-        );
-        let per_topic = [
-            drain!(ports.sample, rec, on_sample, cap, Topic::Sample, &inst, y),
-            drain!(
-                ports.telemetry,
-                rec,
-                on_telemetry,
-                cap,
-                Topic::Telemetry,
-                &inst,
-                y
-            ),
-            drain!(ports.truth, rec, on_truth, cap, Topic::Truth, &inst, y),
-            drain!(
-                ports.command,
-                rec,
-                on_command,
-                cap,
-                Topic::Command,
-                &inst,
-                y
-            ),
-        ];
-        n += per_topic.iter().sum::<u64>();
-        last_n = n;
-        // A buffer found more than a quarter full (a lockstep run, much faster than real
-        // time, or a monitor that was held up): wake again sooner, in proportion, so
-        // that it never fills; at 40 kHz with 10 ms a drain takes 400.
-        let fullest = per_topic.into_iter().max().unwrap_or(0);
-        let quarter = RECORDER_BUFFER as u64 / 4;
-        if fullest > quarter {
-            let soon = (interval_ns as u128 * quarter as u128 / fullest as u128) as u64;
-            next_wake = next_wake.min(monotonic_ns() + soon.max(MIN_WAKE_NS));
-            short_wakes += 1;
-        }
-        max_drain_ns = max_drain_ns.max(monotonic_ns() - t0);
-        max_batch = max_batch.max(n);
-        rec.end_batch();
-
-        let publishers = ports.sample.publishers();
-        if publishers > 0 || rec.counts().sample.received > 0 {
-            plant_seen = true;
-        }
-        if stop.load(Ordering::Relaxed) {
-            end_reason = "SIGINT/SIGTERM".to_string();
-            break;
-        }
-        if rec.saw_last_sample() {
-            let c = rec.counts();
-            let last = c.sample.last_seq;
-            let truth_done = c.truth.last_seq >= last;
-            let telemetry_done = c.telemetry.last_seq >= last || c.telemetry.received == 0;
-            let since = *last_seen_at.get_or_insert(now);
-            // The truth and telemetry of the last tick come just after its sample; give
-            // them 200 ms at most.
-            if (truth_done && telemetry_done && n == 0) || now - since > LAST_GRACE_NS {
-                end_reason = "the plant sent its last sample".to_string();
-                break;
-            }
-        } else if plant_seen && publishers == 0 && n == 0 {
-            end_reason = "the plant's sample publisher is gone".to_string();
-            break;
-        }
-        if !plant_seen && (now - started_ns) as f64 * 1e-9 > a.node.peer_timeout_s {
-            return Err(CliError::NoPeer(format!(
-                "no plant published samples on {} within --peer-timeout-s {} s",
-                inst.service_name(Topic::Sample),
-                a.node.peer_timeout_s
-            )));
-        }
-        if !a.node.quiet && now >= next_status {
-            next_status += 1_000_000_000;
-            if next_status <= now {
-                next_status = now + 1_000_000_000;
-            }
+        if !a.node.quiet && status_due(&mut next_status, now) {
             eprintln!("monitor: {}", rec.live_status().line());
         }
-    }
+    };
+    let drains = drain.stats();
     // Release the ports before the (slow) writing.
     drop((ports, node));
 
-    let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
+    let cost = Cost {
+        scheduling,
+        cpu: rt.cpu.to_string(),
+        drains,
+    };
+    write_run(&a, rec, &started, cost, end_reason)
+}
+
+/// Whether the once-a-second status line is due at `now` (then `next` moves a second
+/// on, or to a second from now after a longer gap).
+fn status_due(next: &mut u64, now: u64) -> bool {
+    if now < *next {
+        return false;
+    }
+    *next += 1_000_000_000;
+    if *next <= now {
+        *next = now + 1_000_000_000;
+    }
+    true
+}
+
+/// When and at what CPU cost so far a recording started.
+struct Started {
+    wall: SystemTime,
+    /// Monotonic ns.
+    ns: u64,
+    /// [`rusage`] then.
+    rusage: (f64, i64, i64),
+}
+
+impl Started {
+    fn now() -> Self {
+        Self {
+            wall: SystemTime::now(),
+            ns: monotonic_ns(),
+            rusage: rusage(),
+        }
+    }
+}
+
+/// How the monitor ran, for the summary's `monitor` section.
+struct Cost {
+    scheduling: String,
+    cpu: String,
+    drains: DrainStats,
+}
+
+/// The end of a recording: finishes `rec` and writes the run directory `a.out`
+/// (summary.json with the monitor's own cost, the trace, the plots), then the closing
+/// line on stderr.
+fn write_run(
+    a: &RecordArgs,
+    rec: Recorder,
+    started: &Started,
+    cost: Cost,
+    end_reason: &str,
+) -> Result<(), CliError> {
+    let wall_s = (monotonic_ns() - started.ns) as f64 * 1e-9;
     let cpu1 = rusage();
+    let cpu0 = started.rusage;
     let cpu_s = cpu1.0 - cpu0.0;
     let recording = rec.finish();
     let opts = ReportOptions {
@@ -507,19 +389,19 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         quiet_until_seq: a.disturbances_from_sample.filter(|&n| n > 0),
     };
     let meta = RunMeta {
-        instance: Some(inst.to_string()),
+        instance: Some(a.node.instance.to_string()),
         scenario_name: a.scenario.clone(),
-        started_at: Some(crate::hlog::iso8601_utc(started_wall)),
+        started_at: Some(crate::hlog::iso8601_utc(started.wall)),
         duration_s: Some(wall_s),
-        end_reason: Some(end_reason.clone()),
+        end_reason: Some(end_reason.to_string()),
         monitor: Some(MonitorCost {
             drain_interval_ms: a.drain_interval_ms,
-            scheduling,
-            cpu: rt.cpu.to_string(),
-            wakeups,
-            short_wakes,
-            max_messages_per_drain: max_batch,
-            max_drain_us: max_drain_ns as f64 / 1e3,
+            scheduling: cost.scheduling,
+            cpu: cost.cpu,
+            wakeups: cost.drains.wakeups,
+            short_wakes: cost.drains.short_wakes,
+            max_messages_per_drain: cost.drains.max_batch,
+            max_drain_us: cost.drains.max_drain_ns as f64 / 1e3,
             cpu_time_s: cpu_s,
             cpu_pct: if wall_s > 0.0 {
                 100.0 * cpu_s / wall_s
