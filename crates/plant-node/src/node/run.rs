@@ -5,13 +5,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
-use host_doctor::node_verdict;
+use host_doctor::{node_verdict, DoctorVerdict};
 use loop_ipc::services::create_node;
 use loop_ipc::{PlantPorts, PLANT_ROLE};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::stats::latency_histogram;
 use node_runtime::summary::write_json_atomic;
-use node_runtime::{ClockMode, LatencyStats, TickPacer, WaitMode};
+use node_runtime::{ClockMode, LatencyStats, RtReport, TickPacer, WaitMode};
 use wire::trace::TraceBuffer;
 use wire::{PlantTruth, SafeStateCode, SAFE_NONE};
 
@@ -77,24 +77,10 @@ fn drain(ports: &PlantPorts, task: &mut PlantTask) -> Result<bool, NodeError> {
 /// transport or file failure (1).
 pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError> {
     let plan = opts.plan()?;
-    let mut drive = Drive::new(&plan.drive, opts.seed).map_err(|source| NodeError::Drive {
-        path: opts.drive.clone(),
-        source,
-    })?;
-    drive.set_disturbances_from(opts.disturbances_from_sample);
-    let lockstep = opts.clock == ClockMode::Lockstep;
-    let mut task = PlantTask::new(drive, lockstep);
+    let mut task = plant_task(opts, &plan)?;
     let rt = node_runtime::rt::apply(&opts.rt);
     rt.warn("plant-node");
-    let doctor = match &plan.doctor {
-        Some(v) => v.clone(),
-        None => {
-            // No launcher's doctor: the static checks, and a loud line if they block.
-            let v = node_verdict("--doctor", None)?;
-            v.warn("plant-node");
-            v
-        }
-    };
+    let doctor = doctor(&plan)?;
 
     // One live plant per instance; a dead one's resources are removed, never a block.
     if let Some(msg) =
@@ -105,7 +91,85 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     let node = create_node(PLANT_ROLE, &opts.node.instance)?;
     let ports = PlantPorts::open(&node, &opts.node.instance, opts.wait == WaitMode::Event)?;
 
-    let mut summary = PlantSummary {
+    let mut summary = initial_summary(opts, &plan, &task, rt, doctor);
+    if !wait_for_servo(opts, &plan, &ports, stop)? {
+        // Stopped before the first tick: an empty trace and a summary of 0 ticks.
+        summary.stopped_by_signal = true;
+        drop(ports);
+        drop(node);
+        write_trace(opts, &[])?;
+        write_summary(opts, &summary)?;
+        return Ok(summary);
+    }
+    ports.update_connections()?;
+
+    let mut round_trip = latency_histogram();
+    let mut lateness = latency_histogram();
+    let mut trace = TraceBuffer::<PlantTruth>::with_capacity(plan.trace_capacity);
+
+    let started_ns = monotonic_ns();
+    let mut rec = Records {
+        round_trip: &mut round_trip,
+        lateness: &mut lateness,
+        trace: opts.trace.trace.is_some().then_some(&mut trace),
+    };
+    let mut loss = ServoLossCounts::default();
+    let (outcome, end_seq) =
+        TickLoop::new(opts, &plan, &ports, stop).run(&mut task, &mut rec, &mut loss)?;
+    let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
+
+    drop(ports);
+    drop(node);
+
+    take_counts(&mut summary, &task, &loss);
+    summary.outcome = outcome;
+    summary.stopped_by_signal = outcome == Outcome::StoppedBySignal;
+    summary.trace_rows = trace.rows().len() as u64;
+    summary.trace_dropped = trace.dropped();
+    summary.wall_s = wall_s;
+    summary.round_trip_ns = LatencyStats::of(&round_trip);
+    summary.lateness_ns = LatencyStats::of(&lateness);
+    debug_assert_eq!(summary.ticks, summary.answered + summary.missed);
+
+    write_trace(opts, trace.rows())?;
+    write_summary(opts, &summary)?;
+    ending(opts, outcome, end_seq, summary)
+}
+
+/// The drive of `--drive` (seeded, its disturbances from `--disturbances-from-sample`)
+/// in the task that ticks it.
+fn plant_task(opts: &RunArgs, plan: &Plan) -> Result<PlantTask, NodeError> {
+    let mut drive = Drive::new(&plan.drive, opts.seed).map_err(|source| NodeError::Drive {
+        path: opts.drive.clone(),
+        source,
+    })?;
+    drive.set_disturbances_from(opts.disturbances_from_sample);
+    Ok(PlantTask::new(drive, opts.clock == ClockMode::Lockstep))
+}
+/// The `--doctor` file's verdict, or without one the static checks' (a loud line if they
+/// block).
+fn doctor(plan: &Plan) -> Result<DoctorVerdict, NodeError> {
+    Ok(match &plan.doctor {
+        Some(v) => v.clone(),
+        None => {
+            // No launcher's doctor: the static checks, and a loud line if they block.
+            let v = node_verdict("--doctor", None)?;
+            v.warn("plant-node");
+            v
+        }
+    })
+}
+
+/// The summary before the first tick: the run's settings, 0 ticks, and "stopped by
+/// signal" until the tick loop says how it ended.
+fn initial_summary(
+    opts: &RunArgs,
+    plan: &Plan,
+    task: &PlantTask,
+    rt: RtReport,
+    doctor: DoctorVerdict,
+) -> PlantSummary {
+    PlantSummary {
         instance: opts.node.instance.to_string(),
         clock: opts.clock,
         wait: opts.wait,
@@ -141,22 +205,25 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         servo_takeovers: 0,
         rt,
         doctor,
-    };
+    }
+}
 
-    // Wait for a ready servo.
+/// Waits for a ready servo (`Command` has a publisher), looking every millisecond:
+/// `true` when it is there, `false` when `stop` was raised first; no servo within the
+/// peer timeout is an error.
+fn wait_for_servo(
+    opts: &RunArgs,
+    plan: &Plan,
+    ports: &PlantPorts,
+    stop: &AtomicBool,
+) -> Result<bool, NodeError> {
     let give_up = monotonic_ns().saturating_add(plan.peer_timeout_ns);
     loop {
         if ports.servo_present() {
-            break;
+            return Ok(true);
         }
         if stop.load(Ordering::Relaxed) {
-            // Stopped before the first tick: an empty trace and a summary of 0 ticks.
-            summary.stopped_by_signal = true;
-            drop(ports);
-            drop(node);
-            write_trace(opts, &[])?;
-            write_summary(opts, &summary)?;
-            return Ok(summary);
+            return Ok(false);
         }
         if monotonic_ns() >= give_up {
             return Err(NodeError::NoServo {
@@ -166,25 +233,11 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    ports.update_connections()?;
+}
 
-    let mut round_trip = latency_histogram();
-    let mut lateness = latency_histogram();
-    let mut trace = TraceBuffer::<PlantTruth>::with_capacity(plan.trace_capacity);
-
-    let started_ns = monotonic_ns();
-    let mut rec = Records {
-        round_trip: &mut round_trip,
-        lateness: &mut lateness,
-        trace: opts.trace.trace.is_some().then_some(&mut trace),
-    };
-    let mut loss = ServoLossCounts::default();
-    let (outcome, end_seq) = tick_loop(opts, &plan, &ports, &mut task, stop, &mut rec, &mut loss)?;
-    let wall_s = (monotonic_ns() - started_ns) as f64 * 1e-9;
-
-    drop(ports);
-    drop(node);
-
+/// Copies the task's counts, its safe state and events, and the servo departures into
+/// `summary`.
+fn take_counts(summary: &mut PlantSummary, task: &PlantTask, loss: &ServoLossCounts) {
     let c = task.counts();
     summary.ticks = c.ticks;
     summary.answered = c.answered;
@@ -200,18 +253,16 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<PlantSummary, NodeError>
     summary.events_dropped = c.events_dropped;
     summary.servo_losses = loss.servo_losses;
     summary.servo_takeovers = loss.servo_takeovers;
-    summary.outcome = outcome;
-    summary.stopped_by_signal = outcome == Outcome::StoppedBySignal;
-    summary.trace_rows = trace.rows().len() as u64;
-    summary.trace_dropped = trace.dropped();
-    summary.wall_s = wall_s;
-    summary.round_trip_ns = LatencyStats::of(&round_trip);
-    summary.lateness_ns = LatencyStats::of(&lateness);
-    debug_assert_eq!(summary.ticks, summary.answered + summary.missed);
+}
 
-    write_trace(opts, trace.rows())?;
-    write_summary(opts, &summary)?;
-
+/// The run's result for how it ended (`end_seq`: the sample a failure ended at): the
+/// summary, or the servo's failure carrying it.
+fn ending(
+    opts: &RunArgs,
+    outcome: Outcome,
+    end_seq: u64,
+    summary: PlantSummary,
+) -> Result<PlantSummary, NodeError> {
     let instance = opts.node.instance.to_string();
     match outcome {
         Outcome::Completed | Outcome::StoppedBySignal => Ok(summary),
@@ -254,6 +305,29 @@ fn write_summary(opts: &RunArgs, summary: &PlantSummary) -> Result<(), NodeError
 struct ServoLossCounts {
     servo_losses: u64,
     servo_takeovers: u64,
+    /// A miss found the servo gone (and not because we are stopping), and no tick has
+    /// been answered since.
+    servo_gone: bool,
+}
+
+impl ServoLossCounts {
+    /// A miss found the servo gone: one departure, counted once until a tick is answered.
+    #[inline]
+    fn lost(&mut self) {
+        if !self.servo_gone {
+            self.servo_gone = true;
+            self.servo_losses += 1;
+        }
+    }
+
+    /// A tick was answered: a servo that was gone has been taken over.
+    #[inline]
+    fn answered(&mut self) {
+        if self.servo_gone {
+            self.servo_gone = false;
+            self.servo_takeovers += 1;
+        }
+    }
 }
 
 /// Where each tick is recorded (allocated and touched before the first tick).
@@ -263,141 +337,206 @@ struct Records<'a> {
     trace: Option<&'a mut TraceBuffer<PlantTruth>>,
 }
 
-/// The ticks. Returns how the run ended and, for a failure, the sample it ended at.
-///
-/// One tick: wait for it (realtime: the shared [`TickPacer`], which never sleeps on a
-/// target already past; lockstep: at once), [`PlantTask::begin_tick`], publish the
-/// sample, wait for command k (realtime: until Td after the sample's send; lockstep: up
-/// to the peer timeout), [`PlantTask::end_tick`], publish the truth, record. No lock of
-/// ours, no print, no system call but the transport's, the clock's and the pacer's one
-/// `clock_nanosleep`; no allocation of ours (iceoryx2 allocates inside each loan: see
-/// the module documentation).
-fn tick_loop(
-    opts: &RunArgs,
-    plan: &Plan,
-    ports: &PlantPorts,
-    task: &mut PlantTask,
-    stop: &AtomicBool,
-    rec: &mut Records<'_>,
-    loss: &mut ServoLossCounts,
-) -> Result<(Outcome, u64), NodeError> {
-    let lockstep = opts.clock == ClockMode::Lockstep;
-    let keep_running = opts.servo_loss == ServoLoss::KeepRunning;
-    let mut servo_gone = false;
-    let td_ns = u64::from(plan.timing.td_ns);
-    let event = opts.wait == WaitMode::Event;
-    let mut pacer = TickPacer::starting_in(
-        u64::from(plan.timing.ts_ns),
-        plan.spin_margin_ns,
-        START_DELAY_NS,
-    )
-    .yielding(plan.yield_margin_ns);
-    loop {
-        let k = task.tick();
-        // 1. Wake at the deadline.
-        let (deadline_ns, wake_ns) = if lockstep {
+/// What every tick reads: the options, the plan, the ports and the stop flag, with the
+/// choices they make.
+struct TickLoop<'a> {
+    opts: &'a RunArgs,
+    plan: &'a Plan,
+    ports: &'a PlantPorts,
+    stop: &'a AtomicBool,
+    lockstep: bool,
+    /// `--servo-loss keep-running`.
+    keep_running: bool,
+    /// `--wait event`.
+    event: bool,
+    td_ns: u64,
+}
+
+impl<'a> TickLoop<'a> {
+    fn new(opts: &'a RunArgs, plan: &'a Plan, ports: &'a PlantPorts, stop: &'a AtomicBool) -> Self {
+        Self {
+            opts,
+            plan,
+            ports,
+            stop,
+            lockstep: opts.clock == ClockMode::Lockstep,
+            keep_running: opts.servo_loss == ServoLoss::KeepRunning,
+            event: opts.wait == WaitMode::Event,
+            td_ns: u64::from(plan.timing.td_ns),
+        }
+    }
+
+    /// The ticks. Returns how the run ended and, for a failure, the sample it ended at.
+    ///
+    /// One tick: wait for it (realtime: the shared [`TickPacer`], which never sleeps on a
+    /// target already past; lockstep: at once), [`PlantTask::begin_tick`], publish the
+    /// sample, wait for command k (realtime: until Td after the sample's send; lockstep:
+    /// up to the peer timeout), [`PlantTask::end_tick`], publish the truth, record. No
+    /// lock of ours, no print, no system call but the transport's, the clock's and the
+    /// pacer's one `clock_nanosleep`; no allocation of ours (iceoryx2 allocates inside
+    /// each loan: see the module documentation). The steps it calls are `#[inline]`.
+    fn run(
+        &self,
+        task: &mut PlantTask,
+        rec: &mut Records<'_>,
+        loss: &mut ServoLossCounts,
+    ) -> Result<(Outcome, u64), NodeError> {
+        let (plan, ports) = (self.plan, self.ports);
+        let mut pacer = TickPacer::starting_in(
+            u64::from(plan.timing.ts_ns),
+            plan.spin_margin_ns,
+            START_DELAY_NS,
+        )
+        .yielding(plan.yield_margin_ns);
+        loop {
+            let k = task.tick();
+            // 1. Wake at the deadline.
+            let (deadline_ns, wake_ns) = if self.lockstep {
+                let now = monotonic_ns();
+                (now, now)
+            } else {
+                let t = pacer.wait(k);
+                (t.deadline_ns, t.wake_ns)
+            };
+
+            // 2. Sample and publish.
+            let last = plan.samples == Some(k + 1);
+            let mut sample = task.begin_tick(last);
+            if plan.inject_nonfinite_at == Some(k) {
+                sample.y_meas_um = f64::NAN;
+            }
+            let (published_ns, sent_ns) = ports.publish_sample(sample)?;
+
+            // 3. Wait for command k.
+            let got = if self.lockstep {
+                self.wait_lockstep(task)?
+            } else {
+                // The servo gets Td from the moment sample k was sent (visible to it):
+                // when the plant itself woke late, or was preempted between its wake-up
+                // and the send (its lateness is recorded apart), the servo is not charged
+                // with the plant's delay, and a stall of the emulator does not turn into
+                // misses that the servo could not have avoided. Normally the send is a
+                // fraction of a µs after the deadline.
+                self.wait_realtime(task, deadline_ns.max(sent_ns) + self.td_ns, loss)?
+            };
+            // Lockstep: a wait that ended without command k leaves tick k uncompleted.
+            match got {
+                Got::Stopped => return Ok((Outcome::StoppedBySignal, k)),
+                Got::TimedOut => return Ok((Outcome::ServoStoppedAnswering, k)),
+                Got::Vanished => return Ok((Outcome::ServoVanished, k)),
+                // Command k is in the task (offered, with its arrival), or it missed.
+                Got::Command | Got::Miss => {}
+            }
+
+            // 4. Apply or hold; publish the truth; record.
+            let truth = task.end_tick(TickStamps {
+                deadline_ns,
+                wake_ns,
+                published_ns,
+            });
+            ports.publish_truth(truth)?;
+            self.record(k, truth, rec, loss)?;
+            // A servo that is gone (and not because we are stopping) ends the run once
+            // the drive has taken its safe state (at most M ticks after its last
+            // command), so that the trace shows what the drive did; unless the plant
+            // keeps running.
+            if loss.servo_gone && !self.keep_running && truth.safe_state != SAFE_NONE {
+                return Ok((Outcome::ServoVanished, k));
+            }
+            if last {
+                return Ok((Outcome::Completed, k + 1));
+            }
+            if self.stop.load(Ordering::Relaxed) {
+                return Ok((Outcome::StoppedBySignal, k + 1));
+            }
+        }
+    }
+
+    /// Lockstep: waits for command k up to the peer timeout, checking every
+    /// [`CHECK_INTERVAL_NS`] for a stop and for the servo.
+    #[inline]
+    fn wait_lockstep(&self, task: &mut PlantTask) -> Result<Got, NodeError> {
+        let ports = self.ports;
+        let give_up = monotonic_ns().saturating_add(self.plan.peer_timeout_ns);
+        let mut next_check = monotonic_ns() + CHECK_INTERVAL_NS;
+        loop {
+            if drain(ports, task)? {
+                return Ok(Got::Command);
+            }
             let now = monotonic_ns();
-            (now, now)
-        } else {
-            let t = pacer.wait(k);
-            (t.deadline_ns, t.wake_ns)
-        };
-
-        // 2. Sample and publish.
-        let last = plan.samples == Some(k + 1);
-        let mut sample = task.begin_tick(last);
-        if plan.inject_nonfinite_at == Some(k) {
-            sample.y_meas_um = f64::NAN;
-        }
-        let (published_ns, sent_ns) = ports.publish_sample(sample)?;
-
-        // 3. Wait for command k.
-        let got = if lockstep {
-            let give_up = monotonic_ns().saturating_add(plan.peer_timeout_ns);
-            let mut next_check = monotonic_ns() + CHECK_INTERVAL_NS;
-            loop {
-                if drain(ports, task)? {
-                    break Got::Command;
+            if now >= next_check {
+                next_check = now + CHECK_INTERVAL_NS;
+                if self.stop.load(Ordering::Relaxed) {
+                    return Ok(Got::Stopped);
                 }
-                let now = monotonic_ns();
-                if now >= next_check {
-                    next_check = now + CHECK_INTERVAL_NS;
-                    if stop.load(Ordering::Relaxed) {
-                        break Got::Stopped;
-                    }
-                    if !ports.servo_present() {
-                        // Its last commands stay readable after it went: look once more.
-                        match drain(ports, task)? {
-                            true => break Got::Command,
-                            false => break Got::Vanished,
-                        }
-                    }
-                    if now >= give_up {
-                        break Got::TimedOut;
-                    }
+                if !ports.servo_present() {
+                    // Its last commands stay readable after it went: look once more.
+                    return Ok(match drain(ports, task)? {
+                        true => Got::Command,
+                        false => Got::Vanished,
+                    });
                 }
-                if event {
-                    ports
-                        .wait_command_event(Duration::from_nanos(next_check.saturating_sub(now)))?;
-                } else {
-                    opts.wait.pause();
+                if now >= give_up {
+                    return Ok(Got::TimedOut);
                 }
             }
-        } else {
-            // The servo gets Td from the moment sample k was sent (visible to it):
-            // when the plant itself woke late, or was preempted between its wake-up
-            // and the send (its lateness is recorded apart), the servo is not charged
-            // with the plant's delay, and a stall of the emulator does not turn into
-            // misses that the servo could not have avoided. Normally the send is a
-            // fraction of a µs after the deadline.
-            let command_deadline = deadline_ns.max(sent_ns) + td_ns;
-            loop {
-                let now = monotonic_ns();
-                if drain(ports, task)? {
-                    break Got::Command;
-                }
-                if now >= command_deadline {
-                    // A miss; a servo that is gone (and not because we are stopping)
-                    // ends the run after this tick, unless the plant keeps running.
-                    let gone = !ports.servo_present() && !stop.load(Ordering::Relaxed);
-                    if gone && !servo_gone {
-                        servo_gone = true;
-                        loss.servo_losses += 1;
-                    }
-                    break Got::Miss;
-                }
-                if event {
-                    ports.wait_command_event(Duration::from_nanos(command_deadline - now))?;
-                } else {
-                    opts.wait.pause();
-                }
+            if self.event {
+                ports.wait_command_event(Duration::from_nanos(next_check.saturating_sub(now)))?;
+            } else {
+                self.opts.wait.pause();
             }
-        };
-        // Lockstep: a wait that ended without command k leaves tick k uncompleted.
-        match got {
-            Got::Stopped => return Ok((Outcome::StoppedBySignal, k)),
-            Got::TimedOut => return Ok((Outcome::ServoStoppedAnswering, k)),
-            Got::Vanished => return Ok((Outcome::ServoVanished, k)),
-            // Command k is in the task (offered, with its arrival), or it missed.
-            Got::Command | Got::Miss => {}
         }
+    }
 
-        // 4. Apply or hold; publish the truth; record.
-        let truth = task.end_tick(TickStamps {
-            deadline_ns,
-            wake_ns,
-            published_ns,
-        });
-        ports.publish_truth(truth)?;
-        if truth.miss == 0 && servo_gone {
-            servo_gone = false;
-            loss.servo_takeovers += 1;
+    /// Realtime: waits for command k until `command_deadline` (monotonic ns); a miss
+    /// that finds the servo gone counts a departure in `loss`.
+    #[inline]
+    fn wait_realtime(
+        &self,
+        task: &mut PlantTask,
+        command_deadline: u64,
+        loss: &mut ServoLossCounts,
+    ) -> Result<Got, NodeError> {
+        let ports = self.ports;
+        loop {
+            let now = monotonic_ns();
+            if drain(ports, task)? {
+                return Ok(Got::Command);
+            }
+            if now >= command_deadline {
+                // A miss; a servo that is gone (and not because we are stopping)
+                // ends the run after this tick, unless the plant keeps running.
+                if !ports.servo_present() && !self.stop.load(Ordering::Relaxed) {
+                    loss.lost();
+                }
+                return Ok(Got::Miss);
+            }
+            if self.event {
+                ports.wait_command_event(Duration::from_nanos(command_deadline - now))?;
+            } else {
+                self.opts.wait.pause();
+            }
         }
-        if keep_running && truth.safe_state != SAFE_NONE && k % RECONNECT_EVERY_TICKS == 0 {
+    }
+
+    /// After tick k's truth went out: a take-over of a servo that was gone, a
+    /// reconnection while no servo answers, and the tick's trace row and histograms.
+    #[inline]
+    fn record(
+        &self,
+        k: u64,
+        truth: PlantTruth,
+        rec: &mut Records<'_>,
+        loss: &mut ServoLossCounts,
+    ) -> Result<(), NodeError> {
+        if truth.miss == 0 {
+            loss.answered();
+        }
+        if self.keep_running && truth.safe_state != SAFE_NONE && k % RECONNECT_EVERY_TICKS == 0 {
             // No servo answers: hear a new one (a servo killed with SIGKILL leaves its
             // publisher registered until it is cleaned, so this does not wait for
             // `servo_present` to go false).
-            ports.update_connections()?;
+            self.ports.update_connections()?;
         }
         if let Some(t) = rec.trace.as_mut() {
             t.push(truth);
@@ -407,17 +546,6 @@ fn tick_loop(
         if truth.miss == 0 {
             rec.round_trip.saturating_record(truth.round_trip_ns);
         }
-        // A servo that is gone (and not because we are stopping) ends the run once the
-        // drive has taken its safe state (at most M ticks after its last command), so
-        // that the trace shows what the drive did; unless the plant keeps running.
-        if servo_gone && !keep_running && truth.safe_state != SAFE_NONE {
-            return Ok((Outcome::ServoVanished, k));
-        }
-        if last {
-            return Ok((Outcome::Completed, k + 1));
-        }
-        if stop.load(Ordering::Relaxed) {
-            return Ok((Outcome::StoppedBySignal, k + 1));
-        }
+        Ok(())
     }
 }
