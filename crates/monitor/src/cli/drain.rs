@@ -26,10 +26,8 @@
 //! In a lockstep run (the samples say so) there is no deadline to protect and the loop
 //! runs many times faster than 40 kHz, faster than any sleep could follow: the monitor
 //! drains without sleeping, and yields the CPU (`sched_yield`) after a drain that found
-//! nothing. It then
-//! takes its share of the CPU from the nodes, which slows the simulation but changes
-//! nothing in it.
-//!
+//! nothing. It then takes its share of the CPU from the nodes, which slows the
+//! simulation but changes nothing in it.
 
 use loop_ipc::services::{port_error, RECORDER_BUFFER};
 use loop_ipc::RecorderPorts;
