@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::PortFactory;
-use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub, PubSub};
 use loop_ipc::{Confirm, SeekPorts};
 use wire::PlantTruth;
 
@@ -229,11 +229,33 @@ fn supervise(
     // No port: only whether a recorder subscribes to the truth.
     let truth = open_pubsub::<PlantTruth>(&node, &s.instance).map_err(setup)?;
 
+    start_servo_and_monitor(s, dir, exe, stop, children, &seeks, &truth)?;
+    send_schedule(s, &seeks)?;
+    start_plant_side(s, dir, exe, children)?;
+    let mut watch = host_watch(s, children);
+    let without = watch_children(s, dir, stop, children, watch.as_mut())?;
+    if let Some(w) = &watch {
+        w.write(dir).map_err(RunError::Setup)?;
+    }
+    Ok(without)
+}
+
+/// Starts the servo and waits until it is ready; then the monitor, if enabled, and
+/// waits until it subscribes (before the schedule, so that it records the seek
+/// requests too).
+fn start_servo_and_monitor(
+    s: &Scenario,
+    dir: &Path,
+    exe: &Path,
+    stop: &AtomicBool,
+    children: &mut Vec<Running>,
+    seeks: &SeekPorts,
+    truth: &PubSub<PlantTruth>,
+) -> Result<(), RunError> {
     let mut servo = vec!["run".to_string()];
     servo.extend(servo_args(s, dir).to_args());
     children.push(spawn(exe, Role::Servo, &servo, dir)?);
     wait_ready("servo-node", children, stop, || seeks.servo_ready())?;
-    // The monitor before the schedule, so that it records the seek requests too.
     if s.file.monitor.enabled {
         let mut monitor = vec!["record".to_string()];
         monitor.extend(monitor_args(s, dir).to_args());
@@ -242,6 +264,11 @@ fn supervise(
             truth.dynamic_config().number_of_subscribers() >= 1
         })?;
     }
+    Ok(())
+}
+
+/// Sends the whole seek schedule to the servo before the plant starts.
+fn send_schedule(s: &Scenario, seeks: &SeekPorts) -> Result<(), RunError> {
     seeks.update_connections().map_err(|e| {
         RunError::Setup(format!(
             "connecting to the servo's reference subscriber: {e}"
@@ -252,12 +279,21 @@ fn supervise(
             .send(r)
             .map_err(|e| RunError::Setup(format!("sending the seek schedule: {e}")))?;
     }
-
     // The servo refreshes its reference connections every millisecond while no sample
     // flows; give it several before the first sample, so that the whole schedule is in
     // its queue when the plant starts.
     std::thread::sleep(Duration::from_millis(10));
+    Ok(())
+}
 
+/// Starts the plant side: the plant-node, or with a `[bridge]` the board emulator
+/// (unless a board address is given; waited for until it listens) and the bridge.
+fn start_plant_side(
+    s: &Scenario,
+    dir: &Path,
+    exe: &Path,
+    children: &mut Vec<Running>,
+) -> Result<(), RunError> {
     match super::bridge::of(s) {
         None => {
             let mut plant = vec!["run".to_string()];
@@ -285,8 +321,14 @@ fn supervise(
             children.push(spawn(exe, Role::Bridge, &args, dir)?);
         }
     }
+    Ok(())
+}
+
+/// In real time, the host watch of the plant side and the servo (and a line saying how
+/// to step aside); none in simulated time.
+fn host_watch(s: &Scenario, children: &[Running]) -> Option<HostWatch> {
     let realtime = s.file.clock == node_runtime::ClockMode::Realtime;
-    let mut watch = realtime.then(|| {
+    let watch = realtime.then(|| {
         let pid = |role: Role| {
             children
                 .iter()
@@ -300,19 +342,92 @@ fn supervise(
     if realtime {
         eprintln!("launch: watching the run {}", step_aside(s));
     }
+    watch
+}
 
-    // The plant ends a bounded run; the servo answers its last sample and ends; the
-    // monitor ends when it has drained the plant's last sample.
-    let mut plant_done_at: Option<Instant> = None;
-    let mut interrupted = false;
-    let mut without = RanOnWithout::default();
-    let keep_running = s.file.safety.servo_exit == plant_node::node::ServoLoss::KeepRunning;
+/// What the watch knows of the children that ended.
+struct Ends<'a> {
+    s: &'a Scenario,
+    dir: &'a Path,
+    /// `[safety] servo_exit = "keep-running"`: a failed servo does not stop the run.
+    keep_running: bool,
+    /// The stop flag was seen (every child was sent SIGINT).
+    interrupted: bool,
+    /// When the plant (or the bridge) ended.
+    plant_done_at: Option<Instant>,
+    without: RanOnWithout,
+}
+
+impl Ends<'_> {
+    /// Takes note of child `c`, which ended with `st`: `Ok(true)` when the others must
+    /// be stopped (the bridge faulted the link), an error when its failure ends the run
+    /// (with its exit code).
+    fn note(&mut self, c: &Running, st: ExitStatus) -> Result<bool, RunError> {
+        let failed = !st.success() && !self.interrupted;
+        if failed && c.role == Role::Bridge && self.without.link.is_none() && link_faulted(self.dir)
+        {
+            let how = describe(st);
+            eprintln!(
+                "launch: the bridge faulted the link ({how}); the board was asked for \
+                 its safe state; the others are stopped, and the report covers the run \
+                 up to the fault"
+            );
+            self.without.link = Some(how);
+            return Ok(true);
+        }
+        if self.without.link.is_some() {
+            // After a link fault the others were asked to stop: however they end.
+        } else if failed && c.role == Role::Monitor {
+            if self.without.monitor.is_none() {
+                let how = describe(st);
+                eprintln!("launch: the monitor failed ({how}); the loop runs on without it");
+                self.without.monitor = Some(how);
+            }
+        } else if failed && c.role == Role::Servo && self.keep_running {
+            if self.without.servo.is_none() {
+                let how = describe(st);
+                eprintln!(
+                    "launch: the servo failed ({how}); the plant runs on in its safe \
+                     state (servo_exit = \"keep-running\"): a servo-node started on \
+                     instance `{}` takes it over",
+                    self.s.instance
+                );
+                self.without.servo = Some(how);
+            }
+        } else if failed {
+            return Err(child_failed(c, st));
+        } else if matches!(c.role, Role::Plant | Role::Bridge) && self.plant_done_at.is_none() {
+            self.plant_done_at = Some(Instant::now());
+        }
+        Ok(false)
+    }
+}
+
+/// Watches the children until all have ended. The plant ends a bounded run; the servo
+/// answers its last sample and ends; the monitor ends when it has drained the plant's
+/// last sample. The first failure that stops the run returns its error; the stop flag
+/// sends every child SIGINT and ends in [`RunError::Interrupted`].
+fn watch_children(
+    s: &Scenario,
+    dir: &Path,
+    stop: &AtomicBool,
+    children: &mut [Running],
+    mut watch: Option<&mut HostWatch>,
+) -> Result<RanOnWithout, RunError> {
+    let mut ends = Ends {
+        s,
+        dir,
+        keep_running: s.file.safety.servo_exit == plant_node::node::ServoLoss::KeepRunning,
+        interrupted: false,
+        plant_done_at: None,
+        without: RanOnWithout::default(),
+    };
     loop {
-        if let Some(w) = watch.as_mut() {
+        if let Some(w) = watch.as_deref_mut() {
             w.sample();
         }
-        if stop.load(Ordering::Relaxed) && !interrupted {
-            interrupted = true;
+        if stop.load(Ordering::Relaxed) && !ends.interrupted {
+            ends.interrupted = true;
             for c in children.iter() {
                 signal(c, libc::SIGINT);
             }
@@ -321,53 +436,7 @@ fn supervise(
         let mut stop_the_rest = false;
         for c in children.iter_mut() {
             match poll(c) {
-                Some(st)
-                    if !st.success()
-                        && !interrupted
-                        && c.role == Role::Bridge
-                        && without.link.is_none()
-                        && link_faulted(dir) =>
-                {
-                    let how = describe(st);
-                    eprintln!(
-                        "launch: the bridge faulted the link ({how}); the board was asked for \
-                         its safe state; the others are stopped, and the report covers the run \
-                         up to the fault"
-                    );
-                    without.link = Some(how);
-                    stop_the_rest = true;
-                }
-                // After a link fault the others were asked to stop: however they end.
-                Some(_) if without.link.is_some() => {}
-                Some(st) if !st.success() && !interrupted && c.role == Role::Monitor => {
-                    if without.monitor.is_none() {
-                        let how = describe(st);
-                        eprintln!(
-                            "launch: the monitor failed ({how}); the loop runs on without it"
-                        );
-                        without.monitor = Some(how);
-                    }
-                }
-                Some(st)
-                    if !st.success() && !interrupted && c.role == Role::Servo && keep_running =>
-                {
-                    if without.servo.is_none() {
-                        let how = describe(st);
-                        eprintln!(
-                            "launch: the servo failed ({how}); the plant runs on in its safe \
-                             state (servo_exit = \"keep-running\"): a servo-node started on \
-                             instance `{}` takes it over",
-                            s.instance
-                        );
-                        without.servo = Some(how);
-                    }
-                }
-                Some(st) if !st.success() && !interrupted => return Err(child_failed(c, st)),
-                Some(_) => {
-                    if matches!(c.role, Role::Plant | Role::Bridge) && plant_done_at.is_none() {
-                        plant_done_at = Some(Instant::now());
-                    }
-                }
+                Some(st) => stop_the_rest |= ends.note(c, st)?,
                 None => all_done = false,
             }
         }
@@ -380,18 +449,18 @@ fn supervise(
         if all_done {
             break;
         }
-        if plant_done_at.is_some_and(|t| t.elapsed() > Duration::from_secs(10)) {
+        if ends
+            .plant_done_at
+            .is_some_and(|t| t.elapsed() > Duration::from_secs(10))
+        {
             return Err(RunError::Setup(
                 "the plant ended but the servo or the monitor did not end within 10 s".into(),
             ));
         }
         std::thread::sleep(POLL);
     }
-    if interrupted {
+    if ends.interrupted {
         return Err(RunError::Interrupted);
     }
-    if let Some(w) = &watch {
-        w.write(dir).map_err(RunError::Setup)?;
-    }
-    Ok(without)
+    Ok(ends.without)
 }
