@@ -10,11 +10,13 @@
 //! Paths inside a scenario are relative to the scenario file; `"paper"` names the
 //! built-in drive or controller of the paper.
 //!
-//! About 600 lines, a third of them tests: the schema and its one pass of checks, key by
-//! key, with the dotted key names in one place (the `[safety]` table's own checks are in
+//! The schema is here; its one pass of checks, section by section, with the dotted key
+//! names in one place, is in `scenario/check.rs` (the `[safety]` table's own checks are in
 //! [`crate::safety`]).
 
 use std::path::{Path, PathBuf};
+
+mod check;
 
 use plant_node::DriveConfig;
 use serde::{Deserialize, Serialize};
@@ -22,7 +24,7 @@ use servo_node::{ControllerConfig, Mode};
 use wire::SeekRequest;
 
 /// The default scenario, as shipped (`launch/scenarios/default.toml`).
-pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../scenarios/default.toml");
+pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../../scenarios/default.toml");
 
 pub use node_runtime::{ClockMode, WaitMode};
 
@@ -333,194 +335,35 @@ impl Scenario {
         Scenario::from_file(file, path, base)
     }
 
-    /// Checks a parsed scenario.
+    /// Checks a parsed scenario, section by section (`scenario/check.rs`); the first refusal
+    /// is the one reported.
     pub fn from_file(
         file: ScenarioFile,
         path: &Path,
         base: &Path,
     ) -> Result<Scenario, ScenarioError> {
-        let field = |field: &str, value: String, allowed: String| ScenarioError::Field {
-            path: path.to_path_buf(),
-            field: field.to_string(),
-            value,
-            allowed,
-        };
-        let instance_name = file.instance.clone().unwrap_or_else(|| file.name.clone());
-        let instance = wire::Instance::new(&instance_name).map_err(|e| {
-            field(
-                if file.instance.is_some() {
-                    "instance"
-                } else {
-                    "name"
-                },
-                format!("{instance_name:?}"),
-                e.to_string(),
-            )
-        })?;
-        if file.samples == 0 || file.samples > MAX_SAMPLES {
-            return Err(field(
-                "samples",
-                file.samples.to_string(),
-                format!("must be in 1..={MAX_SAMPLES} (one hour at 40 kHz)"),
-            ));
-        }
-        if file.transport == Transport::Inproc && file.clock == ClockMode::Realtime {
-            return Err(field(
-                "transport",
-                "\"inproc\"".into(),
-                "the in-process runner has no wall clock: use clock = \"lockstep\" with it".into(),
-            ));
-        }
-        if file.seek.len() > MAX_SEEKS {
-            return Err(field(
-                "seek",
-                format!("{} entries", file.seek.len()),
-                format!("at most {MAX_SEEKS} seeks (the servo's queue)"),
-            ));
-        }
-        let mut prev: Option<u64> = None;
-        for (i, s) in file.seek.iter().enumerate() {
-            if s.at_sample >= file.samples {
-                return Err(field(
-                    &format!("seek[{i}].at_sample"),
-                    s.at_sample.to_string(),
-                    format!("must be below samples = {}", file.samples),
-                ));
-            }
-            if prev.is_some_and(|p| s.at_sample <= p) {
-                return Err(field(
-                    &format!("seek[{i}].at_sample"),
-                    s.at_sample.to_string(),
-                    "seeks must be in strictly increasing at_sample".into(),
-                ));
-            }
-            prev = Some(s.at_sample);
-            if !s.yr_um.is_finite() || s.yr_um.abs() > MAX_REFERENCE_UM {
-                return Err(field(
-                    &format!("seek[{i}].yr_um"),
-                    s.yr_um.to_string(),
-                    format!("must be finite and within ±{MAX_REFERENCE_UM} µm"),
-                ));
-            }
-        }
-        for (i, t) in file.track_following.iter().enumerate() {
-            if t.from_sample >= t.to_sample || t.to_sample > file.samples {
-                return Err(field(
-                    &format!("track_following[{i}]"),
-                    format!("{}..{}", t.from_sample, t.to_sample),
-                    format!(
-                        "must satisfy from_sample < to_sample <= samples = {}",
-                        file.samples
-                    ),
-                ));
-            }
-        }
-        let rt = &file.realtime;
-        if rt.spin_margin_us > 25_000 {
-            return Err(field(
-                "realtime.spin_margin_us",
-                rt.spin_margin_us.to_string(),
-                "must be in 0..=25000".into(),
-            ));
-        }
-        if let Some(u) = rt.yield_margin_us.filter(|u| *u > 25_000) {
-            return Err(field(
-                "realtime.yield_margin_us",
-                u.to_string(),
-                "must be in 0..=25000".into(),
-            ));
-        }
-        if let Some(p) = rt.priority {
-            if !node_runtime::rt::PRIORITY_RANGE.contains(&p) {
-                return Err(field(
-                    "realtime.priority",
-                    p.to_string(),
-                    "must be in 1..=99".into(),
-                ));
-            }
-        }
-        let m = &file.monitor;
-        if !(1..=51).contains(&m.drain_interval_ms) {
-            return Err(field(
-                "monitor.drain_interval_ms",
-                m.drain_interval_ms.to_string(),
-                "must be in 1..=51 (half of the 100 ms that its 4096-message buffers hold at 40 kHz)".into(),
-            ));
-        }
-        if !(-20..=19).contains(&m.nice) {
-            return Err(field(
-                "monitor.nice",
-                m.nice.to_string(),
-                "must be in -20..=19".into(),
-            ));
-        }
-        if m.enabled && file.transport == Transport::Inproc {
-            return Err(field(
-                "monitor.enabled",
-                "true".into(),
-                "the monitor records an ipc run; use transport = \"ipc\"".into(),
-            ));
-        }
-
+        let f = check::Fields { path };
+        let instance = check::instance(&file, f)?;
+        check::run_length_and_clock(&file, f)?;
+        check::seeks(&file, f)?;
+        check::track_following(&file, f)?;
+        check::realtime(&file.realtime, f)?;
+        check::monitor(&file.monitor, file.transport, f)?;
         file.safety
             .check(file.clock)
-            .map_err(|(f, v, a)| field(&f, v, a))?;
-        let (mut drive, drive_source) = if file.drive == "paper" {
-            (DriveConfig::default(), Source::Paper)
-        } else {
-            let p = base.join(&file.drive);
-            let d = DriveConfig::load(&p).map_err(|e| ScenarioError::Referenced {
-                path: path.to_path_buf(),
-                field: "drive",
-                file: p.clone(),
-                message: e.to_string(),
-            })?;
-            (d, Source::File(p))
-        };
-        let (mut controller, controller_source) = if file.controller == "paper" {
-            (ControllerConfig::default(), Source::Paper)
-        } else {
-            let p = base.join(&file.controller);
-            let c = ControllerConfig::load(&p).map_err(|e| ScenarioError::Referenced {
-                path: path.to_path_buf(),
-                field: "controller",
-                file: p.clone(),
-                message: e.to_string(),
-            })?;
-            (c, Source::File(p))
-        };
+            .map_err(|(k, v, a)| f.err(&k, v, a))?;
+        let (mut drive, drive_source) = check::drive(&file, path, base)?;
+        let (mut controller, controller_source) = check::controller(&file, path, base)?;
         if let Some(mode) = file.mode {
             controller.mode = mode;
         }
         if let Some(b) = &file.bridge {
-            b.check().map_err(|(f, v, a)| field(&f, v, a))?;
+            b.check().map_err(|(k, v, a)| f.err(&k, v, a))?;
             // The controller is told the link's delay: its prediction spans Td + D·Ts.
             controller.timing.delay_periods = b.delay_periods;
         }
-        let pitch_nm = controller.write_gate.track_pitch_um * 1e3;
-        if let Some(p) = file.monitor.track_pitch_nm {
-            if (p - pitch_nm).abs() > 1e-9 * pitch_nm {
-                return Err(field(
-                    "monitor.track_pitch_nm",
-                    p.to_string(),
-                    format!(
-                        "the drive has one track pitch: the controller's \
-                         write_gate.track_pitch_um gives {pitch_nm} nm (leave this key out, \
-                         or change the controller file)"
-                    ),
-                ));
-            }
-        }
-        file.safety.apply_to(&mut drive);
-        drive.validate().map_err(|e| ScenarioError::Referenced {
-            path: path.to_path_buf(),
-            field: "drive",
-            file: match &drive_source {
-                Source::File(p) => p.clone(),
-                Source::Paper => PathBuf::from("paper"),
-            },
-            message: format!("with [safety] applied: {e}"),
-        })?;
+        check::track_pitch(&file.monitor, &controller, f)?;
+        check::drive_with_safety(&file, &mut drive, &drive_source, path)?;
         Ok(Scenario {
             file,
             instance,
