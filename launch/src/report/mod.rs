@@ -298,7 +298,9 @@ fn tails(p: &Option<LatencyStats>) -> String {
     }
 }
 
-/// The report as text for a terminal.
+/// The report as text for a terminal: the run's line, the seek table, the PES of each
+/// track-following stretch, the loop's timing, safety and host, the link, and where the
+/// files are (with what failed).
 pub fn render_text(r: &RunReport) -> String {
     let mut s = format!(
         "scenario `{}`: {} {} run, {} control, seed {}, {} samples ({:.3} s), Ts {} µs, Td {} µs, instance `{}`\n",
@@ -313,6 +315,18 @@ pub fn render_text(r: &RunReport) -> String {
         r.td_s * 1e6,
         r.instance
     );
+    push_seeks(&mut s, r);
+    push_track_following(&mut s, r);
+    if let Some(t) = &r.timing {
+        push_timing(&mut s, t, r.ts_s);
+    }
+    push_safety_and_host(&mut s, r);
+    push_endings(&mut s, r);
+    s
+}
+
+/// The seek table (none without seeks).
+fn push_seeks(s: &mut String, r: &RunReport) {
     if !r.seeks.is_empty() {
         s.push_str("\nseek        at (s)   length (µm)   settling ±5 % (ms)   overshoot (%)   PZT stroke (µm)\n");
         for (i, k) in r.seeks.iter().enumerate() {
@@ -328,6 +342,10 @@ pub fn render_text(r: &RunReport) -> String {
             ));
         }
     }
+}
+
+/// The PES of each track-following stretch (and without its outages, if any).
+fn push_track_following(s: &mut String, r: &RunReport) {
     for t in &r.track_following {
         s.push_str(&format!(
             "\ntrack following {:.3}–{:.3} s: PES 3σ {:.1} nm (σ {:.1} nm, mean {:.1} nm)\n",
@@ -349,41 +367,47 @@ pub fn render_text(r: &RunReport) -> String {
             }
         }
     }
-    if let Some(t) = &r.timing {
+}
+
+/// The loop's timing: ticks, misses, outages and the latency tails.
+fn push_timing(s: &mut String, t: &LoopTiming, ts_s: f64) {
+    s.push_str(&format!(
+        "\ntiming: {} ticks, {} answered, {} missed ({:.3} %), {} skipped by the servo; longest outage {} ticks ({:.3} ms)\n",
+        t.ticks,
+        t.answered,
+        t.missed,
+        t.miss_pct,
+        t.skipped,
+        t.longest_miss_run,
+        t.longest_miss_run as f64 * ts_s * 1e3
+    ));
+    s.push_str(&outages::text(t));
+    s.push_str(&format!(
+        "  round trip (sample → command at plant): {}\n",
+        tails(&t.round_trip)
+    ));
+    if t.lateness.is_some() {
         s.push_str(&format!(
-            "\ntiming: {} ticks, {} answered, {} missed ({:.3} %), {} skipped by the servo; longest outage {} ticks ({:.3} ms)\n",
-            t.ticks,
-            t.answered,
-            t.missed,
-            t.miss_pct,
-            t.skipped,
-            t.longest_miss_run,
-            t.longest_miss_run as f64 * r.ts_s * 1e3
-        ));
-        s.push_str(&outages::text(t));
-        s.push_str(&format!(
-            "  round trip (sample → command at plant): {}\n",
-            tails(&t.round_trip)
-        ));
-        if t.lateness.is_some() {
-            s.push_str(&format!(
-                "  plant tick lateness (wake − deadline):   {}\n",
-                tails(&t.lateness)
-            ));
-        }
-        s.push_str(&format!(
-            "  servo wake-up (sample → servo has it):  {}\n",
-            tails(&t.servo_wake)
-        ));
-        s.push_str(&format!(
-            "  servo compute:                          {}\n",
-            tails(&t.servo_compute)
-        ));
-        s.push_str(&format!(
-            "  command return (servo send → plant):    {}\n",
-            tails(&t.command_return)
+            "  plant tick lateness (wake − deadline):   {}\n",
+            tails(&t.lateness)
         ));
     }
+    s.push_str(&format!(
+        "  servo wake-up (sample → servo has it):  {}\n",
+        tails(&t.servo_wake)
+    ));
+    s.push_str(&format!(
+        "  servo compute:                          {}\n",
+        tails(&t.servo_compute)
+    ));
+    s.push_str(&format!(
+        "  command return (servo send → plant):    {}\n",
+        tails(&t.command_return)
+    ));
+}
+
+/// The safety line, the host's verdict, the nodes' real-time knobs and the link.
+fn push_safety_and_host(s: &mut String, r: &RunReport) {
     let g = &r.safety;
     s.push_str(&format!(
         "safety: {} after {} missed commands; {} watchdog trips, {} crash stops, ends in {}; the servo refused {} samples, saw {} plant restarts{}\n",
@@ -410,6 +434,10 @@ pub fn render_text(r: &RunReport) -> String {
     if let Some(l) = &r.link {
         s.push_str(&link_lines(l));
     }
+}
+
+/// Where the run's files are, the monitor's cost, and what failed.
+fn push_endings(s: &mut String, r: &RunReport) {
     if let Some(d) = &r.run_dir {
         s.push_str(&format!("\nrun directory: {d}\n"));
     }
@@ -434,7 +462,6 @@ pub fn render_text(r: &RunReport) -> String {
             "monitor: FAILED ({how}); the loop ran on without it, its record is missing or partial\n"
         ));
     }
-    s
 }
 
 /// The link of a `[bridge]` run, from the bridge's summary.
