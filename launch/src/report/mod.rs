@@ -382,28 +382,27 @@ fn push_timing(s: &mut String, t: &LoopTiming, ts_s: f64) {
         t.longest_miss_run as f64 * ts_s * 1e3
     ));
     s.push_str(&outages::text(t));
-    s.push_str(&format!(
-        "  round trip (sample → command at plant): {}\n",
-        tails(&t.round_trip)
-    ));
-    if t.lateness.is_some() {
-        s.push_str(&format!(
-            "  plant tick lateness (wake − deadline):   {}\n",
-            tails(&t.lateness)
-        ));
+    // The latency tails, one line each (the plant's lateness only where it was measured).
+    let lateness = t
+        .lateness
+        .is_some()
+        .then_some(("  plant tick lateness (wake − deadline):   ", &t.lateness));
+    let tails_rows = [
+        Some(("  round trip (sample → command at plant): ", &t.round_trip)),
+        lateness,
+        Some(("  servo wake-up (sample → servo has it):  ", &t.servo_wake)),
+        Some((
+            "  servo compute:                          ",
+            &t.servo_compute,
+        )),
+        Some((
+            "  command return (servo send → plant):    ",
+            &t.command_return,
+        )),
+    ];
+    for (label, p) in tails_rows.into_iter().flatten() {
+        s.push_str(&format!("{label}{}\n", tails(p)));
     }
-    s.push_str(&format!(
-        "  servo wake-up (sample → servo has it):  {}\n",
-        tails(&t.servo_wake)
-    ));
-    s.push_str(&format!(
-        "  servo compute:                          {}\n",
-        tails(&t.servo_compute)
-    ));
-    s.push_str(&format!(
-        "  command return (servo send → plant):    {}\n",
-        tails(&t.command_return)
-    ));
 }
 
 /// The safety line, the host's verdict, the nodes' real-time knobs and the link.
