@@ -224,7 +224,7 @@ impl ParsedLog {
         for (index, iv) in self.intervals.iter().enumerate() {
             let total = out
                 .entry(iv.tag.clone().unwrap_or_default())
-                .or_insert_with(crate::recorder::new_timing_histogram);
+                .or_insert_with(node_runtime::stats::latency_histogram);
             total.add(&iv.histogram).map_err(|e| HlogError::Decode {
                 index,
                 reason: format!("{e:?}"),

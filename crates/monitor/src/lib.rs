@@ -66,6 +66,7 @@ pub mod metrics;
 pub mod plot;
 pub mod recorder;
 pub mod report;
+mod seeks;
 pub mod trace;
 
 pub use metrics::{

@@ -402,7 +402,7 @@ impl Recorder {
         let rt = &self.totals[TimingFigure::RoundTrip.index()];
         let q = |p: f64| (!rt.is_empty()).then(|| rt.value_at_quantile(p));
         let last_seek_settling_s =
-            crate::report::live_last_seek_settling_s(&self.rows, &self.seeks, self.ts_s());
+            crate::seeks::live_last_seek_settling_s(&self.rows, &self.seeks, self.ts_s());
         self.status_scratch.clear();
         let from = self
             .rows

@@ -44,20 +44,19 @@ use crate::plot::PlotError;
 mod options;
 mod outages;
 mod run_dir;
-mod seeks;
 mod summary;
 mod text;
 mod timing;
 mod traces;
 mod tracking;
 
+pub use crate::seeks::{live_last_seek_settling_s, PAPER_BAND_FRACTION};
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
 pub use outages::{
     explain_outages, outage_spans, outages, HostRun, LateSide, NodeTime, Outage, OutageCause,
     OutageHost, OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
 };
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
-pub use seeks::live_last_seek_settling_s;
 pub use summary::{
     machine, read_summary, versions, LoopAccounting, Machine, MonitorCost, RunMeta, ScenarioSeen,
     Summary, Versions,
@@ -70,8 +69,6 @@ pub use tracking::{
     SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,
 };
 
-/// The paper's settling band: ±5 % of the seek length.
-pub const PAPER_BAND_FRACTION: f64 = 0.05;
 /// Default track pitch, nm (an assumption: the paper gives none).
 pub const DEFAULT_TRACK_PITCH_NM: f64 = 250.0;
 /// Default half-width of the track-pitch settling window, as a fraction of the pitch

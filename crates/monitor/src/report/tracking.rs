@@ -8,12 +8,13 @@ use std::ops::Range;
 use serde::{Deserialize, Serialize};
 use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY};
 
-use super::seeks::{find_seeks, row_at_or_after, seek_start_um};
-use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES, PAPER_BAND_FRACTION};
+use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES};
 use crate::metrics::{
     pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, MetricsError, Psd,
     SeekMetrics,
 };
+use crate::seeks::PAPER_BAND_FRACTION;
+use crate::seeks::{find_seeks, row_at_or_after, seek_start_um};
 use crate::trace::{SeekRecord, TraceRow, MODE_UNKNOWN};
 
 /// The name of the servo mode code a [`TraceRow::mode`] holds: the contract's name

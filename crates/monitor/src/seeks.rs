@@ -1,25 +1,28 @@
 //! The seeks of a trace: each request matched to the change of the servo's reference it
-//! caused, and the changes no request explains (see the [report module](super)).
+//! caused, and the changes no request explains (see the [report module](crate::report)).
+//! Apart from the report so that the recorder's live status line and the report share
+//! it without the two modules importing each other.
 
 use crate::metrics::seek_metrics;
 use crate::trace::{SeekRecord, TraceRow};
 
-use super::PAPER_BAND_FRACTION;
+/// The paper's settling band: ±5 % of the seek length.
+pub const PAPER_BAND_FRACTION: f64 = 0.05;
 
 /// Index of the first row with seq ≥ `seq`.
-pub(super) fn row_at_or_after(rows: &[TraceRow], seq: u64) -> usize {
+pub(crate) fn row_at_or_after(rows: &[TraceRow], seq: u64) -> usize {
     rows.partition_point(|r| r.seq < seq)
 }
 
 /// A seek found in the trace: (row index, request matched).
-pub(super) struct FoundSeek {
-    pub(super) row: usize,
-    pub(super) request: Option<SeekRecord>,
+pub(crate) struct FoundSeek {
+    pub(crate) row: usize,
+    pub(crate) request: Option<SeekRecord>,
     /// The servo's reference before the change.
-    pub(super) yr_before_um: f64,
+    pub(crate) yr_before_um: f64,
 }
 
-pub(super) fn find_seeks(
+pub(crate) fn find_seeks(
     rows: &[TraceRow],
     seeks: &[SeekRecord],
 ) -> (Vec<FoundSeek>, Vec<SeekRecord>) {
@@ -82,7 +85,7 @@ pub(super) fn find_seeks(
 /// before it (as the in-process runner takes it); 0 for a seek at tick 0 (the drive
 /// starts at rest at 0); the seek's own first sample when the tick before is not in the
 /// trace.
-pub(super) fn seek_start_um(rows: &[TraceRow], row: usize) -> f64 {
+pub(crate) fn seek_start_um(rows: &[TraceRow], row: usize) -> f64 {
     let start = &rows[row];
     if start.seq == 0 {
         return 0.0;
