@@ -480,11 +480,6 @@ impl DriveConfig {
         self.sensor.noise_std_nm = 0.0;
         self
     }
-
-    /// Checks every field (see [`DriveModelError`]); reads the RRO table if one is named.
-    pub fn validate(&self) -> Result<(), DriveModelError> {
-        crate::model::DriveModel::from_config(self).map(|_| ())
-    }
 }
 
 #[cfg(test)]

@@ -51,14 +51,8 @@ pub struct Applied {
     pub crash_stop: bool,
 }
 
-/// One of the two crash stops of the VCM arm.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Stop {
-    /// `protection.stroke_inner_um`.
-    Inner,
-    /// `protection.stroke_outer_um`.
-    Outer,
-}
+/// One of the two crash stops (with the protections that define them).
+pub use crate::protection::Stop;
 
 /// How close to a stop the arm counts as resting against it, µm: the impact sets yV to
 /// the stop to within a few ulps of its value (about 1e-11 µm at 30 000 µm), so a

@@ -17,6 +17,15 @@ use crate::error::DriveModelError;
 use crate::protection::Protection;
 use crate::zoh::{self, Block, Segment};
 
+impl DriveConfig {
+    /// Checks every field (see [`DriveModelError`]); reads the RRO table if one is named.
+    /// (Defined beside the model it builds, so that the raw file's module does not
+    /// import the model's.)
+    pub fn validate(&self) -> Result<(), DriveModelError> {
+        DriveModel::from_config(self).map(|_| ())
+    }
+}
+
 /// Highest accepted spindle speed, rpm (a 1 kHz spindle is far beyond any drive).
 const RPM_MAX: f64 = 60_000.0;
 /// Accepted DAC resolutions, bits.

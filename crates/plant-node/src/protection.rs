@@ -10,6 +10,15 @@ use wire::PlantTruth;
 use crate::config::{ParkAt, ProtectionConfig};
 use crate::error::DriveModelError;
 
+/// One of the two crash stops of the VCM arm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// `protection.stroke_inner_um`.
+    Inner,
+    /// `protection.stroke_outer_um`.
+    Outer,
+}
+
 /// A validated `[protection]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Protection {
@@ -79,10 +88,10 @@ impl Protection {
     }
 
     /// The parking stop.
-    pub fn park_stop(&self) -> crate::drive::Stop {
+    pub fn park_stop(&self) -> Stop {
         match self.park_at {
-            ParkAt::Inner => crate::drive::Stop::Inner,
-            ParkAt::Outer => crate::drive::Stop::Outer,
+            ParkAt::Inner => Stop::Inner,
+            ParkAt::Outer => Stop::Outer,
         }
     }
 

@@ -8,23 +8,11 @@
 use std::f64::consts::PI;
 
 use nalgebra::Complex;
-use serde::{Deserialize, Serialize};
 
 use crate::config::NotchSpec;
 
-/// The most notches one actuator's cascade holds (fixed-size storage, no allocation).
-pub const MAX_NOTCHES: usize = 4;
-
-/// How a continuous notch is mapped to a discrete biquad.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum NotchDiscretization {
-    /// Tustin (bilinear) with pre-warping at the notch centre: the discrete response at
-    /// the centre frequency equals the continuous one (depth ζ1/ζ2), and the DC gain is 1.
-    TustinPrewarped,
-    /// Matched poles and zeros, z = exp(s·Ts), numerator scaled for unit DC gain.
-    MatchedPoleZero,
-}
+// The file's side of the notches (how many, how discretized) is the configuration's.
+pub use crate::config::{NotchDiscretization, MAX_NOTCHES};
 
 /// A biquad H(z) = (b0 + b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²) in transposed direct
 /// form II.

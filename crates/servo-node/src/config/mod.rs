@@ -15,8 +15,6 @@ use serde::{Deserialize, Serialize};
 pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
 pub use validate::ControllerConfigError;
 
-use crate::notch::NotchDiscretization;
-
 /// Which controller runs (paper §III).
 ///
 /// Files and command lines spell it `proposed`, `conventional`, `vcm-only`: the names of
@@ -358,6 +356,20 @@ impl NotchSpec {
             [Some(*self), None]
         }
     }
+}
+
+/// The most notches one actuator's cascade holds (fixed-size storage, no allocation).
+pub const MAX_NOTCHES: usize = 4;
+
+/// How a continuous notch is mapped to a discrete biquad.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NotchDiscretization {
+    /// Tustin (bilinear) with pre-warping at the notch centre: the discrete response at
+    /// the centre frequency equals the continuous one (depth ζ1/ζ2), and the DC gain is 1.
+    TustinPrewarped,
+    /// Matched poles and zeros, z = exp(s·Ts), numerator scaled for unit DC gain.
+    MatchedPoleZero,
 }
 
 /// Resonance compensators (eq. 1), one cascade per actuator.

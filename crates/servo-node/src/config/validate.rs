@@ -3,7 +3,6 @@
 use std::path::{Path, PathBuf};
 
 use super::*;
-use crate::notch::MAX_NOTCHES;
 
 /// Why a controller configuration was rejected. Each variant that concerns one value
 /// names it by its dotted path (`notches.pzt[1].zeta2`), gives the value and the allowed
