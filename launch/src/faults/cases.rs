@@ -14,8 +14,10 @@ use super::checks::{
     coast_drift, monitor_record, nothing_left, plant_record, servo_record, ticks_to_safe_state,
     FREE_FLIGHT_RESIDUAL_UM,
 };
-use super::procs::{describe, signal_pid, wait_for, wait_for_ticks, Proc};
+use super::ticks::wait_for_ticks;
 use super::{Facts, FaultCase, FaultChecks};
+use crate::procs::scan::{wait_for, wait_none_left};
+use crate::procs::{signal_pid, Child, Ended};
 
 /// How long a trial's processes may take to start (a watchdog against a hang, never a
 /// verdict on speed: a busy host may take seconds).
@@ -53,7 +55,7 @@ impl Trial {
     }
 
     /// Starts `launch run` on a real-time scenario of this trial.
-    fn launch(&self, name: &str, safe_output: &str, samples: u64) -> Result<Proc, String> {
+    fn launch(&self, name: &str, safe_output: &str, samples: u64) -> Result<Child, String> {
         self.launch_with(name, safe_output, samples, "stop")
     }
 
@@ -64,7 +66,7 @@ impl Trial {
         safe_output: &str,
         samples: u64,
         servo_exit: &str,
-    ) -> Result<Proc, String> {
+    ) -> Result<Child, String> {
         let (seek, quiet, tf) = (samples / 8, samples / 4, samples * 3 / 8);
         let text = format!(
             "name = \"faults\"\nclock = \"realtime\"\nsamples = {samples}\n\
@@ -85,15 +87,15 @@ impl Trial {
             "--instance".into(),
             self.instance.to_string(),
         ];
-        Proc::start(&self.exe, &args, &self.dir, name)
+        Child::spawn(&self.exe, &args, &self.dir, name).map_err(|e| e.to_string())
     }
 
     /// Starts a node of this trial (`plant-node run …`, `servo-node run …`).
-    fn node(&self, role: &str, name: &str, args: &[&str]) -> Result<Proc, String> {
+    fn node(&self, role: &str, name: &str, args: &[&str]) -> Result<Child, String> {
         let mut a = vec![role.to_string(), "run".into(), "--instance".into()];
         a.push(self.instance.to_string());
         a.extend(args.iter().map(|s| s.to_string()));
-        Proc::start(&self.exe, &a, &self.dir, name)
+        Child::spawn(&self.exe, &a, &self.dir, name).map_err(|e| e.to_string())
     }
 
     /// A check whose verdict depends on how the host schedules the processes: an error
@@ -114,15 +116,15 @@ impl Trial {
     }
 }
 
-fn expect_exit(p: &mut Proc, want: i32) -> Result<String, String> {
+fn expect_exit(p: &mut Child, want: i32) -> Result<String, String> {
     let st = p.wait(END_LIMIT)?;
-    let how = describe(st);
+    let how = Ended::of(st).short();
     if st.code() == Some(want) {
         Ok(how)
     } else {
         Err(format!(
             "{} ended with {how}, expected exit {want}: {}",
-            p.what,
+            p.what(),
             last_lines(&p.stderr())
         ))
     }
@@ -227,8 +229,8 @@ fn kill_launcher(t: &mut Trial) -> Result<Facts, String> {
     let delay = t.delay_ms(0, 200);
     std::thread::sleep(Duration::from_millis(delay));
     l.signal(libc::SIGKILL);
-    let exit = describe(l.wait(END_LIMIT)?);
-    super::procs::wait_none_left(t.instance.as_str(), END_LIMIT)?;
+    let exit = Ended::of(l.wait(END_LIMIT)?).short();
+    wait_none_left(t.instance.as_str(), END_LIMIT)?;
     let run = t.dir.join("run");
     let p = plant_record(&run, &protection(Default::default()))?;
     servo_record(&run)?;
@@ -273,7 +275,7 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
     // Held through the stop, the arm may end at a crash stop: the launcher then says the
     // loop lost the head (exit 16); a coasting drive must end normally.
     let st = l.wait(END_LIMIT)?;
-    let exit = describe(st);
+    let exit = Ended::of(st).short();
     let run = t.dir.join("run");
     let out = if output == "hold" {
         node_runtime::safety::SafeOutput::Hold
@@ -371,7 +373,7 @@ fn stop_servo(t: &mut Trial, output: &str) -> Result<Facts, String> {
 /// The end of a `stop-servo` trial, on any host: the exit code the crash stops call for,
 /// and none for a coasting drive.
 fn finish_stop_servo(
-    l: &mut Proc,
+    l: &mut Child,
     st: std::process::ExitStatus,
     p: &super::checks::PlantRecord,
     mut facts: Facts,

@@ -14,7 +14,7 @@
 
 pub mod cases;
 pub mod checks;
-pub mod procs;
+pub mod ticks;
 
 use std::path::PathBuf;
 

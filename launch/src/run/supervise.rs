@@ -1,10 +1,8 @@
 //! The node processes of an ipc run: started in order, watched, stopped, reaped, and
 //! their shared memory checked.
 
-use std::fs::File;
-use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::{Child, Command as Process, ExitStatus, Stdio};
+use std::process::ExitStatus;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -16,6 +14,7 @@ use wire::PlantTruth;
 use super::args::{monitor_args, plant_args, servo_args};
 use super::host::{step_aside, HostWatch};
 use super::{seek_requests, LaunchOptions, Role, RunError, LAUNCH_ROLE, LOOP_ROLES};
+use crate::procs::{Child, Ended, Options, Stderr};
 use crate::scenario::Scenario;
 
 /// How often the launcher looks at its children (and samples the host) during a run.
@@ -24,77 +23,33 @@ const POLL: Duration = Duration::from_millis(5);
 struct Running {
     role: Role,
     child: Child,
-    status: Option<ExitStatus>,
 }
 
+/// Starts `exe {role} args…`: stdout into `{role}.out`, stderr the launcher's own, and
+/// SIGTERM from the kernel should the launcher die.
 fn spawn(exe: &Path, role: Role, args: &[String], dir: &Path) -> Result<Running, RunError> {
-    let out = File::create(dir.join(format!("{}.out", role.as_str())))
-        .map_err(|e| RunError::Setup(format!("cannot create {}.out: {e}", role.as_str())))?;
-    let mut cmd = Process::new(exe);
-    cmd.arg(role.as_str())
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(out);
-    // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
-    unsafe {
-        cmd.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-            Ok(())
-        });
-    }
-    let child = cmd.spawn().map_err(|e| {
-        RunError::Setup(format!(
-            "cannot start {} ({}): {e}",
-            role.as_str(),
-            exe.display()
-        ))
-    })?;
-    Ok(Running {
-        role,
-        child,
-        status: None,
-    })
-}
-
-fn signal(r: &Running, sig: i32) {
-    if r.status.is_none() {
-        // SAFETY: kill with a pid we own and have not reaped.
-        unsafe { libc::kill(r.child.id() as i32, sig) };
-    }
-}
-
-fn poll(r: &mut Running) -> Option<ExitStatus> {
-    if r.status.is_none() {
-        if let Ok(Some(st)) = r.child.try_wait() {
-            r.status = Some(st);
-        }
-    }
-    r.status
-}
-
-fn describe(st: ExitStatus) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    match (st.code(), st.signal()) {
-        (Some(c), _) => format!("exit code {c}"),
-        (None, Some(s)) => format!("killed by signal {s}"),
-        _ => "ended".into(),
-    }
+    let mut all = vec![role.as_str().to_string()];
+    all.extend_from_slice(args);
+    let opts = Options {
+        stderr: Stderr::Inherit,
+        parent_death_signal: Some(libc::SIGTERM),
+    };
+    let child = Child::spawn_with(exe, &all, dir, role.as_str(), opts)
+        .map_err(|e| RunError::Setup(e.to_string()))?;
+    Ok(Running { role, child })
 }
 
 /// Stops every child still running: SIGINT, then SIGKILL after `grace`; reaps all.
 fn stop_all(children: &mut [Running], grace: Duration) {
     for c in children.iter() {
-        signal(c, libc::SIGINT);
+        c.child.signal(libc::SIGINT);
     }
     let t0 = Instant::now();
-    while children.iter_mut().any(|c| poll(c).is_none()) && t0.elapsed() < grace {
+    while children.iter_mut().any(|c| c.child.poll().is_none()) && t0.elapsed() < grace {
         std::thread::sleep(Duration::from_millis(2));
     }
     for c in children.iter_mut() {
-        if poll(c).is_none() {
-            signal(c, libc::SIGKILL);
-            c.status = c.child.wait().ok();
-        }
+        c.child.kill();
     }
 }
 
@@ -168,7 +123,7 @@ pub(super) fn run_ipc(
 fn child_failed(c: &Running, st: ExitStatus) -> RunError {
     RunError::Child {
         role: c.role.as_str(),
-        status: describe(st),
+        status: Ended::of(st).to_string(),
         code: c.role.failure_exit_code(),
     }
 }
@@ -186,7 +141,7 @@ fn wait_ready(
             return Ok(());
         }
         for c in children.iter_mut() {
-            if let Some(st) = poll(c) {
+            if let Some(st) = c.child.poll() {
                 return Err(child_failed(c, st));
             }
         }
@@ -309,7 +264,7 @@ fn start_plant_side(
                     let out = dir.join(format!("{}.out", Role::Board.as_str()));
                     super::bridge::wait_listening(&out, READY_TIMEOUT, || {
                         for c in children.iter_mut() {
-                            if let Some(st) = poll(c) {
+                            if let Some(st) = c.child.poll() {
                                 return Err(child_failed(c, st));
                             }
                         }
@@ -333,7 +288,7 @@ fn host_watch(s: &Scenario, children: &[Running]) -> Option<HostWatch> {
             children
                 .iter()
                 .find(|c| c.role == role)
-                .map(|c| c.child.id() as i32)
+                .map(|c| c.child.pid())
         };
         let expected = (s.file.samples as f64 * s.ts_s() / POLL.as_secs_f64()) as usize + 1000;
         let plant_side = pid(Role::Plant).or_else(|| pid(Role::Board));
@@ -366,7 +321,7 @@ impl Ends<'_> {
         let failed = !st.success() && !self.interrupted;
         if failed && c.role == Role::Bridge && self.without.link.is_none() && link_faulted(self.dir)
         {
-            let how = describe(st);
+            let how = Ended::of(st).to_string();
             eprintln!(
                 "launch: the bridge faulted the link ({how}); the board was asked for \
                  its safe state; the others are stopped, and the report covers the run \
@@ -379,13 +334,13 @@ impl Ends<'_> {
             // After a link fault the others were asked to stop: however they end.
         } else if failed && c.role == Role::Monitor {
             if self.without.monitor.is_none() {
-                let how = describe(st);
+                let how = Ended::of(st).to_string();
                 eprintln!("launch: the monitor failed ({how}); the loop runs on without it");
                 self.without.monitor = Some(how);
             }
         } else if failed && c.role == Role::Servo && self.keep_running {
             if self.without.servo.is_none() {
-                let how = describe(st);
+                let how = Ended::of(st).to_string();
                 eprintln!(
                     "launch: the servo failed ({how}); the plant runs on in its safe \
                      state (servo_exit = \"keep-running\"): a servo-node started on \
@@ -429,13 +384,13 @@ fn watch_children(
         if stop.load(Ordering::Relaxed) && !ends.interrupted {
             ends.interrupted = true;
             for c in children.iter() {
-                signal(c, libc::SIGINT);
+                c.child.signal(libc::SIGINT);
             }
         }
         let mut all_done = true;
         let mut stop_the_rest = false;
         for c in children.iter_mut() {
-            match poll(c) {
+            match c.child.poll() {
                 Some(st) => stop_the_rest |= ends.note(c, st)?,
                 None => all_done = false,
             }
@@ -443,7 +398,7 @@ fn watch_children(
         if stop_the_rest {
             // The board ends at the bridge's Disarm; the servo and the monitor are told.
             for c in children.iter().filter(|c| c.role != Role::Board) {
-                signal(c, libc::SIGINT);
+                c.child.signal(libc::SIGINT);
             }
         }
         if all_done {
