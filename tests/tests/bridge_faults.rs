@@ -15,8 +15,8 @@ mod common;
 
 use std::net::{SocketAddr, UdpSocket};
 use std::os::unix::process::ExitStatusExt;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::path::Path;
+use std::process::ExitStatus;
 use std::time::Duration;
 
 use bridge_link::shim::{
@@ -24,6 +24,7 @@ use bridge_link::shim::{
 };
 use common::*;
 use dsa_protocol::{encode, Frame, Kind, Message, MAX_FRAME_LEN};
+use launch::procs::Child;
 use node_runtime::clock::monotonic_ns;
 use wire::{PlantTruth, ServoTelemetry, EVENT_WATCHDOG_TRIPPED, SAFE_COAST, SAFE_NONE};
 
@@ -36,20 +37,12 @@ const LOSS_TIMEOUT_MS: u64 = 100;
 /// M, the board's amplifier watchdog.
 const M: u64 = 4;
 
-/// A child process of the test, its output in files of the scratch directory.
-struct Proc {
-    name: String,
-    child: Child,
-    out: PathBuf,
-    err: PathBuf,
-    status: Option<ExitStatus>,
-}
-
-/// Every child a test started: killed (SIGKILL) and reaped on drop, whatever path the
-/// test took; then the stale iceoryx2 resources of the instance's dead nodes removed, so
-/// that a failed test leaves nothing in /dev/shm or /tmp/iceoryx2 either.
+/// Every child a test started ([`launch::procs::Child`]: killed and reaped on drop,
+/// whatever path the test took); then the stale iceoryx2 resources of the instance's
+/// dead nodes removed, so that a failed test leaves nothing in /dev/shm or /tmp/iceoryx2
+/// either.
 struct Procs {
-    list: Vec<Proc>,
+    list: Vec<Child>,
     instance: String,
 }
 
@@ -63,61 +56,45 @@ impl Procs {
 
     /// Starts `exe() args…`, stdout and stderr into `<name>.out` / `<name>.err`.
     fn spawn(&mut self, name: &str, dir: &Scratch, args: &[String]) -> usize {
-        let out = dir.path(&format!("{name}.out"));
-        let err = dir.path(&format!("{name}.err"));
-        let child = Command::new(exe())
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(std::fs::File::create(&out).unwrap())
-            .stderr(std::fs::File::create(&err).unwrap())
-            .spawn()
+        let child = Child::spawn(Path::new(exe()), args, &dir.0, name)
             .unwrap_or_else(|e| panic!("{name} starts: {e}"));
-        self.list.push(Proc {
-            name: name.to_string(),
-            child,
-            out,
-            err,
-            status: None,
-        });
+        self.list.push(child);
         self.list.len() - 1
     }
 
     fn signal(&self, i: usize, sig: i32) {
         let p = &self.list[i];
-        assert!(p.status.is_none(), "{} was reaped already", p.name);
-        // SAFETY: signalling our own child, not yet reaped (its pid is still ours).
-        unsafe { libc::kill(p.child.id() as i32, sig) };
+        assert!(p.status().is_none(), "{} was reaped already", p.what());
+        p.signal(sig);
     }
 
     fn running(&mut self, i: usize) -> bool {
-        let p = &mut self.list[i];
-        if p.status.is_none() {
-            p.status = p.child.try_wait().unwrap();
-        }
-        p.status.is_none()
+        self.list[i].poll().is_none()
     }
 
-    /// Waits for child `i` to end (a watchdog of [`HANG`] against a hang).
+    /// Waits for child `i` to end (a watchdog of [`HANG`] against a hang: past it, the
+    /// child is killed and the test fails).
     fn wait(&mut self, i: usize) -> ExitStatus {
-        let done = wait_until(HANG, || !self.running(i));
-        assert!(done, "{} did not end: {}", self.list[i].name, self.text(i));
-        self.list[i].status.unwrap()
+        match self.list[i].wait(HANG) {
+            Ok(st) => st,
+            Err(e) => panic!("{e}: {}", self.text(i)),
+        }
     }
 
     fn stdout(&self, i: usize) -> String {
-        std::fs::read_to_string(&self.list[i].out).unwrap_or_default()
+        self.list[i].stdout()
     }
 
     fn stderr(&self, i: usize) -> String {
-        std::fs::read_to_string(&self.list[i].err).unwrap_or_default()
+        self.list[i].stderr()
     }
 
     /// What child `i` said, for a failure message.
     fn text(&self, i: usize) -> String {
         format!(
             "{} (status {:?})\nstdout:\n{}\nstderr:\n{}",
-            self.list[i].name,
-            self.list[i].status,
+            self.list[i].what(),
+            self.list[i].status(),
             self.stdout(i),
             self.stderr(i)
         )
@@ -136,11 +113,8 @@ impl Drop for Procs {
     fn drop(&mut self) {
         let mut killed = false;
         for p in &mut self.list {
-            if p.status.is_none() {
-                let _ = p.child.kill();
-                let _ = p.child.wait();
-                killed = true;
-            }
+            killed |= p.poll().is_none();
+            p.kill();
         }
         if killed {
             if let Ok(i) = wire::Instance::new(&self.instance) {

@@ -7,6 +7,8 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::*;
+use launch::procs::scan::of_instance;
+use launch::procs::Child;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
 use loop_ipc::services::{create_node, open_pubsub};
@@ -342,9 +344,8 @@ samples = 400000
 
 fn started(inst: &str) -> bool {
     // Both nodes are up (their command lines carry the instance name).
-    wait_until(Duration::from_secs(20), || {
-        processes_mentioning(inst).len() >= 2
-    }) && wait_until(Duration::from_secs(20), || services_exist(inst))
+    wait_until(Duration::from_secs(20), || of_instance(inst).len() >= 2)
+        && wait_until(Duration::from_secs(20), || services_exist(inst))
 }
 
 #[test]
@@ -354,38 +355,25 @@ fn sigint_to_the_launcher_ends_every_process_and_leaves_nothing() {
     let inst = unique("int");
     let file = long_realtime(&dir, &inst);
     let out = dir.path("run");
-    let mut child = Command::new(exe())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let args = [
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from);
+    let mut child = Child::spawn(Path::new(exe()), &args, &dir.0, "launch").unwrap();
     assert!(started(&inst), "the run did not start");
     std::thread::sleep(Duration::from_millis(300));
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    child.signal(libc::SIGINT);
     // A watchdog against a hang, not a speed limit: the launcher stops its children at
     // a sample boundary and reaps them.
-    let mut status = None;
+    let status = child
+        .wait(Duration::from_secs(30))
+        .unwrap_or_else(|e| panic!("the launcher did not end after SIGINT: {e}"));
+    assert_eq!(status.code(), Some(130), "an interrupted run says so");
     assert!(
-        wait_until(Duration::from_secs(30), || {
-            status = child.try_wait().unwrap();
-            status.is_some()
-        }),
-        "the launcher did not end after SIGINT"
-    );
-    assert_eq!(
-        status.unwrap().code(),
-        Some(130),
-        "an interrupted run says so"
-    );
-    assert!(
-        processes_mentioning(&inst).is_empty(),
+        of_instance(&inst).is_empty(),
         "a node outlived the launcher"
     );
     assert!(!services_exist(&inst), "shared memory left behind");
@@ -398,39 +386,29 @@ fn the_first_child_to_fail_stops_the_others_and_the_exit_code_names_it() {
     let inst = unique("fail");
     let file = long_realtime(&dir, &inst);
     let out = dir.path("run");
-    let child = Command::new(exe())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let args = [
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from);
+    let mut child = Child::spawn(Path::new(exe()), &args, &dir.0, "launch").unwrap();
     assert!(started(&inst), "the run did not start");
     std::thread::sleep(Duration::from_millis(300));
     // Kill the servo outright: no clean-up of its own.
-    let servo = processes_mentioning(&inst)
+    let servo = of_instance(&inst)
         .into_iter()
-        .find(|&p| {
-            std::fs::read(format!("/proc/{p}/cmdline"))
-                .map(|c| String::from_utf8_lossy(&c).contains("servo-node"))
-                .unwrap_or(false)
-        })
+        .find(|p| p.has_arg("servo-node"))
         .expect("a servo-node process");
-    // SAFETY: signalling a process of this test's own run.
-    unsafe { libc::kill(servo as i32, libc::SIGKILL) };
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(12), "{}", explain(&o));
+    launch::procs::signal_pid(servo.pid, libc::SIGKILL);
+    // A watchdog against a hang, not a speed limit.
+    let status = child.wait(Duration::from_secs(60));
+    let said = format!("{status:?}\nstderr:\n{}", child.stderr());
+    assert_eq!(status.ok().and_then(|st| st.code()), Some(12), "{said}");
+    assert!(child.stderr().contains("servo-node"), "{said}");
     assert!(
-        String::from_utf8_lossy(&o.stderr).contains("servo-node"),
-        "{}",
-        explain(&o)
-    );
-    assert!(
-        processes_mentioning(&inst).is_empty(),
+        of_instance(&inst).is_empty(),
         "a node outlived the launcher"
     );
     assert!(

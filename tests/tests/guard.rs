@@ -6,10 +6,12 @@ mod common;
 use std::collections::BTreeSet;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::*;
+use launch::procs::scan::of_instance;
+use launch::procs::Child;
 
 fn long_realtime(dir: &Scratch, inst: &str) -> PathBuf {
     let text = format!(
@@ -45,24 +47,21 @@ enabled = false
     scenario(dir, "short", &text)
 }
 
-/// Starts a long real-time run and waits until both nodes are up.
+/// Starts a long real-time run and waits until both nodes are up (the launcher's output
+/// in `first.out` / `first.err` of `dir`).
 fn start_long_run(dir: &Scratch, inst: &str) -> Child {
     let file = long_realtime(dir, inst);
     let out = dir.path("first");
-    let child = Command::new(exe())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let up = wait_until(Duration::from_secs(20), || {
-        processes_mentioning(inst).len() >= 2
-    }) && wait_until(Duration::from_secs(20), || services_exist(inst));
+    let args = [
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from);
+    let child = Child::spawn(Path::new(exe()), &args, &dir.0, "first-launch").unwrap();
+    let up = wait_until(Duration::from_secs(20), || of_instance(inst).len() >= 2)
+        && wait_until(Duration::from_secs(20), || services_exist(inst));
     assert!(up, "the first run did not start");
     // The plant is the last to start: wait for its node too.
     std::thread::sleep(Duration::from_millis(500));
@@ -71,17 +70,12 @@ fn start_long_run(dir: &Scratch, inst: &str) -> Child {
 
 /// SIGINT to a launcher; its exit code.
 fn interrupt(mut child: Child) -> Option<i32> {
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let mut status = None;
-    assert!(
-        wait_until(Duration::from_secs(30), || {
-            status = child.try_wait().unwrap();
-            status.is_some()
-        }),
-        "the launcher did not end after SIGINT"
-    );
-    status.unwrap().code()
+    child.signal(libc::SIGINT);
+    // A watchdog against a hang, not a speed limit.
+    match child.wait(Duration::from_secs(30)) {
+        Ok(st) => st.code(),
+        Err(e) => panic!("the launcher did not end after SIGINT: {e}"),
+    }
 }
 
 #[test]
@@ -90,7 +84,7 @@ fn a_second_run_on_a_busy_instance_is_refused_before_it_starts_anything() {
     let dir = Scratch::new("busy");
     let inst = unique("busy");
     let first = start_long_run(&dir, &inst);
-    let pids = processes_mentioning(&inst);
+    let pids = of_instance(&inst);
 
     let second_out = dir.path("second");
     let file = short_lockstep(&dir, &inst);
@@ -118,7 +112,7 @@ fn a_second_run_on_a_busy_instance_is_refused_before_it_starts_anything() {
         "the refused run made its run directory"
     );
     // The running loop was not touched: the same processes, still running.
-    assert_eq!(processes_mentioning(&inst), pids);
+    assert_eq!(of_instance(&inst), pids);
 
     // A plant-node or servo-node started by hand refuses the second plant or servo too.
     let o = launch(&[
@@ -147,11 +141,11 @@ fn a_second_run_on_a_busy_instance_is_refused_before_it_starts_anything() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{}", explain(&o));
     assert!(err.contains(&format!("servo.{inst} (pid ")), "{err}");
-    assert_eq!(processes_mentioning(&inst), pids);
+    assert_eq!(of_instance(&inst), pids);
 
     // The first run ends as an interrupted run ends, with nothing left (never 14).
     assert_eq!(interrupt(first), Some(130));
-    assert!(processes_mentioning(&inst).is_empty());
+    assert!(of_instance(&inst).is_empty());
     assert!(!services_exist(&inst));
 }
 

@@ -10,6 +10,7 @@ use std::time::Duration;
 
 use common::*;
 use iceoryx2::prelude::*;
+use launch::procs::scan::of_instance;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
 use loop_ipc::services::{create_node, open_pubsub};
@@ -259,17 +260,12 @@ fn a_monitor_killed_mid_run_stops_nothing_and_the_launcher_says_so() {
     let file = scenario(&dir, "s", &lockstep_text(&inst, samples, true));
     let out = dir.path("run");
     let run = start_run(&file, &out, &inst);
-    let monitor = processes_mentioning(&inst)
+    let monitor = of_instance(&inst)
         .into_iter()
-        .find(|&p| {
-            std::fs::read(format!("/proc/{p}/cmdline"))
-                .map(|c| String::from_utf8_lossy(&c).contains("record"))
-                .unwrap_or(false)
-        })
+        .find(|p| p.has_arg("record"))
         .expect("the launcher's monitor process");
     std::thread::sleep(Duration::from_millis(50));
-    // SAFETY: signalling a process of this test's own run.
-    unsafe { libc::kill(monitor as i32, libc::SIGKILL) };
+    launch::procs::signal_pid(monitor.pid, libc::SIGKILL);
     let o = run.wait_with_output().unwrap();
     // The loop ran to its end and its report is complete; the exit code says that the
     // monitor's record is not.

@@ -193,28 +193,6 @@ pub fn services_exist(instance: &str) -> bool {
     })
 }
 
-/// Processes whose command line mentions `needle` (other than this test process).
-pub fn processes_mentioning(needle: &str) -> Vec<u32> {
-    let me = std::process::id();
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        if pid == me {
-            continue;
-        }
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-            if cmd.contains(needle) {
-                // A zombie has an empty cmdline, so it is not listed; check its state.
-                out.push(pid);
-            }
-        }
-    }
-    out
-}
-
 /// Waits until `f()` or the timeout; returns whether it happened.
 pub fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
     let t0 = Instant::now();
