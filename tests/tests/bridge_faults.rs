@@ -56,9 +56,7 @@ impl Procs {
 
     /// Starts `exe() args…`, stdout and stderr into `<name>.out` / `<name>.err`.
     fn spawn(&mut self, name: &str, dir: &Scratch, args: &[String]) -> usize {
-        let child = Child::spawn(Path::new(exe()), args, &dir.0, name)
-            .unwrap_or_else(|e| panic!("{name} starts: {e}"));
-        self.list.push(child);
+        self.list.push(spawn(dir, name, args));
         self.list.len() - 1
     }
 

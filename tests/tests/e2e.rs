@@ -8,7 +8,6 @@ use std::time::Duration;
 
 use common::*;
 use launch::procs::scan::of_instance;
-use launch::procs::Child;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
 use loop_ipc::services::{create_node, open_pubsub};
@@ -348,23 +347,29 @@ fn started(inst: &str) -> bool {
         && wait_until(Duration::from_secs(20), || services_exist(inst))
 }
 
+/// Starts a long real-time run (into `run` of `dir`, the launcher's output in
+/// `launch.out` / `launch.err`) and lets it run 300 ms once both nodes are up.
+fn start_long_run(dir: &Scratch, inst: &str) -> launch::procs::Child {
+    let file = long_realtime(dir, inst);
+    let out = dir.path("run");
+    let run = [
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let child = spawn(dir, "launch", &run);
+    assert!(started(inst), "the run did not start");
+    std::thread::sleep(Duration::from_millis(300));
+    child
+}
+
 #[test]
 fn sigint_to_the_launcher_ends_every_process_and_leaves_nothing() {
     let _serial = serial();
     let dir = Scratch::new("int");
     let inst = unique("int");
-    let file = long_realtime(&dir, &inst);
-    let out = dir.path("run");
-    let args = [
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]
-    .map(String::from);
-    let mut child = Child::spawn(Path::new(exe()), &args, &dir.0, "launch").unwrap();
-    assert!(started(&inst), "the run did not start");
-    std::thread::sleep(Duration::from_millis(300));
+    let mut child = start_long_run(&dir, &inst);
     child.signal(libc::SIGINT);
     // A watchdog against a hang, not a speed limit: the launcher stops its children at
     // a sample boundary and reaps them.
@@ -384,18 +389,7 @@ fn the_first_child_to_fail_stops_the_others_and_the_exit_code_names_it() {
     let _serial = serial();
     let dir = Scratch::new("fail");
     let inst = unique("fail");
-    let file = long_realtime(&dir, &inst);
-    let out = dir.path("run");
-    let args = [
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]
-    .map(String::from);
-    let mut child = Child::spawn(Path::new(exe()), &args, &dir.0, "launch").unwrap();
-    assert!(started(&inst), "the run did not start");
-    std::thread::sleep(Duration::from_millis(300));
+    let mut child = start_long_run(&dir, &inst);
     // Kill the servo outright: no clean-up of its own.
     let servo = of_instance(&inst)
         .into_iter()

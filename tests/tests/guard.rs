@@ -52,14 +52,13 @@ enabled = false
 fn start_long_run(dir: &Scratch, inst: &str) -> Child {
     let file = long_realtime(dir, inst);
     let out = dir.path("first");
-    let args = [
+    let run = [
         "run",
         file.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-    ]
-    .map(String::from);
-    let child = Child::spawn(Path::new(exe()), &args, &dir.0, "first-launch").unwrap();
+    ];
+    let child = spawn(dir, "first-launch", &run);
     let up = wait_until(Duration::from_secs(20), || of_instance(inst).len() >= 2)
         && wait_until(Duration::from_secs(20), || services_exist(inst));
     assert!(up, "the first run did not start");

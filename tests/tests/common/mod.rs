@@ -68,6 +68,14 @@ pub fn launch(args: &[&str]) -> Output {
         .expect("the launcher starts")
 }
 
+/// Starts the launcher (`exe() args…`) in the background, its stdout and stderr into
+/// `{name}.out` / `{name}.err` of `dir`; killed and reaped on drop.
+pub fn spawn(dir: &Scratch, name: &str, args: &[impl AsRef<str>]) -> launch::procs::Child {
+    let args: Vec<String> = args.iter().map(|a| a.as_ref().to_string()).collect();
+    launch::procs::Child::spawn(Path::new(exe()), &args, &dir.0, name)
+        .unwrap_or_else(|e| panic!("{name} starts: {e}"))
+}
+
 /// Says what a failed command printed.
 pub fn explain(o: &Output) -> String {
     format!(
