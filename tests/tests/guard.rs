@@ -154,19 +154,15 @@ fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
     let dir = Scratch::new("stale");
     let inst = unique("stale");
     // A servo waiting for its plant, killed outright: its node and services stay behind.
-    let mut servo = Command::new(exe())
-        .args([
-            "servo-node",
-            "run",
-            "--instance",
-            &inst,
-            "--peer-timeout-s",
-            "60",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let args = [
+        "servo-node",
+        "run",
+        "--instance",
+        &inst,
+        "--peer-timeout-s",
+        "60",
+    ];
+    let mut servo = spawn(&dir, "servo", &args);
     assert!(
         wait_until(Duration::from_secs(20), || services_exist(&inst)),
         "the servo did not start"
@@ -174,10 +170,8 @@ fn a_run_after_a_killed_node_removes_its_stale_resources_and_says_so() {
     // Killed once its ports are all up (a node killed while it creates them can leave a
     // half-made node directory that iceoryx2's cleanup refuses, said on stderr).
     std::thread::sleep(Duration::from_millis(1000));
-    // SAFETY: killing our own child.
-    unsafe { libc::kill(servo.id() as i32, libc::SIGKILL) };
-    let pid = servo.id();
-    servo.wait().unwrap();
+    let pid = servo.pid();
+    servo.kill();
     assert!(services_exist(&inst), "a killed servo leaves its services");
 
     let file = short_lockstep(&dir, &inst);
