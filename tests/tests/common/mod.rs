@@ -68,6 +68,14 @@ pub fn launch(args: &[&str]) -> Output {
         .expect("the launcher starts")
 }
 
+/// Starts the launcher (`exe() args…`) in the background, its stdout and stderr into
+/// `{name}.out` / `{name}.err` of `dir`; killed and reaped on drop.
+pub fn spawn(dir: &Scratch, name: &str, args: &[impl AsRef<str>]) -> launch::procs::Child {
+    let args: Vec<String> = args.iter().map(|a| a.as_ref().to_string()).collect();
+    launch::procs::Child::spawn(Path::new(exe()), &args, &dir.0, name)
+        .unwrap_or_else(|e| panic!("{name} starts: {e}"))
+}
+
 /// Says what a failed command printed.
 pub fn explain(o: &Output) -> String {
     format!(
@@ -191,28 +199,6 @@ pub fn services_exist(instance: &str) -> bool {
             Ok(Some(_))
         )
     })
-}
-
-/// Processes whose command line mentions `needle` (other than this test process).
-pub fn processes_mentioning(needle: &str) -> Vec<u32> {
-    let me = std::process::id();
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        if pid == me {
-            continue;
-        }
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-            if cmd.contains(needle) {
-                // A zombie has an empty cmdline, so it is not listed; check its state.
-                out.push(pid);
-            }
-        }
-    }
-    out
 }
 
 /// Waits until `f()` or the timeout; returns whether it happened.
