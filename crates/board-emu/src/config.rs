@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use bridge_link::{EndpointConfig, EndpointError};
+use node_runtime::config_file::{self, LoadError, TomlError};
 use node_runtime::safety::{check_trip_after_misses, SafeOutput};
 use node_runtime::{ArgError, Timing};
 use plant_node::{DriveConfig, DriveModelError};
@@ -155,13 +156,9 @@ pub enum ConfigError {
         source: std::io::Error,
     },
     /// Not TOML of this schema (an unknown field, a wrong type).
-    #[error("board configuration {path}: {message}")]
-    Parse {
-        /// The file, or `<text>`.
-        path: String,
-        /// The parser's message (it names the field).
-        message: String,
-    },
+    /// The error keeps the file (or `<text>`), the line and the column.
+    #[error("board configuration {0}")]
+    Parse(#[source] TomlError),
     /// A field out of its range or unusable.
     #[error("board configuration: {0}")]
     Field(#[from] ArgError),
@@ -212,19 +209,15 @@ impl BoardConfig {
 
     /// Reads a TOML file (nothing is checked but the schema: see [`BoardConfig::plan`]).
     pub fn load(path: &Path) -> Result<BoardConfig, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse(&text, &path.display().to_string())
+        config_file::load(path).map_err(|e| match e {
+            LoadError::Io { path, source } => ConfigError::Io { path, source },
+            LoadError::Parse(e) => ConfigError::Parse(e),
+        })
     }
 
     /// Reads TOML text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<BoardConfig, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse {
-            path: origin.into(),
-            message: e.to_string(),
-        })
+        config_file::parse_str(text, Some(Path::new(origin))).map_err(ConfigError::Parse)
     }
 
     /// The board id as `HelloAck` carries it: the text's bytes, zero-padded to 16.

@@ -10,6 +10,8 @@
 //!   bench's timer floor are the same code).
 //! - [`rt`]: the real-time knobs ([`RtArgs`], the struct every CLI flattens), what took
 //!   effect ([`RtReport`]).
+//! - [`config_file`]: the one TOML loader of every configuration file (errors with the
+//!   file, line and column) and the `paper`-or-a-file [`config_file::Source`].
 //! - [`exit`]: the exit codes of every process ([`ExitCode`]).
 //! - [`summary`]: result-file checks and atomic JSON summaries.
 //! - [`safety`]: the amplifier watchdog and the safe outputs (hold, coast, retract) of a
@@ -43,6 +45,7 @@
 #![deny(missing_docs)]
 
 pub mod clock;
+pub mod config_file;
 pub mod error;
 pub mod exit;
 pub mod fmt;

@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
+use node_runtime::config_file;
 use serde::{Deserialize, Serialize};
 
 use crate::error::DriveModelError;
@@ -441,10 +442,7 @@ impl DriveConfig {
     /// Parses a drive from TOML text and validates it (see [`DriveConfig::validate`]). A
     /// relative `disturbance.rro.table_csv` is taken relative to the working directory.
     pub fn from_toml_str(s: &str) -> Result<Self, DriveModelError> {
-        let cfg: DriveConfig = toml::from_str(s).map_err(|e| DriveModelError::Parse {
-            path: None,
-            message: e.to_string(),
-        })?;
+        let cfg: DriveConfig = config_file::parse_str(s, None).map_err(DriveModelError::Parse)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -453,19 +451,9 @@ impl DriveConfig {
     /// `disturbance.rro.table_csv` is resolved against the file's directory and stored
     /// resolved in the returned config.
     pub fn load(path: &Path) -> Result<Self, DriveModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| DriveModelError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut cfg: DriveConfig = toml::from_str(&text).map_err(|e| DriveModelError::Parse {
-            path: Some(path.to_path_buf()),
-            message: e.to_string(),
-        })?;
+        let mut cfg: DriveConfig = config_file::load(path)?;
         if let Some(table) = cfg.disturbance.rro.table_csv.as_mut() {
-            if table.is_relative() {
-                let dir = path.parent().unwrap_or_else(|| Path::new(""));
-                *table = dir.join(&*table);
-            }
+            *table = config_file::rebase(config_file::dir_of(path), table);
         }
         cfg.validate()?;
         Ok(cfg)

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use node_runtime::config_file::{LoadError, TomlError};
+
 /// Why a drive configuration could not be read, validated or turned into a [`crate::Drive`].
 ///
 /// Every variant that concerns a value names the field by its dotted path in the TOML
@@ -19,13 +21,9 @@ pub enum DriveModelError {
     },
     /// The TOML text is not a drive description: syntax error, unknown field, missing
     /// field or a value of the wrong type (the parser's message names the key).
-    #[error("drive configuration{}: {message}", path.as_ref().map(|p| format!(" {}", p.display())).unwrap_or_default())]
-    Parse {
-        /// The file the text came from, if any.
-        path: Option<PathBuf>,
-        /// The TOML parser's message (names the field and the line).
-        message: String,
-    },
+    /// The error keeps the file, the line and the column.
+    #[error("drive configuration {0}")]
+    Parse(#[source] TomlError),
     /// A number is outside the range the model accepts.
     #[error("{field} = {value} is out of range: allowed {allowed}")]
     OutOfRange {
@@ -54,6 +52,15 @@ pub enum DriveModelError {
         /// What is wrong.
         reason: String,
     },
+}
+
+impl From<LoadError> for DriveModelError {
+    fn from(e: LoadError) -> Self {
+        match e {
+            LoadError::Io { path, source } => DriveModelError::Io { path, source },
+            LoadError::Parse(e) => DriveModelError::Parse(e),
+        }
+    }
 }
 
 impl DriveModelError {

@@ -8,7 +8,7 @@ use std::path::Path;
 use node_runtime::RtArgs;
 use node_shell::TraceArgs;
 
-use crate::scenario::{Scenario, Source};
+use crate::scenario::Scenario;
 
 /// The scenario's real-time knobs for a node on `cpu`.
 pub(super) fn rt_of(s: &Scenario, cpu: Option<usize>) -> RtArgs {
@@ -30,10 +30,7 @@ fn doctor_file(s: &Scenario, dir: &Path) -> Option<std::path::PathBuf> {
 pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
     servo_node::node::RunArgs {
         node: servo_node::node::ServoNodeArgs::new(s.instance.clone()),
-        controller_file: match &s.controller_source {
-            Source::File(p) => Some(p.clone()),
-            Source::Paper => None,
-        },
+        controller_file: s.controller_source.path().map(Path::to_path_buf),
         mode: Some(s.controller.mode),
         // A board behind the bridge applies command k at t_k + Td + D·Ts: tell the servo.
         delay_periods: s.file.bridge.as_ref().map(|b| b.delay_periods),
@@ -54,10 +51,7 @@ pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
 /// [`to_args`]: plant_node::node::RunArgs::to_args
 pub fn plant_args(s: &Scenario, dir: &Path) -> plant_node::node::RunArgs {
     plant_node::node::RunArgs {
-        drive: match &s.drive_source {
-            Source::File(p) => Some(p.clone()),
-            Source::Paper => None,
-        },
+        drive: s.drive_source.path().map(Path::to_path_buf),
         seed: s.file.seed,
         disturbances_from_sample: s.file.disturbances_from_sample,
         clock: s.file.clock,

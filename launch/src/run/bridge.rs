@@ -18,7 +18,7 @@ use node_runtime::ClockMode;
 
 use super::RunError;
 use crate::bridge::{Board, BridgeConfig};
-use crate::scenario::{Scenario, Source};
+use crate::scenario::Scenario;
 
 /// The board's configuration file in the run directory.
 pub const BOARD_TOML: &str = "board.toml";
@@ -35,10 +35,7 @@ pub fn of(s: &Scenario) -> Option<(&BridgeConfig, Board)> {
 /// The emulator's configuration for this run.
 pub fn board_config(s: &Scenario, b: &BridgeConfig, dir: &Path) -> BoardConfig {
     BoardConfig {
-        drive: match &s.drive_source {
-            Source::File(p) => Some(p.clone()),
-            Source::Paper => None,
-        },
+        drive: s.drive_source.path().map(Path::to_path_buf),
         seed: s.file.seed,
         disturbances_from_sample: s.file.disturbances_from_sample,
         trip_after_misses: s.file.safety.trip_after_misses,

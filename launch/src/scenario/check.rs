@@ -188,17 +188,17 @@ pub(super) fn drive(
     path: &Path,
     base: &Path,
 ) -> Result<(DriveConfig, Source), ScenarioError> {
-    if file.drive == "paper" {
+    let source = Source::parse(&file.drive).resolve(base);
+    let Some(p) = source.path() else {
         return Ok((DriveConfig::default(), Source::Paper));
-    }
-    let p = base.join(&file.drive);
-    let d = DriveConfig::load(&p).map_err(|e| ScenarioError::Referenced {
+    };
+    let d = DriveConfig::load(p).map_err(|e| ScenarioError::Referenced {
         path: path.to_path_buf(),
         field: "drive",
-        file: p.clone(),
+        file: p.to_path_buf(),
         message: e.to_string(),
     })?;
-    Ok((d, Source::File(p)))
+    Ok((d, source))
 }
 
 /// The controller `"paper"` or the file that `controller` names (relative to `base`).
@@ -207,17 +207,17 @@ pub(super) fn controller(
     path: &Path,
     base: &Path,
 ) -> Result<(ControllerConfig, Source), ScenarioError> {
-    if file.controller == "paper" {
+    let source = Source::parse(&file.controller).resolve(base);
+    let Some(p) = source.path() else {
         return Ok((ControllerConfig::default(), Source::Paper));
-    }
-    let p = base.join(&file.controller);
-    let c = ControllerConfig::load(&p).map_err(|e| ScenarioError::Referenced {
+    };
+    let c = ControllerConfig::load(p).map_err(|e| ScenarioError::Referenced {
         path: path.to_path_buf(),
         field: "controller",
-        file: p.clone(),
+        file: p.to_path_buf(),
         message: e.to_string(),
     })?;
-    Ok((c, Source::File(p)))
+    Ok((c, source))
 }
 
 /// `monitor.track_pitch_nm`, if given, against the controller's
@@ -255,10 +255,9 @@ pub(super) fn drive_with_safety(
     drive.validate().map_err(|e| ScenarioError::Referenced {
         path: path.to_path_buf(),
         field: "drive",
-        file: match drive_source {
-            Source::File(p) => p.clone(),
-            Source::Paper => PathBuf::from("paper"),
-        },
+        file: drive_source
+            .path()
+            .map_or_else(|| PathBuf::from(Source::PAPER), Path::to_path_buf),
         message: format!("with [safety] applied: {e}"),
     })
 }

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 mod check;
 
+use node_runtime::config_file::{self, TomlError};
 use plant_node::DriveConfig;
 use serde::{Deserialize, Serialize};
 use servo_node::{ControllerConfig, Mode};
@@ -220,7 +221,7 @@ fn default_seed() -> u64 {
     1
 }
 fn paper() -> String {
-    "paper".into()
+    Source::PAPER.into()
 }
 fn default_output_dir() -> PathBuf {
     PathBuf::from("runs")
@@ -251,14 +252,8 @@ pub struct Scenario {
     pub controller_source: Source,
 }
 
-/// Where a configuration comes from.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Source {
-    /// The built-in paper configuration.
-    Paper,
-    /// A file.
-    File(PathBuf),
-}
+/// Where a configuration comes from: `paper` or a file (the one type of node-runtime).
+pub use node_runtime::config_file::Source;
 
 /// Why a scenario was refused.
 #[derive(Debug, thiserror::Error)]
@@ -272,13 +267,9 @@ pub enum ScenarioError {
         source: std::io::Error,
     },
     /// Not valid TOML, or not the schema.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// The TOML parser's message (names the key and line).
-        message: String,
-    },
+    /// The error keeps the file, the line and the column.
+    #[error("{0}")]
+    Parse(#[source] TomlError),
     /// A value outside its range.
     #[error("{path}: `{field}` = {value}: {allowed}")]
     Field {
@@ -328,10 +319,8 @@ impl Scenario {
     /// Parses and checks a scenario; `path` is only for messages, `base` resolves the
     /// drive and controller paths.
     pub fn from_toml_str(text: &str, path: &Path, base: &Path) -> Result<Scenario, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let file: ScenarioFile =
+            config_file::parse_str(text, Some(path)).map_err(ScenarioError::Parse)?;
         Scenario::from_file(file, path, base)
     }
 

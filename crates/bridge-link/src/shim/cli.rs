@@ -153,11 +153,7 @@ impl ShimArgs {
     /// The configuration these arguments ask for (the file's, then the flags').
     pub fn config(&self) -> Result<ShimConfig, String> {
         let mut c = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-                toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
-            }
+            Some(path) => node_runtime::config_file::load(path).map_err(|e| e.to_string())?,
             None => ShimConfig::new(self.board),
         };
         c.board = self.board;

@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use node_runtime::config_file::{self, LoadError, Source, TomlError};
 use plant_node::family::{DriveFamily, FamilyError, Variation};
 use plant_node::{DriveConfig, DriveModelError};
 use serde::{Deserialize, Serialize};
@@ -36,8 +37,9 @@ pub const DEFAULT_RECORD_MS: f64 = 5.0;
 pub const MAX_RECORD_MS: f64 = 1000.0;
 /// Most cases one sweep may hold.
 pub const MAX_CASES: usize = 50_000_000;
-/// The name under which the default drive and the default (paper) controller are given.
-pub const PAPER: &str = "paper";
+/// The name under which the default drive and the default (paper) controller are given
+/// ([`Source::PAPER`]).
+pub const PAPER: &str = Source::PAPER;
 
 /// Which way the head seeks from rest at 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -132,13 +134,9 @@ pub enum GridError {
         source: std::io::Error,
     },
     /// The sweep file is not valid TOML for a sweep (the message names the key).
-    #[error("sweep file {}: {message}", path.display())]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// The parser's message.
-        message: String,
-    },
+    /// The error keeps the file, the line and the column.
+    #[error("sweep file {0}")]
+    Parse(#[source] TomlError),
     /// A value is out of its range.
     #[error("sweep: {field} = {value} is out of range (allowed: {allowed})")]
     OutOfRange {
@@ -200,21 +198,15 @@ impl SweepFile {
     /// # Errors
     /// [`GridError::Io`] or [`GridError::Parse`] (naming the key).
     pub fn load(path: &Path) -> Result<Self, GridError> {
-        let text = std::fs::read_to_string(path).map_err(|source| GridError::Io {
-            path: path.to_owned(),
-            source,
+        let mut f: SweepFile = config_file::load(path).map_err(|e| match e {
+            LoadError::Io { path, source } => GridError::Io { path, source },
+            LoadError::Parse(e) => GridError::Parse(e),
         })?;
-        let mut f: SweepFile = toml::from_str(&text).map_err(|e| GridError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        let dir = path.parent().unwrap_or_else(|| Path::new(""));
+        let dir = config_file::dir_of(path);
         let rebase = |v: &mut Option<Vec<String>>| {
             if let Some(list) = v.as_mut() {
                 for s in list.iter_mut() {
-                    if s != PAPER && Path::new(s.as_str()).is_relative() {
-                        *s = dir.join(s.as_str()).to_string_lossy().into_owned();
-                    }
+                    *s = Source::parse(s).resolve(dir).to_string();
                 }
             }
         };
@@ -466,15 +458,14 @@ impl Plan {
         }
         let mut controllers = Vec::new();
         for label in controller_labels {
-            let config = if label == PAPER {
-                ControllerConfig::default()
-            } else {
-                ControllerConfig::load(Path::new(&label))
+            let config = match Source::parse(&label) {
+                Source::Paper => ControllerConfig::default(),
+                Source::File(p) => ControllerConfig::load(&p)
                     .and_then(|c| c.validate().map(|()| c))
                     .map_err(|source| GridError::Controller {
                         label: label.clone(),
                         source,
-                    })?
+                    })?,
             };
             controllers.push(ControllerCase { label, config });
         }
@@ -491,13 +482,12 @@ impl Plan {
         let mut drives = Vec::new();
         let mut drive_specs = Vec::new();
         for label in drive_labels {
-            let config = if label == PAPER {
-                DriveConfig::default()
-            } else {
-                DriveConfig::load(Path::new(&label)).map_err(|source| GridError::Drive {
+            let config = match Source::parse(&label) {
+                Source::Paper => DriveConfig::default(),
+                Source::File(p) => DriveConfig::load(&p).map_err(|source| GridError::Drive {
                     label: label.clone(),
                     source,
-                })?
+                })?,
             };
             drive_specs.push(DriveSpec {
                 label: label.clone(),

@@ -27,6 +27,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context;
+use node_runtime::config_file::Source;
 use plant_node::family::DriveFamily;
 use plant_node::DriveConfig;
 use rayon::prelude::*;
@@ -391,7 +392,7 @@ pub struct TuneArgs {
     /// The controller whose schedule is tuned: `paper` or a controller file (its
     /// notches, gains and estimator are kept).
     #[arg(long, default_value = "paper", value_name = "FILE|paper")]
-    base: String,
+    base: Source,
     /// The family to be robust over (member 0 should be the nominal drive).
     #[arg(
         long,
@@ -435,12 +436,13 @@ fn log_lengths(s: &str) -> anyhow::Result<Vec<f64>> {
 /// # Errors
 /// A file that cannot be read or written, a loop that cannot be built.
 pub fn main(a: &TuneArgs) -> anyhow::Result<()> {
-    let base = if a.base == super::grid::PAPER {
-        ControllerConfig::default()
-    } else {
-        let c = ControllerConfig::load(std::path::Path::new(&a.base))?;
-        c.validate()?;
-        c
+    let base = match &a.base {
+        Source::Paper => ControllerConfig::default(),
+        Source::File(p) => {
+            let c = ControllerConfig::load(p)?;
+            c.validate()?;
+            c
+        }
     };
     let family = DriveFamily::load(&a.family)?;
     let drives = family.members()?.into_iter().map(|m| m.drive).collect();

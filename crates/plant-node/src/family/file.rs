@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use node_runtime::config_file::TomlError;
 use serde::{Deserialize, Serialize};
 
 use super::Axis;
@@ -99,13 +100,9 @@ pub enum FamilyError {
         source: std::io::Error,
     },
     /// Not a family file (syntax, unknown or missing key, wrong type: the message names it).
-    #[error("drive family{}: {message}", path.as_ref().map(|p| format!(" {}", p.display())).unwrap_or_default())]
-    Parse {
-        /// The file, if any.
-        path: Option<PathBuf>,
-        /// The TOML parser's message.
-        message: String,
-    },
+    /// The error keeps the file, the line and the column.
+    #[error("drive family {0}")]
+    Parse(#[source] TomlError),
     /// A value is outside its allowed range.
     #[error("drive family: {field} = {value} is out of range: allowed {allowed}")]
     OutOfRange {

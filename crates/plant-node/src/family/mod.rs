@@ -47,6 +47,7 @@ mod variation;
 
 use std::path::Path;
 
+use node_runtime::config_file::{self, LoadError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -97,10 +98,7 @@ impl DriveFamily {
     /// # Errors
     /// [`FamilyError`] naming the key at fault.
     pub fn from_toml_str(text: &str, dir: Option<&Path>) -> Result<Self, FamilyError> {
-        let file: FamilyFile = toml::from_str(text).map_err(|e| FamilyError::Parse {
-            path: None,
-            message: e.to_string(),
-        })?;
+        let file: FamilyFile = config_file::parse_str(text, None).map_err(FamilyError::Parse)?;
         Self::from_file(&file, dir)
     }
 
@@ -109,13 +107,9 @@ impl DriveFamily {
     /// # Errors
     /// [`FamilyError`] naming the key at fault.
     pub fn load(path: &Path) -> Result<Self, FamilyError> {
-        let text = std::fs::read_to_string(path).map_err(|source| FamilyError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        let file: FamilyFile = toml::from_str(&text).map_err(|e| FamilyError::Parse {
-            path: Some(path.to_owned()),
-            message: e.to_string(),
+        let file: FamilyFile = config_file::load(path).map_err(|e| match e {
+            LoadError::Io { path, source } => FamilyError::Io { path, source },
+            LoadError::Parse(e) => FamilyError::Parse(e),
         })?;
         Self::from_file(&file, path.parent())
     }
@@ -129,8 +123,8 @@ impl DriveFamily {
             None => DriveConfig::default(),
             Some(p) => {
                 let p = match dir {
-                    Some(d) if p.is_relative() => d.join(p),
-                    _ => p.clone(),
+                    Some(d) => config_file::rebase(d, p),
+                    None => p.clone(),
                 };
                 DriveConfig::load(&p).map_err(FamilyError::Base)?
             }

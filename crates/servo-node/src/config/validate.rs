@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
+use node_runtime::config_file::{self, LoadError, TomlError};
+
 use super::*;
 use crate::notch::MAX_NOTCHES;
 
@@ -21,8 +23,9 @@ pub enum ControllerConfigError {
     },
     /// The text is not valid TOML for [`ControllerConfig`] (syntax, wrong type, unknown
     /// field: the message names it).
+    /// The error keeps the file, the line and the column.
     #[error("invalid controller config: {0}")]
-    Parse(#[from] toml::de::Error),
+    Parse(#[from] TomlError),
     /// A value is NaN or infinite.
     #[error("{field} = {value} is not finite (allowed: {allowed})")]
     NotFinite {
@@ -128,16 +131,15 @@ impl ControllerConfig {
     /// Parses a TOML document; missing fields take the paper's values. The result is not
     /// validated yet ([`crate::Controller::new`] validates).
     pub fn from_toml_str(s: &str) -> Result<Self, ControllerConfigError> {
-        Ok(toml::from_str(s)?)
+        Ok(config_file::parse_str(s, None)?)
     }
 
     /// Reads and parses a TOML file (see [`ControllerConfig::from_toml_str`]).
     pub fn load(p: &Path) -> Result<Self, ControllerConfigError> {
-        let text = std::fs::read_to_string(p).map_err(|source| ControllerConfigError::Io {
-            path: p.to_owned(),
-            source,
-        })?;
-        Self::from_toml_str(&text)
+        config_file::load(p).map_err(|e| match e {
+            LoadError::Io { path, source } => ControllerConfigError::Io { path, source },
+            LoadError::Parse(e) => ControllerConfigError::Parse(e),
+        })
     }
 
     /// Checks every value on its own and against the others. The estimator's stability
