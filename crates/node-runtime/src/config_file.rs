@@ -33,9 +33,14 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 
 /// A TOML text that is not the schema (syntax, unknown or missing key, wrong type), with
-/// where toml found it.
+/// where toml found it. Shown as `path:line:col: message (at `the line`)`: the line names
+/// the key when toml's message names only the value.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{}{line}:{column}: {message}", path.as_ref().map(|p| format!("{}:", p.display())).unwrap_or_default())]
+#[error(
+    "{}{line}:{column}: {message}{}",
+    path.as_ref().map(|p| format!("{}:", p.display())).unwrap_or_default(),
+    if line_text.is_empty() { String::new() } else { format!(" (at `{line_text}`)") }
+)]
 pub struct TomlError {
     /// The file the text came from (none: text given directly).
     pub path: Option<PathBuf>,
@@ -45,6 +50,8 @@ pub struct TomlError {
     pub column: usize,
     /// toml's message (names the key, the value or the type expected).
     pub message: String,
+    /// The text of that line, trimmed (empty when toml gives no place).
+    pub line_text: String,
 }
 
 impl TomlError {
@@ -53,11 +60,16 @@ impl TomlError {
         let (line, column) = e
             .span()
             .map_or((1, 1), |s| line_column(text, s.start.min(text.len())));
+        let line_text = match e.span() {
+            Some(_) => text.lines().nth(line - 1).unwrap_or("").trim().to_owned(),
+            None => String::new(),
+        };
         Self {
             path: path.map(Path::to_path_buf),
             line,
             column,
             message: e.message().trim_end().to_owned(),
+            line_text,
         }
     }
 }
@@ -206,6 +218,7 @@ mod tests {
         assert_eq!((e.line, e.column), (2, 7));
         assert!(e.message.contains("string"), "{e}");
         assert!(e.to_string().starts_with("d/x.toml:2:7: "), "{e}");
+        assert!(e.to_string().ends_with(" (at `b = 2`)"), "{e}");
         let e = parse_str::<Raw>("a = 1\nzz = 2", None).unwrap_err();
         assert_eq!((e.line, e.column), (2, 1));
         assert!(e.to_string().starts_with("2:1: unknown field `zz`"), "{e}");
