@@ -442,7 +442,8 @@ impl DriveConfig {
     /// Parses a drive from TOML text and validates it (see [`DriveConfig::validate`]). A
     /// relative `disturbance.rro.table_csv` is taken relative to the working directory.
     pub fn from_toml_str(s: &str) -> Result<Self, DriveModelError> {
-        let cfg: DriveConfig = config_file::parse_str(s, None).map_err(DriveModelError::Parse)?;
+        let cfg: DriveConfig =
+            config_file::parse_str(s, None).map_err(|e| DriveModelError::Parse(Box::new(e)))?;
         cfg.validate()?;
         Ok(cfg)
     }

@@ -21,9 +21,10 @@ pub enum DriveModelError {
     },
     /// The TOML text is not a drive description: syntax error, unknown field, missing
     /// field or a value of the wrong type (the parser's message names the key).
-    /// The error keeps the file, the line and the column.
+    /// The error keeps the file, the line and the column (boxed: it is the largest
+    /// variant, and this error travels inside others).
     #[error("drive configuration {0}")]
-    Parse(#[source] TomlError),
+    Parse(#[source] Box<TomlError>),
     /// A number is outside the range the model accepts.
     #[error("{field} = {value} is out of range: allowed {allowed}")]
     OutOfRange {
@@ -58,7 +59,7 @@ impl From<LoadError> for DriveModelError {
     fn from(e: LoadError) -> Self {
         match e {
             LoadError::Io { path, source } => DriveModelError::Io { path, source },
-            LoadError::Parse(e) => DriveModelError::Parse(e),
+            LoadError::Parse(e) => DriveModelError::Parse(Box::new(e)),
         }
     }
 }

@@ -100,9 +100,10 @@ pub enum FamilyError {
         source: std::io::Error,
     },
     /// Not a family file (syntax, unknown or missing key, wrong type: the message names it).
-    /// The error keeps the file, the line and the column.
+    /// The error keeps the file, the line and the column (boxed: it is the largest
+    /// variant, and this error travels inside others).
     #[error("drive family {0}")]
-    Parse(#[source] TomlError),
+    Parse(#[source] Box<TomlError>),
     /// A value is outside its allowed range.
     #[error("drive family: {field} = {value} is out of range: allowed {allowed}")]
     OutOfRange {

@@ -98,7 +98,8 @@ impl DriveFamily {
     /// # Errors
     /// [`FamilyError`] naming the key at fault.
     pub fn from_toml_str(text: &str, dir: Option<&Path>) -> Result<Self, FamilyError> {
-        let file: FamilyFile = config_file::parse_str(text, None).map_err(FamilyError::Parse)?;
+        let file: FamilyFile =
+            config_file::parse_str(text, None).map_err(|e| FamilyError::Parse(Box::new(e)))?;
         Self::from_file(&file, dir)
     }
 
@@ -109,7 +110,7 @@ impl DriveFamily {
     pub fn load(path: &Path) -> Result<Self, FamilyError> {
         let file: FamilyFile = config_file::load(path).map_err(|e| match e {
             LoadError::Io { path, source } => FamilyError::Io { path, source },
-            LoadError::Parse(e) => FamilyError::Parse(e),
+            LoadError::Parse(e) => FamilyError::Parse(Box::new(e)),
         })?;
         Self::from_file(&file, path.parent())
     }
