@@ -7,13 +7,14 @@
 //! [`crate::Controller::new`] runs it and then checks what only the derived quantities
 //! reveal (an unstable estimator).
 
+mod error;
 mod safety;
 mod validate;
 
 use serde::{Deserialize, Serialize};
 
+pub use error::ControllerConfigError;
 pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
-pub use validate::ControllerConfigError;
 
 /// Which controller runs (paper §III).
 ///

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::validate::{check, ControllerConfigError};
+use super::error::{check, ControllerConfigError};
 
 /// Largest [`EdgeConfig::hold_refused_samples`]: the estimator coasts at most
 /// [`crate::task::MAX_COAST_SAMPLES`] samples, and holding a command longer than the
