@@ -64,6 +64,7 @@ pub struct TickPacer {
     yield_margin_ns: Option<u64>,
     sleeps: u64,
     waits: u64,
+    yielded: u64,
 }
 
 impl TickPacer {
@@ -78,6 +79,7 @@ impl TickPacer {
             yield_margin_ns: None,
             sleeps: 0,
             waits: 0,
+            yielded: 0,
         }
     }
 
@@ -126,9 +128,12 @@ impl TickPacer {
         }
         if let Some(margin) = self.yield_margin_ns {
             let until = deadline_ns.saturating_sub(margin);
+            let mut gave = false;
             while monotonic_ns() < until {
                 std::thread::yield_now();
+                gave = true;
             }
+            self.yielded += u64::from(gave);
         }
         Tick {
             k,
@@ -146,6 +151,12 @@ impl TickPacer {
     /// Waits so far.
     pub fn waits(&self) -> u64 {
         self.waits
+    }
+
+    /// Waits so far that gave the CPU up at least once before spinning (a yielding
+    /// pacer's waits that found time before the deadline − the yield margin).
+    pub fn yielded(&self) -> u64 {
+        self.yielded
     }
 }
 
