@@ -3,7 +3,7 @@
 //! The checks name each field by its dotted TOML path; the numbers are converted here
 //! once (Hz → rad/s, nm → µm, rpm → Hz, degrees → radians).
 //!
-//! Longer than this project's ~600 lines (about 690, a third of them tests) on purpose:
+//! Longer than this project's ~600 lines (about 700, a third of them tests) on purpose:
 //! validation and conversion are one pass over the drive file, field by field, and a
 //! split would name every dotted field path in two places.
 
