@@ -13,8 +13,9 @@
 use node_runtime::{check_timing, LoopDelay, TimingMismatch};
 use plant_node::task::{PlantTask, TickStamps};
 use plant_node::{Applied, Drive, DriveConfig, DriveModelError, Sample};
+use servo_node::law::ControlLaw;
 use servo_node::task::{ServoStep, ServoTask, SEEK_QUEUE_CAPACITY};
-use servo_node::{ControlOutput, ControllerConfig, ControllerConfigError, SeekError};
+use servo_node::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, SeekError};
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
 /// Why a closed loop could not be built.
@@ -66,16 +67,17 @@ pub enum TickFault {
     NonfiniteSample,
 }
 
-/// The servo's and the drive's tasks, coupled in simulated time.
-pub struct ClosedLoop {
+/// The servo's and the drive's tasks, coupled in simulated time; the servo runs any
+/// [`ControlLaw`] (by default the paper's [`Controller`]).
+pub struct ClosedLoop<L: ControlLaw = Controller> {
     plant: PlantTask,
-    servo: ServoTask,
+    servo: ServoTask<L>,
     /// ANALYSIS HOOK ([`ClosedLoop::with_untold_link_delay`]): the D the samples announce
     /// to the servo instead of the drive's own; `None` in every runner.
     announced_delay: Option<u32>,
 }
 
-impl ClosedLoop {
+impl ClosedLoop<Controller> {
     /// Builds the loop from a drive and a controller configuration; `seed` seeds every
     /// disturbance of the drive. The two must agree on `ts_s` and `td_s` within 1 ns
     /// (`node_runtime::check_timing`, the check every runner makes).
@@ -84,22 +86,7 @@ impl ClosedLoop {
         ctrl_cfg: &ControllerConfig,
         seed: u64,
     ) -> Result<Self, ClosedLoopError> {
-        let servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
-        // The drive emulates a board behind the controller's link delay D (0 unless the
-        // controller file says `timing.delay_periods`); the controller validated D.
-        let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true)
-            .with_delay_periods(ctrl_cfg.timing.delay_periods)
-            .expect("ControllerConfig::validate checked timing.delay_periods");
-        // The same check, on the same nanoseconds, as the servo makes on the plant's
-        // first sample: once it passes here, `ServoTask::on_sample` cannot refuse.
-        let (ts_ns, td_ns) = plant.timing_ns();
-        let plant_delay = LoopDelay::from_ns(ts_ns, td_ns, plant.delay_periods());
-        check_timing(plant_delay, ctrl_cfg.timing.loop_delay())?;
-        Ok(Self {
-            plant,
-            servo,
-            announced_delay: None,
-        })
+        Self::with_law(drive_cfg, Controller::new(ctrl_cfg)?, ctrl_cfg, seed)
     }
 
     /// ANALYSIS HOOK, not a runner's: the drive behind a link delay of
@@ -134,6 +121,43 @@ impl ClosedLoop {
     /// restores the law with `None` ([`servo_node::Controller::set_gamma_override`]).
     pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
         self.servo.set_gamma_override(gamma);
+    }
+
+    /// FAULT HOOK: a new servo of `ctrl_cfg` takes over the running drive at the next
+    /// tick (a killed servo-node started again by hand: nothing of the old one's state,
+    /// seeks or counters is kept).
+    pub fn restart_servo(&mut self, ctrl_cfg: &ControllerConfig) -> Result<(), ClosedLoopError> {
+        self.restart_servo_with(Controller::new(ctrl_cfg)?, ctrl_cfg);
+        Ok(())
+    }
+}
+
+impl<L: ControlLaw> ClosedLoop<L> {
+    /// Builds the loop from a drive and any control law; `ctrl_cfg` gives the servo's
+    /// edge checks and write gate (its law sections are not used) and `seed` seeds every
+    /// disturbance of the drive. The drive emulates a board behind the law's link delay
+    /// D, and the two must agree on Ts and Td within 1 ns (`node_runtime::check_timing`,
+    /// the check every runner makes).
+    pub fn with_law(
+        drive_cfg: &DriveConfig,
+        law: L,
+        ctrl_cfg: &ControllerConfig,
+        seed: u64,
+    ) -> Result<Self, ClosedLoopError> {
+        let law_delay = law.loop_delay();
+        let servo = ServoTask::with_law(law, ctrl_cfg, SEEK_QUEUE_CAPACITY);
+        let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true)
+            .with_delay_periods(law_delay.delay_periods)?;
+        // The same check, on the same nanoseconds, as the servo makes on the plant's
+        // first sample: once it passes here, `ServoTask::on_sample` cannot refuse.
+        let (ts_ns, td_ns) = plant.timing_ns();
+        let plant_delay = LoopDelay::from_ns(ts_ns, td_ns, plant.delay_periods());
+        check_timing(plant_delay, law_delay)?;
+        Ok(Self {
+            plant,
+            servo,
+            announced_delay: None,
+        })
     }
 
     /// The sample period, s.
@@ -225,12 +249,10 @@ impl ClosedLoop {
         }
     }
 
-    /// FAULT HOOK: a new servo of `ctrl_cfg` takes over the running drive at the next
-    /// tick (a killed servo-node started again by hand: nothing of the old one's state,
-    /// seeks or counters is kept).
-    pub fn restart_servo(&mut self, ctrl_cfg: &ControllerConfig) -> Result<(), ClosedLoopError> {
-        self.servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
-        Ok(())
+    /// FAULT HOOK: a new servo running `law` (with `ctrl_cfg`'s edge and write gate)
+    /// takes over the running drive at the next tick, as [`ClosedLoop::restart_servo`].
+    pub fn restart_servo_with(&mut self, law: L, ctrl_cfg: &ControllerConfig) {
+        self.servo = ServoTask::with_law(law, ctrl_cfg, SEEK_QUEUE_CAPACITY);
     }
 
     /// FAULT HOOK: a new drive of `drive_cfg` (seeded with `seed`, run id `run_id`)
@@ -256,7 +278,7 @@ impl ClosedLoop {
     }
 
     /// The servo's task (its counters: refused samples, plant restarts).
-    pub fn servo(&self) -> &ServoTask {
+    pub fn servo(&self) -> &ServoTask<L> {
         &self.servo
     }
 
@@ -308,7 +330,30 @@ pub fn run_schedule(
     samples: u64,
     seeks: &[SeekRequest],
 ) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), ClosedLoopError> {
-    let mut cl = ClosedLoop::new(drive, controller, seed)?;
+    let law = Controller::new(controller)?;
+    run_schedule_with(
+        drive,
+        law,
+        controller,
+        seed,
+        disturbances_from_sample,
+        samples,
+        seeks,
+    )
+}
+
+/// [`run_schedule`] with any control law (`controller` gives the servo's edge checks and
+/// write gate).
+pub fn run_schedule_with<L: ControlLaw>(
+    drive: &DriveConfig,
+    law: L,
+    controller: &ControllerConfig,
+    seed: u64,
+    disturbances_from_sample: u64,
+    samples: u64,
+    seeks: &[SeekRequest],
+) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), ClosedLoopError> {
+    let mut cl = ClosedLoop::with_law(drive, law, controller, seed)?;
     cl.set_disturbances_from(disturbances_from_sample);
     for r in seeks {
         cl.request_seek(r);

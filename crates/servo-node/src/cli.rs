@@ -14,7 +14,9 @@ use clap::{Args, Parser, Subcommand};
 use node_shell::Ended;
 use wire::Instance;
 
+use crate::law::ControlLaw;
 use crate::node::{self, NodeError, RunArgs, DEFAULT_SEEK_TIMEOUT_S};
+use crate::{Controller, ControllerConfig, ControllerConfigError};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -52,12 +54,15 @@ struct SeekArgs {
     yr_um: f64,
 }
 
-fn run_command(opts: RunArgs) -> Ended {
+fn run_command<L: ControlLaw>(
+    opts: RunArgs,
+    make_law: impl FnOnce(&ControllerConfig) -> Result<L, ControllerConfigError>,
+) -> Ended {
     let quiet = opts.node.quiet;
     let run = || {
         opts.validate()?;
         let stop = node_shell::stop_flag().map_err(|e| NodeError::Other(e.to_string()))?;
-        node::run(&opts, &stop)
+        node::run_with(&opts, &stop, make_law)
     };
     Ended::of(quiet, run(), |s| s.line())
 }
@@ -75,11 +80,26 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
+    main_with("servo-node", args, Controller::new)
+}
+
+/// The `servo-node` command line around a law of your own: `NAME run` is the same
+/// 40 kHz node (every flag of `servo-node run`: pacing, real-time knobs, liveness,
+/// trace, summary, exit codes) running the law `make_law` builds from the controller
+/// file (`--controller FILE`: its `timing`, `edge`, `write_gate` and `[user_law]`
+/// table); `NAME seek` is `servo-node seek`. `name` prefixes the error lines.
+pub fn main_with<L, F, I, T>(name: &str, args: I, make_law: F) -> ExitCode
+where
+    L: ControlLaw,
+    F: FnOnce(&ControllerConfig) -> Result<L, ControllerConfigError>,
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
     // iceoryx2 warns on every start that it found no config file (its defaults are what
     // the contract expects); its errors still show, and IOX2_LOG_LEVEL overrides.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    node_shell::main("servo-node", args, |cli: Cli| match cli.command {
-        Cmd::Run(a) => run_command(a),
+    node_shell::main(name, args, |cli: Cli| match cli.command {
+        Cmd::Run(a) => run_command(a, make_law),
         Cmd::Seek(a) => seek_command(a).into(),
     })
 }

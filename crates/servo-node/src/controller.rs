@@ -72,8 +72,35 @@ pub struct Telemetry {
     pub u1_law_v: f64,
     /// Saturated PZT law output sat(u2), before the notch [V].
     pub u2_law_v: f64,
-    /// The running mode.
-    pub mode: Mode,
+}
+
+impl Telemetry {
+    /// The telemetry of a law that reports only its reference `yr_um`: every estimate,
+    /// γ, ζ1 and law output 0 (a law of your own fills what it has).
+    pub fn of_reference(yr_um: f64) -> Self {
+        Self {
+            yr_um,
+            yv_hat_um: 0.0,
+            vv_hat_um_per_s: 0.0,
+            yp_hat_um: 0.0,
+            vp_hat_um_per_s: 0.0,
+            gamma: 0.0,
+            zeta1: 0.0,
+            u1_law_v: 0.0,
+            u2_law_v: 0.0,
+        }
+    }
+}
+
+impl ControlOutput {
+    /// A single-stage answer: `u_vcm_v` on the VCM, exactly 0 V on the PZT.
+    pub fn vcm_only(u_vcm_v: f64, telemetry: Telemetry) -> Self {
+        Self {
+            u_vcm_v,
+            u_pzt_v: 0.0,
+            telemetry,
+        }
+    }
 }
 
 /// Parameters fixed at construction.
@@ -171,10 +198,12 @@ impl InFlight {
 
 impl Controller {
     /// Validates `cfg` (see [`ControllerConfig::validate`], plus the estimator's
-    /// stability) and builds the controller at rest, tracking yr = 0 with
+    /// stability, and no `[user_law]` parameters: those are another law's) and builds the controller at rest, tracking yr = 0 with
     /// ζ1 = `schedule.track_following_zeta1` and β = `cnf.beta_small_per_um`.
     pub fn new(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
         cfg.validate()?;
+        // A file written for a law of the user's own is not this controller's.
+        cfg.check_user_law_names("the paper's controller", &[])?;
         let p = &cfg.plant;
         let ts = cfg.timing.ts_s;
         let estimator = Estimator::new(p, ts, cfg.timing.td_s, cfg.estimator.l_continuous)?;
@@ -332,7 +361,6 @@ impl Controller {
                 zeta1: self.gains.zeta1,
                 u1_law_v: u1,
                 u2_law_v: u2,
-                mode: cfg.mode,
             },
         }
     }

@@ -17,8 +17,11 @@
 //!
 //! Around the controller, still without a transport:
 //!
-//! - [`task`]: the servo as a pure task ([`task::ServoTask`]: a `wire::PositionSample`
-//!   in, a `wire::Command` and `wire::ServoTelemetry` out), which every runner calls;
+//! - [`law`]: the [`law::ControlLaw`] trait, what any control law does with a sample
+//!   (the paper's [`Controller`] is one implementation; a law of your own is another);
+//! - [`task`]: the servo as a pure task around any law ([`task::ServoTask`]: a
+//!   `wire::PositionSample` in, a `wire::Command` and `wire::ServoTelemetry` out), which
+//!   every runner calls;
 //! - [`seeks`]: the queue of seek requests waiting for their sample;
 //! - [`liveness`]: whether the plant is alive, lost or back, and how long to wait
 //!   for it ([`liveness::PlantLiveness`], `--plant-loss`), as a pure policy the node's
@@ -67,6 +70,7 @@ pub mod cnf;
 pub mod config;
 pub mod controller;
 pub mod estimator;
+pub mod law;
 pub mod liveness;
 #[cfg(feature = "node")]
 pub mod node;

@@ -108,9 +108,9 @@ fn parse_mode_arg(s: &str) -> Result<Mode, String> {
     Mode::from_name(s).ok_or_else(|| {
         format!(
             "{s:?} is not a mode (allowed: {})",
-            wire::MODES
+            Mode::ALL
                 .iter()
-                .map(|(_, n)| *n)
+                .map(|m| m.as_str())
                 .collect::<Vec<_>>()
                 .join(", ")
         )

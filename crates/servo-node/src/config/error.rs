@@ -70,6 +70,17 @@ pub enum ControllerConfigError {
         /// Imaginary part of the offending pole [rad/s].
         pole_im: f64,
     },
+    /// A name that the law reading the file does not know (a `[user_law]` parameter of
+    /// another law, or misspelt).
+    #[error("{field} is not a parameter of {law} (allowed: {allowed})")]
+    UnknownField {
+        /// Dotted path of the field (`user_law.kp`).
+        field: String,
+        /// The law that refused it.
+        law: String,
+        /// The names it knows.
+        allowed: String,
+    },
     /// The discrete estimator poles could not be placed (the sampled model is not
     /// observable from the head position). Validation of the plant makes this
     /// unreachable in practice; it is reported rather than producing NaN gains.
@@ -89,13 +100,14 @@ impl ControllerConfigError {
             | Self::OutOfRange { field, .. }
             | Self::TooMany { field, .. }
             | Self::UnstableEstimator { field, .. }
+            | Self::UnknownField { field, .. }
             | Self::NotObservable { field } => Some(field),
         }
     }
 }
 
 /// Rejects a non-finite value or one for which `ok` is false.
-pub(super) fn check(
+pub(crate) fn check(
     field: &str,
     value: f64,
     ok: impl Fn(f64) -> bool,

@@ -9,6 +9,7 @@
 
 mod error;
 mod safety;
+mod user_law;
 mod validate;
 
 use serde::{Deserialize, Serialize};
@@ -102,6 +103,11 @@ pub struct ControllerConfig {
     pub edge: EdgeConfig,
     /// The on-track (write-gate) flag (not the paper's: what a drive's firmware does).
     pub write_gate: WriteGateConfig,
+    /// The parameters of a law of the user's own (`servo_node::law::ControlLaw`), by
+    /// name, each a finite number; the law reads and checks them
+    /// ([`ControllerConfig::user_law_value`], [`ControllerConfig::check_user_law_names`]).
+    /// Empty by default; the paper's controller refuses a file that has any.
+    pub user_law: std::collections::BTreeMap<String, f64>,
 }
 
 impl Default for ControllerConfig {
@@ -118,6 +124,7 @@ impl Default for ControllerConfig {
             notches: NotchesConfig::default(),
             edge: EdgeConfig::default(),
             write_gate: WriteGateConfig::default(),
+            user_law: Default::default(),
         }
     }
 }

@@ -45,7 +45,7 @@ use std::time::Duration;
 
 pub use error::NodeError;
 pub use options::{timeout_from_s, RunArgs, ServoNodeArgs};
-pub use run::run;
+pub use run::{run, run_with};
 pub use seek::{send_seek, SeekSender, SEEK_LINGER};
 pub use summary::{EndedBy, SafetyCounts, ServoSummary};
 

@@ -23,8 +23,10 @@ use super::{
     EndedBy, NodeError, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH, PLANT_GONE_AFTER,
     SEEK_QUEUE_CAPACITY,
 };
+use crate::law::ControlLaw;
 use crate::liveness::{Idle, LivenessLimits, PlantLiveness};
 use crate::task::ServoTask;
+use crate::{Controller, ControllerConfig, ControllerConfigError};
 
 /// Runs the servo until the plant's last sample, the stop flag, or the plant's loss
 /// (with `--plant-loss stop`); then writes the trace and the summary, and returns it
@@ -45,7 +47,24 @@ use crate::task::ServoTask;
 /// prints nothing and makes no system call but the transport's and the clock's
 /// (`clock_gettime` goes through the vDSO). Allocation: see the module documentation.
 pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError> {
-    let (ports, mut servo) = set_up(opts, stop)?;
+    run_with(opts, stop, Controller::new)
+}
+
+/// [`run`] with a control law of your own: the same node (ports, pacing, real-time
+/// knobs, liveness, trace, summary) around the law `make_law` builds from the controller
+/// file (`--controller`, parsed and validated as for the paper's law: its `timing`,
+/// `edge` and `write_gate` are the task's, its `[user_law]` table is the law's own).
+/// An error of `make_law` is the controller file's (exit 2).
+pub fn run_with<L, F>(
+    opts: &RunArgs,
+    stop: &AtomicBool,
+    make_law: F,
+) -> Result<ServoSummary, NodeError>
+where
+    L: ControlLaw,
+    F: FnOnce(&ControllerConfig) -> Result<L, ControllerConfigError>,
+{
+    let (ports, mut servo) = set_up(opts, stop, make_law)?;
     let ended_by = servo.serve(&ports);
     let end_ns = monotonic_ns();
     drop(ports);
@@ -55,10 +74,10 @@ pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError>
 
 /// A running servo's state, but its ports (dropped as soon as the loop ends, before the
 /// files are written).
-struct Servo<'a> {
+struct Servo<'a, L: ControlLaw> {
     opts: &'a RunArgs,
     stop: &'a AtomicBool,
-    task: ServoTask,
+    task: ServoTask<L>,
     trace: Option<TraceBuffer<ServoTelemetry>>,
     wake_hist: Histogram<u64>,
     compute_hist: Histogram<u64>,
@@ -80,17 +99,22 @@ enum Next {
 
 /// Everything the loop touches, allocated and touched; the real-time knobs; the doctor's
 /// verdict; then readiness (the `Command` publisher), last.
-fn set_up<'a>(
+fn set_up<'a, L, F>(
     opts: &'a RunArgs,
     stop: &'a AtomicBool,
-) -> Result<(ServoPorts, Servo<'a>), NodeError> {
+    make_law: F,
+) -> Result<(ServoPorts, Servo<'a, L>), NodeError>
+where
+    L: ControlLaw,
+    F: FnOnce(&ControllerConfig) -> Result<L, ControllerConfigError>,
+{
     opts.validate()?;
     let cfg = opts.load_config()?;
-    let mut task =
-        ServoTask::new(&cfg, SEEK_QUEUE_CAPACITY).map_err(|source| NodeError::Controller {
-            path: opts.controller_file.clone(),
-            source,
-        })?;
+    let law = make_law(&cfg).map_err(|source| NodeError::Controller {
+        path: opts.controller_file.clone(),
+        source,
+    })?;
+    let mut task = ServoTask::with_law(law, &cfg, SEEK_QUEUE_CAPACITY);
     task.set_release_retract(opts.release_retract);
     let inst = &opts.node.instance;
     // One live servo per instance; a dead one's resources are removed, never a block.
@@ -150,7 +174,7 @@ fn set_up<'a>(
     Ok((ports, servo))
 }
 
-impl Servo<'_> {
+impl<L: ControlLaw> Servo<'_, L> {
     /// The loop: until the last sample, the stop flag, the plant's loss (`stop`) or an
     /// error.
     fn serve(&mut self, ports: &ServoPorts) -> Result<EndedBy, NodeError> {
@@ -293,7 +317,9 @@ impl Servo<'_> {
         let c = self.task.counts();
         let summary = ServoSummary {
             instance: inst.to_string(),
-            mode: self.task.mode(),
+            mode: wire::mode_name(self.task.wire_mode())
+                .unwrap_or("other")
+                .to_owned(),
             wait: opts.wait,
             answered: c.answered,
             skipped: c.skipped,

@@ -6,7 +6,6 @@ use node_runtime::{LatencyStats, RtReport, WaitMode};
 use serde::{Deserialize, Serialize};
 
 use crate::task::ServoCounts;
-use crate::Mode;
 
 /// Why the loop ended (exit 0 in every case).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,8 +28,9 @@ pub enum EndedBy {
 pub struct ServoSummary {
     /// The instance served.
     pub instance: String,
-    /// The controller mode that ran.
-    pub mode: Mode,
+    /// The law that ran, by its name in the contract's mode table (`wire::MODES`):
+    /// `proposed`, `conventional`, `vcm-only`, or `user` for a law of your own.
+    pub mode: String,
     /// How the servo waited for samples.
     pub wait: WaitMode,
     /// Samples answered with a command.

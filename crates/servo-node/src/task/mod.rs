@@ -1,8 +1,9 @@
 //! The servo as a pure task: one [`PositionSample`] in, one [`Command`] and one
 //! [`ServoTelemetry`] out, with no transport, no clock of its own and no allocation.
 //!
-//! As copper-rs does with its tasks, the algorithm (the [`Controller`]) sits behind a
-//! thin adapter, and every runner calls the same adapter: the `servo-node` process over
+//! As copper-rs does with its tasks, the algorithm (any [`ControlLaw`]: the paper's
+//! [`Controller`] by default, or a law of your own through [`ServoTask::with_law`]) sits
+//! behind a thin adapter, and every runner calls the same adapter: the `servo-node` process over
 //! iceoryx2, the in-process closed loop of `launch`, and the tests. What the servo does
 //! with a sample (which seeks are due, how many samples went unanswered, the estimator
 //! coasting over them, the plant's timing check, the conversion into the wire
@@ -14,13 +15,13 @@
 //! - **Refused samples.** A sample whose `y_meas_um` is non-finite or beyond
 //!   `edge.max_abs_y_um`, or that comes from a plant of another timing, never reaches the
 //!   estimator or the law: it is counted, the estimator coasts over it
-//!   ([`Controller::coast`]), and it is answered with the command sent last, unchanged
+//!   ([`ControlLaw::coast`]), and it is answered with the command sent last, unchanged
 //!   ([`Answer::Held`]), for up to `edge.hold_refused_samples` refused samples in a row;
 //!   after that the servo stops answering ([`Answer::Silent`]), so that the drive's
 //!   amplifier watchdog applies its safe output. No NaN reaches a command.
 //! - **Plant restarts.** A sample with another `plant_run_id`, or a seq going back, is a
 //!   new plant: counted, its seq and skip bookkeeping start afresh, and the estimator is
-//!   re-initialised from its measured position ([`Controller::resync`], velocity 0: a
+//!   re-initialised from its measured position ([`ControlLaw::resync`], velocity 0: a
 //!   plant starts at rest, and one sample says nothing more).
 //! - **Safe outputs.** While a sample says `safe_state != SAFE_NONE` the drive is not
 //!   applying the commands: the estimator is resynchronised to each such sample (position
@@ -58,6 +59,7 @@ use wire::{
     SAFE_RETRACT,
 };
 
+use crate::law::{ControlLaw, LawInput};
 use crate::seeks::SeekQueue;
 use crate::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, Mode};
 
@@ -136,11 +138,15 @@ struct Link {
     resync_pending: bool,
 }
 
-/// The servo: the controller, its pending seeks and its counters.
+/// The servo: the control law (by default the paper's [`Controller`]), its pending
+/// seeks and its counters.
 #[derive(Debug)]
-pub struct ServoTask {
-    controller: Controller,
-    mode: Mode,
+pub struct ServoTask<L: ControlLaw = Controller> {
+    controller: L,
+    /// The law's `wire::ServoTelemetry::mode` code.
+    wire_mode: u32,
+    /// The law's timing (Ts, Td, D).
+    loop_delay: LoopDelay,
     seeks: SeekQueue,
     counts: ServoCounts,
     link: Link,
@@ -156,16 +162,39 @@ pub struct ServoTask {
     passed_over: Option<(u64, u64)>,
 }
 
-impl ServoTask {
+impl ServoTask<Controller> {
     /// A servo running the controller of `cfg`, holding up to `seek_capacity` pending
     /// seeks (allocated now).
     pub fn new(
         cfg: &ControllerConfig,
         seek_capacity: usize,
     ) -> Result<Self, ControllerConfigError> {
-        Ok(Self {
-            controller: Controller::new(cfg)?,
-            mode: cfg.mode,
+        Ok(Self::with_law(Controller::new(cfg)?, cfg, seek_capacity))
+    }
+
+    /// The controller's mode.
+    pub fn mode(&self) -> Mode {
+        self.controller.config().mode
+    }
+
+    /// ANALYSIS HOOK, not part of a runner: [`Controller::set_gamma_override`] on the
+    /// task's controller (γ fixed, for measuring the PZT loop at γ = 1 or the VCM loop at
+    /// γ = 0; `None` restores the law). Allocates nothing.
+    pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
+        self.controller.set_gamma_override(gamma);
+    }
+}
+
+impl<L: ControlLaw> ServoTask<L> {
+    /// A servo running `law`, with the edge checks (`cfg.edge`) and the write gate
+    /// (`cfg.write_gate`) of a controller file, holding up to `seek_capacity` pending
+    /// seeks (allocated now). `cfg`'s law sections are not used: the law is `law`, and
+    /// its timing is [`ControlLaw::loop_delay`].
+    pub fn with_law(law: L, cfg: &ControllerConfig, seek_capacity: usize) -> Self {
+        Self {
+            wire_mode: law.wire_mode(),
+            loop_delay: law.loop_delay(),
+            controller: law,
             seeks: SeekQueue::with_capacity(seek_capacity),
             counts: ServoCounts::default(),
             link: Link::default(),
@@ -176,7 +205,12 @@ impl ServoTask {
             release_retract: false,
             last: None,
             passed_over: None,
-        })
+        }
+    }
+
+    /// The law's code in `wire::ServoTelemetry::mode`.
+    pub fn wire_mode(&self) -> u32 {
+        self.wire_mode
     }
 
     /// Whether commands carry `CMD_RESET` while the samples say the drive retracts or
@@ -184,11 +218,6 @@ impl ServoTask {
     /// off: whether a drive that retracted may fly again is an operator's decision.
     pub fn set_release_retract(&mut self, on: bool) {
         self.release_retract = on;
-    }
-
-    /// The controller's mode.
-    pub fn mode(&self) -> Mode {
-        self.mode
     }
 
     /// The counters so far.
@@ -329,7 +358,7 @@ impl ServoTask {
             // measurement only: velocity 0 (a new plant starts at rest).
             let v = match self.link.prev_meas {
                 Some((s, y_prev)) if safe && !self.link.resync_pending && s + 1 == seq => {
-                    (y - y_prev) / self.controller.config().timing.ts_s
+                    (y - y_prev) / self.loop_delay.ts_s
                 }
                 _ => 0.0,
             };
@@ -340,7 +369,14 @@ impl ServoTask {
         if safe {
             self.counts.safe_state_samples += 1;
         }
-        let out = self.controller.step(y);
+        let input = LawInput {
+            seq,
+            y_meas_um: y,
+            yr_um: self.controller.reference_um(),
+            timing: LoopDelay::from_ns(sample.ts_ns, sample.td_ns, sample.delay_periods),
+            effective_delay_s: self.loop_delay.effective_delay_s(),
+        };
+        let out = self.controller.step(&input);
         self.link.blind = 0;
         self.link.prev_meas = Some((seq, y));
 
@@ -365,7 +401,7 @@ impl ServoTask {
 
     fn check_timing(&self, sample: &PositionSample) -> Result<(), TimingMismatch> {
         let plant = LoopDelay::from_ns(sample.ts_ns, sample.td_ns, sample.delay_periods);
-        check_timing(plant, self.controller.config().timing.loop_delay())
+        check_timing(plant, self.loop_delay)
     }
 
     /// Advances the estimator over `n` samples without a measurement (already counted in
@@ -432,10 +468,9 @@ impl ServoTask {
                 yp_hat_um: 0.0,
                 vp_hat_um_per_s: 0.0,
                 gamma: 0.0,
-                zeta1: self.controller.gains().zeta1,
+                zeta1: self.controller.idle_zeta1(),
                 u1_law_v: 0.0,
                 u2_law_v: 0.0,
-                mode: self.mode,
             },
         }
     }
@@ -506,7 +541,7 @@ impl ServoTask {
             seeks_rejected: c.seeks_rejected,
             samples_refused_total: c.refused,
             plant_restarts_total: c.plant_restarts,
-            mode: self.mode.wire_code(),
+            mode: self.wire_mode,
             on_track: u32::from(on_track),
         };
         ServoStep {
@@ -517,7 +552,7 @@ impl ServoTask {
         }
     }
 
-    /// A seek applied at once (the in-process runner's [`Controller::seek`], counted as a
+    /// A seek applied at once (the in-process runner's [`ControlLaw::seek`], counted as a
     /// request that was due now).
     pub fn seek_now(&mut self, yr_um: f64) -> Result<(), crate::SeekError> {
         match self.controller.seek(yr_um) {
@@ -532,15 +567,13 @@ impl ServoTask {
         }
     }
 
-    /// The controller.
-    pub fn controller(&self) -> &Controller {
+    /// The control law.
+    pub fn controller(&self) -> &L {
         &self.controller
     }
 
-    /// ANALYSIS HOOK, not part of a runner: [`Controller::set_gamma_override`] on the
-    /// task's controller (γ fixed, for measuring the PZT loop at γ = 1 or the VCM loop at
-    /// γ = 0; `None` restores the law). Allocates nothing.
-    pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
-        self.controller.set_gamma_override(gamma);
+    /// The control law, mutable (analysis hooks of a law of your own).
+    pub fn controller_mut(&mut self) -> &mut L {
+        &mut self.controller
     }
 }

@@ -92,7 +92,6 @@ fn vcm_only_never_commands_the_pzt() {
         for s in &trace {
             assert_eq!(s.out.u_pzt_v.to_bits(), 0.0f64.to_bits());
             assert_eq!(s.out.telemetry.u2_law_v.to_bits(), 0.0f64.to_bits());
-            assert_eq!(s.out.telemetry.mode, Mode::VcmOnly);
         }
         // The VCM alone still reaches the target (ζ1 = 0.9: settles within the run).
         assert!((trace.last().unwrap().y_um - len).abs() < 1e-3 * len);
