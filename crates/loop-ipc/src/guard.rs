@@ -126,11 +126,9 @@ pub fn clean_dead_nodes(instance: &Instance) -> Result<Cleaned, WireError> {
     Ok(cleaned)
 }
 
-/// The node role of plant-node, as [`crate::services::create_node`] names its node
-/// (bridge-node, on the plant's side of the services, names its node `bridge`).
-pub const PLANT_ROLE: &str = "plant";
-/// The node role of a servo.
-pub const SERVO_ROLE: &str = "servo";
+/// The node roles of plant-node and of a servo, as [`crate::services::create_node`]
+/// names their nodes (`wire`'s: a servo of another language names its node the same).
+pub use wire::names::{PLANT_ROLE, SERVO_ROLE};
 /// The loop's own node roles: the processes of a loop that this crate knows of. A
 /// launcher adds its own role when it claims an instance ([`claim_instance`]).
 pub const LOOP_NODE_ROLES: [&str; 2] = [PLANT_ROLE, SERVO_ROLE];

@@ -45,6 +45,8 @@ pub use guard::{LOOP_NODE_ROLES, PLANT_ROLE, SERVO_ROLE};
 pub use plant::{PlantPorts, MIN_EVENT_WAIT};
 pub use recorder::{RecorderPorts, Tap};
 pub use seek::{Confirm, SeekPorts};
-pub use services::{create_node, instance_services_exist, open_pubsub, Ipc, LOOP_BUFFER};
+pub use services::{
+    create_node, instance_services_exist, open_pubsub, service_speaks, Ipc, LOOP_BUFFER,
+};
 pub use servo::{Drained, ServoPorts};
 pub use wire::WireError;

@@ -32,7 +32,10 @@ use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 
-use wire::names::{MAX_NODES, MAX_SUBSCRIBERS};
+use wire::names::{
+    EVENT_MAX_LISTENERS, EVENT_MAX_NOTIFIERS, HISTORY_SIZE, MAX_NODES, MAX_SUBSCRIBERS,
+    SAFE_OVERFLOW, SUBSCRIBER_MAX_BORROWED_SAMPLES,
+};
 use wire::{Instance, Message, Topic, WireError, CONTRACT_VERSION};
 
 /// The iceoryx2 service flavour of every node: inter-process, shared memory.
@@ -51,7 +54,7 @@ pub use wire::names::{
 /// loop at a sample boundary. Dead nodes left by crashed processes are cleaned here.
 /// The role has no `.`, so that [`crate::guard`] reads the instance back from the name.
 pub fn create_node(role: &str, instance: &Instance) -> Result<Node<Ipc>, WireError> {
-    let name = format!("{role}.{instance}");
+    let name = wire::names::node_name(role, instance);
     let err = |reason: String| WireError::Node {
         node: name.clone(),
         reason,
@@ -103,10 +106,10 @@ pub fn open_pubsub<T: Message>(
         let r = node
             .service_builder(&sname)
             .publish_subscribe::<T>()
-            .enable_safe_overflow(true)
-            .history_size(0)
+            .enable_safe_overflow(SAFE_OVERFLOW)
+            .history_size(HISTORY_SIZE)
             .subscriber_max_buffer_size(topic.max_buffer())
-            .subscriber_max_borrowed_samples(2)
+            .subscriber_max_borrowed_samples(SUBSCRIBER_MAX_BORROWED_SAMPLES)
             .max_publishers(topic.max_publishers())
             .max_subscribers(MAX_SUBSCRIBERS)
             .max_nodes(MAX_NODES)
@@ -141,9 +144,11 @@ pub fn open_pubsub<T: Message>(
     }
 }
 
-fn mismatch<T: Message>(name: &str, sname: &ServiceName, node: &Node<Ipc>) -> WireError {
-    let our_type = T::TYPE_NAME.to_string();
-    let their_type = Ipc::details(sname, node.config(), MessagingPattern::PublishSubscribe)
+/// The payload type name the publish-subscribe service `sname` was created with, from
+/// iceoryx2's service details (nothing is opened or created); `None` while it does not
+/// exist or its details do not read.
+fn created_type_name(sname: &ServiceName, config: &iceoryx2::config::Config) -> Option<String> {
+    Ipc::details(sname, config, MessagingPattern::PublishSubscribe)
         .ok()
         .flatten()
         .map(|d| {
@@ -154,7 +159,10 @@ fn mismatch<T: Message>(name: &str, sname: &ServiceName, node: &Node<Ipc>) -> Wi
                 .type_name()
                 .to_string()
         })
-        .unwrap_or_else(|| "an unreadable type".to_string());
+}
+
+fn mismatch_with<T: Message>(name: &str, their_type: String) -> WireError {
+    let our_type = T::TYPE_NAME.to_string();
     let theirs = match contract_version_of(&their_type) {
         Some(v) => format!("v{v}"),
         None => "an unversioned contract".to_string(),
@@ -168,6 +176,29 @@ fn mismatch<T: Message>(name: &str, sname: &ServiceName, node: &Node<Ipc>) -> Wi
     }
 }
 
+fn mismatch<T: Message>(name: &str, sname: &ServiceName, node: &Node<Ipc>) -> WireError {
+    let their_type =
+        created_type_name(sname, node.config()).unwrap_or_else(|| "an unreadable type".to_string());
+    mismatch_with::<T>(name, their_type)
+}
+
+/// Whether the publish-subscribe service of `T` exists on `instance`, looked up in
+/// iceoryx2's service details without opening it (nothing is created, so a peer that
+/// comes later still creates it): `Ok(false)` while it does not exist, `Ok(true)` when it
+/// does with `T`'s type name, and [`WireError::ContractMismatch`], naming both versions,
+/// when it was created with another (a launcher's check of a servo it started, before
+/// anything else of the loop opens the service).
+pub fn service_speaks<T: Message>(instance: &Instance) -> Result<bool, WireError> {
+    quiet_iceoryx2_log();
+    let name = instance.service_name(T::TOPIC);
+    let sname = service_name(&name)?;
+    match created_type_name(&sname, iceoryx2::config::Config::global_config()) {
+        None => Ok(false),
+        Some(t) if t == T::TYPE_NAME => Ok(true),
+        Some(t) => Err(mismatch_with::<T>(&name, t)),
+    }
+}
+
 /// Opens (or creates) the event service that goes with `topic` (same name): the
 /// publisher notifies after each send, a node that does not busy-poll waits on it.
 pub fn open_event(node: &Node<Ipc>, instance: &Instance, topic: Topic) -> Result<Event, WireError> {
@@ -178,8 +209,8 @@ pub fn open_event(node: &Node<Ipc>, instance: &Instance, topic: Topic) -> Result
         let r = node
             .service_builder(&sname)
             .event()
-            .max_notifiers(4)
-            .max_listeners(MAX_SUBSCRIBERS)
+            .max_notifiers(EVENT_MAX_NOTIFIERS)
+            .max_listeners(EVENT_MAX_LISTENERS)
             .max_nodes(MAX_NODES)
             .open_or_create();
         match r {
@@ -220,7 +251,7 @@ pub fn port_error(
 /// Whether any iceoryx2 service of `instance` still exists (a test checks that a run
 /// left nothing behind).
 pub fn instance_services_exist(instance: &Instance) -> bool {
-    let prefix = format!("hdd-servo/{instance}/");
+    let prefix = format!("{}/{instance}/", wire::names::SERVICE_PREFIX);
     let mut found = false;
     let _ = Ipc::list(iceoryx2::config::Config::global_config(), |s| {
         if s.static_details.name().as_str().starts_with(&prefix) {

@@ -52,3 +52,23 @@ fn a_peer_of_another_contract_version_is_refused_naming_both() {
     assert!(text.contains("v4") && text.contains("v3"), "{text}");
     assert!(text.contains(&inst.service_name(Topic::Sample)), "{text}");
 }
+
+#[test]
+fn a_service_of_another_version_is_seen_without_opening_it() {
+    let inst = unique("speaks");
+    assert!(!loop_ipc::service_speaks::<wire::Command>(&inst).unwrap());
+    let node = create_node("test", &inst).unwrap();
+    let next = open_pubsub::<test_support::next::CommandNext>(&node, &inst).unwrap();
+    let err = loop_ipc::service_speaks::<wire::Command>(&inst).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        matches!(err, WireError::ContractMismatch { ours: 3, .. }),
+        "{text}"
+    );
+    assert!(text.contains("v4") && text.contains("v3"), "{text}");
+    drop(next);
+    let ours = open_pubsub::<wire::Command>(&node, &inst).unwrap();
+    assert!(loop_ipc::service_speaks::<wire::Command>(&inst).unwrap());
+    drop((ours, node));
+    assert!(!instance_services_exist(&inst));
+}

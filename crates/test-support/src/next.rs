@@ -40,6 +40,8 @@ pub struct PositionSampleNext {
 impl Message for PositionSampleNext {
     const TOPIC: Topic = Topic::Sample;
     const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v4/PositionSample";
+    const DOC: &'static str = <wire::PositionSample as Message>::DOC;
+    const FIELDS: &'static [wire::layout::Field] = <wire::PositionSample as Message>::FIELDS;
 }
 
 /// `Command`'s layout under the next version's type name.
@@ -68,6 +70,8 @@ pub struct CommandNext {
 impl Message for CommandNext {
     const TOPIC: Topic = Topic::Command;
     const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v4/Command";
+    const DOC: &'static str = <wire::Command as Message>::DOC;
+    const FIELDS: &'static [wire::layout::Field] = <wire::Command as Message>::FIELDS;
 }
 
 #[cfg(test)]

@@ -8,6 +8,11 @@
 //!   an instance, [`WireError`].
 //! - [`trace`]: traces as CSV, bit-exact, loadable by pandas and numpy, and the one
 //!   [`csv_record!`] macro every record type uses.
+//! - [`layout`]: every message's fields with their offsets, sizes and doc comments as the
+//!   compiler laid them out, and every constant of the contract; [`bindings`] renders
+//!   them as the C header `include/hdd_servo_wire.h`, the Python `ctypes` module
+//!   `python/hdd_servo_wire.py` and the tables of `CONTRACT.md` (the servo's side of the
+//!   contract, byte for byte, for a servo in another language).
 //!
 //! It has no transport. With the `ipc` feature (on by default) each message also derives
 //! iceoryx2's `ZeroCopySend` under its type name, and nothing else: opening the services
@@ -33,6 +38,8 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bindings;
+pub mod layout;
 pub mod messages;
 pub mod names;
 pub mod trace;

@@ -26,6 +26,12 @@ pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
     const TOPIC: crate::names::Topic;
     /// The type name the services compare on open (`hdd-dual-stage/wire/v3/…`).
     const TYPE_NAME: &'static str;
+    /// What the message is, its doc comment (`CONTRACT.md` and the bindings show it).
+    const DOC: &'static str;
+    /// Every field in memory order, with its offset (`core::mem::offset_of!`), size and
+    /// doc comment: the layout the C header and the Python structures are generated from
+    /// ([`crate::layout`]).
+    const FIELDS: &'static [crate::layout::Field];
 }
 
 /// Common to every message of the contract. With feature `ipc`, a message is also
@@ -36,27 +42,43 @@ pub trait Message: Copy + Default + core::fmt::Debug + 'static {
     const TOPIC: crate::names::Topic;
     /// The type name the services compare on open (`hdd-dual-stage/wire/v3/…`).
     const TYPE_NAME: &'static str;
+    /// What the message is, its doc comment (`CONTRACT.md` and the bindings show it).
+    const DOC: &'static str;
+    /// Every field in memory order, with its offset (`core::mem::offset_of!`), size and
+    /// doc comment: the layout the C header and the Python structures are generated from
+    /// ([`crate::layout`]).
+    const FIELDS: &'static [crate::layout::Field];
 }
 
 macro_rules! message {
     (
-        $(#[$meta:meta])*
+        $(#[doc = $doc:literal])*
         pub struct $name:ident : $topic:ident = $tname:literal {
-            $( $(#[$fmeta:meta])* pub $field:ident : $ty:ty, )*
+            $( $(#[doc = $fdoc:literal])* pub $field:ident : $ty:ident, )*
         }
     ) => {
         #[repr(C)]
         #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
         #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
         #[cfg_attr(feature = "ipc", type_name($tname))]
-        $(#[$meta])*
+        $(#[doc = $doc])*
         pub struct $name {
-            $( $(#[$fmeta])* pub $field: $ty, )*
+            $( $(#[doc = $fdoc])* pub $field: $ty, )*
         }
 
         impl Message for $name {
             const TOPIC: crate::names::Topic = crate::names::Topic::$topic;
             const TYPE_NAME: &'static str = $tname;
+            const DOC: &'static str = concat!($($doc),*);
+            const FIELDS: &'static [crate::layout::Field] = &[
+                $( crate::layout::Field {
+                    name: stringify!($field),
+                    scalar: <$ty as crate::layout::ScalarType>::SCALAR,
+                    offset: core::mem::offset_of!($name, $field),
+                    size: core::mem::size_of::<$ty>(),
+                    doc: concat!($($fdoc),*),
+                }, )*
+            ];
         }
 
         crate::csv_record!($name { $($field),* });

@@ -61,6 +61,35 @@ impl Topic {
 pub const MAX_SUBSCRIBERS: usize = 4;
 /// Nodes per service.
 pub const MAX_NODES: usize = 16;
+/// Samples a subscriber of any service may hold at once (borrowed, not yet released).
+pub const SUBSCRIBER_MAX_BORROWED_SAMPLES: usize = 2;
+/// Every publish-subscribe service overflows safely: a full subscriber buffer drops its
+/// oldest sample, and a publisher never waits for a reader.
+pub const SAFE_OVERFLOW: bool = true;
+/// Samples a late subscriber gets of what was published before it: none (a servo never
+/// answers a sample published before it was there).
+pub const HISTORY_SIZE: usize = 0;
+/// Notifiers of the event service beside `sample` and `command` (the publisher's node,
+/// and three more).
+pub const EVENT_MAX_NOTIFIERS: usize = 4;
+/// Listeners of an event service: as many as a service has subscribers.
+pub const EVENT_MAX_LISTENERS: usize = MAX_SUBSCRIBERS;
+
+/// The node role of the plant (plant-node): its iceoryx2 node is `plant.{instance}`.
+/// bridge-node, on the plant's side of the services, names its node `bridge`.
+pub const PLANT_ROLE: &str = "plant";
+/// The node role of a servo, of any language: its iceoryx2 node is `servo.{instance}`,
+/// which is how the instance guard knows the loop's servo.
+pub const SERVO_ROLE: &str = "servo";
+
+/// The iceoryx2 node name of `role` on `instance`: `{role}.{instance}` (a role has no
+/// `.`, so the instance is read back from the name).
+pub fn node_name(role: &str, instance: &Instance) -> String {
+    format!("{role}.{instance}")
+}
+
+/// The first part of every service name: `hdd-servo/{instance}/{topic}`.
+pub const SERVICE_PREFIX: &str = "hdd-servo";
 
 /// The name of one setup. 1 to 64 characters of `A–Z a–z 0–9 . _ -`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -86,9 +115,10 @@ impl Instance {
         &self.0
     }
 
-    /// The full service name of `topic` for this instance.
+    /// The full service name of `topic` for this instance:
+    /// `{SERVICE_PREFIX}/{instance}/{topic}`.
     pub fn service_name(&self, topic: Topic) -> String {
-        format!("hdd-servo/{}/{}", self.0, topic.as_str())
+        format!("{SERVICE_PREFIX}/{}/{}", self.0, topic.as_str())
     }
 }
 
