@@ -206,13 +206,12 @@ fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
         }
     }
     // Re-check with the overrides (an inproc realtime run is refused, say).
-    let resolved = Scenario::from_file(
-        f,
-        std::path::Path::new("(command line)"),
-        std::path::Path::new("."),
-    )?;
+    let dir = s.dir.clone();
+    let resolved = Scenario::from_file(f, std::path::Path::new("(command line)"), &dir)?;
     s.file = resolved.file;
     s.instance = resolved.instance;
+    // An external servo's `{instance}` follows `--instance`.
+    s.servo = resolved.servo;
     if o.plant_node {
         // The controller was told the bridge's D; plant-node's contract is D = 0.
         s.controller.timing.delay_periods = 0;

@@ -2,6 +2,8 @@
 //!
 //! - [`scenario`]: scenario files (drive, controller, clock, transport, seek schedule,
 //!   track-following stretches, real-time knobs, CPU placement).
+//! - [`servo`]: the scenario's `[servo]` table, a servo of the user's own (any program
+//!   that speaks `crates/wire/CONTRACT.md`) in servo-node's place.
 //! - [`run`]: runs a scenario, in process or as separate node processes over iceoryx2,
 //!   supervising the children (Ctrl-C forwarded, first failure stops all, nothing left in
 //!   shared memory).
@@ -27,3 +29,4 @@ pub mod report;
 pub mod run;
 pub mod safety;
 pub mod scenario;
+pub mod servo;

@@ -20,7 +20,7 @@ mod outages;
 mod safety;
 
 pub use outages::OUTAGES_LISTED;
-pub use safety::SafetyBrief;
+pub use safety::{CommandsBrief, SafetyBrief};
 
 use crate::scenario::{seek_requests, Scenario};
 
@@ -213,6 +213,9 @@ fn ms(s: Option<f64>) -> Option<f64> {
     s.map(|s| (s * 1e6).round() / 1e3)
 }
 
+/// The report's `mode` of a run whose servo is external (`[servo] command`).
+pub const EXTERNAL_MODE: &str = "external";
+
 /// The report of a run from its traces: the monitor library's analysis
 /// ([`analyze_traces`]) of the scenario's seek schedule, track-following stretches and
 /// quiet drive, and with `ipc` the loop's timing; `host`: the launcher's host samples of
@@ -256,7 +259,11 @@ pub fn build(
         instance: scenario.instance.to_string(),
         clock: f.clock.as_str().into(),
         transport: if ipc { "ipc" } else { "inproc" }.into(),
-        mode: scenario.controller.mode.as_str().into(),
+        mode: match scenario.servo {
+            // The law is the external servo's own.
+            Some(_) => EXTERNAL_MODE.into(),
+            None => scenario.controller.mode.as_str().into(),
+        },
         seed: f.seed,
         samples: truth.len() as u64,
         ts_s,
@@ -420,6 +427,9 @@ fn push_safety_and_host(s: &mut String, r: &RunReport) {
         g.writes_inhibited_pct
             .map_or(String::new(), |p| format!(", inhibited writes on {p:.1} % of the track following")),
     ));
+    if let Some(line) = g.commands.as_ref().and_then(CommandsBrief::line) {
+        s.push_str(&format!("  commands: {line}\n"));
+    }
     if let Some(d) = &r.doctor {
         s.push_str(&format!("host: {}\n", d.line()));
     }

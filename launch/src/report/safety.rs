@@ -28,6 +28,45 @@ pub struct SafetyBrief {
     /// Share of the track-following stretches' answered samples on which the servo
     /// inhibited writes (its on-track flag was 0), %; none without a stretch.
     pub writes_inhibited_pct: Option<f64>,
+    /// What the drive's edge did with the servo's commands (an ipc run: the plant's
+    /// summary); none in process.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commands: Option<CommandsBrief>,
+}
+
+/// The commands the drive did not apply as sent, from the plant's summary
+/// (`plant.json`): a bad servo is the drive's business, and each case is counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct CommandsBrief {
+    /// Commands refused for a non-finite voltage (each tick a miss).
+    pub rejected: u64,
+    /// Commands for an earlier tick that came after their deadline.
+    pub late: u64,
+    /// Commands for a tick not yet sampled, or a second answer to one tick.
+    pub unexpected: u64,
+}
+
+impl CommandsBrief {
+    /// The plant summary's counts (`rejected_commands`, `late_commands`,
+    /// `unexpected_commands`); none when one is missing.
+    pub fn of_plant_summary(v: &serde_json::Value) -> Option<Self> {
+        let n = |k: &str| v.get(k).and_then(serde_json::Value::as_u64);
+        Some(Self {
+            rejected: n("rejected_commands")?,
+            late: n("late_commands")?,
+            unexpected: n("unexpected_commands")?,
+        })
+    }
+
+    /// The report's words, or none when every command came as it should.
+    pub fn line(&self) -> Option<String> {
+        (self.rejected + self.late + self.unexpected > 0).then(|| {
+            format!(
+                "the drive refused {} non-finite commands and dropped {} late and {} unexpected ones (a command for the wrong tick)",
+                self.rejected, self.late, self.unexpected
+            )
+        })
+    }
 }
 
 impl SafetyBrief {
@@ -60,6 +99,7 @@ impl SafetyBrief {
             samples_refused: telemetry.last().map_or(0, |m| m.samples_refused_total),
             plant_restarts: telemetry.last().map_or(0, |m| m.plant_restarts_total),
             writes_inhibited_pct: (n > 0).then(|| 100.0 * off as f64 / n as f64),
+            commands: None,
         }
     }
 }

@@ -16,6 +16,7 @@ pub mod bridge;
 pub mod diverged;
 mod host;
 mod supervise;
+mod tap;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -43,8 +44,10 @@ pub const LOOP_ROLES: [&str; 3] = [LAUNCH_ROLE, loop_ipc::PLANT_ROLE, loop_ipc::
 pub enum Role {
     /// The emulated drive.
     Plant,
-    /// The controller.
+    /// The controller (servo-node).
     Servo,
+    /// A servo of the user's own: the scenario's `[servo] command`.
+    ExternalServo,
     /// The recorder.
     Monitor,
     /// The DSP bridge, in the plant's place (a `[bridge]` run).
@@ -59,6 +62,7 @@ impl Role {
         match self {
             Role::Plant => "plant-node",
             Role::Servo => "servo-node",
+            Role::ExternalServo => "external-servo",
             Role::Monitor => "monitor",
             Role::Bridge => "bridge-node",
             Role::Board => "board-emu",
@@ -70,7 +74,7 @@ impl Role {
         match self {
             // The bridge and its board are the plant side of the loop.
             Role::Plant | Role::Bridge | Role::Board => ExitCode::PlantFailed,
-            Role::Servo => ExitCode::ServoFailed,
+            Role::Servo | Role::ExternalServo => ExitCode::ServoFailed,
             Role::Monitor => ExitCode::MonitorFailed,
         }
     }
@@ -115,12 +119,16 @@ pub enum RunError {
     /// The closed loop diverged: the report could not be built from its traces.
     #[error("{0}")]
     Diverged(String),
+    /// The servo speaks another contract version (or its services another quality of
+    /// service's types): refused before the plant started, both versions named.
+    #[error("refusing the servo: {}", contract_words(.0))]
+    Contract(wire::WireError),
 }
 
 impl RunError {
     /// The launcher's exit code: failure (setup), plant/servo/monitor failed (a monitor
     /// that fails during the run stops nothing), interrupted, leftovers, instance busy,
-    /// diverged.
+    /// diverged, contract mismatch.
     pub fn exit_code(&self) -> ExitCode {
         match self {
             RunError::Setup(_) => ExitCode::Failure,
@@ -132,7 +140,27 @@ impl RunError {
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
             RunError::Diverged(_) => ExitCode::Diverged,
+            RunError::Contract(_) => ExitCode::Contract,
         }
+    }
+}
+
+/// A servo's contract mismatch in the launcher's words: both versions and type names,
+/// and what to do.
+fn contract_words(e: &wire::WireError) -> String {
+    match e {
+        wire::WireError::ContractMismatch {
+            service,
+            ours,
+            theirs,
+            our_type,
+            their_type,
+        } => format!(
+            "it speaks {theirs} ({their_type}) on `{service}`, this run (plant-node, the \
+             monitor, the launcher) speaks contract v{ours} ({our_type}): give the servo \
+             the type names of contract v{ours} (crates/wire/CONTRACT.md)"
+        ),
+        e => e.to_string(),
     }
 }
 
@@ -238,7 +266,10 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                 read_csv(&tele_path)
                     .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
             };
-            check_divergence(&truth, &tele, &dir)?;
+            // What an external servo sends is the drive's business: its NaN is a refused
+            // command in the plant's trace, not a divergence of the project's loop.
+            let servo_tele: &[ServoTelemetry] = if s.servo.is_some() { &[] } else { &tele };
+            check_divergence(&truth, servo_tele, &dir)?;
             let host_path = dir.join(host::HOST_CSV);
             let samples: Vec<HostSample> = if host_path.exists() {
                 read_csv(&host_path)
@@ -257,6 +288,9 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
                     rt.insert(node.into(), v);
                 }
             }
+            rep.safety.commands = read("plant.json")
+                .as_ref()
+                .and_then(crate::report::CommandsBrief::of_plant_summary);
             rep.rt = Some(serde_json::Value::Object(rt));
             if s.file.bridge.is_some() {
                 rep.link = read("bridge.json");

@@ -8,11 +8,13 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::PortFactory;
 use loop_ipc::services::{create_node, instance_services_exist, open_pubsub, PubSub};
-use loop_ipc::{Confirm, SeekPorts};
+use loop_ipc::{service_speaks, Confirm, SeekPorts};
+use wire::trace::write_csv;
 use wire::PlantTruth;
 
 use super::args::{monitor_args, plant_args, servo_args};
 use super::host::{step_aside, HostWatch};
+use super::tap::TelemetryTap;
 use super::{seek_requests, LaunchOptions, Role, RunError, LAUNCH_ROLE, LOOP_ROLES};
 use crate::procs::{Child, Ended, Options, Stderr};
 use crate::scenario::Scenario;
@@ -30,11 +32,21 @@ struct Running {
 fn spawn(exe: &Path, role: Role, args: &[String], dir: &Path) -> Result<Running, RunError> {
     let mut all = vec![role.as_str().to_string()];
     all.extend_from_slice(args);
+    spawn_program(exe, role, &all, dir)
+}
+
+/// Starts `program args…` as `role`, as [`spawn`] does (an external servo).
+fn spawn_program(
+    program: &Path,
+    role: Role,
+    args: &[String],
+    dir: &Path,
+) -> Result<Running, RunError> {
     let opts = Options {
         stderr: Stderr::Inherit,
         parent_death_signal: Some(libc::SIGTERM),
     };
-    let child = Child::spawn_with(exe, &all, dir, role.as_str(), opts)
+    let child = Child::spawn_with(program, args, dir, role.as_str(), opts)
         .map_err(|e| RunError::Setup(e.to_string()))?;
     Ok(Running { role, child })
 }
@@ -53,7 +65,8 @@ fn stop_all(children: &mut [Running], grace: Duration) {
     }
 }
 
-/// How long the servo and the monitor get to become ready.
+/// How long servo-node and the monitor get to become ready (an external servo: its
+/// `[servo] ready_timeout_s`).
 const READY_TIMEOUT: Duration = Duration::from_secs(20);
 /// How long children get to end after SIGINT before SIGKILL.
 const GRACE: Duration = Duration::from_millis(800);
@@ -128,16 +141,18 @@ fn child_failed(c: &Running, st: ExitStatus) -> RunError {
     }
 }
 
-/// Waits until `ready()` or a child ends or the stop flag or the timeout.
-fn wait_ready(
-    what: &str,
+/// Waits until `ready()` is `Ok(true)` or fails, or a child ends, or the stop flag, or
+/// `timeout` after `t0` (then `not_ready` says why).
+fn wait_until(
     children: &mut [Running],
     stop: &AtomicBool,
-    mut ready: impl FnMut() -> bool,
+    t0: Instant,
+    timeout: Duration,
+    mut ready: impl FnMut() -> Result<bool, RunError>,
+    not_ready: impl FnOnce() -> RunError,
 ) -> Result<(), RunError> {
-    let t0 = Instant::now();
     loop {
-        if ready() {
+        if ready()? {
             return Ok(());
         }
         for c in children.iter_mut() {
@@ -148,13 +163,28 @@ fn wait_ready(
         if stop.load(Ordering::Relaxed) {
             return Err(RunError::Interrupted);
         }
-        if t0.elapsed() > READY_TIMEOUT {
-            return Err(RunError::Setup(format!(
-                "{what} was not ready after {READY_TIMEOUT:?}"
-            )));
+        if t0.elapsed() > timeout {
+            return Err(not_ready());
         }
         std::thread::sleep(Duration::from_millis(2));
     }
+}
+
+/// Waits until `ready()` or a child ends or the stop flag or [`READY_TIMEOUT`].
+fn wait_ready(
+    what: &str,
+    children: &mut [Running],
+    stop: &AtomicBool,
+    mut ready: impl FnMut() -> bool,
+) -> Result<(), RunError> {
+    wait_until(
+        children,
+        stop,
+        Instant::now(),
+        READY_TIMEOUT,
+        || Ok(ready()),
+        || RunError::Setup(format!("{what} was not ready after {READY_TIMEOUT:?}")),
+    )
 }
 
 /// Starts the children in order and waits for them. A failed plant or servo stops the
@@ -178,13 +208,18 @@ fn supervise(
             holders: others,
         }));
     }
+    start_servo(s, dir, exe, children)?;
     // The seek schedule's sender (which also says when the servo is ready); it never
     // drains telemetry, so it does not subscribe to it.
-    let seeks = SeekPorts::open(&node, &s.instance, Confirm::No).map_err(setup)?;
+    let seeks = await_servo(s, &node, stop, children)?;
     // No port: only whether a recorder subscribes to the truth.
     let truth = open_pubsub::<PlantTruth>(&node, &s.instance).map_err(setup)?;
-
-    start_servo_and_monitor(s, dir, exe, stop, children, &seeks, &truth)?;
+    // An external servo writes no trace of its own: the launcher records its telemetry.
+    let tap = match s.servo {
+        Some(_) => Some(TelemetryTap::start(s)?),
+        None => None,
+    };
+    start_monitor(s, dir, exe, stop, children, &truth)?;
     send_schedule(s, &seeks)?;
     start_plant_side(s, dir, exe, children)?;
     let mut watch = host_watch(s, children);
@@ -192,25 +227,127 @@ fn supervise(
     if let Some(w) = &watch {
         w.write(dir).map_err(RunError::Setup)?;
     }
+    if let Some(tap) = tap {
+        write_tapped_telemetry(tap, dir)?;
+    }
     Ok(without)
 }
 
-/// Starts the servo and waits until it is ready; then the monitor, if enabled, and
-/// waits until it subscribes (before the schedule, so that it records the seek
-/// requests too).
-fn start_servo_and_monitor(
+/// Starts the servo: servo-node (this executable), or the scenario's external program.
+fn start_servo(
+    s: &Scenario,
+    dir: &Path,
+    exe: &Path,
+    children: &mut Vec<Running>,
+) -> Result<(), RunError> {
+    match &s.servo {
+        None => {
+            let mut servo = vec!["run".to_string()];
+            servo.extend(servo_args(s, dir).to_args());
+            children.push(spawn(exe, Role::Servo, &servo, dir)?);
+        }
+        Some(ext) => {
+            let args = ext.args_for(dir);
+            eprintln!(
+                "launch: the servo is external: {} {}",
+                ext.program.display(),
+                args.join(" ")
+            );
+            children.push(spawn_program(
+                &ext.program,
+                Role::ExternalServo,
+                &args,
+                dir,
+            )?);
+        }
+    }
+    Ok(())
+}
+
+/// Waits for the servo to be ready, in the order the contract gives
+/// (`crates/wire/CONTRACT.md`, "Readiness"): the `command` service exists, and was created
+/// with this contract's type name (checked without opening it: a servo of another
+/// version is refused here, both versions named, before anything of the loop opens its
+/// services); the launcher's seek sender opens the services (iceoryx2 checks their
+/// quality of service); the `command` service has its publisher. The seek sender is
+/// returned.
+fn await_servo(
+    s: &Scenario,
+    node: &iceoryx2::node::Node<loop_ipc::Ipc>,
+    stop: &AtomicBool,
+    children: &mut [Running],
+) -> Result<SeekPorts, RunError> {
+    let t0 = Instant::now();
+    let timeout = s.servo.as_ref().map_or(READY_TIMEOUT, |e| e.ready_timeout);
+    let what = servo_what(s);
+    let command = s.instance.service_name(wire::Topic::Command);
+    let not_ready = |found: &str| {
+        RunError::Setup(format!(
+            "{what} was not ready after {timeout:?}: {found} (a servo creates its command \
+             publisher last, once its other ports exist: crates/wire/CONTRACT.md, \"Readiness\")"
+        ))
+    };
+    wait_until(
+        children,
+        stop,
+        t0,
+        timeout,
+        || service_speaks::<wire::Command>(&s.instance).map_err(RunError::Contract),
+        || not_ready(&format!("no service `{command}` exists")),
+    )?;
+    let seeks = SeekPorts::open(node, &s.instance, Confirm::No).map_err(|e| match e {
+        e @ wire::WireError::ContractMismatch { .. } => RunError::Contract(e),
+        e => RunError::Setup(format!(
+            "{what} created services that do not open with the contract's quality of \
+             service (crates/wire/CONTRACT.md, \"Quality of service\"): {e}"
+        )),
+    })?;
+    wait_until(
+        children,
+        stop,
+        t0,
+        timeout,
+        || Ok(seeks.servo_ready()),
+        || not_ready(&format!("`{command}` exists but has no publisher")),
+    )?;
+    Ok(seeks)
+}
+
+/// The servo as the launcher's messages name it.
+fn servo_what(s: &Scenario) -> String {
+    match &s.servo {
+        None => "servo-node".into(),
+        Some(e) => format!("the external servo (`{}`)", e.program.display()),
+    }
+}
+
+/// Writes what the telemetry tap recorded as the run's `telemetry.csv`.
+fn write_tapped_telemetry(tap: TelemetryTap, dir: &Path) -> Result<(), RunError> {
+    let rec = tap
+        .finish()
+        .map_err(|e| RunError::Setup(format!("the external servo's telemetry: {e}")))?;
+    if rec.full_drains > 0 {
+        eprintln!(
+            "launch: the telemetry tap found its buffer full {} time(s): the oldest \
+             telemetry of those moments may be missing from telemetry.csv (the loop \
+             never waits for it)",
+            rec.full_drains
+        );
+    }
+    write_csv(&dir.join("telemetry.csv"), &rec.rows)
+        .map_err(|e| RunError::Setup(format!("writing the servo's telemetry: {e}")))
+}
+
+/// Starts the monitor, if enabled, and waits until it subscribes (before the schedule,
+/// so that it records the seek requests too).
+fn start_monitor(
     s: &Scenario,
     dir: &Path,
     exe: &Path,
     stop: &AtomicBool,
     children: &mut Vec<Running>,
-    seeks: &SeekPorts,
     truth: &PubSub<PlantTruth>,
 ) -> Result<(), RunError> {
-    let mut servo = vec!["run".to_string()];
-    servo.extend(servo_args(s, dir).to_args());
-    children.push(spawn(exe, Role::Servo, &servo, dir)?);
-    wait_ready("servo-node", children, stop, || seeks.servo_ready())?;
     if s.file.monitor.enabled {
         let mut monitor = vec!["record".to_string()];
         monitor.extend(monitor_args(s, dir).to_args());
@@ -292,7 +429,8 @@ fn host_watch(s: &Scenario, children: &[Running]) -> Option<HostWatch> {
         };
         let expected = (s.file.samples as f64 * s.ts_s() / POLL.as_secs_f64()) as usize + 1000;
         let plant_side = pid(Role::Plant).or_else(|| pid(Role::Board));
-        HostWatch::new(plant_side, pid(Role::Servo), expected)
+        let servo = pid(Role::Servo).or_else(|| pid(Role::ExternalServo));
+        HostWatch::new(plant_side, servo, expected)
     });
     if realtime {
         eprintln!("launch: watching the run {}", step_aside(s));
@@ -338,7 +476,8 @@ impl Ends<'_> {
                 eprintln!("launch: the monitor failed ({how}); the loop runs on without it");
                 self.without.monitor = Some(how);
             }
-        } else if failed && c.role == Role::Servo && self.keep_running {
+        } else if failed && matches!(c.role, Role::Servo | Role::ExternalServo) && self.keep_running
+        {
             if self.without.servo.is_none() {
                 let how = Ended::of(st).to_string();
                 eprintln!(

@@ -261,3 +261,34 @@ pub(super) fn drive_with_safety(
         message: format!("with [safety] applied: {e}"),
     })
 }
+
+/// The `[servo]` table: an external servo runs over ipc, runs its own law (no `mode`),
+/// and its program exists ([`crate::servo::ServoConfig::check`]).
+pub(super) fn external_servo(
+    file: &ScenarioFile,
+    instance: &wire::Instance,
+    base: &Path,
+    f: Fields,
+) -> Result<Option<crate::servo::ExternalServo>, ScenarioError> {
+    let Some(servo) = &file.servo else {
+        return Ok(None);
+    };
+    if file.transport == Transport::Inproc {
+        return Err(f.err(
+            "servo.command",
+            format!("{:?}", servo.command),
+            "an external servo is a process of its own: use transport = \"ipc\"".into(),
+        ));
+    }
+    if let Some(m) = file.mode {
+        return Err(f.err(
+            "mode",
+            format!("{:?}", m.as_str()),
+            "an external servo ([servo] command) runs its own law: leave `mode` out".into(),
+        ));
+    }
+    servo
+        .check(instance.as_str(), base)
+        .map(Some)
+        .map_err(|(k, v, a)| f.err(&k, v, a))
+}

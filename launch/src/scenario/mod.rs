@@ -212,6 +212,10 @@ pub struct ScenarioFile {
     /// board emulator), with its link delay D; absent: the emulated drive (plant-node).
     #[serde(default)]
     pub bridge: Option<crate::bridge::BridgeConfig>,
+    /// The servo is an external program (`[servo] command = [...]`, any language that
+    /// speaks `crates/wire/CONTRACT.md`); absent: servo-node with `controller`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub servo: Option<crate::servo::ServoConfig>,
 }
 
 fn default_transport() -> Transport {
@@ -250,6 +254,12 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// Where the controller came from.
     pub controller_source: Source,
+    /// The external servo of a `[servo]` table, checked (its program found); `None`:
+    /// servo-node runs `controller`. The controller file still gives the loop's timing
+    /// (checked against the drive's) and the write gate's track pitch.
+    pub servo: Option<crate::servo::ExternalServo>,
+    /// The folder the scenario's paths are relative to (its file's).
+    pub dir: PathBuf,
 }
 
 /// Where a configuration comes from: `paper` or a file (the one type of node-runtime).
@@ -353,6 +363,7 @@ impl Scenario {
         }
         check::track_pitch(&file.monitor, &controller, f)?;
         check::drive_with_safety(&file, &mut drive, &drive_source, path)?;
+        let servo = check::external_servo(&file, &instance, base, f)?;
         Ok(Scenario {
             file,
             instance,
@@ -360,6 +371,8 @@ impl Scenario {
             drive_source,
             controller,
             controller_source,
+            servo,
+            dir: base.to_path_buf(),
         })
     }
 
