@@ -170,7 +170,9 @@ impl Overrides {
     }
 }
 
-fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
+/// Applies the command line's overrides and checks the scenario again; `base` is the
+/// scenario file's folder, which its relative drive and controller paths are relative to.
+fn apply_overrides(s: &mut Scenario, o: Overrides, base: &std::path::Path) -> anyhow::Result<()> {
     let mut f = s.file.clone();
     if let Some(v) = o.seed {
         f.seed = v;
@@ -206,11 +208,7 @@ fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
         }
     }
     // Re-check with the overrides (an inproc realtime run is refused, say).
-    let resolved = Scenario::from_file(
-        f,
-        std::path::Path::new("(command line)"),
-        std::path::Path::new("."),
-    )?;
+    let resolved = Scenario::from_file(f, std::path::Path::new("(command line)"), base)?;
     s.file = resolved.file;
     s.instance = resolved.instance;
     if o.plant_node {
@@ -231,7 +229,11 @@ fn run_scenario(
         None => Scenario::default_scenario().map_err(|e| Failure::Usage(e.into()))?,
     };
     if overrides.any() {
-        apply_overrides(&mut s, overrides).map_err(Failure::Usage)?;
+        let base = file
+            .as_deref()
+            .and_then(std::path::Path::parent)
+            .unwrap_or(std::path::Path::new("."));
+        apply_overrides(&mut s, overrides, base).map_err(Failure::Usage)?;
     }
     let stop = node_shell::stop_flag().map_err(|e| Failure::Other(e.into()))?;
     let opts = LaunchOptions {
@@ -290,6 +292,21 @@ fn paper(
     Ok(())
 }
 
+/// The launcher whose servo runs `law` (a law of your own: see [`crate::law`]): every
+/// command of `launch`, and every node process it starts, with that law in the servo.
+/// A crate of yours calls it from its `main`.
+pub fn main_with_law<I, T>(args: I, law: crate::law::ServoLaw) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    if let Err(held) = crate::law::set(law) {
+        eprintln!("launch: the servo's law is {} already", held.name);
+        return ExitCode::from(1);
+    }
+    main(args)
+}
+
 /// Runs the launcher (or, as `launch plant-node|servo-node|monitor|bridge-node|board-emu …`,
 /// that node).
 pub fn main<I, T>(args: I) -> ExitCode
@@ -303,7 +320,7 @@ where
         let rest = args[1..].to_vec();
         match role {
             "plant-node" => return plant_node::cli::main(rest),
-            "servo-node" => return servo_node::cli::main(rest),
+            "servo-node" => return (crate::law::servo_law().node_main)(rest),
             "monitor" => return monitor::cli::main(rest),
             "bridge-node" => return bridge_node::main(rest),
             "board-emu" => return board_emu::cli::main(rest),
@@ -391,6 +408,33 @@ mod tests {
         }
     }
 
+    fn scenarios_dir() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+    }
+
+    #[test]
+    fn an_override_keeps_the_scenarios_relative_controller_path() {
+        // A scenario whose controller file sits beside it, run from another folder.
+        let dir = std::env::temp_dir().join(format!("launch-override-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("ctl.toml"), "mode = \"conventional\"\n").unwrap();
+        let text = std::fs::read_to_string(scenarios_dir().join("lockstep.toml"))
+            .unwrap()
+            .replace("controller = \"paper\"", "controller = \"ctl.toml\"")
+            .replace("mode = \"proposed\"", "mode = \"conventional\"");
+        std::fs::write(dir.join("s.toml"), text).unwrap();
+        let mut s = Scenario::load(&dir.join("s.toml")).unwrap();
+        let o = Overrides {
+            seed: Some(7),
+            ..Overrides::default()
+        };
+        let applied = apply_overrides(&mut s, o, &dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        applied.unwrap();
+        assert_eq!(s.file.seed, 7);
+        assert_eq!(s.controller.mode, servo_node::Mode::Conventional);
+    }
+
     fn bridge_scenario() -> Scenario {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bridge.toml");
         Scenario::load(&path).unwrap()
@@ -401,7 +445,7 @@ mod tests {
         let mut s = bridge_scenario();
         let board_cpu = s.file.cpu.board;
         assert!(s.controller.timing.delay_periods > 0);
-        apply_overrides(&mut s, plant_node()).unwrap();
+        apply_overrides(&mut s, plant_node(), &scenarios_dir()).unwrap();
         assert!(s.file.bridge.is_none());
         assert_eq!(s.file.cpu.plant, board_cpu);
         assert_eq!(s.file.cpu.board, None);
@@ -432,7 +476,7 @@ mod tests {
     #[test]
     fn arm_anyway_sets_the_bridges_flag_and_both_need_a_bridge() {
         let mut s = bridge_scenario();
-        apply_overrides(&mut s, arm_anyway()).unwrap();
+        apply_overrides(&mut s, arm_anyway(), &scenarios_dir()).unwrap();
         assert!(s.file.bridge.as_ref().unwrap().arm_anyway);
         assert!(
             s.controller.timing.delay_periods > 0,
@@ -440,7 +484,9 @@ mod tests {
         );
         for o in [arm_anyway(), plant_node()] {
             let mut plain = Scenario::default_scenario().unwrap();
-            let e = apply_overrides(&mut plain, o).unwrap_err().to_string();
+            let e = apply_overrides(&mut plain, o, &scenarios_dir())
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("has no [bridge] table"), "{e}");
         }
     }

@@ -12,6 +12,8 @@
 //! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
 //! - [`doctor`]: `launch doctor`, what this host can do for a 40 kHz loop, and the quick
 //!   doctor before a real-time run ([`host_doctor`] is the library).
+//! - [`law`]: which control law the servo runs (the paper's, or a law of your own
+//!   through [`cli::main_with_law`]), for every runner above.
 //! - [`cli`]: the `launch` command line, which is also every node process of a run,
 //!   and the command line of the offline lab (crate `lab`: `launch paper`, `launch
 //!   sweep`, `launch delay`; in-process runs by [`lab::inproc::run_schedule`]).
@@ -22,6 +24,7 @@ pub mod bridge;
 pub mod cli;
 pub mod doctor;
 pub mod faults;
+pub mod law;
 pub mod procs;
 pub mod report;
 pub mod run;

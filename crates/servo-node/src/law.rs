@@ -71,7 +71,7 @@
 
 use node_runtime::timing::LoopDelay;
 
-use crate::{ControlOutput, Controller, SeekError};
+use crate::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, SeekError};
 
 /// What a law gets with each sample it is to answer.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,6 +125,38 @@ pub trait ControlLaw: Send {
     /// yet (0 for a law without one).
     fn idle_zeta1(&self) -> f64 {
         0.0
+    }
+}
+
+/// A law built from a controller file: what a runner needs to build it by name, as
+/// `servo_node::cli::main_with`, `lab`'s in-process runner and `launch`'s law hook
+/// (`launch::law::ServoLaw::of`) do.
+pub trait BuildLaw: ControlLaw + Sized + 'static {
+    /// The law's name in messages (`the paper's controller`, `pd-law`).
+    const NAME: &'static str;
+
+    /// The law of the controller file `cfg` (already validated: its `timing`, `edge`
+    /// and `write_gate`); the law checks its own sections (`[user_law]` for a law of
+    /// your own), naming the field and its range.
+    fn build(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError>;
+
+    /// How reports name the law that `cfg` builds (default [`BuildLaw::NAME`]; the
+    /// paper's controller says its mode: `proposed`, `conventional`, `vcm-only`).
+    fn label(cfg: &ControllerConfig) -> String {
+        let _ = cfg;
+        Self::NAME.to_owned()
+    }
+}
+
+impl BuildLaw for Controller {
+    const NAME: &'static str = "the paper's controller";
+
+    fn build(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
+        Controller::new(cfg)
+    }
+
+    fn label(cfg: &ControllerConfig) -> String {
+        cfg.mode.as_str().to_owned()
     }
 }
 

@@ -114,7 +114,8 @@ pub struct RunReport {
     pub clock: String,
     /// `ipc` or `inproc`.
     pub transport: String,
-    /// Controller mode.
+    /// The law that ran: the paper's controller's mode (`proposed`, `conventional`,
+    /// `vcm-only`), or the name of a law of your own (`launch::law`).
     pub mode: String,
     /// Seed.
     pub seed: u64,
@@ -256,7 +257,7 @@ pub fn build(
         instance: scenario.instance.to_string(),
         clock: f.clock.as_str().into(),
         transport: if ipc { "ipc" } else { "inproc" }.into(),
-        mode: scenario.controller.mode.as_str().into(),
+        mode: (crate::law::servo_law().label)(&scenario.controller),
         seed: f.seed,
         samples: truth.len() as u64,
         ts_s,

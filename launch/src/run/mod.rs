@@ -146,9 +146,10 @@ pub struct LaunchOptions {
 }
 
 /// Runs a scenario in process (lockstep): the traces the nodes would write, from the
-/// same tasks the nodes run ([`lab::inproc::run_schedule`]).
+/// same tasks the nodes run ([`lab::inproc::run_schedule`], with this executable's law:
+/// [`crate::law::servo_law`]).
 pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), RunError> {
-    lab::inproc::run_schedule(
+    (crate::law::servo_law().run_schedule)(
         &s.drive,
         &s.controller,
         s.file.seed,
@@ -205,6 +206,10 @@ fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError>
 /// nodes (a run that was killed) are removed, and said on stderr.
 pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
     check_timing(s)?;
+    // The servo's law must accept the controller file before anything starts.
+    let law = crate::law::servo_law();
+    (law.check)(&s.controller)
+        .map_err(|e| RunError::Setup(format!("the controller file for {}: {e}", law.name)))?;
     if s.file.transport == Transport::Ipc {
         claim(&s.instance)?;
     }
