@@ -114,7 +114,8 @@ pub struct RunReport {
     pub clock: String,
     /// `ipc` or `inproc`.
     pub transport: String,
-    /// Controller mode.
+    /// The law that ran: the paper's controller's mode (`proposed`, `conventional`,
+    /// `vcm-only`), or the name of a law of your own (`launch::law`).
     pub mode: String,
     /// Seed.
     pub seed: u64,
@@ -262,7 +263,7 @@ pub fn build(
         mode: match scenario.servo {
             // The law is the external servo's own.
             Some(_) => EXTERNAL_MODE.into(),
-            None => scenario.controller.mode.as_str().into(),
+            None => (crate::law::servo_law().label)(&scenario.controller),
         },
         seed: f.seed,
         samples: truth.len() as u64,

@@ -258,8 +258,6 @@ pub struct Scenario {
     /// servo-node runs `controller`. The controller file still gives the loop's timing
     /// (checked against the drive's) and the write gate's track pitch.
     pub servo: Option<crate::servo::ExternalServo>,
-    /// The folder the scenario's paths are relative to (its file's).
-    pub dir: PathBuf,
 }
 
 /// Where a configuration comes from: `paper` or a file (the one type of node-runtime).
@@ -372,7 +370,6 @@ impl Scenario {
             controller,
             controller_source,
             servo,
-            dir: base.to_path_buf(),
         })
     }
 
