@@ -234,10 +234,13 @@ fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError>
 /// nodes (a run that was killed) are removed, and said on stderr.
 pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
     check_timing(s)?;
-    // The servo's law must accept the controller file before anything starts.
+    // The servo's law must accept the controller file before anything starts (an
+    // external servo's law is its own: the file gives the loop's timing and pitch).
     let law = crate::law::servo_law();
-    (law.check)(&s.controller)
-        .map_err(|e| RunError::Setup(format!("the controller file for {}: {e}", law.name)))?;
+    if s.servo.is_none() {
+        (law.check)(&s.controller)
+            .map_err(|e| RunError::Setup(format!("the controller file for {}: {e}", law.name)))?;
+    }
     if s.file.transport == Transport::Ipc {
         claim(&s.instance)?;
     }
