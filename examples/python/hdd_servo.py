@@ -37,6 +37,10 @@ import iceoryx2 as iox2  # noqa: E402
 
 import hdd_servo_wire as w  # noqa: E402
 
+# iceoryx2 says on stderr that it found no config file and uses its defaults, which is
+# what every node of the project wants; errors still print. IOX2_LOG_LEVEL overrides.
+iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
+
 # Most samples without a measurement the law is coasted over (1 ms at 40 kHz); after a
 # longer outage it is resynchronised instead (servo-node's MAX_COAST_SAMPLES).
 MAX_COAST_SAMPLES = 40
@@ -111,7 +115,6 @@ class Ports:
     publisher last (readiness)."""
 
     def __init__(self, instance):
-        iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
         self.node = (
             iox2.NodeBuilder.new()
             .name(iox2.NodeName.new(w.node_name(w.SERVO_ROLE, instance)))

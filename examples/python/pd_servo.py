@@ -12,10 +12,10 @@ sample with the same command as the Rust law to 1e-12 V: the same equations in t
 order, in IEEE 754 doubles. Under the launcher:
 
     [servo]
-    command = ["python3", "{scenario_dir}/../../examples/python/pd_servo.py",
+    command = ["python3", "{scenario_dir}/pd_servo.py",
                "--instance", "{instance}"]
 
-(launch/scenarios/python-servo.toml). Needs Python 3.11 or later (tomllib) with
+(examples/python/scenario.toml). Needs Python 3.11 or later (tomllib) with
 `pip install iceoryx2==0.10.0 flatbuffers==25.12.19`.
 """
 
