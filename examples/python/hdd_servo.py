@@ -50,6 +50,7 @@ PLANT_GONE_AFTER_S = 0.1
 FIRST_SAMPLE_WITHIN_S = 30.0
 
 EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
 EXIT_PEER = 3
 EXIT_CONTRACT = 4
 
@@ -142,7 +143,7 @@ class Ports:
     def plant_present(self):
         """Whether a plant still publishes samples."""
         self.node.try_cleanup_dead_nodes()
-        return self.sample_svc.dynamic_config().number_of_publishers() > 0
+        return self.sample_svc.dynamic_config.number_of_publishers > 0
 
     def close(self):
         """Drops the ports, the Command publisher first (not ready any more)."""
@@ -213,6 +214,7 @@ class Servo:
         self.refused_run = 0
         self.blind = 0
         self.resync_pending = False
+        self.passed_over = None  # (run id, seq) of the first sample passed over
         self.last_command = None  # (u_vcm_v, u_pzt_v) sent last
         self.command = w.Command()
         self.telemetry = w.ServoTelemetry()
@@ -250,9 +252,8 @@ class Servo:
             if newest is not None and first_passed_over is None:
                 first_passed_over = newest
             newest = s
-        if first_passed_over is not None and self.first_seen is None:
-            if first_passed_over[7] == newest[7] and first_passed_over[0] <= newest[0]:
-                self.first_seen = first_passed_over[0]
+        if first_passed_over is not None and self.passed_over is None:
+            self.passed_over = (first_passed_over[7], first_passed_over[0])
         return newest
 
     def drain_seeks(self):
@@ -323,7 +324,7 @@ class Servo:
                     f"is not the law's (Ts {law.ts_s} s, Td {law.td_s} s, D {law.delay_periods})",
                     file=sys.stderr,
                 )
-                return EXIT_CONTRACT
+                return EXIT_BAD_INPUT
             self.timing = timing
             timing_ok = True
         else:
@@ -344,7 +345,10 @@ class Servo:
             self.last_seen = None
         unseen = 0 if self.last_seen is None else max(0, seq - (self.last_seen + 1))
         if self.first_seen is None:
-            self.first_seen = seq
+            # The first of this plant's samples received: one passed over for this one.
+            po = self.passed_over
+            self.first_seen = po[1] if po is not None and po[0] == run_id and po[1] <= seq else seq
+        self.passed_over = None
         self.last_seen = seq
         self.blind += unseen
 
@@ -399,7 +403,7 @@ class Servo:
         self.prev_meas = None
         self.blind += 1
         self.coast_over(unseen + 1)
-        if self.refused_run <= self.hold_refused and self.last_command is not None:
+        if self.refused_run <= self.hold_refused and self.last_answered is not None:
             u_vcm, u_pzt = self.last_command
             t = self.telemetry
             self.answer(s, u_vcm, u_pzt, t.y_meas_um, t.yr_um, 0, False, received_ns, False)

@@ -62,7 +62,7 @@ fn a_service_of_another_version_is_seen_without_opening_it() {
     let err = loop_ipc::service_speaks::<wire::Command>(&inst).unwrap_err();
     let text = err.to_string();
     assert!(
-        matches!(err, WireError::ContractMismatch { ours: 3, .. }),
+        matches!(err, WireError::ContractMismatch { ours, .. } if ours == wire::CONTRACT_VERSION),
         "{text}"
     );
     assert!(text.contains("v4") && text.contains("v3"), "{text}");
