@@ -4,6 +4,11 @@
 //! `lab::inproc::run_schedule_with`, same drive, seed and schedule) to 1e-12 V, sample by
 //! sample, and so do the voltages the drive applied.
 //!
+//! And the Python servo shell (`examples/python/hdd_servo.py`) answers a sequence of
+//! samples that takes every path of the servo's edge (stale, refused, unseen, an outage,
+//! a safe state, a restart, seeks) exactly as servo-node's `ServoTask` does, replayed on
+//! fake ports (`tests/python/replay_servo.py`).
+//!
 //! The Python is `$CONTRACT_TEST_PYTHON` (`.ci/run` points it at its venv, which has
 //! iceoryx2 0.10.0 and flatbuffers), else `python3`. Under `CI=true` a Python without the
 //! package fails the test; elsewhere it says `SKIPPED`.
@@ -17,8 +22,10 @@ use common::{explain, launch, services_exist, unique, Scratch};
 use launch::scenario::{seek_requests, Scenario};
 use pd_law::PdLaw;
 use servo_node::law::BuildLaw;
-use wire::trace::read_csv;
-use wire::{PlantTruth, ServoTelemetry};
+use servo_node::task::{ServoTask, SEEK_QUEUE_CAPACITY};
+use servo_node::ControllerConfig;
+use wire::trace::{read_csv, write_csv};
+use wire::{PlantTruth, PositionSample, SeekRequest, ServoTelemetry, FLAG_LAST, SAFE_COAST};
 
 /// The agreement the two implementations must reach, V.
 const TOLERANCE_V: f64 = 1e-12;
@@ -179,4 +186,166 @@ fn the_example_scenario_names_the_python_servo_and_the_rust_laws_file() {
     let pd = std::fs::canonicalize(repo().join("examples/pd-law/pd.toml")).unwrap();
     assert_eq!(std::fs::canonicalize(&args[4]).unwrap(), pd);
     assert_eq!(s.controller.user_law.len(), 6, "pd.toml's parameters");
+}
+
+/// Samples that take every path of the servo's edge: a repeat (stale), NaN and
+/// out-of-range measurements (held, then silent), unseen samples (coasted over), an
+/// outage longer than the coast (resynchronised), a safe state (resynchronised with a
+/// velocity), a restarted plant (another run id, seq from 0), and the last sample.
+fn hard_samples() -> Vec<PositionSample> {
+    let y = |k: u64| {
+        if k < 60 {
+            0.05 * (k as f64 * 0.01).sin()
+        } else {
+            0.7 + 0.01 * (k as f64 * 0.3).sin()
+        }
+    };
+    let mut v = Vec::new();
+    let mut push = |seq: u64, y_meas_um: f64, run_id: u64, safe_state: u32, flags: u32| {
+        v.push(PositionSample {
+            seq,
+            t_s: seq as f64 * 25e-6,
+            y_meas_um,
+            ts_ns: 25_000,
+            td_ns: 10_000,
+            flags,
+            safe_state,
+            plant_run_id: run_id,
+            ..Default::default()
+        })
+    };
+    let (a, b) = (0xA11CE, 0xB0B);
+    for k in 0..100 {
+        push(k, y(k), a, 0, 0);
+    }
+    push(99, y(99), a, 0, 0);
+    for k in 100..107 {
+        push(k, f64::NAN, a, 0, 0);
+    }
+    push(107, 1e6, a, 0, 0);
+    for k in (108..120).chain(130..140).chain(200..230) {
+        let safe = if (200..210).contains(&k) {
+            SAFE_COAST
+        } else {
+            0
+        };
+        push(k, y(k), a, safe, 0);
+    }
+    for k in 0..50 {
+        push(k, y(k) + 0.3, b, 0, 0);
+    }
+    push(50, y(50) + 0.3, b, 0, FLAG_LAST);
+    v
+}
+
+fn hard_seeks() -> Vec<SeekRequest> {
+    [(10, 0.5), (10, 0.7), (60, f64::NAN), (215, 1.0), (20, 0.2)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(at_seq, yr_um))| SeekRequest {
+            request_id: i as u64,
+            yr_um,
+            at_seq,
+        })
+        .collect()
+}
+
+#[test]
+fn the_python_shell_answers_every_edge_case_as_servo_task_does() {
+    let Some(python) = python() else {
+        return;
+    };
+    let dir = Scratch::new("py-replay");
+    let (samples, seeks) = (hard_samples(), hard_seeks());
+    write_csv(&dir.path("samples.csv"), &samples).unwrap();
+    write_csv(&dir.path("seeks.csv"), &seeks).unwrap();
+    let pd_toml = repo().join("examples/pd-law/pd.toml");
+    let out = dir.path("answers.csv");
+    let o = Command::new(&python)
+        .arg(repo().join("tests/python/replay_servo.py"))
+        .args([
+            &dir.path("samples.csv"),
+            &dir.path("seeks.csv"),
+            &pd_toml,
+            &out,
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", explain(&o));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), samples.len());
+
+    let cfg = ControllerConfig::load(&pd_toml).unwrap();
+    let mut task = ServoTask::with_law(PdLaw::build(&cfg).unwrap(), &cfg, SEEK_QUEUE_CAPACITY);
+    for r in &seeks {
+        task.request_seek(r);
+    }
+    let (mut held, mut on_track) = (0, 0);
+    for (i, (s, row)) in samples.iter().zip(&rows).enumerate() {
+        let step = task
+            .is_new_sample(s)
+            .then(|| task.on_sample(s, 0, || 0).unwrap())
+            .filter(|st| st.sends());
+        let sent = row[1] == "1";
+        assert_eq!(sent, step.is_some(), "row {i} (seq {}): sent", s.seq);
+        let Some(st) = step else {
+            continue;
+        };
+        let (c, t) = (st.command, st.telemetry);
+        let f = |k: usize| row[k].parse::<f64>().unwrap();
+        let n = |k: usize| row[k].parse::<u64>().unwrap();
+        let want = [
+            (c.seq as f64, n(2) as f64, "seq"),
+            (c.u_vcm_v, f(3), "u_vcm_v"),
+            (c.u_pzt_v, f(4), "u_pzt_v"),
+            (f64::from(c.flags), n(5) as f64, "flags"),
+            (c.skipped_total as f64, n(6) as f64, "skipped_total"),
+            (t.yr_um, f(7), "yr_um"),
+            (t.y_meas_um, f(8), "y_meas_um"),
+            (t.seeks_applied as f64, n(9) as f64, "seeks_applied"),
+            (t.seeks_rejected as f64, n(10) as f64, "seeks_rejected"),
+            (
+                t.samples_refused_total as f64,
+                n(11) as f64,
+                "samples_refused_total",
+            ),
+            (
+                t.plant_restarts_total as f64,
+                n(12) as f64,
+                "plant_restarts_total",
+            ),
+            (f64::from(t.on_track), n(13) as f64, "on_track"),
+        ];
+        for (rust, py, what) in want {
+            assert_eq!(
+                rust.to_bits(),
+                py.to_bits(),
+                "row {i} (seq {}): {what}: Rust {rust}, Python {py}",
+                s.seq
+            );
+        }
+        held += u32::from(st.answer == servo_node::task::Answer::Held);
+        on_track += t.on_track;
+    }
+    // The sequence took every path it is meant to.
+    let c = task.counts();
+    assert_eq!(
+        (held, c.refused, c.refused_silent),
+        (4, 8, 4),
+        "held, refused, silent"
+    );
+    assert_eq!(c.plant_restarts, 1);
+    assert!(
+        c.resyncs >= 10,
+        "the outage and every safe-state sample: {}",
+        c.resyncs
+    );
+    assert!(c.skipped > 60, "the unseen samples: {}", c.skipped);
+    assert_eq!((c.seeks_applied, c.seeks_rejected), (4, 1));
+    assert!(on_track > 0, "the write gate opened");
 }
