@@ -18,15 +18,20 @@ A law is any object with:
     seek(yr_um) -> bool            a new target; False: refused
     reference_um() -> float        the reference in force
     step(y_meas_um) -> (u_vcm_v, u_pzt_v)
-    telemetry(t)                   writes its own fields of a ServoTelemetry (estimates)
+    telemetry() -> 8 floats        its own ServoTelemetry fields after the last step, in
+                                   order: yv_hat_um, vv_hat_um_per_s, yp_hat_um,
+                                   vp_hat_um_per_s, gamma, zeta1, u1_law_v, u2_law_v
+                                   (0.0 for those it has not)
     coast()                        a sample without a measurement
     resync(y_um, v_um_per_s)       the drive's state was lost: start again from there
 
 examples/python/pd_servo.py is one (the Rust example examples/pd-law's law).
 """
 
+import ctypes
 import os
 import signal
+import struct
 import sys
 import time
 from pathlib import Path
@@ -48,6 +53,10 @@ MAX_COAST_SAMPLES = 40
 PLANT_GONE_AFTER_S = 0.1
 # No first sample within this: no plant, s (servo-node's --peer-timeout-s default).
 FIRST_SAMPLE_WITHIN_S = 30.0
+
+_MEMMOVE = ctypes.memmove
+_PACK_COMMAND = struct.Struct(w.Command.STRUCT_FORMAT).pack_into
+_PACK_TELEMETRY = struct.Struct(w.ServoTelemetry.STRUCT_FORMAT).pack_into
 
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
@@ -215,38 +224,44 @@ class Servo:
         self.blind = 0
         self.resync_pending = False
         self.passed_over = None  # (run id, seq) of the first sample passed over
+        self.next_seq = None  # the seq the fast path takes
+        self.sample_buf = w.PositionSample()
+        self.sample_addr = ctypes.addressof(self.sample_buf)
+        self.sample_size = ctypes.sizeof(w.PositionSample)
         self.last_command = None  # (u_vcm_v, u_pzt_v) sent last
         self.command = w.Command()
         self.telemetry = w.ServoTelemetry()
-        self.telemetry.mode = w.MODE_USER
+        self.law_telemetry = (0.0,) * 8
         self.stop = False
 
     # ---- the sample loop -------------------------------------------------------------
 
     def newest_sample(self):
-        """Drains the sample subscriber: the newest new sample as a tuple, or None."""
+        """Drains the sample subscriber: the newest new sample as a tuple, or None. Each
+        sample is copied out of shared memory at once (one memmove) and released: a
+        subscriber may hold only SUBSCRIBER_MAX_BORROWED_SAMPLES."""
         sub = self.ports.sample_sub
+        buf, addr, size, memmove = self.sample_buf, self.sample_addr, self.sample_size, _MEMMOVE
         newest = None
         first_passed_over = None
         while True:
             sample = sub.receive()
             if sample is None:
                 break
-            p = sample.payload().contents
-            s = (
-                p.seq,
-                p.y_meas_um,
-                p.published_ns,
-                p.ts_ns,
-                p.td_ns,
-                p.flags,
-                p.safe_state,
-                p.plant_run_id,
-                p.delay_periods,
-            )
-            del p
+            memmove(addr, sample.payload_ptr, size)
             sample.delete()
-            if self.last_seen is not None and s[7] == self.run_id and s[0] == self.last_seen:
+            s = (
+                buf.seq,
+                buf.y_meas_um,
+                buf.published_ns,
+                buf.ts_ns,
+                buf.td_ns,
+                buf.flags,
+                buf.safe_state,
+                buf.plant_run_id,
+                buf.delay_periods,
+            )
+            if s[0] == self.last_seen and s[7] == self.run_id:
                 self.counts.stale += 1
                 continue
             if newest is not None and first_passed_over is None:
@@ -278,10 +293,16 @@ class Servo:
         started = time.monotonic()
         idle_since = started
         seen_any = False
+        polls = 0
+        newest_sample, drain_seeks, on_sample = self.newest_sample, self.drain_seeks, self.on_sample
+        monotonic_ns = time.monotonic_ns
         while not self.stop:
-            s = self.newest_sample()
-            now = time.monotonic()
+            s = newest_sample()
             if s is None:
+                polls += 1
+                if polls & 1023:
+                    continue
+                now = time.monotonic()
                 if now - idle_since > PLANT_GONE_AFTER_S:
                     idle_since = now
                     if seen_any and not self.ports.plant_present():
@@ -292,11 +313,13 @@ class Servo:
                               f"{FIRST_SAMPLE_WITHIN_S} s", file=sys.stderr)
                         return EXIT_PEER
                 continue
-            idle_since = now
+            received_ns = monotonic_ns()
+            if polls:
+                polls = 0
+                idle_since = time.monotonic()
             seen_any = True
-            received_ns = time.monotonic_ns()
-            self.drain_seeks()
-            code = self.on_sample(s, received_ns)
+            drain_seeks()
+            code = on_sample(s, received_ns)
             if code is not None:
                 return code
             if s[5] & w.FLAG_LAST:
@@ -314,6 +337,36 @@ class Servo:
         )
 
     def on_sample(self, s, received_ns):
+        seq, y, published_ns, ts_ns, td_ns, flags, safe_state, run_id, delay = s
+        if (
+            seq == self.next_seq
+            and run_id == self.run_id
+            and safe_state == 0
+            and (ts_ns, td_ns, delay) == self.timing
+            and abs(y) <= self.max_abs_y_um
+            and not self.resync_pending
+            and not (self.seeks and self.seeks[0][0] <= seq)
+        ):
+            # The sample after the last one seen, of the same plant and timing, accepted,
+            # no seek due, no resync: what the general path below does with it.
+            self.passed_over = None
+            self.last_seen = seq
+            self.next_seq = seq + 1
+            self.refused_run = 0
+            law = self.law
+            u_vcm, u_pzt = law.step(y)
+            self.blind = 0
+            self.prev_meas = (seq, y)
+            yr = law.reference_um()
+            on_track = self.gate.update(y - yr, True)
+            self.last_command = (u_vcm, u_pzt)
+            self.answer(s, u_vcm, u_pzt, y, yr, 0, on_track, received_ns, True)
+            return None
+        code = self.on_any_sample(s, received_ns)
+        self.next_seq = None if self.last_seen is None else self.last_seen + 1
+        return code
+
+    def on_any_sample(self, s, received_ns):
         seq, y, published_ns, ts_ns, td_ns, flags, safe_state, run_id, delay = s
         timing = (ts_ns, td_ns, delay)
         if self.timing is None:
@@ -411,42 +464,30 @@ class Servo:
         return None
 
     def answer(self, s, u_vcm, u_pzt, y_used, yr, flags, on_track, received_ns, stepped):
+        """Sends the command, then the telemetry, of sample `s` (each packed in one call:
+        the generated STRUCT_FORMAT); `stepped`: the law ran (else its telemetry is the
+        last answer's)."""
         seq = s[0]
         c = self.counts
         start = self.last_answered + 1 if self.last_answered is not None else self.first_seen
-        c.skipped += max(0, seq - start)
+        if seq > start:
+            c.skipped += seq - start
         self.last_answered = seq
         c.answered += 1
         ports = self.ports
         cmd = self.command
-        cmd.seq = seq
-        cmd.u_vcm_v = u_vcm
-        cmd.u_pzt_v = u_pzt
-        cmd.received_ns = received_ns
         sent_ns = time.monotonic_ns()
-        cmd.sent_ns = sent_ns
-        cmd.skipped_total = c.skipped
-        cmd.flags = flags
+        _PACK_COMMAND(cmd, 0, seq, u_vcm, u_pzt, received_ns, sent_ns, c.skipped, flags, 0)
         ports.command_pub.loan_uninit().write_payload(cmd).send()
         ports.command_notifier.notify()
-        t = self.telemetry
-        t.seq = seq
-        t.yr_um = yr
-        t.y_meas_um = y_used
         if stepped:
-            self.law.telemetry(t)
-        t.u_vcm_v = u_vcm
-        t.u_pzt_v = u_pzt
-        t.sample_published_ns = s[2]
-        t.received_ns = received_ns
-        t.sent_ns = sent_ns
-        t.compute_ns = sent_ns - received_ns
-        t.skipped_total = c.skipped
-        t.seeks_applied = c.seeks_applied
-        t.seeks_rejected = c.seeks_rejected
-        t.samples_refused_total = c.refused
-        t.plant_restarts_total = c.plant_restarts
-        t.on_track = 1 if on_track else 0
+            self.law_telemetry = self.law.telemetry()
+        t = self.telemetry
+        _PACK_TELEMETRY(
+            t, 0, seq, yr, y_used, *self.law_telemetry, u_vcm, u_pzt, s[2], received_ns,
+            sent_ns, sent_ns - received_ns, c.skipped, c.seeks_applied, c.seeks_rejected,
+            c.refused, c.plant_restarts, w.MODE_USER, 1 if on_track else 0,
+        )
         ports.telemetry_pub.loan_uninit().write_payload(t).send()
 
 

@@ -84,7 +84,7 @@ class PdLaw:
         self.y_prev_um = None
         self.dy_um_per_s = 0.0
         self.gap = 0
-        self.last = (0.0, 0.0, 0.0, 0.0)
+        self.last = (0.0,) * 8
 
     def seek(self, yr_um):
         if not math.isfinite(yr_um):
@@ -107,11 +107,13 @@ class PdLaw:
         u_pzt = clamp(self.kp_pzt * e, -self.u_pzt_max, self.u_pzt_max)
         self.y_prev_um = y
         self.gap = 0
-        self.last = (y, self.dy_um_per_s, u_vcm, u_pzt)
+        self.last = (y, self.dy_um_per_s, 0.0, 0.0, 0.0, 0.0, u_vcm, u_pzt)
         return u_vcm, u_pzt
 
-    def telemetry(self, t):
-        t.yv_hat_um, t.vv_hat_um_per_s, t.u1_law_v, t.u2_law_v = self.last
+    def telemetry(self):
+        # As the Rust law's: the measurement and the filtered derivative as the VCM's
+        # "estimates", and the law's outputs.
+        return self.last
 
     def coast(self):
         self.gap += 1

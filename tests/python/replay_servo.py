@@ -28,6 +28,7 @@ from hdd_servo import w  # noqa: E402
 class FakeSample:
     def __init__(self, payload):
         self._payload = payload
+        self.payload_ptr = ctypes.addressof(payload)
 
     def payload(self):
         return ctypes.pointer(self._payload)

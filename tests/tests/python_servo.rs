@@ -155,6 +155,19 @@ fn the_python_servo_commands_equal_the_rust_law_to_1e_12_v() {
             worst = worst.max(d);
         }
         assert_eq!(py.yr_um, rs.yr_um, "the reference at sample {}", py.seq);
+        // The rest of the telemetry as servo-node's task fills it around the Rust law.
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+        assert!(
+            close(py.yv_hat_um, rs.yv_hat_um) && close(py.vv_hat_um_per_s, rs.vv_hat_um_per_s),
+            "sample {}: the law's estimates",
+            py.seq
+        );
+        assert_eq!(
+            (py.on_track, py.skipped_total, py.seeks_applied, py.mode),
+            (rs.on_track, rs.skipped_total, rs.seeks_applied, rs.mode),
+            "sample {}: the write gate and the counters",
+            py.seq
+        );
     }
     // The run had what it must have: both seeks, and the runout.
     let last = tele.last().unwrap();

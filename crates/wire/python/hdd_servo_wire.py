@@ -138,6 +138,8 @@ class PositionSample(ctypes.Structure):
     TOPIC = "sample"
     TYPE_NAME = "hdd-dual-stage/wire/v3/PositionSample"
     SIZE = 64
+    # The fields in order for struct.pack_into/unpack_from (no padding).
+    STRUCT_FORMAT = "<QddQIIIIQII"
     ALIGNMENT = 8
     MAX_PUBLISHERS = 1
     SUBSCRIBER_MAX_BUFFER_SIZE = 4096
@@ -177,6 +179,8 @@ class Command(ctypes.Structure):
     TOPIC = "command"
     TYPE_NAME = "hdd-dual-stage/wire/v3/Command"
     SIZE = 56
+    # The fields in order for struct.pack_into/unpack_from (no padding).
+    STRUCT_FORMAT = "<QddQQQII"
     ALIGNMENT = 8
     MAX_PUBLISHERS = 1
     SUBSCRIBER_MAX_BUFFER_SIZE = 4096
@@ -257,6 +261,8 @@ class ServoTelemetry(ctypes.Structure):
     TOPIC = "telemetry"
     TYPE_NAME = "hdd-dual-stage/wire/v3/ServoTelemetry"
     SIZE = 184
+    # The fields in order for struct.pack_into/unpack_from (no padding).
+    STRUCT_FORMAT = "<QddddddddddddQQQQQQQQQII"
     ALIGNMENT = 8
     MAX_PUBLISHERS = 1
     SUBSCRIBER_MAX_BUFFER_SIZE = 4096
@@ -334,6 +340,8 @@ class PlantTruth(ctypes.Structure):
     TOPIC = "truth"
     TYPE_NAME = "hdd-dual-stage/wire/v3/PlantTruth"
     SIZE = 168
+    # The fields in order for struct.pack_into/unpack_from (no padding).
+    STRUCT_FORMAT = "<QddddddddQQqQQQQQIIQQII"
     ALIGNMENT = 8
     MAX_PUBLISHERS = 1
     SUBSCRIBER_MAX_BUFFER_SIZE = 4096
@@ -363,6 +371,8 @@ class SeekRequest(ctypes.Structure):
     TOPIC = "reference"
     TYPE_NAME = "hdd-dual-stage/wire/v3/SeekRequest"
     SIZE = 24
+    # The fields in order for struct.pack_into/unpack_from (no padding).
+    STRUCT_FORMAT = "<QdQ"
     ALIGNMENT = 8
     MAX_PUBLISHERS = 8
     SUBSCRIBER_MAX_BUFFER_SIZE = 256

@@ -241,6 +241,12 @@ fn py_class(m: &MessageLayout) -> String {
     let _ = writeln!(s, "    TOPIC = \"{}\"", m.topic.as_str());
     let _ = writeln!(s, "    TYPE_NAME = \"{}\"", m.type_name);
     let _ = writeln!(s, "    SIZE = {}", m.size);
+    let format: String = m.fields.iter().map(|f| f.scalar.struct_char()).collect();
+    let _ = writeln!(
+        s,
+        "    # The fields in order for struct.pack_into/unpack_from (no padding)."
+    );
+    let _ = writeln!(s, "    STRUCT_FORMAT = \"<{format}\"");
     let _ = writeln!(s, "    ALIGNMENT = {}", m.align);
     let _ = writeln!(s, "    MAX_PUBLISHERS = {}", m.topic.max_publishers());
     let _ = writeln!(

@@ -62,6 +62,16 @@ impl Scalar {
         }
     }
 
+    /// The Python `struct` format character (with `<`: little-endian, standard sizes).
+    pub fn struct_char(self) -> char {
+        match self {
+            Scalar::U32 => 'I',
+            Scalar::U64 => 'Q',
+            Scalar::I64 => 'q',
+            Scalar::F64 => 'd',
+        }
+    }
+
     /// The Python `ctypes` spelling.
     pub fn ctypes(self) -> &'static str {
         match self {

@@ -194,7 +194,7 @@ fn the_c_header_has_rusts_sizes_alignments_offsets_and_constants() {
 }
 
 const PY_PROBE: &str = r#"
-import ctypes, sys
+import ctypes, struct, sys
 sys.path.insert(0, sys.argv[1])
 import hdd_servo_wire as w
 for cls in w.MESSAGES:
@@ -204,6 +204,13 @@ for cls in w.MESSAGES:
         print(f"{cls.__name__}.{name}", d.offset, d.size)
     print("type", cls.__name__, cls.type_name())
     assert cls.SIZE == ctypes.sizeof(cls) and cls.ALIGNMENT == ctypes.alignment(cls)
+    assert struct.calcsize(cls.STRUCT_FORMAT) == cls.SIZE, cls.STRUCT_FORMAT
+    assert len(cls.STRUCT_FORMAT) - 1 == len(cls._fields_), cls.STRUCT_FORMAT
+    # Every field at its offset: a value packed by the format reads back by name.
+    values = list(range(1, len(cls._fields_) + 1))
+    m = cls()
+    struct.pack_into(cls.STRUCT_FORMAT, m, 0, *values)
+    assert [getattr(m, n) for n, _ in cls._fields_] == values, cls.__name__
 for name in sys.argv[2:]:
     print("const", name, int(getattr(w, name)))
 "#;
