@@ -9,7 +9,7 @@ use bridge_link::{EndpointConfig, LeakyConfig};
 use node_runtime::summary::check_output_path;
 use node_runtime::timing::check_delay_periods;
 use node_runtime::{ArgError, ClockMode, RtArgs, Timing, WaitMode};
-use node_shell::NodeArgs;
+use node_shell::{NodeArgs, TraceArgs};
 
 /// bridge-node's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 10 s
 /// for the servo and the board by default.
@@ -93,6 +93,13 @@ pub struct BridgeArgs {
     /// Write the run's summary (JSON) here.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// `--trace FILE`: every PlantTruth the bridge published (the link as the host saw
+    /// it: each tick's measured position, the sample's arrival, the servo's answer,
+    /// whether the board held, its safe state and counts; the physics NaN), as CSV
+    /// after the run, the report's source for a board that writes no truth;
+    /// `--trace-capacity N`.
+    #[command(flatten)]
+    pub trace: TraceArgs,
     /// Real-time knobs.
     #[command(flatten)]
     pub rt: RtArgs,
@@ -113,6 +120,8 @@ pub struct Plan {
     pub peer_timeout: Duration,
     /// The servo's compute budget, ns.
     pub servo_compute_ns: u64,
+    /// Rows of the link trace, allocated before arming (0: no `--trace`).
+    pub trace_capacity: usize,
 }
 
 impl BridgeArgs {
@@ -157,6 +166,7 @@ impl BridgeArgs {
             check_output_path("--summary", p)?;
         }
         self.rt.validate()?;
+        let trace_capacity = self.trace.rows(self.samples)?;
         Ok(Plan {
             timing,
             delay_periods,
@@ -164,6 +174,7 @@ impl BridgeArgs {
             leaky,
             peer_timeout,
             servo_compute_ns: (self.servo_compute_us * 1e3).round() as u64,
+            trace_capacity,
         })
     }
 }

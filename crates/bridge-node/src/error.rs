@@ -98,6 +98,14 @@ pub enum BridgeError {
         /// The run so far.
         summary: Box<crate::BridgeSummary>,
     },
+    /// The link trace (`--trace`) could not be written.
+    #[error("--trace {path}: {reason}")]
+    Trace {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
     /// The summary could not be written.
     #[error("--summary {path}: {source}")]
     Summary {

@@ -24,7 +24,9 @@
 //! allocation of ours, no lock, no print; system calls: the transports' (iceoryx2's; one
 //! non-blocking `recvfrom` per turn; one `sendto` per command; with `yield`,
 //! `sched_yield` between polls; with `event`, one `ppoll` per datagram awaited and
-//! iceoryx2's event wait) and the clock's (vDSO).
+//! iceoryx2's event wait) and the clock's (vDSO). With `--trace`, each truth published
+//! is also kept in a buffer allocated before arming, and written as CSV after the run
+//! (a fault's run too): the link trace a report of a board without truth is made of.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -38,6 +40,8 @@ use loop_ipc::PlantPorts;
 use node_runtime::clock::{monotonic_ns, random_id};
 use node_runtime::stats::{latency_histogram, LatencyStats};
 use node_runtime::{ClockMode, WaitMode};
+use wire::trace::TraceBuffer;
+use wire::PlantTruth;
 
 use crate::args::{BridgeArgs, Plan};
 use crate::error::BridgeError;
@@ -112,6 +116,8 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         leaky,
     );
     let mut rtt = latency_histogram();
+    // Allocated and touched before the first tick; never grown in the loop.
+    let mut trace = TraceBuffer::<PlantTruth>::with_capacity(plan.trace_capacity);
     let outcome = forward_loop(
         args,
         &plan,
@@ -120,7 +126,7 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
         &mut pin,
         &mut fwd,
         &mut summary,
-        &mut rtt,
+        (&mut rtt, &mut trace),
         stop,
     );
     // Whatever ended the run: tell the board (a disarmed board stops ticking; after a
@@ -135,7 +141,12 @@ pub fn run(args: &BridgeArgs, stop: &AtomicBool) -> Result<BridgeSummary, Bridge
     summary.refused_undecodable = pins.undecodable;
     summary.counts = fwd.counts();
     summary.servo_round_trip_ns = LatencyStats::of(&rtt);
+    summary.trace_dropped = trace.dropped();
+    // The link trace of whatever ran, a fault's run too (its report covers the run up to
+    // the fault); the run's own error comes first.
+    let written = write_trace(args, trace.rows());
     let outcome = outcome?;
+    written?;
     summary.outcome = outcome;
     finish(args, &plan, &fwd, summary, outcome)
 }
@@ -153,7 +164,10 @@ fn forward_loop(
     pin: &mut PinFilter,
     fwd: &mut Forwarder,
     summary: &mut BridgeSummary,
-    rtt: &mut hdrhistogram::Histogram<u64>,
+    (rtt, trace): (
+        &mut hdrhistogram::Histogram<u64>,
+        &mut TraceBuffer<PlantTruth>,
+    ),
     stop: &AtomicBool,
 ) -> Result<BridgeOutcome, BridgeError> {
     let board = args.board;
@@ -165,6 +179,7 @@ fn forward_loop(
         endpoint,
         fwd,
         rtt,
+        trace,
         out: [0u8; MAX_FRAME_LEN],
         event: args.wait == WaitMode::Event,
         last_seq: args.samples.map(|n| n - 1),
@@ -235,6 +250,8 @@ struct Armed<'a> {
     endpoint: &'a Endpoint,
     fwd: &'a mut Forwarder,
     rtt: &'a mut hdrhistogram::Histogram<u64>,
+    /// Every truth published, for `--trace` (empty without it).
+    trace: &'a mut TraceBuffer<PlantTruth>,
     out: [u8; MAX_FRAME_LEN],
     event: bool,
     /// The bounded run's last seq.
@@ -295,7 +312,7 @@ impl Armed<'_> {
             // The status after the last tick: its truth, then done.
             if let Some(f) = self.fwd.on_sample(s, rx_ns) {
                 if let Some(t) = f.truth_before {
-                    self.ports.publish_truth(t)?;
+                    self.publish_truth(t)?;
                 }
             }
             return Ok(Some(BridgeOutcome::Completed));
@@ -307,13 +324,13 @@ impl Armed<'_> {
         self.fwd.published(f.sample.seq, published_ns);
         if f.tripped {
             if let Some(t) = f.truth_before {
-                self.ports.publish_truth(t)?;
+                self.publish_truth(t)?;
             }
             return self.fault().map(Some);
         }
         self.await_command(f.sample.seq)?;
         if let Some(t) = f.truth_before {
-            self.ports.publish_truth(t)?;
+            self.publish_truth(t)?;
         }
         Ok(None)
     }
@@ -374,7 +391,7 @@ impl Armed<'_> {
         if let Some(end) = self.ending_at {
             if now >= end {
                 if let Some(t) = self.fwd.last_truth() {
-                    self.ports.publish_truth(t)?;
+                    self.publish_truth(t)?;
                 }
                 return Ok(Some(BridgeOutcome::Completed));
             }
@@ -390,6 +407,16 @@ impl Armed<'_> {
             return Ok(Some(BridgeOutcome::ServoVanished));
         }
         Ok(None)
+    }
+
+    /// Publishes the truth of a tick and keeps it for the link trace.
+    #[inline]
+    fn publish_truth(&mut self, t: PlantTruth) -> Result<(), BridgeError> {
+        self.ports.publish_truth(t)?;
+        if self.args.trace.trace.is_some() {
+            self.trace.push(t);
+        }
+        Ok(())
     }
 
     fn request_safe_state(&mut self) -> Result<(), BridgeError> {
@@ -441,6 +468,7 @@ fn summary_before_start(args: &BridgeArgs, plan: &Plan, rt: String) -> BridgeSum
         board_stats: None,
         servo_round_trip_ns: LatencyStats::default(),
         rt,
+        trace_dropped: 0,
     }
 }
 
@@ -503,6 +531,17 @@ fn link_test(
         });
     }
     Ok(result.rtt.p50_ns)
+}
+
+/// Writes the link trace, with `--trace`.
+fn write_trace(args: &BridgeArgs, rows: &[PlantTruth]) -> Result<(), BridgeError> {
+    let Some(path) = &args.trace.trace else {
+        return Ok(());
+    };
+    wire::trace::write_csv(path, rows).map_err(|e| BridgeError::Trace {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
 }
 
 /// The run's result: its summary, or the error its outcome is (with the summary).

@@ -134,6 +134,8 @@ pub struct BridgeSummary {
     pub servo_round_trip_ns: LatencyStats,
     /// The real-time knobs as applied.
     pub rt: String,
+    /// Truths not kept in the `--trace` file because its buffer was full.
+    pub trace_dropped: u64,
 }
 
 impl BridgeSummary {

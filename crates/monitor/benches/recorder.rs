@@ -16,6 +16,7 @@ fn benches(c: &mut Criterion) {
     let mut rec = Recorder::new(&RecorderConfig {
         ts_s: 25e-6,
         expected_samples: Some(100_000_000),
+        quiet_until_seq: None,
     })
     .unwrap();
     let mut seq = 0_u64;

@@ -16,6 +16,8 @@
 //! - [`hgrm`], [`hlog`]: HdrHistogram's `.hgrm` text (byte for byte as Java's
 //!   `outputPercentileDistribution`) and interval logs.
 //! - [`plot`]: the SVG plots; [`trace`]: `trace.csv` and `seeks.csv`.
+//! - [`position`]: which head position a run's figures come from: the plant's truth, or
+//!   the measured position for a board that writes no truth ("measured (no truth)").
 //! - `cli` (feature `node`, the default): the `monitor` binary (`monitor record` over
 //!   iceoryx2, `monitor report`). Without the feature the crate is everything above,
 //!   with no iceoryx2, clap or libc.
@@ -64,6 +66,7 @@ pub mod hlog;
 mod json;
 pub mod metrics;
 pub mod plot;
+pub mod position;
 pub mod recorder;
 pub mod report;
 mod seeks;

@@ -4,6 +4,7 @@
 //! it without the two modules importing each other.
 
 use crate::metrics::seek_metrics;
+use crate::position::PositionSource;
 use crate::trace::{SeekRecord, TraceRow};
 
 /// The paper's settling band: ±5 % of the seek length.
@@ -81,37 +82,67 @@ pub(crate) fn find_seeks(
     (found, unapplied)
 }
 
-/// The true position a seek starting at `rows[row]` starts from: the one at the tick
-/// before it (as the in-process runner takes it); 0 for a seek at tick 0 (the drive
-/// starts at rest at 0); the seek's own first sample when the tick before is not in the
-/// trace.
-pub(crate) fn seek_start_um(rows: &[TraceRow], row: usize) -> f64 {
+/// The position a seek starting at `rows[row]` starts from (the true one, or the
+/// measured one without truth: `source`): the one at the tick before it (as the
+/// in-process runner takes it); 0 for a seek at tick 0 (the drive starts at rest at 0);
+/// the seek's own first sample when the tick before is not in the trace.
+pub(crate) fn seek_start_um(rows: &[TraceRow], row: usize, source: PositionSource) -> f64 {
     let start = &rows[row];
     if start.seq == 0 {
         return 0.0;
     }
     match row.checked_sub(1).map(|i| &rows[i]) {
-        Some(p) if p.seq + 1 == start.seq && p.has_truth == 1 => p.y_um,
-        _ => start.y_um,
+        Some(p) if p.seq + 1 == start.seq && source.has_position(p) => source.y_um(p),
+        _ => source.y_um(start),
     }
 }
 
+/// The end of the record of a seek that starts at tick `start_seq` and is followed by
+/// the next seek at `next_seq` (or the end): `next_seq`, or for a seek on the quiet
+/// drive the tick where the runout starts (`quiet_until_seq`), whichever comes first.
+pub(crate) fn seek_record_end(start_seq: u64, next_seq: u64, quiet_until_seq: Option<u64>) -> u64 {
+    match quiet_until_seq {
+        Some(q) if start_seq < q => next_seq.min(q),
+        _ => next_seq,
+    }
+}
+
+/// Samples the head must have stayed inside the ±5 % band after it entered it before the
+/// live status line calls a seek whose record is still open settled: the report's
+/// shortest track-following stretch after a settled seek
+/// ([`MIN_STRETCH_SAMPLES`](crate::report::MIN_STRETCH_SAMPLES), 1.6 ms at 40 kHz).
+pub const LIVE_SETTLED_HOLD_SAMPLES: u64 = crate::report::MIN_STRETCH_SAMPLES as u64;
+
 /// The ±5 % settling time of the latest seek in the trace so far, for the live status
-/// line; None without a seek or before it settles.
+/// line; `None` without a seek, and for a seek that has not settled.
+///
+/// The seek's record is the report's (to the next seek, or for a seek on the quiet drive
+/// to `quiet_until_seq`), its position the report's ([`PositionSource::of_rows`]). A seek
+/// settled when its record is over and the head ended it inside the band, or, while the
+/// record is still open, when the head has stayed inside the band for
+/// [`LIVE_SETTLED_HOLD_SAMPLES`] since it entered: a head that has just come back into
+/// the band (or is passing through it) is not called settled, and its time since the
+/// seek is never printed as a settling time.
 pub fn live_last_seek_settling_s(
     rows: &[TraceRow],
     seeks: &[SeekRecord],
     ts_s: f64,
+    quiet_until_seq: Option<u64>,
 ) -> Option<f64> {
     let (found, _) = find_seeks(rows, seeks);
     let last = found.last()?;
-    let window = &rows[last.row..];
-    if window.iter().any(|r| r.has_truth == 0) {
+    let source = PositionSource::of_rows(rows);
+    let start_seq = rows[last.row].seq;
+    let open_end = rows.last().map_or(start_seq, |r| r.seq + 1);
+    let end_seq = seek_record_end(start_seq, open_end, quiet_until_seq);
+    let closed = end_seq < open_end;
+    let window = &rows[last.row..row_at_or_after(rows, end_seq)];
+    if window.iter().any(|r| !source.has_position(r)) {
         return None;
     }
-    let y: Vec<f64> = window.iter().map(|r| r.y_um).collect();
-    let y_start = seek_start_um(rows, last.row);
-    seek_metrics(
+    let y: Vec<f64> = window.iter().map(|r| source.y_um(r)).collect();
+    let y_start = seek_start_um(rows, last.row, source);
+    let settled_s = seek_metrics(
         &y,
         None,
         ts_s,
@@ -120,5 +151,7 @@ pub fn live_last_seek_settling_s(
         PAPER_BAND_FRACTION,
     )
     .ok()?
-    .settling_time_s
+    .settling_time_s?;
+    let held = y.len() as u64 - (settled_s / ts_s).round() as u64;
+    (closed || held >= LIVE_SETTLED_HOLD_SAMPLES).then_some(settled_s)
 }

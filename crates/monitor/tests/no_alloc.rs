@@ -20,6 +20,7 @@ fn recording_messages_allocates_nothing() {
     let mut rec = Recorder::new(&RecorderConfig {
         ts_s: 25e-6,
         expected_samples: None,
+        quiet_until_seq: None,
     })
     .unwrap();
     let mut counted = 0;

@@ -288,6 +288,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     let mut rec = Recorder::new(&RecorderConfig {
         ts_s: a.ts_s,
         expected_samples: a.expect_samples,
+        quiet_until_seq: a.disturbances_from_sample.filter(|&n| n > 0),
     })
     .map_err(|e| CliError::Usage(e.to_string()))?;
     let started = Started::now();

@@ -67,6 +67,10 @@ pub struct RecorderConfig {
     /// Samples the run is expected to have, if known: the trace is reserved for them up
     /// front, and the live status shows the progress.
     pub expected_samples: Option<u64>,
+    /// The sample from which the drive's runout and noise act (`None`: all along): the
+    /// live status line ends the record of a seek on the quiet drive there, as the
+    /// report does ([`crate::report::ReportOptions::quiet_until_seq`]).
+    pub quiet_until_seq: Option<u64>,
 }
 
 impl Default for RecorderConfig {
@@ -74,6 +78,7 @@ impl Default for RecorderConfig {
         Self {
             ts_s: 25e-6,
             expected_samples: None,
+            quiet_until_seq: None,
         }
     }
 }
@@ -145,6 +150,7 @@ pub struct Recorder {
     saw_last: bool,
     ticks_per_interval: u64,
     expected_samples: Option<u64>,
+    quiet_until_seq: Option<u64>,
     counts: Counts,
     skips: TopicSkips,
     totals: Vec<Histogram<u64>>,
@@ -211,6 +217,7 @@ impl Recorder {
             saw_last: false,
             ticks_per_interval,
             expected_samples: cfg.expected_samples,
+            quiet_until_seq: cfg.quiet_until_seq,
             counts: Counts::default(),
             skips: TopicSkips::default(),
             totals,
@@ -395,19 +402,25 @@ impl Recorder {
         }
     }
 
-    /// The live status: counts and round trip so far, the latest seek's settling time,
-    /// the PES 3σ of the last second. Computed outside the receive loop (it scans the
-    /// end of the trace).
+    /// The live status: counts and round trip so far, the latest seek's settling time
+    /// (only once it settled: [`crate::report::live_last_seek_settling_s`]), the PES 3σ of
+    /// the last second (measured, y_meas − yr, when the plant side sends no truth).
+    /// Computed outside the receive loop (it scans the end of the trace).
     pub fn live_status(&mut self) -> LiveStatus {
         let rt = &self.totals[TimingFigure::RoundTrip.index()];
         let q = |p: f64| (!rt.is_empty()).then(|| rt.value_at_quantile(p));
-        let last_seek_settling_s =
-            crate::seeks::live_last_seek_settling_s(&self.rows, &self.seeks, self.ts_s());
+        let last_seek_settling_s = crate::seeks::live_last_seek_settling_s(
+            &self.rows,
+            &self.seeks,
+            self.ts_s(),
+            self.quiet_until_seq,
+        );
         self.status_scratch.clear();
         let from = self
             .rows
             .len()
             .saturating_sub(self.ticks_per_interval as usize);
+        let source = crate::position::PositionSource::of_rows(&self.rows[from..]);
         let mut yr = self.rows[..from]
             .iter()
             .rev()
@@ -417,9 +430,7 @@ impl Recorder {
             if r.has_telemetry == 1 && r.yr_um.is_finite() {
                 yr = r.yr_um;
             }
-            if r.has_truth == 1 {
-                self.status_scratch.push(r.y_um - r.d_um - yr);
-            }
+            self.status_scratch.extend(source.pes_um(r, yr));
         }
         let pes_three_sigma_um = crate::metrics::pes_stats(&self.status_scratch)
             .ok()

@@ -50,7 +50,8 @@ mod timing;
 mod traces;
 mod tracking;
 
-pub use crate::seeks::{live_last_seek_settling_s, PAPER_BAND_FRACTION};
+pub use crate::position::PositionSource;
+pub use crate::seeks::{live_last_seek_settling_s, LIVE_SETTLED_HOLD_SAMPLES, PAPER_BAND_FRACTION};
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
 pub use outages::{
     explain_outages, outage_spans, outages, HostRun, LateSide, NodeTime, Outage, OutageCause,

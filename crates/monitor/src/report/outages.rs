@@ -50,7 +50,9 @@ pub struct Outage {
     /// The tick at which the drive took it, if it did.
     pub safe_from_seq: Option<u64>,
     /// The largest |PES| = |y − d − yr| of the true head, µm, over the outage and the
-    /// [`OUTAGE_RECOVERY_TICKS`] after it (yr: the servo's last reference before it).
+    /// [`OUTAGE_RECOVERY_TICKS`] after it (yr: the servo's last reference before it);
+    /// of the measured head, |y_meas − yr|, for a plant side without truth
+    /// ([`PositionSource::Measured`](crate::position::PositionSource)).
     pub peak_abs_pes_um: f64,
     /// The latest wake-up of the plant over the outage's ticks (wake − deadline), µs.
     #[serde(default)]
@@ -258,6 +260,7 @@ pub fn explain_outages(
     telemetry: &[ServoTelemetry],
     host: &[HostSample],
 ) -> Vec<Outage> {
+    let source = crate::position::PositionSource::of_truth(truth);
     let ts_s = match truth {
         [a, b, ..] => b.t_s - a.t_s,
         _ => 0.0,
@@ -280,7 +283,7 @@ pub fn explain_outages(
         let until = (k + OUTAGE_RECOVERY_TICKS as usize).min(truth.len());
         let peak_abs_pes_um = truth[start..until]
             .iter()
-            .map(|t| (t.y_um - t.d_um - yr_um).abs())
+            .map(|t| source.truth_pes_um(t, yr_um).abs())
             .fold(0.0, f64::max);
         let duration_ms = ticks as f64 * ts_s * 1e3;
         let first = &truth[start];

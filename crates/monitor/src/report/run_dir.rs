@@ -50,22 +50,30 @@ pub fn write_plots(
     let mut written = Vec::new();
     let opts = &analysis.report.options;
     let ts_s = opts.ts_s();
+    let source = analysis.report.position;
     for (seek, range) in analysis.report.seeks.iter().zip(&analysis.seek_rows) {
         let Some(m) = &seek.paper_band else { continue };
         let w = &rows[range.clone()];
         let col = |f: fn(&TraceRow) -> f64| -> Vec<f64> { w.iter().map(f).collect() };
-        let (y, yv, yp, u) = (
-            col(|r| r.y_um),
-            col(|r| r.yv_um),
-            col(|r| r.yp_um),
-            col(|r| r.u_pzt_v),
-        );
+        let y: Vec<f64> = w.iter().map(|r| source.y_um(r)).collect();
+        // Each stage's own position is the plant's truth: none without it.
+        let (yv, yp) = if source.is_measured() {
+            (Vec::new(), Vec::new())
+        } else {
+            (col(|r| r.yv_um), col(|r| r.yp_um))
+        };
+        let u = col(|r| r.u_pzt_v);
         let title = format!(
-            "Seek {} of {:.3} µm at sample {} ({}): settling {} (±5 %), {} (±{:.0} nm)",
+            "Seek {} of {:.3} µm at sample {} ({}{}): settling {} (±5 %), {} (±{:.0} nm)",
             seek.index,
             m.length_um,
             seek.effective_seq,
             mode_label(&seek.mode),
+            if source.is_measured() {
+                ", measured (no truth)"
+            } else {
+                ""
+            },
             m.settling_time_s
                 .map_or_else(|| "never".to_string(), |s| format!("{:.3} ms", s * 1e3)),
             seek.settling_time_track_window_s
@@ -124,13 +132,17 @@ pub fn write_plots(
             });
         }
     }
-    // A plant side that publishes no physics (a bridge in front of a board: its truth's
-    // positions are NaN) has no PES to draw; the summary says so for each stretch.
+    // A board without truth: the measured PES, y_meas − yr (the summary's `position`).
     if series
         .iter()
         .any(|s| s.pes_um.iter().any(|v| v.is_finite()))
     {
-        let svg = pes_svg("Track following: PES = y − d − yr and its PSD", &series)?;
+        let title = if source.is_measured() {
+            "Track following: PES = y_meas − yr, measured (no truth), and its PSD"
+        } else {
+            "Track following: PES = y − d − yr and its PSD"
+        };
+        let svg = pes_svg(title, &series)?;
         write_file(&dir.join(files::PES_SVG), svg.as_bytes())?;
         written.push(files::PES_SVG.to_string());
     }

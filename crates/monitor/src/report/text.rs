@@ -8,6 +8,11 @@ use super::Tracking;
 /// The tracking figures as text lines, for a terminal.
 pub fn tracking_text(t: &Tracking) -> String {
     let mut s = String::new();
+    if t.position.is_measured() {
+        s.push_str(
+            "positions: measured (no truth): the plant side wrote no truth; settling, overshoot and PES are of the measured position y_meas (PES = y_meas - yr), and the PZT stroke is the board's alone\n",
+        );
+    }
     let ms =
         |v: Option<f64>| v.map_or_else(|| "never".to_string(), |x| format!("{:.3} ms", x * 1e3));
     for k in &t.seeks {

@@ -11,6 +11,7 @@ use wire::{PlantTruth, SeekRequest, ServoTelemetry, CLOCK_REALTIME};
 use super::outages::{explain_outages, HostRun, Outage};
 use super::tracking::{analyze, Stretches};
 use super::{ReportError, ReportOptions, SeqRange, Tracking, DEFAULT_TRACK_WINDOW_FRACTION};
+use crate::position::PositionSource;
 use crate::recorder::TimingFigure;
 use crate::trace::{SeekRecord, TraceRow};
 use node_runtime::host::sched::HostSample;
@@ -50,7 +51,9 @@ pub struct TraceAnalysis {
 }
 
 /// Analyses a run's complete traces: [`Tracking`] as the monitor's own recording of the
-/// run gives it, and the loop's timing ([`LoopTiming::of_traces`]).
+/// run gives it, and the loop's timing ([`LoopTiming::of_traces`]). A truth trace without
+/// physics (the bridge's link trace, for a board that writes no truth) is analysed from
+/// the measured position ([`Tracking::position`], [`PositionSource`]).
 ///
 /// # Errors
 /// [`ReportError::Order`] when a trace is not in increasing seq, [`ReportError::Option`]
@@ -156,7 +159,9 @@ pub struct LoopTiming {
     /// ticks.
     pub round_trip: Option<LatencyStats>,
     /// [`TimingFigure::TickLateness`]: plant wake-up minus its deadline (cyclictest's
-    /// latency); a real-time run only (`None` in lockstep, which has no deadline).
+    /// latency); a real-time run with the plant's truth only (absent in lockstep, which
+    /// has no deadline, and for a board without truth, whose wake-ups only it knows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lateness: Option<LatencyStats>,
     /// [`TimingFigure::ServoWakeup`]: sample published → servo has it.
     pub servo_wake: Option<LatencyStats>,
@@ -177,7 +182,8 @@ pub struct LoopTiming {
 impl LoopTiming {
     /// The timing of the complete traces `truth` (every tick) and `telemetry` (every
     /// answer). The lateness is given when the plant ran on the wall clock
-    /// ([`CLOCK_REALTIME`] in its truth).
+    /// ([`CLOCK_REALTIME`] in its truth) and the truth is the plant's
+    /// ([`PositionSource::Truth`]: a bridge's link trace has no wake-ups of the board).
     /// `host`: the host samples of the run, for [`Outage::host`] (empty: not sampled).
     pub fn of_traces(
         truth: &[PlantTruth],
@@ -186,7 +192,8 @@ impl LoopTiming {
     ) -> Self {
         let ticks = truth.len() as u64;
         let missed = truth.iter().filter(|t| t.miss != 0).count() as u64;
-        let realtime = truth.first().is_some_and(|t| t.clock == CLOCK_REALTIME);
+        let realtime = truth.first().is_some_and(|t| t.clock == CLOCK_REALTIME)
+            && !PositionSource::of_truth(truth).is_measured();
         let of_truth =
             |f: TimingFigure| LatencyStats::of_values(truth.iter().filter_map(|t| f.of_truth(t)));
         let of_telemetry = |f: TimingFigure| {

@@ -10,11 +10,11 @@ use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY};
 
 use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES};
 use crate::metrics::{
-    pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, MetricsError, Psd,
-    SeekMetrics,
+    pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, Psd, SeekMetrics,
 };
+use crate::position::PositionSource;
 use crate::seeks::PAPER_BAND_FRACTION;
-use crate::seeks::{find_seeks, row_at_or_after, seek_start_um};
+use crate::seeks::{find_seeks, row_at_or_after, seek_record_end, seek_start_um, FoundSeek};
 use crate::trace::{SeekRecord, TraceRow, MODE_UNKNOWN};
 
 /// The name of the servo mode code a [`TraceRow::mode`] holds: the contract's name
@@ -85,7 +85,8 @@ pub struct SeekReport {
     pub yr_before_um: f64,
     /// The servo's mode over the seek ([`mode_name`]).
     pub mode: String,
-    /// True position before the seek, µm (NaN, `null` in JSON, when the trace lacks it).
+    /// Position before the seek, µm: the true one, or the measured one when the run has
+    /// no truth ([`Tracking::position`]); NaN, `null` in JSON, when the trace lacks it.
     #[serde(deserialize_with = "crate::json::f64_or_nan")]
     pub y_start_um: f64,
     /// Target, µm.
@@ -95,7 +96,7 @@ pub struct SeekReport {
     /// Samples of the record the monitor did not get (then no metrics).
     pub missing_samples: u64,
     /// The in-process runner's metrics, ±5 % band: `seek_metrics(y, Some(yp), ts,
-    /// y_start, target, 0.05)`.
+    /// y_start, target, 0.05)`; measured (no truth): of `y_meas`, without a PZT stroke.
     pub paper_band: Option<SeekMetrics>,
     /// Half-width of the ±5 % band, µm (NaN, `null`, with the start position).
     #[serde(deserialize_with = "crate::json::f64_or_nan")]
@@ -195,7 +196,7 @@ pub struct StretchReport {
     pub to_seq: u64,
     /// The servo's mode ([`mode_name`]).
     pub mode: String,
-    /// Ticks of the stretch with the plant's truth recorded.
+    /// Ticks of the stretch with a position recorded (the truth, or measured).
     pub recorded_samples: u64,
     /// Ticks of the stretch the monitor did not get (PSD and split need none missing).
     pub missing_samples: u64,
@@ -221,6 +222,13 @@ pub struct StretchReport {
 pub struct Tracking {
     /// The options used.
     pub options: ReportOptions,
+    /// Where the positions of every figure come from: `truth` (the plant's), or
+    /// `measured (no truth)` for a plant side that writes no truth (a board behind the
+    /// bridge): then the seeks' and stretches' positions and PES are the measured ones
+    /// and no seek has a PZT stroke ([`PositionSource`]). Absent in a summary written
+    /// before it existed: the truth.
+    #[serde(default)]
+    pub position: PositionSource,
     /// Every seek, in time order.
     pub seeks: Vec<SeekReport>,
     /// Requests seen whose target never became the reference within the trace.
@@ -239,16 +247,17 @@ pub struct TrackingAnalysis {
     pub(super) stretch_psd: Vec<Option<Psd>>,
 }
 
-/// The index of the first row of a stretch starting at tick `from`.
-fn range_start(rows: &[TraceRow], from: u64) -> usize {
-    row_at_or_after(rows, from)
-}
-
-/// The PES of the rows `part` (which start at `rows[start]`) that have the plant's
-/// truth: y − d − yr, the head's distance from the track it should follow (yr from the
-/// servo's telemetry, the last one known where a row has none, 0 before the first). At
-/// yr = 0 this is the in-process runner's y − d.
-pub fn pes_um(rows: &[TraceRow], start: usize, part: &[TraceRow]) -> Vec<f64> {
+/// The PES of the rows `part` (which start at `rows[start]`) that have a position
+/// (`source`: the plant's truth, or the measured position): y − d − yr, the head's
+/// distance from the track it should follow, or y_meas − yr measured (yr from the servo's
+/// telemetry, the last one known where a row has none, 0 before the first). At yr = 0
+/// the truth's is the in-process runner's y − d.
+pub fn pes_um(
+    rows: &[TraceRow],
+    start: usize,
+    part: &[TraceRow],
+    source: PositionSource,
+) -> Vec<f64> {
     let mut yr = rows[..start]
         .iter()
         .rev()
@@ -259,17 +268,20 @@ pub fn pes_um(rows: &[TraceRow], start: usize, part: &[TraceRow]) -> Vec<f64> {
         if r.has_telemetry == 1 && r.yr_um.is_finite() {
             yr = r.yr_um;
         }
-        if r.has_truth == 1 {
-            out.push(r.y_um - r.d_um - yr);
-        }
+        out.extend(source.pes_um(r, yr));
     }
     out
 }
 
-/// The PES of `part` (whose truth rows `pes` holds, in order) without the samples that
-/// an outage of `rows` touched: from its first missed tick to
+/// The PES of `part` (whose rows with a position `pes` holds, in order) without the
+/// samples that an outage of `rows` touched: from its first missed tick to
 /// [`super::OUTAGE_RECOVERY_TICKS`] after its last.
-fn untouched_pes(rows: &[TraceRow], part: &[TraceRow], pes: &[f64]) -> Option<UntouchedPes> {
+fn untouched_pes(
+    rows: &[TraceRow],
+    part: &[TraceRow],
+    pes: &[f64],
+    source: PositionSource,
+) -> Option<UntouchedPes> {
     let truth: Vec<&TraceRow> = rows.iter().filter(|r| r.has_truth == 1).collect();
     let spans: Vec<(u64, u64)> = super::outages::outage_spans(truth.iter().map(|r| r.miss != 0))
         .into_iter()
@@ -281,7 +293,7 @@ fn untouched_pes(rows: &[TraceRow], part: &[TraceRow], pes: &[f64]) -> Option<Un
     let touches = |seq: u64| spans.iter().any(|&(a, b)| (a..b).contains(&seq));
     let kept: Vec<f64> = part
         .iter()
-        .filter(|r| r.has_truth == 1)
+        .filter(|r| source.has_position(r))
         .zip(pes)
         .filter(|(r, _)| !touches(r.seq))
         .map(|(_, p)| *p)
@@ -299,10 +311,19 @@ fn untouched_pes(rows: &[TraceRow], part: &[TraceRow], pes: &[f64]) -> Option<Un
     })
 }
 
-/// Ticks in `[from, to)` and how many of them have the plant's truth in `rows[range]`.
-fn coverage(rows: &[TraceRow], range: Range<usize>, from: u64, to: u64) -> (u64, u64) {
+/// Ticks in `[from, to)` and how many of them have no position in `rows[range]`.
+fn coverage(
+    rows: &[TraceRow],
+    range: Range<usize>,
+    from: u64,
+    to: u64,
+    source: PositionSource,
+) -> (u64, u64) {
     let expected = to.saturating_sub(from);
-    let recorded = rows[range].iter().filter(|r| r.has_truth == 1).count() as u64;
+    let recorded = rows[range]
+        .iter()
+        .filter(|r| source.has_position(r))
+        .count() as u64;
     (expected, expected.saturating_sub(recorded))
 }
 
@@ -337,13 +358,23 @@ pub(super) enum Stretches {
 }
 
 /// The tracking analysis of a trace (see the [module documentation](super)): the
-/// stretches of `opts.track_following`, or when there are none the default ones.
+/// stretches of `opts.track_following`, or when there are none the default ones; the
+/// positions from the truth, or measured when the trace has no truth
+/// ([`PositionSource::of_rows`]).
 pub fn analyze_tracking(
     rows: &[TraceRow],
     seeks: &[SeekRecord],
     opts: &ReportOptions,
 ) -> TrackingAnalysis {
     analyze(rows, seeks, opts, Stretches::GivenOrDefault)
+}
+
+/// What the seeks of a trace gave: their reports, their rows, and the stretch after each
+/// settled one (the default track-following stretches).
+struct SeekPass {
+    reports: Vec<SeekReport>,
+    rows: Vec<Range<usize>>,
+    after_settling: Vec<(u64, u64)>,
 }
 
 /// [`analyze_tracking`] with the choice of stretches.
@@ -353,76 +384,10 @@ pub(super) fn analyze(
     opts: &ReportOptions,
     stretches: Stretches,
 ) -> TrackingAnalysis {
-    let ts_s = opts.ts_s();
-    let track_w_um = opts.track_window_half_width_um();
+    let source = PositionSource::of_rows(rows);
     let (found, unapplied) = find_seeks(rows, seeks);
     let end_seq = rows.last().map_or(0, |r| r.seq + 1);
-
-    let mut seek_reports = Vec::new();
-    let mut seek_rows = Vec::new();
-    let mut default_stretches: Vec<(u64, u64)> = Vec::new();
-    for (index, f) in found.iter().enumerate() {
-        let start_seq = rows[f.row].seq;
-        let mut next_seq = found.get(index + 1).map_or(end_seq, |n| rows[n.row].seq);
-        if let Some(q) = opts.quiet_until_seq {
-            if start_seq < q {
-                next_seq = next_seq.min(q);
-            }
-        }
-        let range = f.row..row_at_or_after(rows, next_seq);
-        let window = &rows[range.clone()];
-        let (samples, missing) = coverage(rows, range.clone(), start_seq, next_seq);
-        let target = rows[f.row].yr_um;
-        let y_start = seek_start_um(rows, f.row);
-        let mut note = None;
-        let mut paper_band = None;
-        let mut track_settle = None;
-        if missing > 0 {
-            note = Some(format!(
-                "{missing} of the {samples} samples of the seek's record were not recorded (the monitor's loss): no metrics"
-            ));
-        } else {
-            let y: Vec<f64> = window.iter().map(|r| r.y_um).collect();
-            let yp: Vec<f64> = window.iter().map(|r| r.yp_um).collect();
-            match seek_metrics(&y, Some(&yp), ts_s, y_start, target, PAPER_BAND_FRACTION) {
-                Ok(m) => {
-                    paper_band = Some(m);
-                    track_settle = settling_time_abs_s(&y, ts_s, target, track_w_um);
-                    if let Some(settle_s) = track_settle.or(m.settling_time_s) {
-                        let from = start_seq + (settle_s / ts_s).round() as u64;
-                        if next_seq.saturating_sub(from) >= MIN_STRETCH_SAMPLES as u64 {
-                            default_stretches.push((from, next_seq));
-                        }
-                    }
-                }
-                Err(e) => note = Some(format!("no metrics: {e}")),
-            }
-        }
-        seek_reports.push(SeekReport {
-            index,
-            source: if f.request.is_some() {
-                SeekSource::Request
-            } else {
-                SeekSource::Trace
-            },
-            request_id: f.request.map(|r| r.request_id),
-            at_seq: f.request.map(|r| r.at_seq),
-            effective_seq: start_seq,
-            t_start_s: rows[f.row].t_s,
-            yr_before_um: f.yr_before_um,
-            mode: majority_mode(window),
-            y_start_um: y_start,
-            y_target_um: target,
-            samples,
-            missing_samples: missing,
-            paper_band,
-            paper_band_half_width_um: PAPER_BAND_FRACTION * (target - y_start).abs(),
-            settling_time_track_window_s: track_settle,
-            track_window_half_width_um: track_w_um,
-            note,
-        });
-        seek_rows.push(range);
-    }
+    let pass = seek_pass(rows, &found, opts, source);
 
     let given = !opts.track_following.is_empty() || stretches == Stretches::Given;
     let stretches: Vec<(u64, u64, StretchSource)> = if given {
@@ -436,89 +401,18 @@ pub(super) fn analyze(
             None => Vec::new(),
         }
     } else {
-        default_stretches
-            .into_iter()
-            .map(|(a, b)| (a, b, StretchSource::AfterSeek))
+        pass.after_settling
+            .iter()
+            .map(|&(a, b)| (a, b, StretchSource::AfterSeek))
             .collect()
     };
 
-    let fs_hz = 1.0 / ts_s;
     let mut stretch_reports = Vec::new();
     let mut stretch_pes = Vec::new();
     let mut stretch_psd = Vec::new();
-    for (index, (from, to, source)) in stretches.into_iter().enumerate() {
-        let range = row_at_or_after(rows, from)..row_at_or_after(rows, to);
-        let part = &rows[range.clone()];
-        let (expected, missing) = coverage(rows, range, from, to);
-        let pes = pes_um(rows, range_start(rows, from), part);
-        let mut notes: Vec<String> = Vec::new();
-        let pes_report = match pes_stats(&pes) {
-            Ok(s) => Some(PesReport::of(&s)),
-            Err(e) => {
-                notes.push(format!("no PES statistics: {e}"));
-                None
-            }
-        };
-        let untouched = untouched_pes(rows, part, &pes);
-        let complete = missing == 0 && !pes.is_empty();
-        if missing > 0 {
-            notes.push(format!(
-                "{missing} of the {expected} samples were not recorded: no PSD, no runout split"
-            ));
-        }
-        let nperseg = largest_pow2_at_most(pes.len().min(MAX_PSD_SEGMENT));
-        let psd = if complete && nperseg >= 16 {
-            welch_psd(&pes, fs_hz, nperseg).ok()
-        } else {
-            if complete {
-                notes.push(format!(
-                    "{} samples are too few for a PSD (16 at least)",
-                    pes.len()
-                ));
-            }
-            None
-        };
-        let runout = match opts.samples_per_rev {
-            Some(spr) if complete => match rro_nrro_split(&pes, spr) {
-                Ok(s) => Some(RunoutReport {
-                    samples_per_rev: s.samples_per_rev,
-                    revolutions: s.revolutions,
-                    rpe_peak_to_peak_nm: s.rro_peak_to_peak * 1e3,
-                    rpe_three_sigma_nm: s.rro_three_sigma * 1e3,
-                    nrpe_three_sigma_nm: s.nrro_three_sigma * 1e3,
-                }),
-                Err(e @ MetricsError::CountOutOfRange { .. })
-                | Err(e @ MetricsError::TooShort { .. }) => {
-                    notes.push(format!("no runout split: {e}"));
-                    None
-                }
-                Err(e) => {
-                    notes.push(format!("no runout split: {e}"));
-                    None
-                }
-            },
-            _ => None,
-        };
-        stretch_reports.push(StretchReport {
-            index,
-            source,
-            from_seq: from,
-            to_seq: to,
-            mode: majority_mode(part),
-            recorded_samples: pes.len() as u64,
-            missing_samples: missing,
-            pes: pes_report,
-            untouched,
-            psd: psd.as_ref().map(|p| PsdReport {
-                nperseg,
-                df_hz: p.df_hz(),
-                total_power_nm2: p.total_power() * 1e6,
-                freq_hz: p.freq_hz.clone(),
-                density_um2_per_hz: p.density.clone(),
-            }),
-            runout,
-            note: (!notes.is_empty()).then(|| notes.join("; ")),
-        });
+    for (index, (from, to, kind)) in stretches.into_iter().enumerate() {
+        let (report, pes, psd) = stretch_report(rows, opts, source, index, (from, to, kind));
+        stretch_reports.push(report);
         stretch_pes.push(pes);
         stretch_psd.push(psd);
     }
@@ -526,14 +420,200 @@ pub(super) fn analyze(
     TrackingAnalysis {
         report: Tracking {
             options: opts.clone(),
-            seeks: seek_reports,
+            position: source,
+            seeks: pass.reports,
             unapplied_seek_requests: unapplied,
             track_following: stretch_reports,
         },
-        seek_rows,
+        seek_rows: pass.rows,
         stretch_pes,
         stretch_psd,
     }
+}
+
+/// Every seek found: its record (to the next seek, the end, or the quiet drive's end),
+/// its metrics, and the stretch after it settled.
+fn seek_pass(
+    rows: &[TraceRow],
+    found: &[FoundSeek],
+    opts: &ReportOptions,
+    source: PositionSource,
+) -> SeekPass {
+    let end_seq = rows.last().map_or(0, |r| r.seq + 1);
+    let mut pass = SeekPass {
+        reports: Vec::new(),
+        rows: Vec::new(),
+        after_settling: Vec::new(),
+    };
+    for (index, f) in found.iter().enumerate() {
+        let start_seq = rows[f.row].seq;
+        let next_seq = found.get(index + 1).map_or(end_seq, |n| rows[n.row].seq);
+        let next_seq = seek_record_end(start_seq, next_seq, opts.quiet_until_seq);
+        let range = f.row..row_at_or_after(rows, next_seq);
+        let (report, settle_s) = seek_report(rows, f, index, range.clone(), next_seq, opts, source);
+        if let Some(settle_s) = settle_s {
+            let from = start_seq + (settle_s / opts.ts_s()).round() as u64;
+            if next_seq.saturating_sub(from) >= MIN_STRETCH_SAMPLES as u64 {
+                pass.after_settling.push((from, next_seq));
+            }
+        }
+        pass.reports.push(report);
+        pass.rows.push(range);
+    }
+    pass
+}
+
+/// The report of seek `f` (the `index`-th) over `rows[range]`, which ends before tick
+/// `next_seq`; with its settling instant (into the track window, else the ±5 % band)
+/// when it settled.
+fn seek_report(
+    rows: &[TraceRow],
+    f: &FoundSeek,
+    index: usize,
+    range: Range<usize>,
+    next_seq: u64,
+    opts: &ReportOptions,
+    source: PositionSource,
+) -> (SeekReport, Option<f64>) {
+    let ts_s = opts.ts_s();
+    let track_w_um = opts.track_window_half_width_um();
+    let start_seq = rows[f.row].seq;
+    let window = &rows[range.clone()];
+    let (samples, missing) = coverage(rows, range, start_seq, next_seq, source);
+    let target = rows[f.row].yr_um;
+    let y_start = seek_start_um(rows, f.row, source);
+    let mut note = None;
+    let mut paper_band = None;
+    let mut track_settle = None;
+    let mut settle = None;
+    if missing > 0 {
+        note = Some(format!(
+            "{missing} of the {samples} samples of the seek's record were not recorded (the monitor's loss): no metrics"
+        ));
+    } else {
+        let y: Vec<f64> = window.iter().map(|r| source.y_um(r)).collect();
+        // The PZT's own position is the plant's truth: a board without truth has none.
+        let yp: Option<Vec<f64>> =
+            (!source.is_measured()).then(|| window.iter().map(|r| r.yp_um).collect());
+        match seek_metrics(
+            &y,
+            yp.as_deref(),
+            ts_s,
+            y_start,
+            target,
+            PAPER_BAND_FRACTION,
+        ) {
+            Ok(m) => {
+                paper_band = Some(m);
+                track_settle = settling_time_abs_s(&y, ts_s, target, track_w_um);
+                settle = track_settle.or(m.settling_time_s);
+            }
+            Err(e) => note = Some(format!("no metrics: {e}")),
+        }
+    }
+    let report = SeekReport {
+        index,
+        source: if f.request.is_some() {
+            SeekSource::Request
+        } else {
+            SeekSource::Trace
+        },
+        request_id: f.request.map(|r| r.request_id),
+        at_seq: f.request.map(|r| r.at_seq),
+        effective_seq: start_seq,
+        t_start_s: rows[f.row].t_s,
+        yr_before_um: f.yr_before_um,
+        mode: majority_mode(window),
+        y_start_um: y_start,
+        y_target_um: target,
+        samples,
+        missing_samples: missing,
+        paper_band,
+        paper_band_half_width_um: PAPER_BAND_FRACTION * (target - y_start).abs(),
+        settling_time_track_window_s: track_settle,
+        track_window_half_width_um: track_w_um,
+        note,
+    };
+    (report, settle)
+}
+
+/// The report of one track-following stretch `[from, to)`, the `index`-th, with its PES
+/// and PSD for the plots.
+fn stretch_report(
+    rows: &[TraceRow],
+    opts: &ReportOptions,
+    source: PositionSource,
+    index: usize,
+    (from, to, kind): (u64, u64, StretchSource),
+) -> (StretchReport, Vec<f64>, Option<Psd>) {
+    let range = row_at_or_after(rows, from)..row_at_or_after(rows, to);
+    let part = &rows[range.clone()];
+    let (expected, missing) = coverage(rows, range.clone(), from, to, source);
+    let pes = pes_um(rows, range.start, part, source);
+    let mut notes: Vec<String> = Vec::new();
+    let pes_report = match pes_stats(&pes) {
+        Ok(s) => Some(PesReport::of(&s)),
+        Err(e) => {
+            notes.push(format!("no PES statistics: {e}"));
+            None
+        }
+    };
+    let untouched = untouched_pes(rows, part, &pes, source);
+    let complete = missing == 0 && !pes.is_empty();
+    if missing > 0 {
+        notes.push(format!(
+            "{missing} of the {expected} samples were not recorded: no PSD, no runout split"
+        ));
+    }
+    let nperseg = largest_pow2_at_most(pes.len().min(MAX_PSD_SEGMENT));
+    let psd = if complete && nperseg >= 16 {
+        welch_psd(&pes, 1.0 / opts.ts_s(), nperseg).ok()
+    } else {
+        if complete {
+            notes.push(format!(
+                "{} samples are too few for a PSD (16 at least)",
+                pes.len()
+            ));
+        }
+        None
+    };
+    let runout = match opts.samples_per_rev {
+        Some(spr) if complete => match rro_nrro_split(&pes, spr) {
+            Ok(s) => Some(RunoutReport {
+                samples_per_rev: s.samples_per_rev,
+                revolutions: s.revolutions,
+                rpe_peak_to_peak_nm: s.rro_peak_to_peak * 1e3,
+                rpe_three_sigma_nm: s.rro_three_sigma * 1e3,
+                nrpe_three_sigma_nm: s.nrro_three_sigma * 1e3,
+            }),
+            Err(e) => {
+                notes.push(format!("no runout split: {e}"));
+                None
+            }
+        },
+        _ => None,
+    };
+    let report = StretchReport {
+        index,
+        source: kind,
+        from_seq: from,
+        to_seq: to,
+        mode: majority_mode(part),
+        recorded_samples: pes.len() as u64,
+        missing_samples: missing,
+        pes: pes_report,
+        untouched,
+        psd: psd.as_ref().map(|p| PsdReport {
+            nperseg,
+            df_hz: p.df_hz(),
+            total_power_nm2: p.total_power() * 1e6,
+            freq_hz: p.freq_hz.clone(),
+            density_um2_per_hz: p.density.clone(),
+        }),
+        runout,
+        note: (!notes.is_empty()).then(|| notes.join("; ")),
+    };
+    (report, pes, psd)
 }
 
 #[cfg(test)]

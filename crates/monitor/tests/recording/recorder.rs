@@ -15,6 +15,7 @@ fn recorder(ts_s: f64) -> Recorder {
     Recorder::new(&RecorderConfig {
         ts_s,
         expected_samples: None,
+        quiet_until_seq: None,
     })
     .unwrap()
 }
@@ -447,4 +448,72 @@ fn track_following_reports_pes_psd_and_the_runout_split() {
     // The repeatable part is the sine (p-p 100 nm); the alternating ±10 nm is not.
     assert!((split.rpe_peak_to_peak_nm - 100.0).abs() < 1.0, "{split:?}");
     assert!((split.nrpe_three_sigma_nm - 30.0).abs() < 1.0, "{split:?}");
+}
+
+/// A seek to 2 µm at 400 that settles on the quiet drive; from 1000 on the head follows a
+/// runout of ±0.3 µm (period 200 samples), out of the ±0.1 µm band but for ~21 samples
+/// of each half period. Fed up to `end` (excluded), then the live status.
+fn live_settling(end: u64, quiet_until_seq: Option<u64>) -> Option<f64> {
+    let ts = 25e-6;
+    let mut rec = Recorder::new(&RecorderConfig {
+        ts_s: ts,
+        expected_samples: None,
+        quiet_until_seq,
+    })
+    .unwrap();
+    rec.on_seek(&SeekRequest {
+        request_id: 0,
+        yr_um: 2.0,
+        at_seq: 400,
+    });
+    for seq in 0..end {
+        let yr = if seq < 400 { 0.0 } else { 2.0 };
+        let y = match seq {
+            0..=399 => 0.0,
+            400..=999 => 2.0 - 2.0 * (-((seq - 400) as f64) / 4.0).exp(),
+            _ => 2.0 + 0.3 * (2.0 * std::f64::consts::PI * (seq - 1000) as f64 / 200.0).sin(),
+        };
+        rec.on_truth(&truth(seq, ts, y, false, 0));
+        rec.on_telemetry(&telemetry(seq, yr, MODE_PROPOSED));
+    }
+    rec.end_batch();
+    rec.live_status().last_seek_settling_s
+}
+
+#[test]
+fn the_live_status_line_prints_settling_only_for_a_seek_that_settled() {
+    // The ±5 % settling of the quiet drive's seek, as the report has it.
+    let y: Vec<f64> = (400..1000)
+        .map(|k| 2.0 - 2.0 * (-((k - 400) as f64) / 4.0).exp())
+        .collect();
+    let settled = seek_metrics(&y, None, 25e-6, 0.0, 2.0, 0.05)
+        .unwrap()
+        .settling_time_s;
+    assert!(settled.is_some_and(|s| s < 1e-3), "{settled:?}");
+    // Moving toward its target: not settled yet.
+    assert_eq!(live_settling(405, None), None);
+    // Inside the band for 64 samples and more: settled.
+    assert_eq!(live_settling(900, None), settled);
+    // The head back inside the band for 16 samples after the runout took it out (at
+    // 1205; it left at ~1189): the time since the seek is no settling time.
+    assert_eq!(live_settling(1206, None), None);
+    // With the quiet drive's end known (the scenario's disturbances_from_sample), the
+    // seek's record ends there, as the report's does: its settling stays printed
+    // through the track following.
+    for end in [1206, 1300, 2000] {
+        assert_eq!(live_settling(end, Some(1000)), settled, "fed to {end}");
+    }
+    let line = monitor::recorder::LiveStatus {
+        ticks: 1206,
+        deadline_misses: 0,
+        round_trip_p50_ns: None,
+        round_trip_p99_ns: None,
+        round_trip_max_ns: None,
+        last_seek_settling_s: live_settling(1206, None),
+        pes_three_sigma_um: None,
+        monitor_lost: 0,
+        expected_samples: None,
+    }
+    .line();
+    assert!(line.contains("last seek settle - |"), "{line}");
 }

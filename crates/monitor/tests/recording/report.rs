@@ -22,6 +22,7 @@ pub fn recording() -> Recording {
     let mut rec = Recorder::new(&RecorderConfig {
         ts_s: ts,
         expected_samples: Some(20_000),
+        quiet_until_seq: None,
     })
     .unwrap();
     rec.on_seek(&SeekRequest {

@@ -4,8 +4,8 @@
 
 use monitor::recorder::{Recorder, RecorderConfig};
 use monitor::report::{
-    analyze_traces, analyze_tracking, ReportError, ReportOptions, RunTraces, SeekSource, SeqRange,
-    StretchSource, DEFAULT_TRACK_PITCH_NM,
+    analyze_traces, analyze_tracking, PositionSource, ReportError, ReportOptions, RunTraces,
+    SeekSource, SeqRange, StretchSource, DEFAULT_TRACK_PITCH_NM,
 };
 use node_runtime::stats::LatencyStats;
 use wire::{PlantTruth, SeekRequest, ServoTelemetry, CLOCK_REALTIME, MODE_PROPOSED};
@@ -97,6 +97,7 @@ fn complete_traces_give_the_figures_of_a_recording_of_the_same_messages() {
     let mut rec = Recorder::new(&RecorderConfig {
         ts_s: TS,
         expected_samples: None,
+        quiet_until_seq: None,
     })
     .unwrap();
     for s in &seeks {
@@ -211,4 +212,104 @@ fn a_trace_out_of_order_is_refused_with_its_row() {
     })
     .unwrap_err();
     assert!(e.to_string().starts_with("--ts-s"), "{e}");
+}
+
+/// `run()` as a bridge in front of a board that writes no truth publishes it: the
+/// physics NaN, the measured position y − d (the board's sensor), the link's stamps.
+fn without_truth(truths: &[PlantTruth]) -> Vec<PlantTruth> {
+    truths
+        .iter()
+        .map(|t| PlantTruth {
+            y_um: f64::NAN,
+            yv_um: f64::NAN,
+            yp_um: f64::NAN,
+            d_um: f64::NAN,
+            y_meas_um: t.y_um - t.d_um,
+            u_vcm_applied_v: f64::NAN,
+            u_pzt_applied_v: f64::NAN,
+            clock: CLOCK_REALTIME,
+            ..*t
+        })
+        .collect()
+}
+
+#[test]
+fn a_board_without_truth_is_reported_from_the_measured_position() {
+    let (truths, teles, seeks) = run();
+    let bridge = without_truth(&truths);
+    let stretches = [SeqRange {
+        from_seq: 1800,
+        to_seq: 3000,
+    }];
+    let measured = analyze_traces(&traces(&bridge, &teles, &seeks, &stretches)).unwrap();
+    let true_view = analyze_traces(&traces(&truths, &teles, &seeks, &stretches)).unwrap();
+    assert_eq!(true_view.tracking.position, PositionSource::Truth);
+    let m = &measured.tracking;
+    assert_eq!(m.position, PositionSource::Measured);
+    assert_eq!(m.position.label(), "measured (no truth)");
+
+    // Seek 0 is on the quiet drive (d = 0): its measured figures are the true ones, but
+    // for the PZT stroke, which only the board knows.
+    let (ms, ts) = (
+        m.seeks[0].paper_band.unwrap(),
+        true_view.tracking.seeks[0].paper_band.unwrap(),
+    );
+    assert_eq!(
+        (ms.settling_time_s, ms.overshoot_pct, ms.rise_time_s),
+        (ts.settling_time_s, ts.overshoot_pct, ts.rise_time_s)
+    );
+    assert!(ts.pzt_stroke_um.is_some());
+    assert_eq!(ms.pzt_stroke_um, None);
+    // Seek 1 is under runout: its figures are those of y_meas, computed independently.
+    let y_meas: Vec<f64> = bridge[1500..].iter().map(|t| t.y_meas_um).collect();
+    let want = monitor::seek_metrics(&y_meas, None, TS, bridge[1499].y_meas_um, 0.5, 0.05).unwrap();
+    assert_eq!(m.seeks[1].paper_band, Some(want));
+    assert_eq!(m.seeks[1].y_start_um, bridge[1499].y_meas_um);
+
+    // The PES is the measured one, y_meas − yr: the true PES (y − d − yr) on this
+    // noise-free sensor.
+    let pes: Vec<f64> = bridge[1800..].iter().map(|t| t.y_meas_um - 0.5).collect();
+    let want = monitor::pes_stats(&pes).unwrap();
+    let p = m.track_following[0].pes.unwrap();
+    assert_eq!(p.three_sigma_nm, want.three_sigma * 1e3);
+    let tp = true_view.tracking.track_following[0].pes.unwrap();
+    assert!(
+        (p.three_sigma_nm - tp.three_sigma_nm).abs() < 1e-9,
+        "{p:?} {tp:?}"
+    );
+
+    // The host's figures stay; the board's wake-ups are not the host's to know.
+    let t = &measured.timing;
+    assert_eq!((t.ticks, t.missed), (3000, 3));
+    assert_eq!(t.round_trip.unwrap().count, 2997);
+    assert_eq!(t.lateness, None, "no lateness without the plant's truth");
+    let json = serde_json::to_value(t).unwrap();
+    assert!(json.get("lateness").is_none(), "absent, not null: {json}");
+
+    // The monitor's own recording of the same messages falls back the same way.
+    let mut rec = Recorder::new(&RecorderConfig {
+        ts_s: TS,
+        expected_samples: None,
+        quiet_until_seq: Some(1000),
+    })
+    .unwrap();
+    for s in &seeks {
+        rec.on_seek(s);
+    }
+    for t in &bridge {
+        rec.on_truth(t);
+        if let Some(x) = teles.iter().find(|x| x.seq == t.seq) {
+            rec.on_telemetry(x);
+        }
+    }
+    let recording = rec.finish();
+    let opts = ReportOptions {
+        track_following: stretches.to_vec(),
+        quiet_until_seq: Some(1000),
+        ..ReportOptions::default()
+    };
+    let recorded = analyze_tracking(&recording.rows, &recording.seeks, &opts).report;
+    assert_eq!(&recorded, m);
+    let text = monitor::report::tracking_text(&recorded);
+    assert!(text.starts_with("positions: measured (no truth)"), "{text}");
 }
