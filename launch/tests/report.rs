@@ -106,3 +106,92 @@ fn the_servo_gates_writes_on_the_pitch_the_monitor_settles_on() {
         "{e}"
     );
 }
+
+#[test]
+fn a_board_without_truth_is_reported_from_the_measured_position_with_the_truth_only_fields_absent()
+{
+    // The same run as a board behind the bridge would give it to the host: the bridge's
+    // link trace has the measured position, the misses, the safe state and the stamps,
+    // and no physics.
+    let s = Scenario::from_toml_str(SCENARIO, Path::new("t.toml"), Path::new(".")).unwrap();
+    let (truth, tele) = run_inproc(&s).unwrap();
+    let link: Vec<wire::PlantTruth> = truth
+        .iter()
+        .map(|t| wire::PlantTruth {
+            y_um: f64::NAN,
+            yv_um: f64::NAN,
+            yp_um: f64::NAN,
+            d_um: f64::NAN,
+            u_vcm_applied_v: f64::NAN,
+            u_pzt_applied_v: f64::NAN,
+            crash_stops_total: 0,
+            watchdog_trips_total: 0,
+            ..*t
+        })
+        .collect();
+    let truth_rep = build(&s, &truth, &tele, &[], true).unwrap();
+    let rep = build(&s, &link, &tele, &[], true).unwrap();
+    assert_eq!(truth_rep.position, monitor::report::PositionSource::Truth);
+    assert_eq!(rep.position, monitor::report::PositionSource::Measured);
+
+    // The measured figures are there. On the quiet drive y_meas is y quantized by the
+    // ADC, so each seek settles within a sample (25 µs) of its true settling.
+    for (m, t) in rep.seeks.iter().zip(&truth_rep.seeks) {
+        let (ms, ts) = (m.settling_time_ms.unwrap(), t.settling_time_ms.unwrap());
+        assert!((ms - ts).abs() <= 0.025 + 1e-9, "{m:?} against {t:?}");
+        assert!(m.overshoot_pct.is_finite());
+        assert!(t.pzt_stroke_um.is_some() && m.pzt_stroke_um.is_none());
+    }
+    // PES = y_meas − yr: the true PES plus the sensor's noise and quantization, which add
+    // in quadrature (independent of the head's motion): a little above the true 3σ
+    // (142.95 against 142.62 nm here), within 5 %.
+    let (mp, tp) = (&rep.track_following[0], &truth_rep.track_following[0]);
+    let excess = mp.three_sigma_nm / tp.three_sigma_nm - 1.0;
+    assert!(
+        (-0.01..=0.05).contains(&excess),
+        "measured {} nm against true {} nm",
+        mp.three_sigma_nm,
+        tp.three_sigma_nm
+    );
+    assert_eq!(rep.timing.as_ref().unwrap().ticks, 6000);
+
+    // report.json: the same shape, labelled, the truth-only fields absent (not zero).
+    let j = serde_json::to_value(&rep).unwrap();
+    let t = serde_json::to_value(&truth_rep).unwrap();
+    assert_eq!(j["position"], "measured (no truth)");
+    assert_eq!(t["position"], "truth");
+    for (path, key) in [
+        ("/seeks/0", "pzt_stroke_um"),
+        ("/safety", "watchdog_trips"),
+        ("/safety", "crash_stops"),
+        ("/timing", "lateness"),
+    ] {
+        assert!(
+            j.pointer(path).unwrap().get(key).is_none(),
+            "{path}/{key} is truth-only: {}",
+            j.pointer(path).unwrap()
+        );
+    }
+    assert!(t["seeks"][0]["pzt_stroke_um"].is_number());
+    assert_eq!(t["safety"]["crash_stops"], 0);
+    for key in ["settling_time_ms", "overshoot_pct"] {
+        assert!(j["seeks"][0][key].is_number(), "{key}: {}", j["seeks"][0]);
+    }
+    assert!(j["track_following"][0]["three_sigma_nm"].is_number());
+    assert_eq!(
+        j["safety"]["final_safe_state"],
+        t["safety"]["final_safe_state"]
+    );
+    assert_eq!(j["safety"]["safe_state_ticks"], 0);
+    let keys =
+        |v: &serde_json::Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
+    assert_eq!(keys(&j), keys(&t), "the same top-level shape");
+
+    let text = launch::report::render_text(&rep);
+    assert!(text.contains("positions: measured (no truth)"), "{text}");
+    assert!(
+        text.contains("PES 3σ") && text.contains(", measured (no truth)\n"),
+        "{text}"
+    );
+    assert!(text.contains("safety, from the board's status"), "{text}");
+}

@@ -24,7 +24,7 @@ use crate::run::{BoundBoard, RunError};
 /// It answers `Hello` with `HelloAck` (or `Reject`), ticks from `Arm` on (a `Sample`
 /// per tick, the command for tick k applied at t_k + Td + D·Ts), keeps the drive's
 /// amplifier watchdog (M misses) and its own link watchdog (W silent ticks), and writes
-/// `truth.csv` and `summary.json` into `out_dir` (`--out`). It prints `board-emu: listening on
+/// `truth.csv` (unless `--no-truth`) and `summary.json` into `out_dir` (`--out`). It prints `board-emu: listening on
 /// ADDR` once bound, and one summary line at the end.
 #[derive(clap::Parser, Debug)]
 #[command(name = "board-emu", bin_name = "board-emu", version)]
@@ -48,6 +48,11 @@ pub struct Args {
     /// is its older spelling).
     #[arg(long = "out", alias = "out-dir", value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
+    /// Write no `truth.csv` (override `truth = false`): a board as hardware is, whose
+    /// true head position nobody knows; the launcher then reports the run from the
+    /// measured position, labelled "measured (no truth)".
+    #[arg(long)]
+    pub no_truth: bool,
     /// Do not print the summary line.
     #[arg(long)]
     pub quiet: bool,
@@ -78,6 +83,9 @@ impl Args {
         }
         if let Some(v) = &self.out_dir {
             c.out_dir = Some(v.clone());
+        }
+        if self.no_truth {
+            c.truth = false;
         }
         Ok(c)
     }

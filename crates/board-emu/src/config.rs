@@ -115,6 +115,12 @@ pub struct BoardConfig {
     /// unbounded. What does not fit is counted in the summary.
     #[serde(default)]
     pub trace_capacity: Option<u64>,
+    /// Write `truth.csv` (the physics: the true head, the runout, what reached the
+    /// amplifiers). Default true; false is a board as hardware is, which nobody can ask
+    /// the true head position: the host's report is then the measured one
+    /// ("measured (no truth)"). `summary.json` is written either way.
+    #[serde(default = "BoardConfig::default_truth")]
+    pub truth: bool,
     /// Realtime: sleep until each deadline minus this, µs, then spin. Default 50,
     /// 0..=25000.
     #[serde(default = "BoardConfig::default_spin_margin_us")]
@@ -138,6 +144,7 @@ impl Default for BoardConfig {
             samples: None,
             out_dir: None,
             trace_capacity: None,
+            truth: true,
             spin_margin_us: Self::default_spin_margin_us(),
         }
     }
@@ -186,13 +193,16 @@ pub struct Plan {
     pub timing: Timing,
     /// The board id, 16 bytes.
     pub board_id: [u8; 16],
-    /// Truth rows to keep.
+    /// Truth rows to keep (0 without truth).
     pub trace_capacity: usize,
 }
 
 impl BoardConfig {
     fn default_seed() -> u64 {
         1
+    }
+    fn default_truth() -> bool {
+        true
     }
     fn default_board_id() -> String {
         DEFAULT_BOARD_ID.into()
@@ -295,11 +305,15 @@ impl BoardConfig {
             )
             .into());
         }
-        let trace_capacity = self
-            .trace_capacity
-            .or(self.samples)
-            .unwrap_or(DEFAULT_TRACE_CAPACITY)
-            .min(TRACE_CAPACITY_MAX) as usize;
+        // No truth, no truth buffer.
+        let trace_capacity = if self.truth {
+            self.trace_capacity
+                .or(self.samples)
+                .unwrap_or(DEFAULT_TRACE_CAPACITY)
+                .min(TRACE_CAPACITY_MAX) as usize
+        } else {
+            0
+        };
         Ok(Plan {
             config: self.clone(),
             drive,

@@ -141,8 +141,8 @@ impl BoundBoard {
     }
 
     /// Runs until the run ends: `samples` ticks done, a `Disarm` of a bounded run, or
-    /// `stop` raised (SIGINT/SIGTERM); writes `truth.csv` and `summary.json` into
-    /// `out_dir` if one is configured; returns the summary.
+    /// `stop` raised (SIGINT/SIGTERM); writes `summary.json` and (unless `truth` is
+    /// off) `truth.csv` into `out_dir` if one is configured; returns the summary.
     pub fn run(self, stop: &AtomicBool) -> Result<BoardSummary, RunError> {
         let BoundBoard {
             plan,
@@ -203,7 +203,7 @@ impl BoundBoard {
             wall_s,
         );
         if let Some(dir) = &config.out_dir {
-            write_outputs(dir, trace.rows(), &summary)?;
+            write_outputs(dir, config.truth.then(|| trace.rows()), &summary)?;
         }
         Ok(summary)
     }
@@ -214,15 +214,18 @@ pub fn run(config: &BoardConfig, stop: &AtomicBool) -> Result<BoardSummary, RunE
     BoundBoard::bind(config)?.run(stop)
 }
 
+/// `summary.json`, and `truth.csv` when the board writes its truth (`rows`).
 fn write_outputs(
     dir: &std::path::Path,
-    rows: &[PlantTruth],
+    rows: Option<&[PlantTruth]>,
     summary: &BoardSummary,
 ) -> Result<(), RunError> {
     let failed = |path: PathBuf, reason: String| RunError::Output { path, reason };
     std::fs::create_dir_all(dir).map_err(|e| failed(dir.to_path_buf(), e.to_string()))?;
-    let truth = dir.join("truth.csv");
-    wire::trace::write_csv(&truth, rows).map_err(|e| failed(truth.clone(), e.to_string()))?;
+    if let Some(rows) = rows {
+        let truth = dir.join("truth.csv");
+        wire::trace::write_csv(&truth, rows).map_err(|e| failed(truth.clone(), e.to_string()))?;
+    }
     let path = dir.join("summary.json");
     node_runtime::summary::write_json_atomic(&path, summary)
         .map_err(|e| failed(path.clone(), e.to_string()))
@@ -238,7 +241,9 @@ fn after_tick(
     stop: &AtomicBool,
 ) -> Option<TicksEnd> {
     if let Some(t) = truth {
-        trace.push(t);
+        if plan.config.truth {
+            trace.push(t);
+        }
         if plan.config.samples == Some(t.seq + 1) {
             return Some(TicksEnd::Over(Outcome::Completed));
         }

@@ -361,6 +361,26 @@ pub const FAULT_HOST_REQUEST: u16 = 4;
 /// [`Fault::code`]: codes from here up are the board's own (amplifier, ADC, ...).
 pub const FAULT_BOARD_SPECIFIC_MIN: u16 = 0x8000;
 
+/// The name of a [`Fault::code`], as reports print it: `command misses`, `watchdog`,
+/// `error counter`, `host request`, `board specific` (0x8000 and up), `unknown`.
+///
+/// ```
+/// use dsa_protocol::messages::{fault_name, FAULT_WATCHDOG};
+/// assert_eq!(fault_name(FAULT_WATCHDOG), "watchdog");
+/// assert_eq!(fault_name(0x8001), "board specific");
+/// assert_eq!(fault_name(9), "unknown");
+/// ```
+pub const fn fault_name(code: u16) -> &'static str {
+    match code {
+        FAULT_COMMAND_MISSES => "command misses",
+        FAULT_WATCHDOG => "watchdog",
+        FAULT_ERROR_COUNTER => "error counter",
+        FAULT_HOST_REQUEST => "host request",
+        c if c >= FAULT_BOARD_SPECIFIC_MIN => "board specific",
+        _ => "unknown",
+    }
+}
+
 /// The board latched a fault and took its safe state; it stays latched until [`Reset`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Fault {

@@ -2,25 +2,32 @@
 //! the loop's timing, from the complete traces the nodes write (or the in-process runner
 //! produces). The analysis is the monitor library's ([`monitor::report::analyze_traces`],
 //! the code of the monitor's own report); this module only arranges its figures in the
-//! rows the launcher prints. About 600 lines: the report's rows, their text and the
-//! link of a `[bridge]` run, one concept (what the launcher prints of a run).
+//! rows the launcher prints (their text: [`render_text`]).
+//!
+//! A board that writes no truth (any board behind the bridge but the emulator) is
+//! reported from what the host sees, the bridge's link trace: [`RunReport::position`] is
+//! then `measured (no truth)`, the settling, overshoot and PES are those of the measured
+//! position, and the fields only the plant's truth can give are absent from
+//! `report.json` (not zero): each seek's `pzt_stroke_um`, the safety's `watchdog_trips`
+//! and `crash_stops`, the timing's `lateness`.
 
 use std::path::Path;
 
 use monitor::report::{
-    analyze_traces, files, read_summary, LoopTiming, MonitorCost, RunTraces, SeekReport, SeqRange,
-    StretchReport, Summary,
+    analyze_traces, files, read_summary, LoopTiming, MonitorCost, PositionSource, RunTraces,
+    SeekReport, SeqRange, StretchReport, Summary,
 };
 use node_runtime::host::sched::HostSample;
-use node_runtime::stats::LatencyStats;
 use serde::Serialize;
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
 mod outages;
 mod safety;
+mod text;
 
 pub use outages::OUTAGES_LISTED;
 pub use safety::SafetyBrief;
+pub use text::render_text;
 
 use crate::scenario::{seek_requests, Scenario};
 
@@ -43,7 +50,9 @@ pub struct SeekRow {
     pub overshoot_pct: f64,
     /// 10–90 % rise time, ms.
     pub rise_time_ms: Option<f64>,
-    /// Largest |yP| during the seek, µm.
+    /// Largest |yP| during the seek, µm: the plant's truth only (absent for a board
+    /// without truth, and for a seek without metrics).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub pzt_stroke_um: Option<f64>,
 }
 
@@ -124,6 +133,10 @@ pub struct RunReport {
     pub ts_s: f64,
     /// Computation delay, s.
     pub td_s: f64,
+    /// Where the positions of the seeks and the PES come from: `truth` (the plant's), or
+    /// `measured (no truth)` for a board that writes no truth: then the truth-only
+    /// fields are absent.
+    pub position: PositionSource,
     /// Per seek.
     pub seeks: Vec<SeekRow>,
     /// Per track-following stretch.
@@ -261,6 +274,7 @@ pub fn build(
         samples: truth.len() as u64,
         ts_s,
         td_s: scenario.drive.timing.td_s,
+        position: analysis.tracking.position,
         seeks: analysis.tracking.seeks.iter().map(SeekRow::of).collect(),
         track_following: analysis
             .tracking
@@ -269,7 +283,7 @@ pub fn build(
             .filter_map(PesRow::of)
             .collect(),
         timing: ipc.then_some(analysis.timing),
-        safety: SafetyBrief::of(scenario, truth, telemetry),
+        safety: SafetyBrief::of(scenario, truth, telemetry, analysis.tracking.position),
         rt: None,
         run_dir: None,
         monitor_failed: None,
@@ -279,252 +293,6 @@ pub fn build(
         doctor: None,
         link: None,
     })
-}
-
-fn us(ns: u64) -> String {
-    format!("{:.1} µs", ns as f64 / 1e3)
-}
-
-fn tails(p: &Option<LatencyStats>) -> String {
-    match p {
-        Some(p) => format!(
-            "p50 {}  p99 {}  p99.9 {}  max {}",
-            us(p.p50_ns),
-            us(p.p99_ns),
-            us(p.p999_ns),
-            us(p.max_ns)
-        ),
-        None => "none recorded".into(),
-    }
-}
-
-/// The report as text for a terminal: the run's line, the seek table, the PES of each
-/// track-following stretch, the loop's timing, safety and host, the link, and where the
-/// files are (with what failed).
-pub fn render_text(r: &RunReport) -> String {
-    let mut s = format!(
-        "scenario `{}`: {} {} run, {} control, seed {}, {} samples ({:.3} s), Ts {} µs, Td {} µs, instance `{}`\n",
-        r.scenario,
-        r.clock,
-        r.transport,
-        r.mode,
-        r.seed,
-        r.samples,
-        r.samples as f64 * r.ts_s,
-        r.ts_s * 1e6,
-        r.td_s * 1e6,
-        r.instance
-    );
-    push_seeks(&mut s, r);
-    push_track_following(&mut s, r);
-    if let Some(t) = &r.timing {
-        push_timing(&mut s, t, r.ts_s);
-    }
-    push_safety_and_host(&mut s, r);
-    push_endings(&mut s, r);
-    s
-}
-
-/// The seek table (none without seeks).
-fn push_seeks(s: &mut String, r: &RunReport) {
-    if !r.seeks.is_empty() {
-        s.push_str("\nseek        at (s)   length (µm)   settling ±5 % (ms)   overshoot (%)   PZT stroke (µm)\n");
-        for (i, k) in r.seeks.iter().enumerate() {
-            s.push_str(&format!(
-                "{:<10} {:>7.3} {:>13.3} {:>20} {:>15.1} {:>17}\n",
-                format!("#{}", i + 1),
-                k.at_sample as f64 * r.ts_s,
-                k.length_um,
-                k.settling_time_ms
-                    .map_or("not settled".into(), |v| format!("{v:.3}")),
-                k.overshoot_pct,
-                k.pzt_stroke_um.map_or("-".into(), |v| format!("{v:.3}")),
-            ));
-        }
-    }
-}
-
-/// The PES of each track-following stretch (and without its outages, if any).
-fn push_track_following(s: &mut String, r: &RunReport) {
-    for t in &r.track_following {
-        s.push_str(&format!(
-            "\ntrack following {:.3}–{:.3} s: PES 3σ {:.1} nm (σ {:.1} nm, mean {:.1} nm)\n",
-            t.from_sample as f64 * r.ts_s,
-            t.to_sample as f64 * r.ts_s,
-            t.three_sigma_nm,
-            t.sigma_nm,
-            t.mean_nm
-        ));
-        if t.outages > 0 {
-            if let Some(u) = t.untouched_three_sigma_nm {
-                let n = t.to_sample.saturating_sub(t.from_sample);
-                s.push_str(&format!(
-                    "  without its {} outages (each and the 1 ms after it, {:.1} % of the stretch): PES 3σ {:.1} nm\n",
-                    t.outages,
-                    100.0 * t.untouched_excluded_samples as f64 / n.max(1) as f64,
-                    u
-                ));
-            }
-        }
-    }
-}
-
-/// The loop's timing: ticks, misses, outages and the latency tails.
-fn push_timing(s: &mut String, t: &LoopTiming, ts_s: f64) {
-    s.push_str(&format!(
-        "\ntiming: {} ticks, {} answered, {} missed ({:.3} %), {} skipped by the servo; longest outage {} ticks ({:.3} ms)\n",
-        t.ticks,
-        t.answered,
-        t.missed,
-        t.miss_pct,
-        t.skipped,
-        t.longest_miss_run,
-        t.longest_miss_run as f64 * ts_s * 1e3
-    ));
-    s.push_str(&outages::text(t));
-    // The latency tails, one line each (the plant's lateness only where it was measured).
-    let lateness = t
-        .lateness
-        .is_some()
-        .then_some(("  plant tick lateness (wake − deadline):   ", &t.lateness));
-    let tails_rows = [
-        Some(("  round trip (sample → command at plant): ", &t.round_trip)),
-        lateness,
-        Some(("  servo wake-up (sample → servo has it):  ", &t.servo_wake)),
-        Some((
-            "  servo compute:                          ",
-            &t.servo_compute,
-        )),
-        Some((
-            "  command return (servo send → plant):    ",
-            &t.command_return,
-        )),
-    ];
-    for (label, p) in tails_rows.into_iter().flatten() {
-        s.push_str(&format!("{label}{}\n", tails(p)));
-    }
-}
-
-/// The safety line, the host's verdict, the nodes' real-time knobs and the link.
-fn push_safety_and_host(s: &mut String, r: &RunReport) {
-    let g = &r.safety;
-    s.push_str(&format!(
-        "safety: {} after {} missed commands; {} watchdog trips, {} crash stops, ends in {}; the servo refused {} samples, saw {} plant restarts{}\n",
-        g.safe_output,
-        g.trip_after_misses,
-        g.watchdog_trips,
-        g.crash_stops,
-        wire::safe_state_name(g.final_safe_state.0).unwrap_or("?"),
-        g.samples_refused,
-        g.plant_restarts,
-        g.writes_inhibited_pct
-            .map_or(String::new(), |p| format!(", inhibited writes on {p:.1} % of the track following")),
-    ));
-    if let Some(d) = &r.doctor {
-        s.push_str(&format!("host: {}\n", d.line()));
-    }
-    if let Some(rt) = &r.rt {
-        for node in ["plant", "servo"] {
-            if let Some(v) = rt.get(node) {
-                s.push_str(&format!("  rt {node}: {}\n", rt_line(v)));
-            }
-        }
-    }
-    if let Some(l) = &r.link {
-        s.push_str(&link_lines(l));
-    }
-}
-
-/// Where the run's files are, the monitor's cost, and what failed.
-fn push_endings(s: &mut String, r: &RunReport) {
-    if let Some(d) = &r.run_dir {
-        s.push_str(&format!("\nrun directory: {d}\n"));
-    }
-    if let Some(m) = &r.monitor {
-        s.push_str(&format!(
-            "monitor: {} (lost {} messages; {:.1} % of a core)\n",
-            m.dir, m.lost, m.cpu_pct
-        ));
-    }
-    if let Some(how) = &r.servo_failed {
-        s.push_str(&format!(
-            "servo: FAILED ({how}); the plant ran on in its safe state (servo_exit = keep-running)\n"
-        ));
-    }
-    if let Some(how) = &r.link_failed {
-        s.push_str(&format!(
-            "link: FAULTED ({how}); the bridge's error counter passed its limit, the board took its safe state; this report covers the run up to the fault\n"
-        ));
-    }
-    if let Some(how) = &r.monitor_failed {
-        s.push_str(&format!(
-            "monitor: FAILED ({how}); the loop ran on without it, its record is missing or partial\n"
-        ));
-    }
-}
-
-/// The link of a `[bridge]` run, from the bridge's summary.
-fn link_lines(l: &serde_json::Value) -> String {
-    let n = |v: &serde_json::Value| v.as_u64().map_or("?".to_string(), |x| x.to_string());
-    let us = |v: &serde_json::Value| {
-        v.as_u64()
-            .map_or("?".to_string(), |x| format!("{:.1} µs", x as f64 / 1e3))
-    };
-    let t = &l["link_test"];
-    let c = &l["counts"];
-    let rt = &t["round_trip_ns"];
-    let faults = l["faults"].as_array().map_or(0, Vec::len);
-    format!(
-        "link: bridge → board {}, D = {}: link test {} pings, {} lost, round trip p50 {} p99.9 {} max {}; {}\n  \
-         samples {}, lost {}, stale {}; commands {} forwarded, {} after the host-side deadline; \
-         the board held {} ticks; {} datagrams refused; {} board faults; outcome {}\n",
-        l["board"].as_str().unwrap_or("?"),
-        n(&l["delay_periods"]),
-        n(&t["sent"]),
-        n(&t["lost"]),
-        us(&rt["p50_ns"]),
-        us(&rt["p999_ns"]),
-        us(&rt["max_ns"]),
-        t["verdict"].as_str().unwrap_or("no verdict"),
-        n(&c["samples"]),
-        n(&c["lost_samples"]),
-        n(&c["stale_samples"]),
-        n(&c["commands_forwarded"]),
-        n(&c["commands_late"]),
-        n(&c["board_held"]),
-        n(&c["refused_datagrams"]),
-        faults,
-        l["outcome"].as_str().unwrap_or("?"),
-    )
-}
-
-fn rt_line(v: &serde_json::Value) -> String {
-    let knob = |k: &str| -> String {
-        match v.get(k) {
-            Some(serde_json::Value::Object(o)) => {
-                let state = o.get("state").and_then(|s| s.as_str()).unwrap_or("?");
-                match (state, o.get("detail").and_then(|d| d.as_str())) {
-                    ("applied", Some(d)) => d.to_string(),
-                    ("refused", Some(d)) => format!("REFUSED ({d})"),
-                    ("not_requested", _) => "off".into(),
-                    (s, _) => s.to_string(),
-                }
-            }
-            Some(serde_json::Value::String(s)) => s.clone(),
-            _ => "?".into(),
-        }
-    };
-    let mut line = format!(
-        "cpu={} mlock={} fifo={} slack={}",
-        knob("cpu"),
-        knob("lock_memory"),
-        knob("priority"),
-        knob("timer_slack")
-    );
-    if let Some(t) = v.get("rt_throttle").and_then(|t| t.as_str()) {
-        line.push_str(&format!(" rt-throttle={t}"));
-    }
-    line
 }
 
 #[cfg(test)]

@@ -1,26 +1,35 @@
 //! What the drive's protections and the servo's edge did in a run ([`SafetyBrief`], a
 //! part of the run's report), from the scenario's `[safety]` and the complete traces.
 
+use monitor::report::PositionSource;
 use serde::Serialize;
-use wire::{PlantTruth, SafeStateCode, ServoTelemetry};
+use wire::{PlantTruth, SafeStateCode, ServoTelemetry, SAFE_NONE};
 
 use crate::scenario::Scenario;
 
 /// What the drive's protections and the servo's edge did in a run, from its complete
 /// traces (the last truth's counters, every answer's telemetry): the same figures for
-/// both transports.
+/// both transports. For a board that writes no truth, the safe states are the board's
+/// (its status in every sample) and the drive's own counters, which only the plant's
+/// truth has, are absent.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SafetyBrief {
     /// The amplifier watchdog's safe output in this run (`coast`, `hold`, `retract`).
     pub safe_output: String,
     /// Missed commands in a row at which it trips.
     pub trip_after_misses: u32,
-    /// Watchdog trips.
-    pub watchdog_trips: u64,
-    /// Crash-stop impacts.
-    pub crash_stops: u64,
-    /// The drive's safe state at the end (`none` … `parked`).
+    /// Watchdog trips (the plant's truth only: absent for a board without truth, whose
+    /// faults are the link's, `link.faults`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub watchdog_trips: Option<u64>,
+    /// Crash-stop impacts (the plant's truth only: absent for a board without truth).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crash_stops: Option<u64>,
+    /// The drive's safe state at the end (`none` … `parked`): the board's own status for
+    /// a board without truth.
     pub final_safe_state: SafeStateCode,
+    /// Ticks the drive (or the board) spent in a safe state.
+    pub safe_state_ticks: u64,
     /// Samples the servo refused at its edge (non-finite or out of range).
     pub samples_refused: u64,
     /// Plant restarts the servo detected and resynchronised to.
@@ -35,9 +44,11 @@ impl SafetyBrief {
         scenario: &Scenario,
         truth: &[PlantTruth],
         telemetry: &[ServoTelemetry],
+        position: PositionSource,
     ) -> Self {
         let p = &scenario.drive.protection;
         let last = truth.last();
+        let truth_only = !position.is_measured();
         let in_stretch = |seq: u64| {
             scenario
                 .file
@@ -54,9 +65,10 @@ impl SafetyBrief {
         Self {
             safe_output: p.safe_output.as_str().into(),
             trip_after_misses: p.trip_after_misses,
-            watchdog_trips: last.map_or(0, |t| t.watchdog_trips_total),
-            crash_stops: last.map_or(0, |t| t.crash_stops_total),
-            final_safe_state: SafeStateCode(last.map_or(wire::SAFE_NONE, |t| t.safe_state)),
+            watchdog_trips: truth_only.then(|| last.map_or(0, |t| t.watchdog_trips_total)),
+            crash_stops: truth_only.then(|| last.map_or(0, |t| t.crash_stops_total)),
+            final_safe_state: SafeStateCode(last.map_or(SAFE_NONE, |t| t.safe_state)),
+            safe_state_ticks: truth.iter().filter(|t| t.safe_state != SAFE_NONE).count() as u64,
             samples_refused: telemetry.last().map_or(0, |m| m.samples_refused_total),
             plant_restarts: telemetry.last().map_or(0, |m| m.plant_restarts_total),
             writes_inhibited_pct: (n > 0).then(|| 100.0 * off as f64 / n as f64),

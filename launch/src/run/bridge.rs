@@ -6,8 +6,10 @@
 //! the `[safety]` overrides, its watchdog and clock; `clock = "lockstep"` is its virtual
 //! clock) and binds a free loopback port, which it prints (`board-emu: listening on
 //! ADDR`); the launcher reads it from `board-emu.out` and hands it to the bridge. The
-//! emulator writes `truth.csv` (the physics, as plant-node does) and `board.json`; the
-//! bridge writes `bridge.json` (the link test, the link's counts).
+//! emulator writes `truth.csv` (the physics, as plant-node does) and `summary.json`; the
+//! bridge writes `bridge.json` (the link test, the link's counts) and [`LINK_CSV`] (the
+//! link as the host saw it, every tick), of which a board that writes no truth (any
+//! board but the emulator) is reported: the measured view, "measured (no truth)".
 
 use std::net::SocketAddr;
 use std::path::Path;
@@ -22,6 +24,10 @@ use crate::scenario::Scenario;
 
 /// The board's configuration file in the run directory.
 pub const BOARD_TOML: &str = "board.toml";
+/// The bridge's link trace in the run directory: every `PlantTruth` it published (the
+/// measured position, the sample's arrival, the servo's answer, whether the board held,
+/// its safe state and counts; the physics NaN).
+pub const LINK_CSV: &str = "link.csv";
 /// The line board-emu prints once bound.
 const LISTENING: &str = "board-emu: listening on ";
 
@@ -130,6 +136,10 @@ pub fn bridge_args(s: &Scenario, b: &BridgeConfig, board: SocketAddr, dir: &Path
         s.file.realtime.wait.as_str().into(),
         "--summary".into(),
         dir.join("bridge.json").display().to_string(),
+        "--trace".into(),
+        dir.join(LINK_CSV).display().to_string(),
+        "--trace-capacity".into(),
+        s.file.samples.to_string(),
     ];
     if b.allow_any_interface {
         a.push("--allow-any-interface".into());
@@ -179,6 +189,12 @@ mod tests {
             (parsed.board, parsed.samples, parsed.link_test_pings),
             (addr, Some(400), 50)
         );
+        assert_eq!(
+            parsed.trace.trace,
+            Some(std::env::temp_dir().join(LINK_CSV)),
+            "the link trace, for a board without truth"
+        );
+        assert_eq!(plan.trace_capacity, 400);
         assert_eq!(parsed.clock, ClockMode::Lockstep);
         assert_eq!(
             parsed.wait,

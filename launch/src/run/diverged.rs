@@ -5,6 +5,7 @@
 //! would be figures of NaN, so the launcher says instead what diverged, where, and exits
 //! [`node_runtime::ExitCode::Diverged`].
 
+use monitor::report::PositionSource;
 use wire::{PlantTruth, ServoTelemetry};
 
 /// A position beyond this is a divergence although it is finite, µm: a metre, far beyond
@@ -28,17 +29,26 @@ pub fn first_crash_stop(truth: &[PlantTruth]) -> Option<String> {
 
 /// The first sample at which the loop diverged, in words: the signal, its value, the
 /// sample and its time. `None` when every value of both traces is finite and every
-/// position within [`POSITION_LIMIT_UM`].
+/// position within [`POSITION_LIMIT_UM`]. A truth trace without physics (a board that
+/// writes no truth: [`PositionSource::Measured`]) is judged by what it has, the measured
+/// position and the time.
 pub fn first_divergence(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Option<String> {
+    let measured = PositionSource::of_truth(truth).is_measured();
     let plant = truth.iter().find_map(|t| {
-        let positions = [("y_um", t.y_um), ("yv_um", t.yv_um), ("yp_um", t.yp_um)];
-        let others = [
-            ("t_s", t.t_s),
-            ("d_um", t.d_um),
-            ("y_meas_um", t.y_meas_um),
-            ("u_vcm_applied_v", t.u_vcm_applied_v),
-            ("u_pzt_applied_v", t.u_pzt_applied_v),
-        ];
+        let (positions, others): (&[(&str, f64)], &[(&str, f64)]) = if measured {
+            (&[("y_meas_um", t.y_meas_um)], &[("t_s", t.t_s)])
+        } else {
+            (
+                &[("y_um", t.y_um), ("yv_um", t.yv_um), ("yp_um", t.yp_um)],
+                &[
+                    ("t_s", t.t_s),
+                    ("d_um", t.d_um),
+                    ("y_meas_um", t.y_meas_um),
+                    ("u_vcm_applied_v", t.u_vcm_applied_v),
+                    ("u_pzt_applied_v", t.u_pzt_applied_v),
+                ],
+            )
+        };
         positions
             .iter()
             .find(|(_, v)| !v.is_finite() || v.abs() > POSITION_LIMIT_UM)
@@ -146,6 +156,27 @@ mod tests {
         let msg = first_divergence(&t, &[]).unwrap();
         assert!(
             msg.contains("y_um = 2000000.000, beyond") && msg.contains("sample 7"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_trace_without_physics_is_judged_by_its_measured_position() {
+        // A bridge's link trace: the physics NaN throughout, which is no divergence.
+        let mut t: Vec<_> = (0..10)
+            .map(|k| PlantTruth {
+                y_meas_um: 0.5,
+                ..truth(k, f64::NAN)
+            })
+            .collect();
+        for x in &mut t {
+            (x.yv_um, x.yp_um, x.d_um) = (f64::NAN, f64::NAN, f64::NAN);
+        }
+        assert_eq!(first_divergence(&t, &[]), None);
+        t[5].y_meas_um = f64::NAN;
+        let msg = first_divergence(&t, &[]).unwrap();
+        assert!(
+            msg.contains("y_meas_um = NaN") && msg.contains("sample 5"),
             "{msg}"
         );
     }

@@ -227,52 +227,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
         }
         Transport::Ipc => {
             let without = run_ipc(s, &dir, opts, stop)?;
-            let mut monitor_failed = without.monitor;
-            let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
-                .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
-            let tele_path = dir.join("telemetry.csv");
-            let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
-                // A servo that was killed wrote no trace: the report is the plant's.
-                Vec::new()
-            } else {
-                read_csv(&tele_path)
-                    .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
-            };
-            check_divergence(&truth, &tele, &dir)?;
-            let host_path = dir.join(host::HOST_CSV);
-            let samples: Vec<HostSample> = if host_path.exists() {
-                read_csv(&host_path)
-                    .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
-            } else {
-                Vec::new()
-            };
-            let mut rep =
-                report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
-            let read = |f: &str| -> Option<serde_json::Value> {
-                serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
-            };
-            let mut rt = serde_json::Map::new();
-            for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
-                if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
-                    rt.insert(node.into(), v);
-                }
-            }
-            rep.rt = Some(serde_json::Value::Object(rt));
-            if s.file.bridge.is_some() {
-                rep.link = read("bridge.json");
-            }
-            if monitor_failed.is_none() && s.file.monitor.enabled {
-                // The monitor's summary as its type: a summary it could not write whole,
-                // or one that does not read, is the monitor's failure, said with the file.
-                match crate::report::MonitorBrief::read(&dir.join("monitor")) {
-                    Ok(m) => rep.monitor = Some(m),
-                    Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
-                }
-            }
-            rep.monitor_failed = monitor_failed;
-            rep.servo_failed = without.servo;
-            rep.link_failed = without.link;
-            rep
+            ipc_report(s, &dir, without)?
         }
     };
     rep.run_dir = Some(dir.display().to_string());
@@ -280,6 +235,75 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
     let json = serde_json::to_string_pretty(&rep).map_err(|e| RunError::Setup(e.to_string()))?;
     std::fs::write(dir.join("report.json"), json + "\n")
         .map_err(|e| RunError::Setup(format!("cannot write the report: {e}")))?;
+    Ok(rep)
+}
+
+/// The plant side's trace of an ipc run: plant-node's or the emulator's `truth.csv`;
+/// for a board that writes no truth (a `[bridge]` run without `truth.csv`), the bridge's
+/// link trace ([`bridge::LINK_CSV`]), which the report reads as the measured view.
+fn plant_side_trace(s: &Scenario, dir: &std::path::Path) -> Result<Vec<PlantTruth>, RunError> {
+    let truth = dir.join("truth.csv");
+    if s.file.bridge.is_some() && !truth.exists() {
+        let link = dir.join(bridge::LINK_CSV);
+        return read_csv(&link).map_err(|e| {
+            RunError::Setup(format!(
+                "reading the bridge's link trace (the board wrote no truth.csv): {e}"
+            ))
+        });
+    }
+    read_csv(&truth).map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))
+}
+
+/// The report of an ipc run from its run directory: the traces, the host samples, the
+/// nodes' real-time knobs, the link, the monitor's brief, and what ran on without whom.
+fn ipc_report(
+    s: &Scenario,
+    dir: &std::path::Path,
+    without: supervise::RanOnWithout,
+) -> Result<RunReport, RunError> {
+    let mut monitor_failed = without.monitor;
+    let truth = plant_side_trace(s, dir)?;
+    let tele_path = dir.join("telemetry.csv");
+    let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
+        // A servo that was killed wrote no trace: the report is the plant's.
+        Vec::new()
+    } else {
+        read_csv(&tele_path)
+            .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
+    };
+    check_divergence(&truth, &tele, dir)?;
+    let host_path = dir.join(host::HOST_CSV);
+    let samples: Vec<HostSample> = if host_path.exists() {
+        read_csv(&host_path)
+            .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
+    } else {
+        Vec::new()
+    };
+    let mut rep = report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
+    let read = |f: &str| -> Option<serde_json::Value> {
+        serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
+    };
+    let mut rt = serde_json::Map::new();
+    for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
+        if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
+            rt.insert(node.into(), v);
+        }
+    }
+    rep.rt = Some(serde_json::Value::Object(rt));
+    if s.file.bridge.is_some() {
+        rep.link = read("bridge.json");
+    }
+    if monitor_failed.is_none() && s.file.monitor.enabled {
+        // The monitor's summary as its type: a summary it could not write whole, or one
+        // that does not read, is the monitor's failure, said with the file.
+        match crate::report::MonitorBrief::read(&dir.join("monitor")) {
+            Ok(m) => rep.monitor = Some(m),
+            Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
+        }
+    }
+    rep.monitor_failed = monitor_failed;
+    rep.servo_failed = without.servo;
+    rep.link_failed = without.link;
     Ok(rep)
 }
 

@@ -11,11 +11,14 @@ use dsa_protocol::{decode, Arm, Frame, Message, MAX_FRAME_LEN};
 
 const BIN: &str = env!("CARGO_BIN_EXE_board-emu");
 
-#[test]
-fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
-    let dir = Scratch::new("cli");
+/// Runs the binary for a bounded virtual run of 5 ticks (with `extra` flags) as a host
+/// would, to its end; its folder, where it wrote its files.
+fn five_tick_run(tag: &str, extra: &[&str]) -> Scratch {
+    let dir = Scratch::new(tag);
     let mut child = Command::new(BIN)
-        .args(["--clock", "virtual", "--samples", "5", "--out"])
+        .args(["--clock", "virtual", "--samples", "5"])
+        .args(extra)
+        .arg("--out")
         .arg(&dir.0)
         .stdout(Stdio::piped())
         .spawn()
@@ -52,6 +55,12 @@ fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
     assert_eq!(status.code(), Some(0));
     let last = lines.next().unwrap().unwrap();
     assert!(last.starts_with("board-emu: 5 ticks (answered 5"), "{last}");
+    dir
+}
+
+#[test]
+fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
+    let dir = five_tick_run("cli", &[]);
     let rows: Vec<wire::PlantTruth> = wire::trace::read_csv(&dir.0.join("truth.csv")).unwrap();
     assert_eq!(rows.len(), 5);
     let json = std::fs::read_to_string(dir.0.join("summary.json")).unwrap();
@@ -61,6 +70,29 @@ fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
         (Some(5), Some("completed"))
     );
     assert_eq!(v["session_id"].as_u64(), Some(SESSION));
+}
+
+#[test]
+fn a_board_with_its_truth_off_writes_its_summary_and_no_truth() {
+    // A board as hardware is: nobody knows its head's true position.
+    let dir = five_tick_run("cli-no-truth", &["--no-truth"]);
+    assert!(!dir.0.join("truth.csv").exists());
+    let json = std::fs::read_to_string(dir.0.join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        (v["ticks"].as_u64(), v["outcome"].as_str()),
+        (Some(5), Some("completed"))
+    );
+    assert_eq!(
+        (v["trace_rows"].as_u64(), v["trace_dropped"].as_u64()),
+        (Some(0), Some(0))
+    );
+    // The same as a configuration key.
+    let path = dir.0.join("board.toml");
+    std::fs::write(&path, "truth = false\n").unwrap();
+    let cfg = board_emu::config::BoardConfig::load(&path).unwrap();
+    assert!(!cfg.truth && cfg.plan().unwrap().trace_capacity == 0);
+    assert!(board_emu::config::BoardConfig::default().truth);
 }
 
 #[test]
