@@ -325,3 +325,126 @@ fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
     drop(dir);
     assert!(!services_exist(&inst));
 }
+
+#[test]
+fn a_board_that_writes_no_truth_ends_in_the_measured_view_report() {
+    // A board as hardware is: at an address (not the emulator the launcher starts), and
+    // nobody knows its head's true position. board-emu by hand with its truth off plays
+    // it. The run ends 0 with the report of what the host saw: settling, overshoot and
+    // PES of the measured position, labelled, the link's figures, the board's safe
+    // states, and the fields only a truth can give absent from report.json.
+    let _serial = serial();
+    let dir = Scratch::new("bridge-nt");
+    let inst = unique("brnt");
+    let samples = 6000u64;
+    let board_dir = dir.path("board");
+    let board_toml = dir.path("board.toml");
+    // The scenario's drive, seed and quiet start; its virtual clock waits up to 5 s for
+    // each command (a starved host's answer is late, never lost, as in lockstep).
+    std::fs::write(
+        &board_toml,
+        format!(
+            "seed = 7\ndisturbances_from_sample = 3000\nclock = \"virtual\"\nsamples = {samples}\nloss_timeout_ms = 5000\n"
+        ),
+    )
+    .unwrap();
+    let mut board = Command::new(exe())
+        .args(["board-emu", "--config", board_toml.to_str().unwrap()])
+        .args([
+            "--no-truth",
+            "--quiet",
+            "--out",
+            board_dir.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(board.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("board-emu: listening on ")
+        .unwrap_or_else(|| panic!("{line}"))
+        .to_string();
+    let text = bridge_text(&inst, 3, samples).replace(
+        "link_test_pings = 50\n",
+        &format!("link_test_pings = 50\nboard = \"{addr}\"\n"),
+    );
+    let file = scenario(&dir, "s", &text);
+    let out = dir.path("run");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let board_status = board.wait().unwrap();
+    assert!(o.status.success(), "{}", explain(&o));
+    assert_eq!(board_status.code(), Some(0));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("positions: measured (no truth)"),
+        "{stdout}"
+    );
+    assert!(!out.join("truth.csv").exists() && !board_dir.join("truth.csv").exists());
+    assert!(board_dir.join("summary.json").exists());
+    let link: Vec<wire::PlantTruth> = wire::trace::read_csv(&out.join("link.csv")).unwrap();
+    assert_eq!(link.len() as u64, samples);
+    assert!(link
+        .iter()
+        .all(|t| t.y_um.is_nan() && t.y_meas_um.is_finite()));
+
+    // The measured view of the in-process run of the same scenario and D: lockstep
+    // carries every bit of the measurement, so the report's rows are the same.
+    let s = Scenario::load(&file).unwrap();
+    let (truth, tele) = run_inproc(&s).unwrap();
+    let stripped: Vec<wire::PlantTruth> = truth
+        .iter()
+        .map(|t| wire::PlantTruth {
+            y_um: f64::NAN,
+            yv_um: f64::NAN,
+            yp_um: f64::NAN,
+            d_um: f64::NAN,
+            ..*t
+        })
+        .collect();
+    let want =
+        serde_json::to_value(launch::report::build(&s, &stripped, &tele, &[], true).unwrap())
+            .unwrap();
+    let r = report(&out);
+    assert_eq!(r["position"], "measured (no truth)");
+    assert_eq!(r["seeks"], want["seeks"]);
+    assert_eq!(r["track_following"], want["track_following"]);
+    for k in ["settling_time_ms", "overshoot_pct"] {
+        assert!(r["seeks"][0][k].is_number(), "{k}: {}", r["seeks"][0]);
+    }
+    assert!(r["track_following"][0]["three_sigma_nm"].is_number());
+    // Absent, not zero: what only a plant's truth knows.
+    assert!(
+        r["seeks"][0].get("pzt_stroke_um").is_none(),
+        "{}",
+        r["seeks"][0]
+    );
+    for k in ["watchdog_trips", "crash_stops"] {
+        assert!(r["safety"].get(k).is_none(), "{k}: {}", r["safety"]);
+    }
+    assert!(r["timing"].get("lateness").is_none(), "{}", r["timing"]);
+    // The host's own figures, and the board's, are there.
+    assert_eq!(r["timing"]["ticks"], samples);
+    assert_eq!(r["safety"]["final_safe_state"], "none");
+    assert_eq!(r["safety"]["safe_state_ticks"], 0);
+    assert_eq!(r["link"]["outcome"], "completed");
+    assert_eq!(r["link"]["counts"]["samples"], samples);
+    assert_eq!(r["link"]["faults"].as_array().map(Vec::len), Some(0));
+    // The monitor's record falls back the same way.
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("monitor").join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(m["tracking"]["position"], "measured (no truth)");
+    assert!(m["tracking"]["seeks"][0]["paper_band"]["settling_time_s"].is_number());
+    assert!(!services_exist(&inst));
+}
