@@ -330,3 +330,115 @@ fn a_dead_servo_never_blocks_the_servo_started_after_it() {
     );
     assert!(!services_exist(&inst));
 }
+
+/// Starts the foreign observer on `inst` and waits until it has subscribed.
+fn start_observer(
+    inst: &str,
+) -> (
+    std::process::Child,
+    std::io::Lines<std::io::BufReader<std::process::ChildStdout>>,
+) {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_foreign-observer"))
+        .arg(inst)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let first = lines.next().expect("the observer prints a line").unwrap();
+    assert_eq!(first, "subscribed");
+    (child, lines)
+}
+
+#[test]
+fn an_observer_still_subscribed_when_the_run_ends_is_named_and_fails_nothing() {
+    // A live reader of the `sample` service, its node unnamed as another program's (the
+    // Python binding's default), attached before the run and still there after it.
+    let _serial = serial();
+    let dir = Scratch::new("observer");
+    let inst = unique("obs");
+    let (mut observer, mut lines) = start_observer(&inst);
+    let pid = observer.id();
+    let file = short_lockstep(&dir, &inst);
+    let out = dir.path("run");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    // Exit 0 (never 14: the resources are the observer's, not a leak), the holder named
+    // with its pid and executable, and what it holds.
+    assert!(o.status.success(), "{}", explain(&o));
+    assert!(!err.contains("left behind"), "{err}");
+    assert!(
+        err.contains(&format!(
+            "an unnamed node (pid {pid}, foreign-observer) on hdd-servo/{inst}/sample"
+        )),
+        "{err}"
+    );
+    assert_eq!(traces(&out).0.len(), 2000);
+    assert!(
+        services_exist(&inst),
+        "the observer still holds its service"
+    );
+
+    // It ends as programs end: what it alone held goes with it.
+    drop(observer.stdin.take());
+    assert!(observer.wait().unwrap().success());
+    let last = lines.next().unwrap().unwrap();
+    let n: u64 = last
+        .strip_prefix("received ")
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{last}"));
+    assert!(n > 0 && n <= 2000, "{last}");
+    assert!(
+        wait_until(Duration::from_secs(5), || !services_exist(&inst)),
+        "the observer's service outlived it"
+    );
+}
+
+#[test]
+fn an_observer_killed_after_a_run_is_cleaned_at_the_next_start() {
+    // The observer outlives the run, then is killed: its node and the service it held
+    // stay (nobody is there to remove them) until the instance's next run, which
+    // removes them, says so, and leaves nothing.
+    let _serial = serial();
+    let dir = Scratch::new("observer-kill");
+    let inst = unique("obsk");
+    let (mut observer, _lines) = start_observer(&inst);
+    let pid = observer.id();
+    let file = short_lockstep(&dir, &inst);
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        dir.path("first").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    observer.kill().unwrap();
+    observer.wait().unwrap();
+    assert!(
+        services_exist(&inst),
+        "a killed observer leaves its service"
+    );
+
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        dir.path("second").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{}", explain(&o));
+    assert!(
+        err.contains("removed the stale resources of 1 dead node")
+            && err.contains(&format!("unnamed node of foreign-observer (pid {pid})")),
+        "{err}"
+    );
+    assert_eq!(traces(&dir.path("second")).0.len(), 2000);
+    assert!(!services_exist(&inst));
+}

@@ -96,28 +96,52 @@ pub(super) fn run_ipc(
     let mut children: Vec<Running> = Vec::with_capacity(3);
     let result = supervise(s, dir, &exe, stop, &mut children);
     stop_all(&mut children, GRACE);
-    // Every child is reaped. Anything of the instance still in shared memory belongs to
-    // a child that was killed: clean it, then check. What live processes of someone else
-    // hold (a recorder that joined the run) is theirs, never a leftover of this run.
-    if instance_services_exist(&s.instance) {
-        if let Ok(cleaned) = loop_ipc::guard::clean_dead_nodes(&s.instance) {
-            if let Some(msg) = cleaned.message(&s.instance) {
-                eprintln!("launch: {msg}");
-            }
-        }
-    }
-    if instance_services_exist(&s.instance) {
-        let others = loop_ipc::guard::others_alive(&s.instance).unwrap_or_default();
-        if others.is_empty() {
-            return Err(RunError::Leftovers(s.instance.to_string()));
-        }
-        eprintln!(
-            "launch: instance `{}` is still in use by {}: its resources are theirs",
-            s.instance,
-            wire::names::list_nodes(&others)
-        );
-    }
+    check_leftovers(&s.instance)?;
     result
+}
+
+/// After every child is reaped: anything of the instance still in shared memory belongs
+/// to a child that was killed (or an observer that was): its dead nodes are cleaned, then
+/// what is left is looked at. Services that a live node of another process holds (a
+/// reader that joined the run: a Python subscriber, `iox2`, a monitor by hand) are
+/// theirs: said on stderr with each holder's node, pid and executable, and never a
+/// failure; iceoryx2 removes them when their last holder ends (one that is killed leaves
+/// them for the instance's next start to clean). Services that no live process holds are
+/// a leak: [`RunError::Leftovers`].
+fn check_leftovers(instance: &wire::Instance) -> Result<(), RunError> {
+    if !instance_services_exist(instance) {
+        return Ok(());
+    }
+    if let Ok(cleaned) = loop_ipc::guard::clean_dead_nodes(instance) {
+        if let Some(msg) = cleaned.message(instance) {
+            eprintln!("launch: {msg}");
+        }
+    }
+    if !instance_services_exist(instance) {
+        return Ok(());
+    }
+    let holders = loop_ipc::guard::service_holders(instance).unwrap_or_default();
+    if holders.alive.is_empty() || !holders.unheld.is_empty() {
+        if !holders.unheld.is_empty() {
+            eprintln!(
+                "launch: instance `{instance}`: no live process holds {}",
+                holders.unheld.join(", ")
+            );
+        }
+        return Err(RunError::Leftovers(instance.to_string()));
+    }
+    let n = holders.alive.len();
+    eprintln!(
+        "launch: instance `{instance}`: the run left its services to {n} live observer{} of another process: {}; they are theirs, removed when the last holder ends (a holder that is killed leaves them for the instance's next start to clean)",
+        if n == 1 { "" } else { "s" },
+        holders
+            .alive
+            .iter()
+            .map(|h| h.to_string())
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    Ok(())
 }
 
 fn child_failed(c: &Running, st: ExitStatus) -> RunError {
