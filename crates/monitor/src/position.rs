@@ -104,10 +104,11 @@ impl PositionSource {
     /// `y_meas − yr` measured; `None` when the row has no position.
     #[inline]
     pub fn pes_um(self, r: &TraceRow, yr_um: f64) -> Option<f64> {
-        self.has_position(r).then(|| match self {
+        let pes_um = match self {
             Self::Truth => r.y_um - r.d_um - yr_um,
             Self::Measured => r.y_meas_um - yr_um,
-        })
+        };
+        self.has_position(r).then_some(pes_um)
     }
 
     /// The PES of one truth against the reference `yr_um`, µm (as [`Self::pes_um`]).

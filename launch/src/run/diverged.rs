@@ -27,6 +27,9 @@ pub fn first_crash_stop(truth: &[PlantTruth]) -> Option<String> {
     ))
 }
 
+/// A named value of a trace row.
+type Signal<'a> = (&'a str, f64);
+
 /// The first sample at which the loop diverged, in words: the signal, its value, the
 /// sample and its time. `None` when every value of both traces is finite and every
 /// position within [`POSITION_LIMIT_UM`]. A truth trace without physics (a board that
@@ -35,7 +38,7 @@ pub fn first_crash_stop(truth: &[PlantTruth]) -> Option<String> {
 pub fn first_divergence(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Option<String> {
     let measured = PositionSource::of_truth(truth).is_measured();
     let plant = truth.iter().find_map(|t| {
-        let (positions, others): (&[(&str, f64)], &[(&str, f64)]) = if measured {
+        let (positions, others): (&[Signal], &[Signal]) = if measured {
             (&[("y_meas_um", t.y_meas_um)], &[("t_s", t.t_s)])
         } else {
             (
