@@ -44,6 +44,7 @@ use crate::plot::PlotError;
 mod options;
 mod outages;
 mod run_dir;
+mod stretch;
 mod summary;
 mod text;
 mod timing;
@@ -58,6 +59,7 @@ pub use outages::{
     OutageHost, OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
 };
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
+pub use stretch::pes_um;
 pub use summary::{
     machine, read_summary, versions, LoopAccounting, Machine, MonitorCost, RunMeta, ScenarioSeen,
     Summary, Versions,
@@ -66,8 +68,8 @@ pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
 pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
 pub use tracking::{
-    analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,
-    SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,
+    analyze_tracking, mode_name, PesReport, PsdReport, RunoutReport, SeekReport, SeekSource,
+    StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,
 };
 
 /// Default track pitch, nm (an assumption: the paper gives none).

@@ -1,6 +1,6 @@
 //! The tracking analysis of a trace: seeks found and matched to their requests, their
-//! settling figures, and the PES, PSD and runout of each track-following stretch (see
-//! the [report module](super) for the rules).
+//! settling figures, the report types, and the stretches chosen (each stretch's PES, PSD
+//! and runout: [`super::stretch`]; see the [report module](super) for the rules).
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -8,10 +8,9 @@ use std::ops::Range;
 use serde::{Deserialize, Serialize};
 use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_VCM_ONLY};
 
-use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES};
-use crate::metrics::{
-    pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, welch_psd, Psd, SeekMetrics,
-};
+use super::stretch::stretch_report;
+use super::{ReportOptions, MIN_STRETCH_SAMPLES};
+use crate::metrics::{seek_metrics, settling_time_abs_s, Psd, SeekMetrics};
 use crate::position::PositionSource;
 use crate::seeks::PAPER_BAND_FRACTION;
 use crate::seeks::{find_seeks, row_at_or_after, seek_record_end, seek_start_um, FoundSeek};
@@ -247,72 +246,8 @@ pub struct TrackingAnalysis {
     pub(super) stretch_psd: Vec<Option<Psd>>,
 }
 
-/// The PES of the rows `part` (which start at `rows[start]`) that have a position
-/// (`source`: the plant's truth, or the measured position): y − d − yr, the head's
-/// distance from the track it should follow, or y_meas − yr measured (yr from the servo's
-/// telemetry, the last one known where a row has none, 0 before the first). At yr = 0
-/// the truth's is the in-process runner's y − d.
-pub fn pes_um(
-    rows: &[TraceRow],
-    start: usize,
-    part: &[TraceRow],
-    source: PositionSource,
-) -> Vec<f64> {
-    let mut yr = rows[..start]
-        .iter()
-        .rev()
-        .find(|r| r.has_telemetry == 1 && r.yr_um.is_finite())
-        .map_or(0.0, |r| r.yr_um);
-    let mut out = Vec::with_capacity(part.len());
-    for r in part {
-        if r.has_telemetry == 1 && r.yr_um.is_finite() {
-            yr = r.yr_um;
-        }
-        out.extend(source.pes_um(r, yr));
-    }
-    out
-}
-
-/// The PES of `part` (whose rows with a position `pes` holds, in order) without the
-/// samples that an outage of `rows` touched: from its first missed tick to
-/// [`super::OUTAGE_RECOVERY_TICKS`] after its last.
-fn untouched_pes(
-    rows: &[TraceRow],
-    part: &[TraceRow],
-    pes: &[f64],
-    source: PositionSource,
-) -> Option<UntouchedPes> {
-    let truth: Vec<&TraceRow> = rows.iter().filter(|r| r.has_truth == 1).collect();
-    let spans: Vec<(u64, u64)> = super::outages::outage_spans(truth.iter().map(|r| r.miss != 0))
-        .into_iter()
-        .map(|(i, n)| {
-            let from = truth[i].seq;
-            (from, from + n as u64 + super::OUTAGE_RECOVERY_TICKS)
-        })
-        .collect();
-    let touches = |seq: u64| spans.iter().any(|&(a, b)| (a..b).contains(&seq));
-    let kept: Vec<f64> = part
-        .iter()
-        .filter(|r| source.has_position(r))
-        .zip(pes)
-        .filter(|(r, _)| !touches(r.seq))
-        .map(|(_, p)| *p)
-        .collect();
-    let (first, last) = (part.first()?.seq, part.last()?.seq);
-    let outages = spans
-        .iter()
-        .filter(|&&(a, b)| a <= last && b > first)
-        .count();
-    let s = pes_stats(&kept).ok()?;
-    Some(UntouchedPes {
-        outages,
-        excluded_samples: (pes.len() - kept.len()) as u64,
-        pes: PesReport::of(&s),
-    })
-}
-
 /// Ticks in `[from, to)` and how many of them have no position in `rows[range]`.
-fn coverage(
+pub(super) fn coverage(
     rows: &[TraceRow],
     range: Range<usize>,
     from: u64,
@@ -327,7 +262,7 @@ fn coverage(
     (expected, expected.saturating_sub(recorded))
 }
 
-fn majority_mode(rows: &[TraceRow]) -> String {
+pub(super) fn majority_mode(rows: &[TraceRow]) -> String {
     let mut counts: BTreeMap<i64, usize> = BTreeMap::new();
     for r in rows.iter().filter(|r| r.has_telemetry == 1) {
         *counts.entry(r.mode).or_default() += 1;
@@ -337,14 +272,6 @@ fn majority_mode(rows: &[TraceRow]) -> String {
         .max_by_key(|&(m, n)| (n, -m))
         .map_or("unknown", |(m, _)| mode_name(m))
         .to_string()
-}
-
-fn largest_pow2_at_most(n: usize) -> usize {
-    if n == 0 {
-        0
-    } else {
-        1 << (usize::BITS - 1 - n.leading_zeros())
-    }
 }
 
 /// The track-following stretches an analysis covers.
@@ -535,85 +462,6 @@ fn seek_report(
         note,
     };
     (report, settle)
-}
-
-/// The report of one track-following stretch `[from, to)`, the `index`-th, with its PES
-/// and PSD for the plots.
-fn stretch_report(
-    rows: &[TraceRow],
-    opts: &ReportOptions,
-    source: PositionSource,
-    index: usize,
-    (from, to, kind): (u64, u64, StretchSource),
-) -> (StretchReport, Vec<f64>, Option<Psd>) {
-    let range = row_at_or_after(rows, from)..row_at_or_after(rows, to);
-    let part = &rows[range.clone()];
-    let (expected, missing) = coverage(rows, range.clone(), from, to, source);
-    let pes = pes_um(rows, range.start, part, source);
-    let mut notes: Vec<String> = Vec::new();
-    let pes_report = match pes_stats(&pes) {
-        Ok(s) => Some(PesReport::of(&s)),
-        Err(e) => {
-            notes.push(format!("no PES statistics: {e}"));
-            None
-        }
-    };
-    let untouched = untouched_pes(rows, part, &pes, source);
-    let complete = missing == 0 && !pes.is_empty();
-    if missing > 0 {
-        notes.push(format!(
-            "{missing} of the {expected} samples were not recorded: no PSD, no runout split"
-        ));
-    }
-    let nperseg = largest_pow2_at_most(pes.len().min(MAX_PSD_SEGMENT));
-    let psd = if complete && nperseg >= 16 {
-        welch_psd(&pes, 1.0 / opts.ts_s(), nperseg).ok()
-    } else {
-        if complete {
-            notes.push(format!(
-                "{} samples are too few for a PSD (16 at least)",
-                pes.len()
-            ));
-        }
-        None
-    };
-    let runout = match opts.samples_per_rev {
-        Some(spr) if complete => match rro_nrro_split(&pes, spr) {
-            Ok(s) => Some(RunoutReport {
-                samples_per_rev: s.samples_per_rev,
-                revolutions: s.revolutions,
-                rpe_peak_to_peak_nm: s.rro_peak_to_peak * 1e3,
-                rpe_three_sigma_nm: s.rro_three_sigma * 1e3,
-                nrpe_three_sigma_nm: s.nrro_three_sigma * 1e3,
-            }),
-            Err(e) => {
-                notes.push(format!("no runout split: {e}"));
-                None
-            }
-        },
-        _ => None,
-    };
-    let report = StretchReport {
-        index,
-        source: kind,
-        from_seq: from,
-        to_seq: to,
-        mode: majority_mode(part),
-        recorded_samples: pes.len() as u64,
-        missing_samples: missing,
-        pes: pes_report,
-        untouched,
-        psd: psd.as_ref().map(|p| PsdReport {
-            nperseg,
-            df_hz: p.df_hz(),
-            total_power_nm2: p.total_power() * 1e6,
-            freq_hz: p.freq_hz.clone(),
-            density_um2_per_hz: p.density.clone(),
-        }),
-        runout,
-        note: (!notes.is_empty()).then(|| notes.join("; ")),
-    };
-    (report, pes, psd)
 }
 
 #[cfg(test)]
