@@ -14,7 +14,7 @@
 //! - Ticks wrap: compare them with [`tick_delta`] and [`tick_after`].
 //!
 //! `PROTOCOL.md` beside this crate is the byte layout, enough to write the board side in
-//! C; its worked examples are the golden bytes of `tests/golden.rs`.
+//! C; its worked examples are the golden bytes of `tests/it/golden.rs`.
 //!
 //! Feature `std` (off by default) implements `std::error::Error` for the error enums.
 //!

@@ -9,7 +9,7 @@
 //! - the safe state is entered at the M-th missed command after the last one
 //!   (`plant_node::protection::verify_trace`).
 //!
-//! The test suite (`tests/tests/faults.rs`) runs every case 20 times; `launch faults
+//! The test suite (`tests/tests/it/faults.rs`) runs every case 20 times; `launch faults
 //! --trials N` runs them longer.
 
 pub mod cases;
@@ -62,7 +62,7 @@ pub enum FaultChecks {
     /// nothing left behind, ticks = answered + missed, the records complete, the arm
     /// inside its stroke, the safe state at the M-th missed command. The other checks
     /// still run; what they found is kept in [`Facts::host_dependent`], not failed on.
-    /// Their physics is asserted exactly in simulated time (`crates/lab/tests/faults_sim.rs`).
+    /// Their physics is asserted exactly in simulated time (`crates/lab/tests/it/faults_sim.rs`).
     AnyHost,
 }
 

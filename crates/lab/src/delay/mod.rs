@@ -13,7 +13,7 @@
 //!   settling times by the monitor's `seek_metrics`.
 //!
 //! On the nominal model a told controller loses nothing (its loop is the undelayed one
-//! shifted by D samples, `crates/servo-node/tests/servo/delay.rs`); what D costs shows on
+//! shifted by D samples, `crates/servo-node/tests/it/delay.rs`); what D costs shows on
 //! the emulated drive and in the margins measured here.
 //!
 //! [`render`] prints the tables.

@@ -3,7 +3,7 @@
 //!
 //! The drain loop (when it wakes, how it drains, when it ends) is `src/cli/drain.rs`;
 //! this file holds the command line, its checks, and the setup and the end of a
-//! recording around that loop. Its tests are in `tests/recording`.
+//! recording around that loop. Its tests are in `tests/it/recording`.
 //!
 //! # How it is scheduled
 //!

@@ -1,4 +1,4 @@
-// Generates the reference .hgrm files of crates/monitor/tests/integration/hgrm.rs with
+// Generates the reference .hgrm files of crates/monitor/tests/it/recording/hgrm.rs with
 // HdrHistogram's own Java implementation (Debian package libhdrhistogram-java 2.1.11):
 //
 //   javac -cp /usr/share/java/hdrhistogram.jar -d /tmp GenHgrm.java

@@ -34,7 +34,7 @@
 //! before the first tick. Allocation: none of ours; iceoryx2 0.10 itself allocates once
 //! in every `loan_uninit` (an `Rc` of the chunk's shared state in
 //! `SampleMutUninit::new`, freed at the send), two per tick here (sample, truth), which
-//! `tests/node_no_alloc.rs` counts.
+//! `tests/it/node_no_alloc.rs` counts.
 
 mod args;
 mod error;

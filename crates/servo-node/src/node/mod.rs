@@ -32,7 +32,7 @@
 //! allocated and touched before the `Command` publisher exists; a period takes no lock of
 //! ours, prints nothing and makes no system call but those of the transport and the
 //! clock. Allocation in a period: none of ours; iceoryx2 0.10 itself allocates inside
-//! `loan_uninit` (measured by `tests/node_no_alloc.rs`, see `docs/reference.md`, "What one
+//! `loan_uninit` (measured by `tests/it/node_no_alloc.rs`, see `docs/reference.md`, "What one
 //! period costs besides the law").
 
 mod error;

@@ -1,0 +1,325 @@
+//! The plant swapped for a board: servo-node (unchanged) ⇄ iceoryx2 ⇄ bridge-node ⇄ UDP
+//! ⇄ board-emu, started by the launcher from a scenario's `[bridge]` table.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use crate::common::*;
+use launch::run::run_inproc;
+use launch::scenario::Scenario;
+
+fn bridge_text(instance: &str, d: u32, samples: u64) -> String {
+    format!(
+        r#"
+name = "bridge-test"
+instance = "{instance}"
+clock = "lockstep"
+transport = "ipc"
+seed = 7
+samples = {samples}
+disturbances_from_sample = 3000
+
+[[seek]]
+at_sample = 200
+yr_um = 2.0
+
+[[seek]]
+at_sample = 1600
+yr_um = 1.5
+
+[[track_following]]
+from_sample = 4000
+to_sample = {samples}
+
+[monitor]
+enabled = true
+
+[bridge]
+delay_periods = {d}
+link_test_pings = 50
+"#
+    )
+}
+
+fn inproc(path: &Path) -> (Vec<wire::PlantTruth>, Vec<wire::ServoTelemetry>) {
+    run_inproc(&Scenario::load(path).unwrap()).unwrap()
+}
+
+#[test]
+fn lockstep_through_the_bridge_and_the_board_is_bit_identical_to_the_in_process_runner() {
+    // Every column of the board's truth and of the servo's telemetry but the wall-clock
+    // stamps, equal to the in-process runner with the same D: the protocol carries every
+    // bit of the measurement and of the commands, the board applies command k at tick
+    // k + D exactly as the in-process drive does, and the servo, told D, predicts the
+    // same. D = 0 is the plant's own contract; D = 3 an Ethernet board's.
+    let _serial = serial();
+    for d in [0u32, 3] {
+        let dir = Scratch::new("bridge");
+        let inst = unique("br");
+        let file = scenario(&dir, "s", &bridge_text(&inst, d, 6000));
+        let out = dir.path("run");
+        let o = launch(&[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "D = {d}: {}", explain(&o));
+        let ipc = traces(&out);
+        assert_eq!(ipc.0.len(), 6000, "D = {d}");
+        let inp = inproc(&file);
+        assert_same_run(&ipc, &inp);
+        // The in-process drive of D = 3 is not the plant's: it is a different run.
+        if d == 3 {
+            let plain = dir.path("plain.toml");
+            let text = bridge_text(&inst, 0, 6000);
+            std::fs::write(&plain, text).unwrap();
+            let undelayed = inproc(&plain);
+            assert_ne!(
+                undelayed.0[2000].y_um, inp.0[2000].y_um,
+                "D = 3 changes the physics"
+            );
+        }
+        // The bridge's own record: the link test ran and nothing was lost or refused.
+        let b: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("bridge.json")).unwrap())
+                .unwrap();
+        assert_eq!(b["outcome"], "completed", "D = {d}: {b}");
+        assert_eq!(b["delay_periods"], d);
+        assert_eq!(b["link_test"]["sent"], 50);
+        assert_eq!(b["counts"]["samples"], 6000);
+        assert_eq!(b["counts"]["lost_samples"], 0);
+        assert_eq!(b["counts"]["board_held"], 0);
+        assert_eq!(b["counts"]["refused_datagrams"], 0);
+        // The monitor recorded the bridge's truth (the link) to its end: every tick.
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("monitor").join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(m["monitor_lost_total"], 0, "D = {d}: {m}");
+        assert!(!services_exist(&inst), "D = {d}");
+    }
+}
+
+#[test]
+fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenario_over_ipc() {
+    // launch/scenarios/bridge.toml's layout on any host with two CPUs: the servo and the
+    // bridge hand CPU 0 to each other (wait = yield), the board spins on CPU 1. Armed
+    // whatever the link test says (--arm-anyway: on a shared VM its p99.9 rarely fits
+    // D = 2); what is checked is that every tick is accounted for, by the board, the
+    // bridge and the report alike, and that the link's figures are in the report. Then
+    // the same scenario over IPC against plant-node (--plant-node), as the README sets
+    // the two side by side. No timing is asserted: the host decides the misses.
+    let _serial = serial();
+    let dir = Scratch::new("bridge-rt");
+    let inst = unique("brt");
+    let samples = 8000u64;
+    let text = bridge_text(&inst, 2, samples)
+        .replace("clock = \"lockstep\"", "clock = \"realtime\"")
+        .replace("from_sample = 4000", "from_sample = 6000")
+        .replace(
+            "[bridge]\n",
+            "[realtime]\nwait = \"yield\"\nlock_memory = false\n\n\
+             [cpu]\nplant = 0\nservo = 0\nboard = 1\nmonitor = 1\n\n\
+             [bridge]\nerror_limit = 1000\n",
+        );
+    let file = scenario(&dir, "rt", &text);
+    let out = dir.path("bridge");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--arm-anyway",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    // A loaded host can stall CPU 0 long enough (12.5 ms) for the error counter to
+    // fault the link: then the report covers the run up to the fault, and the launcher
+    // says so with exit 11. Either way every tick is accounted for.
+    let r = report(&out);
+    let faulted = r["link_failed"].is_string();
+    assert_eq!(
+        o.status.code(),
+        Some(if faulted { 11 } else { 0 }),
+        "{}",
+        explain(&o)
+    );
+    assert_eq!(r["clock"], "realtime");
+    let t = &r["timing"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
+    let ticks = n(&t["ticks"]);
+    if faulted {
+        assert!(ticks <= samples, "{ticks}");
+    } else {
+        assert_eq!(ticks, samples);
+    }
+    assert_eq!(n(&t["answered"]) + n(&t["missed"]), ticks);
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap()
+    };
+    // The board: every tick answered, missed or priming (the first D), its misses the
+    // report's.
+    let board = read("summary.json");
+    assert_eq!(
+        n(&board["answered"]) + n(&board["missed"]) + n(&board["priming"]),
+        ticks,
+        "{board}"
+    );
+    assert_eq!(n(&board["priming"]), 2);
+    assert_eq!(n(&board["missed"]), n(&t["missed"]), "{board}");
+    // The bridge forwarded every sample it was sent until it stopped, and its count of
+    // the board's held ticks (from the HELD bit of each next sample; the last tick it
+    // saw has none after it) agrees with the board.
+    let link = &r["link"];
+    assert_eq!(
+        link["outcome"],
+        if faulted { "link-faulted" } else { "completed" },
+        "{link}"
+    );
+    assert_eq!(link["link_test"]["sent"], 50);
+    assert_eq!(
+        link["rt"]
+            .as_str()
+            .map(|s| s.contains("cpu: Applied(\"0\")")),
+        Some(true)
+    );
+    let c = &link["counts"];
+    assert_eq!(n(&c["lost_samples"]) + n(&c["stale_samples"]), 0, "{c}");
+    let missed = n(&board["missed"]);
+    if faulted {
+        assert!(n(&c["samples"]) <= ticks, "{c}");
+        assert!(n(&c["board_held"]) <= missed, "{c}");
+    } else {
+        assert_eq!(n(&c["samples"]), samples, "{c}");
+        assert!(
+            (missed.saturating_sub(1)..=missed).contains(&n(&c["board_held"])),
+            "held {} of the board's {missed} misses",
+            c["board_held"]
+        );
+    }
+    // Its round trips: the link test's and the servo's answers, ordered percentiles.
+    for rt in [
+        &link["link_test"]["round_trip_ns"],
+        &link["servo_round_trip_ns"],
+    ] {
+        let p = |k: &str| n(&rt[k]);
+        assert!(p("count") > 0, "{rt}");
+        assert!(
+            p("p50_ns") <= p("p99_ns")
+                && p("p99_ns") <= p("p999_ns")
+                && p("p999_ns") <= p("max_ns"),
+            "{rt}"
+        );
+    }
+    assert!(n(&link["servo_round_trip_ns"]["count"]) <= n(&c["commands_forwarded"]));
+    assert!(!services_exist(&inst));
+
+    // The same scenario over IPC: plant-node on the board's CPU, D = 0, no link.
+    let ipc = dir.path("ipc");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--plant-node",
+        "--out",
+        ipc.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r = report(&ipc);
+    assert_eq!(n(&r["timing"]["ticks"]), samples);
+    assert!(r["link"].is_null(), "no bridge: {}", r["link"]);
+    assert!(ipc.join("plant.json").exists() && !ipc.join("bridge.json").exists());
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ipc.join("plant.json")).unwrap()).unwrap();
+    assert_eq!(n(&plant["missed"]), n(&r["timing"]["missed"]));
+    assert!(!services_exist(&inst));
+}
+
+#[test]
+fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
+    // The nodes by hand: the board and the bridge run D = 2, the servo is told D = 0.
+    // The servo checks the D that every sample carries on the first one and exits 2
+    // (bad input) naming both contracts; nothing is applied.
+    let _serial = serial();
+    let dir = Scratch::new("bridge-d");
+    let inst = unique("brd");
+    let mut board = Command::new(exe())
+        .args([
+            "board-emu",
+            "--clock",
+            "virtual",
+            "--samples",
+            "400",
+            "--quiet",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(board.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("board-emu: listening on ")
+        .unwrap()
+        .to_string();
+    let servo = Command::new(exe())
+        .args([
+            "servo-node",
+            "run",
+            "--instance",
+            &inst,
+            "--delay-periods",
+            "0",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bridge = Command::new(exe())
+        .args([
+            "bridge-node",
+            "--instance",
+            &inst,
+            "--board",
+            &addr,
+            "--delay-periods",
+            "2",
+            "--clock",
+            "lockstep",
+            "--samples",
+            "400",
+            "--link-test-pings",
+            "5",
+            "--peer-timeout-s",
+            "5",
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let servo = servo.wait_with_output().unwrap();
+    let servo_err = String::from_utf8_lossy(&servo.stderr);
+    assert_eq!(servo.status.code(), Some(2), "{servo_err}");
+    assert!(
+        servo_err.contains("D = 2 periods") && servo_err.contains("D = 0 periods"),
+        "{servo_err}"
+    );
+    let bridge = bridge.wait_with_output().unwrap();
+    // The bridge sees its servo vanish (exit 3, peer) and asks the board for its safe
+    // state; the board ends at the bridge's Disarm.
+    assert_eq!(
+        bridge.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&bridge.stderr)
+    );
+    let _ = board.kill();
+    let _ = board.wait();
+    drop(dir);
+    assert!(!services_exist(&inst));
+}
