@@ -13,3 +13,4 @@ mod e2e;
 mod faults;
 mod guard;
 mod monitor;
+mod pd_law;

@@ -2,12 +2,10 @@
 //! executable in process and in lockstep over iceoryx2, against the same law called in
 //! this process, to the bit.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use common::*;
+use crate::common::*;
 use launch::scenario::Scenario;
 use pd_law::PdLaw;
 use servo_node::law::BuildLaw;
