@@ -32,7 +32,7 @@
 //! allocated and touched before the `Command` publisher exists; a period takes no lock of
 //! ours, prints nothing and makes no system call but those of the transport and the
 //! clock. Allocation in a period: none of ours; iceoryx2 0.10 itself allocates inside
-//! `loan_uninit` (measured by `tests/node_no_alloc.rs`, see `docs/reference.md`, "What one
+//! `loan_uninit` (measured by `tests/it/node_no_alloc.rs`, see `docs/reference.md`, "What one
 //! period costs besides the law").
 
 mod error;
@@ -45,7 +45,7 @@ use std::time::Duration;
 
 pub use error::NodeError;
 pub use options::{timeout_from_s, RunArgs, ServoNodeArgs};
-pub use run::run;
+pub use run::{run, run_with};
 pub use seek::{send_seek, SeekSender, SEEK_LINGER};
 pub use summary::{EndedBy, SafetyCounts, ServoSummary};
 
