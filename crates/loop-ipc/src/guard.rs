@@ -182,7 +182,7 @@ fn for_each_service_node(
     instance: &Instance,
     mut f: impl FnMut(&str, NodeState<Ipc>),
 ) -> Result<(), WireError> {
-    let prefix = format!("hdd-servo/{instance}/");
+    let prefix = instance.service_prefix();
     Ipc::list(iceoryx2::config::Config::global_config(), |service| {
         let name = service.static_details.name().as_str();
         if name.starts_with(&prefix) {

@@ -220,7 +220,7 @@ pub fn port_error(
 /// Whether any iceoryx2 service of `instance` still exists (a test checks that a run
 /// left nothing behind).
 pub fn instance_services_exist(instance: &Instance) -> bool {
-    let prefix = format!("hdd-servo/{instance}/");
+    let prefix = instance.service_prefix();
     let mut found = false;
     let _ = Ipc::list(iceoryx2::config::Config::global_config(), |s| {
         if s.static_details.name().as_str().starts_with(&prefix) {

@@ -88,7 +88,13 @@ impl Instance {
 
     /// The full service name of `topic` for this instance.
     pub fn service_name(&self, topic: Topic) -> String {
-        format!("hdd-servo/{}/{}", self.0, topic.as_str())
+        format!("{}{}", self.service_prefix(), topic.as_str())
+    }
+
+    /// What every service name of this instance starts with, `hdd-servo/{instance}/`
+    /// (to find its services among all of iceoryx2's).
+    pub fn service_prefix(&self) -> String {
+        format!("hdd-servo/{}/", self.0)
     }
 }
 
@@ -228,6 +234,7 @@ mod tests {
         let a = Instance::new("a").unwrap();
         let b = Instance::new("b").unwrap();
         assert_eq!(a.service_name(Topic::Sample), "hdd-servo/a/sample");
+        assert_eq!(a.service_prefix(), "hdd-servo/a/");
         assert_ne!(a.service_name(Topic::Sample), b.service_name(Topic::Sample));
     }
 
