@@ -8,6 +8,10 @@
 //!   an instance, [`WireError`].
 //! - [`trace`]: traces as CSV, bit-exact, loadable by pandas and numpy, and the one
 //!   [`csv_record!`] macro every record type uses.
+//! - [`packed`]: the packed little-endian form of a record and its layout (the MCAP
+//!   recording's frames), from the one [`packed_record!`] macro.
+//! - [`view`]: the decimated view of a run ([`ViewSample`], [`ViewFrame`]) that the
+//!   monitor sends to plotters and publishes for another desk.
 //!
 //! It has no transport. With the `ipc` feature (on by default) each message also derives
 //! iceoryx2's `ZeroCopySend` under its type name, and nothing else: opening the services
@@ -35,7 +39,9 @@
 
 pub mod messages;
 pub mod names;
+pub mod packed;
 pub mod trace;
+pub mod view;
 
 pub use messages::{
     mode_code, mode_name, safe_state_name, Command, EventBit, Message, PlantTruth, PositionSample,
@@ -45,3 +51,4 @@ pub use messages::{
     MODE_VCM_ONLY, SAFE_COAST, SAFE_HOLD, SAFE_NONE, SAFE_PARKED, SAFE_RETRACT, SAFE_STATES,
 };
 pub use names::{Instance, NodeEntry, Topic, WireError};
+pub use view::{ViewFrame, ViewSample, VIEW_FRAME_SAMPLES, VIEW_MODE_UNKNOWN};

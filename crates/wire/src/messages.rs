@@ -60,6 +60,7 @@ macro_rules! message {
         }
 
         crate::csv_record!($name { $($field),* });
+        crate::packed_record!($name { $($field: $ty),* });
     };
 }
 

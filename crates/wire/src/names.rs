@@ -11,6 +11,10 @@ pub const LOOP_BUFFER: usize = 16;
 pub const RECORDER_BUFFER: usize = 4096;
 /// Most seek requests a subscriber holds before the oldest is dropped.
 pub const REFERENCE_BUFFER: usize = 256;
+/// Deepest subscriber buffer of the `view` topic, in frames: 2.56 s of the monitor's
+/// default view (one frame of 40 samples every 400 ticks, 100 a second), for a reader
+/// across a tunnel that polls seldom.
+pub const VIEW_BUFFER: usize = 256;
 
 /// What travels on a service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -25,6 +29,8 @@ pub enum Topic {
     Truth,
     /// Seek requests, anyone → servo.
     Reference,
+    /// The decimated view, monitor → readers on this or another machine.
+    View,
 }
 
 impl Topic {
@@ -36,6 +42,7 @@ impl Topic {
             Topic::Telemetry => "telemetry",
             Topic::Truth => "truth",
             Topic::Reference => "reference",
+            Topic::View => "view",
         }
     }
 
@@ -52,6 +59,7 @@ impl Topic {
     pub fn max_buffer(self) -> usize {
         match self {
             Topic::Reference => REFERENCE_BUFFER,
+            Topic::View => VIEW_BUFFER,
             _ => RECORDER_BUFFER,
         }
     }
