@@ -9,7 +9,9 @@
 //!   [`PlantPorts`] (publish samples and truth, read commands: plant-node, bridge-node),
 //!   [`ServoPorts`] (read samples and seeks, publish commands and telemetry: servo-node),
 //!   [`RecorderPorts`] and its [`Tap`]s (a subscriber on each topic: the monitor, a
-//!   probe), [`SeekPorts`] (send seek requests: servo-node's `seek`, the launcher).
+//!   probe), [`SeekPorts`] (send seek requests: servo-node's `seek`, the launcher),
+//!   [`ViewPublisher`] and [`open_view_reader`] (the decimated view the monitor
+//!   publishes for readers here or across a link tunnel).
 //!   They hold the mechanics (loan, send, notify, drain, wait); what a node does about a
 //!   missing peer or a late message is the node's.
 //! - [`IpcError`], [`TransportError`]: why a port could not be set up or failed, with
@@ -39,6 +41,7 @@ mod recorder;
 mod seek;
 pub mod services;
 mod servo;
+mod view;
 
 pub use error::{wire_exit_code, IpcError, TransportError};
 pub use guard::{LOOP_NODE_ROLES, PLANT_ROLE, SERVO_ROLE};
@@ -47,4 +50,5 @@ pub use recorder::{RecorderPorts, Tap};
 pub use seek::{Confirm, SeekPorts};
 pub use services::{create_node, instance_services_exist, open_pubsub, Ipc, LOOP_BUFFER};
 pub use servo::{Drained, ServoPorts};
+pub use view::{open_view_reader, ViewPublisher, VIEW_BUFFER};
 pub use wire::WireError;

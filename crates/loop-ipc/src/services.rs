@@ -12,6 +12,7 @@
 //! | `telemetry` ([`ServoTelemetry`](wire::ServoTelemetry)) | servo (1) | monitor | safe |
 //! | `truth` ([`PlantTruth`](wire::PlantTruth)) | plant (1) | monitor | safe |
 //! | `reference` ([`SeekRequest`](wire::SeekRequest)) | launcher, CLI, tests (up to 8) | servo, monitor | safe |
+//! | `view` ([`ViewFrame`](wire::ViewFrame)) | monitor, a link tunnel's relay (up to 2) | readers here or across a tunnel | safe |
 //!
 //! Safe overflow everywhere: a slow reader loses its oldest messages (and sees a gap in
 //! `seq`) but never stalls a writer; the loop never waits for the monitor. The `sample`

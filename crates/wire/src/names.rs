@@ -51,6 +51,9 @@ impl Topic {
     pub fn max_publishers(self) -> usize {
         match self {
             Topic::Reference => 8,
+            // The monitor, and a link tunnel's relay (it opens a publisher on every
+            // service it bridges).
+            Topic::View => 2,
             _ => 1,
         }
     }
