@@ -85,6 +85,10 @@ enum Cmd {
         /// bridge's.
         #[arg(long)]
         plant_node: bool,
+        /// Record the run as an MCAP file too, monitor/run.mcap (the scenario's
+        /// `[monitor] mcap = true`; starts the monitor if the scenario has none).
+        #[arg(long)]
+        mcap: bool,
         /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -157,6 +161,7 @@ struct Overrides {
     transport: Option<Transport>,
     arm_anyway: bool,
     plant_node: bool,
+    mcap: bool,
 }
 
 impl Overrides {
@@ -167,6 +172,7 @@ impl Overrides {
             || self.transport.is_some()
             || self.arm_anyway
             || self.plant_node
+            || self.mcap
     }
 }
 
@@ -188,6 +194,15 @@ fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
             f.monitor.enabled = false;
             eprintln!("launch: --transport inproc: no monitor process (the report is complete)");
         }
+    }
+    if o.mcap {
+        if f.transport == Transport::Inproc {
+            anyhow::bail!(
+                "--mcap: the monitor writes the MCAP file of an ipc run; an in-process run has no monitor"
+            );
+        }
+        f.monitor.enabled = true;
+        f.monitor.mcap = true;
     }
     if o.arm_anyway || o.plant_node {
         let flag = if o.plant_node {
@@ -327,6 +342,7 @@ where
             transport,
             arm_anyway,
             plant_node,
+            mcap,
             json,
         }) => run_scenario(
             file,
@@ -338,6 +354,7 @@ where
                 transport,
                 arm_anyway,
                 plant_node,
+                mcap,
             },
             json,
         ),

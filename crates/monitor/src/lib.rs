@@ -16,8 +16,11 @@
 //! - [`hgrm`], [`hlog`]: HdrHistogram's `.hgrm` text (byte for byte as Java's
 //!   `outputPercentileDistribution`) and interval logs.
 //! - [`plot`]: the SVG plots; [`trace`]: `trace.csv` and `seeks.csv`.
+//! - [`view`]: the decimated view of a run (one joined sample every N ticks) and its
+//!   JSON, which the recorder sends to MCAP, PlotJuggler and another desk.
 //! - `cli` (feature `node`, the default): the `monitor` binary (`monitor record` over
-//!   iceoryx2, `monitor report`). Without the feature the crate is everything above,
+//!   iceoryx2, with its MCAP file, PlotJuggler stream and view service; `monitor
+//!   report`; `monitor view`). Without the feature the crate is everything above,
 //!   with no iceoryx2, clap or libc.
 //!
 //! The metrics:
@@ -68,6 +71,7 @@ pub mod recorder;
 pub mod report;
 mod seeks;
 pub mod trace;
+pub mod view;
 
 pub use metrics::{
     pes_stats, rro_nrro_split, seek_metrics, settling_time_abs_s, try_settling_time_abs_s,

@@ -99,6 +99,14 @@ pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
         cpu: s.file.cpu.monitor,
         expect_samples: Some(s.file.samples),
         scenario: Some(s.file.name.clone()),
+        mcap: m.mcap,
+        mcap_compression: m.mcap_compression,
+        plotjuggler: m.plotjuggler.as_deref().map(|a| {
+            a.parse()
+                .expect("monitor.plotjuggler was checked when the scenario loaded")
+        }),
+        view_service: m.view_service,
+        view_every: m.view_every,
         ..monitor::cli::RecordArgs::new(s.instance.clone(), dir.join("monitor"))
     }
 }

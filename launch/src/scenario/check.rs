@@ -172,6 +172,30 @@ pub(super) fn monitor(
             "must be in -20..=19".into(),
         ));
     }
+    if !(1..=monitor::view::MAX_VIEW_EVERY).contains(&m.view_every) {
+        return Err(f.err(
+            "monitor.view_every",
+            m.view_every.to_string(),
+            format!("must be in 1..={} (ticks)", monitor::view::MAX_VIEW_EVERY),
+        ));
+    }
+    if let Some(addr) = &m.plotjuggler {
+        if addr.parse::<std::net::SocketAddr>().is_err() {
+            return Err(f.err(
+                "monitor.plotjuggler",
+                addr.clone(),
+                "must be an IP address and port, e.g. \"127.0.0.1:9870\" (PlotJuggler's UDP server)".into(),
+            ));
+        }
+    }
+    let outputs = m.mcap || m.plotjuggler.is_some() || m.view_service;
+    if outputs && !m.enabled {
+        return Err(f.err(
+            "monitor.enabled",
+            "false".into(),
+            "mcap, plotjuggler and view_service are the monitor's: set enabled = true".into(),
+        ));
+    }
     if m.enabled && transport == Transport::Inproc {
         return Err(f.err(
             "monitor.enabled",

@@ -137,6 +137,26 @@ pub struct MonitorConfig {
     /// The monitor's nice value, −20 … 19 (below 0 needs privilege).
     #[serde(default)]
     pub nice: i32,
+    /// Also write the run as an MCAP file, `monitor/run.mcap` (`monitor record --mcap`).
+    #[serde(default)]
+    pub mcap: bool,
+    /// The MCAP file's chunk compression: `"none"` (the default), `"zstd"` or `"lz4"`.
+    #[serde(default)]
+    pub mcap_compression: monitor::cli::McapCompression,
+    /// Stream the decimated view live to PlotJuggler's UDP server at this address
+    /// (`"127.0.0.1:9870"`, its default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plotjuggler: Option<String>,
+    /// Publish the decimated view on `hdd-servo/INSTANCE/view` for another desk.
+    #[serde(default)]
+    pub view_service: bool,
+    /// The view's decimation: one sample every N ticks (1 … 4000).
+    #[serde(default = "default_view_every")]
+    pub view_every: u64,
+}
+
+fn default_view_every() -> u64 {
+    monitor::view::DEFAULT_VIEW_EVERY
 }
 
 fn default_drain_interval_ms() -> u32 {
@@ -151,6 +171,11 @@ impl Default for MonitorConfig {
             drain_interval_ms: default_drain_interval_ms(),
             sched: monitor::cli::Sched::default(),
             nice: 0,
+            mcap: false,
+            mcap_compression: monitor::cli::McapCompression::default(),
+            plotjuggler: None,
+            view_service: false,
+            view_every: default_view_every(),
         }
     }
 }

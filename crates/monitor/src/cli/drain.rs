@@ -34,6 +34,7 @@ use loop_ipc::RecorderPorts;
 use node_runtime::clock::{monotonic_ns, sleep_until_ns};
 use wire::{Instance, Topic};
 
+use super::outputs::Outputs;
 use super::CliError;
 use crate::recorder::Recorder;
 
@@ -44,15 +45,16 @@ const LAST_GRACE_NS: u64 = 200_000_000;
 /// The shortest sleep between two drains when the buffers fill fast, ns.
 const MIN_WAKE_NS: u64 = 500_000;
 
-/// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on`,
-/// giving the CPU up after every `$yield_every` messages (0: never).
+/// Receives everything waiting on `$sub` (at most `$cap` messages) into `$rec.$on` and
+/// `$out.$on`, giving the CPU up after every `$yield_every` messages (0: never).
 macro_rules! drain {
-    ($sub:expr, $rec:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr, $yield_every:expr) => {{
+    ($sub:expr, $rec:expr, $out:expr, $on:ident, $cap:expr, $topic:expr, $inst:expr, $yield_every:expr) => {{
         let mut n = 0_u64;
         while n < $cap {
             match $sub.receive() {
                 Ok(Some(sample)) => {
                     $rec.$on(&*sample);
+                    $out.$on(&*sample);
                     n += 1;
                     if $yield_every != 0 && n % $yield_every == 0 {
                         std::thread::yield_now();
@@ -160,10 +162,11 @@ impl<'a> Drain<'a> {
         now
     }
 
-    /// One drain: receives everything waiting on every subscriber into `rec` (seek
-    /// requests first), brings the next wake-up forward when a buffer was more than a
-    /// quarter full, and ends the batch; returns the messages received.
-    pub(super) fn turn(&mut self, rec: &mut Recorder) -> Result<u64, CliError> {
+    /// One drain: receives everything waiting on every subscriber into `rec` and `out`
+    /// (seek requests first), brings the next wake-up forward when a buffer was more
+    /// than a quarter full, ends the batch and lets `out` send what it has; returns the
+    /// messages received.
+    pub(super) fn turn(&mut self, rec: &mut Recorder, out: &mut Outputs) -> Result<u64, CliError> {
         let (ports, inst, cap) = (self.ports, self.inst, self.cap);
         let t0 = monotonic_ns();
         // Known to be real time (the samples say): yield; lockstep, or not known yet: not.
@@ -175,6 +178,7 @@ impl<'a> Drain<'a> {
         let mut n = drain!(
             ports.reference,
             rec,
+            out,
             on_seek,
             cap,
             Topic::Reference,
@@ -182,18 +186,19 @@ impl<'a> Drain<'a> {
             y
         );
         let per_topic = [
-            drain!(ports.sample, rec, on_sample, cap, Topic::Sample, inst, y),
+            drain!(ports.sample, rec, out, on_sample, cap, Topic::Sample, inst, y),
             drain!(
                 ports.telemetry,
                 rec,
+                out,
                 on_telemetry,
                 cap,
                 Topic::Telemetry,
                 inst,
                 y
             ),
-            drain!(ports.truth, rec, on_truth, cap, Topic::Truth, inst, y),
-            drain!(ports.command, rec, on_command, cap, Topic::Command, inst, y),
+            drain!(ports.truth, rec, out, on_truth, cap, Topic::Truth, inst, y),
+            drain!(ports.command, rec, out, on_command, cap, Topic::Command, inst, y),
         ];
         n += per_topic.iter().sum::<u64>();
         self.last_n = n;
@@ -210,6 +215,8 @@ impl<'a> Drain<'a> {
         self.stats.max_drain_ns = self.stats.max_drain_ns.max(monotonic_ns() - t0);
         self.stats.max_batch = self.stats.max_batch.max(n);
         rec.end_batch();
+        // The outputs' work, after the receive loop (from the tape and the joined rows).
+        out.after_drain(rec, y != 0)?;
         Ok(n)
     }
 }

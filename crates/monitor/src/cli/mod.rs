@@ -23,10 +23,15 @@ use wire::WireError;
 use crate::report::{report_dir, tracking_text, OptionOverrides, ReportError, SeqRange};
 
 mod drain;
+mod mcap_log;
+mod outputs;
 mod record;
 mod sched;
+mod udp;
 
-pub use record::{MonitorNodeArgs, RecordArgs, SHARED_CPU_YIELD_EVERY};
+pub use mcap_log::{FRAME_SAMPLES, MCAP_FILE};
+pub use record::{McapCompression, MonitorNodeArgs, RecordArgs, SHARED_CPU_YIELD_EVERY};
+pub use udp::DEFAULT_PLOTJUGGLER_ADDR;
 pub use sched::Sched;
 
 use record::record;

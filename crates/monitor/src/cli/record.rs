@@ -21,26 +21,32 @@
 //! behind loses its oldest messages (safe overflow) and counts them; the loop never
 //! waits for it.
 
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::SystemTime;
 
 use loop_ipc::services::{create_node, RECORDER_BUFFER};
-use loop_ipc::RecorderPorts;
+use loop_ipc::{RecorderPorts, ViewPublisher};
 use node_runtime::clock::monotonic_ns;
 use node_runtime::RtArgs;
 use node_shell::NodeArgs;
 use wire::Instance;
 
 use super::drain::{Drain, DrainStats, EndWatch};
+use super::mcap_log::MCAP_FILE;
+use super::outputs::{OutputConfig, Outputs};
+use super::udp::DEFAULT_PLOTJUGGLER_ADDR;
 pub use super::sched::Sched;
 use super::sched::{apply_scheduling, rusage};
 use super::CliError;
-use crate::recorder::{Recorder, RecorderConfig, MAX_EXPECTED_SAMPLES};
+use crate::recorder::{Recorder, RecorderConfig, Recording, MAX_EXPECTED_SAMPLES};
 use crate::report::{
     write_run_dir, MonitorCost, ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM,
-    DEFAULT_TRACK_WINDOW_FRACTION,
+    DEFAULT_TRACK_WINDOW_FRACTION, MonitorOutputs,
 };
+use crate::view::{DEFAULT_VIEW_EVERY, MAX_VIEW_EVERY};
 
 /// The flags of `monitor record`: the command line itself (clap parses it,
 /// [`RecordArgs::to_args`] writes it back, so a launcher builds the monitor's arguments
@@ -120,6 +126,61 @@ pub struct RecordArgs {
     /// file).
     #[arg(long, value_name = "TEXT")]
     pub scenario: Option<String>,
+    /// Also write the run as an MCAP file, DIR/run.mcap: every message of the loop at
+    /// full rate (frames of 40 packed messages per topic), the seek requests, and the
+    /// decimated view as JSON (for PlotJuggler, Foxglove, Python's `mcap`).
+    #[arg(long)]
+    pub mcap: bool,
+    /// The MCAP file's chunk compression.
+    #[arg(long, value_enum, default_value_t = McapCompression::None, value_name = "HOW")]
+    pub mcap_compression: McapCompression,
+    /// Stream the decimated view live to PlotJuggler's UDP server at ADDR (JSON arrays
+    /// of samples, `t_s` the timestamp field); ADDR defaults to 127.0.0.1:9870.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_PLOTJUGGLER_ADDR)]
+    pub plotjuggler: Option<SocketAddr>,
+    /// Publish the decimated view on the iceoryx2 service hdd-servo/INSTANCE/view, in
+    /// frames of 40 samples: the service to tunnel to another desk.
+    #[arg(long)]
+    pub view_service: bool,
+    /// The view's decimation (MCAP's /view channel, --plotjuggler, --view-service): one
+    /// sample every N ticks, 1..=4000.
+    #[arg(long, default_value_t = DEFAULT_VIEW_EVERY, value_name = "N")]
+    pub view_every: u64,
+}
+
+/// The MCAP file's chunk compression (`--mcap-compression`, a scenario's
+/// `monitor.mcap_compression`).
+#[derive(
+    clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum McapCompression {
+    /// Uncompressed chunks.
+    #[default]
+    None,
+    /// zstd (level 3).
+    Zstd,
+    /// LZ4.
+    Lz4,
+}
+
+impl McapCompression {
+    /// The flag's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            McapCompression::None => "none",
+            McapCompression::Zstd => "zstd",
+            McapCompression::Lz4 => "lz4",
+        }
+    }
+
+    fn to_mcap(self) -> Option<mcap::Compression> {
+        match self {
+            McapCompression::None => None,
+            McapCompression::Zstd => Some(mcap::Compression::Zstd),
+            McapCompression::Lz4 => Some(mcap::Compression::Lz4),
+        }
+    }
 }
 
 /// The monitor's node flags (`--instance`, `--peer-timeout-s`, `--quiet`): it waits 60 s
@@ -144,6 +205,11 @@ impl RecordArgs {
             cpu: None,
             expect_samples: None,
             scenario: None,
+            mcap: false,
+            mcap_compression: McapCompression::None,
+            plotjuggler: None,
+            view_service: false,
+            view_every: DEFAULT_VIEW_EVERY,
         }
     }
 
@@ -189,7 +255,32 @@ impl RecordArgs {
         if let Some(t) = &self.scenario {
             a.extend(["--scenario".into(), t.clone()]);
         }
+        if self.mcap {
+            a.extend([
+                "--mcap".into(),
+                "--mcap-compression".into(),
+                self.mcap_compression.as_str().into(),
+            ]);
+        }
+        if let Some(addr) = self.plotjuggler {
+            a.extend(["--plotjuggler".into(), addr.to_string()]);
+        }
+        if self.view_service {
+            a.push("--view-service".into());
+        }
+        a.extend(["--view-every".into(), self.view_every.to_string()]);
         a
+    }
+
+    /// What to send besides the run directory.
+    fn outputs(&self) -> OutputConfig {
+        OutputConfig {
+            mcap: self
+                .mcap
+                .then(|| (self.out.join(MCAP_FILE), self.mcap_compression.to_mcap())),
+            plotjuggler: self.plotjuggler,
+            view_every: self.view_every,
+        }
     }
 
     /// The real-time knobs asked for: the CPU only.
@@ -247,6 +338,12 @@ fn validate(a: &RecordArgs) -> Result<(), CliError> {
             ));
         }
     }
+    if !(1..=MAX_VIEW_EVERY).contains(&a.view_every) {
+        return bad(format!(
+            "--view-every {} is outside 1..={MAX_VIEW_EVERY} (ticks)",
+            a.view_every
+        ));
+    }
     a.rt()
         .validate()
         .map_err(|e| CliError::Usage(e.to_string()))?;
@@ -299,13 +396,23 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     // No plant before our subscribers exist: every tick from 0 on is ours to record,
     // and one we miss is lost. (A launcher starts the plant once it sees them.)
     rec.set_listened_from_start(!ports.plant_was_there());
+    let view_pub = if a.view_service {
+        Some(ViewPublisher::open(&node, &inst)?)
+    } else {
+        None
+    };
+    if a.mcap {
+        std::fs::create_dir_all(&a.out)
+            .map_err(|e| CliError::Other(format!("{}: {e}", a.out.display())))?;
+    }
+    let mut out = Outputs::open(&a.outputs(), view_pub, &inst)?;
 
     let mut drain = Drain::new(&ports, &inst, a.drain_interval_ms, a.yield_every);
     let mut end = EndWatch::new(&inst, started.ns, a.node.peer_timeout_s);
     let mut next_status = monotonic_ns() + 1_000_000_000;
     let end_reason = loop {
         let now = drain.wait(&rec);
-        let n = drain.turn(&mut rec)?;
+        let n = drain.turn(&mut rec, &mut out)?;
         let stopped = stop.load(Ordering::Relaxed);
         if let Some(reason) = end.check(&rec, ports.sample.publishers(), n, now, stopped)? {
             break reason;
@@ -315,7 +422,10 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         }
     };
     let drains = drain.stats();
-    // Release the ports before the (slow) writing.
+    let recording = rec.finish();
+    // The outputs' last pieces (the view service's last frame while its port exists),
+    // then the ports go before the (slow) writing.
+    let outputs = out.finish(&recording, mcap_meta(&a, &started, &recording))?;
     drop((ports, node));
 
     let cost = Cost {
@@ -323,7 +433,45 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
         cpu: rt.cpu.to_string(),
         drains,
     };
-    write_run(&a, rec, &started, cost, end_reason)
+    write_run(&a, recording, &started, cost, end_reason, outputs)
+}
+
+/// The MCAP file's `run` metadata record: what the file alone cannot say.
+fn mcap_meta(a: &RecordArgs, started: &Started, recording: &Recording) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        m.insert(k.to_string(), v);
+    };
+    put("instance", a.node.instance.to_string());
+    if let Some(s) = &a.scenario {
+        put("scenario", s.clone());
+    }
+    put("started_at", crate::hlog::iso8601_utc(started.wall));
+    put("ts_ns", ((recording.ts_s * 1e9).round() as u64).to_string());
+    if let Some(td) = recording.td_s {
+        put("td_ns", ((td * 1e9).round() as u64).to_string());
+    }
+    put(
+        "clock",
+        match recording.lockstep {
+            Some(true) => "lockstep",
+            Some(false) => "realtime",
+            None => "unknown",
+        }
+        .to_string(),
+    );
+    put("ticks", recording.counts.ticks.to_string());
+    put("view_every", a.view_every.to_string());
+    put(
+        "frame_samples",
+        super::mcap_log::FRAME_SAMPLES.to_string(),
+    );
+    put("wire_contract", wire::CONTRACT_VERSION.to_string());
+    put(
+        "log_time",
+        "simulated time of the (first) tick, k*Ts in ns from tick 0".to_string(),
+    );
+    m
 }
 
 /// Whether the once-a-second status line is due at `now` (then `next` moves a second
@@ -365,21 +513,21 @@ struct Cost {
     drains: DrainStats,
 }
 
-/// The end of a recording: finishes `rec` and writes the run directory `a.out`
+/// The end of a recording: writes the run directory `a.out` of `recording`
 /// (summary.json with the monitor's own cost, the trace, the plots), then the closing
 /// line on stderr.
 fn write_run(
     a: &RecordArgs,
-    rec: Recorder,
+    recording: Recording,
     started: &Started,
     cost: Cost,
     end_reason: &str,
+    outputs: Option<MonitorOutputs>,
 ) -> Result<(), CliError> {
     let wall_s = (monotonic_ns() - started.ns) as f64 * 1e-9;
     let cpu1 = rusage();
     let cpu0 = started.rusage;
     let cpu_s = cpu1.0 - cpu0.0;
-    let recording = rec.finish();
     let opts = ReportOptions {
         ts_ns: (recording.ts_s * 1e9).round() as u64,
         track_pitch_nm: a.track_pitch_nm,
@@ -411,6 +559,7 @@ fn write_run(
             voluntary_context_switches: cpu1.1 - cpu0.1,
             involuntary_context_switches: cpu1.2 - cpu0.2,
         }),
+        outputs,
     };
     let summary = write_run_dir(&a.out, &recording, &opts, &meta)?;
     if !a.node.quiet {

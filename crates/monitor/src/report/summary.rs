@@ -85,6 +85,69 @@ pub struct RunMeta {
     pub end_reason: Option<String>,
     /// How the monitor ran: drain interval, scheduling, what it cost.
     pub monitor: Option<MonitorCost>,
+    /// What the monitor sent besides the run directory (`--mcap`, `--plotjuggler`,
+    /// `--view-service`); absent when it sent nothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<MonitorOutputs>,
+}
+
+/// What `monitor record` sent while it recorded: the decimated view and where it went.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorOutputs {
+    /// The view's decimation: one sample every `view_every` ticks.
+    pub view_every: u64,
+    /// View samples taken (ticks 0, N, 2N, … of which a trace row exists).
+    pub view_samples: u64,
+    /// The MCAP file, with `--mcap`.
+    #[serde(default)]
+    pub mcap: Option<McapOutput>,
+    /// The UDP stream, with `--plotjuggler`.
+    #[serde(default)]
+    pub plotjuggler: Option<PlotJugglerOutput>,
+    /// The view service, with `--view-service`.
+    #[serde(default)]
+    pub view_service: Option<ViewServiceOutput>,
+}
+
+/// The MCAP file of a recording.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct McapOutput {
+    /// Its name in the run directory (`run.mcap`).
+    pub file: String,
+    /// Its size, bytes.
+    pub bytes: u64,
+    /// MCAP messages written (frames, view samples, seek requests).
+    pub messages: u64,
+    /// `bytes` over the loop's time (ticks · Ts), bytes per second of loop.
+    pub bytes_per_loop_s: Option<f64>,
+}
+
+/// The live stream to PlotJuggler's UDP server.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotJugglerOutput {
+    /// Where it went (`127.0.0.1:9870`).
+    pub addr: String,
+    /// Samples sent.
+    pub samples: u64,
+    /// Datagrams sent.
+    pub datagrams: u64,
+    /// Bytes sent (UDP payload).
+    pub bytes: u64,
+    /// Sends that failed (nobody listening on a loopback port, a full socket buffer).
+    pub send_errors: u64,
+}
+
+/// The view service for another desk.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewServiceOutput {
+    /// The iceoryx2 service (`hdd-servo/{instance}/view`).
+    pub service: String,
+    /// Frames published.
+    pub frames: u64,
 }
 
 /// How the monitor process ran and what it cost.

@@ -90,6 +90,13 @@ pub fn python_hdrh() -> Option<String> {
     runs(&python, &["-c", "import hdrh.log, hdrh.histogram"]).then_some(python)
 }
 
+/// A Python with PyPI's MCAP reader (`mcap`): `$MONITOR_TEST_PYTHON` (`.ci/run` points
+/// it at its venv), else `python3`; `None` when that one lacks it.
+pub fn python_mcap() -> Option<String> {
+    let python = std::env::var("MONITOR_TEST_PYTHON").unwrap_or_else(|_| "python3".to_string());
+    runs(&python, &["-c", "import mcap.reader"]).then_some(python)
+}
+
 /// Plant truth of tick `seq` at period `ts_s`: position `y_um`, answered after
 /// `round_trip_ns` (or missed).
 pub fn truth(seq: u64, ts_s: f64, y_um: f64, miss: bool, misses_total: u64) -> PlantTruth {

@@ -20,7 +20,7 @@ use wire::{
 
 use super::common::{telemetry, truth, unique_instance, Scratch};
 
-fn monitor(args: &[&str], stderr_to: &Path) -> Child {
+pub fn monitor(args: &[&str], stderr_to: &Path) -> Child {
     Process::new(env!("CARGO_BIN_EXE_monitor"))
         .args(args)
         .stdout(Stdio::null())
@@ -30,7 +30,7 @@ fn monitor(args: &[&str], stderr_to: &Path) -> Child {
 }
 
 /// Waits for `child` at most `limit`; kills it and panics past that.
-fn wait(child: &mut Child, limit: Duration) -> i32 {
+pub fn wait(child: &mut Child, limit: Duration) -> i32 {
     let t0 = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
@@ -45,11 +45,11 @@ fn wait(child: &mut Child, limit: Duration) -> i32 {
     }
 }
 
-fn summary(dir: &Path) -> serde_json::Value {
+pub fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-struct Port<T: Message> {
+pub struct Port<T: Message> {
     publisher: Publisher<Ipc, T, ()>,
     _service: PubSub<T>,
 }
@@ -64,18 +64,18 @@ impl<T: Message> Port<T> {
         }
     }
 
-    fn send(&self, m: T) {
+    pub fn send(&self, m: T) {
         self.publisher.send_copy(m).unwrap();
     }
 }
 
 /// Plant and servo, faked: publishes what the real ones would, tick by tick.
-struct FakeLoop {
+pub struct FakeLoop {
     sample: Port<PositionSample>,
     command: Port<Command>,
     telemetry: Port<ServoTelemetry>,
     truth: Port<PlantTruth>,
-    reference: Port<SeekRequest>,
+    pub reference: Port<SeekRequest>,
     _node: iceoryx2::node::Node<Ipc>,
     misses: u64,
     skipped: u64,
@@ -83,7 +83,7 @@ struct FakeLoop {
 
 /// Waits until the monitor's subscribers exist on every topic (it creates the
 /// reference subscriber last).
-fn wait_for_monitor(inst: &Instance) {
+pub fn wait_for_monitor(inst: &Instance) {
     let node = create_node("test-probe", inst).unwrap();
     let svc = open_pubsub::<SeekRequest>(&node, inst).unwrap();
     let t0 = Instant::now();
@@ -97,7 +97,7 @@ fn wait_for_monitor(inst: &Instance) {
 }
 
 impl FakeLoop {
-    fn new(inst: &Instance) -> Self {
+    pub fn new(inst: &Instance) -> Self {
         let node = create_node("fake-loop", inst).unwrap();
         Self {
             sample: Port::new(&node, inst),
@@ -114,7 +114,7 @@ impl FakeLoop {
     /// One tick: sample, then (unless the servo skips it) command and telemetry, then
     /// the plant's truth (a miss when skipped). The reference is 2 µm from `seek_at` on
     /// and the head follows it to first order.
-    fn tick(&mut self, seq: u64, last: bool, skip: bool, seek_at: u64) {
+    pub fn tick(&mut self, seq: u64, last: bool, skip: bool, seek_at: u64) {
         let ts = 25e-6;
         let yr = if seq >= seek_at { 2.0 } else { 0.0 };
         let y = if seq >= seek_at {

@@ -110,6 +110,21 @@ fn a_written_summary_reads_back_equal_as_a_type() {
             voluntary_context_switches: 12,
             involuntary_context_switches: 2,
         }),
+        outputs: Some(monitor::report::MonitorOutputs {
+            view_every: 10,
+            view_samples: 400,
+            mcap: Some(monitor::report::McapOutput {
+                file: "run.mcap".into(),
+                bytes: 123_456,
+                messages: 800,
+                bytes_per_loop_s: Some(1.25e6),
+            }),
+            plotjuggler: None,
+            view_service: Some(monitor::report::ViewServiceOutput {
+                service: "hdd-servo/unit/view".into(),
+                frames: 10,
+            }),
+        }),
         ..meta()
     };
     let written = write_run_dir(dir.path(), &rec, &opts, &meta).unwrap();
