@@ -192,6 +192,78 @@ fn the_monitor_records_a_lockstep_run_whole_and_its_figures_are_the_in_process_r
 }
 
 #[test]
+fn a_lockstep_runs_mcap_file_holds_every_tick_for_pythons_reader() {
+    let Some(python) = test_support::python::python_with("mcap.reader") else {
+        test_support::python::tool_missing(
+            "Python's mcap (set MONITOR_TEST_PYTHON to a python that has it)",
+            "pip install mcap",
+        );
+        return;
+    };
+    let _serial = serial();
+    let dir = Scratch::new("mon-mcap");
+    let inst = unique("mm");
+    const SAMPLES: u64 = 8_000;
+    // No monitor in the file: `--mcap` starts one.
+    let file = scenario(&dir, "s", &lockstep_text(&inst, SAMPLES, false));
+    let out = dir.path("run");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--mcap",
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let summary = json(&out.join("monitor/summary.json"));
+    assert_eq!(summary["monitor_lost_total"], 0);
+
+    let mcap = out.join("monitor/run.mcap");
+    const PROBE: u64 = 4321;
+    let j = test_support::python::read_mcap(&python, &mcap, PROBE);
+    let ch = &j["channels"];
+    let every_tick: Vec<u64> = (0..SAMPLES).collect();
+    for topic in ["/loop/sample", "/loop/command", "/loop/telemetry", "/loop/truth"] {
+        let seqs: Vec<u64> = ch[topic]["seqs"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no {topic} in {ch}"))
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        assert_eq!(seqs, every_tick, "{topic}: every tick, in order");
+    }
+    // What Python decodes through the schema's layout is the nodes' own trace, to the
+    // bit: tick PROBE of truth.csv and telemetry.csv.
+    let (truth, telemetry) = traces(&out);
+    for (topic, row) in [
+        ("/loop/truth", serde_json::to_value(truth[PROBE as usize]).unwrap()),
+        (
+            "/loop/telemetry",
+            serde_json::to_value(telemetry[PROBE as usize]).unwrap(),
+        ),
+    ] {
+        assert_eq!(ch[topic]["probe"], row, "{topic} at tick {PROBE}");
+    }
+    let view: Vec<u64> = ch["/view"]["seqs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(view, (0..SAMPLES).step_by(10).collect::<Vec<_>>());
+    assert_eq!(ch["/view"]["probe"], serde_json::Value::Null, "4321 is not a 10th tick");
+    assert_eq!(j["log_time_is_tick_time"], true);
+    let m = &summary["run"]["outputs"]["mcap"];
+    assert_eq!(m["bytes"], std::fs::metadata(&mcap).unwrap().len());
+    eprintln!(
+        "run.mcap: {} bytes, {:.0} bytes per second of loop",
+        m["bytes"],
+        m["bytes_per_loop_s"].as_f64().unwrap()
+    );
+    assert!(!services_exist(&inst));
+}
+
+#[test]
 fn a_monitor_started_late_or_stopped_early_changes_nothing_in_the_loop() {
     let _serial = serial();
     let dir = Scratch::new("mon-late");

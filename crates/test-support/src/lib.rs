@@ -9,6 +9,8 @@
 //!   that nodes of different versions refuse each other.
 //! - [`alloc`]: a counting global allocator (install it with
 //!   [`count_allocations!`](crate::count_allocations)).
+//! - [`python`]: the cross-checks' tools outside Rust (a Python with `hdrh` or `mcap`,
+//!   PyPI's MCAP reader run on a recording), required under `CI=true`.
 //!
 //! The fake peers of the contract (a fake plant, a fake servo) are `loop-ipc`'s (feature
 //! `fakes`), beside the port types they open.
@@ -19,6 +21,7 @@
 
 pub mod alloc;
 pub mod next;
+pub mod python;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};

@@ -1,5 +1,7 @@
 //! The `monitor` command: `monitor record` (subscribe to an instance, record, write a
-//! run directory) and `monitor report DIR` (draw a recorded run again).
+//! run directory, and send the MCAP file, the PlotJuggler stream and the view service
+//! asked for), `monitor report DIR` (draw a recorded run again) and `monitor view`
+//! (read the view service, here or across a link tunnel).
 //!
 //! # Exit codes
 //! Those of every node ([`node_runtime::ExitCode`]): 0 the run was recorded (the plant
@@ -28,10 +30,12 @@ mod outputs;
 mod record;
 mod sched;
 mod udp;
+mod view;
 
 pub use mcap_log::{FRAME_SAMPLES, MCAP_FILE};
 pub use record::{McapCompression, MonitorNodeArgs, RecordArgs, SHARED_CPU_YIELD_EVERY};
 pub use udp::DEFAULT_PLOTJUGGLER_ADDR;
+pub use view::ViewArgs;
 pub use sched::Sched;
 
 use record::record;
@@ -61,6 +65,11 @@ enum Cmd {
     /// latency plot from timing.hlog), and write the tracking figures (tracking.json,
     /// and as text on stdout).
     Report(ReportArgs),
+    /// Read the decimated view that `monitor record --view-service` publishes
+    /// (hdd-servo/INSTANCE/view), here or at the far end of an iceoryx2 link tunnel:
+    /// count the frames and the lost ones, measure their age on arrival (one machine
+    /// only), optionally hand the samples on to PlotJuggler; print what it got.
+    View(ViewArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -153,6 +162,7 @@ where
         match cli.command {
             Cmd::Record(a) => record(a),
             Cmd::Report(a) => report(a),
+            Cmd::View(a) => view::view(a),
         }
         .into()
     })

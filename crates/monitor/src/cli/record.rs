@@ -613,6 +613,11 @@ mod tests {
             cpu: Some(1),
             expect_samples: Some(8000),
             scenario: Some("default run".into()),
+            mcap: true,
+            mcap_compression: McapCompression::Zstd,
+            plotjuggler: Some("127.0.0.1:9871".parse().unwrap()),
+            view_service: true,
+            view_every: 7,
             node: MonitorNodeArgs {
                 peer_timeout_s: 0.5,
                 quiet: true,

@@ -57,21 +57,7 @@ pub fn runs(program: &str, args: &[&str]) -> bool {
         .unwrap_or(false)
 }
 
-/// Whether this is CI (`CI=true`, as `.ci/run` and CI services set it): there a
-/// cross-check whose tool is missing fails instead of saying it did not run.
-pub fn under_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
-}
-
-/// Says that the cross-check could not run because `what` is missing: a failure under
-/// CI (`.ci/run` installs it), a line starting `SKIPPED` elsewhere.
-pub fn tool_missing(what: &str, install: &str) {
-    assert!(
-        !under_ci(),
-        "{what} is not installed and CI is set: this cross-check must run ({install}; .ci/run does it)"
-    );
-    eprintln!("SKIPPED: {what} is not installed here ({install}; under CI=true this fails)");
-}
+pub use test_support::python::{tool_missing, under_ci};
 
 /// The jar of HdrHistogram's Java implementation (`$MONITOR_TEST_HDRHISTOGRAM_JAR`, else
 /// Debian's `/usr/share/java/hdrhistogram.jar`), when it and Java are installed.
@@ -83,18 +69,14 @@ pub fn hdrhistogram_jar() -> Option<PathBuf> {
     (jar.exists() && runs("java", &["-version"])).then_some(jar)
 }
 
-/// A Python with HdrHistogram's Python port (`hdrh`): `$MONITOR_TEST_PYTHON` (`.ci/run`
-/// points it at its venv), else `python3`; `None` when that one lacks `hdrh`.
+/// A Python with HdrHistogram's Python port (`hdrh`).
 pub fn python_hdrh() -> Option<String> {
-    let python = std::env::var("MONITOR_TEST_PYTHON").unwrap_or_else(|_| "python3".to_string());
-    runs(&python, &["-c", "import hdrh.log, hdrh.histogram"]).then_some(python)
+    test_support::python::python_with("hdrh.log, hdrh.histogram")
 }
 
-/// A Python with PyPI's MCAP reader (`mcap`): `$MONITOR_TEST_PYTHON` (`.ci/run` points
-/// it at its venv), else `python3`; `None` when that one lacks it.
+/// A Python with PyPI's MCAP reader (`mcap`).
 pub fn python_mcap() -> Option<String> {
-    let python = std::env::var("MONITOR_TEST_PYTHON").unwrap_or_else(|_| "python3".to_string());
-    runs(&python, &["-c", "import mcap.reader"]).then_some(python)
+    test_support::python::python_with("mcap.reader")
 }
 
 /// Plant truth of tick `seq` at period `ts_s`: position `y_um`, answered after

@@ -7,7 +7,6 @@
 use std::collections::BTreeSet;
 use std::net::UdpSocket;
 use std::path::Path;
-use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -69,53 +68,6 @@ fn record_fake_run(inst: &Instance, out: &Path, log: &Path, extra: &[&str]) -> S
     stderr
 }
 
-/// Reads an MCAP file with PyPI's `mcap`, decoding each frame through the layout its
-/// schema gives: per topic, the seq of every record or message in file order, the
-/// encodings, and whether each message's log time is its first tick's k·Ts.
-const READ_MCAP: &str = r#"
-import json, struct, sys
-from mcap.reader import make_reader
-CODES = {"<u8": "Q", "<i8": "q", "<u4": "I", "<f8": "d"}
-out = {"channels": {}, "metadata": {}}
-first = []
-with open(sys.argv[1], "rb") as f:
-    reader = make_reader(f)
-    for schema, channel, message in reader.iter_messages(log_time_order=False):
-        c = out["channels"].setdefault(channel.topic, {
-            "encoding": channel.message_encoding, "schema": schema.name,
-            "schema_encoding": schema.encoding, "seqs": [], "messages": 0,
-            "max_per_message": 0, "bad_fields": 0})
-        c["messages"] += 1
-        if channel.message_encoding == "hdd-packed-le":
-            layout = json.loads(schema.data)
-            fmt = "<" + "".join(CODES[f["dtype"]] for f in layout["fields"])
-            assert struct.calcsize(fmt) == layout["record_size"], layout
-            assert len(message.data) % layout["record_size"] == 0
-            names = [f["name"] for f in layout["fields"]]
-            recs = [dict(zip(names, r)) for r in struct.iter_unpack(fmt, message.data)]
-            c["max_per_message"] = max(c["max_per_message"], len(recs))
-            for r in recs:
-                # What the fake loop sent in these fields, read through the layout.
-                if channel.topic == "/loop/truth" and (r["lateness_ns"] != 700 or r["t_s"] != r["seq"] * 25e-6):
-                    c["bad_fields"] += 1
-                if channel.topic == "/loop/telemetry" and (r["compute_ns"] != 300 or r["mode"] != 0):
-                    c["bad_fields"] += 1
-                if channel.topic == "/loop/sample" and r["ts_ns"] != 25000:
-                    c["bad_fields"] += 1
-            c["seqs"] += [r["seq"] for r in recs]
-            first.append((message.log_time, recs[0]["seq"]))
-        else:
-            obj = json.loads(message.data)
-            c["seqs"].append(obj["seq"] if "seq" in obj else obj["request_id"])
-            if channel.topic == "/view":
-                first.append((message.log_time, obj["seq"]))
-    for m in reader.iter_metadata():
-        out["metadata"][m.name] = dict(m.metadata)
-ts_ns = int(out["metadata"]["run"]["ts_ns"])
-out["log_time_is_tick_time"] = all(t == s * ts_ns for t, s in first)
-print(json.dumps(out))
-"#;
-
 #[test]
 fn python_reads_every_message_of_the_mcap_file() {
     let Some(python) = python_mcap() else {
@@ -133,12 +85,7 @@ fn python_reads_every_message_of_the_mcap_file() {
     let s = summary(&out);
     assert_eq!(s["monitor_lost_total"], 0, "{}", s["counts"]);
     let file = out.join("run.mcap");
-    let o = Command::new(&python)
-        .args(["-c", READ_MCAP, file.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let j = test_support::python::read_mcap(&python, &file, 1000);
     let ch = &j["channels"];
     let seqs = |topic: &str| -> Vec<u64> {
         ch[topic]["seqs"]
@@ -169,8 +116,16 @@ fn python_reads_every_message_of_the_mcap_file() {
         // 1 ms frames: 40 messages each, N / 40 of them.
         assert_eq!(c["max_per_message"], 40, "{topic}");
         assert_eq!(c["messages"], N / 40, "{topic}");
-        assert_eq!(c["bad_fields"], 0, "{topic}: fields misread through the layout");
     }
+    // The fields, read through the layout, are what the fake loop sent at tick 1000.
+    let probe = |topic: &str, field: &str| ch[topic]["probe"][field].clone();
+    assert_eq!(probe("/loop/truth", "lateness_ns"), 700);
+    assert_eq!(probe("/loop/truth", "t_s").as_f64(), Some(1000.0 * 25e-6));
+    assert_eq!(probe("/loop/telemetry", "compute_ns"), 300);
+    assert_eq!(probe("/loop/telemetry", "gamma").as_f64(), Some(0.25 + 1000.0 * 1e-6));
+    assert_eq!(probe("/loop/sample", "ts_ns"), 25_000);
+    assert_eq!(probe("/loop/sample", "td_ns"), 10_000);
+    assert_eq!(probe("/view", "seq"), 1000);
     // The view: every 10th tick, as JSON with its schema.
     let view: Vec<u64> = (0..N).step_by(10).collect();
     assert_eq!(seqs("/view"), view);
