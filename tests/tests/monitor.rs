@@ -223,7 +223,12 @@ fn a_lockstep_runs_mcap_file_holds_every_tick_for_pythons_reader() {
     let j = test_support::python::read_mcap(&python, &mcap, PROBE);
     let ch = &j["channels"];
     let every_tick: Vec<u64> = (0..SAMPLES).collect();
-    for topic in ["/loop/sample", "/loop/command", "/loop/telemetry", "/loop/truth"] {
+    for topic in [
+        "/loop/sample",
+        "/loop/command",
+        "/loop/telemetry",
+        "/loop/truth",
+    ] {
         let seqs: Vec<u64> = ch[topic]["seqs"]
             .as_array()
             .unwrap_or_else(|| panic!("no {topic} in {ch}"))
@@ -236,7 +241,10 @@ fn a_lockstep_runs_mcap_file_holds_every_tick_for_pythons_reader() {
     // bit: tick PROBE of truth.csv and telemetry.csv.
     let (truth, telemetry) = traces(&out);
     for (topic, row) in [
-        ("/loop/truth", serde_json::to_value(truth[PROBE as usize]).unwrap()),
+        (
+            "/loop/truth",
+            serde_json::to_value(truth[PROBE as usize]).unwrap(),
+        ),
         (
             "/loop/telemetry",
             serde_json::to_value(telemetry[PROBE as usize]).unwrap(),
@@ -251,7 +259,11 @@ fn a_lockstep_runs_mcap_file_holds_every_tick_for_pythons_reader() {
         .map(|v| v.as_u64().unwrap())
         .collect();
     assert_eq!(view, (0..SAMPLES).step_by(10).collect::<Vec<_>>());
-    assert_eq!(ch["/view"]["probe"], serde_json::Value::Null, "4321 is not a 10th tick");
+    assert_eq!(
+        ch["/view"]["probe"],
+        serde_json::Value::Null,
+        "4321 is not a 10th tick"
+    );
     assert_eq!(j["log_time_is_tick_time"], true);
     let m = &summary["run"]["outputs"]["mcap"];
     assert_eq!(m["bytes"], std::fs::metadata(&mcap).unwrap().len());

@@ -64,6 +64,9 @@ impl ViewPublisher {
 }
 
 /// A reader of the `view` topic of `instance`, [`VIEW_BUFFER`] frames deep.
-pub fn open_view_reader(node: &Node<Ipc>, instance: &Instance) -> Result<Tap<ViewFrame>, WireError> {
+pub fn open_view_reader(
+    node: &Node<Ipc>,
+    instance: &Instance,
+) -> Result<Tap<ViewFrame>, WireError> {
     Tap::open(node, instance, VIEW_BUFFER)
 }

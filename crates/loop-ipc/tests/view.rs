@@ -14,7 +14,9 @@ use wire::{Message, ViewFrame};
 /// iceoryx2's config of the far desk as shipped.
 fn shipped() -> Config {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../launch/desk/iceoryx2.toml");
-    let path = path.canonicalize().expect("launch/desk/iceoryx2.toml exists");
+    let path = path
+        .canonicalize()
+        .expect("launch/desk/iceoryx2.toml exists");
     let file = FilePath::new(path.to_str().unwrap().as_bytes()).unwrap();
     Config::from_file(&file).expect("the shipped config reads")
 }
@@ -36,7 +38,11 @@ fn reader_opens_on_a_mirror(cfg: &Config, inst: &wire::Instance) -> bool {
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
         .unwrap();
-    let name: ServiceName = inst.service_name(ViewFrame::TOPIC).as_str().try_into().unwrap();
+    let name: ServiceName = inst
+        .service_name(ViewFrame::TOPIC)
+        .as_str()
+        .try_into()
+        .unwrap();
     let mirror = node
         .service_builder(&name)
         .publish_subscribe::<ViewFrame>()

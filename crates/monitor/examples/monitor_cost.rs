@@ -152,7 +152,8 @@ fn run_loop(
 /// server, played); its address.
 fn udp_sink() -> (String, UdpSink) {
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
-    sock.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
     let addr = sock.local_addr().unwrap().to_string();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = stop.clone();
@@ -162,7 +163,13 @@ fn udp_sink() -> (String, UdpSink) {
             let _ = sock.recv(&mut buf);
         }
     });
-    (addr, UdpSink { stop, thread: Some(thread) })
+    (
+        addr,
+        UdpSink {
+            stop,
+            thread: Some(thread),
+        },
+    )
 }
 
 /// The reading thread of [`udp_sink`], stopped on drop.
@@ -214,7 +221,8 @@ fn main() {
         let inst = Instance::new(&format!("cost-{}-{i}", std::process::id())).unwrap();
         let dir = std::env::temp_dir().join(format!("monitor-cost-{}-{i}", std::process::id()));
         let mut child = None;
-        let mut sink = None;
+        // Held until the end of this configuration: the reading thread of --plotjuggler.
+        let mut _sink = None;
         if cfg != "none" {
             let mut outs = cfg.split('+');
             let parts: Vec<&str> = outs.next().unwrap().split(':').collect();
@@ -230,7 +238,7 @@ fn main() {
                     None if o == "view" => extra.push("--view-service".into()),
                     None if o == "pj" => {
                         let (addr, reader) = udp_sink();
-                        sink = Some(reader);
+                        _sink = Some(reader);
                         extra.extend(["--plotjuggler".into(), addr]);
                     }
                     _ => panic!("unknown output `{o}` in `{cfg}`: mcap[=none|zstd|lz4], pj, view"),
@@ -272,7 +280,8 @@ fn main() {
                 if let Some(m) = s["run"]["outputs"]["mcap"].as_object() {
                     eprintln!(
                         "{cfg}: run.mcap {} bytes, {:.0} bytes per second of loop",
-                        m["bytes"], m["bytes_per_loop_s"].as_f64().unwrap_or(0.0)
+                        m["bytes"],
+                        m["bytes_per_loop_s"].as_f64().unwrap_or(0.0)
                     );
                 }
                 if let Some(p) = s["run"]["outputs"]["plotjuggler"].as_object() {

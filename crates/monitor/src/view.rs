@@ -119,9 +119,7 @@ pub fn view_json_schema() -> String {
         .map(|f| (f.name, f.dtype))
         .filter(|(name, _)| *name != "reserved")
         .collect();
-    debug_assert!(fields
-        .iter()
-        .all(|(n, _)| ViewSample::COLUMNS.contains(n)));
+    debug_assert!(fields.iter().all(|(n, _)| ViewSample::COLUMNS.contains(n)));
     let props: Vec<String> = fields
         .iter()
         .map(|(name, dtype)| {

@@ -134,7 +134,12 @@ mod tests {
 
     /// The packed bytes of a message are its in-memory bytes on a little-endian machine.
     fn same_as_memory<T: Message + PackedRecord>(m: T) {
-        assert_eq!(T::record_size(), core::mem::size_of::<T>(), "{}", T::TYPE_NAME);
+        assert_eq!(
+            T::record_size(),
+            core::mem::size_of::<T>(),
+            "{}",
+            T::TYPE_NAME
+        );
         let mut out = Vec::new();
         m.put_packed(&mut out);
         // SAFETY: the messages are repr(C) of u64/i64/f64/u32 with no padding

@@ -191,7 +191,10 @@ mod tests {
     #[test]
     fn the_view_has_no_implicit_padding() {
         assert_eq!(core::mem::size_of::<ViewSample>(), 15 * 8 + 4 * 4);
-        assert_eq!(ViewSample::record_size(), core::mem::size_of::<ViewSample>());
+        assert_eq!(
+            ViewSample::record_size(),
+            core::mem::size_of::<ViewSample>()
+        );
         assert_eq!(
             core::mem::size_of::<ViewFrame>(),
             2 * 8 + 2 * 4 + VIEW_FRAME_SAMPLES * core::mem::size_of::<ViewSample>()

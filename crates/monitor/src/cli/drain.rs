@@ -186,7 +186,16 @@ impl<'a> Drain<'a> {
             y
         );
         let per_topic = [
-            drain!(ports.sample, rec, out, on_sample, cap, Topic::Sample, inst, y),
+            drain!(
+                ports.sample,
+                rec,
+                out,
+                on_sample,
+                cap,
+                Topic::Sample,
+                inst,
+                y
+            ),
             drain!(
                 ports.telemetry,
                 rec,
@@ -198,7 +207,16 @@ impl<'a> Drain<'a> {
                 y
             ),
             drain!(ports.truth, rec, out, on_truth, cap, Topic::Truth, inst, y),
-            drain!(ports.command, rec, out, on_command, cap, Topic::Command, inst, y),
+            drain!(
+                ports.command,
+                rec,
+                out,
+                on_command,
+                cap,
+                Topic::Command,
+                inst,
+                y
+            ),
         ];
         n += per_topic.iter().sum::<u64>();
         self.last_n = n;

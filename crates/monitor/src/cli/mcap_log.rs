@@ -128,7 +128,10 @@ impl McapLog {
             .compression(compression)
             .compression_threads(0)
             .chunk_size(Some(CHUNK_BYTES))
-            .library(concat!("hdd-dual-stage monitor ", env!("CARGO_PKG_VERSION")));
+            .library(concat!(
+                "hdd-dual-stage monitor ",
+                env!("CARGO_PKG_VERSION")
+            ));
         let mut w = opts
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(|e| err(&e))?;
@@ -234,8 +237,24 @@ impl McapLog {
         } = self;
         let mut n = 0;
         let r = (|| {
-            n += write_frames(w, sample, &mut tape.sample, |m| m.seq, period_ns, all, pause)?;
-            n += write_frames(w, command, &mut tape.command, |m| m.seq, period_ns, all, pause)?;
+            n += write_frames(
+                w,
+                sample,
+                &mut tape.sample,
+                |m| m.seq,
+                period_ns,
+                all,
+                pause,
+            )?;
+            n += write_frames(
+                w,
+                command,
+                &mut tape.command,
+                |m| m.seq,
+                period_ns,
+                all,
+                pause,
+            )?;
             n += write_frames(
                 w,
                 telemetry,

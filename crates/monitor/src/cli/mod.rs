@@ -34,9 +34,9 @@ mod view;
 
 pub use mcap_log::{FRAME_SAMPLES, MCAP_FILE};
 pub use record::{McapCompression, MonitorNodeArgs, RecordArgs, SHARED_CPU_YIELD_EVERY};
+pub use sched::Sched;
 pub use udp::DEFAULT_PLOTJUGGLER_ADDR;
 pub use view::ViewArgs;
-pub use sched::Sched;
 
 use record::record;
 

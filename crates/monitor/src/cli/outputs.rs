@@ -71,7 +71,9 @@ impl Outputs {
         let udp = match cfg.plotjuggler {
             Some(addr) => Some((
                 UdpStream::open(addr).map_err(|e| {
-                    CliError::Other(format!("--plotjuggler {addr}: cannot open a UDP socket: {e}"))
+                    CliError::Other(format!(
+                        "--plotjuggler {addr}: cannot open a UDP socket: {e}"
+                    ))
                 })?,
                 addr,
             )),
@@ -145,7 +147,9 @@ impl Outputs {
         let period_ns = period_ns(rec.ts_s());
         self.scratch.clear();
         self.cursor.take(rec.rows(), &mut self.scratch);
-        self.send(period_ns, polite, false, |m| m.write_seeks(rec.seeks(), period_ns))
+        self.send(period_ns, polite, false, |m| {
+            m.write_seeks(rec.seeks(), period_ns)
+        })
     }
 
     /// The end: what is left of the tape and the view (from the finished `recording`),

@@ -37,14 +37,14 @@ use wire::Instance;
 use super::drain::{Drain, DrainStats, EndWatch};
 use super::mcap_log::MCAP_FILE;
 use super::outputs::{OutputConfig, Outputs};
-use super::udp::DEFAULT_PLOTJUGGLER_ADDR;
 pub use super::sched::Sched;
 use super::sched::{apply_scheduling, rusage};
+use super::udp::DEFAULT_PLOTJUGGLER_ADDR;
 use super::CliError;
 use crate::recorder::{Recorder, RecorderConfig, Recording, MAX_EXPECTED_SAMPLES};
 use crate::report::{
-    write_run_dir, MonitorCost, ReportOptions, RunMeta, SeqRange, DEFAULT_TRACK_PITCH_NM,
-    DEFAULT_TRACK_WINDOW_FRACTION, MonitorOutputs,
+    write_run_dir, MonitorCost, MonitorOutputs, ReportOptions, RunMeta, SeqRange,
+    DEFAULT_TRACK_PITCH_NM, DEFAULT_TRACK_WINDOW_FRACTION,
 };
 use crate::view::{DEFAULT_VIEW_EVERY, MAX_VIEW_EVERY};
 
@@ -151,7 +151,15 @@ pub struct RecordArgs {
 /// The MCAP file's chunk compression (`--mcap-compression`, a scenario's
 /// `monitor.mcap_compression`).
 #[derive(
-    clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize,
+    clap::ValueEnum,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
 )]
 #[serde(rename_all = "lowercase")]
 pub enum McapCompression {
@@ -462,10 +470,7 @@ fn mcap_meta(a: &RecordArgs, started: &Started, recording: &Recording) -> BTreeM
     );
     put("ticks", recording.counts.ticks.to_string());
     put("view_every", a.view_every.to_string());
-    put(
-        "frame_samples",
-        super::mcap_log::FRAME_SAMPLES.to_string(),
-    );
+    put("frame_samples", super::mcap_log::FRAME_SAMPLES.to_string());
     put("wire_contract", wire::CONTRACT_VERSION.to_string());
     put(
         "log_time",

@@ -82,7 +82,9 @@ pub(super) fn view(a: ViewArgs) -> Result<(), CliError> {
     let reader = open_view_reader(&node, &inst)?;
     let mut udp = match a.plotjuggler {
         Some(addr) => Some(UdpStream::open(addr).map_err(|e| {
-            CliError::Other(format!("--plotjuggler {addr}: cannot open a UDP socket: {e}"))
+            CliError::Other(format!(
+                "--plotjuggler {addr}: cannot open a UDP socket: {e}"
+            ))
         })?),
         None => None,
     };

@@ -59,8 +59,7 @@ pub use outages::{
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
 pub use summary::{
     machine, read_summary, versions, LoopAccounting, Machine, McapOutput, MonitorCost,
-    MonitorOutputs, PlotJugglerOutput, RunMeta, ScenarioSeen, Summary, Versions,
-    ViewServiceOutput,
+    MonitorOutputs, PlotJugglerOutput, RunMeta, ScenarioSeen, Summary, Versions, ViewServiceOutput,
 };
 pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};

@@ -57,7 +57,7 @@ pub fn runs(program: &str, args: &[&str]) -> bool {
         .unwrap_or(false)
 }
 
-pub use test_support::python::{tool_missing, under_ci};
+pub use test_support::python::tool_missing;
 
 /// The jar of HdrHistogram's Java implementation (`$MONITOR_TEST_HDRHISTOGRAM_JAR`, else
 /// Debian's `/usr/share/java/hdrhistogram.jar`), when it and Java are installed.

@@ -11,8 +11,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use loop_ipc::services::{create_node, instance_services_exist};
 use loop_ipc::open_view_reader;
+use loop_ipc::services::{create_node, instance_services_exist};
 use wire::{Instance, SeekRequest};
 
 use super::common::{python_mcap, tool_missing, unique_instance, Scratch};
@@ -105,12 +105,20 @@ fn python_reads_every_message_of_the_mcap_file() {
     for topic in ["/loop/command", "/loop/telemetry"] {
         assert_eq!(seqs(topic), answered, "{topic}");
     }
-    for topic in ["/loop/sample", "/loop/command", "/loop/telemetry", "/loop/truth"] {
+    for topic in [
+        "/loop/sample",
+        "/loop/command",
+        "/loop/telemetry",
+        "/loop/truth",
+    ] {
         let c = &ch[topic];
         assert_eq!(c["encoding"], "hdd-packed-le", "{topic}");
         assert_eq!(c["schema_encoding"], "hdd-packed-le-layout", "{topic}");
         assert!(
-            c["schema"].as_str().unwrap().starts_with("hdd-dual-stage/wire/v3/"),
+            c["schema"]
+                .as_str()
+                .unwrap()
+                .starts_with("hdd-dual-stage/wire/v3/"),
             "{topic}: {c}"
         );
         // 1 ms frames: 40 messages each, N / 40 of them.
@@ -122,7 +130,10 @@ fn python_reads_every_message_of_the_mcap_file() {
     assert_eq!(probe("/loop/truth", "lateness_ns"), 700);
     assert_eq!(probe("/loop/truth", "t_s").as_f64(), Some(1000.0 * 25e-6));
     assert_eq!(probe("/loop/telemetry", "compute_ns"), 300);
-    assert_eq!(probe("/loop/telemetry", "gamma").as_f64(), Some(0.25 + 1000.0 * 1e-6));
+    assert_eq!(
+        probe("/loop/telemetry", "gamma").as_f64(),
+        Some(0.25 + 1000.0 * 1e-6)
+    );
     assert_eq!(probe("/loop/sample", "ts_ns"), 25_000);
     assert_eq!(probe("/loop/sample", "td_ns"), 10_000);
     assert_eq!(probe("/view", "seq"), 1000);
@@ -142,7 +153,10 @@ fn python_reads_every_message_of_the_mcap_file() {
     let bytes = std::fs::metadata(&file).unwrap().len();
     assert_eq!(m["bytes"], bytes);
     let per_s = m["bytes_per_loop_s"].as_f64().unwrap();
-    assert!((per_s - bytes as f64 / (N as f64 * 25e-6)).abs() < 1.0, "{m}");
+    assert!(
+        (per_s - bytes as f64 / (N as f64 * 25e-6)).abs() < 1.0,
+        "{m}"
+    );
     assert!(!instance_services_exist(&inst));
 }
 
@@ -185,7 +199,13 @@ fn plotjuggler_and_the_view_service_get_every_sample_of_the_decimation() {
                 &inst,
                 &out,
                 &log,
-                &["--plotjuggler", &addr, "--view-service", "--view-every", "8"],
+                &[
+                    "--plotjuggler",
+                    &addr,
+                    "--view-service",
+                    "--view-every",
+                    "8",
+                ],
             )
         })
     };
