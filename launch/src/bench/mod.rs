@@ -29,7 +29,9 @@
 //! the monitor, but only ratios it can trust: a baseline under which the machine stalled
 //! (a tick more than [`STALL_NS`] late) or a ping-pong that answered fewer than
 //! [`MIN_ANSWERED_FRACTION`] of its pings is reported as invalid, with the reason, and
-//! no ratio is printed from it.
+//! no ratio is printed from it. So is a real-time run that a starved host let coast
+//! into a crash stop (the launcher's "the loop lost the head", exit 16 of a plain run,
+//! [`judge_run`]): the bench still ends with its table and exit 0, as it worked.
 
 mod baselines;
 mod cost;
@@ -42,8 +44,8 @@ use node_runtime::rt::{apply, RtArgs};
 use node_runtime::stats::{latency_histogram, LatencyStats};
 use serde::Serialize;
 
-use crate::report::read_monitor_summary;
-use crate::run::LaunchOptions;
+use crate::report::{read_monitor_summary, RunReport};
+use crate::run::{LaunchOptions, RunError};
 use crate::scenario::Scenario;
 
 use baselines::{pingpong, validity};
@@ -92,7 +94,7 @@ pub struct BenchReport {
     pub machine: String,
     /// Td of the runs, µs.
     pub td_us: f64,
-    /// Whether the baselines can be trusted; the ratios are given only then.
+    /// Whether the baselines and our run can be trusted; the ratios are given only then.
     pub valid: bool,
     /// Why not, one line each (empty when valid).
     pub invalid_reasons: Vec<String>,
@@ -100,9 +102,10 @@ pub struct BenchReport {
     pub floor: FloorFigures,
     /// The raw iceoryx2 ping-pong.
     pub pingpong: PingPongFigures,
-    /// Our loop: a real-time run of the default scenario.
+    /// Our loop: a real-time run of the default scenario (`None` when the run cannot be
+    /// trusted: `invalid_reasons` says why).
     #[serde(rename = "loop")]
-    pub ours: LoopFigures,
+    pub ours: Option<LoopFigures>,
     /// Ours over the baselines (`None` when a baseline is invalid).
     pub ratios: Option<Ratios>,
     /// The monitor's cost (`None` with `--monitor-pairs 0`).
@@ -193,6 +196,23 @@ pub struct LoopFigures {
     pub round_trip_ns: Option<Tails>,
     /// The round trip's legs, ns.
     pub legs: RoundTripLegs,
+}
+
+impl LoopFigures {
+    /// The figures of a real-time run's report.
+    fn of(rep: &RunReport) -> Self {
+        let t = rep.timing.as_ref().expect("an ipc run has timing");
+        Self {
+            ticks: t.ticks,
+            miss_pct: t.miss_pct,
+            round_trip_ns: t.round_trip.map(Tails::from),
+            legs: RoundTripLegs {
+                out: t.servo_wake.map(Tails::from),
+                turn: t.servo_compute.map(Tails::from),
+                back: t.command_return.map(Tails::from),
+            },
+        }
+    }
 }
 
 /// Ours over the baselines.
@@ -312,15 +332,37 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         "bench: our loop (default scenario, real time), {} s ...",
         a.seconds
     );
-    let (rep, _) = realtime_run(&scenario, a, a.seconds, false, "ours", &exe)?;
-    let t = rep.timing.expect("an ipc run has timing");
+    let ours = realtime_run(&scenario, a, a.seconds, false, "ours", &exe)?
+        .map(|(rep, _)| LoopFigures::of(&rep));
 
     let monitor_cost = if a.monitor_pairs > 0 {
         Some(monitor_cost(&scenario, a, &exe)?)
     } else {
         None
     };
-    let v = validity(&f.lateness, f.ticks, &pp);
+    Ok(assemble(machine(), td_ns, &f, &pp, ours, monitor_cost))
+}
+
+/// The report of what was measured, with ratios only where every baseline and our run
+/// can be trusted: a baseline that cannot ([`validity`]) or a run of ours that cannot
+/// (`Err`, its reason from [`judge_run`]) makes the report invalid, with each reason.
+fn assemble(
+    machine: String,
+    td_ns: u64,
+    f: &node_runtime::pacer::Floor,
+    pp: &baselines::PingPong,
+    ours: Result<LoopFigures, String>,
+    monitor_cost: Option<MonitorCostReport>,
+) -> BenchReport {
+    let mut v = validity(&f.lateness, f.ticks, pp);
+    let ours = match ours {
+        Ok(o) => Some(o),
+        Err(why) => {
+            v.reasons.push(format!("our loop's run {why}"));
+            v.valid = false;
+            None
+        }
+    };
     let floor = FloorFigures {
         ticks: f.ticks,
         late_pct: f.late_td_pct(),
@@ -338,27 +380,20 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
             back: percentiles(&pp.legs.back).map(Tails::from),
         },
     };
-    let ours = LoopFigures {
-        ticks: t.ticks,
-        miss_pct: t.miss_pct,
-        round_trip_ns: t.round_trip.map(Tails::from),
-        legs: RoundTripLegs {
-            out: t.servo_wake.map(Tails::from),
-            turn: t.servo_compute.map(Tails::from),
-            back: t.command_return.map(Tails::from),
-        },
-    };
-    Ok(BenchReport {
-        machine: machine(),
+    BenchReport {
+        machine,
         td_us: td_ns as f64 / 1e3,
         valid: v.valid,
-        ratios: v.valid.then(|| Ratios::of(&ours, &pingpong, &floor)),
+        ratios: ours
+            .as_ref()
+            .filter(|_| v.valid)
+            .map(|o| Ratios::of(o, &pingpong, &floor)),
         invalid_reasons: v.reasons,
         floor,
         pingpong,
         ours,
         monitor_cost,
-    })
+    }
 }
 
 /// The default scenario as the bench runs it: `seconds` long, pinned as the bench is,
@@ -393,9 +428,27 @@ fn bench_scenario(
     )?)
 }
 
+/// A real-time run's report and, with the monitor, the monitor's summary.json.
+type RunFigures = (RunReport, Option<(Summary, MonitorCost)>);
+
+/// Whether one of the bench's real-time runs can be trusted: a run that ended with its
+/// report can; one whose arm hit a crash stop (or whose loop diverged) cannot, and the
+/// reason says so: on the default scenario, which a quiet host holds, that is a host
+/// that starved the loop (the servo's commands late for so long that the arm coasted
+/// into the stop), not a failure of the bench. Any other error is the bench's own.
+pub(super) fn judge_run<T>(result: Result<T, RunError>) -> Result<Result<T, String>, RunError> {
+    match result {
+        Ok(r) => Ok(Ok(r)),
+        Err(RunError::Diverged { what, .. }) => Ok(Err(format!(
+            "cannot be trusted: {what} (a host that starves the loop lets the arm coast into a stop)"
+        ))),
+        Err(e) => Err(e),
+    }
+}
+
 /// A real-time run of the default scenario for `seconds`, pinned as the bench is, with
-/// or without the monitor (placed and scheduled as the scenario says); its report and,
-/// with the monitor, the monitor's summary.json.
+/// or without the monitor (placed and scheduled as the scenario says): its figures, or
+/// why they cannot be trusted ([`judge_run`]). Its run directory is removed.
 fn realtime_run(
     scenario: &Scenario,
     a: &BenchArgs,
@@ -403,7 +456,7 @@ fn realtime_run(
     monitor: bool,
     tag: &str,
     exe: &std::path::Path,
-) -> anyhow::Result<(crate::report::RunReport, Option<(Summary, MonitorCost)>)> {
+) -> anyhow::Result<Result<RunFigures, String>> {
     let s = bench_scenario(scenario, a, seconds, monitor, tag)?;
     let stop = AtomicBool::new(false);
     let dir = std::env::temp_dir().join(format!("launch-bench-{tag}-{}", std::process::id()));
@@ -417,13 +470,16 @@ fn realtime_run(
     );
     let summary = monitor.then(|| read_monitor_summary(&dir.join("monitor")));
     let _ = std::fs::remove_dir_all(&dir);
-    let rep = result?;
+    let rep = match judge_run(result)? {
+        Ok(rep) => rep,
+        Err(why) => return Ok(Err(why)),
+    };
     anyhow::ensure!(
         rep.monitor_failed.is_none(),
         "the monitor failed: {:?}",
         rep.monitor_failed
     );
-    Ok((rep, summary.transpose().map_err(anyhow::Error::msg)?))
+    Ok(Ok((rep, summary.transpose().map_err(anyhow::Error::msg)?)))
 }
 
 /// `launch bench`.
@@ -435,4 +491,113 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         print!("{}", render(&r));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use baselines::{Legs, PingPong};
+    use node_runtime::pacer::Floor;
+
+    /// What the launcher's run says of a run whose arm hit a crash stop.
+    fn lost_the_head() -> RunError {
+        RunError::Diverged {
+            what: "the loop lost the head: the arm hit a crash stop at sample 4711 (t = 117.775 ms, yV = 31000.000 µm; 3 impacts in the run)".into(),
+            traces: std::path::PathBuf::from("/tmp/launch-bench-ours-1"),
+        }
+    }
+
+    fn clean_floor() -> Floor {
+        let mut lateness = histogram();
+        for _ in 0..1000 {
+            lateness.saturating_record(1_200);
+        }
+        Floor {
+            lateness,
+            ticks: 1000,
+            late_td: 0,
+            late_period: 0,
+        }
+    }
+
+    fn clean_pingpong() -> PingPong {
+        let mut round_trip = histogram();
+        // Values below 2048 ns, which the histogram keeps exactly.
+        for _ in 0..1000 {
+            round_trip.saturating_record(1_000);
+        }
+        PingPong {
+            legs: Legs {
+                out: histogram(),
+                turn: histogram(),
+                back: histogram(),
+            },
+            round_trip,
+            sent: 1000,
+            late: 0,
+            max_lateness_ns: 2_000,
+        }
+    }
+
+    fn our_figures() -> LoopFigures {
+        let mut h = histogram();
+        for _ in 0..1000 {
+            h.saturating_record(1_500);
+        }
+        LoopFigures {
+            ticks: 1000,
+            miss_pct: 0.1,
+            round_trip_ns: percentiles(&h).map(Tails::from),
+            legs: RoundTripLegs {
+                out: None,
+                turn: None,
+                back: None,
+            },
+        }
+    }
+
+    #[test]
+    fn a_run_that_hit_a_crash_stop_is_an_untrusted_run_with_its_reason_and_other_errors_stay_errors(
+    ) {
+        let why = judge_run::<()>(Err(lost_the_head())).unwrap().unwrap_err();
+        assert!(
+            why.contains("the loop lost the head: the arm hit a crash stop at sample 4711"),
+            "{why}"
+        );
+        // The bench removes its run directories: the reason does not send anyone there.
+        assert!(!why.contains("/tmp/launch-bench-ours-1"), "{why}");
+        assert_eq!(judge_run(Ok(7)).unwrap(), Ok(7));
+        let e = judge_run::<()>(Err(RunError::Setup("no shared memory".into()))).unwrap_err();
+        assert!(matches!(e, RunError::Setup(_)), "{e}");
+    }
+
+    #[test]
+    fn an_untrusted_run_of_ours_makes_the_report_invalid_with_its_reason_and_no_ratio() {
+        let (floor, pp) = (clean_floor(), clean_pingpong());
+        let good = assemble("m".into(), 10_000, &floor, &pp, Ok(our_figures()), None);
+        assert!(good.valid, "{:?}", good.invalid_reasons);
+        assert_eq!(good.ratios.unwrap().p50, Some(1.5));
+
+        let why = judge_run::<()>(Err(lost_the_head())).unwrap().unwrap_err();
+        let bad = assemble("m".into(), 10_000, &floor, &pp, Err(why.clone()), None);
+        assert!(!bad.valid);
+        assert_eq!(bad.ratios, None);
+        assert!(bad.ours.is_none());
+        assert_eq!(bad.invalid_reasons, vec![format!("our loop's run {why}")]);
+        // The baselines are still there to read.
+        assert_eq!(bad.pingpong.answered, 1000);
+        let json = serde_json::to_value(&bad).unwrap();
+        assert!(json["loop"].is_null() && json["ratios"].is_null(), "{json}");
+        assert_eq!(json["valid"], false);
+
+        let table = render(&bad);
+        assert!(table.contains("our loop round trip"), "{table}");
+        assert!(table.contains("(invalid: see below)"), "{table}");
+        assert!(
+            table.contains(&format!("  - our loop's run {why}")),
+            "{table}"
+        );
+        assert!(!table.contains("ours / raw:"), "{table}");
+        assert!(table.contains("ours / floor: - (invalid)"), "{table}");
+    }
 }

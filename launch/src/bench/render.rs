@@ -1,7 +1,7 @@
 //! The bench's table.
 
 use super::cost::{MonitorCostReport, GOAL_LATENESS_RATIO, GOAL_RATIO};
-use super::{BenchReport, Ratios, Tails};
+use super::{BenchReport, Ratios, RoundTripLegs, Tails};
 
 fn us(ns: u64) -> String {
     format!("{:.2}", ns as f64 / 1e3)
@@ -47,23 +47,35 @@ pub fn render(r: &BenchReport) -> String {
         "raw iceoryx2 ping-pong round trip",
         &r.pingpong.round_trip_ns,
     ));
-    s.push_str(&row("our loop round trip", &r.ours.round_trip_ns));
+    match &r.ours {
+        Some(o) => s.push_str(&row("our loop round trip", &o.round_trip_ns)),
+        None => s.push_str(&format!(
+            "{:<34} (invalid: see below)\n",
+            "our loop round trip"
+        )),
+    }
+    let no_legs = RoundTripLegs {
+        out: None,
+        turn: None,
+        back: None,
+    };
+    let ours_legs = r.ours.as_ref().map_or(&no_legs, |o| &o.legs);
     s.push_str(&format!(
         "\nround trip by leg (µs)              raw p50   raw p99  ours p50  ours p99\n{}{}{}",
         leg(
             "out: published → other side has it",
             &r.pingpong.legs.out,
-            &r.ours.legs.out
+            &ours_legs.out
         ),
         leg(
             "turn: has it → stamp before send",
             &r.pingpong.legs.turn,
-            &r.ours.legs.turn
+            &ours_legs.turn
         ),
         leg(
             "back: → answer seen",
             &r.pingpong.legs.back,
-            &r.ours.legs.back
+            &ours_legs.back
         ),
     ));
     s.push_str(&format!(
@@ -78,28 +90,32 @@ pub fn render(r: &BenchReport) -> String {
             times(q.p99)
         )),
         None => {
-            s.push_str("\nBASELINES INVALID: no ratio is printed\n");
+            s.push_str("\nINVALID (a baseline or our run): no ratio is printed\n");
             for why in &r.invalid_reasons {
                 s.push_str(&format!("  - {why}\n"));
             }
         }
     }
+    let ours_misses = r.ours.as_ref().map_or("invalid".into(), |o| {
+        format!("{:.4}  ({} ticks)", o.miss_pct, o.ticks)
+    });
     s.push_str(&format!(
-        "\nlate / missed ticks (%)\n  timer floor, late by > Td:        {:.4}  ({:.4} late by > a period; {} ticks)\n  raw ping-pong, pong later than Td: {:.4}\n  our loop, deadline misses:         {:.4}  ({} ticks)\n",
+        "\nlate / missed ticks (%)\n  timer floor, late by > Td:        {:.4}  ({:.4} late by > a period; {} ticks)\n  raw ping-pong, pong later than Td: {:.4}\n  our loop, deadline misses:         {ours_misses}\n",
         r.floor.late_pct,
         r.floor.late_period_pct,
         r.floor.ticks,
         r.pingpong.late_pct,
-        r.ours.miss_pct,
-        r.ours.ticks
     ));
-    let miss_ratio = match &r.ratios {
-        None => "- (baselines invalid)".into(),
-        Some(Ratios {
-            misses: Some(m), ..
-        }) => format!("{m:.2}×"),
-        Some(_) if r.ours.miss_pct == 0.0 => "both zero".into(),
-        Some(_) => "floor is zero".into(),
+    let miss_ratio = match (&r.ratios, &r.ours) {
+        (None, _) | (_, None) => "- (invalid)".into(),
+        (
+            Some(Ratios {
+                misses: Some(m), ..
+            }),
+            _,
+        ) => format!("{m:.2}×"),
+        (Some(_), Some(o)) if o.miss_pct == 0.0 => "both zero".into(),
+        (Some(_), Some(_)) => "floor is zero".into(),
     };
     s.push_str(&format!("  ours / floor: {miss_ratio}  (goal ≤ 1.5×)\n"));
     if let Some(c) = &r.monitor_cost {
@@ -108,44 +124,50 @@ pub fn render(r: &BenchReport) -> String {
     s
 }
 
-fn render_cost(c: &MonitorCostReport) -> String {
-    let pairs = c.runs.len() / 2;
+pub(super) fn render_cost(c: &MonitorCostReport) -> String {
+    let trusted = c.runs.len() / 2;
     let mut s = format!(
-        "\nthe monitor's cost ({pairs} interleaved pairs of runs; monitor {})\n",
-        c.placement
+        "\nthe monitor's cost ({trusted} of {} interleaved pairs of runs trusted; monitor {})\n",
+        c.pairs, c.placement
     );
     s.push_str(&format!(
         "  {:<26} {:>12} {:>12} {:>8}\n",
         "", "without", "with", "ratio"
     ));
     let times = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.2}×"));
+    let pct = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.4}"));
+    let micros = |x: Option<u64>| x.map_or("-".into(), us);
     s.push_str(&format!(
-        "  {:<26} {:>12.4} {:>12.4} {:>8}  (goal ≤ {GOAL_RATIO}×)\n",
+        "  {:<26} {:>12} {:>12} {:>8}  (goal ≤ {GOAL_RATIO}×)\n",
         "misses, pooled (%)",
-        c.miss_pct_without,
-        c.miss_pct_with,
+        pct(c.miss_pct_without),
+        pct(c.miss_pct_with),
         times(c.ratios.misses)
     ));
     s.push_str(&format!(
         "  {:<26} {:>12} {:>12} {:>8}  (goal ≤ {GOAL_RATIO}×)\n",
         "round trip p99, median (µs)",
-        us(c.round_trip_p99_ns_without),
-        us(c.round_trip_p99_ns_with),
+        micros(c.round_trip_p99_ns_without),
+        micros(c.round_trip_p99_ns_with),
         times(c.ratios.round_trip_p99)
     ));
     s.push_str(&format!(
         "  {:<26} {:>12} {:>12} {:>8}  (goal ≤ {GOAL_LATENESS_RATIO}×)\n",
         "tick lateness p99, median (µs)",
-        us(c.lateness_p99_ns_without),
-        us(c.lateness_p99_ns_with),
+        micros(c.lateness_p99_ns_without),
+        micros(c.lateness_p99_ns_with),
         times(c.ratios.lateness_p99)
     ));
     s.push_str(&format!(
-        "  monitor: {:.2} % of a core, lost {} messages (goal: 0); goals {}\n  per run (misses %, round-trip p99 µs):",
-        c.monitor_cpu_pct,
+        "  monitor: {} % of a core, lost {} messages (goal: 0); goals {}\n",
+        c.monitor_cpu_pct.map_or("-".into(), |x| format!("{x:.2}")),
         c.monitor_lost,
         if c.goals_met { "met" } else { "NOT met" }
     ));
+    for why in &c.invalid_reasons {
+        s.push_str(&format!("  INVALID: {why}\n"));
+    }
+    s.push_str("  per run (misses %, round-trip p99 µs):");
     for r in &c.runs {
         s.push_str(&format!(
             " {}{:.2}/{}",

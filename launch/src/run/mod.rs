@@ -112,9 +112,15 @@ pub enum RunError {
     /// Live processes hold the instance: nothing was started, nothing of theirs touched.
     #[error("refusing to start: {0}")]
     InstanceBusy(wire::WireError),
-    /// The closed loop diverged: the report could not be built from its traces.
-    #[error("{0}")]
-    Diverged(String),
+    /// The closed loop diverged or the arm hit a crash stop (the loop lost the head): the
+    /// report could not be built from its traces.
+    #[error("{what} (traces in {})", traces.display())]
+    Diverged {
+        /// What diverged first, or where the arm hit the stop, in words.
+        what: String,
+        /// The run directory that keeps the traces.
+        traces: PathBuf,
+    },
 }
 
 impl RunError {
@@ -131,7 +137,7 @@ impl RunError {
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
-            RunError::Diverged(_) => ExitCode::Diverged,
+            RunError::Diverged { .. } => ExitCode::Diverged,
         }
     }
 }
@@ -299,10 +305,10 @@ fn check_divergence(
     // A loop that diverges drives the arm into a crash stop first (the stops hold it),
     // so both end the run the same way, with what happened first.
     match diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth)) {
-        Some(what) => Err(RunError::Diverged(format!(
-            "{what} (traces in {})",
-            dir.display()
-        ))),
+        Some(what) => Err(RunError::Diverged {
+            what,
+            traces: dir.to_path_buf(),
+        }),
         None => Ok(()),
     }
 }

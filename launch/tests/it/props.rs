@@ -273,7 +273,7 @@ proptest! {
         if let Err(e) = run_loop(cfg, ctrl) {
             let msg = e.to_string();
             prop_assert!(
-                matches!(e, RunError::Diverged(_))
+                matches!(e, RunError::Diverged { .. })
                     || period_gap(&msg, &changed)
                     || names_a_field(&msg, &changed),
                 "{changed:?}: {msg}"
@@ -317,7 +317,7 @@ proptest! {
                     .iter()
                     .any(|(p, _)| ancestors(p).any(|a| a.contains('.') && msg.contains(a)));
             prop_assert!(
-                matches!(e, RunError::Diverged(_)) || design || names_a_field(&msg, &changed),
+                matches!(e, RunError::Diverged { .. }) || design || names_a_field(&msg, &changed),
                 "{changed:?}: {msg}"
             );
         }
@@ -347,7 +347,7 @@ proptest! {
         if let Err(e) = run_scenario(&s) {
             let msg = e.to_string();
             prop_assert!(
-                matches!(e, RunError::Diverged(_)) || names_a_field(&msg, &changed),
+                matches!(e, RunError::Diverged { .. }) || names_a_field(&msg, &changed),
                 "{changed:?}: {msg}"
             );
         }

@@ -267,25 +267,34 @@ fn bench_json_has_the_keys_scripts_rely_on_and_no_ratio_from_an_invalid_baseline
         "--monitor-seconds",
         "0.3",
     ]);
-    if !o.status.success() && said_lost_the_head(&o) {
-        // On a host that starves the loop the bench's own runs can end at a crash stop
-        // (see the real-time test above): `launch bench` then ends with the run's code
-        // and says why, and there is no table to check.
-        eprintln!(
-            "the host starved a bench run into a crash stop: {}",
-            explain(&o)
-        );
-        return;
-    }
+    // A host that starves the loop may coast a bench run's arm into a crash stop: the
+    // bench still works, ends 0 and reports that run as invalid, with the reason.
     assert!(o.status.success(), "{}", explain(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let at = |path: &str| path.split('.').fold(&r, |v, k| &v[k]).clone();
-    for k in [
-        "floor.late_pct",
-        "floor.late_period_pct",
-        "loop.miss_pct",
-        "monitor_cost.miss_pct_with",
-    ] {
+    let reasons = at("invalid_reasons").to_string();
+    let ours_trusted = !at("loop").is_null();
+    assert!(
+        ours_trusted
+            || reasons.contains("our loop's run cannot be trusted: the loop lost the head"),
+        "{r}"
+    );
+    let cost_trusted = !at("monitor_cost.miss_pct_with").is_null();
+    assert!(
+        cost_trusted
+            || at("monitor_cost.invalid_reasons")
+                .to_string()
+                .contains("lost the head"),
+        "{r}"
+    );
+    let mut pcts = vec!["floor.late_pct", "floor.late_period_pct"];
+    if ours_trusted {
+        pcts.push("loop.miss_pct");
+    }
+    if cost_trusted {
+        pcts.push("monitor_cost.miss_pct_with");
+    }
+    for k in pcts {
         let v = at(k).as_f64().unwrap_or_else(|| panic!("{k}: {r}"));
         assert!((0.0..=100.0).contains(&v), "{k} = {v}");
     }
@@ -294,7 +303,11 @@ fn bench_json_has_the_keys_scripts_rely_on_and_no_ratio_from_an_invalid_baseline
         at("pingpong.answered").as_u64().unwrap(),
     );
     assert!(sent > 0 && answered <= sent, "{sent} {answered}");
-    for k in ["pingpong.round_trip_ns", "loop.round_trip_ns"] {
+    let mut tails = vec!["pingpong.round_trip_ns"];
+    if ours_trusted {
+        tails.push("loop.round_trip_ns");
+    }
+    for k in tails {
         let (p50, p99) = (at(&format!("{k}.p50")), at(&format!("{k}.p99")));
         assert!(p50.as_u64().unwrap() <= p99.as_u64().unwrap(), "{k}");
     }
