@@ -3,7 +3,10 @@
 //! Every parser takes the file's text, so that the tests feed it fixed text; the real
 //! files are read once, by [`HostFiles::read`], and the permissions by
 //! [`Permissions::probe`] ([`super::sources`]). [`static_findings`] turns both into
-//! findings.
+//! findings, one function per finding.
+//!
+//! A little over 600 lines: about 400 of checks and 200 of their tests, which feed each
+//! check the text it parses; the two stay together.
 
 use node_runtime::rt::RtBudget;
 
@@ -112,9 +115,24 @@ fn finding(name: &str, severity: Severity, observed: String, fix: &str) -> Findi
 
 /// Every static finding, in the order of the report.
 pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
-    let n = f.cpus_online;
-    let mut out = Vec::new();
+    let mut out = vec![cores(f)];
+    out.extend(isolation(f));
+    out.extend([
+        rcu_nocbs(f),
+        rt_throttling(f),
+        sched_fifo(p),
+        memlock(p),
+        cpufreq_governor(f),
+        cpuidle(f),
+        clocksource(f),
+        virtual_machine(f),
+    ]);
+    out
+}
 
+/// Physical cores: two that are not SMT siblings, for plant and servo.
+fn cores(f: &HostFiles) -> Finding {
+    let n = f.cpus_online;
     let cores = physical_cores(&f.thread_siblings);
     let (sev, observed) = if cores < 2 {
         (
@@ -138,7 +156,7 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             format!("{n} CPUs online, {cores} physical cores, no SMT"),
         )
     };
-    out.push(finding(
+    finding(
         "cores",
         sev,
         observed,
@@ -147,8 +165,13 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
         } else {
             "nosmt on the kernel command line, or give plant and servo CPUs of different cores whose siblings are idle"
         },
-    ));
+    )
+}
 
+/// `isolcpus` and `nohz_full`: the loop's two CPUs kept from other tasks and from the tick.
+fn isolation(f: &HostFiles) -> Vec<Finding> {
+    let n = f.cpus_online;
+    let mut out = Vec::new();
     for (name, text, params) in [
         ("isolcpus", &f.isolated, "isolcpus nohz_full rcu_nocbs"),
         ("nohz_full", &f.nohz_full, "nohz_full"),
@@ -177,11 +200,17 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
         out.push(finding(name, sev, observed, &isolation_fix(n, params)));
     }
 
+    out
+}
+
+/// `rcu_nocbs`: RCU callbacks kept off the loop's CPUs.
+fn rcu_nocbs(f: &HostFiles) -> Finding {
+    let n = f.cpus_online;
     let nocbs = f
         .cmdline
         .as_deref()
         .and_then(|c| cmdline_value(c, "rcu_nocbs"));
-    out.push(match nocbs {
+    match nocbs {
         Some(v) => finding("rcu_nocbs", Severity::Ok, format!("rcu_nocbs={v}"), ""),
         None => finding(
             "rcu_nocbs",
@@ -189,13 +218,16 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             "not on the kernel command line: RCU callbacks run on the loop's CPUs".into(),
             &isolation_fix(n, "rcu_nocbs"),
         ),
-    });
+    }
+}
 
+/// The real-time throttle, which stalls a spinning SCHED_FIFO node.
+fn rt_throttling(f: &HostFiles) -> Finding {
     let budget = match (&f.rt_runtime_us, &f.rt_period_us) {
         (Some(r), Some(p)) => RtBudget::parse(r, p),
         _ => None,
     };
-    out.push(match budget {
+    match budget {
         Some(b) if b.throttles() => finding(
             "rt_throttling",
             Severity::Degrades,
@@ -220,9 +252,12 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             "unknown: /proc/sys/kernel/sched_rt_runtime_us does not read".into(),
             "check /proc/sys/kernel/sched_rt_runtime_us; echo -1 into it lifts the throttle",
         ),
-    });
+    }
+}
 
-    out.push(match &p.fifo {
+/// Whether the nodes may run SCHED_FIFO.
+fn sched_fifo(p: &Permissions) -> Finding {
+    match &p.fifo {
         Ok(()) => finding(
             "sched_fifo",
             Severity::Ok,
@@ -244,10 +279,13 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             ),
             "run as root, or grant rtprio 99 (limits.conf) or CAP_SYS_NICE",
         ),
-    });
+    }
+}
 
+/// Whether the nodes may lock their memory.
+fn memlock(p: &Permissions) -> Finding {
     let memlock_ok = p.euid == 0 || p.memlock_limit_bytes == u64::MAX;
-    out.push(finding(
+    finding(
         "memlock",
         if memlock_ok {
             Severity::Ok
@@ -268,11 +306,14 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             )
         },
         "ulimit -l unlimited (memlock in limits.conf), or run as root",
-    ));
+    )
+}
 
+/// The cpufreq governors in use.
+fn cpufreq_governor(f: &HostFiles) -> Finding {
     let govs = governors(&f.governors);
     let slow: Vec<&String> = govs.iter().filter(|g| *g != "performance").collect();
-    out.push(if govs.is_empty() {
+    if govs.is_empty() {
         finding(
             "cpufreq_governor",
             Severity::Ok,
@@ -288,10 +329,13 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             format!("{}: the clock slows down between bursts", govs.join(", ")),
             "cpupower frequency-set -g performance",
         )
-    });
+    }
+}
 
+/// The cpuidle driver.
+fn cpuidle(f: &HostFiles) -> Finding {
     let idle = f.cpuidle_driver.as_deref().map(str::trim);
-    out.push(match idle {
+    match idle {
         Some("haltpoll") => finding(
             "cpuidle",
             Severity::Degrades,
@@ -302,10 +346,13 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             finding("cpuidle", Severity::Ok, d.to_string(), "")
         }
         _ => finding("cpuidle", Severity::Ok, "no cpuidle driver".into(), ""),
-    });
+    }
+}
 
+/// The clock source every clock read goes through.
+fn clocksource(f: &HostFiles) -> Finding {
     let cs = f.clocksource.as_deref().map(str::trim).unwrap_or("unknown");
-    out.push(match cs {
+    match cs {
         "tsc" => finding("clocksource", Severity::Ok, "tsc".into(), ""),
         "kvm-clock" => finding(
             "clocksource",
@@ -319,10 +366,13 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             format!("{other}: every clock read is a slow path (µs, not ns)"),
             "clocksource=tsc on the kernel command line (tsc=reliable if the kernel distrusts it)",
         ),
-    });
+    }
+}
 
+/// Whether this kernel runs in a VM.
+fn virtual_machine(f: &HostFiles) -> Finding {
     let vm = f.cpuinfo.as_deref().is_some_and(has_hypervisor_flag);
-    out.push(finding(
+    finding(
         "virtual_machine",
         Severity::Ok,
         if vm {
@@ -333,8 +383,7 @@ pub fn static_findings(f: &HostFiles, p: &Permissions) -> Vec<Finding> {
             "no hypervisor flag: bare metal".into()
         },
         "",
-    ));
-    out
+    )
 }
 
 fn limit_text(v: u64) -> String {

@@ -3,7 +3,7 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
 
 use crate::common::*;
 use launch::run::run_inproc;
@@ -115,16 +115,7 @@ fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenari
     let dir = Scratch::new("bridge-rt");
     let inst = unique("brt");
     let samples = 8000u64;
-    let text = bridge_text(&inst, 2, samples)
-        .replace("clock = \"lockstep\"", "clock = \"realtime\"")
-        .replace("from_sample = 4000", "from_sample = 6000")
-        .replace(
-            "[bridge]\n",
-            "[realtime]\nwait = \"yield\"\nlock_memory = false\n\n\
-             [cpu]\nplant = 0\nservo = 0\nboard = 1\nmonitor = 1\n\n\
-             [bridge]\nerror_limit = 1000\n",
-        );
-    let file = scenario(&dir, "rt", &text);
+    let file = scenario(&dir, "rt", &realtime_bridge_text(&inst, samples));
     let out = dir.path("bridge");
     let o = launch(&[
         "run",
@@ -134,16 +125,59 @@ fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenari
         out.to_str().unwrap(),
         "--json",
     ]);
+    every_tick_of_the_bridge_run_is_accounted_for(&o, &out, samples);
+    assert!(!services_exist(&inst));
+
+    // The same scenario over IPC: plant-node on the board's CPU, D = 0, no link.
+    let ipc = dir.path("ipc");
+    let o = launch(&[
+        "run",
+        file.to_str().unwrap(),
+        "--plant-node",
+        "--out",
+        ipc.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r = report(&ipc);
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
+    assert_eq!(n(&r["timing"]["ticks"]), samples);
+    assert!(r["link"].is_null(), "no bridge: {}", r["link"]);
+    assert!(ipc.join("plant.json").exists() && !ipc.join("bridge.json").exists());
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ipc.join("plant.json")).unwrap()).unwrap();
+    assert_eq!(n(&plant["missed"]), n(&r["timing"]["missed"]));
+    assert!(!services_exist(&inst));
+}
+
+/// The bridge scenario at D = 2 in real time, in bridge.toml's layout: servo and bridge
+/// yielding CPU 0 to each other, the board and the monitor on CPU 1.
+fn realtime_bridge_text(inst: &str, samples: u64) -> String {
+    bridge_text(inst, 2, samples)
+        .replace("clock = \"lockstep\"", "clock = \"realtime\"")
+        .replace("from_sample = 4000", "from_sample = 6000")
+        .replace(
+            "[bridge]\n",
+            "[realtime]\nwait = \"yield\"\nlock_memory = false\n\n\
+             [cpu]\nplant = 0\nservo = 0\nboard = 1\nmonitor = 1\n\n\
+             [bridge]\nerror_limit = 1000\n",
+        )
+}
+
+/// A real-time bridge run of `samples` ticks (launcher output `o`, run directory `out`):
+/// every tick is accounted for by the report, the board and the bridge alike, whether
+/// it ran to its end or a loaded host made the bridge fault the link.
+fn every_tick_of_the_bridge_run_is_accounted_for(o: &Output, out: &Path, samples: u64) {
     // A loaded host can stall CPU 0 long enough (12.5 ms) for the error counter to
     // fault the link: then the report covers the run up to the fault, and the launcher
     // says so with exit 11. Either way every tick is accounted for.
-    let r = report(&out);
+    let r = report(out);
     let faulted = r["link_failed"].is_string();
     assert_eq!(
         o.status.code(),
         Some(if faulted { 11 } else { 0 }),
         "{}",
-        explain(&o)
+        explain(o)
     );
     assert_eq!(r["clock"], "realtime");
     let t = &r["timing"];
@@ -155,12 +189,10 @@ fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenari
         assert_eq!(ticks, samples);
     }
     assert_eq!(n(&t["answered"]) + n(&t["missed"]), ticks);
-    let read = |f: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap()
-    };
     // The board: every tick answered, missed or priming (the first D), its misses the
     // report's.
-    let board = read("summary.json");
+    let board: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(
         n(&board["answered"]) + n(&board["missed"]) + n(&board["priming"]),
         ticks,
@@ -168,10 +200,21 @@ fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenari
     );
     assert_eq!(n(&board["priming"]), 2);
     assert_eq!(n(&board["missed"]), n(&t["missed"]), "{board}");
-    // The bridge forwarded every sample it was sent until it stopped, and its count of
-    // the board's held ticks (from the HELD bit of each next sample; the last tick it
-    // saw has none after it) agrees with the board.
-    let link = &r["link"];
+    the_link_figures_agree_with_the_board(&r["link"], n(&board["missed"]), ticks, samples, faulted);
+}
+
+/// The bridge forwarded every sample it was sent until it stopped, its count of the
+/// board's held ticks (from the HELD bit of each next sample; the last tick it saw has
+/// none after it) agrees with the board's `board_missed`, and its round trips are
+/// ordered percentiles.
+fn the_link_figures_agree_with_the_board(
+    link: &serde_json::Value,
+    board_missed: u64,
+    ticks: u64,
+    samples: u64,
+    faulted: bool,
+) {
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
     assert_eq!(
         link["outcome"],
         if faulted { "link-faulted" } else { "completed" },
@@ -186,15 +229,14 @@ fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenari
     );
     let c = &link["counts"];
     assert_eq!(n(&c["lost_samples"]) + n(&c["stale_samples"]), 0, "{c}");
-    let missed = n(&board["missed"]);
     if faulted {
         assert!(n(&c["samples"]) <= ticks, "{c}");
-        assert!(n(&c["board_held"]) <= missed, "{c}");
+        assert!(n(&c["board_held"]) <= board_missed, "{c}");
     } else {
         assert_eq!(n(&c["samples"]), samples, "{c}");
         assert!(
-            (missed.saturating_sub(1)..=missed).contains(&n(&c["board_held"])),
-            "held {} of the board's {missed} misses",
+            (board_missed.saturating_sub(1)..=board_missed).contains(&n(&c["board_held"])),
+            "held {} of the board's {board_missed} misses",
             c["board_held"]
         );
     }
@@ -213,27 +255,6 @@ fn a_real_time_run_over_loopback_accounts_for_every_tick_beside_the_same_scenari
         );
     }
     assert!(n(&link["servo_round_trip_ns"]["count"]) <= n(&c["commands_forwarded"]));
-    assert!(!services_exist(&inst));
-
-    // The same scenario over IPC: plant-node on the board's CPU, D = 0, no link.
-    let ipc = dir.path("ipc");
-    let o = launch(&[
-        "run",
-        file.to_str().unwrap(),
-        "--plant-node",
-        "--out",
-        ipc.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", explain(&o));
-    let r = report(&ipc);
-    assert_eq!(n(&r["timing"]["ticks"]), samples);
-    assert!(r["link"].is_null(), "no bridge: {}", r["link"]);
-    assert!(ipc.join("plant.json").exists() && !ipc.join("bridge.json").exists());
-    let plant: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(ipc.join("plant.json")).unwrap()).unwrap();
-    assert_eq!(n(&plant["missed"]), n(&r["timing"]["missed"]));
-    assert!(!services_exist(&inst));
 }
 
 #[test]

@@ -160,9 +160,7 @@ lock_memory = false
         // both cores of this VM) can let the arm coast into a crash stop: the launcher
         // says so with exit 16 and no report. What any host gives still holds: the
         // plant accounted for every tick, counted the impacts, and nothing is left.
-        let plant: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap())
-                .unwrap();
+        let plant = json_file(&out.join("plant.json"));
         let n = |k: &str| plant[k].as_u64().unwrap();
         assert_eq!(n("ticks"), n("answered") + n("missed"), "{plant}");
         assert!(n("crash_stops") > 0, "{plant}");
@@ -175,7 +173,28 @@ lock_memory = false
     }
     assert!(o.status.success(), "{}", explain(&o));
     let r = report(&out);
-    let t = &r["timing"];
+    // The text report says the same as the JSON on stdout.
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(printed["timing"], r["timing"]);
+    let plant = json_file(&out.join("plant.json"));
+    every_tick_is_answered_or_missed_in_the_report_and_the_plants_summary(&r["timing"], &plant);
+    the_host_was_sampled_through_the_run_and_each_outage_has_a_cause(&out, &r["timing"]);
+    the_report_and_both_nodes_embed_the_quick_doctors_verdict(&out, &r, &plant);
+    assert!(!services_exist(&inst));
+}
+
+/// A JSON file of a run directory.
+fn json_file(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// One second of ticks (`t`, the report's timing): each answered or missed, the round
+/// trip's percentiles ordered and from the answered ticks, the plant's own summary
+/// agreeing with the trace.
+fn every_tick_is_answered_or_missed_in_the_report_and_the_plants_summary(
+    t: &serde_json::Value,
+    plant: &serde_json::Value,
+) {
     let ticks = t["ticks"].as_u64().unwrap();
     assert!((39_999..=40_001).contains(&ticks), "{ticks} ticks");
     assert_eq!(
@@ -193,18 +212,21 @@ lock_memory = false
         p("p50_ns") <= p("p99_ns") && p("p99_ns") <= p("p999_ns") && p("p999_ns") <= p("max_ns")
     );
     // The plant's own summary agrees with the trace.
-    let plant: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
     assert_eq!(plant["ticks"].as_u64().unwrap(), ticks);
     assert_eq!(
         plant["missed"].as_u64().unwrap(),
         t["missed"].as_u64().unwrap()
     );
-    // The text report says the same as the JSON on stdout.
-    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(printed["timing"], r["timing"]);
-    // The launcher sampled the host through the run (every 5 ms, as its SCHED_BATCH
-    // wake-ups allow), the nodes' counters only growing.
+}
+
+/// The launcher sampled the host through the run (`host.csv` of `out`), every outage
+/// of the timing `t` says which side was late and why, and each node was on a CPU for
+/// some of the run and never for more than it.
+fn the_host_was_sampled_through_the_run_and_each_outage_has_a_cause(
+    out: &Path,
+    t: &serde_json::Value,
+) {
+    // Every 5 ms, as its SCHED_BATCH wake-ups allow, the nodes' counters only growing.
     let host: Vec<node_runtime::host::sched::HostSample> =
         wire::trace::read_csv(&out.join("host.csv")).unwrap();
     assert!(host.len() >= 20, "{} host samples over 1 s", host.len());
@@ -237,19 +259,23 @@ lock_memory = false
         let on_cpu = run[node]["on_cpu_ms"].as_f64().unwrap();
         assert!(on_cpu > 0.0 && on_cpu <= wall + 8.0, "{node}: {run}");
     }
-    // The launcher's quick doctor ran first; both nodes embed its verdict, and so does
-    // the report (whatever the verdict on this noisy host).
-    let doctor: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("doctor.json")).unwrap()).unwrap();
+}
+
+/// The launcher's quick doctor ran first; both nodes embed its verdict, and so does the
+/// report `r` (whatever the verdict on this noisy host).
+fn the_report_and_both_nodes_embed_the_quick_doctors_verdict(
+    out: &Path,
+    r: &serde_json::Value,
+    plant: &serde_json::Value,
+) {
+    let doctor = json_file(&out.join("doctor.json"));
     assert_eq!(doctor["scope"], "quick");
-    let servo: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("servo.json")).unwrap()).unwrap();
+    let servo = json_file(&out.join("servo.json"));
     for embedded in [&r["doctor"], &plant["doctor"], &servo["doctor"]] {
         assert_eq!(embedded["verdict"], doctor["verdict"], "{embedded}");
         assert_eq!(embedded["reasons"], doctor["reasons"], "{embedded}");
         assert_eq!(embedded["scope"], "quick");
     }
-    assert!(!services_exist(&inst));
 }
 
 #[test]
