@@ -8,15 +8,14 @@
 //! cargo build --release -p monitor --bin monitor --example monitor_cost
 //! target/release/examples/monitor_cost 5 none batch:20:0 batch:20:10 batch:20:19 other:20:0
 //! target/release/examples/monitor_cost 2 --tick-ns 4000 batch:20:0 batch:20:10
-//! target/release/examples/monitor_cost 4 batch:10 batch:10+mcap batch:10+mcap=zstd batch:10+pj+view
+//! target/release/examples/monitor_cost 4 batch:10 batch:10+mcap batch:10+pj+view
 //! ```
 //!
 //! The first argument is the duration, s. `--tick-ns N` publishes a tick every N ns
 //! instead of every 25 000 (a lockstep run's pace: several times real time). Each other
 //! argument is a configuration: `none` (no monitor) or `SCHED:DRAIN_MS[:NICE]` with
 //! SCHED one of `other`, `batch`, `idle` (default nice 0), followed by the outputs the
-//! monitor sends, each after a `+`: `mcap` (`--mcap`; `mcap=zstd`, `mcap=lz4`: with that
-//! compression), `pj` (`--plotjuggler` to a UDP socket of this program that reads
+//! monitor sends, each after a `+`: `mcap` (`--mcap`; `mcap=lz4`: with LZ4 chunks), `pj` (`--plotjuggler` to a UDP socket of this program that reads
 //! everything), `view` (`--view-service`). The fake messages carry noise in their
 //! positions and voltages, so that a compressor sees a run's entropy.
 
@@ -241,7 +240,7 @@ fn main() {
                         _sink = Some(reader);
                         extra.extend(["--plotjuggler".into(), addr]);
                     }
-                    _ => panic!("unknown output `{o}` in `{cfg}`: mcap[=none|zstd|lz4], pj, view"),
+                    _ => panic!("unknown output `{o}` in `{cfg}`: mcap[=none|lz4], pj, view"),
                 }
             }
             child = Some(

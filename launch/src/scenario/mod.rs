@@ -140,7 +140,7 @@ pub struct MonitorConfig {
     /// Also write the run as an MCAP file, `monitor/run.mcap` (`monitor record --mcap`).
     #[serde(default)]
     pub mcap: bool,
-    /// The MCAP file's chunk compression: `"none"` (the default), `"zstd"` or `"lz4"`.
+    /// The MCAP file's chunk compression: `"none"` (the default) or `"lz4"`.
     #[serde(default)]
     pub mcap_compression: monitor::cli::McapCompression,
     /// Stream the decimated view live to PlotJuggler's UDP server at this address

@@ -126,7 +126,6 @@ impl McapLog {
         let file = File::create(path).map_err(|e| err(&e))?;
         let opts = WriteOptions::new()
             .compression(compression)
-            .compression_threads(0)
             .chunk_size(Some(CHUNK_BYTES))
             .library(concat!(
                 "hdd-dual-stage monitor ",

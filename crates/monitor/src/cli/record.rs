@@ -163,12 +163,11 @@ pub struct RecordArgs {
 )]
 #[serde(rename_all = "lowercase")]
 pub enum McapCompression {
-    /// Uncompressed chunks.
+    /// Uncompressed chunks: the least CPU (about 21 MB per second of loop).
     #[default]
     None,
-    /// zstd (level 3).
-    Zstd,
-    /// LZ4.
+    /// LZ4: about 9 MB per second of loop, for about 1.5 times the monitor's CPU of
+    /// `none` (docs/results.md).
     Lz4,
 }
 
@@ -177,7 +176,6 @@ impl McapCompression {
     pub fn as_str(self) -> &'static str {
         match self {
             McapCompression::None => "none",
-            McapCompression::Zstd => "zstd",
             McapCompression::Lz4 => "lz4",
         }
     }
@@ -185,7 +183,6 @@ impl McapCompression {
     fn to_mcap(self) -> Option<mcap::Compression> {
         match self {
             McapCompression::None => None,
-            McapCompression::Zstd => Some(mcap::Compression::Zstd),
             McapCompression::Lz4 => Some(mcap::Compression::Lz4),
         }
     }
@@ -619,7 +616,7 @@ mod tests {
             expect_samples: Some(8000),
             scenario: Some("default run".into()),
             mcap: true,
-            mcap_compression: McapCompression::Zstd,
+            mcap_compression: McapCompression::Lz4,
             plotjuggler: Some("127.0.0.1:9871".parse().unwrap()),
             view_service: true,
             view_every: 7,
