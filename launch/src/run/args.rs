@@ -191,6 +191,21 @@ mod tests {
         assert_eq!(m.cpu, f.cpu.monitor);
         assert_eq!(m.track_following.len(), f.track_following.len());
         assert_eq!(m.sched, f.monitor.sched);
+        assert!(!m.mcap && m.plotjuggler.is_none() && !m.view_service);
+        let mut out = s.clone();
+        out.file.monitor.mcap = true;
+        out.file.monitor.plotjuggler = Some("127.0.0.1:9870".into());
+        out.file.monitor.view_service = true;
+        out.file.monitor.view_every = 40;
+        let line = monitor_args(&out, dir).to_args().join(" ");
+        for flag in [
+            "--mcap --mcap-compression none",
+            "--plotjuggler 127.0.0.1:9870",
+            "--view-service",
+            "--view-every 40",
+        ] {
+            assert!(line.contains(flag), "{flag}: {line}");
+        }
 
         // What the default scenario asks for, spelled on the children's command lines.
         let plant = p.to_args().join(" ");

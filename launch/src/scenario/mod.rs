@@ -496,6 +496,10 @@ mod tests {
             ("samples = 1000", "samples = 1000\n[realtime]\npriority = 100", "realtime.priority"),
             ("samples = 1000", "samples = 1000\ninstance = \"a/b\"", "instance"),
             ("clock = \"lockstep\"", "clock = \"realtime\"\ntransport = \"inproc\"", "transport"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nview_every = 0", "monitor.view_every"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nplotjuggler = \"localhost\"", "monitor.plotjuggler"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nmcap = true", "monitor.enabled"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nmcap_compression = \"zstd\"", "mcap_compression"),
         ];
         for (from, to, key) in cases {
             let text = MINIMAL.replace(from, to);
