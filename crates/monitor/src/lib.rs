@@ -16,6 +16,8 @@
 //! - [`hgrm`], [`hlog`]: HdrHistogram's `.hgrm` text (byte for byte as Java's
 //!   `outputPercentileDistribution`) and interval logs.
 //! - [`plot`]: the SVG plots; [`trace`]: `trace.csv` and `seeks.csv`.
+//! - [`position`]: which head position a run's figures come from: the plant's truth, or
+//!   the measured position for a board that writes no truth ("measured (no truth)").
 //! - [`view`]: the decimated view of a run (one joined sample every N ticks) and its
 //!   JSON, which the recorder sends to MCAP, PlotJuggler and another desk.
 //! - `cli` (feature `node`, the default): the `monitor` binary (`monitor record` over
@@ -67,6 +69,7 @@ pub mod hlog;
 mod json;
 pub mod metrics;
 pub mod plot;
+pub mod position;
 pub mod recorder;
 pub mod report;
 mod seeks;

@@ -178,9 +178,32 @@ impl ViewFrame {
     }
 }
 
+/// A header field of [`ViewFrame`] for [`Message::FIELDS`].
+macro_rules! view_field {
+    ($name:ident: $ty:ty, $scalar:ident, $doc:literal) => {
+        crate::layout::Field {
+            name: stringify!($name),
+            scalar: crate::layout::Scalar::$scalar,
+            offset: core::mem::offset_of!(ViewFrame, $name),
+            size: core::mem::size_of::<$ty>(),
+            doc: $doc,
+        }
+    };
+}
+
 impl Message for ViewFrame {
     const TOPIC: crate::names::Topic = crate::names::Topic::View;
     const TYPE_NAME: &'static str = "hdd-dual-stage/wire/v3/ViewFrame";
+    const DOC: &'static str = "monitor → another desk: up to VIEW_FRAME_SAMPLES consecutive \
+        samples of the decimated view. Not part of the servo's contract (crate::layout lists \
+        the loop's five messages): FIELDS gives the frame's header; the samples follow at \
+        the offset of `samples`, each a ViewSample (its packed layout: crate::packed).";
+    const FIELDS: &'static [crate::layout::Field] = &[
+        view_field!(frame_seq: u64, U64, "Frames the monitor published before this one in this run."),
+        view_field!(published_ns: u64, U64, "When the monitor published the frame, monotonic ns."),
+        view_field!(every: u32, U32, "The decimation: one sample every `every` ticks."),
+        view_field!(count: u32, U32, "Valid samples, `samples[..count]`."),
+    ];
 }
 
 #[cfg(test)]

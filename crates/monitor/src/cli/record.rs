@@ -3,7 +3,7 @@
 //!
 //! The drain loop (when it wakes, how it drains, when it ends) is `src/cli/drain.rs`;
 //! this file holds the command line, its checks, and the setup and the end of a
-//! recording around that loop. Its tests are in `tests/recording`.
+//! recording around that loop. Its tests are in `tests/it/recording`.
 //!
 //! # How it is scheduled
 //!
@@ -390,6 +390,7 @@ pub(super) fn record(a: RecordArgs) -> Result<(), CliError> {
     let mut rec = Recorder::new(&RecorderConfig {
         ts_s: a.ts_s,
         expected_samples: a.expect_samples,
+        quiet_until_seq: a.disturbances_from_sample.filter(|&n| n > 0),
     })
     .map_err(|e| CliError::Usage(e.to_string()))?;
     let started = Started::now();

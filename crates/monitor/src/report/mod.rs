@@ -44,19 +44,22 @@ use crate::plot::PlotError;
 mod options;
 mod outages;
 mod run_dir;
+mod stretch;
 mod summary;
 mod text;
 mod timing;
 mod traces;
 mod tracking;
 
-pub use crate::seeks::{live_last_seek_settling_s, PAPER_BAND_FRACTION};
+pub use crate::position::PositionSource;
+pub use crate::seeks::{live_last_seek_settling_s, LIVE_SETTLED_HOLD_SAMPLES, PAPER_BAND_FRACTION};
 pub use options::{OptionOverrides, ReportOptions, SeqRange};
 pub use outages::{
     explain_outages, outage_spans, outages, HostRun, LateSide, NodeTime, Outage, OutageCause,
     OutageHost, OUTAGE_MIN_TICKS, OUTAGE_RECOVERY_TICKS,
 };
 pub use run_dir::{read_run_dir, report_dir, write_plots, write_run_dir, RunDir};
+pub use stretch::pes_um;
 pub use summary::{
     machine, read_summary, versions, LoopAccounting, Machine, McapOutput, MonitorCost,
     MonitorOutputs, PlotJugglerOutput, RunMeta, ScenarioSeen, Summary, Versions, ViewServiceOutput,
@@ -65,8 +68,8 @@ pub use text::{now_iso, print_to, tracking_text};
 pub use timing::{hgrm_file_name, LinuxCncBar, TimingStats};
 pub use traces::{analyze_traces, LoopTiming, RunTraces, TraceAnalysis};
 pub use tracking::{
-    analyze_tracking, mode_name, pes_um, PesReport, PsdReport, RunoutReport, SeekReport,
-    SeekSource, StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,
+    analyze_tracking, mode_name, PesReport, PsdReport, RunoutReport, SeekReport, SeekSource,
+    StretchReport, StretchSource, Tracking, TrackingAnalysis, UntouchedPes,
 };
 
 /// Default track pitch, nm (an assumption: the paper gives none).
