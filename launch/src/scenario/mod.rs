@@ -140,7 +140,7 @@ pub struct MonitorConfig {
     /// Also write the run as an MCAP file, `monitor/run.mcap` (`monitor record --mcap`).
     #[serde(default)]
     pub mcap: bool,
-    /// The MCAP file's chunk compression: `"none"` (the default), `"zstd"` or `"lz4"`.
+    /// The MCAP file's chunk compression: `"none"` (the default) or `"lz4"`.
     #[serde(default)]
     pub mcap_compression: monitor::cli::McapCompression,
     /// Stream the decimated view live to PlotJuggler's UDP server at this address
@@ -506,6 +506,10 @@ mod tests {
             ("samples = 1000", "samples = 1000\n[realtime]\npriority = 100", "realtime.priority"),
             ("samples = 1000", "samples = 1000\ninstance = \"a/b\"", "instance"),
             ("clock = \"lockstep\"", "clock = \"realtime\"\ntransport = \"inproc\"", "transport"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nview_every = 0", "monitor.view_every"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nplotjuggler = \"localhost\"", "monitor.plotjuggler"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nmcap = true", "monitor.enabled"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nmcap_compression = \"zstd\"", "mcap_compression"),
         ];
         for (from, to, key) in cases {
             let text = MINIMAL.replace(from, to);
