@@ -289,6 +289,15 @@ pub fn needs_doctor(s: &Scenario) -> bool {
     s.file.transport == Transport::Ipc && s.file.clock == node_runtime::ClockMode::Realtime
 }
 
+/// What diverged first in a run's traces (a non-finite value, or the arm at a crash
+/// stop), in words; `None` for a loop that held. The check of every run before its
+/// report (and of the Python package's in-process runs).
+pub fn divergence(truth: &[PlantTruth], tele: &[ServoTelemetry]) -> Option<String> {
+    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
+    // so both end the run the same way, with what happened first.
+    diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth))
+}
+
 /// A diverged loop is an error that names what diverged (the traces stay in the run
 /// directory), not a report of NaN figures.
 fn check_divergence(
@@ -296,9 +305,7 @@ fn check_divergence(
     tele: &[ServoTelemetry],
     dir: &std::path::Path,
 ) -> Result<(), RunError> {
-    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
-    // so both end the run the same way, with what happened first.
-    match diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth)) {
+    match divergence(truth, tele) {
         Some(what) => Err(RunError::Diverged(format!(
             "{what} (traces in {})",
             dir.display()

@@ -375,6 +375,19 @@ impl Scenario {
     }
 }
 
+impl ScenarioFile {
+    /// The file as `launch run FILE --transport inproc --clock lockstep` runs it: in
+    /// process, in simulated time, without a monitor process (the monitor records an
+    /// ipc run). Check the result with [`Scenario::from_file`]. The Python package's
+    /// in-process runs take every scenario this way.
+    pub fn in_process(mut self) -> ScenarioFile {
+        self.transport = Transport::Inproc;
+        self.clock = ClockMode::Lockstep;
+        self.monitor.enabled = false;
+        self
+    }
+}
+
 /// The scenario's seek schedule as the requests the launcher sends the servo.
 pub fn seek_requests(s: &Scenario) -> Vec<SeekRequest> {
     s.file
@@ -398,6 +411,22 @@ mod tests {
     }
 
     const MINIMAL: &str = "name = \"t\"\nclock = \"lockstep\"\nsamples = 1000\n";
+
+    #[test]
+    fn every_shipped_scenario_runs_in_process_with_its_own_schedule() {
+        for name in ["default", "lockstep", "tuned-host", "bridge"] {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+            let path = dir.join(format!("{name}.toml"));
+            let s = Scenario::load(&path).unwrap();
+            let inproc = Scenario::from_file(s.file.clone().in_process(), &path, &dir)
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(inproc.file.transport, Transport::Inproc);
+            assert_eq!(inproc.file.clock, ClockMode::Lockstep);
+            assert!(!inproc.file.monitor.enabled);
+            assert_eq!(seek_requests(&inproc), seek_requests(&s), "{name}");
+            assert_eq!(inproc.controller, s.controller, "{name}");
+        }
+    }
 
     #[test]
     fn the_default_scenario_loads() {
