@@ -26,8 +26,7 @@ def test_bode_is_plant_node_bode(launch_exe):
         ours = hddservo.bode(points=50, compensated=compensated)
         assert list(ours) == list(theirs)
         for col in ours:
-            # The CSV prints -180.0 as -180: every column is float64.
-            assert same_bits(ours[col], theirs[col].astype(np.float64)), col
+            assert same_bits(ours[col], theirs[col]), col
     assert ours["freq_hz"][0] == 100.0 and ours["freq_hz"][-1] == 20_000.0
 
 
@@ -53,7 +52,7 @@ def test_replay_is_plant_node_replay(launch_exe, tmp_path):
     from_file = hddservo.replay(input=commands, seed=3)
     assert list(ours) == list(theirs) == ["t_s", "y_um", "yv_um", "yp_um", "y_meas_um", "d_um"]
     for col in ours:
-        assert same_bits(ours[col], theirs[col].astype(np.float64)), col
+        assert same_bits(ours[col], theirs[col]), col
         assert same_bits(ours[col], from_file[col]), col
 
 
@@ -95,9 +94,11 @@ def test_a_sweep_gives_launch_sweeps_cases(launch_exe, tmp_path):
     ours = hddservo.sweep(
         spec={"lengths": {"values_um": [0.5, 2.0]}, "modes": ["proposed", "conventional"]}, jobs=2
     )
-    theirs = parse_csv((out / "cases.csv").read_text())
+    theirs = parse_csv((out / "cases.csv").read_text(), ("case", "seed"))
     assert list(ours.cases) == list(theirs)
     assert len(ours.cases["case"]) == 8
+    assert ours.cases["case"].dtype == np.int64 and ours.cases["length_um"].dtype == np.float64
+    assert ours.cases["settled_5pct"].dtype == bool and ours.cases["mode"][0] == "proposed"
     for col in ours.cases:
         a, b = ours.cases[col], theirs[col]
         assert a.dtype == b.dtype and (a.tobytes() == b.tobytes() if a.dtype != object else list(a) == list(b)), col

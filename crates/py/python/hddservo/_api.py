@@ -236,12 +236,19 @@ def paper(
     return Paper(json.loads(_native.paper_report(_source(drive), _source(controller), int(seed))))
 
 
+#: The integer columns of cases.csv (the others are numbers, str or bool).
+_CASES_INTEGERS = ("case", "seed")
+
+
 @dataclass
 class Sweep:
     """A sweep (`launch sweep`): `cases`, the columns of `cases.csv` (one row per case:
-    `length_um` µm, `settling_5pct_ms` and `settling_track_ms` ms, NaN where not
-    settled, `overshoot_um`, `pzt_stroke_um` µm, ...), `grid` (`sweep.json`'s resolved
-    grid) and `summary` (`summary.txt`'s tables)."""
+    `case` and `seed` int64; `controller`, `mode`, `drive` str; `settled_5pct` and
+    `settled_track` bool; every other column float64: `member` (NaN for a drive file),
+    `length_um`, `overshoot_um`, `pzt_stroke_um` µm, `td_us` µs, `settling_5pct_ms`,
+    `settling_track_ms`, `rise_time_ms` ms (NaN where not settled), `overshoot_pct`,
+    the member's variations in %), `grid` (`sweep.json`'s resolved grid) and `summary`
+    (`summary.txt`'s tables)."""
 
     cases: Columns
     grid: Dict[str, Any]
@@ -270,4 +277,4 @@ def sweep(
         None if spec is None else json.dumps(spec),
         None if jobs is None else int(jobs),
     )
-    return Sweep(cases=parse_csv(text), grid=json.loads(grid), summary=summary)
+    return Sweep(cases=parse_csv(text, _CASES_INTEGERS), grid=json.loads(grid), summary=summary)

@@ -28,33 +28,31 @@ def frame(columns: Mapping[str, np.ndarray]):
     return pd.DataFrame(dict(columns), copy=False)
 
 
-def _column(cells: list) -> np.ndarray:
-    """One CSV column as its numpy type: bool (true/false), int64, float64 (an empty
-    cell is NaN, and makes an integer column float) or str."""
+def _column(cells: list, integer: bool) -> np.ndarray:
+    """One CSV column as its numpy type: bool (every cell true/false), int64 (an
+    `integer` column), float64 (a number; an empty cell is NaN) or str."""
     if cells and all(c in ("true", "false") for c in cells):
         return np.array([c == "true" for c in cells], dtype=bool)
-    present = [c for c in cells if c != ""]
-    try:
-        ints = [int(c) for c in present]
-        if len(present) == len(cells):
-            return np.array(ints, dtype=np.int64)
-        return np.array([float(c) if c != "" else np.nan for c in cells], dtype=np.float64)
-    except ValueError:
-        pass
+    if integer:
+        return np.array([int(c) for c in cells], dtype=np.int64)
     try:
         return np.array([float(c) if c != "" else np.nan for c in cells], dtype=np.float64)
     except ValueError:
         return np.array(cells, dtype=object)
 
 
-def parse_csv(text: str) -> Columns:
-    """CSV text with a header line (the project's files: cases.csv) as columns; floats
-    are Rust's shortest round-trip text, so they read back to the same bits."""
+def parse_csv(text: str, integers=()) -> Columns:
+    """CSV text with a header line (the project's files: cases.csv) as columns: the
+    columns named in `integers` as int64, the other numbers as float64 (Rust prints 1.0
+    as `1`; floats are its shortest round-trip text, read back to the same bits), an
+    empty cell as NaN, true/false as bool, anything else as str."""
     rows = list(csv.reader(io.StringIO(text)))
     if not rows:
         return {}
     header, body = rows[0], rows[1:]
-    return {name: _column([r[i] for r in body]) for i, name in enumerate(header)}
+    return {
+        name: _column([r[i] for r in body], name in integers) for i, name in enumerate(header)
+    }
 
 
 def records(rows: list, columns: list) -> Columns:

@@ -154,14 +154,21 @@ class Reader:
     def read_until_last(self, timeout_s: float = 60.0) -> Dict[str, Dict[str, np.ndarray]]:
         """Reads until the plant's last sample of the run (`sample` with FLAG_LAST) and,
         for `truth`, `command` and `telemetry`, their message of that sample; returns
-        everything read, as columns per topic (the trace files' columns). Raises
-        TimeoutError after `timeout_s` without the end (the partial read is in the
-        exception's `partial` attribute)."""
+        everything read, as columns per topic (the trace files' columns). Needs the
+        `sample` topic. Raises TimeoutError after `timeout_s` without the end (the
+        partial read is in the exception's `partial` attribute)."""
+        if "sample" not in self.topics:
+            raise _native.ConfigError("read_until_last needs the `sample` topic (its last sample ends the run)")
         chunks: Dict[str, list] = {t: [] for t in self.topics}
         last_seq: Optional[int] = None
-        done = {t: False for t in self.topics}
         deadline = time.monotonic() + timeout_s
-        while not all(done.values()):
+
+        def reached(t: str) -> bool:
+            if t in ("sample", "reference"):
+                return True
+            return bool(chunks[t]) and int(chunks[t][-1]["seq"][-1]) >= last_seq
+
+        while last_seq is None or not all(reached(t) for t in self.topics):
             got = 0
             for t in self.topics:
                 got += self._drain(t, 4096)
@@ -173,14 +180,6 @@ class Reader:
                     flagged = np.nonzero(arr["flags"] & _native.FLAG_LAST)[0]
                     if len(flagged):
                         last_seq = int(arr["seq"][flagged[0]])
-            if last_seq is not None or "sample" not in self.topics:
-                for t in self.topics:
-                    if t == "sample":
-                        done[t] = last_seq is not None
-                    elif t == "reference":
-                        done[t] = last_seq is not None
-                    elif chunks[t] and last_seq is not None:
-                        done[t] = int(chunks[t][-1]["seq"][-1]) >= last_seq
             if got == 0:
                 if time.monotonic() > deadline:
                     err = TimeoutError(
