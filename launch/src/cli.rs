@@ -226,6 +226,8 @@ fn apply_overrides(s: &mut Scenario, o: Overrides, base: &std::path::Path) -> an
     let resolved = Scenario::from_file(f, std::path::Path::new("(command line)"), base)?;
     s.file = resolved.file;
     s.instance = resolved.instance;
+    // An external servo's `{instance}` follows `--instance`.
+    s.servo = resolved.servo;
     if o.plant_node {
         // The controller was told the bridge's D; plant-node's contract is D = 0.
         s.controller.timing.delay_periods = 0;

@@ -12,6 +12,11 @@
 //!   recording's frames), from the one [`packed_record!`] macro.
 //! - [`view`]: the decimated view of a run ([`ViewSample`], [`ViewFrame`]) that the
 //!   monitor sends to plotters and publishes for another desk.
+//! - [`layout`]: every message's fields with their offsets, sizes and doc comments as the
+//!   compiler laid them out, and every constant of the contract; [`bindings`] renders
+//!   them as the C header `include/hdd_servo_wire.h`, the Python `ctypes` module
+//!   `python/hdd_servo_wire.py` and the tables of `CONTRACT.md` (the servo's side of the
+//!   contract, byte for byte, for a servo in another language).
 //!
 //! It has no transport. With the `ipc` feature (on by default) each message also derives
 //! iceoryx2's `ZeroCopySend` under its type name, and nothing else: opening the services
@@ -37,6 +42,8 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bindings;
+pub mod layout;
 pub mod messages;
 pub mod names;
 pub mod packed;

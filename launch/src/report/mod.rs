@@ -26,7 +26,7 @@ mod safety;
 mod text;
 
 pub use outages::OUTAGES_LISTED;
-pub use safety::SafetyBrief;
+pub use safety::{CommandsBrief, SafetyBrief};
 pub use text::render_text;
 
 use crate::scenario::{seek_requests, Scenario};
@@ -227,6 +227,9 @@ fn ms(s: Option<f64>) -> Option<f64> {
     s.map(|s| (s * 1e6).round() / 1e3)
 }
 
+/// The report's `mode` of a run whose servo is external (`[servo] command`).
+pub const EXTERNAL_MODE: &str = "external";
+
 /// The report of a run from its traces: the monitor library's analysis
 /// ([`analyze_traces`]) of the scenario's seek schedule, track-following stretches and
 /// quiet drive, and with `ipc` the loop's timing; `host`: the launcher's host samples of
@@ -270,7 +273,11 @@ pub fn build(
         instance: scenario.instance.to_string(),
         clock: f.clock.as_str().into(),
         transport: if ipc { "ipc" } else { "inproc" }.into(),
-        mode: (crate::law::servo_law().label)(&scenario.controller),
+        mode: match scenario.servo {
+            // The law is the external servo's own.
+            Some(_) => EXTERNAL_MODE.into(),
+            None => (crate::law::servo_law().label)(&scenario.controller),
+        },
         seed: f.seed,
         samples: truth.len() as u64,
         ts_s,

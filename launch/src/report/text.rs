@@ -5,7 +5,7 @@
 use monitor::report::LoopTiming;
 use node_runtime::stats::LatencyStats;
 
-use super::{outages, RunReport};
+use super::{outages, CommandsBrief, RunReport};
 
 fn us(ns: u64) -> String {
     format!("{:.1} µs", ns as f64 / 1e3)
@@ -160,6 +160,9 @@ fn push_safety_and_host(s: &mut String, r: &RunReport) {
             "safety, from the board's status: in a safe state for {} ticks, ends in {end} (its faults: the link's line); the servo refused {} samples, saw {} plant restarts{writes}\n",
             g.safe_state_ticks, g.samples_refused, g.plant_restarts,
         )),
+    }
+    if let Some(line) = g.commands.as_ref().and_then(CommandsBrief::line) {
+        s.push_str(&format!("  commands: {line}\n"));
     }
     if let Some(d) = &r.doctor {
         s.push_str(&format!("host: {}\n", d.line()));
