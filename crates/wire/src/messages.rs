@@ -82,6 +82,7 @@ macro_rules! message {
         }
 
         crate::csv_record!($name { $($field),* });
+        crate::packed_record!($name { $($field: $ty),* });
     };
 }
 

@@ -11,6 +11,10 @@ pub const LOOP_BUFFER: usize = 16;
 pub const RECORDER_BUFFER: usize = 4096;
 /// Most seek requests a subscriber holds before the oldest is dropped.
 pub const REFERENCE_BUFFER: usize = 256;
+/// Deepest subscriber buffer of the `view` topic, in frames: 2.56 s of the monitor's
+/// default view (one frame of 40 samples every 400 ticks, 100 a second), for a reader
+/// across a tunnel that polls seldom.
+pub const VIEW_BUFFER: usize = 256;
 
 /// What travels on a service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -25,6 +29,8 @@ pub enum Topic {
     Truth,
     /// Seek requests, anyone → servo.
     Reference,
+    /// The decimated view, monitor → readers on this or another machine.
+    View,
 }
 
 impl Topic {
@@ -36,6 +42,7 @@ impl Topic {
             Topic::Telemetry => "telemetry",
             Topic::Truth => "truth",
             Topic::Reference => "reference",
+            Topic::View => "view",
         }
     }
 
@@ -44,6 +51,9 @@ impl Topic {
     pub fn max_publishers(self) -> usize {
         match self {
             Topic::Reference => 8,
+            // The monitor, and a link tunnel's relay (it opens a publisher on every
+            // service it bridges).
+            Topic::View => 2,
             _ => 1,
         }
     }
@@ -52,6 +62,7 @@ impl Topic {
     pub fn max_buffer(self) -> usize {
         match self {
             Topic::Reference => REFERENCE_BUFFER,
+            Topic::View => VIEW_BUFFER,
             _ => RECORDER_BUFFER,
         }
     }
@@ -118,7 +129,13 @@ impl Instance {
     /// The full service name of `topic` for this instance:
     /// `{SERVICE_PREFIX}/{instance}/{topic}`.
     pub fn service_name(&self, topic: Topic) -> String {
-        format!("{SERVICE_PREFIX}/{}/{}", self.0, topic.as_str())
+        format!("{}{}", self.service_prefix(), topic.as_str())
+    }
+
+    /// What every service name of this instance starts with, `hdd-servo/{instance}/`
+    /// (to find its services among all of iceoryx2's).
+    pub fn service_prefix(&self) -> String {
+        format!("{SERVICE_PREFIX}/{}/", self.0)
     }
 }
 
@@ -258,6 +275,7 @@ mod tests {
         let a = Instance::new("a").unwrap();
         let b = Instance::new("b").unwrap();
         assert_eq!(a.service_name(Topic::Sample), "hdd-servo/a/sample");
+        assert_eq!(a.service_prefix(), "hdd-servo/a/");
         assert_ne!(a.service_name(Topic::Sample), b.service_name(Topic::Sample));
     }
 

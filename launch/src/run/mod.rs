@@ -116,9 +116,15 @@ pub enum RunError {
     /// Live processes hold the instance: nothing was started, nothing of theirs touched.
     #[error("refusing to start: {0}")]
     InstanceBusy(wire::WireError),
-    /// The closed loop diverged: the report could not be built from its traces.
-    #[error("{0}")]
-    Diverged(String),
+    /// The closed loop diverged or the arm hit a crash stop (the loop lost the head): the
+    /// report could not be built from its traces.
+    #[error("{what} (traces in {})", traces.display())]
+    Diverged {
+        /// What diverged first, or where the arm hit the stop, in words.
+        what: String,
+        /// The run directory that keeps the traces.
+        traces: PathBuf,
+    },
     /// The servo speaks another contract version (or its services another quality of
     /// service's types): refused before the plant started, both versions named.
     #[error("refusing the servo: {}", contract_words(.0))]
@@ -139,7 +145,7 @@ impl RunError {
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
-            RunError::Diverged(_) => ExitCode::Diverged,
+            RunError::Diverged { .. } => ExitCode::Diverged,
             RunError::Contract(_) => ExitCode::Contract,
         }
     }
@@ -263,58 +269,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
         }
         Transport::Ipc => {
             let without = run_ipc(s, &dir, opts, stop)?;
-            let mut monitor_failed = without.monitor;
-            let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
-                .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
-            let tele_path = dir.join("telemetry.csv");
-            let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
-                // A servo that was killed wrote no trace: the report is the plant's.
-                Vec::new()
-            } else {
-                read_csv(&tele_path)
-                    .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
-            };
-            // What an external servo sends is the drive's business: its NaN is a refused
-            // command in the plant's trace, not a divergence of the project's loop.
-            let servo_tele: &[ServoTelemetry] = if s.servo.is_some() { &[] } else { &tele };
-            check_divergence(&truth, servo_tele, &dir)?;
-            let host_path = dir.join(host::HOST_CSV);
-            let samples: Vec<HostSample> = if host_path.exists() {
-                read_csv(&host_path)
-                    .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
-            } else {
-                Vec::new()
-            };
-            let mut rep =
-                report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
-            let read = |f: &str| -> Option<serde_json::Value> {
-                serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
-            };
-            let mut rt = serde_json::Map::new();
-            for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
-                if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
-                    rt.insert(node.into(), v);
-                }
-            }
-            rep.safety.commands = read("plant.json")
-                .as_ref()
-                .and_then(crate::report::CommandsBrief::of_plant_summary);
-            rep.rt = Some(serde_json::Value::Object(rt));
-            if s.file.bridge.is_some() {
-                rep.link = read("bridge.json");
-            }
-            if monitor_failed.is_none() && s.file.monitor.enabled {
-                // The monitor's summary as its type: a summary it could not write whole,
-                // or one that does not read, is the monitor's failure, said with the file.
-                match crate::report::MonitorBrief::read(&dir.join("monitor")) {
-                    Ok(m) => rep.monitor = Some(m),
-                    Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
-                }
-            }
-            rep.monitor_failed = monitor_failed;
-            rep.servo_failed = without.servo;
-            rep.link_failed = without.link;
-            rep
+            ipc_report(s, &dir, without)?
         }
     };
     rep.run_dir = Some(dir.display().to_string());
@@ -325,10 +280,94 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
     Ok(rep)
 }
 
+/// The plant side's trace of an ipc run: plant-node's or the emulator's `truth.csv`;
+/// for a board that writes no truth (a `[bridge]` run without `truth.csv`), the bridge's
+/// link trace ([`bridge::LINK_CSV`]), which the report reads as the measured view.
+fn plant_side_trace(s: &Scenario, dir: &std::path::Path) -> Result<Vec<PlantTruth>, RunError> {
+    let truth = dir.join("truth.csv");
+    if s.file.bridge.is_some() && !truth.exists() {
+        let link = dir.join(bridge::LINK_CSV);
+        return read_csv(&link).map_err(|e| {
+            RunError::Setup(format!(
+                "reading the bridge's link trace (the board wrote no truth.csv): {e}"
+            ))
+        });
+    }
+    read_csv(&truth).map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))
+}
+
+/// The report of an ipc run from its run directory: the traces, the host samples, the
+/// nodes' real-time knobs, the link, the monitor's brief, and what ran on without whom.
+fn ipc_report(
+    s: &Scenario,
+    dir: &std::path::Path,
+    without: supervise::RanOnWithout,
+) -> Result<RunReport, RunError> {
+    let mut monitor_failed = without.monitor;
+    let truth = plant_side_trace(s, dir)?;
+    let tele_path = dir.join("telemetry.csv");
+    let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
+        // A servo that was killed wrote no trace: the report is the plant's.
+        Vec::new()
+    } else {
+        read_csv(&tele_path)
+            .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
+    };
+    // What an external servo sends is the drive's business: its NaN is a refused
+    // command in the plant's trace, not a divergence of the project's loop.
+    let servo_tele: &[ServoTelemetry] = if s.servo.is_some() { &[] } else { &tele };
+    check_divergence(&truth, servo_tele, dir)?;
+    let host_path = dir.join(host::HOST_CSV);
+    let samples: Vec<HostSample> = if host_path.exists() {
+        read_csv(&host_path)
+            .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
+    } else {
+        Vec::new()
+    };
+    let mut rep = report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
+    let read = |f: &str| -> Option<serde_json::Value> {
+        serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
+    };
+    let mut rt = serde_json::Map::new();
+    for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
+        if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
+            rt.insert(node.into(), v);
+        }
+    }
+    rep.safety.commands = read("plant.json")
+        .as_ref()
+        .and_then(crate::report::CommandsBrief::of_plant_summary);
+    rep.rt = Some(serde_json::Value::Object(rt));
+    if s.file.bridge.is_some() {
+        rep.link = read("bridge.json");
+    }
+    if monitor_failed.is_none() && s.file.monitor.enabled {
+        // The monitor's summary as its type: a summary it could not write whole, or one
+        // that does not read, is the monitor's failure, said with the file.
+        match crate::report::MonitorBrief::read(&dir.join("monitor")) {
+            Ok(m) => rep.monitor = Some(m),
+            Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
+        }
+    }
+    rep.monitor_failed = monitor_failed;
+    rep.servo_failed = without.servo;
+    rep.link_failed = without.link;
+    Ok(rep)
+}
+
 /// Whether a run gets the quick doctor (and its nodes `--doctor`): an ipc run in real
 /// time. Lockstep and in-process runs have no real time to judge.
 pub fn needs_doctor(s: &Scenario) -> bool {
     s.file.transport == Transport::Ipc && s.file.clock == node_runtime::ClockMode::Realtime
+}
+
+/// What diverged first in a run's traces (a non-finite value, or the arm at a crash
+/// stop), in words; `None` for a loop that held. The check of every run before its
+/// report (and of the Python package's in-process runs).
+pub fn divergence(truth: &[PlantTruth], tele: &[ServoTelemetry]) -> Option<String> {
+    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
+    // so both end the run the same way, with what happened first.
+    diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth))
 }
 
 /// A diverged loop is an error that names what diverged (the traces stay in the run
@@ -338,13 +377,11 @@ fn check_divergence(
     tele: &[ServoTelemetry],
     dir: &std::path::Path,
 ) -> Result<(), RunError> {
-    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
-    // so both end the run the same way, with what happened first.
-    match diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth)) {
-        Some(what) => Err(RunError::Diverged(format!(
-            "{what} (traces in {})",
-            dir.display()
-        ))),
+    match divergence(truth, tele) {
+        Some(what) => Err(RunError::Diverged {
+            what,
+            traces: dir.to_path_buf(),
+        }),
         None => Ok(()),
     }
 }
