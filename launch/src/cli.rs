@@ -60,7 +60,7 @@ enum Cmd {
     Run {
         /// The scenario; default: the default scenario.
         file: Option<PathBuf>,
-        /// Run directory (default: <output_dir>/<name>-<UTC time>).
+        /// Run directory (default: `<output_dir>/<name>-<UTC time>`).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// Overrides the scenario's seed.

@@ -9,7 +9,7 @@
 //!   library's analysis ([`monitor::report::analyze_traces`]).
 //! - [`procs`]: the one child-process type and the one `/proc` scanner, of the
 //!   supervisor, the fault suite and the end-to-end tests.
-//! - [`bench`]: the loop against raw iceoryx2 and the machine's timer floor.
+//! - [`bench`](mod@bench): the loop against raw iceoryx2 and the machine's timer floor.
 //! - [`doctor`]: `launch doctor`, what this host can do for a 40 kHz loop, and the quick
 //!   doctor before a real-time run ([`host_doctor`] is the library).
 //! - [`cli`]: the `launch` command line, which is also every node process of a run,

@@ -1,7 +1,7 @@
 //! [`Board`]: the board's protocol and drive as a socket-free state machine. A datagram
 //! goes in ([`Board::on_datagram`]) and replies come out in an [`Outbox`]; a tick goes
 //! in ([`Board::begin_tick`], [`Board::end_tick`]) and its `Sample`, `Fault` and `Stats`
-//! come out. The clock and the socket are the adapter's ([`crate::run`]).
+//! come out. The clock and the socket are the adapter's ([`crate::run`](mod@crate::run)).
 //!
 //! Its parts: the session ([`Link`], `Hello`/`Arm`/`Disarm`/`Reset` in `session`),
 //! the host's commands (`commands`), the drive ([`PlantTask`], with the drive's own

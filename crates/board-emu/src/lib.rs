@@ -11,7 +11,7 @@
 //!   Sessions (`Hello`/`HelloAck`/`Reject`, `Arm`, `Disarm`, `Reset`), pinning, the
 //!   command pipeline of delay D, the amplifier watchdog (M misses) and the link watchdog
 //!   (W silent ticks), the status bits.
-//! - [`run`]: the UDP adapter and the clock loop around it: real time (the shared
+//! - [`run`](mod@run): the UDP adapter and the clock loop around it: real time (the shared
 //!   `TickPacer`, commands polled until t_k + Td) or virtual (each tick waits for its
 //!   due command, so a lossless run is deterministic), `truth.csv` and `summary.json`.
 //!

@@ -1,5 +1,6 @@
 //! The drive description as it is written in TOML: raw serde structs, their defaults (the
-//! paper's drive) and loading. Validation into the model lives in [`crate::model`].
+//! paper's drive) and loading. Validation into the model is the crate's `model` module
+//! (what [`Drive::new`](crate::Drive::new) checks, each error a [`DriveModelError`]).
 //!
 //! Every struct denies unknown fields, so a misspelt key is an error naming the key, and
 //! every field without a documented default is required, so a forgotten key is an error
@@ -152,7 +153,7 @@ pub struct VcmNominalConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PztNominalConfig {
-    /// a1, 1/s² (the stiffness term of A2 = [[0,1],[a1,a2]]). Paper: −1.0e9.
+    /// a1, 1/s² (the stiffness term of `A2 = [[0,1],[a1,a2]]`). Paper: −1.0e9.
     pub a1: f64,
     /// a2, 1/s (the damping term). Paper: −3.1e4.
     pub a2: f64,

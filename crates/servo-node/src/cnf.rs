@@ -66,7 +66,7 @@ pub fn gamma(beta_per_um: f64, y_um: f64, yr_um: f64) -> f64 {
     (-beta_per_um * (y_um - yr_um).abs()).exp()
 }
 
-/// The unsaturated CNF law F x2 + γ H [yV − yr, ẏV]ᵀ [V] (eq. 23), for the PZT state
+/// The unsaturated CNF law `F x2 + γ H [yV − yr, ẏV]ᵀ` \[V\] (eq. 23), for the PZT state
 /// `x2` = [yP, ẏP] and VCM state `x1` = [yV, ẏV].
 #[inline]
 pub fn law(f: [f64; 2], h: [f64; 2], gamma: f64, x1: [f64; 2], x2: [f64; 2], yr_um: f64) -> f64 {

@@ -22,7 +22,7 @@ pub struct Gains {
     pub k2: f64,
     /// PTOS acceleration discount factor α (eq. 12).
     pub alpha: f64,
-    /// PTOS linear region yl [µm] (eq. 13).
+    /// PTOS linear region yl \[µm\] (eq. 13).
     pub yl_um: f64,
     /// CNF linear gain F = [f1 V/µm, f2 V·s/µm] (eq. 17).
     pub f: [f64; 2],
@@ -43,9 +43,9 @@ pub struct Gains {
 /// What one sample produces: the commands to send (after the notches) and telemetry.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlOutput {
-    /// VCM command F_V(z)·sat(u1) [V].
+    /// VCM command F_V(z)·sat(u1) \[V\].
     pub u_vcm_v: f64,
-    /// PZT command F_P(z)·sat(u2) [V]; exactly 0.0 in [`Mode::VcmOnly`].
+    /// PZT command F_P(z)·sat(u2) \[V\]; exactly 0.0 in [`Mode::VcmOnly`].
     pub u_pzt_v: f64,
     /// The controller's view of this sample.
     pub telemetry: Telemetry,
@@ -54,13 +54,13 @@ pub struct ControlOutput {
 /// The controller's internal view of one sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Telemetry {
-    /// Reference yr [µm].
+    /// Reference yr \[µm\].
     pub yr_um: f64,
-    /// Estimated VCM position ŷV at t_k (after the measurement update) [µm].
+    /// Estimated VCM position ŷV at t_k (after the measurement update) \[µm\].
     pub yv_hat_um: f64,
     /// Estimated VCM velocity at t_k [µm/s].
     pub vv_hat_um_per_s: f64,
-    /// Estimated PZT position ŷP at t_k [µm].
+    /// Estimated PZT position ŷP at t_k \[µm\].
     pub yp_hat_um: f64,
     /// Estimated PZT velocity at t_k [µm/s].
     pub vp_hat_um_per_s: f64,
@@ -68,9 +68,9 @@ pub struct Telemetry {
     pub gamma: f64,
     /// ζ1 in force (eq. 36).
     pub zeta1: f64,
-    /// Saturated VCM law output sat(u1), before the notch [V].
+    /// Saturated VCM law output sat(u1), before the notch \[V\].
     pub u1_law_v: f64,
-    /// Saturated PZT law output sat(u2), before the notch [V].
+    /// Saturated PZT law output sat(u2), before the notch \[V\].
     pub u2_law_v: f64,
     /// The running mode.
     pub mode: Mode,
@@ -273,7 +273,7 @@ impl Controller {
         Ok(())
     }
 
-    /// One sample: the measured head position y = yV + yP [µm] in, both commands out.
+    /// One sample: the measured head position y = yV + yP \[µm\] in, both commands out.
     ///
     /// Measurement update, prediction to t_k + Td + D·Ts (if `predict_delay`), PTOS (eq. 9) and
     /// CNF (eq. 23) on that state, saturation, estimator time update with the saturated
@@ -389,7 +389,7 @@ impl Controller {
         &self.fixed.cfg
     }
 
-    /// The reference in force [µm].
+    /// The reference in force \[µm\].
     pub fn reference_um(&self) -> f64 {
         self.yr_um
     }

@@ -2,7 +2,7 @@
 //! plant, as an exact discrete current estimator with the computation delay modelled.
 //!
 //! Continuous model (eq. 2–4): A_D = blockdiag(A1, A2), B_D = blockdiag(B1, B2),
-//! C_D = [1, 0, 1, 0], A1 = [[0,1],[0,0]], B1 = [0,b1]ᵀ, A2 = [[0,1],[a1,a2]], B2 = [0,b2]ᵀ.
+//! `C_D = [1, 0, 1, 0]`, `A1 = [[0,1],[0,0]]`, `B1 = [0,b1]ᵀ`, `A2 = [[0,1],[a1,a2]]`, `B2 = [0,b2]ᵀ`.
 //!
 //! Discrete model with the delay: the drive applies command k at t_k + Td and the previous
 //! command on [t_k, t_k + Td), so exactly

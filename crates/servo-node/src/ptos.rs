@@ -13,9 +13,9 @@ pub struct Ptos {
     pub k2: f64,
     /// Acceleration discount factor α = 2 k1/(b1 k2²) = 1/(2ζ1²) (eq. 12).
     pub alpha: f64,
-    /// Half-width of the linear region yl = ū1/k1 [µm] (eq. 13).
+    /// Half-width of the linear region yl = ū1/k1 \[µm\] (eq. 13).
     pub yl_um: f64,
-    /// Saturation level ū1 [V].
+    /// Saturation level ū1 \[V\].
     pub u1_max_v: f64,
     /// √(2 ū1 b1 α), precomputed for the nonlinear branch [µm^½/s].
     sqrt_gain: f64,
@@ -53,7 +53,7 @@ impl Ptos {
         }
     }
 
-    /// The saturated law u1 [V] (eq. 9) for position error `e1_um` = yr − yV and VCM
+    /// The saturated law u1 \[V\] (eq. 9) for position error `e1_um` = yr − yV and VCM
     /// velocity `v_um_per_s`.
     #[inline]
     pub fn law(&self, e1_um: f64, v_um_per_s: f64) -> f64 {

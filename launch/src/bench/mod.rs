@@ -31,7 +31,7 @@
 //! [`MIN_ANSWERED_FRACTION`] of its pings is reported as invalid, with the reason, and
 //! no ratio is printed from it. So is a real-time run that a starved host let coast
 //! into a crash stop (the launcher's "the loop lost the head", exit 16 of a plain run,
-//! [`judge_run`]): the bench still ends with its table and exit 0, as it worked.
+//! `judge_run`): the bench still ends with its table and exit 0, as it worked.
 
 mod baselines;
 mod cost;
@@ -52,7 +52,7 @@ use baselines::{pingpong, validity};
 use cost::monitor_cost;
 
 pub use baselines::{echo_main, Validity, MIN_ANSWERED_FRACTION, STALL_NS};
-pub use cost::{CostRun, MonitorCostReport};
+pub use cost::{CostRun, MonitorCostReport, GOAL_LATENESS_RATIO, GOAL_RATIO};
 pub use render::render;
 
 /// `launch bench` options.

@@ -305,7 +305,7 @@ pub struct FaultsArgs {
     /// Seed of the random moments and ticks.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Where the trials' folders go (default: runs/faults-<UTC time>).
+    /// Where the trials' folders go (default: `runs/faults-<UTC time>`).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print every trial as JSON instead of the table.

@@ -66,12 +66,12 @@ impl Outbox {
     }
 }
 
-/// What a [`Board`] is made of.
+/// What a [`Board`](super::Board) is made of.
 #[derive(Debug)]
 pub struct BoardSetup {
     /// The drive (its protection gives M and the safe output).
     pub drive: Drive,
-    /// Quiet before sample N ([`PlantTask::set_disturbances_from`]).
+    /// Quiet before sample N ([`PlantTask::set_disturbances_from`](plant_node::task::PlantTask::set_disturbances_from)).
     pub disturbances_from_sample: u64,
     /// `HelloAck.board_id`.
     pub board_id: [u8; 16],
@@ -183,8 +183,8 @@ pub struct BoardCounts {
     pub stats_sent: u64,
     /// Arms (ticking started).
     pub arms: u64,
-    /// Faults beyond [`FAULT_LOG_CAPACITY`].
+    /// Faults beyond [`FAULT_LOG_CAPACITY`](super::FAULT_LOG_CAPACITY).
     pub faults_dropped: u64,
-    /// Refusals beyond [`REFUSAL_LOG_CAPACITY`].
+    /// Refusals beyond [`REFUSAL_LOG_CAPACITY`](super::REFUSAL_LOG_CAPACITY).
     pub refusals_dropped: u64,
 }

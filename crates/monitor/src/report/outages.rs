@@ -60,7 +60,7 @@ pub struct Outage {
     /// (`None`: it never answered after the outage).
     #[serde(default)]
     pub servo_silent_us: Option<f64>,
-    /// Which side was late (see the [module documentation](self)).
+    /// Which side was late, from the traces' own stamps ([`LateSide`]).
     #[serde(default)]
     pub late_side: LateSide,
     /// Where the late node's time went, from the host samples around the outage (`None`:
@@ -189,7 +189,8 @@ impl HostRun {
     }
 }
 
-/// What took the late node's time (see the [module documentation](self)).
+/// What took the late node's time, from its scheduler accounting over the host samples
+/// around the outage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OutageCause {

@@ -149,7 +149,7 @@ pub struct LoopTiming {
     /// The longest run of consecutive misses, ticks: an outage of the servo (or of the
     /// machine under it) during which the plant held one command.
     pub longest_miss_run: u64,
-    /// Every run of at least [`OUTAGE_MIN_TICKS`] consecutive misses, in order: when,
+    /// Every run of at least [`OUTAGE_MIN_TICKS`](super::OUTAGE_MIN_TICKS) consecutive misses, in order: when,
     /// how long, the safe state the drive took, what it did to the head.
     pub outages: Vec<Outage>,
     /// [`TimingFigure::RoundTrip`]: sample published → command at the plant, answered

@@ -49,7 +49,7 @@ pub enum ExpansionKind {
 #[serde(deny_unknown_fields)]
 pub struct FamilyFile {
     /// The base drive: a drive TOML file, relative to the family file's directory;
-    /// absent: the default drive ([`DriveConfig::default`]).
+    /// absent: the default drive ([`DriveConfig::default`](crate::DriveConfig::default)).
     #[serde(default)]
     pub base: Option<PathBuf>,
     /// `grid` or `random`.

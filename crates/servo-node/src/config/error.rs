@@ -20,7 +20,7 @@ pub enum ControllerConfigError {
         #[source]
         source: std::io::Error,
     },
-    /// The text is not valid TOML for [`ControllerConfig`] (syntax, wrong type, unknown
+    /// The text is not valid TOML for [`ControllerConfig`](super::ControllerConfig) (syntax, wrong type, unknown
     /// field: the message names it).
     /// The error keeps the file, the line and the column.
     #[error("invalid controller config: {0}")]

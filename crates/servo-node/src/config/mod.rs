@@ -126,9 +126,9 @@ impl Default for ControllerConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimingConfig {
-    /// Sampling period Ts [s]. Default 25e-6 (the paper's 40 kHz).
+    /// Sampling period Ts \[s\]. Default 25e-6 (the paper's 40 kHz).
     pub ts_s: f64,
-    /// Computation delay Td [s]: command k acts from t_k + Td; the previous command acts on
+    /// Computation delay Td \[s\]: command k acts from t_k + Td; the previous command acts on
     /// [t_k, t_k + Td). Allowed 0 ≤ Td < Ts. Default 10e-6 (RECONSTRUCTED: the paper does
     /// not state its DSP's delay; this is the emulated drive's default).
     pub td_s: f64,
@@ -188,10 +188,10 @@ impl Default for NominalPlantConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PtosConfig {
-    /// Natural frequency ω1 of the linear VCM loop [Hz] (eq. 14), in (0, Nyquist).
+    /// Natural frequency ω1 of the linear VCM loop \[Hz\] (eq. 14), in (0, Nyquist).
     /// Default 1200.
     pub omega1_hz: f64,
-    /// Saturation level ū1 of the VCM law [V], > 0. Default 3 (eq. 7).
+    /// Saturation level ū1 of the VCM law \[V\], > 0. Default 3 (eq. 7).
     pub u1_max_v: f64,
 }
 
@@ -212,7 +212,7 @@ pub struct CnfConfig {
     pub q1: f64,
     /// Lyapunov weight q2 on the PZT velocity (eq. 19), ≥ 0. Default 9e-9.
     pub q2: f64,
-    /// Saturation level ū2 of the PZT law [V], > 0. Default 1.25 (eq. 7).
+    /// Saturation level ū2 of the PZT law \[V\], > 0. Default 1.25 (eq. 7).
     pub u2_max_v: f64,
     /// β of γ = exp(−β|y − yr|) for seeks of length ≤ `beta_switch_um` [1/µm], ≥ 0.
     /// Default 0.5 (eq. 40).
@@ -220,7 +220,7 @@ pub struct CnfConfig {
     /// β for longer seeks [1/µm], ≥ 0. Default 5 (RECONSTRUCTED: unreadable in the paper;
     /// 5 reproduces the trend of its Table I on the nominal model).
     pub beta_large_per_um: f64,
-    /// Seek length at which β switches [µm], ≥ 0. Default 0.5 (eq. 40).
+    /// Seek length at which β switches \[µm\], ≥ 0. Default 0.5 (eq. 40).
     pub beta_switch_um: f64,
 }
 
@@ -248,7 +248,7 @@ pub struct ScheduleConfig {
     pub overshoot_factor: f64,
     /// Offset added to ln L [-] (ln of the stroke ratio; ln 2 ≈ 0.693). Default 0.7 (eq. 36).
     pub log_offset: f64,
-    /// Seek length at which the schedule switches [µm]; must satisfy
+    /// Seek length at which the schedule switches \[µm\]; must satisfy
     /// ln(switch) + offset > 0 so that ζ1 > 0 above it. Default 0.5 (eq. 36).
     pub switch_um: f64,
     /// ζ1 of the conventional control for every seek, > 0. Default 0.9 (§III).
@@ -273,7 +273,7 @@ pub const MAX_SCHEDULE_ROWS: usize = 1024;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduleRow {
-    /// Seek length |yr_new − yr_old| [µm], > 0.
+    /// Seek length |yr_new − yr_old| \[µm\], > 0.
     pub length_um: f64,
     /// The VCM damping ζ1 at that length, > 0.
     pub zeta1: f64,
@@ -319,7 +319,7 @@ impl Default for EstimatorConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NotchSpec {
-    /// Centre frequency [Hz], in (0, Nyquist).
+    /// Centre frequency \[Hz\], in (0, Nyquist).
     pub freq_hz: f64,
     /// Damping of the zeros, 0 ≤ ζ1 < ζ2 (the mode's damping, to cancel it).
     pub zeta1: f64,

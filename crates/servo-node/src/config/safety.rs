@@ -26,7 +26,7 @@ pub const MAX_ON_TRACK_SAMPLES: u32 = 1000;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EdgeConfig {
-    /// Largest |y_meas_um| accepted [µm], > 0. Default 50 000: the emulated drive's
+    /// Largest |y_meas_um| accepted \[µm\], > 0. Default 50 000: the emulated drive's
     /// stroke is ±30 000 µm between its crash stops, so no real measurement comes near
     /// it, while a corrupted one (a wrong scale, a flipped high bit) is far beyond.
     pub max_abs_y_um: f64,
@@ -53,7 +53,7 @@ impl Default for EdgeConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WriteGateConfig {
-    /// Track pitch [µm], in (0, 100]. Default 0.25 (ASSUMED: the paper states no track
+    /// Track pitch \[µm\], in (0, 100]. Default 0.25 (ASSUMED: the paper states no track
     /// pitch): the project's one pitch, the same as the monitor's write-settle window
     /// (`monitor::report::DEFAULT_TRACK_PITCH_NM`; `launch` refuses a scenario whose
     /// monitor is given another, and a test checks the two defaults agree). With the
@@ -82,7 +82,7 @@ impl Default for WriteGateConfig {
 }
 
 impl WriteGateConfig {
-    /// The write window's half-width [µm].
+    /// The write window's half-width \[µm\].
     pub fn window_um(&self) -> f64 {
         self.track_pitch_um * self.window_fraction
     }
