@@ -551,10 +551,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", py.get_type::<ConfigError>())?;
     m.add("RunError", py.get_type::<RunError>())?;
     m.add("CONTRACT_VERSION", wire::CONTRACT_VERSION)?;
-    m.add("RECORDER_BUFFER", wire::names::RECORDER_BUFFER)?;
     m.add("MESSAGES", messages(py)?)?;
-    m.add("FLAG_LAST", wire::FLAG_LAST)?;
-    m.add("FLAG_LOCKSTEP", wire::FLAG_LOCKSTEP)?;
     m.add_function(wrap_pyfunction!(load_drive, m)?)?;
     m.add_function(wrap_pyfunction!(load_controller, m)?)?;
     m.add_function(wrap_pyfunction!(bode_table, m)?)?;

@@ -11,7 +11,8 @@ import pytest
 
 import hddservo
 from conftest import missing, read_trace, same_bits
-from hddservo.messages import DTYPES, STRUCTS, TOPICS
+from hddservo import hdd_servo_wire as wire
+from hddservo.messages import DTYPES, STRUCTS, TOPICS, check
 
 KINDS = {
     ctypes.c_uint64: np.uint64,
@@ -21,15 +22,17 @@ KINDS = {
 }
 
 
-def test_each_structure_is_the_rust_message_field_by_field():
+def test_the_contracts_structures_are_the_rust_messages_field_by_field():
     run = hddservo.run(toml='name = "t"\nclock = "lockstep"\nsamples = 10\n')
     traced = {"PlantTruth": run.truth, "ServoTelemetry": run.telemetry}
     assert sorted(STRUCTS) == sorted(hddservo.MESSAGES)
+    assert wire.CONTRACT_VERSION == hddservo.CONTRACT_VERSION
     for name, s in STRUCTS.items():
         rust = hddservo.MESSAGES[name]
+        assert s is getattr(wire, name), name  # the contract's own module, not a copy
         assert [f for f, _ in s._fields_] == rust["columns"], name
         assert ctypes.sizeof(s) == rust["size"] and ctypes.alignment(s) == rust["align"], name
-        assert s.type_name() == rust["type_name"], name
+        assert s.type_name() == rust["type_name"] == s.TYPE_NAME, name
         assert f"/v{hddservo.CONTRACT_VERSION}/" in s.type_name(), name
         # C layout rule: each field at the next multiple of its size, none implicit.
         offset = 0
@@ -45,6 +48,21 @@ def test_each_structure_is_the_rust_message_field_by_field():
     assert TOPICS == {"sample": "PositionSample", "command": "Command",
                       "telemetry": "ServoTelemetry", "truth": "PlantTruth",
                       "reference": "SeekRequest"}
+
+
+def test_a_structure_unlike_the_rust_message_is_refused_naming_what_differs():
+    fields = list(wire.PlantTruth._fields_)
+    fields[1] = (fields[1][0], ctypes.c_float)  # t_s as f32 (padded: the size stays)
+
+    class PlantTruth(ctypes.Structure):
+        _fields_ = fields
+
+        @staticmethod
+        def type_name():
+            return wire.PlantTruth.TYPE_NAME
+
+    with pytest.raises(ImportError, match=r"PlantTruth is not the Rust message.*fields .*'t_s', <class 'ctypes.c_float'>"):
+        check(PlantTruth, hddservo.MESSAGES["PlantTruth"])
 
 
 def _left_of(instance: str) -> list:
@@ -115,6 +133,6 @@ def test_a_live_reader_receives_every_sample_of_a_lockstep_run(launch_exe, tmp_p
         assert same_bits(got["telemetry"][col], tele[col]), col
     for col in ("u_vcm_v", "u_pzt_v", "sent_ns"):
         assert same_bits(got["command"][col], tele[col]), col
-    assert got["sample"]["flags"][-1] & hddservo._native.FLAG_LAST
+    assert got["sample"]["flags"][-1] & wire.FLAG_LAST
     # The reader's node, the nodes' and their services are gone.
     assert _left_of(instance) == []

@@ -9,7 +9,8 @@ reader slower than the loop for longer than that loses the oldest messages, and 
 (`Reader.missing`). Safe overflow: the loop never waits for it.
 
 Messages come back as numpy structured arrays of the contract's layout
-(`hddservo.messages`), one field per column of the trace files.
+(`hddservo.messages`: the contract's ctypes structures, `hdd_servo_wire`, checked
+against the Rust types), one field per column of the trace files.
 
 Needs `pip install hddservo[live]` (iceoryx2 0.10.0, the nodes' version: the sample
 header is internal, so both ends must run the same version).
@@ -24,6 +25,7 @@ from typing import Dict, Iterable, Optional
 import numpy as np
 
 from . import _native
+from . import hdd_servo_wire as wire
 from .messages import DTYPES, STRUCTS, TOPICS
 
 #: The reader's iceoryx2 node role (its node is `pylive.{instance}`).
@@ -58,7 +60,7 @@ class Reader:
         instance: str,
         topics: Iterable[str] = ("sample",),
         *,
-        buffer: int = _native.RECORDER_BUFFER,
+        buffer: int = wire.RECORDER_BUFFER,
         open_timeout_s: float = 10.0,
     ):
         iox2 = _iceoryx2()
@@ -72,7 +74,7 @@ class Reader:
                 )
         self._node = (
             iox2.NodeBuilder.new()
-            .name(iox2.NodeName.new(f"{ROLE}.{instance}"))
+            .name(iox2.NodeName.new(wire.node_name(ROLE, instance)))
             .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
             .create(iox2.ServiceType.Ipc)
         )
@@ -177,7 +179,7 @@ class Reader:
                     continue
                 chunks[t].append(arr)
                 if t == "sample" and last_seq is None:
-                    flagged = np.nonzero(arr["flags"] & _native.FLAG_LAST)[0]
+                    flagged = np.nonzero(arr["flags"] & wire.FLAG_LAST)[0]
                     if len(flagged):
                         last_seq = int(arr["seq"][flagged[0]])
             if got == 0:

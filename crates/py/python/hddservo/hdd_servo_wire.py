@@ -1,0 +1,1 @@
+../../../wire/python/hdd_servo_wire.py
