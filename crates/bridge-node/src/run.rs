@@ -403,8 +403,16 @@ impl Armed<'_> {
             return Ok(Some(BridgeOutcome::BoardStopped));
         }
         if !self.ports.servo_present() && self.ending_at.is_none() {
-            self.request_safe_state()?;
-            return Ok(Some(BridgeOutcome::ServoVanished));
+            // A servo ends once it has answered the bounded run's last sample: its last
+            // command may have come after this turn drained them. Take what it sent
+            // before calling it vanished.
+            while let Some(c) = self.ports.receive_command()? {
+                self.forward_command(&c)?;
+            }
+            if self.ending_at.is_none() {
+                self.request_safe_state()?;
+                return Ok(Some(BridgeOutcome::ServoVanished));
+            }
         }
         Ok(None)
     }

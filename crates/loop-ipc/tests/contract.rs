@@ -52,3 +52,30 @@ fn a_peer_of_another_contract_version_is_refused_naming_both() {
     assert!(text.contains("v4") && text.contains("v3"), "{text}");
     assert!(text.contains(&inst.service_name(Topic::Sample)), "{text}");
 }
+
+#[test]
+fn a_command_sent_just_before_the_servo_went_is_still_received() {
+    // A servo ends as soon as it has answered a bounded run's last sample: its port is
+    // gone before the plant side drains it. The plant side sees the servo gone, and the
+    // last command is still there to take (what bridge-node's end relies on).
+    let inst = unique("last");
+    let plant_node = create_node("plant", &inst).unwrap();
+    let plant = loop_ipc::PlantPorts::open(&plant_node, &inst, false).unwrap();
+    let servo_node = create_node("servo", &inst).unwrap();
+    let mut servo = loop_ipc::ServoPorts::open(servo_node, &inst, false).unwrap();
+    servo.become_ready().unwrap();
+    plant.update_connections().unwrap();
+    assert!(plant.servo_present());
+    servo
+        .send_command(wire::Command {
+            seq: 5999,
+            u_vcm_v: 0.25,
+            ..Default::default()
+        })
+        .unwrap();
+    drop(servo);
+    assert!(!plant.servo_present(), "the servo's ports are gone");
+    let c = plant.receive_command().unwrap().expect("the last command");
+    assert_eq!((c.seq, c.u_vcm_v), (5999, 0.25));
+    assert!(plant.receive_command().unwrap().is_none());
+}

@@ -392,7 +392,8 @@ fn an_observer_still_subscribed_when_the_run_ends_is_named_and_fails_nothing() {
         .strip_prefix("received ")
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("{last}"));
-    assert!(n > 0 && n <= 2000, "{last}");
+    // How many it read is the host's to decide (a reader never slows the loop).
+    assert!(n <= 2000, "{last}");
     assert!(
         wait_until(Duration::from_secs(5), || !services_exist(&inst)),
         "the observer's service outlived it"
