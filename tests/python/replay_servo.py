@@ -1,6 +1,6 @@
 """Replays a sequence of samples through the Python servo shell (examples/python/hdd_servo.py)
 with the pd-law law (examples/python/pd_servo.py), on fake ports, and writes what it
-answered: tests/tests/python_servo.rs compares it with servo-node's ServoTask on the same
+answered: tests/tests/it/python_servo.rs compares it with servo-node's ServoTask on the same
 samples.
 
     python replay_servo.py SAMPLES.csv SEEKS.csv CONTROLLER.toml OUT.csv

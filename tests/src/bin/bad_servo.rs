@@ -1,6 +1,6 @@
 //! `bad-servo`: a servo that misbehaves on purpose, as an external program under the
 //! launcher (`[servo] command`), so that the tests see what the drive does with it
-//! (`tests/tests/external_servo.rs`; `crates/wire/CONTRACT.md`, "What the drive does with
+//! (`tests/tests/it/external_servo.rs`; `crates/wire/CONTRACT.md`, "What the drive does with
 //! a bad servo").
 //!
 //! ```text
