@@ -11,6 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use iceoryx2::service::port_factory::PortFactory as _;
 use loop_ipc::open_view_reader;
 use loop_ipc::services::{create_node, instance_services_exist};
 use wire::{Instance, SeekRequest};
@@ -268,6 +269,53 @@ fn plotjuggler_and_the_view_service_get_every_sample_of_the_decimation() {
     assert_eq!(o["view_service"]["frames"], frames.len() as u64);
     assert!(o["mcap"].is_null());
     drop(reader);
+    drop(node);
+    assert!(!instance_services_exist(&inst));
+}
+
+#[test]
+fn monitor_view_counts_every_frame_with_none_lost() {
+    let inst = unique_instance("mview");
+    let dir = Scratch::new("mview");
+    let out = dir.path().join("run");
+    let log = dir.path().join("stderr.txt");
+    // The far desk's reader first, as it would be there before the run.
+    let viewer = std::process::Command::new(env!("CARGO_BIN_EXE_monitor"))
+        .args([
+            "view",
+            "--instance",
+            inst.as_str(),
+            "--json",
+            "--peer-timeout-s",
+            "60",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let node = create_node("test-probe", &inst).unwrap();
+    let view = loop_ipc::open_pubsub::<wire::ViewFrame>(&node, &inst).unwrap();
+    let t0 = Instant::now();
+    while view.dynamic_config().number_of_subscribers() == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "monitor view never subscribed"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    record_fake_run(&inst, &out, &log, &["--view-service", "--view-every", "10"]);
+    let o = viewer.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let published = summary(&out)["run"]["outputs"]["view_service"]["frames"].clone();
+    // 400 samples of every 10th tick: ten frames of 40.
+    assert_eq!(published, N / 10 / 40);
+    assert_eq!(r["frames"], published, "{r}");
+    assert_eq!(r["samples"], N / 10, "{r}");
+    assert_eq!(r["lost_frames"], 0, "{r}");
+    assert_eq!(r["end_reason"], "the view's publisher is gone", "{r}");
+    assert!(r["age_p50_us"].as_f64().unwrap() > 0.0, "{r}");
+    drop(view);
     drop(node);
     assert!(!instance_services_exist(&inst));
 }
