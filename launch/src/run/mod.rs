@@ -116,9 +116,15 @@ pub enum RunError {
     /// Live processes hold the instance: nothing was started, nothing of theirs touched.
     #[error("refusing to start: {0}")]
     InstanceBusy(wire::WireError),
-    /// The closed loop diverged: the report could not be built from its traces.
-    #[error("{0}")]
-    Diverged(String),
+    /// The closed loop diverged or the arm hit a crash stop (the loop lost the head): the
+    /// report could not be built from its traces.
+    #[error("{what} (traces in {})", traces.display())]
+    Diverged {
+        /// What diverged first, or where the arm hit the stop, in words.
+        what: String,
+        /// The run directory that keeps the traces.
+        traces: PathBuf,
+    },
     /// The servo speaks another contract version (or its services another quality of
     /// service's types): refused before the plant started, both versions named.
     #[error("refusing the servo: {}", contract_words(.0))]
@@ -139,7 +145,7 @@ impl RunError {
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
-            RunError::Diverged(_) => ExitCode::Diverged,
+            RunError::Diverged { .. } => ExitCode::Diverged,
             RunError::Contract(_) => ExitCode::Contract,
         }
     }
@@ -355,6 +361,15 @@ pub fn needs_doctor(s: &Scenario) -> bool {
     s.file.transport == Transport::Ipc && s.file.clock == node_runtime::ClockMode::Realtime
 }
 
+/// What diverged first in a run's traces (a non-finite value, or the arm at a crash
+/// stop), in words; `None` for a loop that held. The check of every run before its
+/// report (and of the Python package's in-process runs).
+pub fn divergence(truth: &[PlantTruth], tele: &[ServoTelemetry]) -> Option<String> {
+    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
+    // so both end the run the same way, with what happened first.
+    diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth))
+}
+
 /// A diverged loop is an error that names what diverged (the traces stay in the run
 /// directory), not a report of NaN figures.
 fn check_divergence(
@@ -362,13 +377,11 @@ fn check_divergence(
     tele: &[ServoTelemetry],
     dir: &std::path::Path,
 ) -> Result<(), RunError> {
-    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
-    // so both end the run the same way, with what happened first.
-    match diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth)) {
-        Some(what) => Err(RunError::Diverged(format!(
-            "{what} (traces in {})",
-            dir.display()
-        ))),
+    match divergence(truth, tele) {
+        Some(what) => Err(RunError::Diverged {
+            what,
+            traces: dir.to_path_buf(),
+        }),
         None => Ok(()),
     }
 }
