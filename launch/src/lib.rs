@@ -7,8 +7,6 @@
 //!   shared memory).
 //! - [`report`]: settling times, PES and timing of a run, from its traces, by the monitor
 //!   library's analysis ([`monitor::report::analyze_traces`]).
-//! - [`procs`]: the one child-process type and the one `/proc` scanner, of the
-//!   supervisor, the fault suite and the end-to-end tests.
 //! - [`bench`](mod@bench): the loop against raw iceoryx2 and the machine's timer floor.
 //! - [`doctor`]: `launch doctor`, what this host can do for a 40 kHz loop, and the quick
 //!   doctor before a real-time run ([`host_doctor`] is the library).
@@ -22,7 +20,6 @@ pub mod bridge;
 pub mod cli;
 pub mod doctor;
 pub mod faults;
-pub mod procs;
 pub mod report;
 pub mod run;
 pub mod safety;

@@ -22,6 +22,9 @@
 //! - [`modes`]: [`ClockMode`] (realtime, lockstep) and [`WaitMode`] (spin, event).
 //! - [`fmt`], [`host`], [`error`]: durations as text, the machine and where a thread's
 //!   time went, argument errors.
+//! - [`procs`]: the one child-process type ([`procs::Child`]: log files, a wait with a
+//!   limit, killed and reaped on drop) and the one `/proc` scanner ([`procs::scan`]), of
+//!   the launcher's supervisor, its fault suite and every crate's process tests.
 //!
 //! What a host can do for the loop (`launch doctor`) is the `host-doctor` tool, over
 //! this crate's clock, pacer, knobs and [`host`] readers.
@@ -52,6 +55,7 @@ pub mod fmt;
 pub mod host;
 pub mod modes;
 pub mod pacer;
+pub mod procs;
 pub mod rt;
 pub mod safety;
 pub mod stats;

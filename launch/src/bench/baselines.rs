@@ -2,14 +2,14 @@
 //! own pacer with no IPC) and a raw iceoryx2 ping-pong with the loop's messages; and
 //! whether they can be trusted.
 
-use std::path::PathBuf;
-use std::process::{Command as Process, Stdio};
+use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use loop_ipc::services::create_node;
 use loop_ipc::{PlantPorts, ServoPorts};
 use node_runtime::clock::monotonic_ns;
+use node_runtime::procs::{Child, Options, Stderr};
 use node_runtime::rt::{apply, RtArgs};
 use serde::Serialize;
 use wire::{Command, Instance, PositionSample};
@@ -102,24 +102,33 @@ pub(super) fn pingpong(
     a: &BenchArgs,
     td_ns: u64,
     pacing: Pacing,
-    exe: &PathBuf,
+    exe: &Path,
 ) -> anyhow::Result<PingPong> {
     let inst = Instance::new(&format!("bench-raw-{}", std::process::id()))?;
     let node = create_node("ping", &inst)?;
     // The plant's ports, used bare: the sample publisher and the command subscriber.
     let ports = PlantPorts::open(&node, &inst, false)?;
     let (sub, publ) = (&ports.command_sub, &ports.sample_pub);
-    let mut child = Process::new(exe)
-        .arg("iox-echo")
-        .arg(inst.as_str())
-        .arg(a.cpu_servo.to_string())
-        .stdin(Stdio::null())
-        .spawn()?;
+    // The echo's stdout in a folder of its own (it prints nothing there), removed at once
+    // (the echo keeps its open file); its errors on ours. Killed and reaped on drop,
+    // whatever path this function takes.
+    let logs = std::env::temp_dir().join(format!("launch-bench-echo-{}", std::process::id()));
+    std::fs::create_dir_all(&logs)?;
+    let args = [
+        "iox-echo".to_string(),
+        inst.to_string(),
+        a.cpu_servo.to_string(),
+    ];
+    let opts = Options {
+        stderr: Stderr::Inherit,
+        ..Options::default()
+    };
+    let child = Child::spawn_with(exe, &args, &logs, "iox-echo", opts);
+    let _ = std::fs::remove_dir_all(&logs);
+    let mut child = child?;
     let t_ready = monotonic_ns();
     while !ports.servo_present() {
         if monotonic_ns() - t_ready > 20_000_000_000 {
-            let _ = child.kill();
-            let _ = child.wait();
             anyhow::bail!("the echo process did not come up");
         }
         std::thread::sleep(Duration::from_millis(2));
@@ -164,7 +173,9 @@ pub(super) fn pingpong(
             core::hint::spin_loop();
         }
     }
-    let _ = child.wait();
+    // The echo ends at the last ping; one that missed it is killed at the limit (the
+    // figures are taken already).
+    let _ = child.wait(Duration::from_secs(20));
     Ok(PingPong {
         legs,
         round_trip: h,

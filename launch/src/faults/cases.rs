@@ -16,8 +16,8 @@ use super::checks::{
 };
 use super::ticks::wait_for_ticks;
 use super::{Facts, FaultCase, FaultChecks};
-use crate::procs::scan::{wait_for, wait_none_left};
-use crate::procs::{signal_pid, Child, Ended};
+use node_runtime::procs::scan::{wait_for, wait_none_left};
+use node_runtime::procs::{signal_pid, Child, Ended};
 
 /// How long a trial's processes may take to start (a watchdog against a hang, never a
 /// verdict on speed: a busy host may take seconds).

@@ -18,7 +18,7 @@ use servo_node::node::ServoSummary;
 use wire::trace::read_csv;
 use wire::{PlantTruth, ServoTelemetry};
 
-use crate::procs::scan::wait_none_left;
+use node_runtime::procs::scan::wait_none_left;
 
 /// A plant that wrote its record: summary, trace, and what the trace showed.
 pub struct PlantRecord {

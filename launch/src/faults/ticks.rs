@@ -1,5 +1,5 @@
 //! How far a trial's loop has run: the plant's truths, counted as the monitor sees them
-//! (the trial's processes themselves are [`crate::procs`]).
+//! (the trial's processes themselves are [`node_runtime::procs`]).
 
 use std::time::{Duration, Instant};
 

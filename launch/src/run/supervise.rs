@@ -14,8 +14,8 @@ use wire::PlantTruth;
 use super::args::{monitor_args, plant_args, servo_args};
 use super::host::{step_aside, HostWatch};
 use super::{seek_requests, LaunchOptions, Role, RunError, LAUNCH_ROLE, LOOP_ROLES};
-use crate::procs::{Child, Ended, Options, Stderr};
 use crate::scenario::Scenario;
+use node_runtime::procs::{Child, Ended, Options, Stderr};
 
 /// How often the launcher looks at its children (and samples the host) during a run.
 const POLL: Duration = Duration::from_millis(5);

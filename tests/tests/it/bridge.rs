@@ -1,9 +1,8 @@
 //! The plant swapped for a board: servo-node (unchanged) ⇄ iceoryx2 ⇄ bridge-node ⇄ UDP
 //! ⇄ board-emu, started by the launcher from a scenario's `[bridge]` table.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 
 use crate::common::*;
 use launch::run::run_inproc;
@@ -265,43 +264,41 @@ fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
     let _serial = serial();
     let dir = Scratch::new("bridge-d");
     let inst = unique("brd");
-    let mut board = Command::new(exe())
-        .args([
+    let board = spawn(
+        &dir,
+        "board",
+        &[
             "board-emu",
             "--clock",
             "virtual",
             "--samples",
             "400",
             "--quiet",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
+        ],
+    );
+    let mut board = board;
+    let addr = board
+        .wait_for_stdout(CHILD_WATCHDOG, |l| {
+            l.strip_prefix("board-emu: listening on ")
+                .map(str::to_string)
+        })
         .unwrap();
-    let mut line = String::new();
-    BufReader::new(board.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .trim()
-        .strip_prefix("board-emu: listening on ")
-        .unwrap()
-        .to_string();
-    let servo = Command::new(exe())
-        .args([
+    let mut servo = spawn(
+        &dir,
+        "servo",
+        &[
             "servo-node",
             "run",
             "--instance",
             &inst,
             "--delay-periods",
             "0",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let bridge = Command::new(exe())
-        .args([
+        ],
+    );
+    let mut bridge = spawn(
+        &dir,
+        "bridge",
+        &[
             "bridge-node",
             "--instance",
             &inst,
@@ -318,29 +315,25 @@ fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
             "--peer-timeout-s",
             "5",
             "--quiet",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let servo = servo.wait_with_output().unwrap();
-    let servo_err = String::from_utf8_lossy(&servo.stderr);
-    assert_eq!(servo.status.code(), Some(2), "{servo_err}");
+        ],
+    );
+    let status = wait_for(&mut servo);
+    let servo_err = servo.stderr();
+    assert_eq!(status.code(), Some(2), "{servo_err}");
     assert!(
         servo_err.contains("D = 2 periods") && servo_err.contains("D = 0 periods"),
         "{servo_err}"
     );
-    let bridge = bridge.wait_with_output().unwrap();
     // The bridge sees its servo vanish (exit 3, peer) and asks the board for its safe
     // state; the board ends at the bridge's Disarm.
     assert_eq!(
-        bridge.status.code(),
+        wait_for(&mut bridge).code(),
         Some(3),
         "{}",
-        String::from_utf8_lossy(&bridge.stderr)
+        explain_child(&bridge)
     );
-    let _ = board.kill();
-    let _ = board.wait();
+    board.kill();
+    drop((board, servo, bridge));
     drop(dir);
     assert!(!services_exist(&inst));
 }

@@ -22,8 +22,8 @@ use bridge_link::shim::{
     Action, Direction, Shim, ShimConfig, ShimHandle, ShimReport, WrongVersion,
 };
 use dsa_protocol::{encode, Frame, Kind, Message, MAX_FRAME_LEN};
-use launch::procs::Child;
 use node_runtime::clock::monotonic_ns;
+use node_runtime::procs::Child;
 use wire::{PlantTruth, ServoTelemetry, EVENT_WATCHDOG_TRIPPED, SAFE_COAST, SAFE_NONE};
 
 /// A watchdog against a hang of one process, not a speed limit.
@@ -35,7 +35,7 @@ const LOSS_TIMEOUT_MS: u64 = 100;
 /// M, the board's amplifier watchdog.
 const M: u64 = 4;
 
-/// Every child a test started ([`launch::procs::Child`]: killed and reaped on drop,
+/// Every child a test started ([`node_runtime::procs::Child`]: killed and reaped on drop,
 /// whatever path the test took); then the stale iceoryx2 resources of the instance's
 /// dead nodes removed, so that a failed test leaves nothing in /dev/shm or /tmp/iceoryx2
 /// either.

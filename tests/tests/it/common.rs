@@ -43,10 +43,32 @@ pub fn launch(args: &[&str]) -> Output {
 
 /// Starts the launcher (`exe() args…`) in the background, its stdout and stderr into
 /// `{name}.out` / `{name}.err` of `dir`; killed and reaped on drop.
-pub fn spawn(dir: &Scratch, name: &str, args: &[impl AsRef<str>]) -> launch::procs::Child {
+pub fn spawn(dir: &Scratch, name: &str, args: &[impl AsRef<str>]) -> node_runtime::procs::Child {
     let args: Vec<String> = args.iter().map(|a| a.as_ref().to_string()).collect();
-    launch::procs::Child::spawn(Path::new(exe()), &args, &dir.0, name)
+    node_runtime::procs::Child::spawn(Path::new(exe()), &args, &dir.0, name)
         .unwrap_or_else(|e| panic!("{name} starts: {e}"))
+}
+
+/// A watchdog against a hang of a test's child, not a speed limit.
+pub const CHILD_WATCHDOG: Duration = Duration::from_secs(300);
+
+/// Waits for `child` to end (at most [`CHILD_WATCHDOG`], then it is killed and the test
+/// fails saying what it printed).
+pub fn wait_for(child: &mut node_runtime::procs::Child) -> std::process::ExitStatus {
+    child
+        .wait(CHILD_WATCHDOG)
+        .unwrap_or_else(|e| panic!("{e}\n{}", explain_child(child)))
+}
+
+/// Says how a child ended and what it printed.
+pub fn explain_child(child: &node_runtime::procs::Child) -> String {
+    format!(
+        "{} {:?}\nstdout:\n{}\nstderr:\n{}",
+        child.what(),
+        child.status(),
+        child.stdout(),
+        child.stderr()
+    )
 }
 
 /// Says what a failed command printed.

@@ -1,14 +1,13 @@
 //! The hardware-in-the-loop setup end to end: real node processes over iceoryx2.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use crate::common::*;
-use launch::procs::scan::of_instance;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
 use loop_ipc::services::{create_node, open_pubsub};
+use node_runtime::procs::scan::of_instance;
 use test_support::next::{CommandNext, PositionSampleNext};
 use wire::Instance;
 
@@ -99,21 +98,16 @@ fn two_instances_run_side_by_side_without_cross_talk() {
     let fa = scenario(&dir, "a", &lockstep_text(&ia, 11, 6000));
     let fb = scenario(&dir, "b", &lockstep_text(&ib, 12, 6000));
     let (oa, ob) = (dir.path("ra"), dir.path("rb"));
-    let spawn = |f: &Path, o: &Path| {
-        Command::new(exe())
-            .args(["run", f.to_str().unwrap(), "--out", o.to_str().unwrap()])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
+    let run = |name: &str, f: &Path, o: &Path| {
+        spawn(
+            &dir,
+            name,
+            &["run", f.to_str().unwrap(), "--out", o.to_str().unwrap()],
+        )
     };
-    let (ca, cb) = (spawn(&fa, &oa), spawn(&fb, &ob));
-    let (ra, rb) = (
-        ca.wait_with_output().unwrap(),
-        cb.wait_with_output().unwrap(),
-    );
-    assert!(ra.status.success(), "{}", explain(&ra));
-    assert!(rb.status.success(), "{}", explain(&rb));
+    let (mut ca, mut cb) = (run("a", &fa, &oa), run("b", &fb, &ob));
+    assert!(wait_for(&mut ca).success(), "{}", explain_child(&ca));
+    assert!(wait_for(&mut cb).success(), "{}", explain_child(&cb));
     // Each run is exactly its own in-process run: a sample or command of the other
     // instance anywhere would break bit identity.
     let (ta, tb) = (traces(&oa), traces(&ob));
@@ -414,7 +408,7 @@ fn started(inst: &str) -> bool {
 
 /// Starts a long real-time run (into `run` of `dir`, the launcher's output in
 /// `launch.out` / `launch.err`) and lets it run 300 ms once both nodes are up.
-fn start_long_run(dir: &Scratch, inst: &str) -> launch::procs::Child {
+fn start_long_run(dir: &Scratch, inst: &str) -> node_runtime::procs::Child {
     let file = long_realtime(dir, inst);
     let out = dir.path("run");
     let run = [
@@ -460,7 +454,7 @@ fn the_first_child_to_fail_stops_the_others_and_the_exit_code_names_it() {
         .into_iter()
         .find(|p| p.has_arg("servo-node"))
         .expect("a servo-node process");
-    launch::procs::signal_pid(servo.pid, libc::SIGKILL);
+    node_runtime::procs::signal_pid(servo.pid, libc::SIGKILL);
     // A watchdog against a hang, not a speed limit.
     let status = child.wait(Duration::from_secs(60));
     let said = format!("{status:?}\nstderr:\n{}", child.stderr());

@@ -4,12 +4,11 @@
 use std::collections::BTreeSet;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use crate::common::*;
-use launch::procs::scan::of_instance;
-use launch::procs::Child;
+use node_runtime::procs::scan::of_instance;
+use node_runtime::procs::Child;
 
 fn long_realtime(dir: &Scratch, inst: &str) -> PathBuf {
     let text = format!(
@@ -291,36 +290,36 @@ fn a_running_instance_shares_no_resource_with_other_users() {
 fn a_dead_servo_never_blocks_the_servo_started_after_it() {
     let _serial = serial();
     let inst = unique("takeover");
-    let start = |timeout_s: &str| {
-        Command::new(exe())
-            .args([
+    let dir = Scratch::new("takeover");
+    let start = |name: &str, timeout_s: &str| {
+        spawn(
+            &dir,
+            name,
+            &[
                 "servo-node",
                 "run",
                 "--instance",
                 &inst,
                 "--peer-timeout-s",
                 timeout_s,
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
+            ],
+        )
     };
-    let mut first = start("60");
+    let mut first = start("first", "60");
     assert!(
         wait_until(Duration::from_secs(20), || services_exist(&inst)),
         "the servo did not start"
     );
     std::thread::sleep(Duration::from_millis(1000));
-    let pid = first.id();
-    // SAFETY: killing our own child.
-    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    first.wait().unwrap();
+    let pid = first.pid();
+    // Killed (SIGKILL) and reaped: its resources stay behind, and no zombie holds them.
+    first.kill();
     // The second servo is not refused: it cleans the dead one's resources, says so, and
     // waits for its plant (none comes: the peer timeout, exit 3).
-    let o = start("1").wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(3), "{}", explain(&o));
+    let mut second = start("second", "1");
+    let status = wait_for(&mut second);
+    let err = second.stderr();
+    assert_eq!(status.code(), Some(3), "{}", explain_child(&second));
     assert!(!err.contains("is in use by"), "{err}");
     assert!(
         err.contains(&format!("servo.{inst} (pid {pid})")) && err.contains("removed the stale"),

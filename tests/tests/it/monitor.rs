@@ -3,15 +3,15 @@
 //! early, killed) the loop's trace does not change.
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use crate::common::*;
 use iceoryx2::prelude::*;
-use launch::procs::scan::of_instance;
 use launch::run::run_inproc;
 use launch::scenario::Scenario;
 use loop_ipc::services::{create_node, open_pubsub};
+use node_runtime::procs::scan::of_instance;
+use node_runtime::procs::Child;
 use wire::{Instance, PositionSample};
 
 /// A lockstep scenario: two seeks on the quiet drive, then runout and track following.
@@ -54,10 +54,13 @@ fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
-/// `hil monitor record` of `inst` into `out`, started by the test itself.
-fn spawn_monitor(inst: &str, out: &Path) -> Child {
-    Command::new(exe())
-        .args([
+/// `hil monitor record` of `inst` into `out`, started by the test itself (its logs
+/// `{name}.out`, `{name}.err` in `dir`).
+fn spawn_monitor(dir: &Scratch, name: &str, inst: &str, out: &Path) -> Child {
+    spawn(
+        dir,
+        name,
+        &[
             "monitor",
             "record",
             "--instance",
@@ -67,11 +70,8 @@ fn spawn_monitor(inst: &str, out: &Path) -> Child {
             "--peer-timeout-s",
             "20",
             "--quiet",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+        ],
+    )
 }
 
 /// Whether the plant of `inst` publishes samples (asked through a node of our own).
@@ -96,19 +96,19 @@ fn sample_subscribers(inst: &str) -> usize {
         .unwrap_or(0)
 }
 
-/// `hil run FILE --out OUT`, returned once the plant of `inst` publishes.
-fn start_run(file: &Path, out: &Path, inst: &str) -> Child {
-    let run = Command::new(exe())
-        .args([
+/// `hil run FILE --out OUT` (its logs `run.out`, `run.err` in `dir`), returned once the
+/// plant of `inst` publishes.
+fn start_run(dir: &Scratch, file: &Path, out: &Path, inst: &str) -> Child {
+    let run = spawn(
+        dir,
+        "run",
+        &[
             "run",
             file.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+        ],
+    );
     assert!(
         wait_until(Duration::from_secs(20), || plant_publishing(inst)),
         "the plant did not start"
@@ -198,12 +198,12 @@ fn a_monitor_started_late_or_stopped_early_changes_nothing_in_the_loop() {
     let samples = 250_000;
     let file = scenario(&dir, "s", &lockstep_text(&inst, samples, false));
     let out = dir.path("run");
-    let run = start_run(&file, &out, &inst);
+    let mut run = start_run(&dir, &file, &out, &inst);
     // Two monitors join the running loop: one is stopped (SIGINT) early, the other
     // stays to the end.
     let (early, late) = (dir.path("early"), dir.path("late"));
-    let stopped = spawn_monitor(&inst, &early);
-    let stays = spawn_monitor(&inst, &late);
+    let mut stopped = spawn_monitor(&dir, "stopped", &inst, &early);
+    let mut stays = spawn_monitor(&dir, "stays", &inst, &late);
     // Both monitors subscribed (beside the servo), then some samples in their buffers:
     // a monitor stopped before it subscribed would have seen nothing (under load that
     // once took longer than a fixed 150 ms).
@@ -212,16 +212,10 @@ fn a_monitor_started_late_or_stopped_early_changes_nothing_in_the_loop() {
         "the monitors did not subscribe"
     );
     std::thread::sleep(Duration::from_millis(50));
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(stopped.id() as i32, libc::SIGINT) };
-    let (o_run, o_stopped, o_stays) = (
-        run.wait_with_output().unwrap(),
-        stopped.wait_with_output().unwrap(),
-        stays.wait_with_output().unwrap(),
-    );
-    assert!(o_run.status.success(), "{}", explain(&o_run));
-    assert!(o_stopped.status.success(), "{}", explain(&o_stopped));
-    assert!(o_stays.status.success(), "{}", explain(&o_stays));
+    stopped.signal(libc::SIGINT);
+    for child in [&mut run, &mut stopped, &mut stays] {
+        assert!(wait_for(child).success(), "{}", explain_child(child));
+    }
 
     assert_same_run(&traces(&out), &inproc(&file));
 
@@ -257,19 +251,22 @@ fn a_monitor_killed_mid_run_stops_nothing_and_the_launcher_says_so() {
     let samples = 250_000;
     let file = scenario(&dir, "s", &lockstep_text(&inst, samples, true));
     let out = dir.path("run");
-    let run = start_run(&file, &out, &inst);
+    let mut run = start_run(&dir, &file, &out, &inst);
     let monitor = of_instance(&inst)
         .into_iter()
         .find(|p| p.has_arg("record"))
         .expect("the launcher's monitor process");
     std::thread::sleep(Duration::from_millis(50));
-    launch::procs::signal_pid(monitor.pid, libc::SIGKILL);
-    let o = run.wait_with_output().unwrap();
+    node_runtime::procs::signal_pid(monitor.pid, libc::SIGKILL);
+    let status = wait_for(&mut run);
     // The loop ran to its end and its report is complete; the exit code says that the
     // monitor's record is not.
-    assert_eq!(o.status.code(), Some(13), "{}", explain(&o));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("monitor failed"), "{}", explain(&o));
+    assert_eq!(status.code(), Some(13), "{}", explain_child(&run));
+    assert!(
+        run.stderr().contains("monitor failed"),
+        "{}",
+        explain_child(&run)
+    );
     let rep = report(&out);
     assert!(rep["monitor_failed"].is_string(), "{rep}");
     assert_eq!(rep["samples"], samples);

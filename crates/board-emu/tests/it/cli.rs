@@ -1,31 +1,31 @@
 //! The `board-emu` binary: it prints its address, runs a bounded virtual run to its end
 //! and writes its files; bad input is refused naming the field, exit 2.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::time::Duration;
 
 use crate::rig::{command_for, hello, Scratch, SESSION, WATCHDOG};
 use bridge_link::{Endpoint, EndpointConfig};
 use dsa_protocol::{decode, Arm, Frame, Message, MAX_FRAME_LEN};
+use node_runtime::procs::Child;
 
 const BIN: &str = env!("CARGO_BIN_EXE_board-emu");
 
 #[test]
 fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
     let dir = Scratch::new("cli");
-    let mut child = Command::new(BIN)
-        .args(["--clock", "virtual", "--samples", "5", "--out"])
-        .arg(&dir.0)
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let first = lines.next().unwrap().unwrap();
-    let addr = first
-        .strip_prefix("board-emu: listening on ")
-        .unwrap_or_else(|| panic!("{first}"))
-        .parse()
+    let logs = Scratch::new("cli-logs");
+    let args: Vec<String> = ["--clock", "virtual", "--samples", "5", "--out"]
+        .iter()
+        .map(|a| a.to_string())
+        .chain([dir.0.display().to_string()])
+        .collect();
+    let mut child = Child::spawn(Path::new(BIN), &args, &logs.0, "board-emu").unwrap();
+    let addr: std::net::SocketAddr = child
+        .wait_for_stdout(WATCHDOG, |l| {
+            l.strip_prefix("board-emu: listening on ")?.parse().ok()
+        })
         .unwrap();
     let host = Endpoint::bind(&EndpointConfig::default()).unwrap();
     let mut out = [0u8; MAX_FRAME_LEN];
@@ -48,10 +48,14 @@ fn the_binary_runs_a_bounded_virtual_run_and_writes_truth_and_summary() {
             n += 1;
         }
     }
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(0));
-    let last = lines.next().unwrap().unwrap();
-    assert!(last.starts_with("board-emu: 5 ticks (answered 5"), "{last}");
+    let status = child.wait(WATCHDOG).unwrap();
+    assert_eq!(status.code(), Some(0), "{}", child.stderr());
+    let stdout = child.stdout();
+    let last = stdout.lines().last().unwrap();
+    assert!(
+        last.starts_with("board-emu: 5 ticks (answered 5"),
+        "{stdout}"
+    );
     let rows: Vec<wire::PlantTruth> = wire::trace::read_csv(&dir.0.join("truth.csv")).unwrap();
     assert_eq!(rows.len(), 5);
     let json = std::fs::read_to_string(dir.0.join("summary.json")).unwrap();

@@ -1,34 +1,34 @@
 //! The `dsa-shim` binary: arguments in, the shim running, the counts out.
 
-use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 
 use dsa_protocol::{Frame, MAX_FRAME_LEN};
+use node_runtime::procs::Child;
 
-use crate::rig::{command, loopback, until};
+use crate::rig::{command, loopback, until, WATCHDOG};
 
 const BIN: &str = env!("CARGO_BIN_EXE_dsa-shim");
 
 #[test]
 fn the_binary_forwards_until_ctrl_c_and_prints_the_counts() {
     let board = loopback();
-    let mut child = Command::new(BIN)
-        .args(["--board", &board.local_addr().to_string(), "--seed", "5"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut first = String::new();
-    out.read_line(&mut first).unwrap();
+    let logs = std::env::temp_dir().join(format!("dsa-shim-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&logs).unwrap();
+    let args = ["--board", &board.local_addr().to_string(), "--seed", "5"].map(String::from);
+    let mut child = Child::spawn(Path::new(BIN), &args, &logs, "dsa-shim").unwrap();
     // "dsa-shim: host sends to 127.0.0.1:PORT; board ..."
-    let listen: SocketAddr = first
-        .split("host sends to ")
-        .nth(1)
-        .and_then(|rest| rest.split(';').next())
-        .and_then(|a| a.parse().ok())
-        .unwrap_or_else(|| panic!("no listening address in {first:?}"));
+    let listen: SocketAddr = child
+        .wait_for_stdout(WATCHDOG, |l| {
+            l.split("host sends to ")
+                .nth(1)?
+                .split(';')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap();
     let host = loopback();
     let mut buf = [0u8; MAX_FRAME_LEN];
     host.send_frame(&Frame::new(command(1)), &mut buf, listen)
@@ -42,14 +42,11 @@ fn the_binary_forwards_until_ctrl_c_and_prints_the_counts() {
         }
         !got.is_empty()
     });
-    // SAFETY: kill(2) on our own child's pid.
-    assert_eq!(
-        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
-        0
-    );
-    let status = child.wait().unwrap();
-    let mut rest = String::new();
-    out.read_to_string(&mut rest).unwrap();
+    child.signal(libc::SIGINT);
+    let status = child.wait(WATCHDOG).unwrap();
+    let rest = child.stdout();
+    drop(child);
+    let _ = std::fs::remove_dir_all(&logs);
     assert_eq!(
         status.code(),
         Some(0),

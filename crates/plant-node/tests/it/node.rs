@@ -11,8 +11,7 @@
 //! with one process harness and one serial lock; the peers and helpers it shares with
 //! other crates' tests live in `test-support`.
 
-use std::io::Read;
-use std::process::{Child, Command as Proc, ExitStatus, Stdio};
+use std::process::Command as Proc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -24,63 +23,19 @@ use wire::{
     Instance, PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,
 };
 
-use crate::common::{serial, unique, Answer, FakeServo, TempDir};
+use crate::common::{serial, unique, Answer, FakeServo, Finished, Plant, TempDir, BIN};
 use test_support::next::PositionSampleNext;
 
-const BIN: &str = env!("CARGO_BIN_EXE_plant-node");
-
-fn plant(inst: &Instance, args: &[&str]) -> Child {
-    Proc::new(BIN)
-        .args(["run", "--instance", inst.as_str()])
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-struct Finished {
-    status: ExitStatus,
-    stdout: String,
-    stderr: String,
-    elapsed: Duration,
+/// `plant-node run --instance {inst} args…`.
+fn plant(inst: &Instance, args: &[&str]) -> Plant {
+    let mut all = vec!["run", "--instance", inst.as_str()];
+    all.extend_from_slice(args);
+    Plant::start(&all)
 }
 
 /// Waits at most `limit` for the plant to exit (killing it and failing otherwise).
-fn finish(mut child: Child, limit: Duration) -> Finished {
-    let t = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("plant-node did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    };
-    let elapsed = t.elapsed();
-    let mut stdout = String::new();
-    let mut stderr = String::new();
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut stdout)
-        .unwrap();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
-    Finished {
-        status,
-        stdout,
-        stderr,
-        elapsed,
-    }
+fn finish(plant: Plant, limit: Duration) -> Finished {
+    plant.finish(limit)
 }
 
 fn json(path: &std::path::Path) -> serde_json::Value {
@@ -579,11 +534,7 @@ fn sigint_ends_an_unbounded_realtime_run_at_once_with_its_summary() {
         assert!(t.elapsed() < Duration::from_secs(10), "the loop never ran");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let kill = Proc::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    child.child.signal(libc::SIGINT);
     let out = finish(child, Duration::from_secs(5));
     assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
     let s = json(&dir.path("summary.json"));
@@ -635,11 +586,7 @@ fn sigint_while_waiting_for_a_servo_ends_with_exit_0_and_no_tick() {
         std::thread::sleep(Duration::from_millis(5));
     }
     std::thread::sleep(Duration::from_millis(50));
-    let kill = Proc::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    child.child.signal(libc::SIGTERM);
     let out = finish(child, Duration::from_secs(5));
     assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
     let s = json(&dir.path("summary.json"));
@@ -682,14 +629,10 @@ fn a_second_plant_on_the_same_instance_is_refused() {
         format!(
             "plant-node: instance `{inst}` is in use by plant.{inst} (pid {}): stop that run \
              first, or use another instance",
-            first.id()
+            first.child.pid()
         )
     );
-    let kill = Proc::new("kill")
-        .args(["-INT", &first.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    first.child.signal(libc::SIGINT);
     let first = finish(first, Duration::from_secs(5));
     assert_eq!(first.status.code(), Some(0), "{}", first.stderr);
     assert!(!instance_services_exist(&inst));

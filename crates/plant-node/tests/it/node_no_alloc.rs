@@ -6,18 +6,19 @@
 //!
 //! The transport is not free of allocations: iceoryx2 0.10 allocates one small shared
 //! state (an `Rc`) per loaned sample, and the plant loans two per tick (the sample and the
-//! truth). The test measures the layout of that allocation on a private service first,
-//! then requires that every allocation of the window has that layout (none of ours), and
-//! in lockstep, where the window is exact, that there are exactly two per tick (a tick at
-//! either edge of the window may fall in or out). In lockstep and realtime, spinning and
-//! waiting on events.
+//! truth). The test measures the layout of that allocation first, on a private instance
+//! through the plant's own ports (loop-ipc's `PlantPorts`), then requires that every
+//! allocation of the window has that layout (none of ours), and in lockstep, where the
+//! window is exact, that there are exactly two per tick (a tick at either edge of the
+//! window may fall in or out). In lockstep and realtime, spinning and waiting on events.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
 use test_support::alloc;
 
-use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use loop_ipc::services::{create_node, instance_services_exist};
+use loop_ipc::{PlantPorts, Tap};
 use plant_node::node::{run, ClockMode, RunArgs, WaitMode};
 use wire::PositionSample;
 
@@ -31,24 +32,16 @@ fn counts() -> (u64, u64) {
     (watched, alloc::allocations() - watched)
 }
 
-/// Measures, on a private service, how many allocations one loan + send makes and their
-/// layout; records the layout in `LOAN_SIZE`/`LOAN_ALIGN`. Returns the count per send.
+/// Measures, on a private instance, how many allocations one sample sent through the
+/// plant's own ports makes (loan, send, notify) and their layout; watches that layout
+/// from then on. Returns the count per send.
 fn measure_the_transport() -> u64 {
     let inst = unique("loan");
     let node = create_node("probe", &inst).unwrap();
-    let service = open_pubsub::<PositionSample>(&node, &inst).unwrap();
-    let sub = service
-        .subscriber_builder()
-        .buffer_size(16)
-        .create()
-        .unwrap();
-    let publ = service.publisher_builder().create().unwrap();
+    let sub = Tap::<PositionSample>::open(&node, &inst, 16).unwrap();
+    let publ = PlantPorts::open(&node, &inst, false).unwrap();
     let send = || {
-        publ.loan_uninit()
-            .unwrap()
-            .write_payload(PositionSample::default())
-            .send()
-            .unwrap();
+        publ.publish_sample(PositionSample::default()).unwrap();
     };
     for _ in 0..10 {
         send();
@@ -65,7 +58,7 @@ fn measure_the_transport() -> u64 {
     }
     alloc::count_this_thread(false);
     let n = alloc::allocations();
-    drop((publ, sub, service, node));
+    drop((publ, sub, node));
     assert!(!instance_services_exist(&inst));
     assert!(n == 0 || n == 100, "{n} allocations in 100 sends");
     let (size, align) = alloc::last_layout();

@@ -6,8 +6,7 @@
 //! Realtime runs on a shared 2-core machine miss commands now and then on their own; the
 //! checks hold for every run of misses in the trace, the forced ones and any others.
 
-use std::process::{Command as Proc, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use loop_ipc::services::instance_services_exist;
 use node_runtime::safety::SafeOutput;
@@ -16,29 +15,13 @@ use plant_node::protection::{verify_trace, Protection};
 use wire::trace::read_csv;
 use wire::{PlantTruth, EVENT_RECOVERED, SAFE_COAST, SAFE_NONE};
 
-use crate::common::{serial, unique, Answer, FakeServo, TempDir};
+use crate::common::{serial, unique, Answer, FakeServo, Finished, Plant, TempDir};
 
-const BIN: &str = env!("CARGO_BIN_EXE_plant-node");
-
-fn run_plant(args: &[&str]) -> std::process::Output {
-    let mut child = Proc::new(BIN)
-        .arg("run")
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if t.elapsed() > Duration::from_secs(60) {
-            let _ = child.kill();
-            panic!("plant-node did not exit within 60 s");
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+/// `plant-node run args…` to its end (at most 60 s).
+fn run_plant(args: &[&str]) -> Finished {
+    let mut all = vec!["run"];
+    all.extend_from_slice(args);
+    Plant::start(&all).finish(Duration::from_secs(60))
 }
 
 fn json(path: &std::path::Path) -> serde_json::Value {
@@ -106,7 +89,7 @@ fn the_watchdog_takes_the_safe_output_at_the_mth_miss_and_gives_the_drive_back()
             "--summary",
             &dir.arg("plant.json"),
         ]);
-        let stderr = String::from_utf8_lossy(&out.stderr);
+        let stderr = &out.stderr;
         assert_eq!(out.status.code(), Some(0), "{stderr}");
         servo.join();
         let trace: Vec<PlantTruth> = read_csv(&dir.path("truth.csv")).unwrap();
@@ -136,7 +119,7 @@ fn the_watchdog_takes_the_safe_output_at_the_mth_miss_and_gives_the_drive_back()
         );
         let last = trace.last().unwrap().safe_state;
         assert_eq!(s["final_safe_state"], wire::safe_state_name(last).unwrap());
-        assert!(String::from_utf8_lossy(&out.stdout).contains("watchdog trips"));
+        assert!(out.stdout.contains("watchdog trips"));
         assert!(!instance_services_exist(&inst));
     }
 }
@@ -177,7 +160,7 @@ fn keep_running_hands_the_drive_to_the_next_servo() {
     std::thread::sleep(Duration::from_millis(20));
     let second = FakeServo::start(&inst, |_| Answer::Send(-0.01, 0.0));
     let out = plant.join().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = &out.stderr;
     assert_eq!(
         out.status.code(),
         Some(0),

@@ -3,12 +3,13 @@
 //! every test makes.
 #![allow(dead_code)] // each module uses its own part of it
 
-use std::path::PathBuf;
-use std::process::{Child, Command as Process, ExitStatus, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Command as Process, ExitStatus};
 use std::time::{Duration, Instant};
 
 use loop_ipc::services::instance_services_exist;
 use node_runtime::clock::monotonic_ns;
+use node_runtime::procs::Child;
 use wire::trace::read_csv;
 use wire::{Instance, PositionSample, ServoTelemetry};
 
@@ -33,9 +34,11 @@ pub fn sample(seq: u64, y_meas_um: f64, flags: u32) -> PositionSample {
     }
 }
 
-/// The servo binary, with a trace and a summary in a folder of its own.
+/// The servo binary (node-runtime's `Child`: killed and reaped on drop), with a trace,
+/// a summary and its stdout and stderr in a folder of its own.
 pub struct Servo {
-    child: Option<Child>,
+    // Field order is drop order: the process before its folder.
+    child: Child,
     dir: PathBuf,
 }
 
@@ -65,46 +68,29 @@ impl Servo {
             args.extend(["--peer-timeout-s".to_string(), "10".to_string()]);
         }
         args.extend(extra.iter().map(|s| s.to_string()));
-        let child = Process::new(BIN)
-            .args(&args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        Self {
-            child: Some(child),
-            dir,
-        }
+        let child = Child::spawn(Path::new(BIN), &args, &dir, "servo-node").unwrap();
+        Self { child, dir }
     }
 
-    pub fn pid(&self) -> u32 {
-        self.child.as_ref().unwrap().id()
+    pub fn pid(&self) -> i32 {
+        self.child.pid()
+    }
+
+    /// Sends `sig` to the servo.
+    pub fn signal(&self, sig: i32) {
+        self.child.signal(sig);
     }
 
     pub fn wait_exit(&mut self, timeout: Duration) -> Exit {
         let t0 = Instant::now();
-        let mut child = self.child.take().expect("waited twice");
-        loop {
-            if child.try_wait().unwrap().is_some() {
-                break;
-            }
-            if t0.elapsed() > timeout {
-                let _ = child.kill();
-                let out = child.wait_with_output().unwrap();
-                panic!(
-                    "servo-node did not end within {timeout:?}; stderr: {}",
-                    String::from_utf8_lossy(&out.stderr)
-                );
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        let elapsed = t0.elapsed();
-        let out = child.wait_with_output().unwrap();
+        let status = self.child.wait(timeout).unwrap_or_else(|e| {
+            panic!("{e}; stderr: {}", self.child.stderr());
+        });
         Exit {
-            status: out.status,
-            stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-            elapsed,
+            status,
+            stdout: self.child.stdout(),
+            stderr: self.child.stderr(),
+            elapsed: t0.elapsed(),
         }
     }
 
@@ -120,10 +106,7 @@ impl Servo {
 
 impl Drop for Servo {
     fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        self.child.kill();
         let _ = std::fs::remove_dir_all(&self.dir);
     }
 }

@@ -11,7 +11,6 @@
 //! The process harness (`harness.rs`) is shared with `faults.rs`, the tests of what
 //! the servo does when the plant or its samples go wrong.
 
-use std::process::Command as Process;
 use std::time::Duration;
 
 use crate::harness::*;
@@ -372,11 +371,7 @@ fn sigint_mid_run_ends_the_servo_cleanly() {
         plant.publish(sample(k, 0.0, FLAG_LOCKSTEP));
         plant.command_for(k);
     }
-    let kill = Process::new("kill")
-        .args(["-INT", &servo.pid().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    servo.signal(libc::SIGINT);
     let exit = servo.wait_exit(Duration::from_secs(10));
     assert_exit(&exit, 0);
     // The contract says within 1 s; the bound leaves room for a loaded machine (the

@@ -1,82 +1,57 @@
-//! `monitor record` as a process, against fake publishers (a thread with its own
-//! iceoryx2 node playing plant and servo): the run directory's counts match what was
+//! `monitor record` as a process (node-runtime's `Child`), against a fake loop (a thread
+//! playing plant and servo on loop-ipc's own plant, servo and seek ports): the run
+//! directory's counts match what was
 //! sent, an overflowed buffer is counted as the monitor's own loss, and every end and
 //! refusal has its exit code. Each test uses its own instance and checks that nothing of
 //! it is left in shared memory.
 
 use std::path::Path;
-use std::process::{Child, Command as Process, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::prelude::*;
-use loop_ipc::services::{create_node, instance_services_exist, open_pubsub, Ipc, PubSub};
+use iceoryx2::node::Node;
+use loop_ipc::services::{create_node, instance_services_exist, open_pubsub, Ipc};
+use loop_ipc::{Confirm, PlantPorts, SeekPorts, ServoPorts};
+use node_runtime::procs::Child;
 use wire::{
-    Command, Instance, Message, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, Topic,
-    FLAG_LAST, FLAG_LOCKSTEP, MODE_PROPOSED,
+    Command, Instance, PositionSample, SeekRequest, Topic, FLAG_LAST, FLAG_LOCKSTEP, MODE_PROPOSED,
 };
 
 use super::common::{telemetry, truth, unique_instance, Scratch};
 
-fn monitor(args: &[&str], stderr_to: &Path) -> Child {
-    Process::new(env!("CARGO_BIN_EXE_monitor"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(stderr_to).unwrap())
-        .spawn()
-        .unwrap()
+/// Starts `monitor args…`, its stderr into `log` (`{dir}/{name}.err`, stdout beside it).
+fn monitor(args: &[&str], log: &Path) -> Child {
+    let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+    let name = log.file_stem().unwrap().to_str().unwrap();
+    assert_eq!(log.extension().and_then(|e| e.to_str()), Some("err"));
+    Child::spawn(
+        Path::new(env!("CARGO_BIN_EXE_monitor")),
+        &args,
+        log.parent().unwrap(),
+        name,
+    )
+    .unwrap()
 }
 
 /// Waits for `child` at most `limit`; kills it and panics past that.
 fn wait(child: &mut Child, limit: Duration) -> i32 {
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status.code().expect("exited, not killed by a signal");
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("the monitor did not end within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let status = child.wait(limit).unwrap_or_else(|e| panic!("{e}"));
+    status.code().expect("exited, not killed by a signal")
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-struct Port<T: Message> {
-    publisher: Publisher<Ipc, T, ()>,
-    _service: PubSub<T>,
-}
-
-impl<T: Message> Port<T> {
-    fn new(node: &iceoryx2::node::Node<Ipc>, inst: &Instance) -> Self {
-        let service = open_pubsub::<T>(node, inst).unwrap();
-        let publisher = service.publisher_builder().create().unwrap();
-        Self {
-            publisher,
-            _service: service,
-        }
-    }
-
-    fn send(&self, m: T) {
-        self.publisher.send_copy(m).unwrap();
-    }
-}
-
-/// Plant and servo, faked: publishes what the real ones would, tick by tick.
+/// Plant and servo, faked on loop-ipc's own port types: publishes what the real ones
+/// would, tick by tick.
 struct FakeLoop {
-    sample: Port<PositionSample>,
-    command: Port<Command>,
-    telemetry: Port<ServoTelemetry>,
-    truth: Port<PlantTruth>,
-    reference: Port<SeekRequest>,
-    _node: iceoryx2::node::Node<Ipc>,
+    // Field order is drop order: the ports before the node they were made on.
+    plant: PlantPorts,
+    servo: ServoPorts,
+    reference: SeekPorts,
+    _node: Node<Ipc>,
     misses: u64,
     skipped: u64,
 }
@@ -85,9 +60,9 @@ struct FakeLoop {
 /// reference subscriber last).
 fn wait_for_monitor(inst: &Instance) {
     let node = create_node("test-probe", inst).unwrap();
-    let svc = open_pubsub::<SeekRequest>(&node, inst).unwrap();
+    let seeks = SeekPorts::open(&node, inst, Confirm::No).unwrap();
     let t0 = Instant::now();
-    while svc.dynamic_config().number_of_subscribers() == 0 {
+    while !seeks.servo_listens() {
         assert!(
             t0.elapsed() < Duration::from_secs(30),
             "the monitor never subscribed"
@@ -98,17 +73,31 @@ fn wait_for_monitor(inst: &Instance) {
 
 impl FakeLoop {
     fn new(inst: &Instance) -> Self {
-        let node = create_node("fake-loop", inst).unwrap();
+        let node = create_node("fake-plant", inst).unwrap();
+        let plant = PlantPorts::open(&node, inst, false).unwrap();
+        let mut servo =
+            ServoPorts::open(create_node("fake-servo", inst).unwrap(), inst, false).unwrap();
+        servo.become_ready().unwrap();
+        let reference = SeekPorts::open(&node, inst, Confirm::No).unwrap();
         Self {
-            sample: Port::new(&node, inst),
-            command: Port::new(&node, inst),
-            telemetry: Port::new(&node, inst),
-            truth: Port::new(&node, inst),
-            reference: Port::new(&node, inst),
+            plant,
+            servo,
+            reference,
             _node: node,
             misses: 0,
             skipped: 0,
         }
+    }
+
+    /// Sends a seek request, as the launcher's seek line does.
+    fn seek(&self, request_id: u64, yr_um: f64, at_seq: u64) {
+        self.reference
+            .send(SeekRequest {
+                request_id,
+                yr_um,
+                at_seq,
+            })
+            .unwrap();
     }
 
     /// One tick: sample, then (unless the servo skips it) command and telemetry, then
@@ -122,30 +111,36 @@ impl FakeLoop {
         } else {
             0.0
         };
-        self.sample.send(PositionSample {
-            seq,
-            t_s: seq as f64 * ts,
-            y_meas_um: y,
-            published_ns: node_runtime::clock::monotonic_ns(),
-            ts_ns: 25_000,
-            td_ns: 10_000,
-            flags: FLAG_LOCKSTEP | if last { FLAG_LAST } else { 0 },
-            ..Default::default()
-        });
+        // The plant's ports stamp `published_ns` as they send.
+        self.plant
+            .publish_sample(PositionSample {
+                seq,
+                t_s: seq as f64 * ts,
+                y_meas_um: y,
+                ts_ns: 25_000,
+                td_ns: 10_000,
+                flags: FLAG_LOCKSTEP | if last { FLAG_LAST } else { 0 },
+                ..Default::default()
+            })
+            .unwrap();
         if skip {
             self.skipped += 1;
             self.misses += 1;
         } else {
-            self.command.send(Command {
-                seq,
-                skipped_total: self.skipped,
-                ..Default::default()
-            });
+            self.servo
+                .send_command(Command {
+                    seq,
+                    skipped_total: self.skipped,
+                    ..Default::default()
+                })
+                .unwrap();
             let mut m = telemetry(seq, yr, MODE_PROPOSED);
             m.skipped_total = self.skipped;
-            self.telemetry.send(m);
+            self.servo.send_telemetry(m).unwrap();
         }
-        self.truth.send(truth(seq, ts, y, skip, self.misses));
+        self.plant
+            .publish_truth(truth(seq, ts, y, skip, self.misses))
+            .unwrap();
     }
 }
 
@@ -154,7 +149,7 @@ fn a_recorded_run_has_the_counts_that_were_sent() {
     let inst = unique_instance("rec");
     let dir = Scratch::new("rec");
     let out = dir.path().join("run");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     let mut child = monitor(
         &[
             "record",
@@ -175,16 +170,8 @@ fn a_recorded_run_has_the_counts_that_were_sent() {
         std::thread::spawn(move || {
             wait_for_monitor(&inst);
             let mut f = FakeLoop::new(&inst);
-            f.reference.send(SeekRequest {
-                request_id: 11,
-                yr_um: 2.0,
-                at_seq: 500,
-            });
-            f.reference.send(SeekRequest {
-                request_id: 12,
-                yr_um: 7.0,
-                at_seq: 3_000_000,
-            });
+            f.seek(11, 2.0, 500);
+            f.seek(12, 7.0, 3_000_000);
             for seq in 0..N {
                 f.tick(seq, seq == N - 1, seq == 1234 || seq == 3210, 500);
                 if seq % 40 == 39 {
@@ -266,7 +253,7 @@ fn an_overflowed_buffer_is_counted_as_the_monitors_loss() {
     let inst = unique_instance("ovf");
     let dir = Scratch::new("ovf");
     let out = dir.path().join("run");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     let mut child = monitor(
         &[
             "record",
@@ -284,7 +271,7 @@ fn an_overflowed_buffer_is_counted_as_the_monitors_loss() {
     const N: u64 = 10_000;
     const BUFFER: u64 = loop_ipc::services::RECORDER_BUFFER as u64;
     wait_for_monitor(&inst);
-    let pid = child.id() as i32;
+    let pid = child.pid();
     // SAFETY: kill with a valid pid and signal.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
     let (sent_tx, sent_rx) = std::sync::mpsc::channel();
@@ -359,7 +346,7 @@ fn the_monitor_ends_when_the_plant_is_gone_or_on_sigterm() {
         let inst = unique_instance("end");
         let dir = Scratch::new("end");
         let out = dir.path().join("run");
-        let log = dir.path().join("stderr.txt");
+        let log = dir.path().join("monitor.err");
         let mut child = monitor(
             &[
                 "record",
@@ -411,8 +398,7 @@ fn the_monitor_ends_when_the_plant_is_gone_or_on_sigterm() {
                 std::thread::sleep(Duration::from_millis(5));
             }
             std::thread::sleep(Duration::from_millis(100));
-            // SAFETY: kill with a valid pid and signal.
-            assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+            child.signal(libc::SIGTERM);
         }
         let code = wait(&mut child, Duration::from_secs(60));
         stop.store(true, Ordering::Relaxed);
@@ -442,7 +428,7 @@ fn the_monitor_ends_when_the_plant_is_gone_or_on_sigterm() {
 fn no_plant_within_the_timeout_exits_3() {
     let inst = unique_instance("nopeer");
     let dir = Scratch::new("nopeer");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     let mut child = monitor(
         &[
             "record",
@@ -475,7 +461,7 @@ use test_support::next::PositionSampleNext;
 fn a_plant_of_another_contract_version_exits_4_naming_both() {
     let inst = unique_instance("v2");
     let dir = Scratch::new("v2");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     let node = create_node("fake-v2-plant", &inst).unwrap();
     let v2 = open_pubsub::<PositionSampleNext>(&node, &inst).unwrap();
     let mut child = monitor(
@@ -502,7 +488,7 @@ fn a_plant_of_another_contract_version_exits_4_naming_both() {
 #[test]
 fn bad_arguments_exit_2_naming_the_field_and_its_range() {
     let dir = Scratch::new("bad");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     let out = dir.path().join("run");
     let out = out.to_str().unwrap();
     let cases: &[(&[&str], &str)] = &[
@@ -634,7 +620,7 @@ fn monitor_report_redraws_a_recorded_run() {
         &monitor::report::RunMeta::default(),
     )
     .unwrap();
-    let out = Process::new(env!("CARGO_BIN_EXE_monitor"))
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_monitor"))
         .args([
             "report",
             src.to_str().unwrap(),

@@ -217,6 +217,36 @@ impl Child {
         self.status
     }
 
+    /// Waits at most `limit` for a whole line of its stdout (one that ends in a newline)
+    /// that `pick` takes, and gives what `pick` made of it (the first such line). Fails,
+    /// saying what it wrote, when the child ends without one or the limit passes (the
+    /// child is then left running: its owner decides).
+    pub fn wait_for_stdout<T>(
+        &mut self,
+        limit: Duration,
+        mut pick: impl FnMut(&str) -> Option<T>,
+    ) -> Result<T, String> {
+        let t0 = Instant::now();
+        loop {
+            let ended = self.poll().is_some();
+            let out = self.stdout();
+            // Only whole lines: the child may be writing the last one now.
+            let whole = out.rfind('\n').map_or("", |end| &out[..end]);
+            if let Some(v) = whole.lines().find_map(&mut pick) {
+                return Ok(v);
+            }
+            if ended || t0.elapsed() > limit {
+                return Err(format!(
+                    "{} {} without the line looked for; stdout:\n{out}\nstderr:\n{}",
+                    self.what,
+                    if ended { "ended" } else { "ran past the limit" },
+                    self.stderr()
+                ));
+            }
+            std::thread::sleep(WAIT_POLL);
+        }
+    }
+
     /// Waits at most `limit` for it to end; past it, kills it and says so.
     pub fn wait(&mut self, limit: Duration) -> Result<ExitStatus, String> {
         let t0 = Instant::now();
@@ -291,6 +321,34 @@ mod tests {
         // SAFETY: waitpid with no status pointer.
         let r = unsafe { libc::waitpid(pid, std::ptr::null_mut(), libc::WNOHANG) };
         assert_eq!(r, -1);
+        let _ = std::fs::remove_dir_all(d);
+    }
+
+    #[test]
+    fn a_line_of_stdout_is_waited_for_and_a_child_that_ends_without_it_says_what_it_wrote() {
+        let d = scratch("line");
+        let mut c = Child::spawn(
+            Path::new("/bin/sh"),
+            &sh("echo starting; sleep 0.05; echo listening on 42; exec sleep 30"),
+            &d,
+            "l",
+        )
+        .unwrap();
+        let port = c.wait_for_stdout(Duration::from_secs(20), |l| {
+            l.strip_prefix("listening on ")?.parse::<u16>().ok()
+        });
+        assert_eq!(port, Ok(42));
+        assert!(c.poll().is_none(), "still running");
+        let mut c = Child::spawn(Path::new("/bin/sh"), &sh("echo nothing else"), &d, "n").unwrap();
+        let e = c
+            .wait_for_stdout(Duration::from_secs(20), |l| {
+                l.strip_prefix("listening").map(str::to_string)
+            })
+            .unwrap_err();
+        assert!(
+            e.contains("n ended without the line") && e.contains("nothing else"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(d);
     }
 

@@ -4,8 +4,11 @@
 //! [`scan`], the one reader of `/proc` that finds the processes of an instance, by name
 //! or by parent.
 //!
-//! The supervisor ([`crate::run`]), the fault suite ([`crate::faults`]) and the
-//! `hil-tests` crate all start and find processes through these.
+//! The launcher's supervisor (`launch::run`) and fault suite (`launch::faults`), and the
+//! process tests of every crate (`hil-tests`, the nodes', the monitor's, the board's and
+//! the shim's), start and find processes through these. It lives here, in the base every
+//! one of them already depends on, so that a node's tests need not depend on the
+//! launcher that depends on the node.
 
 mod child;
 pub mod scan;
