@@ -30,6 +30,8 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(test)]
+mod contract_tests;
 mod error;
 #[cfg(feature = "fakes")]
 pub mod fakes;

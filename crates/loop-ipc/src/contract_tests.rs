@@ -1,7 +1,11 @@
 //! The contract across nodes: messages arrive intact, instances are isolated, and a node
 //! of another contract version is refused with both versions named.
+//!
+//! Unit tests of the crate rather than a test binary of their own: they open the same
+//! services and ports as the crate's port types, so they add nothing to the crate's
+//! test build, where a binary of their own compiled iceoryx2's ports once more.
 
-use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use crate::services::{create_node, instance_services_exist, open_pubsub};
 use test_support::next::PositionSampleNext;
 use wire::{Instance, PositionSample, Topic, WireError};
 
