@@ -32,6 +32,10 @@
 //! ```
 #![deny(missing_docs)]
 
+#[cfg(test)]
+mod contract_tests;
+#[cfg(test)]
+mod view_tests;
 mod error;
 #[cfg(feature = "fakes")]
 pub mod fakes;

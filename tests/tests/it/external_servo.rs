@@ -171,7 +171,7 @@ fn sigint_stops_an_external_servo_run_and_leaves_nothing() {
     let p = scenario(&dir, &inst, "lockstep", 400_000, &[]);
     let mut l = crate::common::spawn(&dir, "launch", &["run", p.to_str().unwrap()]);
     let servo_running = || {
-        launch::procs::scan::processes()
+        node_runtime::procs::scan::processes()
             .iter()
             .any(|q| q.of_instance(&inst) && q.line().contains("bad-servo"))
     };

@@ -1,13 +1,14 @@
 //! The `board-emu` binary: it prints its address, runs a bounded virtual run to its end
 //! and writes its files; bad input is refused naming the field, exit 2.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::time::Duration;
 
 use crate::rig::{command_for, hello, Scratch, SESSION, WATCHDOG};
 use bridge_link::{Endpoint, EndpointConfig};
 use dsa_protocol::{decode, Arm, Frame, Message, MAX_FRAME_LEN};
+use node_runtime::procs::Child;
 
 const BIN: &str = env!("CARGO_BIN_EXE_board-emu");
 
@@ -15,20 +16,19 @@ const BIN: &str = env!("CARGO_BIN_EXE_board-emu");
 /// would, to its end; its folder, where it wrote its files.
 fn five_tick_run(tag: &str, extra: &[&str]) -> Scratch {
     let dir = Scratch::new(tag);
-    let mut child = Command::new(BIN)
-        .args(["--clock", "virtual", "--samples", "5"])
-        .args(extra)
-        .arg("--out")
-        .arg(&dir.0)
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let first = lines.next().unwrap().unwrap();
-    let addr = first
-        .strip_prefix("board-emu: listening on ")
-        .unwrap_or_else(|| panic!("{first}"))
-        .parse()
+    let logs = Scratch::new(&format!("{tag}-logs"));
+    let args: Vec<String> = ["--clock", "virtual", "--samples", "5"]
+        .iter()
+        .chain(extra)
+        .chain(&["--out"])
+        .map(|a| a.to_string())
+        .chain([dir.0.display().to_string()])
+        .collect();
+    let mut child = Child::spawn(Path::new(BIN), &args, &logs.0, "board-emu").unwrap();
+    let addr: std::net::SocketAddr = child
+        .wait_for_stdout(WATCHDOG, |l| {
+            l.strip_prefix("board-emu: listening on ")?.parse().ok()
+        })
         .unwrap();
     let host = Endpoint::bind(&EndpointConfig::default()).unwrap();
     let mut out = [0u8; MAX_FRAME_LEN];
@@ -51,10 +51,14 @@ fn five_tick_run(tag: &str, extra: &[&str]) -> Scratch {
             n += 1;
         }
     }
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(0));
-    let last = lines.next().unwrap().unwrap();
-    assert!(last.starts_with("board-emu: 5 ticks (answered 5"), "{last}");
+    let status = child.wait(WATCHDOG).unwrap();
+    assert_eq!(status.code(), Some(0), "{}", child.stderr());
+    let stdout = child.stdout();
+    let last = stdout.lines().last().unwrap();
+    assert!(
+        last.starts_with("board-emu: 5 ticks (answered 5"),
+        "{stdout}"
+    );
     dir
 }
 

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::service::port_factory::PortFactory as _;
 use loop_ipc::open_view_reader;
 use loop_ipc::services::{create_node, instance_services_exist};
-use wire::{Instance, SeekRequest};
+use wire::Instance;
 
 use super::common::{python_mcap, tool_missing, unique_instance, Scratch};
 use super::record::{monitor, summary, wait, wait_for_monitor, FakeLoop};
@@ -45,11 +45,7 @@ fn record_fake_run(inst: &Instance, out: &Path, log: &Path, extra: &[&str]) -> S
         std::thread::spawn(move || {
             wait_for_monitor(&inst);
             let mut f = FakeLoop::new(&inst);
-            f.reference.send(SeekRequest {
-                request_id: 11,
-                yr_um: 2.0,
-                at_seq: 500,
-            });
+            f.seek(11, 2.0, 500);
             for seq in 0..N {
                 f.tick(seq, seq == N - 1, SKIPPED.contains(&seq), 500);
                 if seq % 40 == 39 {

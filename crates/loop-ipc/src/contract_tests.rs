@@ -1,7 +1,11 @@
 //! The contract across nodes: messages arrive intact, instances are isolated, and a node
 //! of another contract version is refused with both versions named.
+//!
+//! Unit tests of the crate rather than a test binary of their own: they open the same
+//! services and ports as the crate's port types, so they add nothing to the crate's
+//! test build, where a binary of their own compiled iceoryx2's ports once more.
 
-use loop_ipc::services::{create_node, instance_services_exist, open_pubsub};
+use crate::services::{create_node, instance_services_exist, open_pubsub};
 use test_support::next::PositionSampleNext;
 use wire::{Instance, PositionSample, Topic, WireError};
 
@@ -56,10 +60,10 @@ fn a_peer_of_another_contract_version_is_refused_naming_both() {
 #[test]
 fn a_service_of_another_version_is_seen_without_opening_it() {
     let inst = unique("speaks");
-    assert!(!loop_ipc::service_speaks::<wire::Command>(&inst).unwrap());
+    assert!(!crate::service_speaks::<wire::Command>(&inst).unwrap());
     let node = create_node("test", &inst).unwrap();
     let next = open_pubsub::<test_support::next::CommandNext>(&node, &inst).unwrap();
-    let err = loop_ipc::service_speaks::<wire::Command>(&inst).unwrap_err();
+    let err = crate::service_speaks::<wire::Command>(&inst).unwrap_err();
     let text = err.to_string();
     assert!(
         matches!(err, WireError::ContractMismatch { ours, .. } if ours == wire::CONTRACT_VERSION),
@@ -68,7 +72,7 @@ fn a_service_of_another_version_is_seen_without_opening_it() {
     assert!(text.contains("v4") && text.contains("v3"), "{text}");
     drop(next);
     let ours = open_pubsub::<wire::Command>(&node, &inst).unwrap();
-    assert!(loop_ipc::service_speaks::<wire::Command>(&inst).unwrap());
+    assert!(crate::service_speaks::<wire::Command>(&inst).unwrap());
     drop((ours, node));
     assert!(!instance_services_exist(&inst));
 }
@@ -80,9 +84,9 @@ fn a_command_sent_just_before_the_servo_went_is_still_received() {
     // last command is still there to take (what bridge-node's end relies on).
     let inst = unique("last");
     let plant_node = create_node("plant", &inst).unwrap();
-    let plant = loop_ipc::PlantPorts::open(&plant_node, &inst, false).unwrap();
+    let plant = crate::PlantPorts::open(&plant_node, &inst, false).unwrap();
     let servo_node = create_node("servo", &inst).unwrap();
-    let mut servo = loop_ipc::ServoPorts::open(servo_node, &inst, false).unwrap();
+    let mut servo = crate::ServoPorts::open(servo_node, &inst, false).unwrap();
     servo.become_ready().unwrap();
     plant.update_connections().unwrap();
     assert!(plant.servo_present());
