@@ -34,8 +34,6 @@
 
 #[cfg(test)]
 mod contract_tests;
-#[cfg(test)]
-mod view_tests;
 mod error;
 #[cfg(feature = "fakes")]
 pub mod fakes;
@@ -46,6 +44,8 @@ mod seek;
 pub mod services;
 mod servo;
 mod view;
+#[cfg(test)]
+mod view_tests;
 
 pub use error::{wire_exit_code, IpcError, TransportError};
 pub use guard::{LOOP_NODE_ROLES, PLANT_ROLE, SERVO_ROLE};

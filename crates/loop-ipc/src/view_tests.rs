@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
-use iceoryx2::prelude::*;
 use crate::{open_view_reader, Ipc, VIEW_BUFFER};
+use iceoryx2::prelude::*;
 use wire::{Message, ViewFrame};
 
 /// iceoryx2's config of the far desk as shipped.

@@ -375,13 +375,9 @@ fn a_board_that_writes_no_truth_ends_in_the_measured_view_report() {
     .collect();
     let logs = dir.path("board-logs");
     std::fs::create_dir_all(&logs).unwrap();
-    let mut board = node_runtime::procs::Child::spawn(
-        std::path::Path::new(exe()),
-        &args,
-        &logs,
-        "board-emu",
-    )
-    .unwrap();
+    let mut board =
+        node_runtime::procs::Child::spawn(std::path::Path::new(exe()), &args, &logs, "board-emu")
+            .unwrap();
     let addr = board
         .wait_for_stdout(Duration::from_secs(60), |l| {
             l.strip_prefix("board-emu: listening on ")

@@ -417,7 +417,7 @@ impl<'a> TickLoop<'a> {
                 // with the plant's delay, and a stall of the emulator does not turn into
                 // misses that the servo could not have avoided. Normally the send is a
                 // fraction of a µs after the deadline.
-                self.wait_realtime(task, deadline_ns.max(sent_ns) + self.td_ns, loss)?
+                self.wait_realtime(task, deadline_ns.max(sent_ns) + self.td_ns, last, loss)?
             };
             // Lockstep: a wait that ended without command k leaves tick k uncompleted.
             match got {
@@ -489,12 +489,16 @@ impl<'a> TickLoop<'a> {
     }
 
     /// Realtime: waits for command k until `command_deadline` (monotonic ns); a miss
-    /// that finds the servo gone counts a departure in `loss`.
+    /// that finds the servo gone counts a departure in `loss`, except at the `last`
+    /// sample: a servo that has read `FLAG_LAST` ends, as the contract tells it to, and
+    /// on a loaded host its ports can be gone before this deadline whether it answered
+    /// in time or not (the miss is counted; the run is complete, not "servo vanished").
     #[inline]
     fn wait_realtime(
         &self,
         task: &mut PlantTask,
         command_deadline: u64,
+        last: bool,
         loss: &mut ServoLossCounts,
     ) -> Result<Got, NodeError> {
         let ports = self.ports;
@@ -506,7 +510,7 @@ impl<'a> TickLoop<'a> {
             if now >= command_deadline {
                 // A miss; a servo that is gone (and not because we are stopping)
                 // ends the run after this tick, unless the plant keeps running.
-                if !ports.servo_present() && !self.stop.load(Ordering::Relaxed) {
+                if !last && !ports.servo_present() && !self.stop.load(Ordering::Relaxed) {
                     loss.lost();
                 }
                 return Ok(Got::Miss);
