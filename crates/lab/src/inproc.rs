@@ -13,7 +13,7 @@
 use node_runtime::{check_timing, LoopDelay, TimingMismatch};
 use plant_node::task::{PlantTask, TickStamps};
 use plant_node::{Applied, Drive, DriveConfig, DriveModelError, Sample};
-use servo_node::law::ControlLaw;
+use servo_node::law::{BuiltinLaw, ControlLaw};
 use servo_node::task::{ServoStep, ServoTask, SEEK_QUEUE_CAPACITY};
 use servo_node::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, SeekError};
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
@@ -68,8 +68,9 @@ pub enum TickFault {
 }
 
 /// The servo's and the drive's tasks, coupled in simulated time; the servo runs any
-/// [`ControlLaw`] (by default the paper's [`Controller`]).
-pub struct ClosedLoop<L: ControlLaw = Controller> {
+/// [`ControlLaw`] (by default the built-in law of the controller file's mode,
+/// [`BuiltinLaw`]: the paper's [`Controller`] or the decoupled law).
+pub struct ClosedLoop<L: ControlLaw = BuiltinLaw> {
     plant: PlantTask,
     servo: ServoTask<L>,
     /// ANALYSIS HOOK ([`ClosedLoop::with_untold_link_delay`]): the D the samples announce
@@ -77,11 +78,35 @@ pub struct ClosedLoop<L: ControlLaw = Controller> {
     announced_delay: Option<u32>,
 }
 
-impl ClosedLoop<Controller> {
-    /// Builds the loop from a drive and a controller configuration; `seed` seeds every
-    /// disturbance of the drive. The two must agree on `ts_s` and `td_s` within 1 ns
-    /// (`node_runtime::check_timing`, the check every runner makes).
+impl ClosedLoop<BuiltinLaw> {
+    /// Builds the loop from a drive and a controller configuration (the built-in law of
+    /// its `mode`, [`BuiltinLaw::new`]); `seed` seeds every disturbance of the drive. The
+    /// two must agree on `ts_s` and `td_s` within 1 ns (`node_runtime::check_timing`, the
+    /// check every runner makes).
     pub fn new(
+        drive_cfg: &DriveConfig,
+        ctrl_cfg: &ControllerConfig,
+        seed: u64,
+    ) -> Result<Self, ClosedLoopError> {
+        Self::with_law(drive_cfg, BuiltinLaw::new(ctrl_cfg)?, ctrl_cfg, seed)
+    }
+
+    /// FAULT HOOK: a new servo of `ctrl_cfg` (the built-in law of its mode) takes over
+    /// the running drive at the next tick (a killed servo-node started again by hand:
+    /// nothing of the old one's state, seeks or counters is kept).
+    pub fn restart_servo(&mut self, ctrl_cfg: &ControllerConfig) -> Result<(), ClosedLoopError> {
+        self.restart_servo_with(BuiltinLaw::new(ctrl_cfg)?, ctrl_cfg);
+        Ok(())
+    }
+}
+
+/// The paper's analysis hooks: only on a loop that runs the paper's controller itself
+/// (no other law has a γ to fix), so that an analysis of another law cannot reach them.
+impl ClosedLoop<Controller> {
+    /// The loop with the paper's controller of `ctrl_cfg` (refused, naming the mode, for
+    /// `mode = "decoupled"`), as [`ClosedLoop::new`] builds it otherwise: the loop of the
+    /// paper's analysis hooks.
+    pub fn with_paper_law(
         drive_cfg: &DriveConfig,
         ctrl_cfg: &ControllerConfig,
         seed: u64,
@@ -101,7 +126,7 @@ impl ClosedLoop<Controller> {
         seed: u64,
         drive_delay_periods: u32,
     ) -> Result<Self, ClosedLoopError> {
-        let servo = ServoTask::new(ctrl_cfg, SEEK_QUEUE_CAPACITY)?;
+        let servo = ServoTask::with_law(Controller::new(ctrl_cfg)?, ctrl_cfg, SEEK_QUEUE_CAPACITY);
         let plant = PlantTask::new(Drive::new(drive_cfg, seed)?, true)
             .with_delay_periods(drive_delay_periods)?;
         let (ts_ns, td_ns) = plant.timing_ns();
@@ -121,14 +146,6 @@ impl ClosedLoop<Controller> {
     /// restores the law with `None` ([`servo_node::Controller::set_gamma_override`]).
     pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
         self.servo.set_gamma_override(gamma);
-    }
-
-    /// FAULT HOOK: a new servo of `ctrl_cfg` takes over the running drive at the next
-    /// tick (a killed servo-node started again by hand: nothing of the old one's state,
-    /// seeks or counters is kept).
-    pub fn restart_servo(&mut self, ctrl_cfg: &ControllerConfig) -> Result<(), ClosedLoopError> {
-        self.restart_servo_with(Controller::new(ctrl_cfg)?, ctrl_cfg);
-        Ok(())
     }
 }
 
@@ -194,12 +211,20 @@ impl<L: ControlLaw> ClosedLoop<L> {
     /// [`ClosedLoop::tick`], with the sample's measurement made NaN when `nonfinite`.
     #[inline]
     fn tick_sample(&mut self, last: bool, w: [f64; 2], nonfinite: bool) -> (ServoStep, PlantTruth) {
+        let w_y = if nonfinite { f64::NAN } else { 0.0 };
+        self.tick_measured(last, w, w_y)
+    }
+
+    /// [`ClosedLoop::tick`], with `w_y_um` added to the measurement the servo gets (NaN
+    /// makes it NaN; 0 leaves it untouched, bit for bit).
+    #[inline]
+    fn tick_measured(&mut self, last: bool, w: [f64; 2], w_y_um: f64) -> (ServoStep, PlantTruth) {
         let mut sample = self.plant.begin_tick(last);
         if let Some(d) = self.announced_delay {
             sample.delay_periods = d;
         }
-        if nonfinite {
-            sample.y_meas_um = f64::NAN;
+        if w_y_um != 0.0 {
+            sample.y_meas_um += w_y_um;
         }
         let step = self
             .servo
@@ -302,6 +327,20 @@ impl<L: ControlLaw> ClosedLoop<L> {
         }
     }
 
+    /// ANALYSIS HOOK, the sine injection at the sensor: [`ClosedLoop::step`] with
+    /// `w_um` added to the measured position the servo gets (y_meas + w, the servo
+    /// unaware of w), which breaks the loop where every law closes it: L(jω) =
+    /// −Y/(Y + W), Y the measured position without w (the returned sample's
+    /// `y_meas_um`). Measures the whole loop of any law. Allocates nothing.
+    #[inline]
+    pub fn step_sensor_injected(&mut self, w_um: f64) -> LoopStep {
+        let (step, _) = self.tick_measured(false, [0.0; 2], w_um);
+        LoopStep {
+            sample: *self.plant.sample(),
+            output: step.output,
+        }
+    }
+
     /// [`ClosedLoop::step`], also returning what reached the actuators (after clip and
     /// DAC), as the plant process publishes it.
     pub fn step_applied(&mut self) -> (LoopStep, Applied) {
@@ -330,7 +369,7 @@ pub fn run_schedule(
     samples: u64,
     seeks: &[SeekRequest],
 ) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), ClosedLoopError> {
-    let law = Controller::new(controller)?;
+    let law = BuiltinLaw::new(controller)?;
     run_schedule_with(
         drive,
         law,

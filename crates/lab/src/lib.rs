@@ -8,6 +8,7 @@
 //! - [`inproc`]: the in-process closed loop ([`inproc::ClosedLoop`]).
 //! - [`seek`]: the one seek protocol of `launch paper` and `launch sweep`.
 //! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
+//! - [`decoupled`]: the decoupled law's loops, nominal and measured by sine injection.
 //! - [`delay`]: `launch delay`, the paper's controller behind a link delay D: its loops
 //!   measured by sine injection, PES and seeks, told D and not.
 //! - [`sweep`]: seeks over a grid of lengths, modes, controllers, drives and drive
@@ -27,6 +28,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod decoupled;
 pub mod delay;
 pub mod inproc;
 pub mod paper;

@@ -14,9 +14,9 @@ use clap::{Args, Parser, Subcommand};
 use node_shell::Ended;
 use wire::Instance;
 
-use crate::law::ControlLaw;
+use crate::law::{BuiltinLaw, ControlLaw};
 use crate::node::{self, NodeError, RunArgs, DEFAULT_SEEK_TIMEOUT_S};
-use crate::{Controller, ControllerConfig, ControllerConfigError};
+use crate::{ControllerConfig, ControllerConfigError};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -80,7 +80,7 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    main_with("servo-node", args, Controller::new)
+    main_with("servo-node", args, BuiltinLaw::new)
 }
 
 /// The `servo-node` command line around a law of your own: `NAME run` is the same

@@ -198,10 +198,13 @@ impl InFlight {
 
 impl Controller {
     /// Validates `cfg` (see [`ControllerConfig::validate`], plus the estimator's
-    /// stability, and no `[user_law]` parameters: those are another law's) and builds the controller at rest, tracking yr = 0 with
+    /// stability, one of the paper's modes, and no `[user_law]` parameters: those are
+    /// another law's) and builds the controller at rest, tracking yr = 0 with
     /// ζ1 = `schedule.track_following_zeta1` and β = `cnf.beta_small_per_um`.
     pub fn new(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
         cfg.validate()?;
+        // `mode = "decoupled"` is another law's (`crate::law::BuiltinLaw` picks it).
+        cfg.check_mode("the paper's controller", &Mode::PAPER)?;
         // A file written for a law of the user's own is not this controller's.
         cfg.check_user_law_names("the paper's controller", &[])?;
         let p = &cfg.plant;
@@ -318,25 +321,26 @@ impl Controller {
         let yr = self.yr_um;
 
         let u1 = self.ptos.law(yr - x[0], x[1]);
-        let (u2, gamma) = match cfg.mode {
-            Mode::VcmOnly => (0.0, 0.0),
-            Mode::Proposed | Mode::Conventional => {
-                // γ from the estimated head position at the prediction instant: the
-                // measured y is a sample old by then, and the law acts on the same
-                // predicted state.
-                let gamma = self
-                    .gamma_override
-                    .unwrap_or_else(|| cnf::gamma(self.gains.beta_per_um, x[0] + x[2], yr));
-                let u = cnf::law(
-                    self.gains.f,
-                    self.gains.h,
-                    gamma,
-                    [x[0], x[1]],
-                    [x[2], x[3]],
-                    yr,
-                );
-                (saturate(u, cfg.cnf.u2_max_v), gamma)
-            }
+        // `Controller::new` refuses every mode but the paper's three.
+        let pzt_on = cfg.mode != Mode::VcmOnly;
+        let (u2, gamma) = if pzt_on {
+            // γ from the estimated head position at the prediction instant: the
+            // measured y is a sample old by then, and the law acts on the same
+            // predicted state.
+            let gamma = self
+                .gamma_override
+                .unwrap_or_else(|| cnf::gamma(self.gains.beta_per_um, x[0] + x[2], yr));
+            let u = cnf::law(
+                self.gains.f,
+                self.gains.h,
+                gamma,
+                [x[0], x[1]],
+                [x[2], x[3]],
+                yr,
+            );
+            (saturate(u, cfg.cnf.u2_max_v), gamma)
+        } else {
+            (0.0, 0.0)
         };
         let u = Input::new(u1, u2);
         let (u_old, u_new) = (self.in_flight.acting(), self.in_flight.taking_effect(&u));
@@ -344,9 +348,10 @@ impl Controller {
         self.in_flight.push(u);
 
         let u_vcm_v = self.notch_vcm.process(u1);
-        let u_pzt_v = match cfg.mode {
-            Mode::VcmOnly => 0.0,
-            Mode::Proposed | Mode::Conventional => self.notch_pzt.process(u2),
+        let u_pzt_v = if pzt_on {
+            self.notch_pzt.process(u2)
+        } else {
+            0.0
         };
         ControlOutput {
             u_vcm_v,

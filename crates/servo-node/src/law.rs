@@ -71,7 +71,8 @@
 
 use node_runtime::timing::LoopDelay;
 
-use crate::{ControlOutput, Controller, SeekError};
+use crate::decoupled::DecoupledLaw;
+use crate::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, Mode, SeekError};
 
 /// What a law gets with each sample it is to answer.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -168,5 +169,110 @@ impl ControlLaw for Controller {
 
     fn idle_zeta1(&self) -> f64 {
         self.gains().zeta1
+    }
+}
+
+/// The laws servo-node has built in, picked by the controller file's `mode`: the
+/// paper's controller (`proposed`, `conventional`, `vcm-only`) or the decoupled
+/// master–slave law (`decoupled`, [`crate::decoupled`]). Enum dispatch: no box, no
+/// allocation, one match per call. What every runner that builds a servo from a
+/// controller file runs ([`crate::task::ServoTask::new`], `lab`'s closed loop, the
+/// node).
+#[derive(Clone, Debug)]
+// Both laws are large (their configuration, matrices, notches) and of similar size; the
+// enum is built once per run, never moved in the loop.
+#[allow(clippy::large_enum_variant)]
+pub enum BuiltinLaw {
+    /// The paper's controller (Fig. 3).
+    Paper(Controller),
+    /// The decoupled master–slave law.
+    Decoupled(DecoupledLaw),
+}
+
+impl BuiltinLaw {
+    /// The law of `cfg.mode`, validated and built at rest ([`Controller::new`] or
+    /// [`DecoupledLaw::new`]).
+    pub fn new(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
+        Ok(match cfg.mode {
+            Mode::Decoupled => Self::Decoupled(DecoupledLaw::new(cfg)?),
+            Mode::Proposed | Mode::Conventional | Mode::VcmOnly => {
+                Self::Paper(Controller::new(cfg)?)
+            }
+        })
+    }
+
+    /// The mode it was built for.
+    pub fn mode(&self) -> Mode {
+        match self {
+            Self::Paper(c) => c.config().mode,
+            Self::Decoupled(_) => Mode::Decoupled,
+        }
+    }
+
+    /// The configuration it was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        match self {
+            Self::Paper(c) => c.config(),
+            Self::Decoupled(d) => d.config(),
+        }
+    }
+
+    /// The paper's controller, if that is the law (`None` for the decoupled law): the
+    /// way to the paper's analysis hooks, which no other law has.
+    pub fn paper(&self) -> Option<&Controller> {
+        match self {
+            Self::Paper(c) => Some(c),
+            Self::Decoupled(_) => None,
+        }
+    }
+}
+
+macro_rules! dispatch {
+    ($self:ident, $law:ident => $e:expr) => {
+        match $self {
+            BuiltinLaw::Paper($law) => $e,
+            BuiltinLaw::Decoupled($law) => $e,
+        }
+    };
+}
+
+impl ControlLaw for BuiltinLaw {
+    #[inline]
+    fn loop_delay(&self) -> LoopDelay {
+        dispatch!(self, law => law.loop_delay())
+    }
+
+    #[inline]
+    fn wire_mode(&self) -> u32 {
+        dispatch!(self, law => law.wire_mode())
+    }
+
+    #[inline]
+    fn seek(&mut self, yr_um: f64) -> Result<(), SeekError> {
+        dispatch!(self, law => ControlLaw::seek(law, yr_um))
+    }
+
+    #[inline]
+    fn reference_um(&self) -> f64 {
+        dispatch!(self, law => ControlLaw::reference_um(law))
+    }
+
+    #[inline]
+    fn step(&mut self, input: &LawInput) -> ControlOutput {
+        dispatch!(self, law => ControlLaw::step(law, input))
+    }
+
+    #[inline]
+    fn coast(&mut self) {
+        dispatch!(self, law => ControlLaw::coast(law))
+    }
+
+    #[inline]
+    fn resync(&mut self, y_um: f64, v_um_per_s: f64) {
+        dispatch!(self, law => ControlLaw::resync(law, y_um, v_um_per_s))
+    }
+
+    fn idle_zeta1(&self) -> f64 {
+        dispatch!(self, law => law.idle_zeta1())
     }
 }

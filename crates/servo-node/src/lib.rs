@@ -18,7 +18,10 @@
 //! Around the controller, still without a transport:
 //!
 //! - [`law`]: the [`law::ControlLaw`] trait, what any control law does with a sample
-//!   (the paper's [`Controller`] is one implementation; a law of your own is another);
+//!   (the paper's [`Controller`] is one implementation; a law of your own is another),
+//!   and [`law::BuiltinLaw`], the built-in law a controller file's `mode` picks;
+//! - [`decoupled`]: the second built-in law, the linear decoupled master–slave loop
+//!   (`mode = "decoupled"`), the industry's dual-stage baseline;
 //! - [`task`]: the servo as a pure task around any law ([`task::ServoTask`]: a
 //!   `wire::PositionSample` in, a `wire::Command` and `wire::ServoTelemetry` out), which
 //!   every runner calls;
@@ -69,6 +72,7 @@ pub mod cli;
 pub mod cnf;
 pub mod config;
 pub mod controller;
+pub mod decoupled;
 pub mod estimator;
 pub mod law;
 pub mod liveness;
@@ -81,9 +85,10 @@ pub mod seeks;
 pub mod task;
 
 pub use config::{
-    CnfConfig, ControllerConfig, ControllerConfigError, EdgeConfig, EstimatorConfig, Mode,
-    NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, ScheduleRow,
-    TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT, MAX_SCHEDULE_ROWS,
+    CnfConfig, ControllerConfig, ControllerConfigError, DecoupledConfig, DecoupledSeek, EdgeConfig,
+    EstimatorConfig, Mode, NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig,
+    ScheduleConfig, ScheduleRow, TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT,
+    MAX_SCHEDULE_ROWS,
 };
 pub use controller::{ControlOutput, Controller, Gains, SeekError, Telemetry};
 pub use notch::{NotchDiscretization, MAX_NOTCHES};

@@ -38,22 +38,8 @@ impl Biquad {
         let w = 2.0 * PI * spec.freq_hz;
         match method {
             NotchDiscretization::TustinPrewarped => {
-                // s = c (z − 1)/(z + 1) with c chosen so that s = jω at z = exp(jωTs).
-                let c = w / (0.5 * w * ts_s).tan();
-                let quad = |zeta: f64| {
-                    [
-                        c * c + 2.0 * zeta * w * c + w * w,
-                        2.0 * (w * w - c * c),
-                        c * c - 2.0 * zeta * w * c + w * w,
-                    ]
-                };
-                let n = quad(spec.zeta1);
-                let d = quad(spec.zeta2);
-                Biquad {
-                    b: [n[0] / d[0], n[1] / d[0], n[2] / d[0]],
-                    a: [d[1] / d[0], d[2] / d[0]],
-                    state: [0.0; 2],
-                }
+                let quad = |zeta: f64| [1.0, 2.0 * zeta * w, w * w];
+                Biquad::tustin(quad(spec.zeta1), quad(spec.zeta2), ts_s, spec.freq_hz)
             }
             NotchDiscretization::MatchedPoleZero => {
                 let n = matched_quadratic(spec.zeta1, w, ts_s);
@@ -67,6 +53,43 @@ impl Biquad {
                 }
             }
         }
+    }
+
+    /// The Tustin (bilinear) discretization at `ts_s` of the continuous section
+    /// H(s) = (n2 s² + n1 s + n0)/(d2 s² + d1 s + d0), `num` = [n2, n1, n0] and `den` =
+    /// [d2, d1, d0] (d(s) not identically 0 at the map's c), pre-warped at `prewarp_hz`
+    /// (> 0, below Nyquist): s = c (z − 1)/(z + 1) with c = ω/tan(ωTs/2), so that the
+    /// discrete response at `prewarp_hz` equals the continuous one. A first-order section
+    /// has n2 = d2 = 0. The notches of eq. 1 and the decoupled law's compensators
+    /// ([`crate::decoupled`]) are discretized by it.
+    pub fn tustin(num: [f64; 3], den: [f64; 3], ts_s: f64, prewarp_hz: f64) -> Biquad {
+        let w = 2.0 * PI * prewarp_hz;
+        let c = w / (0.5 * w * ts_s).tan();
+        let map = |p: [f64; 3]| {
+            [
+                p[0] * c * c + p[1] * c + p[2],
+                2.0 * (p[2] - p[0] * c * c),
+                p[0] * c * c - p[1] * c + p[2],
+            ]
+        };
+        // A first-order section (n2 = d2 = 0) mapped as a second-order one would carry a
+        // pole and a zero at z = −1 that cancel only to rounding: map it as first order.
+        let first_order = |p: [f64; 3]| [p[1] * c + p[2], p[2] - p[1] * c, 0.0];
+        let (n, d) = if num[0] == 0.0 && den[0] == 0.0 {
+            (first_order(num), first_order(den))
+        } else {
+            (map(num), map(den))
+        };
+        Biquad {
+            b: [n[0] / d[0], n[1] / d[0], n[2] / d[0]],
+            a: [d[1] / d[0], d[2] / d[0]],
+            state: [0.0; 2],
+        }
+    }
+
+    /// Its gain at DC, H(z = 1) (infinite for a section with a pole at z = 1).
+    pub fn dc_gain(&self) -> f64 {
+        (self.b[0] + self.b[1] + self.b[2]) / (1.0 + self.a[0] + self.a[1])
     }
 
     /// One sample through the filter.

@@ -56,11 +56,12 @@ pub fn table_lookup(table: &[ScheduleRow], len_um: f64) -> (f64, f64) {
 /// ζ1 for a seek of length `seek_len_um` (≥ 0) under `mode`.
 ///
 /// [`Mode::VcmOnly`] uses the conventional damping: without a second stage there is
-/// nothing to take up an overshoot.
+/// nothing to take up an overshoot. [`Mode::Decoupled`] is not the paper's law (its
+/// controller refuses the mode); it is given the conventional damping too.
 pub fn zeta1(cfg: &ScheduleConfig, mode: Mode, seek_len_um: f64) -> f64 {
     match mode {
         Mode::Proposed => proposed_zeta1(cfg, seek_len_um),
-        Mode::Conventional | Mode::VcmOnly => cfg.conventional_zeta1,
+        Mode::Conventional | Mode::VcmOnly | Mode::Decoupled => cfg.conventional_zeta1,
     }
 }
 

@@ -45,12 +45,65 @@ fn steps_seeks_and_resets_allocate_nothing() {
 }
 
 #[test]
-fn the_servo_task_answers_samples_and_seeks_without_allocating() {
-    use servo_node::task::ServoTask;
-    use wire::{PositionSample, SeekRequest};
+fn the_decoupled_law_steps_seeks_coasts_and_resyncs_without_allocating() {
+    use servo_node::decoupled::DecoupledLaw;
+    use servo_node::law::{BuiltinLaw, ControlLaw, LawInput};
     alloc::count_this_thread(true);
     alloc::set_counting(true);
-    let mut task = ServoTask::new(&ControllerConfig::default(), 16).unwrap();
+    let cfg = ControllerConfig {
+        mode: Mode::Decoupled,
+        ..ControllerConfig::default()
+    };
+    let timing = cfg.timing.loop_delay();
+    // The law itself and behind the built-in enum.
+    let mut direct = DecoupledLaw::new(&cfg).unwrap();
+    let mut builtin = BuiltinLaw::new(&cfg).unwrap();
+    let laws: [&mut dyn ControlLaw; 2] = [&mut direct, &mut builtin];
+    for law in laws {
+        let before = alloc::thread_allocations();
+        let mut acc = 0.0;
+        for k in 0..2000u64 {
+            if k % 400 == 10 {
+                law.seek((k / 400) as f64 * 3.0 - 4.0).unwrap();
+            }
+            match k % 37 {
+                5 => law.coast(),
+                6 => law.resync(0.5, 100.0),
+                _ => {}
+            }
+            let input = LawInput {
+                seq: k,
+                y_meas_um: 0.001 * (k % 97) as f64,
+                yr_um: law.reference_um(),
+                timing,
+                effective_delay_s: timing.effective_delay_s(),
+            };
+            let out = law.step(&input);
+            acc += out.u_vcm_v + out.u_pzt_v;
+        }
+        let after = alloc::thread_allocations();
+        assert!(acc.is_finite());
+        assert_eq!(after - before, 0, "{} allocations", after - before);
+    }
+}
+
+#[test]
+fn the_servo_task_answers_samples_and_seeks_without_allocating() {
+    alloc::count_this_thread(true);
+    alloc::set_counting(true);
+    for mode in [Mode::Proposed, Mode::Decoupled] {
+        let cfg = ControllerConfig {
+            mode,
+            ..ControllerConfig::default()
+        };
+        task_without_allocating(&cfg);
+    }
+}
+
+fn task_without_allocating(cfg: &ControllerConfig) {
+    use servo_node::task::ServoTask;
+    use wire::{PositionSample, SeekRequest};
+    let mut task = ServoTask::new(cfg, 16).unwrap();
     task.set_release_retract(true);
     let before = alloc::thread_allocations();
     let mut acc = 0.0;
@@ -95,5 +148,11 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
     assert_eq!(c.plant_restarts, 1);
     assert!(c.refused_held > 0 && c.refused_silent > 0, "{c:?}");
     assert_eq!(c.reset_commands, 5);
-    assert_eq!(after - before, 0, "{} allocations", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "{:?}: {} allocations",
+        cfg.mode,
+        after - before
+    );
 }

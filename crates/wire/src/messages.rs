@@ -236,6 +236,9 @@ pub const MODE_PROPOSED: u32 = 0;
 pub const MODE_CONVENTIONAL: u32 = 1;
 /// [`ServoTelemetry::mode`] of `Mode::VcmOnly`.
 pub const MODE_VCM_ONLY: u32 = 2;
+/// [`ServoTelemetry::mode`] of `Mode::Decoupled`: servo-node's second built-in law, the
+/// linear decoupled master–slave dual-stage loop (`servo_node::decoupled`).
+pub const MODE_DECOUPLED: u32 = 3;
 /// [`ServoTelemetry::mode`] of a control law of the user's own (servo-node's
 /// `ControlLaw` trait, or a servo process in another language).
 pub const MODE_USER: u32 = 100;
@@ -243,10 +246,11 @@ pub const MODE_USER: u32 = 100;
 /// Every servo mode of the contract: its [`ServoTelemetry::mode`] code and its name, as
 /// controller files, scenario files, command lines and reports spell it. The one table
 /// of mode names: everything else converts through [`mode_name`] and [`mode_code`].
-pub const MODES: [(u32, &str); 4] = [
+pub const MODES: [(u32, &str); 5] = [
     (MODE_PROPOSED, "proposed"),
     (MODE_CONVENTIONAL, "conventional"),
     (MODE_VCM_ONLY, "vcm-only"),
+    (MODE_DECOUPLED, "decoupled"),
     (MODE_USER, "user"),
 ];
 
@@ -311,7 +315,8 @@ message! {
         /// Plant restarts detected so far (a new `plant_run_id`, or seq going back);
         /// at each the estimator was re-initialised from the measured position.
         pub plant_restarts_total: u64,
-        /// [`MODE_PROPOSED`], [`MODE_CONVENTIONAL`], [`MODE_VCM_ONLY`] or [`MODE_USER`].
+        /// [`MODE_PROPOSED`], [`MODE_CONVENTIONAL`], [`MODE_VCM_ONLY`], [`MODE_DECOUPLED`]
+        /// or [`MODE_USER`].
         pub mode: u32,
         /// 1 when the head is on track and writes are allowed: |PES| within the write
         /// window (±10 % of the track pitch by default) for the last N samples in a row;
@@ -438,6 +443,7 @@ mod tests {
             assert_eq!(mode_code(name), Some(code));
         }
         assert_eq!(mode_name(MODE_VCM_ONLY), Some("vcm-only"));
+        assert_eq!(mode_name(MODE_DECOUPLED), Some("decoupled"));
         assert_eq!(mode_name(99), None);
         assert_eq!(mode_code("vcm_only"), None);
     }

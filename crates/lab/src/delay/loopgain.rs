@@ -15,7 +15,7 @@ use std::f64::consts::PI;
 use plant_node::{Actuator, Complex, DriveConfig};
 use rayon::prelude::*;
 use serde::Serialize;
-use servo_node::{ControllerConfig, Mode};
+use servo_node::{Controller, ControllerConfig, Mode};
 
 use crate::inproc::{ClosedLoop, ClosedLoopError};
 
@@ -214,9 +214,9 @@ pub fn measure_loop(
     let mut points = freqs
         .par_iter()
         .map(|&freq_hz| {
-            let fresh = || -> Result<ClosedLoop, ClosedLoopError> {
+            let fresh = || -> Result<ClosedLoop<Controller>, ClosedLoopError> {
                 let mut cl = if drive_delay_periods == ctrl.timing.delay_periods {
-                    ClosedLoop::new(drive, &ctrl, 1)?
+                    ClosedLoop::with_paper_law(drive, &ctrl, 1)?
                 } else {
                     ClosedLoop::with_untold_link_delay(drive, &ctrl, 1, drive_delay_periods)?
                 };
@@ -225,7 +225,7 @@ pub fn measure_loop(
             };
             let mut cl = fresh()?;
             let ts_s = cl.ts_s();
-            let tone_on = |cl: &mut ClosedLoop, inj: &Injection| {
+            let tone_on = |cl: &mut ClosedLoop<Controller>, inj: &Injection| {
                 measure_tone(
                     |w| match path {
                         Path::Pzt => {

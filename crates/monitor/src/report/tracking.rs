@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
-use wire::{MODE_CONVENTIONAL, MODE_PROPOSED, MODE_USER, MODE_VCM_ONLY};
+use wire::{MODE_CONVENTIONAL, MODE_DECOUPLED, MODE_PROPOSED, MODE_USER, MODE_VCM_ONLY};
 
 use super::{ReportOptions, MAX_PSD_SEGMENT, MIN_STRETCH_SAMPLES};
 use crate::metrics::{
@@ -36,6 +36,7 @@ pub(super) fn mode_label(mode: &str) -> &'static str {
         Some(MODE_VCM_ONLY) => "VCM only",
         Some(MODE_PROPOSED) => "dual stage (proposed)",
         Some(MODE_CONVENTIONAL) => "dual stage (conventional)",
+        Some(MODE_DECOUPLED) => "dual stage (decoupled, linear)",
         Some(MODE_USER) => "a law of the user's own",
         _ => "mode unknown",
     }
@@ -578,6 +579,7 @@ mod tests {
             assert_ne!(mode_label(name), "mode unknown", "{name}");
         }
         assert_eq!(mode_label("vcm-only"), "VCM only");
+        assert_eq!(mode_label("decoupled"), "dual stage (decoupled, linear)");
         assert_eq!(mode_name(MODE_UNKNOWN), "unknown");
         assert_eq!(mode_name(99), "other");
         assert_eq!(mode_label("vcm_only"), "mode unknown");

@@ -81,6 +81,17 @@ pub enum ControllerConfigError {
         /// The names it knows.
         allowed: String,
     },
+    /// The file's `mode` is not one the law reading it runs (`decoupled` given to the
+    /// paper's controller, or one of the paper's modes to the decoupled law).
+    #[error("mode = \"{mode}\" is not a mode of {law} (allowed: {allowed})")]
+    WrongMode {
+        /// The mode the file gives.
+        mode: String,
+        /// The law that refused it.
+        law: String,
+        /// The modes it runs.
+        allowed: String,
+    },
     /// The discrete estimator poles could not be placed (the sampled model is not
     /// observable from the head position). Validation of the plant makes this
     /// unreachable in practice; it is reported rather than producing NaN gains.
@@ -102,6 +113,7 @@ impl ControllerConfigError {
             | Self::UnstableEstimator { field, .. }
             | Self::UnknownField { field, .. }
             | Self::NotObservable { field } => Some(field),
+            Self::WrongMode { .. } => Some("mode"),
         }
     }
 }

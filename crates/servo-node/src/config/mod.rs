@@ -7,6 +7,7 @@
 //! [`crate::Controller::new`] runs it and then checks what only the derived quantities
 //! reveal (an unstable estimator).
 
+mod decoupled;
 mod error;
 mod safety;
 mod user_law;
@@ -14,13 +15,15 @@ mod validate;
 
 use serde::{Deserialize, Serialize};
 
+pub use decoupled::{DecoupledConfig, DecoupledSeek};
 pub use error::ControllerConfigError;
 pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
 
-/// Which controller runs (paper §III).
+/// Which controller runs: the paper's (§III) in one of its three modes, or the linear
+/// decoupled master–slave law ([`crate::decoupled`]).
 ///
-/// Files and command lines spell it `proposed`, `conventional`, `vcm-only`: the names of
-/// the contract's one table ([`wire::MODES`]).
+/// Files and command lines spell it `proposed`, `conventional`, `vcm-only`, `decoupled`:
+/// the names of the contract's one table ([`wire::MODES`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 // A clap value for the node's command line only: the bare library has no clap.
 #[cfg_attr(feature = "node", derive(clap::ValueEnum))]
@@ -36,11 +39,24 @@ pub enum Mode {
     /// with u2 = 0). The VCM uses ζ1 = `schedule.conventional_zeta1` on a seek, since there
     /// is no second stage to take up an overshoot.
     VcmOnly,
+    /// Not the paper's: the industry's linear dual-stage baseline, the decoupled
+    /// master–slave loop of [`crate::decoupled`] (its own `[decoupled]` section; the
+    /// paper's `ptos`, `cnf`, `schedule` and `estimator` sections are not used).
+    Decoupled,
 }
 
 impl Mode {
     /// Every mode.
-    pub const ALL: [Mode; 3] = [Mode::Proposed, Mode::Conventional, Mode::VcmOnly];
+    pub const ALL: [Mode; 4] = [
+        Mode::Proposed,
+        Mode::Conventional,
+        Mode::VcmOnly,
+        Mode::Decoupled,
+    ];
+
+    /// The modes of the paper's controller ([`crate::Controller`]); [`Mode::Decoupled`]
+    /// is another law's.
+    pub const PAPER: [Mode; 3] = [Mode::Proposed, Mode::Conventional, Mode::VcmOnly];
 
     /// The mode's code in `wire::ServoTelemetry::mode`.
     pub fn wire_code(self) -> u32 {
@@ -48,6 +64,7 @@ impl Mode {
             Mode::Proposed => wire::MODE_PROPOSED,
             Mode::Conventional => wire::MODE_CONVENTIONAL,
             Mode::VcmOnly => wire::MODE_VCM_ONLY,
+            Mode::Decoupled => wire::MODE_DECOUPLED,
         }
     }
 
@@ -63,7 +80,7 @@ impl Mode {
     }
 
     /// The mode's name, from the contract's table: `proposed`, `conventional`,
-    /// `vcm-only`.
+    /// `vcm-only`, `decoupled`.
     pub fn as_str(self) -> &'static str {
         wire::mode_name(self.wire_code()).expect("every mode is in wire::MODES")
     }
@@ -103,6 +120,10 @@ pub struct ControllerConfig {
     pub edge: EdgeConfig,
     /// The on-track (write-gate) flag (not the paper's: what a drive's firmware does).
     pub write_gate: WriteGateConfig,
+    /// The decoupled master–slave law of [`Mode::Decoupled`] (not the paper's: the
+    /// industry's linear baseline, [`crate::decoupled`]); the paper's controller ignores
+    /// it, and it is validated with the rest.
+    pub decoupled: DecoupledConfig,
     /// The parameters of a law of the user's own (`servo_node::law::ControlLaw`), by
     /// name, each a finite number; the law reads and checks them
     /// ([`ControllerConfig::user_law_value`], [`ControllerConfig::check_user_law_names`]).
@@ -124,6 +145,7 @@ impl Default for ControllerConfig {
             notches: NotchesConfig::default(),
             edge: EdgeConfig::default(),
             write_gate: WriteGateConfig::default(),
+            decoupled: DecoupledConfig::default(),
             user_law: Default::default(),
         }
     }

@@ -1,8 +1,9 @@
 //! The `[user_law]` table of a controller file: the parameters of a law of the user's
-//! own, read and checked by that law, each error naming `user_law.NAME` and its range.
+//! own, read and checked by that law, each error naming `user_law.NAME` and its range;
+//! and the check every law makes of the file's `mode`.
 
 use super::error::check;
-use super::{ControllerConfig, ControllerConfigError};
+use super::{ControllerConfig, ControllerConfigError, Mode};
 
 impl ControllerConfig {
     /// The `[user_law]` parameter `name`, or `default` when the file does not give it;
@@ -17,6 +18,22 @@ impl ControllerConfig {
         let value = self.user_law.get(name).copied().unwrap_or(default);
         check(&format!("user_law.{name}"), value, ok, allowed)?;
         Ok(value)
+    }
+
+    /// Refuses a `mode` that is not one of `modes`, the modes of `law`.
+    pub fn check_mode(&self, law: &str, modes: &[Mode]) -> Result<(), ControllerConfigError> {
+        if modes.contains(&self.mode) {
+            return Ok(());
+        }
+        Err(ControllerConfigError::WrongMode {
+            mode: self.mode.to_string(),
+            law: law.to_owned(),
+            allowed: modes
+                .iter()
+                .map(|m| m.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
     }
 
     /// Refuses a `[user_law]` parameter that is not one of `known` (a misspelt name

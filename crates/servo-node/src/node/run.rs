@@ -23,12 +23,13 @@ use super::{
     EndedBy, NodeError, RunArgs, ServoSummary, EVENT_WAIT_SLICE, IDLE_REFRESH, PLANT_GONE_AFTER,
     SEEK_QUEUE_CAPACITY,
 };
-use crate::law::ControlLaw;
+use crate::law::{BuiltinLaw, ControlLaw};
 use crate::liveness::{Idle, LivenessLimits, PlantLiveness};
 use crate::task::ServoTask;
-use crate::{Controller, ControllerConfig, ControllerConfigError};
+use crate::{ControllerConfig, ControllerConfigError};
 
-/// Runs the servo until the plant's last sample, the stop flag, or the plant's loss
+/// Runs the servo (the built-in law of the controller file's `mode`: the paper's
+/// controller or the decoupled law) until the plant's last sample, the stop flag, or the plant's loss
 /// (with `--plant-loss stop`); then writes the trace and the summary, and returns it
 /// (the command line prints its [`ServoSummary::line`] unless `--quiet`).
 ///
@@ -47,7 +48,7 @@ use crate::{Controller, ControllerConfig, ControllerConfigError};
 /// prints nothing and makes no system call but the transport's and the clock's
 /// (`clock_gettime` goes through the vDSO). Allocation: see the module documentation.
 pub fn run(opts: &RunArgs, stop: &AtomicBool) -> Result<ServoSummary, NodeError> {
-    run_with(opts, stop, Controller::new)
+    run_with(opts, stop, BuiltinLaw::new)
 }
 
 /// [`run`] with a control law of your own: the same node (ports, pacing, real-time

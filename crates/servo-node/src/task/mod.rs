@@ -1,8 +1,9 @@
 //! The servo as a pure task: one [`PositionSample`] in, one [`Command`] and one
 //! [`ServoTelemetry`] out, with no transport, no clock of its own and no allocation.
 //!
-//! As copper-rs does with its tasks, the algorithm (any [`ControlLaw`]: the paper's
-//! [`Controller`] by default, or a law of your own through [`ServoTask::with_law`]) sits
+//! As copper-rs does with its tasks, the algorithm (any [`ControlLaw`]: by default the
+//! built-in law of the controller file's mode, [`BuiltinLaw`], the paper's [`Controller`]
+//! or the decoupled law; or a law of your own through [`ServoTask::with_law`]) sits
 //! behind a thin adapter, and every runner calls the same adapter: the `servo-node` process over
 //! iceoryx2, the in-process closed loop of `launch`, and the tests. What the servo does
 //! with a sample (which seeks are due, how many samples went unanswered, the estimator
@@ -59,7 +60,7 @@ use wire::{
     SAFE_RETRACT,
 };
 
-use crate::law::{ControlLaw, LawInput};
+use crate::law::{BuiltinLaw, ControlLaw, LawInput};
 use crate::seeks::SeekQueue;
 use crate::{ControlOutput, Controller, ControllerConfig, ControllerConfigError, Mode};
 
@@ -138,10 +139,10 @@ struct Link {
     resync_pending: bool,
 }
 
-/// The servo: the control law (by default the paper's [`Controller`]), its pending
-/// seeks and its counters.
+/// The servo: the control law (by default the built-in law of a controller file's mode,
+/// [`BuiltinLaw`]), its pending seeks and its counters.
 #[derive(Debug)]
-pub struct ServoTask<L: ControlLaw = Controller> {
+pub struct ServoTask<L: ControlLaw = BuiltinLaw> {
     controller: L,
     /// The law's `wire::ServoTelemetry::mode` code.
     wire_mode: u32,
@@ -162,24 +163,29 @@ pub struct ServoTask<L: ControlLaw = Controller> {
     passed_over: Option<(u64, u64)>,
 }
 
-impl ServoTask<Controller> {
-    /// A servo running the controller of `cfg`, holding up to `seek_capacity` pending
-    /// seeks (allocated now).
+impl ServoTask<BuiltinLaw> {
+    /// A servo running the built-in law of `cfg.mode` ([`BuiltinLaw::new`]: the paper's
+    /// controller, or the decoupled law), holding up to `seek_capacity` pending seeks
+    /// (allocated now).
     pub fn new(
         cfg: &ControllerConfig,
         seek_capacity: usize,
     ) -> Result<Self, ControllerConfigError> {
-        Ok(Self::with_law(Controller::new(cfg)?, cfg, seek_capacity))
+        Ok(Self::with_law(BuiltinLaw::new(cfg)?, cfg, seek_capacity))
     }
 
-    /// The controller's mode.
+    /// The law's mode.
     pub fn mode(&self) -> Mode {
-        self.controller.config().mode
+        self.controller.mode()
     }
+}
 
-    /// ANALYSIS HOOK, not part of a runner: [`Controller::set_gamma_override`] on the
-    /// task's controller (γ fixed, for measuring the PZT loop at γ = 1 or the VCM loop at
-    /// γ = 0; `None` restores the law). Allocates nothing.
+impl ServoTask<Controller> {
+    /// ANALYSIS HOOK, not part of a runner, and only for the paper's controller (a task
+    /// built with `ServoTask::with_law(Controller::new(cfg)?, …)`; no other law has γ):
+    /// [`Controller::set_gamma_override`] on the task's controller (γ fixed, for
+    /// measuring the PZT loop at γ = 1 or the VCM loop at γ = 0; `None` restores the
+    /// law). Allocates nothing.
     pub fn set_gamma_override(&mut self, gamma: Option<f64>) {
         self.controller.set_gamma_override(gamma);
     }

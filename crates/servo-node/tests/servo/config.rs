@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use servo_node::decoupled::DecoupledLaw;
 use servo_node::{Controller, ControllerConfig, ControllerConfigError, Mode, NotchDiscretization};
 
 fn shipped() -> std::path::PathBuf {
@@ -84,6 +85,8 @@ fn unknown_fields_and_bad_values_are_rejected_by_the_parser_naming_them() {
             "[notches]\nvcm = [{ freq_hz = 4200.0, zeta1 = 0.02, zeta2 = 0.2, q = 1.0 }]",
             "q",
         ),
+        ("[decoupled]\nvcm_gain = 0.02", "vcm_gain"),
+        ("[decoupled]\nseek = \"ramp\"", "ramp"),
     ] {
         let err = ControllerConfig::from_toml_str(text).unwrap_err();
         assert!(
@@ -182,6 +185,22 @@ const REJECTIONS: &[(&str, &str)] = &[
     ("[write_gate]\nwindow_fraction = inf", "write_gate.window_fraction"),
     ("[write_gate]\non_track_samples = 0", "write_gate.on_track_samples"),
     ("[write_gate]\non_track_samples = 1001", "write_gate.on_track_samples"),
+    ("[decoupled]\nvcm_crossover_hz = 0.0", "decoupled.vcm_crossover_hz"),
+    ("[decoupled]\nvcm_crossover_hz = 6000.0", "decoupled.vcm_crossover_hz"),
+    ("[decoupled]\nvcm_lead_ratio = 1.0", "decoupled.vcm_lead_ratio"),
+    ("[decoupled]\nvcm_lead_ratio = 25.0", "decoupled.vcm_lead_ratio"),
+    ("[decoupled]\nvcm_integrator_hz = -1.0", "decoupled.vcm_integrator_hz"),
+    ("[decoupled]\nvcm_integrator_hz = 820.0", "decoupled.vcm_integrator_hz"),
+    ("[decoupled]\nvcm_lowpass_hz = 4000.0", "decoupled.vcm_lowpass_hz"),
+    ("[decoupled]\nvcm_lowpass_hz = 20000.0", "decoupled.vcm_lowpass_hz"),
+    ("[decoupled]\npzt_dc_gain_v_per_um = 0.0", "decoupled.pzt_dc_gain_v_per_um"),
+    ("[decoupled]\npzt_zero_hz = nan", "decoupled.pzt_zero_hz"),
+    ("[decoupled]\npzt_pole_hz = 25000.0", "decoupled.pzt_pole_hz"),
+    ("[decoupled]\npzt_lowpass_hz = 0.0", "decoupled.pzt_lowpass_hz"),
+    ("[decoupled]\npzt_lowpass_zeta = 0.0", "decoupled.pzt_lowpass_zeta"),
+    ("[decoupled]\npzt_lowpass_zeta = 2.5", "decoupled.pzt_lowpass_zeta"),
+    ("[decoupled]\nvcm_limit_v = -3.0", "decoupled.vcm_limit_v"),
+    ("[decoupled]\npzt_limit_v = inf", "decoupled.pzt_limit_v"),
 ];
 
 #[test]
@@ -204,6 +223,66 @@ fn every_invalid_value_is_rejected_naming_its_field_value_and_range() {
             assert!(cfg.validate().is_err(), "{text}");
         }
     }
+}
+
+#[test]
+fn the_decoupled_law_rejects_every_invalid_value_as_the_papers_controller_does() {
+    // The same validation for both laws; the estimator's stability only matters to the
+    // paper's controller (the decoupled law has no estimator).
+    for (text, field) in REJECTIONS {
+        if *field == "estimator.l_continuous" {
+            continue;
+        }
+        let text = format!("mode = \"decoupled\"\n{text}");
+        let cfg = ControllerConfig::from_toml_str(&text).unwrap_or_else(|e| panic!("{text}: {e}"));
+        let err = DecoupledLaw::new(&cfg).expect_err(&text);
+        assert_eq!(err.field(), Some(*field), "{text}: {err}");
+    }
+    let cfg = ControllerConfig::from_toml_str(
+        "mode = \"decoupled\"\n[estimator]\nl_continuous = [0.0, 0.0, 0.0, 0.0]",
+    )
+    .unwrap();
+    assert!(DecoupledLaw::new(&cfg).is_ok());
+}
+
+#[test]
+fn the_decoupled_keys_name_their_range() {
+    for (text, msg) in [
+        (
+            "[decoupled]\nvcm_lowpass_hz = 4000.0",
+            "decoupled.vcm_lowpass_hz = 4000 is out of range (allowed: \
+             vcm_crossover_hz·vcm_lead_ratio = 4920 < vcm_lowpass_hz < Nyquist 20000 Hz)",
+        ),
+        (
+            "[decoupled]\nvcm_crossover_hz = 6000.0",
+            "decoupled.vcm_crossover_hz = 6000 is out of range (allowed: \
+             0 < vcm_crossover_hz < Nyquist/4 = 5000 Hz)",
+        ),
+        (
+            "[decoupled]\npzt_limit_v = inf",
+            "decoupled.pzt_limit_v = inf is not finite (allowed: > 0)",
+        ),
+    ] {
+        let cfg = ControllerConfig::from_toml_str(text).unwrap();
+        assert_eq!(cfg.validate().unwrap_err().to_string(), msg);
+    }
+}
+
+#[test]
+fn the_shipped_decoupled_toml_is_the_default_with_the_decoupled_mode() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers/decoupled.toml");
+    let cfg = ControllerConfig::load(&path).unwrap();
+    assert_eq!(
+        cfg,
+        ControllerConfig {
+            mode: Mode::Decoupled,
+            ..ControllerConfig::default()
+        }
+    );
+    assert!(DecoupledLaw::new(&cfg).is_ok());
+    // The paper's controller refuses it, naming the mode.
+    let e = Controller::new(&cfg).unwrap_err();
+    assert_eq!(e.field(), Some("mode"));
 }
 
 #[test]
