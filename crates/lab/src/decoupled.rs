@@ -76,6 +76,40 @@ pub struct DecoupledLoops {
     pub hand_off_phase_deg: Option<f64>,
 }
 
+/// What [`DecoupledLoops`] says without its points (`launch paper --json`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LoopsSummary {
+    /// The whole loop's margins.
+    pub total: Margins,
+    /// The VCM loop's.
+    pub vcm: Margins,
+    /// The PZT loop's.
+    pub pzt: Margins,
+    /// See [`DecoupledLoops::sensitivity_peak_db`].
+    pub sensitivity_peak_db: f64,
+    /// See [`DecoupledLoops::sensitivity_peak_hz`].
+    pub sensitivity_peak_hz: f64,
+    /// See [`DecoupledLoops::hand_off_hz`].
+    pub hand_off_hz: Option<f64>,
+    /// See [`DecoupledLoops::hand_off_phase_deg`].
+    pub hand_off_phase_deg: Option<f64>,
+}
+
+impl DecoupledLoops {
+    /// The figures without the points.
+    pub fn summary(&self) -> LoopsSummary {
+        LoopsSummary {
+            total: self.total.margins,
+            vcm: self.vcm.margins,
+            pzt: self.pzt.margins,
+            sensitivity_peak_db: self.sensitivity_peak_db,
+            sensitivity_peak_hz: self.sensitivity_peak_hz,
+            hand_off_hz: self.hand_off_hz,
+            hand_off_phase_deg: self.hand_off_phase_deg,
+        }
+    }
+}
+
 fn point(freq_hz: f64, l: Complex<f64>, steady: bool) -> LoopPoint {
     LoopPoint {
         freq_hz,
@@ -205,13 +239,17 @@ fn opt(v: Option<f64>, prec: usize) -> String {
 /// One line per loop: crossover, phase margin, gain margin (and where), then the
 /// sensitivity peak and the hand-off.
 pub fn render(title: &str, l: &DecoupledLoops) -> String {
+    render_summary(title, &l.summary())
+}
+
+/// [`render`] of a summary.
+pub fn render_summary(title: &str, l: &LoopsSummary) -> String {
     let mut s = format!("{title}\n");
-    for (name, f) in [
+    for (name, m) in [
         ("whole loop L (at the sensor)", &l.total),
         ("VCM loop L_V", &l.vcm),
         ("PZT loop L_P", &l.pzt),
     ] {
-        let m = &f.margins;
         s.push_str(&format!(
             "  {name:<29} crossover {:>6} Hz  PM {:>5}°  GM {:>5} dB at {:>6} Hz\n",
             opt(m.crossover_hz, 0),

@@ -7,12 +7,18 @@
 //! quantization. Seeks run without runout (±5 % of a 0.5 µm seek is 25 nm, far below
 //! the runout, so the paper's settling criterion only makes sense on a quiet drive);
 //! track following runs with the drive's default runout and noise.
+//!
+//! Beside the paper's two controls, the same seeks and track following with servo-node's
+//! second built-in law, the linear decoupled master–slave loop (`mode = "decoupled"`,
+//! [`servo_node::decoupled`]): the industry's baseline, not in the paper
+//! ([`DecoupledRows`]).
 
 use monitor::{pes_stats, welch_psd, SeekMetrics};
 use plant_node::DriveConfig;
 use serde::Serialize;
 use servo_node::{ControllerConfig, Mode};
 
+use crate::decoupled::LoopsSummary;
 use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
 use crate::seek::{SeekProtocol, SeekRunError};
 
@@ -36,6 +42,9 @@ pub enum PaperError {
     /// The loop could not be built.
     #[error(transparent)]
     Loop(#[from] ClosedLoopError),
+    /// The decoupled law refused the controller file.
+    #[error("the decoupled law: {0}")]
+    Decoupled(#[from] servo_node::ControllerConfigError),
     /// The track-following PES has no statistics: the loop diverged (a position went
     /// non-finite) with this drive and controller.
     #[error("track following with {mode} control diverged: {source}")]
@@ -115,11 +124,42 @@ pub struct TrackFollowing {
     pub dual_better_below_hz: Option<f64>,
 }
 
+/// One row of Table I with the decoupled law.
+#[derive(Clone, Debug, Serialize)]
+pub struct DecoupledSeekRow {
+    /// Seek length, µm.
+    pub length_um: f64,
+    /// Settling time, ms; null if it never settled.
+    pub decoupled_ms: Option<f64>,
+    /// Full metrics of the seek.
+    pub metrics: SeekMetrics,
+}
+
+/// The decoupled law (not the paper's: the industry's linear baseline,
+/// [`servo_node::decoupled`]) on the same drive, seeks and runout, with the conventional
+/// control's track following beside it.
+#[derive(Clone, Debug, Serialize)]
+pub struct DecoupledRows {
+    /// Its Table I row.
+    pub seek: Vec<DecoupledSeekRow>,
+    /// Its track-following PES 3σ, nm.
+    pub pes_3sigma_nm: f64,
+    /// Largest |yP| during its track following, µm.
+    pub pzt_stroke_used_um: f64,
+    /// The conventional control's track-following PES 3σ, nm (before any seek it runs
+    /// the proposed control's gains, ζ1 = `schedule.track_following_zeta1`).
+    pub pes_3sigma_conventional_nm: f64,
+    /// Its loops on the nominal model ([`crate::decoupled::nominal`]).
+    pub loops: LoopsSummary,
+}
+
 /// The whole reproduction.
 #[derive(Clone, Debug, Serialize)]
 pub struct PaperReport {
     /// Table I.
     pub seek: Vec<SeekRow>,
+    /// The decoupled law beside it.
+    pub decoupled: DecoupledRows,
     /// The track-following comparison.
     pub track_following: TrackFollowing,
 }
@@ -190,22 +230,56 @@ pub fn reproduce(setup: &PaperSetup) -> Result<PaperReport, PaperError> {
     let dual = run_track_following(setup, Mode::Proposed)?;
     let pes_vcm = vcm.pes_um(0);
     let pes_dual = dual.pes_um(0);
-    let diverged = |mode| move |source| PaperError::Diverged { mode, source };
-    let s_vcm = pes_stats(&pes_vcm).map_err(diverged(Mode::VcmOnly))?;
-    let s_dual = pes_stats(&pes_dual).map_err(diverged(Mode::Proposed))?;
-    let stroke = dual.yp_um.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let s_vcm = pes_3sigma(&pes_vcm, Mode::VcmOnly)?;
+    let s_dual = pes_3sigma(&pes_dual, Mode::Proposed)?;
+    let stroke = max_abs(&dual.yp_um);
     let fs_hz = 1.0 / setup.drive.timing.ts_s;
     let crossing = psd_crossing_hz(&pes_vcm, &pes_dual, fs_hz);
     Ok(PaperReport {
         seek,
+        decoupled: decoupled_rows(setup)?,
         track_following: TrackFollowing {
-            pes_3sigma_vcm_only_nm: s_vcm.three_sigma * 1e3,
-            pes_3sigma_dual_nm: s_dual.three_sigma * 1e3,
+            pes_3sigma_vcm_only_nm: s_vcm,
+            pes_3sigma_dual_nm: s_dual,
             paper_vcm_only_nm: PAPER_PES_3SIGMA_VCM_ONLY_NM,
             paper_dual_nm: PAPER_PES_3SIGMA_DUAL_NM,
             pzt_stroke_used_um: stroke,
             dual_better_below_hz: crossing,
         },
+    })
+}
+
+/// PES 3σ of a track-following run with `mode`, nm.
+fn pes_3sigma(pes_um: &[f64], mode: Mode) -> Result<f64, PaperError> {
+    let s = pes_stats(pes_um).map_err(|source| PaperError::Diverged { mode, source })?;
+    Ok(s.three_sigma * 1e3)
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
+}
+
+/// The decoupled law's Table I row, its track following and the conventional control's,
+/// and its nominal loops.
+pub fn decoupled_rows(setup: &PaperSetup) -> Result<DecoupledRows, PaperError> {
+    let mut seek = Vec::with_capacity(TABLE1_LENGTHS_UM.len());
+    for &length_um in &TABLE1_LENGTHS_UM {
+        let (_, metrics) = run_seek(setup, Mode::Decoupled, true, length_um)?;
+        seek.push(DecoupledSeekRow {
+            length_um,
+            decoupled_ms: ms(&metrics),
+            metrics,
+        });
+    }
+    let tf = run_track_following(setup, Mode::Decoupled)?;
+    let conventional = run_track_following(setup, Mode::Conventional)?;
+    let freqs = crate::decoupled::grid(setup.drive.timing.ts_s);
+    Ok(DecoupledRows {
+        seek,
+        pes_3sigma_nm: pes_3sigma(&tf.pes_um(0), Mode::Decoupled)?,
+        pzt_stroke_used_um: max_abs(&tf.yp_um),
+        pes_3sigma_conventional_nm: pes_3sigma(&conventional.pes_um(0), Mode::Conventional)?,
+        loops: crate::decoupled::nominal(&setup.controller, &freqs)?.summary(),
     })
 }
 
@@ -282,5 +356,41 @@ pub fn render_text(r: &PaperReport) -> String {
         )),
         None => s.push_str("dual stage better than VCM only at every frequency\n"),
     }
+    render_decoupled(&mut s, r);
     s
+}
+
+/// The decoupled law's section, after the paper's (the lines above stay as they were).
+fn render_decoupled(s: &mut String, r: &PaperReport) {
+    let d = &r.decoupled;
+    s.push_str(
+        "\nNot in the paper: the decoupled master-slave law (mode = \"decoupled\", the linear \
+         dual-stage baseline),\nthe same drive, seeks and runout\n",
+    );
+    s.push_str("Table I, settling time into ±5 %, ms\n");
+    s.push_str("seek_um  decoupled  proposed  conventional | overshoot %  PZT stroke µm\n");
+    for (row, paper) in d.seek.iter().zip(&r.seek) {
+        s.push_str(&format!(
+            "{:>7.1}  {:>9}  {:>8}  {:>12} | {:>11.1}  {:>13.3}\n",
+            row.length_um,
+            fmt_ms(row.decoupled_ms),
+            fmt_ms(paper.proposed_ms),
+            fmt_ms(paper.conventional_ms),
+            row.metrics.overshoot_pct,
+            row.metrics.pzt_stroke_um.unwrap_or(0.0),
+        ));
+    }
+    let t = &r.track_following;
+    s.push_str(&format!(
+        "Track following PES 3σ, nm: decoupled {:.1} | proposed {:.1} | conventional {:.1} | VCM only {:.1}\n",
+        d.pes_3sigma_nm, t.pes_3sigma_dual_nm, d.pes_3sigma_conventional_nm, t.pes_3sigma_vcm_only_nm
+    ));
+    s.push_str(&format!(
+        "decoupled PZT stroke used {:.3} µm\n",
+        d.pzt_stroke_used_um
+    ));
+    s.push_str(&crate::decoupled::render_summary(
+        "its loops on the nominal model",
+        &d.loops,
+    ));
 }

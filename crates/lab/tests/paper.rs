@@ -152,3 +152,77 @@ fn a_seek_in_the_opposite_direction_is_the_mirror_image_of_the_forward_one() {
         assert_eq!(mf.settling_time_s, mb.settling_time_s);
     }
 }
+
+/// The decoupled law's Table I row as `launch paper` prints it, ms (pinned to the sample:
+/// the runs are deterministic, and one sample more or less is a change of the law, the
+/// drive or the seek protocol).
+const DECOUPLED_MS: [f64; 6] = [1.175, 1.150, 1.175, 1.150, 0.850, 0.525];
+
+#[test]
+fn the_decoupled_laws_table_i_row_is_pinned_to_the_sample() {
+    let d = &report().decoupled;
+    let got: Vec<f64> = d
+        .seek
+        .iter()
+        .map(|r| settled(r.decoupled_ms, "decoupled"))
+        .collect();
+    assert_eq!(got, DECOUPLED_MS);
+    let lengths: Vec<f64> = d.seek.iter().map(|r| r.length_um).collect();
+    assert_eq!(lengths, TABLE1_LENGTHS_UM);
+    // The linear loop is the slower seeker: never faster than the paper's proposed
+    // control, at least twice as slow up to 5 µm (its overshoot of 11–13 % is what the
+    // paper's damping schedule removes); the PZT within its stroke (1.25 V × 0.43 µm/V,
+    // 0.54 µm, and its 5 kHz mode's overshoot of that).
+    for (row, paper) in d.seek.iter().zip(&report().seek) {
+        let (dec, prop) = (
+            settled(row.decoupled_ms, "decoupled"),
+            settled(paper.proposed_ms, "proposed"),
+        );
+        assert!(
+            dec >= prop - 1e-9,
+            "{} µm: {dec} vs {prop} ms",
+            row.length_um
+        );
+        if row.length_um <= 5.0 {
+            assert!(
+                dec >= 2.0 * prop,
+                "{} µm: {dec} vs {prop} ms",
+                row.length_um
+            );
+        }
+        assert!(row.metrics.pzt_stroke_um.unwrap() < 0.65, "{row:?}");
+    }
+}
+
+#[test]
+fn the_decoupled_laws_track_following_pes_is_pinned_beside_the_papers() {
+    // 120.93 nm (seed 1, 2 s): deterministic, so the pin is tight; ±0.5 nm (0.4 %)
+    // leaves room for another platform's last bits of exp/sin in the runout and noise,
+    // which move a 3σ of 80 000 samples by far less, and catches any change of the law
+    // or its tuning (the tuning's neighbours differ by 1 nm and more).
+    let d = &report().decoupled;
+    let t = &report().track_following;
+    assert!(
+        (d.pes_3sigma_nm - 120.93).abs() <= 0.5,
+        "{}",
+        d.pes_3sigma_nm
+    );
+    // Below the paper's proposed control and the VCM alone; the conventional control's
+    // track following is the proposed one's (the same gains before any seek).
+    assert!(
+        d.pes_3sigma_nm < t.pes_3sigma_dual_nm && t.pes_3sigma_dual_nm < t.pes_3sigma_vcm_only_nm
+    );
+    assert_eq!(d.pes_3sigma_conventional_nm, t.pes_3sigma_dual_nm);
+    assert!(d.pzt_stroke_used_um < t.pzt_stroke_used_um);
+    // Its nominal loops, as decoupled.toml states them (0.5 %, 0.5°, 0.1 dB: the
+    // file's digits).
+    let l = &d.loops;
+    let close = |a: Option<f64>, b: f64, tol: f64| (a.unwrap() - b).abs() <= tol;
+    assert!(close(l.total.crossover_hz, 1512.0, 0.005 * 1512.0), "{l:?}");
+    assert!(close(l.total.phase_margin_deg, 79.5, 0.5), "{l:?}");
+    assert!(close(l.total.gain_margin_db, 6.9, 0.1), "{l:?}");
+    assert!(close(l.vcm.crossover_hz, 820.0, 0.005 * 820.0), "{l:?}");
+    assert!(close(l.vcm.phase_margin_deg, 60.3, 0.5), "{l:?}");
+    assert!((l.sensitivity_peak_db - 6.0).abs() <= 0.1, "{l:?}");
+    assert!(close(l.hand_off_hz, 1040.0, 25.0), "{l:?}");
+}

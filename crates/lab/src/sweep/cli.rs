@@ -66,7 +66,7 @@ struct RunArgs {
     /// Seek directions.
     #[arg(long, value_enum)]
     directions: Option<Directions>,
-    /// Modes (proposed, conventional, vcm-only).
+    /// Modes (proposed, conventional, vcm-only, decoupled).
     #[arg(long = "mode", value_delimiter = ',', value_parser = parse_mode_arg, value_name = "MODE")]
     modes: Option<Vec<Mode>>,
     /// Controller files, or `paper` (repeat for several).

@@ -88,7 +88,8 @@ pub struct SweepFile {
     /// The seek lengths.
     #[serde(default)]
     pub lengths: LengthsFile,
-    /// Modes (`proposed`, `conventional`, `vcm-only`). Default all three.
+    /// Modes (`proposed`, `conventional`, `vcm-only`, `decoupled`). Default all four, in
+    /// that order (the paper's three, then the decoupled law's cases after theirs).
     #[serde(default)]
     pub modes: Option<Vec<Mode>>,
     /// Controller files, or `"paper"` for the default controller. Default `["paper"]`.
@@ -442,10 +443,7 @@ impl Plan {
     /// [`GridError`] naming the key or the file at fault.
     pub fn resolve(f: &SweepFile) -> Result<Self, GridError> {
         let lengths_um = resolve_lengths(&f.lengths)?;
-        let modes = f
-            .modes
-            .clone()
-            .unwrap_or_else(|| vec![Mode::Proposed, Mode::Conventional, Mode::VcmOnly]);
+        let modes = f.modes.clone().unwrap_or_else(|| Mode::ALL.to_vec());
         if modes.is_empty() {
             return Err(out_of_range("modes", "[]", "at least one mode"));
         }
@@ -703,7 +701,7 @@ mod tests {
 
     #[test]
     fn mode_names_are_those_the_files_spell() {
-        for m in [Mode::Proposed, Mode::Conventional, Mode::VcmOnly] {
+        for m in Mode::ALL {
             let name = m.as_str();
             assert_eq!(Mode::from_name(name), Some(m));
             assert!(wire::mode_code(name).is_some(), "{name}");
