@@ -170,7 +170,10 @@ impl Overrides {
     }
 }
 
-fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
+/// Applies `o` to `s` and checks the result again; `base` is the scenario file's
+/// directory, against which its drive and controller paths are resolved (as when it was
+/// loaded).
+fn apply_overrides(s: &mut Scenario, o: Overrides, base: &std::path::Path) -> anyhow::Result<()> {
     let mut f = s.file.clone();
     if let Some(v) = o.seed {
         f.seed = v;
@@ -206,11 +209,7 @@ fn apply_overrides(s: &mut Scenario, o: Overrides) -> anyhow::Result<()> {
         }
     }
     // Re-check with the overrides (an inproc realtime run is refused, say).
-    let resolved = Scenario::from_file(
-        f,
-        std::path::Path::new("(command line)"),
-        std::path::Path::new("."),
-    )?;
+    let resolved = Scenario::from_file(f, std::path::Path::new("(command line)"), base)?;
     s.file = resolved.file;
     s.instance = resolved.instance;
     if o.plant_node {
@@ -231,7 +230,11 @@ fn run_scenario(
         None => Scenario::default_scenario().map_err(|e| Failure::Usage(e.into()))?,
     };
     if overrides.any() {
-        apply_overrides(&mut s, overrides).map_err(Failure::Usage)?;
+        let base = file
+            .as_deref()
+            .and_then(std::path::Path::parent)
+            .unwrap_or(std::path::Path::new("."));
+        apply_overrides(&mut s, overrides, base).map_err(Failure::Usage)?;
     }
     let stop = node_shell::stop_flag().map_err(|e| Failure::Other(e.into()))?;
     let opts = LaunchOptions {
@@ -391,6 +394,21 @@ mod tests {
         }
     }
 
+    #[test]
+    fn an_override_resolves_the_scenarios_files_against_its_directory() {
+        // The decoupled scenario names its controller file relative to itself; with
+        // `--transport inproc` the scenario is checked again, and the file still found.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+        let mut s = Scenario::load(&dir.join("decoupled.toml")).unwrap();
+        let o = Overrides {
+            transport: Some(Transport::Inproc),
+            ..Overrides::default()
+        };
+        apply_overrides(&mut s, o, &dir).unwrap();
+        assert_eq!(s.file.transport, Transport::Inproc);
+        assert_eq!(s.controller.mode, servo_node::Mode::Decoupled);
+    }
+
     fn bridge_scenario() -> Scenario {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bridge.toml");
         Scenario::load(&path).unwrap()
@@ -401,7 +419,7 @@ mod tests {
         let mut s = bridge_scenario();
         let board_cpu = s.file.cpu.board;
         assert!(s.controller.timing.delay_periods > 0);
-        apply_overrides(&mut s, plant_node()).unwrap();
+        apply_overrides(&mut s, plant_node(), std::path::Path::new(".")).unwrap();
         assert!(s.file.bridge.is_none());
         assert_eq!(s.file.cpu.plant, board_cpu);
         assert_eq!(s.file.cpu.board, None);
@@ -432,7 +450,7 @@ mod tests {
     #[test]
     fn arm_anyway_sets_the_bridges_flag_and_both_need_a_bridge() {
         let mut s = bridge_scenario();
-        apply_overrides(&mut s, arm_anyway()).unwrap();
+        apply_overrides(&mut s, arm_anyway(), std::path::Path::new(".")).unwrap();
         assert!(s.file.bridge.as_ref().unwrap().arm_anyway);
         assert!(
             s.controller.timing.delay_periods > 0,
@@ -440,7 +458,9 @@ mod tests {
         );
         for o in [arm_anyway(), plant_node()] {
             let mut plain = Scenario::default_scenario().unwrap();
-            let e = apply_overrides(&mut plain, o).unwrap_err().to_string();
+            let e = apply_overrides(&mut plain, o, std::path::Path::new("."))
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("has no [bridge] table"), "{e}");
         }
     }
