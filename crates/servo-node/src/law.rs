@@ -179,8 +179,9 @@ impl ControlLaw for Controller {
 /// controller file runs ([`crate::task::ServoTask::new`], `lab`'s closed loop, the
 /// node).
 #[derive(Clone, Debug)]
-// Both laws are large (their configuration, matrices, notches) and of similar size; the
-// enum is built once per run, never moved in the loop.
+// 3.4 kB against 2.7 kB (clippy's limit is 200 bytes of difference): both laws hold their
+// configuration, matrices and notches inline, and the enum is built once per run and
+// never moved in the loop; a box would be the allocation the loop must not need.
 #[allow(clippy::large_enum_variant)]
 pub enum BuiltinLaw {
     /// The paper's controller (Fig. 3).
