@@ -129,6 +129,38 @@ pub trait ControlLaw: Send {
     }
 }
 
+/// A law built from a controller file: what a runner needs to build it by name, as
+/// `servo_node::cli::main_with`, `lab`'s in-process runner and `launch`'s law hook
+/// (`launch::law::ServoLaw::of`) do.
+pub trait BuildLaw: ControlLaw + Sized + 'static {
+    /// The law's name in messages (`the paper's controller`, `pd-law`).
+    const NAME: &'static str;
+
+    /// The law of the controller file `cfg` (already validated: its `timing`, `edge`
+    /// and `write_gate`); the law checks its own sections (`[user_law]` for a law of
+    /// your own), naming the field and its range.
+    fn build(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError>;
+
+    /// How reports name the law that `cfg` builds (default [`BuildLaw::NAME`]; the
+    /// paper's controller says its mode: `proposed`, `conventional`, `vcm-only`).
+    fn label(cfg: &ControllerConfig) -> String {
+        let _ = cfg;
+        Self::NAME.to_owned()
+    }
+}
+
+impl BuildLaw for Controller {
+    const NAME: &'static str = "the paper's controller";
+
+    fn build(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
+        Controller::new(cfg)
+    }
+
+    fn label(cfg: &ControllerConfig) -> String {
+        cfg.mode.as_str().to_owned()
+    }
+}
+
 /// The paper's controller (Fig. 3) as a law: [`Controller::step`], [`Controller::coast`],
 /// [`Controller::resync`] as they are.
 impl ControlLaw for Controller {
@@ -235,6 +267,29 @@ macro_rules! dispatch {
             BuiltinLaw::Decoupled($law) => $e,
         }
     };
+}
+
+/// The built-in law of a controller file's mode: what `servo-node` and the launcher run
+/// unless a crate of yours gives them a law of its own.
+impl BuildLaw for BuiltinLaw {
+    const NAME: &'static str = "servo-node's built-in law";
+
+    fn build(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
+        BuiltinLaw::new(cfg)
+    }
+
+    /// The mode: `proposed`, `conventional`, `vcm-only`, `decoupled`.
+    fn label(cfg: &ControllerConfig) -> String {
+        cfg.mode.as_str().to_owned()
+    }
+}
+
+impl BuildLaw for DecoupledLaw {
+    const NAME: &'static str = crate::decoupled::LAW;
+
+    fn build(cfg: &ControllerConfig) -> Result<Self, ControllerConfigError> {
+        DecoupledLaw::new(cfg)
+    }
 }
 
 impl ControlLaw for BuiltinLaw {

@@ -98,7 +98,7 @@ use crate::{ControlOutput, SeekError, Telemetry};
 use design::{LoopResponse, NominalPlant, PztCompensator, VcmCompensator};
 
 /// The law's name in its errors.
-const LAW: &str = "the decoupled law";
+pub(crate) const LAW: &str = "the decoupled law";
 
 /// The PZT commands still in flight to the drive, newest first: `u[j]` = u_P,k−1−j for
 /// j = 0..=D (a fixed array: a step allocates nothing).
