@@ -1,5 +1,6 @@
-//! Which control law this executable's servo runs: the paper's by default, or a law of
-//! the user's own when a crate of theirs calls [`crate::cli::main_with_law`].
+//! Which control law this executable's servo runs: servo-node's built-in law by default
+//! (the controller file's `mode` picks the paper's controller or the decoupled law), or a
+//! law of the user's own when a crate of theirs calls [`crate::cli::main_with_law`].
 //!
 //! The node processes of a run are this same executable (`launch servo-node …`), and an
 //! in-process run calls the same tasks, so the one choice reaches every runner the
@@ -17,8 +18,8 @@ use std::sync::OnceLock;
 
 use lab::inproc::ClosedLoopError;
 use plant_node::DriveConfig;
-use servo_node::law::BuildLaw;
-use servo_node::{Controller, ControllerConfig};
+use servo_node::law::{BuildLaw, BuiltinLaw};
+use servo_node::ControllerConfig;
 use wire::{PlantTruth, SeekRequest, ServoTelemetry};
 
 /// An in-process run: drive, controller file, seed, the first sample with disturbances,
@@ -80,7 +81,8 @@ pub fn set(law: ServoLaw) -> Result<(), ServoLaw> {
     LAW.set(law).map_err(|_| *servo_law())
 }
 
-/// This executable's law: the one [`set`] chose, else the paper's controller.
+/// This executable's law: the one [`set`] chose, else servo-node's built-in law
+/// ([`BuiltinLaw`]: the paper's controller or the decoupled law, by the file's mode).
 pub fn servo_law() -> &'static ServoLaw {
-    LAW.get_or_init(ServoLaw::of::<Controller>)
+    LAW.get_or_init(ServoLaw::of::<BuiltinLaw>)
 }

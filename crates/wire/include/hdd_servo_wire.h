@@ -57,6 +57,8 @@ extern "C" {
 #define HDD_WIRE_MODE_CONVENTIONAL 1u
 /* ServoTelemetry.mode: the VCM alone */
 #define HDD_WIRE_MODE_VCM_ONLY 2u
+/* ServoTelemetry.mode: servo-node's decoupled master-slave law */
+#define HDD_WIRE_MODE_DECOUPLED 3u
 /* ServoTelemetry.mode: a control law of the user's own */
 #define HDD_WIRE_MODE_USER 100u
 /* PlantTruth.clock: ticks paced on the wall clock */
@@ -272,8 +274,8 @@ typedef struct hdd_wire_servo_telemetry {
      */
     uint64_t plant_restarts_total;
     /*
-     * offset 176, 4 bytes: `MODE_PROPOSED`, `MODE_CONVENTIONAL`, `MODE_VCM_ONLY` or
-     * `MODE_USER`.
+     * offset 176, 4 bytes: `MODE_PROPOSED`, `MODE_CONVENTIONAL`, `MODE_VCM_ONLY`,
+     * `MODE_DECOUPLED` or `MODE_USER`.
      */
     uint32_t mode;
     /*

@@ -46,6 +46,8 @@ MODE_PROPOSED = 0
 MODE_CONVENTIONAL = 1
 # ServoTelemetry.mode: the VCM alone
 MODE_VCM_ONLY = 2
+# ServoTelemetry.mode: servo-node's decoupled master-slave law
+MODE_DECOUPLED = 3
 # ServoTelemetry.mode: a control law of the user's own
 MODE_USER = 100
 # PlantTruth.clock: ticks paced on the wall clock
@@ -250,8 +252,8 @@ class ServoTelemetry(ctypes.Structure):
         # seq going back); at each the estimator was re-initialised from the measured
         # position.
         ("plant_restarts_total", ctypes.c_uint64),
-        # offset 176, 4 bytes: `MODE_PROPOSED`, `MODE_CONVENTIONAL`, `MODE_VCM_ONLY` or
-        # `MODE_USER`.
+        # offset 176, 4 bytes: `MODE_PROPOSED`, `MODE_CONVENTIONAL`, `MODE_VCM_ONLY`,
+        # `MODE_DECOUPLED` or `MODE_USER`.
         ("mode", ctypes.c_uint32),
         # offset 180, 4 bytes: 1 when the head is on track and writes are allowed: |PES|
         # within the write window (±10 % of the track pitch by default) for the last N

@@ -18,8 +18,8 @@ use crate::messages::{
     Command, Message, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP,
     CLOCK_REALTIME, CMD_RESET, CONTRACT_VERSION, EVENT_CRASH_STOP, EVENT_PARKED, EVENT_RECOVERED,
     EVENT_RESET, EVENT_WATCHDOG_TRIPPED, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL,
-    MODE_PROPOSED, MODE_USER, MODE_VCM_ONLY, SAFE_COAST, SAFE_HOLD, SAFE_NONE, SAFE_PARKED,
-    SAFE_RETRACT,
+    MODE_DECOUPLED, MODE_PROPOSED, MODE_USER, MODE_VCM_ONLY, SAFE_COAST, SAFE_HOLD, SAFE_NONE,
+    SAFE_PARKED, SAFE_RETRACT,
 };
 use crate::names::{
     Topic, EVENT_MAX_LISTENERS, EVENT_MAX_NOTIFIERS, HISTORY_SIZE, INSTANCE_MAX_LEN, LOOP_BUFFER,
@@ -273,6 +273,11 @@ pub const CONSTANTS: &[Constant] = &[
         "MODE_VCM_ONLY",
         MODE_VCM_ONLY as u64,
         "ServoTelemetry.mode: the VCM alone",
+    ),
+    c(
+        "MODE_DECOUPLED",
+        MODE_DECOUPLED as u64,
+        "ServoTelemetry.mode: servo-node's decoupled master-slave law",
     ),
     c(
         "MODE_USER",
