@@ -84,6 +84,14 @@ pub struct FamilyFile {
     /// Computation delay Td, µs (0 <= Td < Ts).
     #[serde(default)]
     pub td_us: Option<AxisFile>,
+    /// Random expansion only: a further shift of each resonance on its own, percent (one
+    /// draw per resonance and member; adds to the common and per-actuator shifts).
+    #[serde(default)]
+    pub each_resonance_shift_pct: Option<AxisFile>,
+    /// Random expansion only: a further factor on each resonance's pole damping on its
+    /// own (one log-uniform draw per resonance and member; multiplies the common factor).
+    #[serde(default)]
+    pub each_resonance_damping_factor: Option<AxisFile>,
 }
 
 /// Why a family could not be read, validated or expanded. Each variant that concerns a

@@ -16,6 +16,12 @@
 //! | `resonance_damping_factor` | the pole damping of every series resonance and the damping of every flexible mode: ×factor (zeros untouched) |
 //! | `vcm_gain_pct`, `pzt_gain_pct` | the actuator's nominal gain (b1, b2) and every modal gain: ×(1 + gain/100) |
 //! | `td_us` | the computation delay Td (the controller is told: the sweep gives it the same Td) |
+//! | `each_resonance_shift_pct` | random families: each series resonance and flexible mode shifted on its own, one draw per resonance and member (adds to the actuator's shift) |
+//! | `each_resonance_damping_factor` | random families: each resonance's pole damping ×its own log-uniform draw (multiplies the common factor) |
+//!
+//! Real resonances do not move together: the VCM's butterfly mode and the PZT's modes
+//! drift with temperature by different amounts, and their dampings differ from unit to
+//! unit. The one-by-one axes draw a population of such drives (`drives/family-independent.toml`).
 //!
 //! The controller's notches and its nominal model do not move: a shifted resonance is
 //! one its notch misses, as on a real drive.
@@ -55,7 +61,7 @@ use crate::config::DriveConfig;
 
 use file::{axis, out_of_range, DAMPING_FACTOR_RANGE, GAIN_RANGE_PCT, MAX_SHIFT_PCT};
 pub use file::{AxisFile, ExpansionKind, FamilyError, FamilyFile, MAX_MEMBERS};
-pub use variation::{Axis, Expansion, Variation};
+pub use variation::{resonance_count, Axis, EachResonance, Expansion, Variation, MAX_EACH};
 
 /// One drive of a family.
 #[derive(Clone, Debug, PartialEq)]
@@ -89,6 +95,20 @@ pub struct DriveFamily {
     pub pzt_gain_pct: Axis,
     /// Td, µs; `None`: the base drive's.
     pub td_us: Option<Axis>,
+    /// Each resonance on its own (random families only); `None`: not varied one by one.
+    pub each: Option<EachAxes>,
+}
+
+/// The one-by-one axes of a random family: every resonance of the base drive gets its own
+/// draw on each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EachAxes {
+    /// Resonances of the base drive varied one by one ([`variation::resonance_count`]).
+    pub count: usize,
+    /// Further shift of each resonance, percent.
+    pub shift_pct: Axis,
+    /// Further factor on each resonance's pole damping (geometric).
+    pub damping_factor: Axis,
 }
 
 impl DriveFamily {
@@ -120,131 +140,45 @@ impl DriveFamily {
     /// # Errors
     /// [`FamilyError`] naming the key at fault.
     pub fn from_file(f: &FamilyFile, dir: Option<&Path>) -> Result<Self, FamilyError> {
-        let base = match &f.base {
-            None => DriveConfig::default(),
-            Some(p) => {
-                let p = match dir {
-                    Some(d) => config_file::rebase(d, p),
-                    None => p.clone(),
-                };
-                DriveConfig::load(&p).map_err(FamilyError::Base)?
-            }
-        };
+        let base = base_drive(f, dir)?;
         let kind = f.expansion;
-        let expansion = match kind {
-            ExpansionKind::Grid => {
-                for (key, given) in [
-                    ("samples", f.samples.is_some()),
-                    ("seed", f.seed.is_some()),
-                    ("include_nominal", f.include_nominal.is_some()),
-                ] {
-                    if given {
-                        return Err(FamilyError::Invalid {
-                            field: key.to_owned(),
-                            reason: "only for `expansion = \"random\"`".to_owned(),
-                        });
-                    }
-                }
-                Expansion::Grid
-            }
-            ExpansionKind::Random => {
-                let samples = f.samples.ok_or_else(|| FamilyError::Invalid {
-                    field: "samples".to_owned(),
-                    reason: "missing: a random family needs `samples` (members to draw)".to_owned(),
-                })?;
-                if samples == 0 || samples as usize > MAX_MEMBERS {
-                    return Err(out_of_range(
-                        "samples",
-                        f64::from(samples),
-                        format!("1 ..= {MAX_MEMBERS}"),
-                    ));
-                }
-                let seed = f.seed.ok_or_else(|| FamilyError::Invalid {
-                    field: "seed".to_owned(),
-                    reason: "missing: a random family needs `seed` (the draw repeats with it)"
-                        .to_owned(),
-                })?;
-                Expansion::Random {
-                    samples,
-                    seed,
-                    include_nominal: f.include_nominal.unwrap_or(true),
-                }
-            }
-        };
+        let expansion = expansion_of(f)?;
         let shift = (-MAX_SHIFT_PCT, MAX_SHIFT_PCT);
-        let ts_us = base.timing.ts_s * 1e6;
-        let td_us = match &f.td_us {
-            None => None,
-            Some(a) => {
-                // Td < Ts strictly; the upper end is checked against the base drive's Ts.
-                let t = axis("td_us", Some(a), 0.0, (0.0, ts_us), "µs", false, kind)?;
-                if t.max >= ts_us {
-                    return Err(out_of_range(
-                        "td_us.max",
-                        t.max,
-                        format!("< Ts = {ts_us} µs of the base drive"),
-                    ));
-                }
-                Some(t)
-            }
+        let pct = |name: &str, a: &Option<AxisFile>, range| {
+            axis(name, a.as_ref(), 0.0, range, "%", false, kind)
         };
-        let family = Self {
-            expansion,
-            resonance_shift_pct: axis(
-                "resonance_shift_pct",
-                f.resonance_shift_pct.as_ref(),
-                0.0,
-                shift,
-                "%",
-                false,
-                kind,
-            )?,
-            vcm_resonance_shift_pct: axis(
-                "vcm_resonance_shift_pct",
-                f.vcm_resonance_shift_pct.as_ref(),
-                0.0,
-                shift,
-                "%",
-                false,
-                kind,
-            )?,
-            pzt_resonance_shift_pct: axis(
-                "pzt_resonance_shift_pct",
-                f.pzt_resonance_shift_pct.as_ref(),
-                0.0,
-                shift,
-                "%",
-                false,
-                kind,
-            )?,
-            resonance_damping_factor: axis(
-                "resonance_damping_factor",
-                f.resonance_damping_factor.as_ref(),
+        let factor = |name: &str, a: &Option<AxisFile>| {
+            axis(
+                name,
+                a.as_ref(),
                 1.0,
                 DAMPING_FACTOR_RANGE,
                 "(factor)",
                 true,
                 kind,
+            )
+        };
+        let family = Self {
+            expansion,
+            resonance_shift_pct: pct("resonance_shift_pct", &f.resonance_shift_pct, shift)?,
+            vcm_resonance_shift_pct: pct(
+                "vcm_resonance_shift_pct",
+                &f.vcm_resonance_shift_pct,
+                shift,
             )?,
-            vcm_gain_pct: axis(
-                "vcm_gain_pct",
-                f.vcm_gain_pct.as_ref(),
-                0.0,
-                GAIN_RANGE_PCT,
-                "%",
-                false,
-                kind,
+            pzt_resonance_shift_pct: pct(
+                "pzt_resonance_shift_pct",
+                &f.pzt_resonance_shift_pct,
+                shift,
             )?,
-            pzt_gain_pct: axis(
-                "pzt_gain_pct",
-                f.pzt_gain_pct.as_ref(),
-                0.0,
-                GAIN_RANGE_PCT,
-                "%",
-                false,
-                kind,
+            resonance_damping_factor: factor(
+                "resonance_damping_factor",
+                &f.resonance_damping_factor,
             )?,
-            td_us,
+            vcm_gain_pct: pct("vcm_gain_pct", &f.vcm_gain_pct, GAIN_RANGE_PCT)?,
+            pzt_gain_pct: pct("pzt_gain_pct", &f.pzt_gain_pct, GAIN_RANGE_PCT)?,
+            td_us: td_axis(f, &base)?,
+            each: each_axes(f, &base)?,
             base,
         };
         if let Expansion::Grid = family.expansion {
@@ -303,6 +237,7 @@ impl DriveFamily {
             pzt_gain_pct: v[5],
             // µs to s by division: 10 µs gives exactly the 10e-6 of a drive file.
             td_s: td_us.map(|t| t / 1e6),
+            each: EachResonance::default(),
         }
     }
 
@@ -354,12 +289,31 @@ impl DriveFamily {
                         // Seven draws per member whatever the axes, so that fixing one
                         // axis leaves the others' draws where they were.
                         let u: [f64; 7] = std::array::from_fn(|_| rng.gen::<f64>());
+                        // Then, for a family that varies each resonance on its own,
+                        // 2·MAX_EACH more whatever the drive (a family without those
+                        // axes draws exactly what it drew before they existed).
+                        let each_u: Option<[f64; 2 * MAX_EACH]> = self
+                            .each
+                            .as_ref()
+                            .map(|_| std::array::from_fn(|_| rng.gen::<f64>()));
                         if i == 0 && *include_nominal {
                             return Variation::default();
                         }
                         let v: [f64; 6] = std::array::from_fn(|k| axes[k].at(u[k]));
                         let td = self.td_us.as_ref().map(|a| a.at(u[6]));
-                        self.variation(v, td)
+                        let mut variation = self.variation(v, td);
+                        if let (Some(e), Some(w)) = (&self.each, each_u) {
+                            let mut each = EachResonance {
+                                len: e.count,
+                                ..EachResonance::default()
+                            };
+                            for k in 0..e.count {
+                                each.shift_pct[k] = e.shift_pct.at(w[2 * k]);
+                                each.damping_factor[k] = e.damping_factor.at(w[2 * k + 1]);
+                            }
+                            variation.each = each;
+                        }
+                        variation
                     })
                     .collect()
             }
@@ -390,4 +344,144 @@ impl DriveFamily {
             })
             .collect()
     }
+}
+
+/// The base drive of a family file: the default drive, or its `base` file (relative to
+/// `dir`).
+fn base_drive(f: &FamilyFile, dir: Option<&Path>) -> Result<DriveConfig, FamilyError> {
+    match &f.base {
+        None => Ok(DriveConfig::default()),
+        Some(p) => {
+            let p = match dir {
+                Some(d) => config_file::rebase(d, p),
+                None => p.clone(),
+            };
+            DriveConfig::load(&p).map_err(FamilyError::Base)
+        }
+    }
+}
+
+fn invalid(field: &str, reason: impl Into<String>) -> FamilyError {
+    FamilyError::Invalid {
+        field: field.to_owned(),
+        reason: reason.into(),
+    }
+}
+
+/// The expansion and its keys: a grid has none of the random draw's keys, a random
+/// family needs `samples` and `seed`.
+fn expansion_of(f: &FamilyFile) -> Result<Expansion, FamilyError> {
+    match f.expansion {
+        ExpansionKind::Grid => {
+            for (key, given) in [
+                ("samples", f.samples.is_some()),
+                ("seed", f.seed.is_some()),
+                ("include_nominal", f.include_nominal.is_some()),
+                (
+                    "each_resonance_shift_pct",
+                    f.each_resonance_shift_pct.is_some(),
+                ),
+                (
+                    "each_resonance_damping_factor",
+                    f.each_resonance_damping_factor.is_some(),
+                ),
+            ] {
+                if given {
+                    return Err(invalid(key, "only for `expansion = \"random\"`"));
+                }
+            }
+            Ok(Expansion::Grid)
+        }
+        ExpansionKind::Random => {
+            let samples = f.samples.ok_or_else(|| {
+                invalid(
+                    "samples",
+                    "missing: a random family needs `samples` (members to draw)",
+                )
+            })?;
+            if samples == 0 || samples as usize > MAX_MEMBERS {
+                return Err(out_of_range(
+                    "samples",
+                    f64::from(samples),
+                    format!("1 ..= {MAX_MEMBERS}"),
+                ));
+            }
+            let seed = f.seed.ok_or_else(|| {
+                invalid(
+                    "seed",
+                    "missing: a random family needs `seed` (the draw repeats with it)",
+                )
+            })?;
+            Ok(Expansion::Random {
+                samples,
+                seed,
+                include_nominal: f.include_nominal.unwrap_or(true),
+            })
+        }
+    }
+}
+
+/// The Td axis: 0 <= Td < Ts of the base drive.
+fn td_axis(f: &FamilyFile, base: &DriveConfig) -> Result<Option<Axis>, FamilyError> {
+    let Some(a) = &f.td_us else {
+        return Ok(None);
+    };
+    let ts_us = base.timing.ts_s * 1e6;
+    // Td < Ts strictly; the upper end is checked against the base drive's Ts.
+    let t = axis(
+        "td_us",
+        Some(a),
+        0.0,
+        (0.0, ts_us),
+        "µs",
+        false,
+        f.expansion,
+    )?;
+    if t.max >= ts_us {
+        return Err(out_of_range(
+            "td_us.max",
+            t.max,
+            format!("< Ts = {ts_us} µs of the base drive"),
+        ));
+    }
+    Ok(Some(t))
+}
+
+/// The one-by-one axes (random families only, see [`expansion_of`]): `None` when neither
+/// is given; the base drive must have at most [`MAX_EACH`] resonances.
+fn each_axes(f: &FamilyFile, base: &DriveConfig) -> Result<Option<EachAxes>, FamilyError> {
+    if f.each_resonance_shift_pct.is_none() && f.each_resonance_damping_factor.is_none() {
+        return Ok(None);
+    }
+    let count = resonance_count(base);
+    if count > MAX_EACH {
+        return Err(invalid(
+            "each_resonance_shift_pct",
+            format!(
+                "the base drive has {count} resonances and flexible modes; one by one, at most {MAX_EACH}"
+            ),
+        ));
+    }
+    let kind = f.expansion;
+    Ok(Some(EachAxes {
+        count,
+        shift_pct: axis(
+            "each_resonance_shift_pct",
+            f.each_resonance_shift_pct.as_ref(),
+            0.0,
+            (-MAX_SHIFT_PCT, MAX_SHIFT_PCT),
+            "%",
+            false,
+            kind,
+        )?,
+        damping_factor: axis(
+            "each_resonance_damping_factor",
+            f.each_resonance_damping_factor.as_ref(),
+            1.0,
+            DAMPING_FACTOR_RANGE,
+            "(factor)",
+            true,
+            kind,
+        )?,
+    }))
 }

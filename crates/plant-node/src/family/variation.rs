@@ -68,6 +68,53 @@ pub enum Expansion {
     },
 }
 
+/// Most resonances a family varies one by one ([`EachResonance`]): the series resonances
+/// and flexible modes of both actuators together (the default drive has 3).
+pub const MAX_EACH: usize = 8;
+
+/// What a member changes in each resonance on its own, on top of the common and
+/// per-actuator shift and the common damping factor: slot `i` is the i-th resonance in the
+/// order VCM series resonances, VCM flexible modes, PZT series resonances, PZT flexible
+/// modes. `len` is 0 (nothing varied one by one) or the base drive's resonance count.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct EachResonance {
+    /// How many slots are in use (0 ..= [`MAX_EACH`]).
+    pub len: usize,
+    /// Further frequency shift of each resonance, percent (adds to its actuator's).
+    pub shift_pct: [f64; MAX_EACH],
+    /// Further factor on each resonance's pole damping (multiplies the common one).
+    pub damping_factor: [f64; MAX_EACH],
+}
+
+impl Default for EachResonance {
+    fn default() -> Self {
+        Self {
+            len: 0,
+            shift_pct: [0.0; MAX_EACH],
+            damping_factor: [1.0; MAX_EACH],
+        }
+    }
+}
+
+impl EachResonance {
+    /// The slots in use: (shift %, damping factor) per resonance.
+    pub fn iter(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.shift_pct[..self.len]
+            .iter()
+            .copied()
+            .zip(self.damping_factor[..self.len].iter().copied())
+    }
+
+    /// Slot `i` (0 shift, factor 1 beyond `len`).
+    fn at(&self, i: usize) -> (f64, f64) {
+        if i < self.len {
+            (self.shift_pct[i], self.damping_factor[i])
+        } else {
+            (0.0, 1.0)
+        }
+    }
+}
+
 /// What one member changes in the base drive. `Variation::default()` changes nothing.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Variation {
@@ -83,6 +130,8 @@ pub struct Variation {
     pub pzt_gain_pct: f64,
     /// The computation delay, s; `None`: the base drive's.
     pub td_s: Option<f64>,
+    /// What each resonance changes on its own (nothing for most families).
+    pub each: EachResonance,
 }
 
 impl Default for Variation {
@@ -94,6 +143,7 @@ impl Default for Variation {
             vcm_gain_pct: 0.0,
             pzt_gain_pct: 0.0,
             td_s: None,
+            each: EachResonance::default(),
         }
     }
 }
@@ -112,6 +162,9 @@ impl std::fmt::Display for Variation {
         if let Some(td) = self.td_s {
             write!(f, ", Td {} µs", td * 1e6)?;
         }
+        for (i, (shift, factor)) in self.each.iter().enumerate() {
+            write!(f, ", resonance {i} {shift:+} % ×{factor}")?;
+        }
         Ok(())
     }
 }
@@ -123,36 +176,45 @@ impl Variation {
     /// [`DriveModelError`] if the varied drive is not a valid drive.
     pub fn apply(&self, base: &DriveConfig) -> Result<DriveConfig, DriveModelError> {
         let mut d = base.clone();
-        let vf = 1.0 + self.vcm_resonance_shift_pct / 100.0;
-        let pf = 1.0 + self.pzt_resonance_shift_pct / 100.0;
         let zf = self.resonance_damping_factor;
         let vg = 1.0 + self.vcm_gain_pct / 100.0;
         let pg = 1.0 + self.pzt_gain_pct / 100.0;
-        // A factor of exactly 1 leaves a value's bits alone, so the nominal member is
-        // the base drive bit for bit.
+        // Slot order of `each`: VCM resonances, VCM flexible modes, PZT resonances, PZT
+        // flexible modes. A factor of exactly 1 (a shift of exactly 0) leaves a value's
+        // bits alone, so the nominal member is the base drive bit for bit.
+        let mut slot = 0;
+        let mut next = |actuator_shift_pct: f64| {
+            let (shift, factor) = self.each.at(slot);
+            slot += 1;
+            (1.0 + (actuator_shift_pct + shift) / 100.0, zf * factor)
+        };
         for r in &mut d.vcm.resonances {
-            r.freq_hz *= vf;
-            r.damping *= zf;
+            let (f, z) = next(self.vcm_resonance_shift_pct);
+            r.freq_hz *= f;
+            r.damping *= z;
+        }
+        for m in d.vcm.modes.iter_mut().filter(|m| m.freq_hz > 0.0) {
+            let (f, z) = next(self.vcm_resonance_shift_pct);
+            m.freq_hz *= f;
+            m.damping *= z;
+        }
+        for r in &mut d.pzt.resonances {
+            let (f, z) = next(self.pzt_resonance_shift_pct);
+            r.freq_hz *= f;
+            r.damping *= z;
+        }
+        for m in d.pzt.modes.iter_mut().filter(|m| m.freq_hz > 0.0) {
+            let (f, z) = next(self.pzt_resonance_shift_pct);
+            m.freq_hz *= f;
+            m.damping *= z;
         }
         for m in d.vcm.modes.iter_mut() {
-            if m.freq_hz > 0.0 {
-                m.freq_hz *= vf;
-                m.damping *= zf;
-            }
             m.gain *= vg;
         }
         if let Some(n) = d.vcm.nominal.as_mut() {
             n.b1 *= vg;
         }
-        for r in &mut d.pzt.resonances {
-            r.freq_hz *= pf;
-            r.damping *= zf;
-        }
         for m in d.pzt.modes.iter_mut() {
-            if m.freq_hz > 0.0 {
-                m.freq_hz *= pf;
-                m.damping *= zf;
-            }
             m.gain *= pg;
         }
         if let Some(n) = d.pzt.nominal.as_mut() {
@@ -164,4 +226,15 @@ impl Variation {
         d.validate()?;
         Ok(d)
     }
+}
+
+/// How many resonances of `drive` a family varies one by one: its series resonances and
+/// flexible (> 0 Hz) modes, both actuators.
+pub fn resonance_count(drive: &DriveConfig) -> usize {
+    let flexible =
+        |modes: &[crate::config::ModeConfig]| modes.iter().filter(|m| m.freq_hz > 0.0).count();
+    drive.vcm.resonances.len()
+        + flexible(&drive.vcm.modes)
+        + drive.pzt.resonances.len()
+        + flexible(&drive.pzt.modes)
 }

@@ -102,3 +102,79 @@ fn a_bad_family_is_refused_naming_the_key_the_value_and_the_range() {
         assert!(e.contains(needle), "{text:?}: {e}");
     }
 }
+
+#[test]
+fn an_independent_family_moves_each_resonance_on_its_own_within_its_ranges() {
+    let f = DriveFamily::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("drives/family-independent.toml"),
+    )
+    .unwrap();
+    let m = f.members().unwrap();
+    assert!(m.len() >= 500, "{}", m.len());
+    // Member 0 is the default drive itself, bit for bit.
+    assert_eq!(m[0].drive, DriveConfig::default());
+    let base = DriveConfig::default();
+    let resonances = |d: &DriveConfig| -> Vec<(f64, f64, f64)> {
+        d.vcm
+            .resonances
+            .iter()
+            .chain(&d.pzt.resonances)
+            .map(|r| (r.freq_hz, r.damping, r.zero_damping))
+            .collect()
+    };
+    let nominal = resonances(&base);
+    let mut spread = [(f64::MAX, f64::MIN); 3];
+    let mut together = 0;
+    for member in &m[1..] {
+        let r = resonances(&member.drive);
+        for (i, ((f, z, zz), (f0, z0, zz0))) in r.iter().zip(&nominal).enumerate() {
+            let shift = (f / f0 - 1.0) * 100.0;
+            assert!((-6.0 - 1e-9..=6.0 + 1e-9).contains(&shift), "{shift}");
+            let factor = z / z0;
+            assert!((0.5 - 1e-12..=2.0 + 1e-12).contains(&factor), "{factor}");
+            // The zeros move with their resonance and keep their damping.
+            assert_eq!(zz, zz0);
+            spread[i] = (spread[i].0.min(shift), spread[i].1.max(shift));
+        }
+        // Each resonance draws its own shift: two alike to 0.5 % would be a coincidence.
+        let s: Vec<f64> = r.iter().zip(&nominal).map(|(a, b)| a.0 / b.0).collect();
+        if (s[0] - s[1]).abs() < 0.005 && (s[1] - s[2]).abs() < 0.005 {
+            together += 1;
+        }
+        // The gains and Td are the base drive's.
+        assert_eq!(member.drive.vcm.nominal, base.vcm.nominal);
+        assert_eq!(member.drive.pzt.nominal, base.pzt.nominal);
+        assert_eq!(member.drive.timing, base.timing);
+    }
+    // The draws fill their range (each resonance reaches within 0.5 % of both ends).
+    for (lo, hi) in spread {
+        assert!(lo < -5.5 && hi > 5.5, "{lo} .. {hi}");
+    }
+    assert!(together < 10, "{together} members moved all three together");
+}
+
+#[test]
+fn the_one_by_one_axes_are_for_random_families_only() {
+    let e = family(
+        "expansion = \"grid\"\n[each_resonance_shift_pct]\nmin = -1.0\nmax = 1.0\npoints = 2\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("each_resonance_shift_pct"), "{e}");
+    // A family without the one-by-one axes varies no resonance on its own; one with the
+    // damping axis alone gives each resonance its own factor and no shift of its own.
+    let text =
+        "expansion = \"random\"\nsamples = 20\nseed = 3\n[vcm_gain_pct]\nmin = -10.0\nmax = 10.0\n";
+    let plain = family(text).unwrap().variations();
+    let each = family(&format!(
+        "{text}[each_resonance_damping_factor]\nmin = 0.5\nmax = 2.0\n"
+    ))
+    .unwrap()
+    .variations();
+    assert_eq!(plain[1].each.len, 0);
+    assert_eq!(each[1].each.len, 3);
+    assert!(each[1]
+        .each
+        .iter()
+        .all(|(s, f)| s == 0.0 && (0.5..=2.0).contains(&f)));
+}
