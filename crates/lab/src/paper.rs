@@ -147,12 +147,15 @@ pub fn run_seek(
 }
 
 /// Runs track following at yr = 0 with `mode` on the drive with its runout; returns the
-/// trace after the start-up transient.
+/// trace after the start-up transient (and after an adaptive controller's spin-up).
 pub fn run_track_following(setup: &PaperSetup, mode: Mode) -> Result<Trace, ClosedLoopError> {
     let mut ctrl = setup.controller.clone();
     ctrl.mode = mode;
     let mut cl = ClosedLoop::new(&setup.drive, &ctrl, setup.seed)?;
-    let discard = (setup.track_following_discard_s / cl.ts_s()).round() as usize;
+    // An adaptive controller's spin-up (its identification noise) is no part of track
+    // following: it is left out with the start-up transient.
+    let discard = ((setup.track_following_discard_s / cl.ts_s()).round() as usize)
+        .max(ctrl.adaptive.spin_up_samples(cl.ts_s()));
     let n = (setup.track_following_s / cl.ts_s()).round() as usize;
     let mut warm = Trace::default();
     cl.run_into(discard, &mut warm);

@@ -1,8 +1,9 @@
 //! The one seek protocol of the in-process tools: `launch paper`'s Table I and every
 //! case of `launch sweep` run a seek this way, so the two cannot disagree.
 //!
-//! The loop runs [`SeekProtocol::pre_seek_samples`] at rest at yr = 0 (the estimator and
-//! the notches settle), the reference steps to the seek length, and
+//! The loop runs an adaptive controller's spin-up (`[adaptive]`: the identification of
+//! its resonances, none for any other controller), then [`SeekProtocol::pre_seek_samples`]
+//! at rest at yr = 0 (the estimator and the notches settle), the reference steps to the seek length, and
 //! [`SeekProtocol::record_samples`] are recorded from that instant on. The figures are
 //! the monitor's [`seek_metrics`] on the head against the track, e = y − d (on the
 //! paper's quiet drive d = 0, so e = y bit for bit), from the last sample at rest.
@@ -90,8 +91,11 @@ pub fn run_seek(
         &quiet
     };
     let mut cl = ClosedLoop::new(drive, ctrl, seed)?;
+    // An adaptive controller identifies its resonances first (its spin-up), as a drive
+    // does before it seeks; every other controller has none.
+    let spin_up = ctrl.adaptive.spin_up_samples(cl.ts_s());
     let mut pre = Trace::default();
-    cl.run_into(protocol.pre_seek_samples, &mut pre);
+    cl.run_into(spin_up + protocol.pre_seek_samples, &mut pre);
     let start_um = pre.pes_um(0).last().copied().unwrap_or(0.0);
     cl.seek(length_um).map_err(ClosedLoopError::from)?;
     let mut trace = Trace::default();

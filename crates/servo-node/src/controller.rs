@@ -3,6 +3,7 @@
 
 use nalgebra::Complex;
 
+use crate::adaptive::AdaptiveNotches;
 use crate::cnf;
 use crate::config::{ControllerConfig, ControllerConfigError, Mode};
 use crate::estimator::{Estimator, Input};
@@ -114,6 +115,8 @@ pub struct Controller {
     yr_um: f64,
     in_flight: InFlight,
     gamma_override: Option<f64>,
+    /// `[adaptive]`: the identification that moves the notches (`None`: off).
+    adaptive: Option<AdaptiveNotches>,
 }
 
 /// The law outputs still in flight to the drive, newest first: `u[j]` = u_{k−1−j} for
@@ -213,6 +216,7 @@ impl Controller {
             yr_um: 0.0,
             in_flight: InFlight::new(cfg.timing.delay_periods),
             gamma_override: None,
+            adaptive: AdaptiveNotches::new(cfg),
         })
     }
 
@@ -270,6 +274,9 @@ impl Controller {
         self.ptos = Self::ptos_for(cfg, zeta1);
         self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
         self.yr_um = yr_um;
+        if let Some(a) = self.adaptive.as_mut() {
+            a.on_seek(&mut self.notch_vcm, &mut self.notch_pzt);
+        }
         Ok(())
     }
 
@@ -279,6 +286,9 @@ impl Controller {
     /// CNF (eq. 23) on that state, saturation, estimator time update with the saturated
     /// law outputs, then the notches (eq. 1).
     pub fn step(&mut self, y_meas_um: f64) -> ControlOutput {
+        if let Some(a) = self.adaptive.as_mut() {
+            a.observe(y_meas_um, &mut self.notch_vcm, &mut self.notch_pzt);
+        }
         let cfg = &self.fixed.cfg;
         let x_hat = self.estimator.measure(y_meas_um);
         let x = if cfg.predict_delay {
@@ -314,11 +324,19 @@ impl Controller {
         self.estimator.time_update(&x_hat, &u_old, &u_new);
         self.in_flight.push(u);
 
-        let u_vcm_v = self.notch_vcm.process(u1);
-        let u_pzt_v = match cfg.mode {
+        let mut u_vcm_v = self.notch_vcm.process(u1);
+        let mut u_pzt_v = match cfg.mode {
             Mode::VcmOnly => 0.0,
             Mode::Proposed | Mode::Conventional => self.notch_pzt.process(u2),
         };
+        if let Some(a) = self.adaptive.as_mut() {
+            let w = a.excitation();
+            u_vcm_v += w[0];
+            if cfg.mode != Mode::VcmOnly {
+                u_pzt_v += w[1];
+            }
+            a.sent(u_vcm_v, u_pzt_v);
+        }
         ControlOutput {
             u_vcm_v,
             u_pzt_v,
@@ -375,8 +393,9 @@ impl Controller {
         self.estimator
             .set_prior(crate::estimator::State::new(y_um, v_um_per_s, 0.0, 0.0));
         self.in_flight = InFlight::new(self.fixed.cfg.timing.delay_periods);
-        self.notch_vcm = self.fixed.notch_vcm;
-        self.notch_pzt = self.fixed.notch_pzt;
+        // Memories only: adapted notches stay where the identification put them.
+        self.notch_vcm.reset();
+        self.notch_pzt.reset();
     }
 
     /// The gains in force.
@@ -408,6 +427,12 @@ impl Controller {
         self.yr_um = 0.0;
         self.in_flight = InFlight::new(cfg.timing.delay_periods);
         self.gamma_override = None;
+        self.adaptive = AdaptiveNotches::new(cfg);
+    }
+
+    /// The adaptive notches' identification (`None` unless `adaptive.enabled`).
+    pub fn adaptive(&self) -> Option<&AdaptiveNotches> {
+        self.adaptive.as_ref()
     }
 
     /// ANALYSIS HOOK, not part of the paper's controller: fixes γ of the CNF law (eq. 23)

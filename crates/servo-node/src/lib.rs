@@ -12,6 +12,8 @@
 //! - [`cnf`]: the composite nonlinear feedback law for the PZT (eq. 15–23, 35, 40);
 //! - [`schedule`]: the damping schedule ζ1(yr) (eq. 36), or a tuned table of ζ1 and β
 //!   over the seek length;
+//! - [`adaptive`]: adaptive notches (not the paper's, off by default): each resonance
+//!   identified online and its notch placed on it;
 //! - [`controller`]: the whole loop, one [`Controller::step`] per 25 µs sample;
 //! - [`config`]: the TOML parameters ([`ControllerConfig`]) and their validation.
 //!
@@ -61,6 +63,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod adaptive;
 #[cfg(feature = "node")]
 pub mod cli;
 pub mod cnf;
@@ -77,9 +80,10 @@ pub mod seeks;
 pub mod task;
 
 pub use config::{
-    CnfConfig, ControllerConfig, ControllerConfigError, EdgeConfig, EstimatorConfig, Mode,
-    NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig, ScheduleConfig, ScheduleRow,
-    TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT, MAX_SCHEDULE_ROWS,
+    AdaptiveConfig, CnfConfig, ControllerConfig, ControllerConfigError, EdgeConfig,
+    EstimatorConfig, Mode, NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig,
+    ScheduleConfig, ScheduleRow, TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT,
+    MAX_SCHEDULE_ROWS,
 };
 pub use controller::{ControlOutput, Controller, Gains, SeekError, Telemetry};
 pub use notch::{NotchDiscretization, MAX_NOTCHES};

@@ -69,6 +69,37 @@ impl Biquad {
         }
     }
 
+    /// The biquad of the given coefficients, at rest: H(z) = (b0 + b1 z⁻¹ + b2 z⁻²)/(1 +
+    /// a1 z⁻¹ + a2 z⁻²).
+    pub const fn from_coefficients(b: [f64; 3], a: [f64; 2]) -> Biquad {
+        Biquad {
+            b,
+            a,
+            state: [0.0; 2],
+        }
+    }
+
+    /// The notch whose zeros are the discrete poles z² + `d[0]` z + `d[1]` of an
+    /// identified resonance (they cancel it exactly, whatever its continuous form) and
+    /// whose poles are those of s² + 2 ζ2 ω s + ω² matched at `freq_hz`; unit DC gain.
+    pub fn notch_on_poles(d: [f64; 2], freq_hz: f64, zeta2: f64, ts_s: f64) -> Biquad {
+        let den = matched_quadratic(zeta2, 2.0 * PI * freq_hz, ts_s);
+        let g = (1.0 + den[0] + den[1]) / (1.0 + d[0] + d[1]);
+        Biquad::from_coefficients([g, g * d[0], g * d[1]], den)
+    }
+
+    /// The coefficients [b0, b1, b2, a1, a2].
+    pub fn coefficients(&self) -> [f64; 5] {
+        [self.b[0], self.b[1], self.b[2], self.a[0], self.a[1]]
+    }
+
+    /// Takes the coefficients of `other`, keeping this filter's memory (a notch that
+    /// moves while it runs).
+    pub fn retune(&mut self, other: &Biquad) {
+        self.b = other.b;
+        self.a = other.a;
+    }
+
     /// One sample through the filter.
     #[inline]
     pub fn process(&mut self, x: f64) -> f64 {
@@ -94,7 +125,7 @@ impl Biquad {
 
 /// [c1, c0] of z² + c1 z + c0 whose roots are exp(s·Ts) for the roots s of
 /// s² + 2ζω s + ω².
-fn matched_quadratic(zeta: f64, w: f64, ts_s: f64) -> [f64; 2] {
+pub(crate) fn matched_quadratic(zeta: f64, w: f64, ts_s: f64) -> [f64; 2] {
     let decay = (-zeta * w * ts_s).exp();
     let disc = zeta * zeta - 1.0;
     let sum = if disc < 0.0 {
@@ -143,6 +174,11 @@ impl NotchCascade {
     /// The notches.
     pub fn stages(&self) -> &[Biquad] {
         &self.stages[..self.len]
+    }
+
+    /// Stage `i` (< [`MAX_NOTCHES`]; beyond [`NotchCascade::len`] an identity slot).
+    pub fn stage_mut(&mut self, i: usize) -> &mut Biquad {
+        &mut self.stages[i]
     }
 
     /// One sample through every notch.

@@ -11,6 +11,7 @@
 //! | `drive`, `member` | the drive (`paper`, a drive file or a family file) and the member of the family |
 //! | `vcm_shift_pct`, `pzt_shift_pct` | the member's resonance shifts |
 //! | `damping_factor`, `vcm_gain_pct`, `pzt_gain_pct` | the member's damping factor and gain variations |
+//! | `each_shift_pct`, `each_damping_factor` | what each resonance changes on its own (a family of independent variations), `;`-separated in the family's resonance order; empty otherwise |
 //! | `td_us`, `seed` | the computation delay and the seed |
 //! | `length_um` | the signed seek length |
 //! | `settled_5pct`, `settling_5pct_ms` | settled into ±5 % of the length (the paper's), and when |
@@ -21,13 +22,13 @@
 
 use std::io::{Read, Write};
 
-use plant_node::family::Variation;
+use plant_node::family::{EachResonance, Variation, MAX_EACH};
 use servo_node::Mode;
 
 use super::run::CaseRow;
 
 /// The header of `cases.csv`.
-pub const HEADER: [&str; 21] = [
+pub const HEADER: [&str; 23] = [
     "case",
     "controller",
     "mode",
@@ -38,6 +39,8 @@ pub const HEADER: [&str; 21] = [
     "damping_factor",
     "vcm_gain_pct",
     "pzt_gain_pct",
+    "each_shift_pct",
+    "each_damping_factor",
     "td_us",
     "seed",
     "length_um",
@@ -79,6 +82,15 @@ pub enum CsvError {
     },
 }
 
+/// One of the `each_*` cells: the values in use, `;`-separated.
+fn each_cell(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(f64::to_string)
+        .collect::<Vec<_>>()
+        .join(";")
+}
+
 fn opt(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
@@ -103,6 +115,8 @@ pub fn write_rows(w: impl Write, rows: &[CaseRow]) -> Result<(), ::csv::Error> {
             v.resonance_damping_factor.to_string(),
             v.vcm_gain_pct.to_string(),
             v.pzt_gain_pct.to_string(),
+            each_cell(&v.each.shift_pct[..v.each.len]),
+            each_cell(&v.each.damping_factor[..v.each.len]),
             r.td_us.to_string(),
             r.seed.to_string(),
             r.length_um.to_string(),
@@ -172,10 +186,35 @@ pub fn read_rows(r: impl Read) -> Result<Vec<CaseRow>, CsvError> {
                 Err(bad(i, "the settled flag of the time beside it"))
             }
         };
-        let settling_5pct_ms = of(14)?;
-        flag(13, settling_5pct_ms)?;
-        let settling_track_ms = of(16)?;
-        flag(15, settling_track_ms)?;
+        let list = |i: usize| -> Result<Vec<f64>, CsvError> {
+            if cell(i).is_empty() {
+                return Ok(Vec::new());
+            }
+            cell(i)
+                .split(';')
+                .map(|v| {
+                    v.parse::<f64>()
+                        .map_err(|_| bad(i, "numbers separated by `;`"))
+                })
+                .collect()
+        };
+        let each = |i: usize, j: usize| -> Result<EachResonance, CsvError> {
+            let (shift, factor) = (list(i)?, list(j)?);
+            if shift.len() != factor.len() || shift.len() > MAX_EACH {
+                return Err(bad(j, "as many factors as shifts, at most MAX_EACH"));
+            }
+            let mut e = EachResonance {
+                len: shift.len(),
+                ..EachResonance::default()
+            };
+            e.shift_pct[..shift.len()].copy_from_slice(&shift);
+            e.damping_factor[..factor.len()].copy_from_slice(&factor);
+            Ok(e)
+        };
+        let settling_5pct_ms = of(16)?;
+        flag(15, settling_5pct_ms)?;
+        let settling_track_ms = of(18)?;
+        flag(17, settling_track_ms)?;
         rows.push(CaseRow {
             case: u(0)? as usize,
             controller: cell(1).to_owned(),
@@ -194,16 +233,17 @@ pub fn read_rows(r: impl Read) -> Result<Vec<CaseRow>, CsvError> {
                 pzt_gain_pct: f(9)?,
                 // The case's Td is in its own column.
                 td_s: None,
+                each: each(10, 11)?,
             },
-            td_us: f(10)?,
-            seed: u(11)?,
-            length_um: f(12)?,
+            td_us: f(12)?,
+            seed: u(13)?,
+            length_um: f(14)?,
             settling_5pct_ms,
             settling_track_ms,
-            overshoot_um: f(17)?,
-            overshoot_pct: f(18)?,
-            rise_time_ms: of(19)?,
-            pzt_stroke_um: f(20)?,
+            overshoot_um: f(19)?,
+            overshoot_pct: f(20)?,
+            rise_time_ms: of(21)?,
+            pzt_stroke_um: f(22)?,
         });
     }
     Ok(rows)

@@ -112,10 +112,13 @@ pub fn by_length(rows: &[CaseRow], window: Window) -> Vec<Series> {
     series_by(rows, window, |r| Some(r.length_um.abs()))
 }
 
-/// The common resonance shift of a row (VCM and PZT shifted alike), if it has one.
+/// The common resonance shift of a row (VCM and PZT shifted alike, no resonance on its
+/// own), if it has one.
 pub fn common_shift_pct(r: &CaseRow) -> Option<f64> {
     let v = &r.variation;
-    (v.vcm_resonance_shift_pct == v.pzt_resonance_shift_pct).then_some(v.vcm_resonance_shift_pct)
+    let each_alike = v.each.iter().all(|(shift, _)| shift == 0.0);
+    (each_alike && v.vcm_resonance_shift_pct == v.pzt_resonance_shift_pct)
+        .then_some(v.vcm_resonance_shift_pct)
 }
 
 /// The series against the common resonance shift, when the rows have more than one

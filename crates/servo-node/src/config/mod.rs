@@ -7,12 +7,14 @@
 //! [`crate::Controller::new`] runs it and then checks what only the derived quantities
 //! reveal (an unstable estimator).
 
+mod adaptive;
 mod error;
 mod safety;
 mod validate;
 
 use serde::{Deserialize, Serialize};
 
+pub use adaptive::AdaptiveConfig;
 pub use error::ControllerConfigError;
 pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
 
@@ -102,6 +104,14 @@ pub struct ControllerConfig {
     pub edge: EdgeConfig,
     /// The on-track (write-gate) flag (not the paper's: what a drive's firmware does).
     pub write_gate: WriteGateConfig,
+    /// Adaptive notches (not the paper's): identify each resonance and place its notch
+    /// there. Default off (`enabled = false`); absent from a file that does not use it.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub adaptive: AdaptiveConfig,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 impl Default for ControllerConfig {
@@ -118,6 +128,7 @@ impl Default for ControllerConfig {
             notches: NotchesConfig::default(),
             edge: EdgeConfig::default(),
             write_gate: WriteGateConfig::default(),
+            adaptive: AdaptiveConfig::default(),
         }
     }
 }

@@ -177,6 +177,7 @@ impl ControllerConfig {
                 )?;
             }
         }
-        super::safety::validate(&self.edge, &self.write_gate)
+        super::safety::validate(&self.edge, &self.write_gate)?;
+        super::adaptive::validate(&self.adaptive)
     }
 }

@@ -1,4 +1,5 @@
-//! `launch sweep goals`: the goals of a tuned schedule, checked with the sweep.
+//! `launch sweep goals`: the goals of a tuned schedule, checked with the sweep (this
+//! module), and those of a controller that is robust and fast at once ([`robust`]).
 //!
 //! 1. On the nominal drive, at every length of the sweep (both directions): tuned
 //!    settles no later than conventional + 1 sample and no later than the paper's
@@ -18,6 +19,8 @@ use std::fmt::Write as _;
 
 use indicatif::ProgressBar;
 use servo_node::{ControllerConfig, Mode};
+
+pub mod robust;
 
 use super::grid::{LengthsFile, Plan, SweepFile, PAPER};
 use super::run::{run_cases, CaseRow};
@@ -82,7 +85,7 @@ impl GoalsReport {
     }
 }
 
-fn sweep_rows(file: &SweepFile) -> anyhow::Result<Vec<CaseRow>> {
+pub(crate) fn sweep_rows(file: &SweepFile) -> anyhow::Result<Vec<CaseRow>> {
     let plan = Plan::resolve(file)?;
     let all: Vec<usize> = (0..plan.grid.cases).collect();
     Ok(run_cases(&plan, &all, &ProgressBar::hidden())?)
@@ -123,31 +126,64 @@ fn worse(a: Option<f64>, b: Option<f64>) -> Option<f64> {
     Some(a?.max(b?))
 }
 
-fn ms(v: Option<f64>) -> String {
+pub(crate) fn ms(v: Option<f64>) -> String {
     v.map_or_else(|| "never".to_owned(), |x| format!("{x:.3}"))
 }
 
-/// Runs the checks.
-///
-/// # Errors
-/// A file that cannot be read, a loop that cannot be built.
-pub fn check(s: &GoalsSetup) -> anyhow::Result<GoalsReport> {
-    let ts_ms = ControllerConfig::default().timing.ts_s * 1e3;
-    let slack = ts_ms + 1e-9;
-    let base = SweepFile {
+/// The worst of both directions per |L|, in the order of the lengths.
+fn by_length(t: &[(Where, Triple)]) -> Vec<LengthRow> {
+    let mut nominal: Vec<LengthRow> = Vec::new();
+    for ((_, _, l), [tu, co, pa]) in t {
+        let len = l.abs();
+        match nominal.iter_mut().find(|r| r.length_um == len) {
+            Some(r) => {
+                r.tuned_ms = worse(r.tuned_ms, *tu);
+                r.conventional_ms = worse(r.conventional_ms, *co);
+                r.paper_ms = worse(r.paper_ms, *pa);
+            }
+            None => nominal.push(LengthRow {
+                length_um: len,
+                conventional_ms: *co,
+                paper_ms: *pa,
+                tuned_ms: *tu,
+            }),
+        }
+    }
+    nominal
+}
+
+/// At most 10 of `v`, `; `-separated, and how many more.
+pub(crate) fn list(v: &[String]) -> String {
+    let mut s = v.iter().take(10).cloned().collect::<Vec<_>>().join("; ");
+    if v.len() > 10 {
+        let _ = write!(s, "; and {} more", v.len() - 10);
+    }
+    s
+}
+
+/// One sample of the default controller, ms, with room for rounding.
+pub(crate) fn one_sample_ms() -> f64 {
+    ControllerConfig::default().timing.ts_s * 1e3 + 1e-9
+}
+
+/// The paper's and the given controller in proposed and conventional mode.
+fn base_file(tuned: &str) -> SweepFile {
+    SweepFile {
         modes: Some(vec![Mode::Proposed, Mode::Conventional]),
-        controllers: Some(vec![PAPER.to_owned(), s.tuned.clone()]),
+        controllers: Some(vec![PAPER.to_owned(), tuned.to_owned()]),
         ..SweepFile::default()
-    };
-    let nominal_rows = sweep_rows(&SweepFile {
+    }
+}
+
+/// Goals 1 and 2 on the nominal drive.
+fn nominal_goals(s: &GoalsSetup, goals: &mut Vec<Goal>) -> anyhow::Result<Vec<LengthRow>> {
+    let slack = one_sample_ms();
+    let rows = sweep_rows(&SweepFile {
         lengths: s.lengths.clone(),
         drives: Some(vec![PAPER.to_owned()]),
-        ..base.clone()
+        ..base_file(&s.tuned)
     })?;
-    let mut goals = Vec::new();
-
-    // Goals 1 and 2, per signed length, then the worst of both directions per |L|.
-    let t = triples(&nominal_rows, &s.tuned);
+    let t = triples(&rows, &s.tuned);
     let mut broken1 = Vec::new();
     let mut broken2 = Vec::new();
     for ((_, _, l), [tu, co, pa]) in &t {
@@ -166,30 +202,6 @@ pub fn check(s: &GoalsSetup) -> anyhow::Result<GoalsReport> {
             }
         }
     }
-    let mut nominal: Vec<LengthRow> = Vec::new();
-    for ((_, _, l), [tu, co, pa]) in &t {
-        let len = l.abs();
-        match nominal.iter_mut().find(|r| r.length_um == len) {
-            Some(r) => {
-                r.tuned_ms = worse(r.tuned_ms, *tu);
-                r.conventional_ms = worse(r.conventional_ms, *co);
-                r.paper_ms = worse(r.paper_ms, *pa);
-            }
-            None => nominal.push(LengthRow {
-                length_um: len,
-                conventional_ms: *co,
-                paper_ms: *pa,
-                tuned_ms: *tu,
-            }),
-        }
-    }
-    let list = |v: &[String]| -> String {
-        let mut s = v.iter().take(10).cloned().collect::<Vec<_>>().join("; ");
-        if v.len() > 10 {
-            let _ = write!(s, "; and {} more", v.len() - 10);
-        }
-        s
-    };
     goals.push(Goal {
         name: format!(
             "nominal drive, {} lengths: tuned <= conventional + 1 sample and <= paper's schedule + 1 sample",
@@ -203,62 +215,84 @@ pub fn check(s: &GoalsSetup) -> anyhow::Result<GoalsReport> {
         met: broken2.is_empty(),
         detail: list(&broken2),
     });
+    Ok(by_length(&t))
+}
 
-    // Goal 3.
-    let mut family_counts = None;
-    if let Some(f) = &s.family {
-        let rows = sweep_rows(&SweepFile {
-            lengths: s.family_lengths.clone(),
-            drives: Some(Vec::new()),
-            families: Some(vec![f.clone()]),
-            ..base
-        })?;
-        let t = triples(&rows, &s.tuned);
-        let mut broken = Vec::new();
-        let (mut conv_settled, mut tuned_settled) = (0, 0);
-        for ((_, m, l), [tu, co, _]) in &t {
-            tuned_settled += usize::from(tu.is_some());
-            if let Some(c) = co {
-                conv_settled += 1;
-                if tu.map_or(true, |v| v > c + slack) {
-                    broken.push(format!(
-                        "member {} at {l} µm: tuned {} vs conventional {c:.3}",
-                        m.unwrap_or(0),
-                        ms(*tu)
-                    ));
-                }
+/// Goal 3 over a family: (cases, conventional settled, tuned settled).
+fn family_goal(
+    s: &GoalsSetup,
+    family: &str,
+    goals: &mut Vec<Goal>,
+) -> anyhow::Result<(usize, usize, usize)> {
+    let slack = one_sample_ms();
+    let rows = sweep_rows(&SweepFile {
+        lengths: s.family_lengths.clone(),
+        drives: Some(Vec::new()),
+        families: Some(vec![family.to_owned()]),
+        ..base_file(&s.tuned)
+    })?;
+    let t = triples(&rows, &s.tuned);
+    let mut broken = Vec::new();
+    let (mut conv_settled, mut tuned_settled) = (0, 0);
+    for ((_, m, l), [tu, co, _]) in &t {
+        tuned_settled += usize::from(tu.is_some());
+        if let Some(c) = co {
+            conv_settled += 1;
+            if tu.map_or(true, |v| v > c + slack) {
+                broken.push(format!(
+                    "member {} at {l} µm: tuned {} vs conventional {c:.3}",
+                    m.unwrap_or(0),
+                    ms(*tu)
+                ));
             }
         }
-        family_counts = Some((t.len(), conv_settled, tuned_settled));
-        goals.push(Goal {
-            name: format!(
-                "family {f}, {} cases: tuned <= conventional + 1 sample wherever conventional settles ({conv_settled} cases)",
-                t.len()
-            ),
-            met: broken.is_empty(),
-            detail: list(&broken),
-        });
     }
+    goals.push(Goal {
+        name: format!(
+            "family {family}, {} cases: tuned <= conventional + 1 sample wherever conventional settles ({conv_settled} cases)",
+            t.len()
+        ),
+        met: broken.is_empty(),
+        detail: list(&broken),
+    });
+    Ok((t.len(), conv_settled, tuned_settled))
+}
 
-    // Goal 4.
-    let mut pes_nm = None;
-    if s.pes {
-        let paper = reproduce(&PaperSetup::default())?;
-        let tuned = reproduce(&PaperSetup {
-            controller: ControllerConfig::load(std::path::Path::new(&s.tuned))?,
-            ..PaperSetup::default()
-        })?;
-        let (p, q) = (
-            paper.track_following.pes_3sigma_dual_nm,
-            tuned.track_following.pes_3sigma_dual_nm,
-        );
-        pes_nm = Some((p, q));
-        goals.push(Goal {
-            name: "track-following PES 3σ: tuned <= paper's proposed control".to_owned(),
-            met: q <= p,
-            detail: format!("tuned {q:.1} nm, paper's {p:.1} nm"),
-        });
-    }
+/// Goal 4: (paper's, tuned) dual-stage PES 3σ, nm.
+fn pes_goal(s: &GoalsSetup, goals: &mut Vec<Goal>) -> anyhow::Result<(f64, f64)> {
+    let paper = reproduce(&PaperSetup::default())?;
+    let tuned = reproduce(&PaperSetup {
+        controller: ControllerConfig::load(std::path::Path::new(&s.tuned))?,
+        ..PaperSetup::default()
+    })?;
+    let (p, q) = (
+        paper.track_following.pes_3sigma_dual_nm,
+        tuned.track_following.pes_3sigma_dual_nm,
+    );
+    goals.push(Goal {
+        name: "track-following PES 3σ: tuned <= paper's proposed control".to_owned(),
+        met: q <= p,
+        detail: format!("tuned {q:.1} nm, paper's {p:.1} nm"),
+    });
+    Ok((p, q))
+}
+
+/// Runs the checks of a tuned schedule (goals 1–4).
+///
+/// # Errors
+/// A file that cannot be read, a loop that cannot be built.
+pub fn check(s: &GoalsSetup) -> anyhow::Result<GoalsReport> {
+    let mut goals = Vec::new();
+    let nominal = nominal_goals(s, &mut goals)?;
+    let family_counts = match &s.family {
+        Some(f) => Some(family_goal(s, f, &mut goals)?),
+        None => None,
+    };
+    let pes_nm = if s.pes {
+        Some(pes_goal(s, &mut goals)?)
+    } else {
+        None
+    };
     Ok(GoalsReport {
         nominal,
         family_counts,
@@ -299,7 +333,14 @@ pub fn render(r: &GoalsReport) -> String {
         let _ = writeln!(s, "PES 3σ: paper's proposed {p:.1} nm, tuned {q:.1} nm");
     }
     s.push('\n');
-    for g in &r.goals {
+    s.push_str(&render_goals(&r.goals));
+    s
+}
+
+/// The verdicts, one line per goal and the cases that break it below.
+pub fn render_goals(goals: &[Goal]) -> String {
+    let mut s = String::new();
+    for g in goals {
         let _ = writeln!(
             s,
             "{} {}{}",
@@ -318,43 +359,82 @@ pub fn render(r: &GoalsReport) -> String {
 /// Arguments of `launch sweep goals`.
 #[derive(clap::Args, Debug)]
 pub struct GoalsArgs {
-    /// The tuned controller file.
+    /// The tuned controller file (the tuned schedule's goals, and the reference of the
+    /// robust goals at Table I's lengths).
     #[arg(
         long,
         default_value = "crates/servo-node/controllers/tuned.toml",
         value_name = "FILE"
     )]
     controller: String,
-    /// The drive family of goal 3.
+    /// The drive family of the tuned schedule's goal 3.
     #[arg(
         long,
         default_value = "crates/plant-node/drives/family-nominal.toml",
         value_name = "FILE"
     )]
     family: String,
+    /// The controller held to the robust-and-fast goals.
+    #[arg(
+        long,
+        default_value = "crates/servo-node/controllers/adaptive.toml",
+        value_name = "FILE"
+    )]
+    robust: String,
+    /// The family of independent variations of the robust goals.
+    #[arg(
+        long,
+        default_value = "crates/plant-node/drives/family-independent.toml",
+        value_name = "FILE"
+    )]
+    independent: String,
+    /// Only the tuned schedule's goals, or only the robust ones.
+    #[arg(long, value_enum)]
+    only: Option<GoalSet>,
     /// Worker threads (default: every core).
     #[arg(long)]
     jobs: Option<usize>,
 }
 
-/// Runs `launch sweep goals`: every goal at the default sweep's lengths (40 log-spaced
-/// 0.05–20 µm plus Table I, both directions), on the nominal drive and over the family;
-/// fails (exit 1) if a goal is not met.
+/// One set of goals of `launch sweep goals`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum GoalSet {
+    /// The tuned schedule's (`--controller` over `--family`).
+    Tuned,
+    /// Robust and fast at once (`--robust` over `--independent`).
+    Robust,
+}
+
+/// Runs `launch sweep goals`: the tuned schedule's goals at the default sweep's lengths
+/// (40 log-spaced 0.05–20 µm plus Table I, both directions) on the nominal drive and
+/// over its family, then the robust-and-fast goals ([`robust`]); fails (exit 1) if a goal
+/// is not met.
 ///
 /// # Errors
 /// A goal not met, a file that cannot be read.
 pub fn main(a: &GoalsArgs) -> anyhow::Result<()> {
-    let setup = GoalsSetup {
-        tuned: a.controller.clone(),
-        family: Some(a.family.clone()),
-        lengths: LengthsFile::default(),
-        family_lengths: LengthsFile::default(),
-        pes: true,
-    };
     let pool = super::run::pool(a.jobs)?;
-    let report = pool.install(|| check(&setup))?;
-    print!("{}", render(&report));
-    let failed = report.goals.iter().filter(|g| !g.met).count();
+    let mut failed = 0;
+    if a.only != Some(GoalSet::Robust) {
+        let setup = GoalsSetup {
+            tuned: a.controller.clone(),
+            family: Some(a.family.clone()),
+            lengths: LengthsFile::default(),
+            family_lengths: LengthsFile::default(),
+            pes: true,
+        };
+        let report = pool.install(|| check(&setup))?;
+        println!("tuned schedule: {}\n", a.controller);
+        print!("{}", render(&report));
+        failed += report.goals.iter().filter(|g| !g.met).count();
+    }
+    if a.only != Some(GoalSet::Tuned) {
+        let setup = robust::RobustSetup::new(&a.robust, &a.controller, &a.independent);
+        let report = pool.install(|| robust::check(&setup))?;
+        println!("\nrobust and fast: {}\n", a.robust);
+        print!("{}", robust::render(&report));
+        failed += report.goals.iter().filter(|g| !g.met).count();
+    }
     anyhow::ensure!(failed == 0, "{failed} goal(s) not met");
     Ok(())
 }
