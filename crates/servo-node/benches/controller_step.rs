@@ -1,4 +1,5 @@
-//! One `Controller::step` in proposed mode during a 2 µm seek.
+//! One `Controller::step` in proposed mode during a 2 µm seek, and with the adaptive
+//! notches of `controllers/adaptive.toml` (identifying, and watching the track).
 //!
 //! The measured positions are recorded beforehand from the same controller closing the
 //! loop around a nominal double integrator + second-order PZT (exact ZOH at 40 kHz,
@@ -62,5 +63,41 @@ fn bench_step(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_step);
+/// The adaptive notches' cost (`controllers/adaptive.toml`): while they identify (noise,
+/// filters and one RLS step per resonance) and while they watch the track (filters and
+/// detectors only). The measured positions are a small deterministic sequence: the cost
+/// does not depend on the values.
+fn bench_adaptive(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers/adaptive.toml");
+    let cfg = ControllerConfig::load(&path).expect("adaptive.toml");
+    let id = cfg.adaptive.id_samples(cfg.timing.ts_s);
+    let mut ctl = Controller::new(&cfg).expect("adaptive.toml");
+    let mut k = 0usize;
+    c.bench_function("controller_step_adaptive_identifying", |b| {
+        b.iter(|| {
+            // Stay inside the identification.
+            if k + 1 >= id {
+                k = 0;
+                ctl.reset();
+            }
+            k += 1;
+            black_box(ctl.step(black_box(1e-3 * (k % 13) as f64)))
+        })
+    });
+    let mut cfg = cfg;
+    cfg.adaptive.spin_up_id_ms = 1.0;
+    cfg.adaptive.spin_up_quiet_ms = 0.0;
+    let mut ctl = Controller::new(&cfg).expect("adaptive.toml");
+    for i in 0..100 {
+        ctl.step(1e-3 * (i % 13) as f64);
+    }
+    c.bench_function("controller_step_adaptive_tracking", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(ctl.step(black_box(1e-3 * (k % 13) as f64)))
+        })
+    });
+}
+
+criterion_group!(benches, bench_step, bench_adaptive);
 criterion_main!(benches);

@@ -51,10 +51,15 @@
 //!   the noise left decays. Seeks are for after the spin-up
 //!   ([`AdaptiveConfig::spin_up_samples`]); a seek during it ends it early (the notches
 //!   identified so far are placed).
-//! - *Track following* (`track_following`): the fit goes on from the loop's own signals
-//!   (no noise), and a notch moves when its resonance's estimate has held still within
-//!   `stable_pct` for `hold_ms` (no seek meanwhile) and is more than
-//!   `retune_deadband_pct` from the notch: a notch never chases the estimate's noise.
+//! - *Track following* (`track_following`): without noise the fit does not move (the
+//!   loop's own signals are mostly runout, which the loop feeds back: a fit on them is
+//!   biased, and a notch that chased it would make the nominal drive worse). Instead each
+//!   band has a detector, the RMS of y through its unit band-pass over about 5 ms: when
+//!   one passes `trigger_nm` (a resonance that moved off its notch rings, or the loop
+//!   oscillates there), every notch falls back to the file's robust one and the
+//!   identification with noise runs again while the head follows the track, then the
+//!   notches are placed anew. Not within `hold_ms` of a seek (a seek's own transient is
+//!   in the bands).
 //!
 //! One [`AdaptiveNotches::observe`] per sample: three to eight biquads and a 5×5 RLS
 //! update per resonance, in fixed-size arrays; no allocation, no branch that grows with
@@ -100,6 +105,8 @@ pub struct ResonanceEstimate {
     pub notch_hz: Option<f64>,
     /// Times its fit left the band and started again from the design.
     pub restarts: u32,
+    /// Its detector now: the RMS of y in its band over about 5 ms, nm.
+    pub detector_nm: f64,
 }
 
 /// One actuator's nominal sampled path as y = z⁻¹ (n0 + n1 z⁻¹ + n2 z⁻²)/(1 + d0 z⁻¹ +
@@ -199,9 +206,10 @@ struct Band {
     restarts: u32,
     band_pct: f64,
     notch_hz: Option<f64>,
-    /// The estimate the hold counts from, and for how many samples it has held.
-    held_hz: f64,
-    held: usize,
+    /// Its detector: y through the unit band-pass, and the mean square of that over
+    /// about 5 ms [µm²].
+    detector: Biquad,
+    power_um2: f64,
 }
 
 /// The identification of every resonance and the notches it moves (see the module docs).
@@ -214,6 +222,12 @@ pub struct AdaptiveNotches {
     k: usize,
     id_samples: usize,
     hold_samples: usize,
+    /// Samples since the last seek (saturating).
+    since_seek: usize,
+    /// The file's notches, which a re-identification falls back on.
+    fallback: [NotchCascade; 2],
+    /// Re-identifications started while following the track.
+    reidentifications: u32,
     /// Commands sent, newest first, per actuator (for the link delay D).
     sent: [[f64; DELAY_SLOTS]; 2],
     delay: usize,
@@ -249,6 +263,9 @@ impl AdaptiveNotches {
                 n += 1;
             }
         }
+        for band in bands.iter_mut().flatten() {
+            band.detector = band.unit_band_pass();
+        }
         let mut shaping = [[Biquad::from_coefficients([0.0; 3], [0.0; 2]); MAX_NOTCHES]; 2];
         let mut used = [0; 2];
         for band in bands.iter().flatten() {
@@ -269,6 +286,12 @@ impl AdaptiveNotches {
             k: 0,
             id_samples: a.id_samples(ts),
             hold_samples: ((a.hold_ms * 1e-3) / ts).round() as usize,
+            since_seek: usize::MAX,
+            fallback: [
+                NotchCascade::new(&cfg.notches.vcm, ts, cfg.notches.method),
+                NotchCascade::new(&cfg.notches.pzt, ts, cfg.notches.method),
+            ],
+            reidentifications: 0,
             sent: [[0.0; DELAY_SLOTS]; 2],
             delay: cfg.timing.delay_periods as usize,
             noise: NOISE_SEED,
@@ -286,36 +309,41 @@ impl AdaptiveNotches {
     pub fn observe(&mut self, y_meas_um: f64, vcm: &mut NotchCascade, pzt: &mut NotchCascade) {
         let u = [self.sent[0][self.delay], self.sent[1][self.delay]];
         let spin_up_ends = self.k + 1 == self.id_samples;
-        let tracking = self.k >= self.id_samples && self.cfg.track_following;
-        let fit = self.identifying() || tracking;
+        let fit = self.identifying();
         let mut others = [None; MAX_BANDS];
         for (slot, band) in others.iter_mut().zip(&self.bands) {
             *slot = band
                 .as_ref()
                 .and_then(|b| b.fitted().map(|r| (b.actuator, r)));
         }
+        let mut alarm = false;
         for (me, band) in self.bands.iter_mut().enumerate() {
             let Some(band) = band.as_mut() else {
                 continue;
             };
             band.update(y_meas_um, u, &others, me, fit, self.cfg.forgetting);
-            let cascade = match band.actuator {
-                Actuator::Vcm => &mut *vcm,
-                Actuator::Pzt => &mut *pzt,
-            };
+            alarm |= band.alarm(self.cfg.trigger_nm);
             if spin_up_ends {
+                let cascade = match band.actuator {
+                    Actuator::Vcm => &mut *vcm,
+                    Actuator::Pzt => &mut *pzt,
+                };
                 band.place(cascade, &self.cfg, self.ts_s);
-            } else if tracking {
-                band.follow(cascade, &self.cfg, self.ts_s, self.hold_samples);
             }
         }
+        let quiet_since_seek = self.since_seek >= self.hold_samples;
+        if alarm && self.cfg.track_following && !fit && quiet_since_seek {
+            self.reidentify(vcm, pzt);
+        }
+        self.since_seek = self.since_seek.saturating_add(1);
         self.k = self.k.saturating_add(1);
     }
 
     /// The excitation to add to this sample's commands [V]: uniform white noise of peak
     /// `excitation_*_v` through the actuator's band-passes (unit gain at each band's
-    /// centre) during the identification, ramped down over its last quarter; 0 after.
-    pub fn excitation(&mut self) -> [f64; 2] {
+    /// centre) during the identification, ramped down over its last quarter; 0 after, and
+    /// 0 on the PZT unless `pzt` (VCM-only control sends the PZT nothing).
+    pub fn excitation(&mut self, pzt: bool) -> [f64; 2] {
         if !self.identifying() {
             return [0.0; 2];
         }
@@ -326,7 +354,10 @@ impl AdaptiveNotches {
             (self.id_samples - self.k) as f64 / (self.id_samples - ramp_from) as f64
         };
         let w = [self.uniform(), self.uniform()];
-        let peak = [self.cfg.excitation_vcm_v, self.cfg.excitation_pzt_v];
+        let peak = [
+            self.cfg.excitation_vcm_v,
+            if pzt { self.cfg.excitation_pzt_v } else { 0.0 },
+        ];
         let mut out = [0.0; 2];
         for a in 0..2 {
             let shaped: f64 = self.shaping[a].iter_mut().map(|s| s.process(w[a])).sum();
@@ -343,6 +374,27 @@ impl AdaptiveNotches {
         }
     }
 
+    /// A resonance has shown itself while following the track (its band's detector over
+    /// `trigger_nm`): every notch goes back to the file's (robust) one, its memory kept,
+    /// and the identification with noise runs again from the fits as they are.
+    fn reidentify(&mut self, vcm: &mut NotchCascade, pzt: &mut NotchCascade) {
+        for (cascade, fallback) in [&mut *vcm, &mut *pzt].into_iter().zip(&self.fallback) {
+            for (i, stage) in fallback.stages().iter().enumerate() {
+                cascade.stage_mut(i).retune(stage);
+            }
+        }
+        for band in self.bands.iter_mut().flatten() {
+            band.restart_covariance();
+        }
+        self.k = 0;
+        self.reidentifications += 1;
+    }
+
+    /// Re-identifications started while following the track.
+    pub fn reidentifications(&self) -> u32 {
+        self.reidentifications
+    }
+
     /// A seek: the identification (if it still runs) ends now, the notches identified so
     /// far are placed, and a notch moves only after `hold_ms` without a seek.
     pub fn on_seek(&mut self, vcm: &mut NotchCascade, pzt: &mut NotchCascade) {
@@ -356,9 +408,7 @@ impl AdaptiveNotches {
                 band.place(cascade, &self.cfg, self.ts_s);
             }
         }
-        for band in self.bands.iter_mut().flatten() {
-            band.held = 0;
-        }
+        self.since_seek = 0;
     }
 
     /// What is known of each resonance, in the order of `notches.vcm` then `notches.pzt`.
@@ -370,6 +420,7 @@ impl AdaptiveNotches {
             fit: b.poles(self.ts_s),
             notch_hz: b.notch_hz,
             restarts: b.restarts,
+            detector_nm: b.power_um2.sqrt() * 1e3,
         })
     }
 
@@ -427,8 +478,8 @@ impl Band {
             band_pct: a.band_pct,
             p,
             notch_hz: None,
-            held_hz: 0.0,
-            held: 0,
+            detector: Biquad::IDENTITY,
+            power_um2: 0.0,
         }
     }
 
@@ -460,6 +511,9 @@ impl Band {
         fit: bool,
         forgetting: f64,
     ) {
+        let d = self.detector.process(y_um);
+        // About 5 ms of memory (200 samples).
+        self.power_um2 += (d * d - self.power_um2) / 200.0;
         let x = self.x.iter_mut().fold(y_um, |v, s| s.process(v));
         let mut z = [self.model[0].process(u[0]), self.model[1].process(u[1])];
         for (j, other) in others.iter().enumerate() {
@@ -547,8 +601,22 @@ impl Band {
     fn estimate(&self, a: &AdaptiveConfig, ts_s: f64) -> Option<(f64, f64)> {
         let (f_hz, zeta) = self.poles(ts_s)?;
         let in_band = (f_hz / self.design_hz - 1.0).abs() * 100.0 <= a.band_pct;
-        let damped = zeta >= a.zeta_range[0] && zeta <= a.zeta_range[1];
-        (in_band && damped).then_some((f_hz, zeta))
+        // Below the range the damping is taken as its lower end: a notch whose zeros are
+        // damped less than the resonance's poles leaves a dip, never a peak.
+        (in_band && zeta <= a.zeta_range[1]).then_some((f_hz, zeta.max(a.zeta_range[0])))
+    }
+
+    /// Whether the detector's RMS is over `trigger_nm`.
+    fn alarm(&self, trigger_nm: f64) -> bool {
+        self.power_um2.sqrt() * 1e3 > trigger_nm
+    }
+
+    /// A new identification: the fit keeps its parameters, its covariance starts again.
+    fn restart_covariance(&mut self) {
+        self.p = [[0.0; PARAMS]; PARAMS];
+        for (i, row) in self.p.iter_mut().enumerate() {
+            row[i] = P0;
+        }
     }
 
     /// The fit's poles (frequency Hz, damping) when they are a complex pair inside the
@@ -568,10 +636,11 @@ impl Band {
 
     /// Places the notch on the estimate, if there is one.
     fn place(&mut self, cascade: &mut NotchCascade, a: &AdaptiveConfig, ts_s: f64) {
-        let Some((f_hz, _)) = self.estimate(a, ts_s) else {
+        let Some((f_hz, zeta)) = self.estimate(a, ts_s) else {
             return;
         };
-        let notch = Biquad::notch_on_poles([self.theta[0], self.theta[1]], f_hz, a.zeta2, ts_s);
+        let poles = matched_quadratic(zeta, 2.0 * PI * f_hz, ts_s);
+        let notch = Biquad::notch_on_poles(poles, f_hz, a.zeta2, ts_s);
         cascade.stage_mut(self.stage).retune(&notch);
         for extra in 1..self.stages {
             cascade
@@ -579,27 +648,5 @@ impl Band {
                 .retune(&Biquad::IDENTITY);
         }
         self.notch_hz = Some(f_hz);
-        self.held = 0;
-    }
-
-    /// While following the track: move the notch once the estimate has held still for
-    /// `hold` samples and is outside the dead band.
-    fn follow(&mut self, cascade: &mut NotchCascade, a: &AdaptiveConfig, ts_s: f64, hold: usize) {
-        let Some((f_hz, _)) = self.estimate(a, ts_s) else {
-            self.held = 0;
-            return;
-        };
-        if self.held == 0 || (f_hz / self.held_hz - 1.0).abs() * 100.0 > a.stable_pct {
-            self.held_hz = f_hz;
-            self.held = 1;
-            return;
-        }
-        self.held += 1;
-        let far = self.notch_hz.map_or(true, |n| {
-            (f_hz / n - 1.0).abs() * 100.0 > a.retune_deadband_pct
-        });
-        if self.held >= hold && far {
-            self.place(cascade, a, ts_s);
-        }
     }
 }

@@ -330,11 +330,10 @@ impl Controller {
             Mode::Proposed | Mode::Conventional => self.notch_pzt.process(u2),
         };
         if let Some(a) = self.adaptive.as_mut() {
-            let w = a.excitation();
+            // VCM only: the PZT gets no command, so no excitation either.
+            let w = a.excitation(cfg.mode != Mode::VcmOnly);
             u_vcm_v += w[0];
-            if cfg.mode != Mode::VcmOnly {
-                u_pzt_v += w[1];
-            }
+            u_pzt_v += w[1];
             a.sent(u_vcm_v, u_pzt_v);
         }
         ControlOutput {

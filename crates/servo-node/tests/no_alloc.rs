@@ -97,3 +97,40 @@ fn the_servo_task_answers_samples_and_seeks_without_allocating() {
     assert_eq!(c.reset_commands, 5);
     assert_eq!(after - before, 0, "{} allocations", after - before);
 }
+
+#[test]
+fn the_adaptive_notches_identify_place_and_watch_without_allocating() {
+    // The shipped adaptive controller with a short spin-up, so that every path runs:
+    // the identification with its noise, the notches placed, the detectors, a
+    // re-identification (a band oscillating far over its trigger), a seek during it.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers/adaptive.toml");
+    let mut cfg = ControllerConfig::load(&path).unwrap();
+    cfg.adaptive.spin_up_id_ms = 5.0;
+    cfg.adaptive.spin_up_quiet_ms = 2.0;
+    cfg.adaptive.hold_ms = 1.0;
+    let mut ctl = Controller::new(&cfg).unwrap();
+    alloc::count_this_thread(true);
+    alloc::set_counting(true);
+    let before = alloc::thread_allocations();
+    let mut acc = 0.0;
+    for k in 0..3000 {
+        // Quiet, then a 6.8 kHz oscillation of 0.5 µm from sample 1000 on.
+        let y = if k < 1000 {
+            0.001 * (k % 7) as f64
+        } else {
+            0.5 * (2.0 * std::f64::consts::PI * 6800.0 * 25e-6 * k as f64).sin()
+        };
+        if k == 1300 {
+            ctl.seek(1.0).unwrap();
+        }
+        acc += ctl.step(y).u_pzt_v;
+    }
+    let after = alloc::thread_allocations();
+    assert!(acc.is_finite());
+    assert_eq!(after - before, 0, "{} allocations", after - before);
+    let a = ctl.adaptive().expect("adaptive.toml enables it");
+    assert!(
+        a.reidentifications() >= 1,
+        "the oscillation was never noticed"
+    );
+}

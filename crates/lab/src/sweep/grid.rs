@@ -6,7 +6,7 @@
 //! each member of a family), Td, seed, then seek length, the last varying fastest. Case
 //! `i` is the same case whatever the shard that runs it.
 //!
-//! Longer than ~600 lines (about 650 of code, the rest tests) on purpose: the file's
+//! Longer than ~600 lines (about 530 of code, the rest tests) on purpose: the file's
 //! keys, their checks and the plan that numbers the cases are one pass over the sweep
 //! file, and the case numbering that sharding relies on must be read in one place.
 
@@ -449,149 +449,32 @@ impl Plan {
         if modes.is_empty() {
             return Err(out_of_range("modes", "[]", "at least one mode"));
         }
-        let controller_labels = f
-            .controllers
-            .clone()
-            .unwrap_or_else(|| vec![PAPER.to_owned()]);
-        if controller_labels.is_empty() {
-            return Err(out_of_range("controllers", "[]", "at least one controller"));
-        }
-        let mut controllers = Vec::new();
-        for label in controller_labels {
-            let config = match Source::parse(&label) {
-                Source::Paper => ControllerConfig::default(),
-                Source::File(p) => ControllerConfig::load(&p)
-                    .and_then(|c| c.validate().map(|()| c))
-                    .map_err(|source| GridError::Controller {
-                        label: label.clone(),
-                        source,
-                    })?,
-            };
-            controllers.push(ControllerCase { label, config });
-        }
-
-        let drive_labels = match (&f.drives, &f.families) {
-            (Some(d), _) => d.clone(),
-            (None, Some(_)) => Vec::new(),
-            (None, None) => vec![PAPER.to_owned()],
-        };
-        let family_labels = f.families.clone().unwrap_or_default();
-        if drive_labels.is_empty() && family_labels.is_empty() {
-            return Err(out_of_range("drives", "[]", "at least one drive or family"));
-        }
-        let mut drives = Vec::new();
-        let mut drive_specs = Vec::new();
-        for label in drive_labels {
-            let config = match Source::parse(&label) {
-                Source::Paper => DriveConfig::default(),
-                Source::File(p) => DriveConfig::load(&p).map_err(|source| GridError::Drive {
-                    label: label.clone(),
-                    source,
-                })?,
-            };
-            drive_specs.push(DriveSpec {
-                label: label.clone(),
-                kind: "drive".to_owned(),
-                cases: 1,
-                fingerprint: config_fingerprint(&config),
-            });
-            drives.push(DriveCase {
-                label,
-                member: None,
-                variation: Variation::default(),
-                config,
-            });
-        }
-        for label in family_labels {
-            let fam_err = |source| GridError::Family {
-                label: label.clone(),
-                source,
-            };
-            let family = DriveFamily::load(Path::new(&label)).map_err(fam_err)?;
-            let members = family.members().map_err(fam_err)?;
-            let configs: Vec<&DriveConfig> = members.iter().map(|m| &m.drive).collect();
-            drive_specs.push(DriveSpec {
-                label: label.clone(),
-                kind: "family".to_owned(),
-                cases: members.len(),
-                fingerprint: config_fingerprint(&configs),
-            });
-            for m in members {
-                drives.push(DriveCase {
-                    label: label.clone(),
-                    member: Some(m.index),
-                    variation: m.variation,
-                    config: m.drive,
-                });
-            }
-        }
-
-        if let Some(tds) = &f.td_us {
-            if tds.is_empty() {
-                return Err(out_of_range("td_us", "[]", "at least one Td"));
-            }
-            if drives.iter().any(|d| d.variation.td_s.is_some()) {
-                return Err(GridError::Invalid {
-                    field: "td_us".to_owned(),
-                    reason: "a family of the sweep varies Td itself (its `td_us` axis); give Td \
-                             in one place"
-                        .to_owned(),
-                });
-            }
-            for (i, &td) in tds.iter().enumerate() {
-                for d in &drives {
-                    let ts_us = d.config.timing.ts_s * 1e6;
-                    if !(td.is_finite() && td >= 0.0 && td < ts_us) {
-                        return Err(out_of_range(
-                            &format!("td_us[{i}]"),
-                            td,
-                            format!("0 <= Td < Ts = {ts_us} µs of drive {}", d.label),
-                        ));
-                    }
-                }
-            }
-        }
+        let controllers = resolve_controllers(f)?;
+        let (drives, drive_specs) = resolve_drives(f)?;
+        check_td(f, &drives)?;
         let seeds = f.seeds.clone().unwrap_or_else(|| vec![1]);
         if seeds.is_empty() {
             return Err(out_of_range("seeds", "[]", "at least one seed"));
         }
-        let record_ms = f.record_ms.unwrap_or(DEFAULT_RECORD_MS);
-        if !(record_ms.is_finite() && record_ms > 0.0 && record_ms <= MAX_RECORD_MS) {
-            return Err(out_of_range(
-                "record_ms",
-                record_ms,
-                format!("0 < record_ms <= {MAX_RECORD_MS}"),
-            ));
-        }
-        // Every drive case must share one sample period: the record is counted in samples.
-        let ts_s = drives[0].config.timing.ts_s;
-        if let Some(d) = drives.iter().find(|d| d.config.timing.ts_s != ts_s) {
-            return Err(GridError::Invalid {
-                field: "drives".to_owned(),
-                reason: format!(
-                    "drive {} samples every {} s, drive {} every {} s: one sweep, one Ts",
-                    d.label, d.config.timing.ts_s, drives[0].label, ts_s
-                ),
-            });
-        }
-        let record_samples = ((record_ms * 1e-3) / ts_s).round().max(1.0) as usize;
-
+        let record_samples = record_samples(f, &drives)?;
         let per_td = f.td_us.as_ref().map_or(1, Vec::len);
-        let cases = controllers
-            .len()
-            .checked_mul(modes.len())
-            .and_then(|n| n.checked_mul(drives.len()))
-            .and_then(|n| n.checked_mul(per_td))
-            .and_then(|n| n.checked_mul(seeds.len()))
-            .and_then(|n| n.checked_mul(lengths_um.len()))
-            .filter(|&n| n <= MAX_CASES)
-            .ok_or_else(|| {
-                out_of_range(
-                    "cases",
-                    "(the product of every axis)",
-                    format!("at most {MAX_CASES}"),
-                )
-            })?;
+        let cases = [
+            modes.len(),
+            drives.len(),
+            per_td,
+            seeds.len(),
+            lengths_um.len(),
+        ]
+        .into_iter()
+        .try_fold(controllers.len(), usize::checked_mul)
+        .filter(|&n| n <= MAX_CASES)
+        .ok_or_else(|| {
+            out_of_range(
+                "cases",
+                "(the product of every axis)",
+                format!("at most {MAX_CASES}"),
+            )
+        })?;
         let grid = Grid {
             lengths_um,
             modes,
@@ -642,6 +525,144 @@ impl Plan {
             length_um: g.lengths_um[length],
         }
     }
+}
+
+/// The controllers of a sweep file (`paper` or files), each validated.
+fn resolve_controllers(f: &SweepFile) -> Result<Vec<ControllerCase>, GridError> {
+    let labels = f
+        .controllers
+        .clone()
+        .unwrap_or_else(|| vec![PAPER.to_owned()]);
+    if labels.is_empty() {
+        return Err(out_of_range("controllers", "[]", "at least one controller"));
+    }
+    labels
+        .into_iter()
+        .map(|label| {
+            let config = match Source::parse(&label) {
+                Source::Paper => ControllerConfig::default(),
+                Source::File(p) => ControllerConfig::load(&p)
+                    .and_then(|c| c.validate().map(|()| c))
+                    .map_err(|source| GridError::Controller {
+                        label: label.clone(),
+                        source,
+                    })?,
+            };
+            Ok(ControllerCase { label, config })
+        })
+        .collect()
+}
+
+/// The drive cases of a sweep file: its drive files, then every member of each family.
+fn resolve_drives(f: &SweepFile) -> Result<(Vec<DriveCase>, Vec<DriveSpec>), GridError> {
+    let drive_labels = match (&f.drives, &f.families) {
+        (Some(d), _) => d.clone(),
+        (None, Some(_)) => Vec::new(),
+        (None, None) => vec![PAPER.to_owned()],
+    };
+    let family_labels = f.families.clone().unwrap_or_default();
+    if drive_labels.is_empty() && family_labels.is_empty() {
+        return Err(out_of_range("drives", "[]", "at least one drive or family"));
+    }
+    let mut drives = Vec::new();
+    let mut specs = Vec::new();
+    for label in drive_labels {
+        let config = match Source::parse(&label) {
+            Source::Paper => DriveConfig::default(),
+            Source::File(p) => DriveConfig::load(&p).map_err(|source| GridError::Drive {
+                label: label.clone(),
+                source,
+            })?,
+        };
+        specs.push(DriveSpec {
+            label: label.clone(),
+            kind: "drive".to_owned(),
+            cases: 1,
+            fingerprint: config_fingerprint(&config),
+        });
+        drives.push(DriveCase {
+            label,
+            member: None,
+            variation: Variation::default(),
+            config,
+        });
+    }
+    for label in family_labels {
+        let fam_err = |source| GridError::Family {
+            label: label.clone(),
+            source,
+        };
+        let family = DriveFamily::load(Path::new(&label)).map_err(fam_err)?;
+        let members = family.members().map_err(fam_err)?;
+        let configs: Vec<&DriveConfig> = members.iter().map(|m| &m.drive).collect();
+        specs.push(DriveSpec {
+            label: label.clone(),
+            kind: "family".to_owned(),
+            cases: members.len(),
+            fingerprint: config_fingerprint(&configs),
+        });
+        drives.extend(members.into_iter().map(|m| DriveCase {
+            label: label.clone(),
+            member: Some(m.index),
+            variation: m.variation,
+            config: m.drive,
+        }));
+    }
+    Ok((drives, specs))
+}
+
+/// `td_us`: given once (not also by a family), each value 0 <= Td < Ts of every drive.
+fn check_td(f: &SweepFile, drives: &[DriveCase]) -> Result<(), GridError> {
+    let Some(tds) = &f.td_us else {
+        return Ok(());
+    };
+    if tds.is_empty() {
+        return Err(out_of_range("td_us", "[]", "at least one Td"));
+    }
+    if drives.iter().any(|d| d.variation.td_s.is_some()) {
+        return Err(GridError::Invalid {
+            field: "td_us".to_owned(),
+            reason: "a family of the sweep varies Td itself (its `td_us` axis); give Td \
+                     in one place"
+                .to_owned(),
+        });
+    }
+    for (i, &td) in tds.iter().enumerate() {
+        for d in drives {
+            let ts_us = d.config.timing.ts_s * 1e6;
+            if !(td.is_finite() && td >= 0.0 && td < ts_us) {
+                return Err(out_of_range(
+                    &format!("td_us[{i}]"),
+                    td,
+                    format!("0 <= Td < Ts = {ts_us} µs of drive {}", d.label),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The record in samples; every drive case must share one sample period.
+fn record_samples(f: &SweepFile, drives: &[DriveCase]) -> Result<usize, GridError> {
+    let record_ms = f.record_ms.unwrap_or(DEFAULT_RECORD_MS);
+    if !(record_ms.is_finite() && record_ms > 0.0 && record_ms <= MAX_RECORD_MS) {
+        return Err(out_of_range(
+            "record_ms",
+            record_ms,
+            format!("0 < record_ms <= {MAX_RECORD_MS}"),
+        ));
+    }
+    let ts_s = drives[0].config.timing.ts_s;
+    if let Some(d) = drives.iter().find(|d| d.config.timing.ts_s != ts_s) {
+        return Err(GridError::Invalid {
+            field: "drives".to_owned(),
+            reason: format!(
+                "drive {} samples every {} s, drive {} every {} s: one sweep, one Ts",
+                d.label, d.config.timing.ts_s, drives[0].label, ts_s
+            ),
+        });
+    }
+    Ok(((record_ms * 1e-3) / ts_s).round().max(1.0) as usize)
 }
 
 #[cfg(test)]

@@ -38,24 +38,23 @@ pub struct AdaptiveConfig {
     /// Damping ζ2 of the poles of an adapted notch (0 < ζ2 < 1): the resonance's zero
     /// damping, which the family leaves alone. Default 0.05 (the default drive's).
     pub zeta2: f64,
-    /// Pole dampings accepted from the identification (0 < min < max < 1); an estimate
-    /// outside is refused. Default [0.0005, 0.05].
+    /// Pole dampings of the identification (0 < min < max < 1): an estimate damped more
+    /// than max is refused, one damped less than min is taken as min (the notch then
+    /// leaves a dip, never a peak). Default [0.001, 0.05].
     pub zeta_range: [f64; 2],
     /// Forgetting factor of the recursive least squares (0.99 ..= 1). Default 0.9995
     /// (a memory of 2000 samples, 50 ms).
     pub forgetting: f64,
-    /// Keep identifying while following the track after the spin-up (from the loop's own
-    /// signals, no noise added), and move a notch when its resonance has moved. Default
-    /// true.
+    /// Watch the resonances while following the track after the spin-up, and identify
+    /// them again (with the noise, the notches back to the file's meanwhile) when one
+    /// shows itself. Default true.
     pub track_following: bool,
-    /// While following the track, a notch moves only when its resonance is estimated
-    /// this far from it, percent (0 ..= 10). Default 0.6.
-    pub retune_deadband_pct: f64,
-    /// ... and only when the estimate has stayed within this of itself for
-    /// `hold_ms`, percent (0 ..= 10). Default 0.2.
-    pub stable_pct: f64,
-    /// How long the estimate must hold still before a notch moves, ms (0 ..= 1000).
-    /// Default 10.
+    /// A band whose RMS of y (through its unit band-pass, over about 5 ms) passes this
+    /// starts a new identification, nm (> 0). Default 60: twice what the default drive's
+    /// runout gives in the VCM's band (about 32 nm; 13 and 9 nm in the PZT's).
+    pub trigger_nm: f64,
+    /// No new identification within this of a seek (its own transient is in the bands),
+    /// ms (0 ..= 1000). Default 10.
     pub hold_ms: f64,
 }
 
@@ -69,11 +68,10 @@ impl Default for AdaptiveConfig {
             excitation_pzt_v: 0.05,
             band_pct: 12.0,
             zeta2: 0.05,
-            zeta_range: [0.0005, 0.05],
+            zeta_range: [0.001, 0.05],
             forgetting: 0.9995,
             track_following: true,
-            retune_deadband_pct: 0.6,
-            stable_pct: 0.2,
+            trigger_nm: 60.0,
             hold_ms: 10.0,
         }
     }
@@ -131,12 +129,6 @@ pub(super) fn validate(a: &AdaptiveConfig) -> Result<(), ControllerConfigError> 
         format!("adaptive.zeta_range[0] = {} < max < 1", a.zeta_range[0]),
     )?;
     within("adaptive.forgetting", a.forgetting, 0.99, 1.0)?;
-    within(
-        "adaptive.retune_deadband_pct",
-        a.retune_deadband_pct,
-        0.0,
-        10.0,
-    )?;
-    within("adaptive.stable_pct", a.stable_pct, 0.0, 10.0)?;
+    check("adaptive.trigger_nm", a.trigger_nm, |v| v > 0.0, "> 0")?;
     within("adaptive.hold_ms", a.hold_ms, 0.0, 1000.0)
 }

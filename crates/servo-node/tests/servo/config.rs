@@ -38,6 +38,22 @@ fn the_shipped_tuned_and_robust_notch_files_change_only_what_they_say() {
         .all(|n| n.split_pct > 0.0));
     robust.notches = ControllerConfig::default().notches;
     assert_eq!(robust, ControllerConfig::default());
+    // adaptive.toml: the tuned schedule with robust notches until the spin-up has
+    // identified the resonances, and the identification on.
+    let mut adaptive = ControllerConfig::load(&dir.join("adaptive.toml")).unwrap();
+    assert!(Controller::new(&adaptive).is_ok());
+    assert!(adaptive.adaptive.enabled);
+    let tuned = ControllerConfig::load(&dir.join("tuned.toml")).unwrap();
+    assert_eq!(adaptive.schedule, tuned.schedule);
+    adaptive.adaptive = ControllerConfig::default().adaptive;
+    adaptive.notches = tuned.notches.clone();
+    assert_eq!(adaptive, tuned);
+    // Off by default, and absent from a file that does not use it.
+    assert!(!ControllerConfig::default().adaptive.enabled);
+    let text = toml::to_string(&ControllerConfig::default()).unwrap();
+    assert!(!text.contains("adaptive"), "{text}");
+    let e = ControllerConfig::from_toml_str("[adaptive]\nenable = true").unwrap_err();
+    assert!(e.to_string().contains("unknown field"), "{e}");
 }
 
 #[test]
@@ -182,6 +198,17 @@ const REJECTIONS: &[(&str, &str)] = &[
     ("[write_gate]\nwindow_fraction = inf", "write_gate.window_fraction"),
     ("[write_gate]\non_track_samples = 0", "write_gate.on_track_samples"),
     ("[write_gate]\non_track_samples = 1001", "write_gate.on_track_samples"),
+    ("[adaptive]\nspin_up_id_ms = 1001.0", "adaptive.spin_up_id_ms"),
+    ("[adaptive]\nspin_up_quiet_ms = -1.0", "adaptive.spin_up_quiet_ms"),
+    ("[adaptive]\nexcitation_vcm_v = 1.5", "adaptive.excitation_vcm_v"),
+    ("[adaptive]\nexcitation_pzt_v = nan", "adaptive.excitation_pzt_v"),
+    ("[adaptive]\nband_pct = 0.5", "adaptive.band_pct"),
+    ("[adaptive]\nzeta2 = 0.0", "adaptive.zeta2"),
+    ("[adaptive]\nzeta_range = [0.0, 0.05]", "adaptive.zeta_range[0]"),
+    ("[adaptive]\nzeta_range = [0.01, 0.005]", "adaptive.zeta_range[1]"),
+    ("[adaptive]\nforgetting = 0.9", "adaptive.forgetting"),
+    ("[adaptive]\ntrigger_nm = 0.0", "adaptive.trigger_nm"),
+    ("[adaptive]\nhold_ms = 2000.0", "adaptive.hold_ms"),
 ];
 
 #[test]
