@@ -26,6 +26,12 @@ pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
     const TOPIC: crate::names::Topic;
     /// The type name the services compare on open (`hdd-dual-stage/wire/v3/…`).
     const TYPE_NAME: &'static str;
+    /// What the message is, its doc comment (`CONTRACT.md` and the bindings show it).
+    const DOC: &'static str;
+    /// Every field in memory order, with its offset (`core::mem::offset_of!`), size and
+    /// doc comment: the layout the C header and the Python structures are generated from
+    /// ([`crate::layout`]).
+    const FIELDS: &'static [crate::layout::Field];
 }
 
 /// Common to every message of the contract. With feature `ipc`, a message is also
@@ -36,30 +42,47 @@ pub trait Message: Copy + Default + core::fmt::Debug + 'static {
     const TOPIC: crate::names::Topic;
     /// The type name the services compare on open (`hdd-dual-stage/wire/v3/…`).
     const TYPE_NAME: &'static str;
+    /// What the message is, its doc comment (`CONTRACT.md` and the bindings show it).
+    const DOC: &'static str;
+    /// Every field in memory order, with its offset (`core::mem::offset_of!`), size and
+    /// doc comment: the layout the C header and the Python structures are generated from
+    /// ([`crate::layout`]).
+    const FIELDS: &'static [crate::layout::Field];
 }
 
 macro_rules! message {
     (
-        $(#[$meta:meta])*
+        $(#[doc = $doc:literal])*
         pub struct $name:ident : $topic:ident = $tname:literal {
-            $( $(#[$fmeta:meta])* pub $field:ident : $ty:ty, )*
+            $( $(#[doc = $fdoc:literal])* pub $field:ident : $ty:ident, )*
         }
     ) => {
         #[repr(C)]
         #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
         #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
         #[cfg_attr(feature = "ipc", type_name($tname))]
-        $(#[$meta])*
+        $(#[doc = $doc])*
         pub struct $name {
-            $( $(#[$fmeta])* pub $field: $ty, )*
+            $( $(#[doc = $fdoc])* pub $field: $ty, )*
         }
 
         impl Message for $name {
             const TOPIC: crate::names::Topic = crate::names::Topic::$topic;
             const TYPE_NAME: &'static str = $tname;
+            const DOC: &'static str = concat!($($doc),*);
+            const FIELDS: &'static [crate::layout::Field] = &[
+                $( crate::layout::Field {
+                    name: stringify!($field),
+                    scalar: <$ty as crate::layout::ScalarType>::SCALAR,
+                    offset: core::mem::offset_of!($name, $field),
+                    size: core::mem::size_of::<$ty>(),
+                    doc: concat!($($fdoc),*),
+                }, )*
+            ];
         }
 
         crate::csv_record!($name { $($field),* });
+        crate::packed_record!($name { $($field: $ty),* });
     };
 }
 
@@ -236,14 +259,18 @@ pub const MODE_PROPOSED: u32 = 0;
 pub const MODE_CONVENTIONAL: u32 = 1;
 /// [`ServoTelemetry::mode`] of `Mode::VcmOnly`.
 pub const MODE_VCM_ONLY: u32 = 2;
+/// [`ServoTelemetry::mode`] of a control law of the user's own (servo-node's
+/// `ControlLaw` trait, or a servo process in another language).
+pub const MODE_USER: u32 = 100;
 
 /// Every servo mode of the contract: its [`ServoTelemetry::mode`] code and its name, as
 /// controller files, scenario files, command lines and reports spell it. The one table
 /// of mode names: everything else converts through [`mode_name`] and [`mode_code`].
-pub const MODES: [(u32, &str); 3] = [
+pub const MODES: [(u32, &str); 4] = [
     (MODE_PROPOSED, "proposed"),
     (MODE_CONVENTIONAL, "conventional"),
     (MODE_VCM_ONLY, "vcm-only"),
+    (MODE_USER, "user"),
 ];
 
 /// The name of a mode code (`None` for a code no mode has).
@@ -307,7 +334,7 @@ message! {
         /// Plant restarts detected so far (a new `plant_run_id`, or seq going back);
         /// at each the estimator was re-initialised from the measured position.
         pub plant_restarts_total: u64,
-        /// [`MODE_PROPOSED`], [`MODE_CONVENTIONAL`] or [`MODE_VCM_ONLY`].
+        /// [`MODE_PROPOSED`], [`MODE_CONVENTIONAL`], [`MODE_VCM_ONLY`] or [`MODE_USER`].
         pub mode: u32,
         /// 1 when the head is on track and writes are allowed: |PES| within the write
         /// window (±10 % of the track pitch by default) for the last N samples in a row;

@@ -99,6 +99,14 @@ pub fn monitor_args(s: &Scenario, dir: &Path) -> monitor::cli::RecordArgs {
         cpu: s.file.cpu.monitor,
         expect_samples: Some(s.file.samples),
         scenario: Some(s.file.name.clone()),
+        mcap: m.mcap,
+        mcap_compression: m.mcap_compression,
+        plotjuggler: m.plotjuggler.as_deref().map(|a| {
+            a.parse()
+                .expect("monitor.plotjuggler was checked when the scenario loaded")
+        }),
+        view_service: m.view_service,
+        view_every: m.view_every,
         ..monitor::cli::RecordArgs::new(s.instance.clone(), dir.join("monitor"))
     }
 }
@@ -183,6 +191,21 @@ mod tests {
         assert_eq!(m.cpu, f.cpu.monitor);
         assert_eq!(m.track_following.len(), f.track_following.len());
         assert_eq!(m.sched, f.monitor.sched);
+        assert!(!m.mcap && m.plotjuggler.is_none() && !m.view_service);
+        let mut out = s.clone();
+        out.file.monitor.mcap = true;
+        out.file.monitor.plotjuggler = Some("127.0.0.1:9870".into());
+        out.file.monitor.view_service = true;
+        out.file.monitor.view_every = 40;
+        let line = monitor_args(&out, dir).to_args().join(" ");
+        for flag in [
+            "--mcap --mcap-compression none",
+            "--plotjuggler 127.0.0.1:9870",
+            "--view-service",
+            "--view-every 40",
+        ] {
+            assert!(line.contains(flag), "{flag}: {line}");
+        }
 
         // What the default scenario asks for, spelled on the children's command lines.
         let plant = p.to_args().join(" ");

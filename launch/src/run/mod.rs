@@ -16,6 +16,7 @@ pub mod bridge;
 pub mod diverged;
 mod host;
 mod supervise;
+mod tap;
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -43,8 +44,10 @@ pub const LOOP_ROLES: [&str; 3] = [LAUNCH_ROLE, loop_ipc::PLANT_ROLE, loop_ipc::
 pub enum Role {
     /// The emulated drive.
     Plant,
-    /// The controller.
+    /// The controller (servo-node).
     Servo,
+    /// A servo of the user's own: the scenario's `[servo] command`.
+    ExternalServo,
     /// The recorder.
     Monitor,
     /// The DSP bridge, in the plant's place (a `[bridge]` run).
@@ -59,6 +62,7 @@ impl Role {
         match self {
             Role::Plant => "plant-node",
             Role::Servo => "servo-node",
+            Role::ExternalServo => "external-servo",
             Role::Monitor => "monitor",
             Role::Bridge => "bridge-node",
             Role::Board => "board-emu",
@@ -70,7 +74,7 @@ impl Role {
         match self {
             // The bridge and its board are the plant side of the loop.
             Role::Plant | Role::Bridge | Role::Board => ExitCode::PlantFailed,
-            Role::Servo => ExitCode::ServoFailed,
+            Role::Servo | Role::ExternalServo => ExitCode::ServoFailed,
             Role::Monitor => ExitCode::MonitorFailed,
         }
     }
@@ -112,15 +116,25 @@ pub enum RunError {
     /// Live processes hold the instance: nothing was started, nothing of theirs touched.
     #[error("refusing to start: {0}")]
     InstanceBusy(wire::WireError),
-    /// The closed loop diverged: the report could not be built from its traces.
-    #[error("{0}")]
-    Diverged(String),
+    /// The closed loop diverged or the arm hit a crash stop (the loop lost the head): the
+    /// report could not be built from its traces.
+    #[error("{what} (traces in {})", traces.display())]
+    Diverged {
+        /// What diverged first, or where the arm hit the stop, in words.
+        what: String,
+        /// The run directory that keeps the traces.
+        traces: PathBuf,
+    },
+    /// The servo speaks another contract version (or its services another quality of
+    /// service's types): refused before the plant started, both versions named.
+    #[error("refusing the servo: {}", contract_words(.0))]
+    Contract(wire::WireError),
 }
 
 impl RunError {
     /// The launcher's exit code: failure (setup), plant/servo/monitor failed (a monitor
     /// that fails during the run stops nothing), interrupted, leftovers, instance busy,
-    /// diverged.
+    /// diverged, contract mismatch.
     pub fn exit_code(&self) -> ExitCode {
         match self {
             RunError::Setup(_) => ExitCode::Failure,
@@ -131,8 +145,28 @@ impl RunError {
             RunError::Interrupted => ExitCode::Interrupted,
             RunError::Leftovers(_) => ExitCode::Leftovers,
             RunError::InstanceBusy(_) => ExitCode::InstanceBusy,
-            RunError::Diverged(_) => ExitCode::Diverged,
+            RunError::Diverged { .. } => ExitCode::Diverged,
+            RunError::Contract(_) => ExitCode::Contract,
         }
+    }
+}
+
+/// A servo's contract mismatch in the launcher's words: both versions and type names,
+/// and what to do.
+fn contract_words(e: &wire::WireError) -> String {
+    match e {
+        wire::WireError::ContractMismatch {
+            service,
+            ours,
+            theirs,
+            our_type,
+            their_type,
+        } => format!(
+            "it speaks {theirs} ({their_type}) on `{service}`, this run (plant-node, the \
+             monitor, the launcher) speaks contract v{ours} ({our_type}): give the servo \
+             the type names of contract v{ours} (crates/wire/CONTRACT.md)"
+        ),
+        e => e.to_string(),
     }
 }
 
@@ -146,9 +180,10 @@ pub struct LaunchOptions {
 }
 
 /// Runs a scenario in process (lockstep): the traces the nodes would write, from the
-/// same tasks the nodes run ([`lab::inproc::run_schedule`]).
+/// same tasks the nodes run ([`lab::inproc::run_schedule`], with this executable's law:
+/// [`crate::law::servo_law`]).
 pub fn run_inproc(s: &Scenario) -> Result<(Vec<PlantTruth>, Vec<ServoTelemetry>), RunError> {
-    lab::inproc::run_schedule(
+    (crate::law::servo_law().run_schedule)(
         &s.drive,
         &s.controller,
         s.file.seed,
@@ -205,6 +240,13 @@ fn make_run_dir(s: &Scenario, opts: &LaunchOptions) -> Result<PathBuf, RunError>
 /// nodes (a run that was killed) are removed, and said on stderr.
 pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunReport, RunError> {
     check_timing(s)?;
+    // The servo's law must accept the controller file before anything starts (an
+    // external servo's law is its own: the file gives the loop's timing and pitch).
+    let law = crate::law::servo_law();
+    if s.servo.is_none() {
+        (law.check)(&s.controller)
+            .map_err(|e| RunError::Setup(format!("the controller file for {}: {e}", law.name)))?;
+    }
     if s.file.transport == Transport::Ipc {
         claim(&s.instance)?;
     }
@@ -227,52 +269,7 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
         }
         Transport::Ipc => {
             let without = run_ipc(s, &dir, opts, stop)?;
-            let mut monitor_failed = without.monitor;
-            let truth: Vec<PlantTruth> = read_csv(&dir.join("truth.csv"))
-                .map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))?;
-            let tele_path = dir.join("telemetry.csv");
-            let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
-                // A servo that was killed wrote no trace: the report is the plant's.
-                Vec::new()
-            } else {
-                read_csv(&tele_path)
-                    .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
-            };
-            check_divergence(&truth, &tele, &dir)?;
-            let host_path = dir.join(host::HOST_CSV);
-            let samples: Vec<HostSample> = if host_path.exists() {
-                read_csv(&host_path)
-                    .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
-            } else {
-                Vec::new()
-            };
-            let mut rep =
-                report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
-            let read = |f: &str| -> Option<serde_json::Value> {
-                serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
-            };
-            let mut rt = serde_json::Map::new();
-            for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
-                if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
-                    rt.insert(node.into(), v);
-                }
-            }
-            rep.rt = Some(serde_json::Value::Object(rt));
-            if s.file.bridge.is_some() {
-                rep.link = read("bridge.json");
-            }
-            if monitor_failed.is_none() && s.file.monitor.enabled {
-                // The monitor's summary as its type: a summary it could not write whole,
-                // or one that does not read, is the monitor's failure, said with the file.
-                match crate::report::MonitorBrief::read(&dir.join("monitor")) {
-                    Ok(m) => rep.monitor = Some(m),
-                    Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
-                }
-            }
-            rep.monitor_failed = monitor_failed;
-            rep.servo_failed = without.servo;
-            rep.link_failed = without.link;
-            rep
+            ipc_report(s, &dir, without)?
         }
     };
     rep.run_dir = Some(dir.display().to_string());
@@ -283,10 +280,94 @@ pub fn run(s: &Scenario, opts: &LaunchOptions, stop: &AtomicBool) -> Result<RunR
     Ok(rep)
 }
 
+/// The plant side's trace of an ipc run: plant-node's or the emulator's `truth.csv`;
+/// for a board that writes no truth (a `[bridge]` run without `truth.csv`), the bridge's
+/// link trace ([`bridge::LINK_CSV`]), which the report reads as the measured view.
+fn plant_side_trace(s: &Scenario, dir: &std::path::Path) -> Result<Vec<PlantTruth>, RunError> {
+    let truth = dir.join("truth.csv");
+    if s.file.bridge.is_some() && !truth.exists() {
+        let link = dir.join(bridge::LINK_CSV);
+        return read_csv(&link).map_err(|e| {
+            RunError::Setup(format!(
+                "reading the bridge's link trace (the board wrote no truth.csv): {e}"
+            ))
+        });
+    }
+    read_csv(&truth).map_err(|e| RunError::Setup(format!("reading the plant's trace: {e}")))
+}
+
+/// The report of an ipc run from its run directory: the traces, the host samples, the
+/// nodes' real-time knobs, the link, the monitor's brief, and what ran on without whom.
+fn ipc_report(
+    s: &Scenario,
+    dir: &std::path::Path,
+    without: supervise::RanOnWithout,
+) -> Result<RunReport, RunError> {
+    let mut monitor_failed = without.monitor;
+    let truth = plant_side_trace(s, dir)?;
+    let tele_path = dir.join("telemetry.csv");
+    let tele: Vec<ServoTelemetry> = if without.servo.is_some() && !tele_path.exists() {
+        // A servo that was killed wrote no trace: the report is the plant's.
+        Vec::new()
+    } else {
+        read_csv(&tele_path)
+            .map_err(|e| RunError::Setup(format!("reading the servo's trace: {e}")))?
+    };
+    // What an external servo sends is the drive's business: its NaN is a refused
+    // command in the plant's trace, not a divergence of the project's loop.
+    let servo_tele: &[ServoTelemetry] = if s.servo.is_some() { &[] } else { &tele };
+    check_divergence(&truth, servo_tele, dir)?;
+    let host_path = dir.join(host::HOST_CSV);
+    let samples: Vec<HostSample> = if host_path.exists() {
+        read_csv(&host_path)
+            .map_err(|e| RunError::Setup(format!("reading {}: {e}", host::HOST_CSV)))?
+    } else {
+        Vec::new()
+    };
+    let mut rep = report::build(s, &truth, &tele, &samples, true).map_err(RunError::Setup)?;
+    let read = |f: &str| -> Option<serde_json::Value> {
+        serde_json::from_str(&std::fs::read_to_string(dir.join(f)).ok()?).ok()
+    };
+    let mut rt = serde_json::Map::new();
+    for (node, file) in [("plant", "plant.json"), ("servo", "servo.json")] {
+        if let Some(v) = read(file).and_then(|v| v.get("rt").cloned()) {
+            rt.insert(node.into(), v);
+        }
+    }
+    rep.safety.commands = read("plant.json")
+        .as_ref()
+        .and_then(crate::report::CommandsBrief::of_plant_summary);
+    rep.rt = Some(serde_json::Value::Object(rt));
+    if s.file.bridge.is_some() {
+        rep.link = read("bridge.json");
+    }
+    if monitor_failed.is_none() && s.file.monitor.enabled {
+        // The monitor's summary as its type: a summary it could not write whole, or one
+        // that does not read, is the monitor's failure, said with the file.
+        match crate::report::MonitorBrief::read(&dir.join("monitor")) {
+            Ok(m) => rep.monitor = Some(m),
+            Err(e) => monitor_failed = Some(format!("its summary does not read: {e}")),
+        }
+    }
+    rep.monitor_failed = monitor_failed;
+    rep.servo_failed = without.servo;
+    rep.link_failed = without.link;
+    Ok(rep)
+}
+
 /// Whether a run gets the quick doctor (and its nodes `--doctor`): an ipc run in real
 /// time. Lockstep and in-process runs have no real time to judge.
 pub fn needs_doctor(s: &Scenario) -> bool {
     s.file.transport == Transport::Ipc && s.file.clock == node_runtime::ClockMode::Realtime
+}
+
+/// What diverged first in a run's traces (a non-finite value, or the arm at a crash
+/// stop), in words; `None` for a loop that held. The check of every run before its
+/// report (and of the Python package's in-process runs).
+pub fn divergence(truth: &[PlantTruth], tele: &[ServoTelemetry]) -> Option<String> {
+    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
+    // so both end the run the same way, with what happened first.
+    diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth))
 }
 
 /// A diverged loop is an error that names what diverged (the traces stay in the run
@@ -296,13 +377,11 @@ fn check_divergence(
     tele: &[ServoTelemetry],
     dir: &std::path::Path,
 ) -> Result<(), RunError> {
-    // A loop that diverges drives the arm into a crash stop first (the stops hold it),
-    // so both end the run the same way, with what happened first.
-    match diverged::first_divergence(truth, tele).or_else(|| diverged::first_crash_stop(truth)) {
-        Some(what) => Err(RunError::Diverged(format!(
-            "{what} (traces in {})",
-            dir.display()
-        ))),
+    match divergence(truth, tele) {
+        Some(what) => Err(RunError::Diverged {
+            what,
+            traces: dir.to_path_buf(),
+        }),
         None => Ok(()),
     }
 }

@@ -172,6 +172,30 @@ pub(super) fn monitor(
             "must be in -20..=19".into(),
         ));
     }
+    if !(1..=monitor::view::MAX_VIEW_EVERY).contains(&m.view_every) {
+        return Err(f.err(
+            "monitor.view_every",
+            m.view_every.to_string(),
+            format!("must be in 1..={} (ticks)", monitor::view::MAX_VIEW_EVERY),
+        ));
+    }
+    if let Some(addr) = &m.plotjuggler {
+        if addr.parse::<std::net::SocketAddr>().is_err() {
+            return Err(f.err(
+                "monitor.plotjuggler",
+                addr.clone(),
+                "must be an IP address and port, e.g. \"127.0.0.1:9870\" (PlotJuggler's UDP server)".into(),
+            ));
+        }
+    }
+    let outputs = m.mcap || m.plotjuggler.is_some() || m.view_service;
+    if outputs && !m.enabled {
+        return Err(f.err(
+            "monitor.enabled",
+            "false".into(),
+            "mcap, plotjuggler and view_service are the monitor's: set enabled = true".into(),
+        ));
+    }
     if m.enabled && transport == Transport::Inproc {
         return Err(f.err(
             "monitor.enabled",
@@ -260,4 +284,35 @@ pub(super) fn drive_with_safety(
             .map_or_else(|| PathBuf::from(Source::PAPER), Path::to_path_buf),
         message: format!("with [safety] applied: {e}"),
     })
+}
+
+/// The `[servo]` table: an external servo runs over ipc, runs its own law (no `mode`),
+/// and its program exists ([`crate::servo::ServoConfig::check`]).
+pub(super) fn external_servo(
+    file: &ScenarioFile,
+    instance: &wire::Instance,
+    base: &Path,
+    f: Fields,
+) -> Result<Option<crate::servo::ExternalServo>, ScenarioError> {
+    let Some(servo) = &file.servo else {
+        return Ok(None);
+    };
+    if file.transport == Transport::Inproc {
+        return Err(f.err(
+            "servo.command",
+            format!("{:?}", servo.command),
+            "an external servo is a process of its own: use transport = \"ipc\"".into(),
+        ));
+    }
+    if let Some(m) = file.mode {
+        return Err(f.err(
+            "mode",
+            format!("{:?}", m.as_str()),
+            "an external servo ([servo] command) runs its own law: leave `mode` out".into(),
+        ));
+    }
+    servo
+        .check(instance.as_str(), base)
+        .map(Some)
+        .map_err(|(k, v, a)| f.err(&k, v, a))
 }

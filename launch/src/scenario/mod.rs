@@ -137,6 +137,26 @@ pub struct MonitorConfig {
     /// The monitor's nice value, −20 … 19 (below 0 needs privilege).
     #[serde(default)]
     pub nice: i32,
+    /// Also write the run as an MCAP file, `monitor/run.mcap` (`monitor record --mcap`).
+    #[serde(default)]
+    pub mcap: bool,
+    /// The MCAP file's chunk compression: `"none"` (the default) or `"lz4"`.
+    #[serde(default)]
+    pub mcap_compression: monitor::cli::McapCompression,
+    /// Stream the decimated view live to PlotJuggler's UDP server at this address
+    /// (`"127.0.0.1:9870"`, its default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plotjuggler: Option<String>,
+    /// Publish the decimated view on `hdd-servo/INSTANCE/view` for another desk.
+    #[serde(default)]
+    pub view_service: bool,
+    /// The view's decimation: one sample every N ticks (1 … 4000).
+    #[serde(default = "default_view_every")]
+    pub view_every: u64,
+}
+
+fn default_view_every() -> u64 {
+    monitor::view::DEFAULT_VIEW_EVERY
 }
 
 fn default_drain_interval_ms() -> u32 {
@@ -151,6 +171,11 @@ impl Default for MonitorConfig {
             drain_interval_ms: default_drain_interval_ms(),
             sched: monitor::cli::Sched::default(),
             nice: 0,
+            mcap: false,
+            mcap_compression: monitor::cli::McapCompression::default(),
+            plotjuggler: None,
+            view_service: false,
+            view_every: default_view_every(),
         }
     }
 }
@@ -212,6 +237,10 @@ pub struct ScenarioFile {
     /// board emulator), with its link delay D; absent: the emulated drive (plant-node).
     #[serde(default)]
     pub bridge: Option<crate::bridge::BridgeConfig>,
+    /// The servo is an external program (`[servo] command = [...]`, any language that
+    /// speaks `crates/wire/CONTRACT.md`); absent: servo-node with `controller`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub servo: Option<crate::servo::ServoConfig>,
 }
 
 fn default_transport() -> Transport {
@@ -250,6 +279,10 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// Where the controller came from.
     pub controller_source: Source,
+    /// The external servo of a `[servo]` table, checked (its program found); `None`:
+    /// servo-node runs `controller`. The controller file still gives the loop's timing
+    /// (checked against the drive's) and the write gate's track pitch.
+    pub servo: Option<crate::servo::ExternalServo>,
 }
 
 /// Where a configuration comes from: `paper` or a file (the one type of node-runtime).
@@ -353,6 +386,7 @@ impl Scenario {
         }
         check::track_pitch(&file.monitor, &controller, f)?;
         check::drive_with_safety(&file, &mut drive, &drive_source, path)?;
+        let servo = check::external_servo(&file, &instance, base, f)?;
         Ok(Scenario {
             file,
             instance,
@@ -360,6 +394,7 @@ impl Scenario {
             drive_source,
             controller,
             controller_source,
+            servo,
         })
     }
 
@@ -372,6 +407,19 @@ impl Scenario {
     /// The sample period, s.
     pub fn ts_s(&self) -> f64 {
         self.drive.timing.ts_s
+    }
+}
+
+impl ScenarioFile {
+    /// The file as `launch run FILE --transport inproc --clock lockstep` runs it: in
+    /// process, in simulated time, without a monitor process (the monitor records an
+    /// ipc run). Check the result with [`Scenario::from_file`]. The Python package's
+    /// in-process runs take every scenario this way.
+    pub fn in_process(mut self) -> ScenarioFile {
+        self.transport = Transport::Inproc;
+        self.clock = ClockMode::Lockstep;
+        self.monitor.enabled = false;
+        self
     }
 }
 
@@ -398,6 +446,22 @@ mod tests {
     }
 
     const MINIMAL: &str = "name = \"t\"\nclock = \"lockstep\"\nsamples = 1000\n";
+
+    #[test]
+    fn every_shipped_scenario_runs_in_process_with_its_own_schedule() {
+        for name in ["default", "lockstep", "tuned-host", "bridge"] {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+            let path = dir.join(format!("{name}.toml"));
+            let s = Scenario::load(&path).unwrap();
+            let inproc = Scenario::from_file(s.file.clone().in_process(), &path, &dir)
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(inproc.file.transport, Transport::Inproc);
+            assert_eq!(inproc.file.clock, ClockMode::Lockstep);
+            assert!(!inproc.file.monitor.enabled);
+            assert_eq!(seek_requests(&inproc), seek_requests(&s), "{name}");
+            assert_eq!(inproc.controller, s.controller, "{name}");
+        }
+    }
 
     #[test]
     fn the_default_scenario_loads() {
@@ -471,6 +535,10 @@ mod tests {
             ("samples = 1000", "samples = 1000\n[realtime]\npriority = 100", "realtime.priority"),
             ("samples = 1000", "samples = 1000\ninstance = \"a/b\"", "instance"),
             ("clock = \"lockstep\"", "clock = \"realtime\"\ntransport = \"inproc\"", "transport"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nview_every = 0", "monitor.view_every"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nplotjuggler = \"localhost\"", "monitor.plotjuggler"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nmcap = true", "monitor.enabled"),
+            ("samples = 1000", "samples = 1000\n[monitor]\nenabled = true\nmcap_compression = \"zstd\"", "mcap_compression"),
         ];
         for (from, to, key) in cases {
             let text = MINIMAL.replace(from, to);
