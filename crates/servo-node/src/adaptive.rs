@@ -221,6 +221,8 @@ pub struct AdaptiveNotches {
     /// Samples since the start; the identification ends at `id_samples`.
     k: usize,
     id_samples: usize,
+    /// The identification and its quiet: the detectors watch from here on.
+    ready_samples: usize,
     hold_samples: usize,
     /// Samples since the last seek (saturating).
     since_seek: usize,
@@ -285,6 +287,7 @@ impl AdaptiveNotches {
             bands,
             k: 0,
             id_samples: a.id_samples(ts),
+            ready_samples: a.spin_up_samples(ts),
             hold_samples: ((a.hold_ms * 1e-3) / ts).round() as usize,
             since_seek: usize::MAX,
             fallback: [
@@ -331,8 +334,16 @@ impl AdaptiveNotches {
                 band.place(cascade, &self.cfg, self.ts_s);
             }
         }
+        // The detectors watch only once the spin-up's quiet is over (the ringing the
+        // noise left is no resonance that moved), from a clean start.
+        if self.k == self.ready_samples {
+            for band in self.bands.iter_mut().flatten() {
+                band.power_um2 = 0.0;
+            }
+        }
+        let armed = self.k > self.ready_samples;
         let quiet_since_seek = self.since_seek >= self.hold_samples;
-        if alarm && self.cfg.track_following && !fit && quiet_since_seek {
+        if alarm && armed && self.cfg.track_following && quiet_since_seek {
             self.reidentify(vcm, pzt);
         }
         self.since_seek = self.since_seek.saturating_add(1);

@@ -110,6 +110,7 @@ fn the_adaptive_notches_identify_place_and_watch_without_allocating() {
     cfg.adaptive.spin_up_quiet_ms = 2.0;
     cfg.adaptive.hold_ms = 1.0;
     let mut ctl = Controller::new(&cfg).unwrap();
+    let _serial = test_support::serial();
     alloc::count_this_thread(true);
     alloc::set_counting(true);
     let before = alloc::thread_allocations();
