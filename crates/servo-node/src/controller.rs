@@ -3,6 +3,7 @@
 
 use nalgebra::Complex;
 
+use crate::adaptive::AdaptiveNotches;
 use crate::cnf;
 use crate::config::{ControllerConfig, ControllerConfigError, Mode};
 use crate::estimator::{Estimator, Input};
@@ -141,6 +142,8 @@ pub struct Controller {
     yr_um: f64,
     in_flight: InFlight,
     gamma_override: Option<f64>,
+    /// `[adaptive]`: the identification that moves the notches (`None`: off).
+    adaptive: Option<AdaptiveNotches>,
 }
 
 /// The law outputs still in flight to the drive, newest first: `u[j]` = u_{k−1−j} for
@@ -245,6 +248,7 @@ impl Controller {
             yr_um: 0.0,
             in_flight: InFlight::new(cfg.timing.delay_periods),
             gamma_override: None,
+            adaptive: AdaptiveNotches::new(cfg),
         })
     }
 
@@ -302,6 +306,9 @@ impl Controller {
         self.ptos = Self::ptos_for(cfg, zeta1);
         self.gains = Self::gains_for(&self.fixed, &self.ptos, zeta1, beta);
         self.yr_um = yr_um;
+        if let Some(a) = self.adaptive.as_mut() {
+            a.on_seek(&mut self.notch_vcm, &mut self.notch_pzt);
+        }
         Ok(())
     }
 
@@ -311,6 +318,9 @@ impl Controller {
     /// CNF (eq. 23) on that state, saturation, estimator time update with the saturated
     /// law outputs, then the notches (eq. 1).
     pub fn step(&mut self, y_meas_um: f64) -> ControlOutput {
+        if let Some(a) = self.adaptive.as_mut() {
+            a.observe(y_meas_um, &mut self.notch_vcm, &mut self.notch_pzt);
+        }
         let cfg = &self.fixed.cfg;
         let x_hat = self.estimator.measure(y_meas_um);
         let x = if cfg.predict_delay {
@@ -347,12 +357,19 @@ impl Controller {
         self.estimator.time_update(&x_hat, &u_old, &u_new);
         self.in_flight.push(u);
 
-        let u_vcm_v = self.notch_vcm.process(u1);
-        let u_pzt_v = if pzt_on {
+        let mut u_vcm_v = self.notch_vcm.process(u1);
+        let mut u_pzt_v = if pzt_on {
             self.notch_pzt.process(u2)
         } else {
             0.0
         };
+        if let Some(a) = self.adaptive.as_mut() {
+            // VCM only: the PZT gets no command, so no excitation either.
+            let w = a.excitation(pzt_on);
+            u_vcm_v += w[0];
+            u_pzt_v += w[1];
+            a.sent(u_vcm_v, u_pzt_v);
+        }
         ControlOutput {
             u_vcm_v,
             u_pzt_v,
@@ -408,8 +425,9 @@ impl Controller {
         self.estimator
             .set_prior(crate::estimator::State::new(y_um, v_um_per_s, 0.0, 0.0));
         self.in_flight = InFlight::new(self.fixed.cfg.timing.delay_periods);
-        self.notch_vcm = self.fixed.notch_vcm;
-        self.notch_pzt = self.fixed.notch_pzt;
+        // Memories only: adapted notches stay where the identification put them.
+        self.notch_vcm.reset();
+        self.notch_pzt.reset();
     }
 
     /// The gains in force.
@@ -441,6 +459,12 @@ impl Controller {
         self.yr_um = 0.0;
         self.in_flight = InFlight::new(cfg.timing.delay_periods);
         self.gamma_override = None;
+        self.adaptive = AdaptiveNotches::new(cfg);
+    }
+
+    /// The adaptive notches' identification (`None` unless `adaptive.enabled`).
+    pub fn adaptive(&self) -> Option<&AdaptiveNotches> {
+        self.adaptive.as_ref()
     }
 
     /// ANALYSIS HOOK, not part of the paper's controller: fixes γ of the CNF law (eq. 23)

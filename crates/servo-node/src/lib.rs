@@ -12,6 +12,8 @@
 //! - [`cnf`]: the composite nonlinear feedback law for the PZT (eq. 15–23, 35, 40);
 //! - [`schedule`]: the damping schedule ζ1(yr) (eq. 36), or a tuned table of ζ1 and β
 //!   over the seek length;
+//! - [`adaptive`]: adaptive notches (not the paper's, off by default): each resonance
+//!   identified online and its notch placed on it;
 //! - [`controller`]: the whole loop, one [`Controller::step`] per 25 µs sample;
 //! - [`config`]: the TOML parameters ([`ControllerConfig`]) and their validation.
 //!
@@ -67,6 +69,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod adaptive;
 #[cfg(feature = "node")]
 pub mod cli;
 pub mod cnf;
@@ -85,7 +88,8 @@ pub mod seeks;
 pub mod task;
 
 pub use config::{
-    CnfConfig, ControllerConfig, ControllerConfigError, DecoupledConfig, DecoupledSeek, EdgeConfig,
+    AdaptiveConfig, CnfConfig, ControllerConfig, ControllerConfigError, DecoupledConfig, DecoupledSeek,
+    EdgeConfig,
     EstimatorConfig, Mode, NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig,
     ScheduleConfig, ScheduleRow, TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT,
     MAX_SCHEDULE_ROWS,

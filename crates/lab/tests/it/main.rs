@@ -2,6 +2,7 @@
 //! instead of one per file).
 
 mod decoupled;
+mod adaptive;
 mod delay;
 mod faults_sim;
 mod paper;

@@ -8,6 +8,7 @@
 //! reveal (an unstable estimator).
 
 mod decoupled;
+mod adaptive;
 mod error;
 mod safety;
 mod user_law;
@@ -16,6 +17,7 @@ mod validate;
 use serde::{Deserialize, Serialize};
 
 pub use decoupled::{DecoupledConfig, DecoupledSeek};
+pub use adaptive::AdaptiveConfig;
 pub use error::ControllerConfigError;
 pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
 
@@ -129,6 +131,14 @@ pub struct ControllerConfig {
     /// ([`ControllerConfig::user_law_value`], [`ControllerConfig::check_user_law_names`]).
     /// Empty by default; the paper's controller refuses a file that has any.
     pub user_law: std::collections::BTreeMap<String, f64>,
+    /// Adaptive notches (not the paper's): identify each resonance and place its notch
+    /// there. Default off (`enabled = false`); absent from a file that does not use it.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub adaptive: AdaptiveConfig,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 impl Default for ControllerConfig {
@@ -147,6 +157,7 @@ impl Default for ControllerConfig {
             write_gate: WriteGateConfig::default(),
             decoupled: DecoupledConfig::default(),
             user_law: Default::default(),
+            adaptive: AdaptiveConfig::default(),
         }
     }
 }

@@ -178,6 +178,7 @@ impl ControllerConfig {
             }
         }
         super::safety::validate(&self.edge, &self.write_gate)?;
-        super::decoupled::validate(&self.decoupled, t.ts_s)
+        super::decoupled::validate(&self.decoupled, t.ts_s)?;
+        super::adaptive::validate(&self.adaptive)
     }
 }
