@@ -77,7 +77,7 @@ fn python_reads_every_message_of_the_mcap_file() {
     let inst = unique_instance("mcap");
     let dir = Scratch::new("mcap");
     let out = dir.path().join("run");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     record_fake_run(&inst, &out, &log, &["--mcap", "--view-every", "10"]);
     let s = summary(&out);
     assert_eq!(s["monitor_lost_total"], 0, "{}", s["counts"]);
@@ -162,7 +162,7 @@ fn plotjuggler_and_the_view_service_get_every_sample_of_the_decimation() {
     let inst = unique_instance("view");
     let dir = Scratch::new("view");
     let out = dir.path().join("run");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     // PlotJuggler's UDP server, played by a socket of ours.
     let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
     udp.set_read_timeout(Some(Duration::from_millis(200)))
@@ -274,7 +274,7 @@ fn monitor_view_counts_every_frame_with_none_lost() {
     let inst = unique_instance("mview");
     let dir = Scratch::new("mview");
     let out = dir.path().join("run");
-    let log = dir.path().join("stderr.txt");
+    let log = dir.path().join("monitor.err");
     // The far desk's reader first, as it would be there before the run.
     let viewer = std::process::Command::new(env!("CARGO_BIN_EXE_monitor"))
         .args([
