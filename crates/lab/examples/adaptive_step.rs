@@ -52,7 +52,13 @@ fn main() -> anyhow::Result<()> {
         }
         let before = three_sigma_nm(&pes[pes.len() - 8000..]);
         if std::env::var("DEBUG").is_ok() {
-            let a = cl.servo().controller().adaptive().unwrap();
+            let a = cl
+                .servo()
+                .controller()
+                .paper()
+                .expect("the paper's controller")
+                .adaptive()
+                .unwrap();
             let d: Vec<String> = a
                 .estimates()
                 .map(|e| format!("{:.1} nm", e.detector_nm))
@@ -77,6 +83,8 @@ fn main() -> anyhow::Result<()> {
             let a = cl
                 .servo()
                 .controller()
+                .paper()
+                .expect("the paper's controller")
                 .adaptive()
                 .expect("adaptive.toml enables it");
             (a.reidentifications(), a.identifying())
@@ -110,6 +118,8 @@ fn main() -> anyhow::Result<()> {
         let notch = cl
             .servo()
             .controller()
+            .paper()
+            .expect("the paper's controller")
             .adaptive()
             .and_then(|a| a.estimates().nth(slot))
             .and_then(|e| e.notch_hz)

@@ -585,8 +585,8 @@ impl Band {
         for i in 0..PARAMS {
             let k = pphi[i] / denom;
             self.theta[i] += k * err;
-            for j in 0..PARAMS {
-                self.p[i][j] = (self.p[i][j] - k * pphi[j]) / lambda;
+            for (p_ij, pphi_j) in self.p[i].iter_mut().zip(&pphi) {
+                *p_ij = (*p_ij - k * pphi_j) / lambda;
             }
         }
         // Projection: a step that takes the poles out of the unit circle (or makes them

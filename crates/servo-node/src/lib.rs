@@ -88,10 +88,9 @@ pub mod seeks;
 pub mod task;
 
 pub use config::{
-    AdaptiveConfig, CnfConfig, ControllerConfig, ControllerConfigError, DecoupledConfig, DecoupledSeek,
-    EdgeConfig,
-    EstimatorConfig, Mode, NominalPlantConfig, NotchSpec, NotchesConfig, PtosConfig,
-    ScheduleConfig, ScheduleRow, TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT,
+    AdaptiveConfig, CnfConfig, ControllerConfig, ControllerConfigError, DecoupledConfig,
+    DecoupledSeek, EdgeConfig, EstimatorConfig, Mode, NominalPlantConfig, NotchSpec, NotchesConfig,
+    PtosConfig, ScheduleConfig, ScheduleRow, TimingConfig, WriteGateConfig, MAX_NOTCH_SPLIT_PCT,
     MAX_SCHEDULE_ROWS,
 };
 pub use controller::{ControlOutput, Controller, Gains, SeekError, Telemetry};

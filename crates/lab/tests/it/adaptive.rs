@@ -45,7 +45,13 @@ fn notches_after_spin_up(drive: &DriveConfig, ctrl: &ControllerConfig) -> Vec<Op
     let mut cl = ClosedLoop::new(drive, ctrl, 1).unwrap();
     let mut t = Trace::default();
     cl.run_into(ctrl.adaptive.spin_up_samples(cl.ts_s()), &mut t);
-    let a = cl.servo().controller().adaptive().unwrap();
+    let a = cl
+        .servo()
+        .controller()
+        .paper()
+        .expect("the paper's controller")
+        .adaptive()
+        .unwrap();
     a.estimates().map(|e| e.notch_hz).collect()
 }
 
@@ -144,7 +150,13 @@ fn a_resonance_that_steps_while_following_the_track_is_found_again() {
     cl.restart_plant(&moved, 2, 2).unwrap();
     let mut after = Trace::default();
     cl.run_into((1.0 / ts) as usize, &mut after);
-    let a = cl.servo().controller().adaptive().unwrap();
+    let a = cl
+        .servo()
+        .controller()
+        .paper()
+        .expect("the paper's controller")
+        .adaptive()
+        .unwrap();
     assert_eq!(a.reidentifications(), 1);
     let notch = a.estimates().nth(1).unwrap().notch_hz.unwrap();
     assert!((notch / (6800.0 * 0.97) - 1.0).abs() < 1e-3, "{notch} Hz");

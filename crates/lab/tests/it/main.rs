@@ -1,8 +1,8 @@
 //! The offline lab's integration tests: one test binary, a module per concern (one link
 //! instead of one per file).
 
-mod decoupled;
 mod adaptive;
+mod decoupled;
 mod delay;
 mod faults_sim;
 mod paper;

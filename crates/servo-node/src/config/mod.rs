@@ -7,8 +7,8 @@
 //! [`crate::Controller::new`] runs it and then checks what only the derived quantities
 //! reveal (an unstable estimator).
 
-mod decoupled;
 mod adaptive;
+mod decoupled;
 mod error;
 mod safety;
 mod user_law;
@@ -16,8 +16,8 @@ mod validate;
 
 use serde::{Deserialize, Serialize};
 
-pub use decoupled::{DecoupledConfig, DecoupledSeek};
 pub use adaptive::AdaptiveConfig;
+pub use decoupled::{DecoupledConfig, DecoupledSeek};
 pub use error::ControllerConfigError;
 pub use safety::{EdgeConfig, WriteGateConfig, MAX_HOLD_REFUSED_SAMPLES, MAX_ON_TRACK_SAMPLES};
 
