@@ -228,14 +228,21 @@ fn the_link_figures_agree_with_the_board(
         Some(true)
     );
     let c = &link["counts"];
-    assert_eq!(n(&c["lost_samples"]) + n(&c["stale_samples"]), 0, "{c}");
+    // Loopback keeps the datagrams' order (nothing stale), but on a loaded host a stalled
+    // bridge's socket buffer overflows and the kernel drops the board's samples: each is
+    // then a gap in the ticks, counted lost (a CI host lost 27 of 506). Every sample the
+    // board sent is taken or counted lost; a run that completed took the last one.
+    let (taken, lost) = (n(&c["samples"]), n(&c["lost_samples"]));
+    assert_eq!(n(&c["stale_samples"]), 0, "{c}");
     if faulted {
-        assert!(n(&c["samples"]) <= ticks, "{c}");
+        assert!(taken + lost <= ticks, "{c}");
         assert!(n(&c["board_held"]) <= board_missed, "{c}");
     } else {
-        assert_eq!(n(&c["samples"]), samples, "{c}");
+        assert_eq!(taken + lost, samples, "{c}");
+        // A lost sample hides the HELD bit of the tick before it.
+        let seen_least = board_missed.saturating_sub(1 + lost);
         assert!(
-            (board_missed.saturating_sub(1)..=board_missed).contains(&n(&c["board_held"])),
+            (seen_least..=board_missed).contains(&n(&c["board_held"])),
             "held {} of the board's {board_missed} misses",
             c["board_held"]
         );
