@@ -28,7 +28,7 @@ use servo_node::ControllerConfig;
 use crate::report::render_text;
 use crate::run::{run, LaunchOptions};
 use crate::scenario::{ClockMode, Scenario, Transport};
-use lab::paper::{render_text as render_paper, reproduce, PaperSetup};
+use lab::paper::{render_text as render_paper, reproduce_with, PaperSetup};
 use node_runtime::ExitCode as Exit;
 
 /// Runs the dual-stage servo of Zheng, Fu, Wang and Du (IEEE TCST 2008) against an
@@ -97,7 +97,9 @@ enum Cmd {
     /// control for seeks of 0.5–10 µm) and its track-following comparison (PES 3σ, VCM
     /// alone against both stages), in-process on the full emulated drive: resonances,
     /// notches, estimator, computation delay Td and sensor quantization. Prints both
-    /// beside the paper's numbers. Deterministic for a given seed.
+    /// beside the paper's numbers. Deterministic for a given seed. An executable whose
+    /// servo runs a law of your own (`launch::cli::main_with_law`) adds that law's Table I
+    /// row and track-following PES 3σ after the paper's tables.
     Paper {
         /// Print the results as JSON instead of tables.
         #[arg(long)]
@@ -300,7 +302,7 @@ fn paper(
         setup.controller = ControllerConfig::load(&p)
             .with_context(|| format!("loading the controller {}", p.display()))?;
     }
-    let report = reproduce(&setup)?;
+    let report = reproduce_with(&setup, &crate::law::servo_law().lab)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -384,7 +386,9 @@ where
             seed,
         }) => paper(json, plant, controller, seed).map_err(Failure::Other),
         Some(Cmd::Bench(a)) => crate::bench::run(&a).map_err(Failure::Other),
-        Some(Cmd::Sweep(a)) => lab::sweep::cli::main(&a).map_err(Failure::Other),
+        Some(Cmd::Sweep(a)) => {
+            lab::sweep::cli::main_with(&a, crate::law::servo_law().lab).map_err(Failure::Other)
+        }
         Some(Cmd::Delay(a)) => lab::delay::main(&a).map_err(Failure::Other),
         Some(Cmd::Faults(a)) => crate::faults::main(&a).map_err(Failure::Other),
         Some(Cmd::Doctor(a)) => crate::doctor::run(&a).map_err(|e| match e {

@@ -8,9 +8,11 @@
 //! `launch faults`, `launch bench` and a `[bridge]` run. It is made once, before the
 //! command line is parsed, and never changes ([`std::sync::OnceLock`]).
 //!
-//! The offline lab (`launch paper`, `launch sweep`, `launch delay`) compares the built-in
-//! laws of a controller file's `mode`; a law of your own runs in its place in process
-//! through [`lab::inproc::ClosedLoop::with_law`].
+//! The offline lab takes the same law ([`ServoLaw::lab`]): `launch sweep` runs every case
+//! with it (the rows named by the law's label; a law of your own ignores `mode`), and
+//! `launch paper` adds its Table I row and track following after the paper's tables.
+//! `launch delay`, `launch sweep tune` and `launch sweep goals` study the paper's
+//! controller itself and stay with the built-in laws.
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -47,6 +49,9 @@ pub struct ServoLaw {
     pub check: fn(&ControllerConfig) -> Result<(), String>,
     /// How reports name the law of a controller file ([`BuildLaw::label`]).
     pub label: fn(&ControllerConfig) -> String,
+    /// `launch sweep` and `launch paper`: the seek protocol and track following with the
+    /// law ([`lab::law::LabLaw::of`]).
+    pub lab: lab::law::LabLaw,
 }
 
 impl ServoLaw {
@@ -61,6 +66,7 @@ impl ServoLaw {
             },
             check: |cfg| L::build(cfg).map(drop).map_err(|e| e.to_string()),
             label: L::label,
+            lab: lab::law::LabLaw::of::<L>(),
         }
     }
 }

@@ -7,6 +7,8 @@
 //!
 //! - [`inproc`]: the in-process closed loop ([`inproc::ClosedLoop`]).
 //! - [`seek`]: the one seek protocol of `launch paper` and `launch sweep`.
+//! - [`law`]: a control law as the lab runs it ([`law::LabLaw`]: the built-in one or a
+//!   law of your own).
 //! - [`paper`]: the reproduction of the paper's results ([`paper::reproduce`]).
 //! - [`decoupled`]: the decoupled law's loops, nominal and measured by sine injection.
 //! - [`delay`]: `launch delay`, the paper's controller behind a link delay D: its loops
@@ -31,6 +33,7 @@
 pub mod decoupled;
 pub mod delay;
 pub mod inproc;
+pub mod law;
 pub mod paper;
 pub mod seek;
 pub mod sweep;

@@ -12,14 +12,20 @@
 //! second built-in law, the linear decoupled master–slave loop (`mode = "decoupled"`,
 //! [`servo_node::decoupled`]): the industry's baseline, not in the paper
 //! ([`DecoupledRows`]).
+//!
+//! When the executable runs a law of your own ([`crate::law::LabLaw`], `launch::law`),
+//! [`reproduce_with`] adds its Table I row and track following by the same protocols
+//! ([`UserLawRows`]), after the paper's tables (which stay as they are).
 
 use monitor::{pes_stats, welch_psd, SeekMetrics};
 use plant_node::DriveConfig;
 use serde::Serialize;
+use servo_node::law::{BuildLaw, BuiltinLaw};
 use servo_node::{ControllerConfig, Mode};
 
 use crate::decoupled::LoopsSummary;
 use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
+use crate::law::LabLaw;
 use crate::seek::{SeekProtocol, SeekRunError};
 
 /// The seek lengths of the paper's Table I, µm.
@@ -47,10 +53,10 @@ pub enum PaperError {
     Decoupled(#[from] servo_node::ControllerConfigError),
     /// The track-following PES has no statistics: the loop diverged (a position went
     /// non-finite) with this drive and controller.
-    #[error("track following with {mode} control diverged: {source}")]
+    #[error("track following with {law} control diverged: {source}")]
     Diverged {
-        /// The mode that ran.
-        mode: Mode,
+        /// The law that ran (its mode, for a built-in law).
+        law: String,
         /// What the statistics refused.
         source: monitor::MetricsError,
     },
@@ -153,6 +159,31 @@ pub struct DecoupledRows {
     pub loops: LoopsSummary,
 }
 
+/// One row of Table I with a law of your own.
+#[derive(Clone, Debug, Serialize)]
+pub struct UserLawSeekRow {
+    /// Seek length, µm.
+    pub length_um: f64,
+    /// Settling time, ms; null if it never settled.
+    pub settling_ms: Option<f64>,
+    /// Full metrics of the seek.
+    pub metrics: SeekMetrics,
+}
+
+/// The executable's own law (not built in: `launch::cli::main_with_law`) on the same
+/// drive, seeks and runout, by the same protocols as the paper's rows.
+#[derive(Clone, Debug, Serialize)]
+pub struct UserLawRows {
+    /// The law's label ([`BuildLaw::label`] of the controller file).
+    pub label: String,
+    /// Its Table I row.
+    pub seek: Vec<UserLawSeekRow>,
+    /// Its track-following PES 3σ, nm.
+    pub pes_3sigma_nm: f64,
+    /// Largest |yP| during its track following, µm.
+    pub pzt_stroke_used_um: f64,
+}
+
 /// The whole reproduction.
 #[derive(Clone, Debug, Serialize)]
 pub struct PaperReport {
@@ -162,7 +193,15 @@ pub struct PaperReport {
     pub decoupled: DecoupledRows,
     /// The track-following comparison.
     pub track_following: TrackFollowing,
+    /// The executable's own law, when it is not the built-in one ([`reproduce_with`]);
+    /// absent from the JSON otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub user_law: Option<UserLawRows>,
 }
+
+/// Track following by the paper's protocol with one law: [`run_track_following_with`]
+/// for a law type, as a plain function pointer.
+pub type TrackRunner = fn(&PaperSetup, &ControllerConfig) -> Result<Trace, ClosedLoopError>;
 
 /// Runs one seek of `length_um` from rest at 0 with `mode`, returning the trace from the
 /// seek instant on and its metrics: [`crate::seek::run_seek`] with the paper's protocol
@@ -191,7 +230,18 @@ pub fn run_seek(
 pub fn run_track_following(setup: &PaperSetup, mode: Mode) -> Result<Trace, ClosedLoopError> {
     let mut ctrl = setup.controller.clone();
     ctrl.mode = mode;
-    let mut cl = ClosedLoop::new(&setup.drive, &ctrl, setup.seed)?;
+    run_track_following_with::<BuiltinLaw>(setup, &ctrl)
+}
+
+/// Track following at yr = 0 with the law `L` built from `ctrl` ([`BuildLaw::build`])
+/// on `setup`'s drive with its runout; the trace after the start-up transient (and after
+/// an adaptive controller's spin-up).
+pub fn run_track_following_with<L: BuildLaw>(
+    setup: &PaperSetup,
+    ctrl: &ControllerConfig,
+) -> Result<Trace, ClosedLoopError> {
+    let law = L::build(ctrl)?;
+    let mut cl = ClosedLoop::with_law(&setup.drive, law, ctrl, setup.seed)?;
     // An adaptive controller's spin-up (its identification noise) is no part of track
     // following: it is left out with the start-up transient.
     let discard = ((setup.track_following_discard_s / cl.ts_s()).round() as usize)
@@ -249,13 +299,89 @@ pub fn reproduce(setup: &PaperSetup) -> Result<PaperReport, PaperError> {
             pzt_stroke_used_um: stroke,
             dual_better_below_hz: crossing,
         },
+        user_law: None,
     })
+}
+
+/// [`reproduce`], and, when `law` is not the built-in one, that law's Table I row and
+/// track following ([`UserLawRows`]), built from `setup.controller` as is. The paper's
+/// own rows run the same file without its `[user_law]` table (the paper's controller
+/// refuses one), so they are [`reproduce`]'s for the file's other sections.
+pub fn reproduce_with(setup: &PaperSetup, law: &LabLaw) -> Result<PaperReport, PaperError> {
+    if law.builtin {
+        return reproduce(setup);
+    }
+    let mut paper = setup.clone();
+    paper.controller.user_law.clear();
+    let mut report = reproduce(&paper)?;
+    let label = (law.label)(&setup.controller);
+    let runs = law_runs(setup, &setup.controller, law, &label)?;
+    report.user_law = Some(UserLawRows {
+        label,
+        seek: runs
+            .seek
+            .into_iter()
+            .map(|(length_um, metrics)| UserLawSeekRow {
+                length_um,
+                settling_ms: ms(&metrics),
+                metrics,
+            })
+            .collect(),
+        pes_3sigma_nm: runs.pes_3sigma_nm,
+        pzt_stroke_used_um: runs.pzt_stroke_used_um,
+    });
+    Ok(report)
 }
 
 /// PES 3σ of a track-following run with `mode`, nm.
 fn pes_3sigma(pes_um: &[f64], mode: Mode) -> Result<f64, PaperError> {
-    let s = pes_stats(pes_um).map_err(|source| PaperError::Diverged { mode, source })?;
+    law_pes_3sigma(pes_um, mode.as_str())
+}
+
+/// PES 3σ of a track-following run with the law named `law`, nm.
+fn law_pes_3sigma(pes_um: &[f64], law: &str) -> Result<f64, PaperError> {
+    let s = pes_stats(pes_um).map_err(|source| PaperError::Diverged {
+        law: law.to_owned(),
+        source,
+    })?;
     Ok(s.three_sigma * 1e3)
+}
+
+/// What another law than the paper's two controls gives by the paper's protocols.
+struct LawRuns {
+    /// Each Table I length and its seek's metrics.
+    seek: Vec<(f64, SeekMetrics)>,
+    /// Track-following PES 3σ, nm.
+    pes_3sigma_nm: f64,
+    /// Largest |yP| during track following, µm.
+    pzt_stroke_used_um: f64,
+}
+
+/// Another law's Table I seeks and track following ([`LabLaw`] built from `ctrl`), on
+/// `setup`'s drive and seed: the decoupled law's rows and a law of your own's.
+fn law_runs(
+    setup: &PaperSetup,
+    ctrl: &ControllerConfig,
+    law: &LabLaw,
+    label: &str,
+) -> Result<LawRuns, PaperError> {
+    let mut seek = Vec::with_capacity(TABLE1_LENGTHS_UM.len());
+    for &length_um in &TABLE1_LENGTHS_UM {
+        let run = (law.seek)(
+            &setup.drive,
+            ctrl,
+            setup.seed,
+            length_um,
+            &SeekProtocol::default(),
+        )?;
+        seek.push((length_um, run.metrics));
+    }
+    let tf = (law.track_following)(setup, ctrl)?;
+    Ok(LawRuns {
+        seek,
+        pes_3sigma_nm: law_pes_3sigma(&tf.pes_um(0), label)?,
+        pzt_stroke_used_um: max_abs(&tf.yp_um),
+    })
 }
 
 fn max_abs(v: &[f64]) -> f64 {
@@ -265,22 +391,25 @@ fn max_abs(v: &[f64]) -> f64 {
 /// The decoupled law's Table I row, its track following and the conventional control's,
 /// and its nominal loops.
 pub fn decoupled_rows(setup: &PaperSetup) -> Result<DecoupledRows, PaperError> {
-    let mut seek = Vec::with_capacity(TABLE1_LENGTHS_UM.len());
-    for &length_um in &TABLE1_LENGTHS_UM {
-        let (_, metrics) = run_seek(setup, Mode::Decoupled, true, length_um)?;
-        seek.push(DecoupledSeekRow {
+    let mut ctrl = setup.controller.clone();
+    ctrl.mode = Mode::Decoupled;
+    ctrl.predict_delay = true;
+    let runs = law_runs(setup, &ctrl, &LabLaw::builtin(), Mode::Decoupled.as_str())?;
+    let seek = runs
+        .seek
+        .into_iter()
+        .map(|(length_um, metrics)| DecoupledSeekRow {
             length_um,
             decoupled_ms: ms(&metrics),
             metrics,
-        });
-    }
-    let tf = run_track_following(setup, Mode::Decoupled)?;
+        })
+        .collect();
     let conventional = run_track_following(setup, Mode::Conventional)?;
     let freqs = crate::decoupled::grid(setup.drive.timing.ts_s);
     Ok(DecoupledRows {
         seek,
-        pes_3sigma_nm: pes_3sigma(&tf.pes_um(0), Mode::Decoupled)?,
-        pzt_stroke_used_um: max_abs(&tf.yp_um),
+        pes_3sigma_nm: runs.pes_3sigma_nm,
+        pzt_stroke_used_um: runs.pzt_stroke_used_um,
         pes_3sigma_conventional_nm: pes_3sigma(&conventional.pes_um(0), Mode::Conventional)?,
         loops: crate::decoupled::nominal(&setup.controller, &freqs)?.summary(),
     })
@@ -360,40 +489,75 @@ pub fn render_text(r: &PaperReport) -> String {
         None => s.push_str("dual stage better than VCM only at every frequency\n"),
     }
     render_decoupled(&mut s, r);
+    if let Some(u) = &r.user_law {
+        let intro = format!(
+            "\nNot in the paper: this executable's own law, {} (not built in),\nthe same drive, seeks and runout\n",
+            u.label
+        );
+        let rows = u.seek.iter().map(|row| (row.settling_ms, &row.metrics));
+        render_law(&mut s, r, &intro, &u.label, rows, u.pes_3sigma_nm, u.pzt_stroke_used_um);
+    }
     s
 }
 
 /// The decoupled law's section, after the paper's (the lines above stay as they were).
 fn render_decoupled(s: &mut String, r: &PaperReport) {
     let d = &r.decoupled;
-    s.push_str(
+    let rows = d.seek.iter().map(|row| (row.decoupled_ms, &row.metrics));
+    render_law(
+        s,
+        r,
         "\nNot in the paper: the decoupled master-slave law (mode = \"decoupled\", the linear \
          dual-stage baseline),\nthe same drive, seeks and runout\n",
+        "decoupled",
+        rows,
+        d.pes_3sigma_nm,
+        d.pzt_stroke_used_um,
     );
+    s.push_str(&crate::decoupled::render_summary(
+        "its loops on the nominal model",
+        &d.loops,
+    ));
+}
+
+/// Another law's section (the decoupled law's, a law of your own's): `intro`, its Table
+/// I row (`rows`: settling and metrics per Table I length) beside the paper's controls,
+/// its track-following PES 3σ beside theirs and its PZT stroke, the law called `name`.
+fn render_law<'a>(
+    s: &mut String,
+    r: &PaperReport,
+    intro: &str,
+    name: &str,
+    rows: impl Iterator<Item = (Option<f64>, &'a SeekMetrics)>,
+    pes_3sigma_nm: f64,
+    pzt_stroke_used_um: f64,
+) {
+    s.push_str(intro);
     s.push_str("Table I, settling time into ±5 %, ms\n");
-    s.push_str("seek_um  decoupled  proposed  conventional | overshoot %  PZT stroke µm\n");
-    for (row, paper) in d.seek.iter().zip(&r.seek) {
+    s.push_str(&format!(
+        "seek_um  {name}  proposed  conventional | overshoot %  PZT stroke µm\n"
+    ));
+    let w = name.chars().count();
+    for ((settling_ms, metrics), paper) in rows.zip(&r.seek) {
         s.push_str(&format!(
-            "{:>7.1}  {:>9}  {:>8}  {:>12} | {:>11.1}  {:>13.3}\n",
-            row.length_um,
-            fmt_ms(row.decoupled_ms),
+            "{:>7.1}  {:>w$}  {:>8}  {:>12} | {:>11.1}  {:>13.3}\n",
+            paper.length_um,
+            fmt_ms(settling_ms),
             fmt_ms(paper.proposed_ms),
             fmt_ms(paper.conventional_ms),
-            row.metrics.overshoot_pct,
-            row.metrics.pzt_stroke_um.unwrap_or(0.0),
+            metrics.overshoot_pct,
+            metrics.pzt_stroke_um.unwrap_or(0.0),
         ));
     }
     let t = &r.track_following;
     s.push_str(&format!(
-        "Track following PES 3σ, nm: decoupled {:.1} | proposed {:.1} | conventional {:.1} | VCM only {:.1}\n",
-        d.pes_3sigma_nm, t.pes_3sigma_dual_nm, d.pes_3sigma_conventional_nm, t.pes_3sigma_vcm_only_nm
+        "Track following PES 3σ, nm: {name} {:.1} | proposed {:.1} | conventional {:.1} | VCM only {:.1}\n",
+        pes_3sigma_nm,
+        t.pes_3sigma_dual_nm,
+        r.decoupled.pes_3sigma_conventional_nm,
+        t.pes_3sigma_vcm_only_nm
     ));
     s.push_str(&format!(
-        "decoupled PZT stroke used {:.3} µm\n",
-        d.pzt_stroke_used_um
-    ));
-    s.push_str(&crate::decoupled::render_summary(
-        "its loops on the nominal model",
-        &d.loops,
+        "{name} PZT stroke used {pzt_stroke_used_um:.3} µm\n"
     ));
 }

@@ -7,10 +7,16 @@
 //! [`SeekProtocol::record_samples`] are recorded from that instant on. The figures are
 //! the monitor's [`seek_metrics`] on the head against the track, e = y − d (on the
 //! paper's quiet drive d = 0, so e = y bit for bit), from the last sample at rest.
+//!
+//! The protocol runs any law built from a controller file ([`run_seek_with`] for a
+//! [`BuildLaw`]); [`run_seek`] is its built-in case (the law of the file's `mode`), and
+//! [`SeekRunner`] is the one as a plain function pointer, which a sweep's worker threads
+//! and the launcher's law hook carry ([`crate::law::LabLaw`]).
 
 use monitor::report::PAPER_BAND_FRACTION;
 use monitor::{seek_metrics, MetricsError, SeekMetrics};
 use plant_node::DriveConfig;
+use servo_node::law::{BuildLaw, BuiltinLaw};
 use servo_node::ControllerConfig;
 
 use crate::inproc::{ClosedLoop, ClosedLoopError, Trace};
@@ -74,9 +80,37 @@ pub enum SeekRunError {
     },
 }
 
-/// One seek from rest at 0 to `length_um` on `drive` with `ctrl` (its mode, Td and
-/// prediction as given), by `protocol`.
+/// A seek by the protocol with one law: [`run_seek_with`] for a law type, as a plain
+/// function pointer (`Send + Sync`: rayon's workers share it).
+pub type SeekRunner = fn(
+    &DriveConfig,
+    &ControllerConfig,
+    u64,
+    f64,
+    &SeekProtocol,
+) -> Result<SeekRun, SeekRunError>;
+
+/// One seek from rest at 0 to `length_um` on `drive` with the built-in law of `ctrl`
+/// (its mode, Td and prediction as given), by `protocol`: [`run_seek_with`] for
+/// [`BuiltinLaw`].
 pub fn run_seek(
+    drive: &DriveConfig,
+    ctrl: &ControllerConfig,
+    seed: u64,
+    length_um: f64,
+    protocol: &SeekProtocol,
+) -> Result<SeekRun, SeekRunError> {
+    run_seek_with::<BuiltinLaw>(drive, ctrl, seed, length_um, protocol)
+}
+
+/// One seek from rest at 0 to `length_um` on `drive` with the law `L` built from `ctrl`
+/// ([`BuildLaw::build`]; `ctrl`'s timing, edge checks and write gate around it), by
+/// `protocol`.
+///
+/// # Errors
+/// [`SeekRunError::Loop`] if the law refuses `ctrl` or the loop cannot be built,
+/// [`SeekRunError::Metrics`] if the record has no figures.
+pub fn run_seek_with<L: BuildLaw>(
     drive: &DriveConfig,
     ctrl: &ControllerConfig,
     seed: u64,
@@ -90,7 +124,8 @@ pub fn run_seek(
         quiet = drive.clone().without_disturbances();
         &quiet
     };
-    let mut cl = ClosedLoop::new(drive, ctrl, seed)?;
+    let law = L::build(ctrl).map_err(ClosedLoopError::from)?;
+    let mut cl = ClosedLoop::with_law(drive, law, ctrl, seed)?;
     // An adaptive controller identifies its resonances first (its spin-up), as a drive
     // does before it seeks; every other controller has none.
     let spin_up = ctrl.adaptive.spin_up_samples(cl.ts_s());

@@ -1,14 +1,19 @@
 //! A law of your own, end to end: the pd-law example (`examples/pd-law`) run by its one
 //! executable in process and in lockstep over iceoryx2, against the same law called in
-//! this process, to the bit.
+//! this process, to the bit; and its `sweep` and `paper`, against the same seek run
+//! here by the one protocol (`lab::seek::run_seek_with`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use crate::common::*;
+use lab::seek::{run_seek_with, SeekProtocol};
+use lab::sweep::run::s_to_ms;
 use launch::scenario::Scenario;
 use pd_law::PdLaw;
+use plant_node::DriveConfig;
 use servo_node::law::BuildLaw;
+use servo_node::ControllerConfig;
 
 fn pd_exe() -> &'static str {
     env!("CARGO_BIN_EXE_hil-pd-law")
@@ -138,4 +143,83 @@ fn a_misspelt_parameter_of_the_law_is_refused_before_anything_starts() {
     );
     assert!(!out.exists(), "nothing was started: no run directory");
     assert!(!services_exist(&inst));
+}
+
+/// The example's controller file, as the executable loads it.
+fn pd_controller() -> (PathBuf, ControllerConfig) {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pd-law/pd.toml");
+    let cfg = ControllerConfig::load(&p).unwrap();
+    (p, cfg)
+}
+
+/// Settling into ±5 %, ms, of the PD law's seek of `length_um` on the default drive
+/// (seed 1) by `protocol`, run in this process.
+fn pd_settling_ms(cfg: &ControllerConfig, length_um: f64, protocol: &SeekProtocol) -> Option<f64> {
+    let run = run_seek_with::<PdLaw>(&DriveConfig::default(), cfg, 1, length_um, protocol).unwrap();
+    run.metrics.settling_time_s.map(s_to_ms)
+}
+
+#[test]
+fn the_pd_law_example_sweeps_with_its_own_law() {
+    let dir = Scratch::new("pd-sweep");
+    let (ctl, cfg) = pd_controller();
+    let out = dir.path("sweep");
+    let o = pd(&[
+        "sweep",
+        "--lengths-um",
+        "0.5,2,5",
+        "--table1",
+        "false",
+        "--directions",
+        "forward",
+        "--mode",
+        "proposed",
+        "--controller",
+        ctl.to_str().unwrap(),
+        "--jobs",
+        "1",
+        "--no-progress",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let (manifest, rows) = lab::sweep::shard::read_dir(&out).unwrap();
+    assert_eq!(rows.len(), 3);
+    let protocol = SeekProtocol {
+        pre_seek_samples: manifest.grid.pre_seek_samples,
+        record_samples: manifest.grid.record_samples,
+        disturbances: false,
+    };
+    for r in &rows {
+        assert_eq!(r.controller, PdLaw::label(&cfg), "the rows name the law");
+        let direct = pd_settling_ms(&cfg, r.length_um, &protocol);
+        assert!(direct.is_some(), "{} µm settles", r.length_um);
+        assert_eq!(r.settling_5pct_ms, direct, "{} µm", r.length_um);
+    }
+    // The PD law, not the paper's proposed control (0.175–0.525 ms on these lengths).
+    assert!(rows.iter().all(|r| r.settling_5pct_ms.unwrap() > 1.0), "{rows:?}");
+}
+
+#[test]
+fn the_pd_law_examples_paper_adds_its_table1_row() {
+    let (ctl, cfg) = pd_controller();
+    let o = pd(&["paper", "--json", "--controller", ctl.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", explain(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let u = &r["user_law"];
+    assert_eq!(u["label"], PdLaw::label(&cfg).as_str());
+    let seek = u["seek"].as_array().unwrap();
+    let lengths: Vec<f64> = seek.iter().map(|s| s["length_um"].as_f64().unwrap()).collect();
+    assert_eq!(lengths, lab::paper::TABLE1_LENGTHS_UM);
+    let two = seek.iter().find(|s| s["length_um"] == 2.0).unwrap();
+    let direct = pd_settling_ms(&cfg, 2.0, &SeekProtocol::default()).unwrap();
+    assert_eq!(two["settling_ms"].as_f64(), Some(direct), "{two}");
+    // Its track following: the example's README gives 166.9 nm for a 3 s run in
+    // `launch run`; the paper's 2 s from yr = 0 lands within a few %.
+    let pes = u["pes_3sigma_nm"].as_f64().unwrap();
+    assert!(pes > 100.0 && pes < 250.0, "{pes}");
+    // The paper's own rows are still there, and still the built-in laws'.
+    assert_eq!(r["seek"].as_array().unwrap().len(), 6);
+    assert_eq!(r["seek"][1]["proposed_ms"].as_f64(), Some(0.3), "as `launch paper`");
+    assert!(r["decoupled"]["seek"].is_array());
 }

@@ -10,6 +10,7 @@ use servo_node::Mode;
 use super::grid::{Directions, Plan, SweepFile};
 use super::run::{pool, progress_bar};
 use super::shard::Shard;
+use crate::law::LabLaw;
 
 /// Runs seeks over a grid of seek lengths, modes, controllers, drives or drive
 /// families, Td and seeds, in process on every core, and writes `cases.csv` (one row per
@@ -18,6 +19,10 @@ use super::shard::Shard;
 /// Every key of the sweep file (launch/sweeps/default.toml documents them) has a
 /// command-line override. Without any: 40 log-spaced lengths 0.05–20 µm plus Table I's,
 /// both directions, all three modes, the paper's controller on the default drive.
+///
+/// An executable whose servo runs a law of your own (`launch::cli::main_with_law`) runs
+/// every case with that law: give one mode (the law ignores it); `cases.csv` names the
+/// rows by the law's label.
 #[derive(Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
@@ -171,9 +176,9 @@ fn apply(args: &RunArgs) -> anyhow::Result<SweepFile> {
     Ok(f)
 }
 
-fn run_sweep(args: &RunArgs) -> anyhow::Result<()> {
+fn run_sweep(args: &RunArgs, law: LabLaw) -> anyhow::Result<()> {
     let file = apply(args)?;
-    let plan = Plan::resolve(&file)?;
+    let plan = Plan::resolve(&file)?.with_law(law)?;
     let total = plan.grid.cases;
     let indices: Vec<usize> = match args.shard {
         Some(s) => s.cases(total),
@@ -221,13 +226,24 @@ fn merge(out: &std::path::Path, shards: &[PathBuf]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `launch sweep …`.
+/// Runs `launch sweep …` with the built-in law ([`main_with`] with [`LabLaw::builtin`]).
 ///
 /// # Errors
 /// Any error of the grid, the runs or the outputs, with its context.
 pub fn main(args: &SweepArgs) -> anyhow::Result<()> {
+    main_with(args, LabLaw::builtin())
+}
+
+/// Runs `launch sweep …`, its cases with `law` (a law of your own ignores each case's
+/// mode: its sweep lists one). `merge` reads what the shards wrote; `tune` and `goals`
+/// search and check the paper's controller's schedule, so they run the built-in law
+/// whatever `law` is.
+///
+/// # Errors
+/// Any error of the grid, the runs or the outputs, with its context.
+pub fn main_with(args: &SweepArgs, law: LabLaw) -> anyhow::Result<()> {
     match &args.command {
-        None => run_sweep(&args.run),
+        None => run_sweep(&args.run, law),
         Some(SweepCommand::Merge { out, shards }) => merge(out, shards),
         Some(SweepCommand::Tune(a)) => super::tune::main(a),
         Some(SweepCommand::Goals(a)) => super::goals::main(a),

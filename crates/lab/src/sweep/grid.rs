@@ -18,6 +18,7 @@ use plant_node::{DriveConfig, DriveModelError};
 use serde::{Deserialize, Serialize};
 use servo_node::{ControllerConfig, ControllerConfigError, Mode};
 
+use crate::law::LabLaw;
 use crate::paper::TABLE1_LENGTHS_UM;
 
 /// Shortest default seek length, µm.
@@ -414,6 +415,8 @@ pub struct Plan {
     pub controllers: Vec<ControllerCase>,
     /// The drive cases, in order.
     pub drives: Vec<DriveCase>,
+    /// The law every case runs ([`Plan::resolve`]: the built-in one; [`Plan::with_law`]).
+    pub law: LabLaw,
 }
 
 /// One case of a plan, by index.
@@ -495,7 +498,46 @@ impl Plan {
             grid,
             controllers,
             drives,
+            law: LabLaw::builtin(),
         })
+    }
+
+    /// The plan with `law` in every case instead of the built-in one. A law of your own
+    /// ignores the cases' mode, and its rows are named by the law's label of each
+    /// controller file ([`LabLaw::label`]): two files of the same label are refused, as
+    /// their rows could not be told apart.
+    ///
+    /// # Errors
+    /// [`GridError::Invalid`] naming `controllers` for two controllers of one label.
+    pub fn with_law(mut self, law: LabLaw) -> Result<Self, GridError> {
+        if !law.builtin {
+            let labels: Vec<String> = self.controllers.iter().map(|c| (law.label)(&c.config)).collect();
+            for (i, a) in labels.iter().enumerate() {
+                if let Some(j) = labels[..i].iter().position(|b| b == a) {
+                    return Err(GridError::Invalid {
+                        field: "controllers".to_owned(),
+                        reason: format!(
+                            "{} and {} are both {a:?} to {}: their rows could not be told apart \
+                             (give each its own label, or sweep them one at a time)",
+                            self.controllers[j].label, self.controllers[i].label, law.name
+                        ),
+                    });
+                }
+            }
+        }
+        self.law = law;
+        Ok(self)
+    }
+
+    /// How `cases.csv` names the controller of case `idx`: the file as given (`paper`,
+    /// a path) for the built-in law, the law's label of the file for a law of your own.
+    pub fn controller_label(&self, idx: &CaseIndex) -> String {
+        let c = &self.controllers[idx.controller];
+        if self.law.builtin {
+            c.label.clone()
+        } else {
+            (self.law.label)(&c.config)
+        }
     }
 
     /// Case `i` (< `grid.cases`), by mixed radix in the documented order.

@@ -1,6 +1,7 @@
 //! Running the cases of a plan: one seek from rest per case on the in-process closed
 //! loop, every case on its own (so any subset, in any order, on any core, gives the same
-//! rows), the figures from the monitor's metrics.
+//! rows), the figures from the monitor's metrics. Every case runs the plan's law
+//! ([`Plan::law`]: the built-in one unless [`Plan::with_law`] gave another).
 
 use std::io::IsTerminal;
 
@@ -15,7 +16,7 @@ use servo_node::{ControllerConfig, Mode};
 
 use super::grid::{CaseIndex, Plan};
 use crate::inproc::ClosedLoopError;
-use crate::seek::SeekRunError;
+use crate::seek::{SeekRunError, SeekRunner};
 
 /// Half-width of the track window, µm: ±`DEFAULT_TRACK_WINDOW_FRACTION` of
 /// `DEFAULT_TRACK_PITCH_NM` (the monitor's report uses the same).
@@ -28,7 +29,8 @@ pub fn track_window_half_width_um() -> f64 {
 pub struct CaseRow {
     /// The case's number in the sweep.
     pub case: usize,
-    /// The controller's label.
+    /// The controller: the file as given (`paper`, a path) for the built-in law, the
+    /// law's label ([`crate::law::LabLaw::label`]) for a law of your own.
     pub controller: String,
     /// The mode.
     pub mode: Mode,
@@ -97,9 +99,9 @@ pub struct SeekFigures {
 
 pub use crate::seek::SeekProtocol;
 
-/// One seek from rest at 0 to `length_um` on `drive` with `ctrl` (its mode and Td as
-/// given: the caller sets them), measured on y − d (y on a quiet drive) with the
-/// monitor's metrics.
+/// One seek from rest at 0 to `length_um` on `drive` with the built-in law of `ctrl`
+/// (its mode and Td as given: the caller sets them), measured on y − d (y on a quiet
+/// drive) with the monitor's metrics.
 ///
 /// # Errors
 /// [`ClosedLoopError`] if the loop cannot be built.
@@ -110,7 +112,22 @@ pub fn run_seek(
     length_um: f64,
     protocol: &SeekProtocol,
 ) -> Result<SeekFigures, SeekRunError> {
-    let run = crate::seek::run_seek(drive, ctrl, seed, length_um, protocol)?;
+    run_seek_by(crate::seek::run_seek, drive, ctrl, seed, length_um, protocol)
+}
+
+/// [`run_seek`] with the law of `runner` ([`crate::seek::SeekRunner`]).
+///
+/// # Errors
+/// [`ClosedLoopError`] if the loop cannot be built.
+pub fn run_seek_by(
+    runner: SeekRunner,
+    drive: &DriveConfig,
+    ctrl: &ControllerConfig,
+    seed: u64,
+    length_um: f64,
+    protocol: &SeekProtocol,
+) -> Result<SeekFigures, SeekRunError> {
+    let run = runner(drive, ctrl, seed, length_um, protocol)?;
     let m = run.metrics;
     let track = settling_time_abs_s(
         &run.error_um,
@@ -128,8 +145,8 @@ pub fn run_seek(
     })
 }
 
-/// Runs case `idx` of `plan` ([`run_seek`] with the case's controller, mode, drive, Td
-/// and seed; the controller is told the case's Td).
+/// Runs case `idx` of `plan` ([`run_seek_by`] the plan's law with the case's
+/// controller, mode, drive, Td and seed; the controller is told the case's Td).
 ///
 /// # Errors
 /// [`ClosedLoopError`] if the loop cannot be built (a Td the controller refuses).
@@ -152,7 +169,14 @@ pub fn run_case(plan: &Plan, idx: &CaseIndex) -> Result<CaseRow, ClosedLoopError
     };
     // A case whose loop diverges (a drive of the family the controller cannot hold) is
     // a row that never settled, with no figures: it never stops the sweep.
-    let f = match run_seek(&drive, &ctrl, idx.seed, idx.length_um, &protocol) {
+    let f = match run_seek_by(
+        plan.law.seek,
+        &drive,
+        &ctrl,
+        idx.seed,
+        idx.length_um,
+        &protocol,
+    ) {
         Ok(f) => f,
         Err(SeekRunError::Loop(e)) => return Err(e),
         Err(SeekRunError::Metrics { .. }) => SeekFigures {
@@ -166,7 +190,7 @@ pub fn run_case(plan: &Plan, idx: &CaseIndex) -> Result<CaseRow, ClosedLoopError
     };
     Ok(CaseRow {
         case: idx.case,
-        controller: ctrl_case.label.clone(),
+        controller: plan.controller_label(idx),
         mode: idx.mode,
         drive: drive_case.label.clone(),
         member: drive_case.member,

@@ -5,5 +5,6 @@ mod adaptive;
 mod decoupled;
 mod delay;
 mod faults_sim;
+mod law;
 mod paper;
 mod sweep;
