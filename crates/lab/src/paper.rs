@@ -495,7 +495,15 @@ pub fn render_text(r: &PaperReport) -> String {
             u.label
         );
         let rows = u.seek.iter().map(|row| (row.settling_ms, &row.metrics));
-        render_law(&mut s, r, &intro, &u.label, rows, u.pes_3sigma_nm, u.pzt_stroke_used_um);
+        render_law(
+            &mut s,
+            r,
+            &intro,
+            &u.label,
+            rows,
+            u.pes_3sigma_nm,
+            u.pzt_stroke_used_um,
+        );
     }
     s
 }

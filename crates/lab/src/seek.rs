@@ -82,13 +82,8 @@ pub enum SeekRunError {
 
 /// A seek by the protocol with one law: [`run_seek_with`] for a law type, as a plain
 /// function pointer (`Send + Sync`: rayon's workers share it).
-pub type SeekRunner = fn(
-    &DriveConfig,
-    &ControllerConfig,
-    u64,
-    f64,
-    &SeekProtocol,
-) -> Result<SeekRun, SeekRunError>;
+pub type SeekRunner =
+    fn(&DriveConfig, &ControllerConfig, u64, f64, &SeekProtocol) -> Result<SeekRun, SeekRunError>;
 
 /// One seek from rest at 0 to `length_um` on `drive` with the built-in law of `ctrl`
 /// (its mode, Td and prediction as given), by `protocol`: [`run_seek_with`] for

@@ -197,7 +197,10 @@ fn the_pd_law_example_sweeps_with_its_own_law() {
         assert_eq!(r.settling_5pct_ms, direct, "{} µm", r.length_um);
     }
     // The PD law, not the paper's proposed control (0.175–0.525 ms on these lengths).
-    assert!(rows.iter().all(|r| r.settling_5pct_ms.unwrap() > 1.0), "{rows:?}");
+    assert!(
+        rows.iter().all(|r| r.settling_5pct_ms.unwrap() > 1.0),
+        "{rows:?}"
+    );
 }
 
 #[test]
@@ -209,7 +212,10 @@ fn the_pd_law_examples_paper_adds_its_table1_row() {
     let u = &r["user_law"];
     assert_eq!(u["label"], PdLaw::label(&cfg).as_str());
     let seek = u["seek"].as_array().unwrap();
-    let lengths: Vec<f64> = seek.iter().map(|s| s["length_um"].as_f64().unwrap()).collect();
+    let lengths: Vec<f64> = seek
+        .iter()
+        .map(|s| s["length_um"].as_f64().unwrap())
+        .collect();
     assert_eq!(lengths, lab::paper::TABLE1_LENGTHS_UM);
     let two = seek.iter().find(|s| s["length_um"] == 2.0).unwrap();
     let direct = pd_settling_ms(&cfg, 2.0, &SeekProtocol::default()).unwrap();
@@ -220,6 +226,10 @@ fn the_pd_law_examples_paper_adds_its_table1_row() {
     assert!(pes > 100.0 && pes < 250.0, "{pes}");
     // The paper's own rows are still there, and still the built-in laws'.
     assert_eq!(r["seek"].as_array().unwrap().len(), 6);
-    assert_eq!(r["seek"][1]["proposed_ms"].as_f64(), Some(0.3), "as `launch paper`");
+    assert_eq!(
+        r["seek"][1]["proposed_ms"].as_f64(),
+        Some(0.3),
+        "as `launch paper`"
+    );
     assert!(r["decoupled"]["seek"].is_array());
 }

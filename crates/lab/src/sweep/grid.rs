@@ -511,7 +511,11 @@ impl Plan {
     /// [`GridError::Invalid`] naming `controllers` for two controllers of one label.
     pub fn with_law(mut self, law: LabLaw) -> Result<Self, GridError> {
         if !law.builtin {
-            let labels: Vec<String> = self.controllers.iter().map(|c| (law.label)(&c.config)).collect();
+            let labels: Vec<String> = self
+                .controllers
+                .iter()
+                .map(|c| (law.label)(&c.config))
+                .collect();
             for (i, a) in labels.iter().enumerate() {
                 if let Some(j) = labels[..i].iter().position(|b| b == a) {
                     return Err(GridError::Invalid {

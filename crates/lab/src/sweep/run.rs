@@ -112,7 +112,14 @@ pub fn run_seek(
     length_um: f64,
     protocol: &SeekProtocol,
 ) -> Result<SeekFigures, SeekRunError> {
-    run_seek_by(crate::seek::run_seek, drive, ctrl, seed, length_um, protocol)
+    run_seek_by(
+        crate::seek::run_seek,
+        drive,
+        ctrl,
+        seed,
+        length_um,
+        protocol,
+    )
 }
 
 /// [`run_seek`] with the law of `runner` ([`crate::seek::SeekRunner`]).

@@ -69,7 +69,10 @@ fn file(controllers: &[&str]) -> SweepFile {
 fn a_sweep_runs_the_plans_law_in_every_case_and_names_its_rows_by_it() {
     let law = LabLaw::of::<AlwaysConventional>();
     assert!(!law.builtin && LabLaw::builtin().builtin);
-    let plan = Plan::resolve(&file(&[PAPER])).unwrap().with_law(law).unwrap();
+    let plan = Plan::resolve(&file(&[PAPER]))
+        .unwrap()
+        .with_law(law)
+        .unwrap();
     let all: Vec<usize> = (0..plan.grid.cases).collect();
     assert_eq!(all.len(), 3);
     let rows = run_cases(&plan, &all, &ProgressBar::hidden()).unwrap();
@@ -96,7 +99,10 @@ fn a_sweep_runs_the_plans_law_in_every_case_and_names_its_rows_by_it() {
         let p = run_seek(&drive, &proposed, 1, r.length_um, &protocol).unwrap();
         differs |= p.metrics.settling_time_s.map(s_to_ms) != own_ms;
     }
-    assert!(differs, "proposed and conventional settle alike at every length");
+    assert!(
+        differs,
+        "proposed and conventional settle alike at every length"
+    );
 }
 
 #[test]
