@@ -220,10 +220,10 @@ fn the_pd_law_examples_paper_adds_its_table1_row() {
     let two = seek.iter().find(|s| s["length_um"] == 2.0).unwrap();
     let direct = pd_settling_ms(&cfg, 2.0, &SeekProtocol::default()).unwrap();
     assert_eq!(two["settling_ms"].as_f64(), Some(direct), "{two}");
-    // Its track following: the example's README gives 166.9 nm for a 3 s run in
-    // `launch run`; the paper's 2 s from yr = 0 lands within a few %.
+    // Its track following: 167.1 nm by the paper's protocol (2 s from yr = 0; the
+    // example's README gives 166.9 nm for its scenario's run), within 5 nm.
     let pes = u["pes_3sigma_nm"].as_f64().unwrap();
-    assert!(pes > 100.0 && pes < 250.0, "{pes}");
+    assert!((pes - 167.1).abs() < 5.0, "{pes}");
     // The paper's own rows are still there, and still the built-in laws'.
     assert_eq!(r["seek"].as_array().unwrap().len(), 6);
     assert_eq!(

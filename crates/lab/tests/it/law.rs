@@ -79,10 +79,14 @@ fn a_sweep_runs_the_plans_law_in_every_case_and_names_its_rows_by_it() {
 
     let drive = DriveConfig::default();
     let protocol = SeekProtocol::default();
-    let mut proposed = ControllerConfig::default();
-    proposed.mode = Mode::Proposed;
-    let mut conventional = proposed.clone();
-    conventional.mode = Mode::Conventional;
+    let proposed = ControllerConfig {
+        mode: Mode::Proposed,
+        ..ControllerConfig::default()
+    };
+    let conventional = ControllerConfig {
+        mode: Mode::Conventional,
+        ..ControllerConfig::default()
+    };
     let mut differs = false;
     for r in &rows {
         assert_eq!(r.controller, "always-conventional");
