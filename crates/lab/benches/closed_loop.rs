@@ -21,8 +21,13 @@ fn closed_loop(c: &mut Criterion) {
             for _ in 0..SAMPLES {
                 // A 2 µm seek back and forth every 10 ms keeps PTOS, CNF and the
                 // schedule in play, not only the linear track-following region.
-                if k % 400 == 0 {
-                    cl.seek(if (k / 400) % 2 == 0 { 2.0 } else { 0.0 }).unwrap();
+                if k.is_multiple_of(400) {
+                    cl.seek(if (k / 400).is_multiple_of(2) {
+                        2.0
+                    } else {
+                        0.0
+                    })
+                    .unwrap();
                 }
                 k += 1;
                 black_box(cl.step());

@@ -87,7 +87,7 @@ impl ViewCursor {
             }
         }
         if let Some(r) = rows.last() {
-            if self.last_seq.map_or(true, |l| r.seq > l) {
+            if self.last_seq.is_none_or(|l| r.seq > l) {
                 self.last_seq = Some(r.seq);
             }
         }

@@ -124,7 +124,7 @@ impl Rro {
     #[inline]
     pub fn advance_to(&mut self, k: u64) {
         if let Rro::Harmonics(h) = self {
-            if k % RRO_RENORM_SAMPLES == 0 {
+            if k.is_multiple_of(RRO_RENORM_SAMPLES) {
                 h.iter_mut().for_each(|p| p.set_exact(k));
             } else {
                 for p in h.iter_mut() {

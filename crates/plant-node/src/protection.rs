@@ -332,7 +332,7 @@ pub fn coast_drift(trace: &[PlantTruth]) -> Option<CoastDrift> {
         while k < trace.len() && coasting(&trace[k]) {
             k += 1;
         }
-        if best.map_or(true, |(a, b)| k - start > b - a) {
+        if best.is_none_or(|(a, b)| k - start > b - a) {
             best = Some((start, k));
         }
     }

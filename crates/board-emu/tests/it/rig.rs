@@ -129,7 +129,7 @@ impl Rig {
     }
 
     pub fn finished(&self) -> bool {
-        self.thread.as_ref().map_or(true, |t| t.is_finished())
+        self.thread.as_ref().is_none_or(|t| t.is_finished())
     }
 
     /// Raises the stop flag (SIGINT's effect).

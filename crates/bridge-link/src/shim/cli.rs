@@ -235,7 +235,7 @@ fn run(args: &ShimArgs) -> Result<String, Failed> {
         shim.board_side_addr(),
         config.seed
     );
-    while !stop.load(Ordering::Relaxed) && !deadline.is_some_and(|d| Instant::now() >= d) {
+    while !stop.load(Ordering::Relaxed) && deadline.is_none_or(|d| Instant::now() < d) {
         std::thread::sleep(Duration::from_millis(20));
     }
     Ok(shim.stop().counts.to_string())

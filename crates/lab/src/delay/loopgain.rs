@@ -325,7 +325,7 @@ pub fn margins(points: &[LoopPoint]) -> Margins {
         if (a.mag_db >= 0.0) != (b.mag_db >= 0.0) {
             let t = a.mag_db / (a.mag_db - b.mag_db);
             let pm = angle_from_minus_one(a.phase_deg + t * (b.phase_deg - a.phase_deg));
-            if m.phase_margin_deg.map_or(true, |best| pm < best) {
+            if m.phase_margin_deg.is_none_or(|best| pm < best) {
                 m.phase_margin_deg = Some(pm);
                 m.crossover_hz = Some(lerp_f(a, b, t));
             }
@@ -341,7 +341,7 @@ pub fn margins(points: &[LoopPoint]) -> Margins {
                 0.0
             };
             let gm = -(a.mag_db + t * (b.mag_db - a.mag_db));
-            if gm > 0.0 && m.gain_margin_db.map_or(true, |best| gm < best) {
+            if gm > 0.0 && m.gain_margin_db.is_none_or(|best| gm < best) {
                 m.gain_margin_db = Some(gm);
                 m.phase_crossover_hz = Some(lerp_f(a, b, t));
             }

@@ -160,7 +160,7 @@ fn violations(t: &[Option<f64>], r: &Refs, slack_ms: f64, table1: bool) -> usize
     let mut n = 0;
     if table1 {
         if let Some(p) = r.paper[0] {
-            if t[0].map_or(true, |t| t > p + 1e-9) {
+            if t[0].is_none_or(|t| t > p + 1e-9) {
                 n += 1;
             }
         }
@@ -171,14 +171,14 @@ fn violations(t: &[Option<f64>], r: &Refs, slack_ms: f64, table1: bool) -> usize
         .flatten()
         .reduce(f64::min);
     if let Some(b) = bound {
-        if t[0].map_or(true, |t| t > b + slack_ms) {
+        if t[0].is_none_or(|t| t > b + slack_ms) {
             n += 1;
         }
     }
     // Family: no later than conventional + 1 sample where conventional settles.
     for (tm, cm) in t.iter().zip(&r.conv) {
         if let Some(c) = cm {
-            if tm.map_or(true, |t| t > c + slack_ms) {
+            if tm.is_none_or(|t| t > c + slack_ms) {
                 n += 1;
             }
         }

@@ -225,7 +225,7 @@ fn split_notches_keep_every_table1_length_settling_five_percent_off() {
             .unwrap();
         // Not settled, or settled only after 4 ms of ringing inside the record.
         assert!(
-            r.settling_5pct_ms.map_or(true, |t| t > 4.0),
+            r.settling_5pct_ms.is_none_or(|t| t > 4.0),
             "paper's notches, 0.5 µm, shift {shift} %: {:?}",
             r.settling_5pct_ms
         );

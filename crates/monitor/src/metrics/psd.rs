@@ -121,7 +121,7 @@ pub fn welch_psd(x: &[f64], fs_hz: f64, nperseg: usize) -> Result<Psd, MetricsEr
     }
 
     let scale = 1.0 / (fs_hz * window_power * segments as f64);
-    let nyquist_bin = (nperseg % 2 == 0).then_some(nperseg / 2);
+    let nyquist_bin = nperseg.is_multiple_of(2).then_some(nperseg / 2);
     let density = sum_power
         .iter()
         .enumerate()

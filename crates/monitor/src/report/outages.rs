@@ -307,7 +307,7 @@ pub fn explain_outages(
         let servo_silent_us = answered_after.map(|_| silent_ns as f64 / 1e3);
         let half_us = duration_ms * 1e3 / 2.0;
         let plant_late = plant_late_max_us > 0.0 && plant_late_max_us >= half_us;
-        let servo_late = servo_silent_us.map_or(true, |r| r >= half_us);
+        let servo_late = servo_silent_us.is_none_or(|r| r >= half_us);
         let late_side = match (plant_late, servo_late) {
             (true, true) => LateSide::Both,
             (true, false) => LateSide::Plant,

@@ -116,7 +116,7 @@ fn join(truth: &[PlantTruth], telemetry: &[ServoTelemetry]) -> Result<Vec<TraceR
                 row.set_telemetry(m.next().expect("peeked"));
                 row
             }
-            (Some(a), b) if b.map_or(true, |b| a.seq < b.seq) => {
+            (Some(a), b) if b.is_none_or(|b| a.seq < b.seq) => {
                 let mut row = TraceRow::empty(a.seq);
                 row.set_truth(t.next().expect("peeked"));
                 row

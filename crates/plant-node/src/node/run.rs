@@ -536,7 +536,10 @@ impl<'a> TickLoop<'a> {
         if truth.miss == 0 {
             loss.answered();
         }
-        if self.keep_running && truth.safe_state != SAFE_NONE && k % RECONNECT_EVERY_TICKS == 0 {
+        if self.keep_running
+            && truth.safe_state != SAFE_NONE
+            && k.is_multiple_of(RECONNECT_EVERY_TICKS)
+        {
             // No servo answers: hear a new one (a servo killed with SIGKILL leaves its
             // publisher registered until it is cleaned, so this does not wait for
             // `servo_present` to go false).

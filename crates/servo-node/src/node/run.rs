@@ -212,7 +212,7 @@ impl<L: ControlLaw> Servo<'_, L> {
             } else {
                 self.opts.wait.pause();
                 self.polls = self.polls.wrapping_add(1);
-                self.polls % 64 == 0
+                self.polls.is_multiple_of(64)
             };
             if check {
                 if let Some(e) = self.on_idle(ports, monotonic_ns())? {

@@ -241,7 +241,7 @@ impl<L: ControlLaw> ServoTask<L> {
     /// which also recognises a restarted plant).
     #[inline]
     pub fn is_new(&self, seq: u64) -> bool {
-        self.link.last_seen.map_or(true, |l| seq > l)
+        self.link.last_seen.is_none_or(|l| seq > l)
     }
 
     /// Whether `sample` is to be given to [`ServoTask::on_sample`]: any sample of

@@ -189,14 +189,14 @@ fn nominal_goals(s: &GoalsSetup, goals: &mut Vec<Goal>) -> anyhow::Result<Vec<Le
     for ((_, _, l), [tu, co, pa]) in &t {
         for (name, reference) in [("conventional", co), ("paper's schedule", pa)] {
             if let Some(r) = reference {
-                if tu.map_or(true, |v| v > r + slack) {
+                if tu.is_none_or(|v| v > r + slack) {
                     broken1.push(format!("{l} µm: tuned {} vs {name} {r:.3}", ms(*tu)));
                 }
             }
         }
         if TABLE1_LENGTHS_UM.contains(&l.abs()) {
             if let Some(p) = pa {
-                if tu.map_or(true, |v| v > p + 1e-9) {
+                if tu.is_none_or(|v| v > p + 1e-9) {
                     broken2.push(format!("{l} µm: tuned {} vs paper's {p:.3}", ms(*tu)));
                 }
             }
@@ -238,7 +238,7 @@ fn family_goal(
         tuned_settled += usize::from(tu.is_some());
         if let Some(c) = co {
             conv_settled += 1;
-            if tu.map_or(true, |v| v > c + slack) {
+            if tu.is_none_or(|v| v > c + slack) {
                 broken.push(format!(
                     "member {} at {l} µm: tuned {} vs conventional {c:.3}",
                     m.unwrap_or(0),

@@ -180,13 +180,13 @@ fn nominal(s: &RobustSetup, goals: &mut Vec<Goal>) -> anyhow::Result<Vec<RobustR
     for ((_, l), [ca, co, tu]) in &t {
         if TABLE1_LENGTHS_UM.contains(&l.abs()) {
             if let Some(r) = tu {
-                if ca.map_or(true, |v| v > r + slack) {
+                if ca.is_none_or(|v| v > r + slack) {
                     vs_tuned.push(format!("{l} µm: {} vs tuned {r:.3}", ms(*ca)));
                 }
             }
         }
         if let Some(c) = co {
-            if ca.map_or(true, |v| v > c + slack) {
+            if ca.is_none_or(|v| v > c + slack) {
                 vs_conv.push(format!("{l} µm: {} vs conventional {c:.3}", ms(*ca)));
             }
         }
@@ -227,12 +227,12 @@ fn family(
     for ((m, l), [ca, co, _]) in &t {
         let member = m.unwrap_or(0);
         settled += usize::from(ca.is_some());
-        if ca.map_or(true, |v| v > FAMILY_SETTLE_MS + 1e-9) {
+        if ca.is_none_or(|v| v > FAMILY_SETTLE_MS + 1e-9) {
             slow.push(format!("member {member} at {l} µm: {}", ms(*ca)));
         }
         if let Some(c) = co {
             conv_settled += 1;
-            if ca.map_or(true, |v| v > c + slack) {
+            if ca.is_none_or(|v| v > c + slack) {
                 vs_conv.push(format!(
                     "member {member} at {l} µm: {} vs conventional {c:.3}",
                     ms(*ca)

@@ -183,7 +183,7 @@ fn the_loop_timing_counts_every_tick_and_its_percentiles_are_the_runtimes() {
     assert_eq!(rt.count, 2997, "answered ticks only");
     assert_eq!(
         rt,
-        LatencyStats::of_values(std::iter::repeat(2000).take(2997)).unwrap()
+        LatencyStats::of_values(std::iter::repeat_n(2000, 2997)).unwrap()
     );
     assert_eq!(t.servo_wake.unwrap().count, 2998);
     assert_eq!(t.servo_compute.unwrap().p50_ns, 300);
