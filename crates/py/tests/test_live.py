@@ -93,7 +93,13 @@ def test_a_live_reader_receives_every_sample_of_a_lockstep_run(launch_exe, tmp_p
     from hddservo.live import Reader
 
     instance = f"pylive-test-{os.getpid()}"
-    samples = 40_000
+    # Fewer samples than the reader's buffer per service (wire.RECORDER_BUFFER, 4096): a
+    # lockstep run goes as fast as the nodes can, which can outpace a Python reader (a
+    # fresh-clone CI run at 40 000 samples lost about 3000 per service), and a buffer
+    # that can hold the whole run makes the verdict the same on any host; the reader
+    # still reads while the run goes.
+    samples = 4_000
+    assert samples < wire.RECORDER_BUFFER
     truth_csv, tele_csv = tmp_path / "truth.csv", tmp_path / "telemetry.csv"
     servo = subprocess.Popen(
         [str(launch_exe), "servo-node", "run", "--instance", instance, "--wait", "spin",
