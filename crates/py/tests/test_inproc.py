@@ -4,6 +4,7 @@ report (seeks, settling, PES)."""
 
 import json
 import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -110,8 +111,12 @@ def test_the_gil_is_released_while_a_run_computes():
         stop.set()
         t.join()
     # Holding the GIL, the native call would let the other thread run only at its two
-    # ends (a switch before or after it): never in the middle half.
-    middle = [x for x in ticks if t0 + 0.25 * (t1 - t0) < x < t1 - 0.25 * (t1 - t0)]
+    # ends, within a switch interval (5 ms) of them: never 10 ms inside. The call holds
+    # it only to load the scenario and to convert the tables, whose share of the call
+    # varies with the host (a middle-half window once fell in the conversion); the run
+    # itself releases it.
+    assert sys.getswitchinterval() <= 0.005
+    middle = [x for x in ticks if t0 + 0.010 < x < t1 - 0.010]
     assert len(middle) > 10, (len(middle), t1 - t0)
 
 
