@@ -1,6 +1,10 @@
 //! Adaptive notches: each resonance identified from the commands sent and the measured
 //! position, and its notch placed on it (`[adaptive]`, [`AdaptiveConfig`]; off by default).
 //!
+//! One file over 600 lines: the identification, its detectors and the notch placement
+//! share one state per resonance and one no-allocation contract on the hot path; split,
+//! each part would reach into the others' fields.
+//!
 //! The paper's notch cancels a resonance exactly where it was identified and leaves an
 //! almost undamped mode when the resonance has moved; a robust (split) notch survives the
 //! move at a price in phase, so in PES and seek time, at every drive. Drive firmware does

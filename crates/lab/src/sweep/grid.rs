@@ -2,6 +2,9 @@
 //! optional), the command line's overrides, and the resolved [`Plan`] that numbers the
 //! cases.
 //!
+//! One file over 600 lines: the raw file, the overrides and their resolution are one
+//! schema read three ways, and each key's check stands beside its field.
+//!
 //! Case order (the order of `cases.csv`): controller, mode, drive case (a drive file, or
 //! each member of a family), Td, seed, then seek length, the last varying fastest. Case
 //! `i` is the same case whatever the shard that runs it.
