@@ -21,13 +21,40 @@ fn shipped() -> Config {
     Config::from_file(&file).expect("the shipped config reads")
 }
 
-/// `cfg` in a domain of this test's own (iceoryx2 keeps one small `.global_mgmt` file
-/// per domain in /dev/shm, as it does for its default one: a fixed prefix keeps it at
-/// one per case; the instance names keep runs apart).
+/// `cfg` in a domain of this test's own; the instance names keep runs apart.
 fn in_own_domain(mut cfg: Config, tag: &str) -> Config {
-    let prefix = format!("iox2test_{tag}_");
-    cfg.global.prefix = FileName::new(prefix.as_bytes()).unwrap();
+    cfg.global.prefix = FileName::new(domain_prefix(tag).as_bytes()).unwrap();
     cfg
+}
+
+fn domain_prefix(tag: &str) -> String {
+    format!("iox2test_{tag}_")
+}
+
+/// iceoryx2 keeps one small `.global_mgmt` file per domain in /dev/shm (its domain's
+/// counter), and leaves it when the last node goes, as it does for the default domain.
+/// A test's own domain is the test's to remove: dropped after every node of it, this
+/// removes the files of the domains `tags` name, so that the test leaves nothing behind
+/// (each tag is this test's alone).
+struct OwnDomains(&'static [&'static str]);
+
+impl Drop for OwnDomains {
+    fn drop(&mut self) {
+        let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+            return;
+        };
+        for entry in dir.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            let ours = self
+                .0
+                .iter()
+                .any(|tag| name.starts_with(&domain_prefix(tag)));
+            if ours && name.ends_with(".global_mgmt") {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
 }
 
 /// Mirrors the view service of `inst` with `cfg`'s defaults (no QoS of ours, as the
@@ -66,6 +93,8 @@ fn the_shipped_far_desk_config_lets_a_reader_open_the_tunnels_mirror() {
         cfg.defaults.publish_subscribe.subscriber_max_buffer_size;
     assert_eq!(cfg, plain);
 
+    // Declared before the nodes, dropped after them (and on a failed assertion too).
+    let _domains = OwnDomains(&["defaults", "fardesk"]);
     let inst = test_support::unique_instance("far");
     assert!(
         !reader_opens_on_a_mirror(&in_own_domain(Config::default(), "defaults"), &inst),
