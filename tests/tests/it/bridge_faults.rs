@@ -748,7 +748,10 @@ fn a_hello_of_another_version_is_refused_and_the_bridge_exits_4_naming_both_vers
 fn a_third_socket_sending_valid_commands_to_the_board_changes_nothing_and_is_counted_as_foreign() {
     let _serial = serial();
     const D: u32 = 2;
-    const N: u64 = 20_000;
+    // 6000 ticks: the third socket's 200 datagrams take about 50 ms from the 100th tick,
+    // a few hundred ticks of a lockstep run through the bridge (about 1500 ticks/s on the
+    // 2-core VM); `sent_while_running` below says so if a run ever ends first.
+    const N: u64 = 6_000;
     const SENT: u64 = 200;
     let clean = lockstep("quiet", D, N, 20, |_| {}, |_, _, _| {});
     let mut sent_while_running = false;
@@ -780,7 +783,7 @@ fn a_third_socket_sending_valid_commands_to_the_board_changes_nothing_and_is_cou
                 };
                 let bytes = encode(&Frame::new(Message::Command(c)), &mut buf).unwrap();
                 third.send_to(bytes, board).unwrap();
-                std::thread::sleep(Duration::from_micros(500));
+                std::thread::sleep(Duration::from_micros(200));
             }
             // Every one is counted only if the board was still there to read it.
             sent_while_running = running();
