@@ -42,8 +42,11 @@ pub struct AdaptiveConfig {
     /// than max is refused, one damped less than min is taken as min (the notch then
     /// leaves a dip, never a peak). Default [0.001, 0.05].
     pub zeta_range: [f64; 2],
-    /// Forgetting factor of the recursive least squares (0.99 ..= 1). Default 0.9995
-    /// (a memory of 2000 samples, 50 ms).
+    /// Forgetting factor of the recursive least squares (0.99 ..= 1). Default 0.9999 (a
+    /// memory of 10 000 samples, 250 ms): with a shorter memory the covariance of the
+    /// directions the band-limited noise leaves unexcited grows over a long spin-up until
+    /// a fit that had converged jumps out of its band (0.9995 over 600 ms: 24 of the
+    /// 512 drives of `drives/family-independent.toml`).
     pub forgetting: f64,
     /// Watch the resonances while following the track after the spin-up, and identify
     /// them again (with the noise, the notches back to the file's meanwhile) when one
@@ -69,7 +72,7 @@ impl Default for AdaptiveConfig {
             band_pct: 12.0,
             zeta2: 0.05,
             zeta_range: [0.001, 0.05],
-            forgetting: 0.9995,
+            forgetting: 0.9999,
             track_following: true,
             trigger_nm: 60.0,
             hold_ms: 10.0,
