@@ -37,7 +37,10 @@
 //! - R_i(z) = (b0 + b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²) is fitted by recursive least
 //!   squares on x'_k = −a1 x'_{k−1} − a2 x'_{k−2} + b0 z_k + b1 z_{k−1} + b2 z_{k−2}
 //!   (equation error; forgetting factor `forgetting`; the covariance is not inflated
-//!   beyond its initial size, so it stays bounded without excitation).
+//!   beyond its initial size, so it stays bounded without excitation), on x' and z
+//!   filtered by 1/D̂(z) of the current fit (Steiglitz–McBride), whose damping is held
+//!   at 0.01 or more (`PREFILTER_ZETA_MIN`: an undamped prefilter locks a fit onto
+//!   whatever frequency it has wandered to).
 //!
 //! The poles z² + a1 z + a2 are the resonance's sampled poles exactly (a zero-order hold
 //! keeps the poles of what it samples). The adapted notch's zeros are those poles
@@ -81,6 +84,18 @@ pub const MAX_BANDS: usize = 2 * MAX_NOTCHES;
 const PARAMS: usize = 5;
 /// Initial covariance of the fit (the regressors are positions in µm, 0.01–1 in the band).
 const P0: f64 = 1e4;
+/// The least damping of the Steiglitz–McBride prefilter 1/D̂ (the fit's own poles are not
+/// bounded by it). With 1/D̂ exactly, a fit whose poles are nearly undamped makes the
+/// prefilter a near-oscillator at the fit's frequency: it weights the data almost only
+/// there and holds the fit where it is, so a fit that wandered onto a wrong frequency
+/// locks there (on the quiet drive of member 68 of `drives/family-independent.toml`, the
+/// 8.8 kHz band's fit sat at 7.84 kHz with a damping of about 0 from its first 25 ms; the
+/// resonance was at 9.30 kHz). 0.01 is wider than every resonance of that family
+/// (0.002–0.008) and narrower than the band (`band_pct`): over its 512 drives the
+/// notches after the spin-up land within 0.32 % of their resonances on the quiet drive
+/// and 0.25 % with the runout (0.005: one VCM notch 1.6 % off; 0.02: 0.97 %; without
+/// the floor: 15.7 % and 6.1 %).
+const PREFILTER_ZETA_MIN: f64 = 0.01;
 /// Commands remembered for the link delay (D + 1 ≤ 9).
 const DELAY_SLOTS: usize = node_runtime::MAX_DELAY_PERIODS as usize + 1;
 
@@ -200,6 +215,9 @@ struct Band {
     /// weighted by 1/|D̂|² is the output error, which puts the fit's weight on the
     /// resonance instead of on the band around it).
     pre: [Biquad; 2],
+    /// The largest pole radius of `pre`: e^(−ζ ω Ts) at ζ = [`PREFILTER_ZETA_MIN`] and the
+    /// design frequency.
+    pre_radius_max: f64,
     /// x'_{k−1}, x'_{k−2}, z_{k−1}, z_{k−2}.
     past: [f64; 4],
     theta: [f64; PARAMS],
@@ -486,6 +504,7 @@ impl Band {
             ],
             chain: [Biquad::IDENTITY; MAX_BANDS],
             pre: [Biquad::from_coefficients([1.0, 0.0, 0.0], poles); 2],
+            pre_radius_max: (-PREFILTER_ZETA_MIN * w * ts_s).exp(),
             past: [0.0; 4],
             theta: [poles[0], poles[1], g, g * zeros[0], g * zeros[1]],
             prior: [poles[0], poles[1], g, g * zeros[0], g * zeros[1]],
@@ -546,10 +565,17 @@ impl Band {
             Actuator::Vcm => (z[0], z[1]),
             Actuator::Pzt => (z[1], z[0]),
         };
-        if let Some(r) = self.fitted() {
-            let inverse =
-                Biquad::from_coefficients([1.0, 0.0, 0.0], [self.theta[0], self.theta[1]]);
-            let _ = r;
+        if self.fitted().is_some() {
+            // The prefilter's poles are the fit's, moved in to at most `pre_radius_max`
+            // (a damping of at least PREFILTER_ZETA_MIN), so that its weight stays on the
+            // band around the fit.
+            let (mut a1, mut a2) = (self.theta[0], self.theta[1]);
+            let r_max = self.pre_radius_max;
+            if a2 > r_max * r_max {
+                a1 *= r_max / a2.sqrt();
+                a2 = r_max * r_max;
+            }
+            let inverse = Biquad::from_coefficients([1.0, 0.0, 0.0], [a1, a2]);
             for p in &mut self.pre {
                 p.retune(&inverse);
             }

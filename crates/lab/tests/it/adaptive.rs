@@ -59,13 +59,12 @@ fn notches_after_spin_up(drive: &DriveConfig, ctrl: &ControllerConfig) -> Vec<Op
 fn the_spin_up_places_each_notch_on_its_resonance() {
     // On the quiet drive of the seeks, and with the runout of track following; the
     // nominal drive and two corners of the independent family (±6 %, damping ×0.5 and
-    // ×2). On the quiet drive each notch lands within 0.2 % of its resonance (measured
-    // at 7c84f18: at most 0.15 %, the nominal VCM mode), a fifth of what the paper's
-    // narrow notch tolerates in track following (unstable from −1 %). Under runout the
-    // identification is worse, and this bound says how much (measured: at most 1.31 %,
-    // the VCM mode moved −6 % with damping ×0.5, pulled towards the drive's 4 kHz NRRO
-    // band, which lies in the VCM's identification band): a known limit of
-    // identifying in track following, which the seek tests below judge by its effect.
+    // ×2). Measured with the prefilter's damping floor (`PREFILTER_ZETA_MIN`): on the
+    // quiet drive every notch lands within 0.011 % of its resonance, with the runout
+    // within 0.23 % (the VCM mode moved +6 % with damping ×2; the runout's 4 kHz NRRO
+    // band lies in the VCM's identification band). The bounds, 0.05 % and 0.5 %, are a
+    // half of what the paper's narrow notch tolerates in track following (unstable from
+    // −1 %) or better. Before the floor the runout pulled the VCM's notch 1.31 % off.
     let ctrl = controller("adaptive.toml");
     for d in [
         drive([0.0; 3], [1.0; 3]),
@@ -81,7 +80,7 @@ fn the_spin_up_places_each_notch_on_its_resonance() {
             let placed = notches_after_spin_up(&run, &ctrl);
             for (notch, truth) in placed.iter().zip(resonances(&d)) {
                 let n = notch.unwrap_or_else(|| panic!("{truth} Hz: not identified"));
-                let bound = if with_runout { 1.5e-2 } else { 2e-3 };
+                let bound = if with_runout { 5e-3 } else { 5e-4 };
                 assert!(
                     (n / truth - 1.0).abs() < bound,
                     "runout {with_runout}: notch {n} Hz, resonance {truth} Hz"
