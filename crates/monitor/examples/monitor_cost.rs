@@ -187,6 +187,8 @@ impl Drop for UdpSink {
 }
 
 fn main() {
+    // Over 120 lines on purpose: the example is one measurement, read top to bottom
+    // (set up the fake loop, the sinks, run each configuration, print the table).
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let mut tick_ns = 25_000_u64;
     if let Some(i) = args.iter().position(|c| c == "--tick-ns") {

@@ -348,6 +348,8 @@ fn a_servo_told_another_delay_than_the_board_refuses_it_naming_both() {
 
 #[test]
 fn a_board_that_writes_no_truth_ends_in_the_measured_view_report() {
+    // Over 120 lines on purpose: one run end to end (the board at an address, the
+    // launcher, the report), its checks in the order a user reads the report.
     // A board as hardware is: at an address (not the emulator the launcher starts), and
     // nobody knows its head's true position. board-emu by hand with its truth off plays
     // it. The run ends 0 with the report of what the host saw: settling, overshoot and

@@ -533,6 +533,9 @@ fn after_the_hosts_safe_state_request_the_board_applies_no_command_it_already_he
 #[test]
 fn killing_the_bridge_in_a_real_time_run_trips_the_boards_link_watchdog_w_ticks_after_the_last_datagram(
 ) {
+    // Over 120 lines on purpose: one real-time scenario from start to kill to the board's
+    // record, with the case of a host stall that trips the watchdog first; its checks
+    // share the run's records, and split they would each need the whole run again.
     let _serial = serial();
     const D: u32 = 2;
     // W: 200 ms at 40 kHz, so that a scheduling stall of a loaded 2-core machine before

@@ -47,6 +47,9 @@ pub fn write_plots(
     totals: &[(TimingFigure, &Histogram<u64>)],
     beside: Option<(&str, &[TraceRow], &TrackingAnalysis)>,
 ) -> Result<Vec<String>, ReportError> {
+    // Over 120 lines on purpose: one block per plot kind (each seek, the PES, the
+    // latency), each a few lines around its plot function in `crate::plot`, in the order
+    // of the files a run directory lists.
     let mut written = Vec::new();
     let opts = &analysis.report.options;
     let ts_s = opts.ts_s();

@@ -33,6 +33,9 @@ impl ControllerConfig {
     /// Checks every value on its own and against the others. The estimator's stability
     /// depends on derived quantities and is checked by [`crate::Controller::new`].
     pub fn validate(&self) -> Result<(), ControllerConfigError> {
+        // Over 120 lines on purpose: one flat check per field, in the order of the file
+        // (controllers/paper.toml), so that the two read side by side; split into helpers
+        // per table, each would only forward its fields.
         let t = &self.timing;
         positive("timing.ts_s", t.ts_s)?;
         check(
