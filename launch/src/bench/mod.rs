@@ -32,6 +32,10 @@
 //! no ratio is printed from it. So is a real-time run that a starved host let coast
 //! into a crash stop (the launcher's "the loop lost the head", exit 16 of a plain run,
 //! `judge_run`): the bench still ends with its table and exit 0, as it worked.
+//!
+//! A little over 600 lines: about 500 that run the three measurements in order and judge
+//! each baseline, and 100 of unit tests of that judgement; the measurements' own code
+//! is in the submodules.
 
 mod baselines;
 mod cost;

@@ -20,6 +20,10 @@
 //! preempting them costs simulated time only, never a deadline. A monitor that falls
 //! behind loses its oldest messages (safe overflow) and counts them; the loop never
 //! waits for it.
+//!
+//! A little over 600 lines: about 580 of the recording's setup and end and 60 of unit
+//! tests of its argument checks. The drain loop already has its own file; what is left
+//! shares one recorder state from the subscription to the last file written.
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
