@@ -1,6 +1,6 @@
 //! The one TOML loader of every configuration file (drive, family, controller, sweep,
-//! board, shim, scenario), and the one "`paper` or a file" source of a drive or a
-//! controller.
+//! board, shim, scenario), and the one "a built-in name or a file" source of a drive or
+//! a controller.
 //!
 //! [`load`] reads a file and parses it with serde into the caller's raw type;
 //! [`parse_str`] parses text. A refusal keeps where it is ([`TomlError`]: the file, the
@@ -22,7 +22,8 @@
 //! assert_eq!((e.line, e.column), (2, 1));
 //! assert!(e.to_string().starts_with("t.toml:2:1: unknown field `sampels`"));
 //!
-//! assert_eq!(Source::parse("paper"), Source::Paper);
+//! assert_eq!(Source::parse("paper"), Source::paper());
+//! assert_eq!(Source::parse("adaptive").name(), Some("adaptive"));
 //! let s = Source::parse("drive.toml").resolve(Path::new("scenarios"));
 //! assert_eq!(s.path(), Some(Path::new("scenarios/drive.toml")));
 //! ```
@@ -141,24 +142,43 @@ pub fn rebase(dir: &Path, found: &Path) -> PathBuf {
     }
 }
 
-/// Where a drive or a controller configuration comes from: the paper's built-in one
-/// (written `paper`), or a TOML file.
+/// Where a drive or a controller configuration comes from: one built into the program,
+/// by name (`paper`, the paper's; for a controller also the shipped files, `tuned`,
+/// `adaptive`, ...), or a TOML file.
+///
+/// A name is lowercase ASCII letters, digits, `-` and `_` ([`Source::is_name`]); any
+/// other text is a path. A file whose path would read as a name is written `./name`
+/// (and printed so). Which names exist is the config type's to say (servo-node's
+/// `ControllerConfig::BUILTIN`, plant-node's `DriveConfig`: `paper` only).
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub enum Source {
-    /// The built-in configuration of the paper (the `Default` of the config type).
-    Paper,
+    /// A configuration built into the program, by name.
+    Builtin(String),
     /// A file.
     File(PathBuf),
 }
 
 impl Source {
-    /// The name that stands for [`Source::Paper`] wherever a file may be named.
+    /// The name of the paper's built-in configuration (the `Default` of the config type).
     pub const PAPER: &'static str = "paper";
 
-    /// `paper` or a file (any other text is a path, not checked here).
+    /// The paper's built-in configuration.
+    pub fn paper() -> Source {
+        Source::Builtin(Self::PAPER.to_owned())
+    }
+
+    /// Whether `s` reads as the name of a built-in configuration rather than a path:
+    /// non-empty, lowercase ASCII letters, digits, `-` and `_` only.
+    pub fn is_name(s: &str) -> bool {
+        !s.is_empty()
+            && s.bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_')
+    }
+
+    /// A built-in name or a file (see [`Source::is_name`]; neither is checked here).
     pub fn parse(s: &str) -> Source {
-        if s == Self::PAPER {
-            Source::Paper
+        if Self::is_name(s) {
+            Source::Builtin(s.to_owned())
         } else {
             Source::File(PathBuf::from(s))
         }
@@ -167,7 +187,7 @@ impl Source {
     /// The same source with a relative file taken against `base_dir` (see [`rebase`]).
     pub fn resolve(&self, base_dir: &Path) -> Source {
         match self {
-            Source::Paper => Source::Paper,
+            Source::Builtin(n) => Source::Builtin(n.clone()),
             Source::File(p) => Source::File(rebase(base_dir, p)),
         }
     }
@@ -175,10 +195,60 @@ impl Source {
     /// The file, if it is one.
     pub fn path(&self) -> Option<&Path> {
         match self {
-            Source::Paper => None,
+            Source::Builtin(_) => None,
             Source::File(p) => Some(p),
         }
     }
+
+    /// The built-in name, if it is one.
+    pub fn name(&self) -> Option<&str> {
+        match self {
+            Source::Builtin(n) => Some(n),
+            Source::File(_) => None,
+        }
+    }
+
+    /// Whether it is the paper's built-in configuration.
+    pub fn is_paper(&self) -> bool {
+        self.name() == Some(Self::PAPER)
+    }
+
+    /// The text of built-in `name` in `table` (name, TOML text), or why not: the error
+    /// lists the names there are and says how to name a file instead. `kind` names
+    /// what is looked up ("controller", "drive").
+    ///
+    /// # Errors
+    /// [`UnknownBuiltin`] when `name` is not in `table`.
+    pub fn lookup<'a>(
+        kind: &'static str,
+        name: &str,
+        table: &'a [(&'static str, &'static str)],
+    ) -> Result<&'a str, UnknownBuiltin> {
+        table
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, text)| *text)
+            .ok_or_else(|| UnknownBuiltin {
+                kind,
+                name: name.to_owned(),
+                known: table.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+            })
+    }
+}
+
+/// A name that is no built-in configuration ([`Source::lookup`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "`{name}` is no built-in {kind} (built in: {known}); a file is named by its path \
+     (`{name}.toml`, `./{name}`)"
+)]
+pub struct UnknownBuiltin {
+    /// What was looked up ("controller", "drive").
+    pub kind: &'static str,
+    /// The name given.
+    pub name: String,
+    /// The names there are, comma-separated.
+    pub known: String,
 }
 
 impl std::str::FromStr for Source {
@@ -188,12 +258,16 @@ impl std::str::FromStr for Source {
     }
 }
 
-/// `paper` or the file's path as text.
+/// The name, or the file's path as text (`./` before a path that would read as a name,
+/// so that the text parses back to the same source).
 impl fmt::Display for Source {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Source::Paper => f.write_str(Self::PAPER),
-            Source::File(p) => write!(f, "{}", p.display()),
+            Source::Builtin(n) => f.write_str(n),
+            Source::File(p) => match p.to_str() {
+                Some(t) if Self::is_name(t) => write!(f, "./{t}"),
+                _ => write!(f, "{}", p.display()),
+            },
         }
     }
 }
@@ -257,13 +331,46 @@ mod tests {
     }
 
     #[test]
-    fn paper_or_a_file() {
-        assert_eq!("paper".parse::<Source>().unwrap(), Source::Paper);
-        assert_eq!(Source::Paper.resolve(Path::new("a")), Source::Paper);
+    fn a_name_or_a_file() {
+        assert_eq!("paper".parse::<Source>().unwrap(), Source::paper());
+        assert!(Source::paper().is_paper());
+        assert_eq!(Source::paper().resolve(Path::new("a")), Source::paper());
         let f = Source::parse("c.toml").resolve(Path::new("a"));
         assert_eq!(f, Source::File(PathBuf::from("a/c.toml")));
         assert_eq!(f.to_string(), "a/c.toml");
-        assert_eq!(Source::Paper.to_string(), "paper");
-        assert_eq!(Source::Paper.path(), None);
+        assert_eq!(Source::paper().to_string(), "paper");
+        assert_eq!(Source::paper().path(), None);
+        let a = Source::parse("robust-notch");
+        assert_eq!(a.name(), Some("robust-notch"));
+        assert!(!a.is_paper());
+        for path in ["./adaptive", "Adaptive", "x.toml", "/abs", "a/b", ""] {
+            assert_eq!(
+                Source::parse(path),
+                Source::File(PathBuf::from(path)),
+                "{path}"
+            );
+        }
+        // A file whose path reads as a name prints so that it parses back to the file.
+        let bare = Source::File(PathBuf::from("adaptive"));
+        assert_eq!(bare.to_string(), "./adaptive");
+        assert_eq!(
+            Source::parse(&bare.to_string()).path(),
+            Some(Path::new("./adaptive"))
+        );
+    }
+
+    #[test]
+    fn an_unknown_name_lists_the_names_there_are() {
+        let table = [("paper", ""), ("tuned", "mode = 1")];
+        assert_eq!(
+            Source::lookup("controller", "tuned", &table),
+            Ok("mode = 1")
+        );
+        let e = Source::lookup("controller", "tunde", &table).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "`tunde` is no built-in controller (built in: paper, tuned); a file is named \
+             by its path (`tunde.toml`, `./tunde`)"
+        );
     }
 }

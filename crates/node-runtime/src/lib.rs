@@ -11,7 +11,7 @@
 //! - [`rt`]: the real-time knobs ([`RtArgs`], the struct every CLI flattens), what took
 //!   effect ([`RtReport`]).
 //! - [`config_file`]: the one TOML loader of every configuration file (errors with the
-//!   file, line and column) and the `paper`-or-a-file [`config_file::Source`].
+//!   file, line and column) and the built-in-name-or-a-file [`config_file::Source`].
 //! - [`exit`]: the exit codes of every process ([`ExitCode`]).
 //! - [`summary`]: result-file checks and atomic JSON summaries.
 //! - [`safety`]: the amplifier watchdog and the safe outputs (hold, coast, retract) of a

@@ -461,6 +461,21 @@ impl DriveConfig {
         Ok(cfg)
     }
 
+    /// The drive a [`Source`](config_file::Source) names: the built-in `paper` (the
+    /// [`Default`]; it is the only built-in drive) or a file ([`DriveConfig::load`]).
+    ///
+    /// # Errors
+    /// [`DriveModelError::UnknownBuiltin`] for any other name; as [`DriveConfig::load`].
+    pub fn from_source(source: &config_file::Source) -> Result<Self, DriveModelError> {
+        match source {
+            config_file::Source::Builtin(name) => {
+                config_file::Source::lookup("drive", name, &[(config_file::Source::PAPER, "")])?;
+                Ok(Self::default())
+            }
+            config_file::Source::File(p) => Self::load(p),
+        }
+    }
+
     /// The same drive without RRO, NRRO, VCM force and measurement noise, for seek
     /// experiments. ADC (and DAC) quantization is kept: it belongs to the hardware.
     pub fn without_disturbances(mut self) -> Self {

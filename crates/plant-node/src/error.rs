@@ -43,6 +43,9 @@ pub enum DriveModelError {
         /// What is wrong and what would be accepted.
         reason: String,
     },
+    /// A name that is no built-in drive (there is one: `paper`).
+    #[error(transparent)]
+    UnknownBuiltin(#[from] node_runtime::config_file::UnknownBuiltin),
     /// The per-revolution RRO table (CSV) is malformed.
     #[error("disturbance.rro.table_csv {path}, line {line}: {reason}")]
     RroTable {

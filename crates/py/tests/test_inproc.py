@@ -75,15 +75,15 @@ def test_the_traces_have_the_messages_dtypes_and_make_dataframes(py_run):
 def test_the_scenario_text_and_a_seed_run_as_the_file_would():
     text = (
         LOCKSTEP.read_text()
-        .replace("samples = 120000", "samples = 20000", 1)
-        .replace("disturbances_from_sample = 40000", "disturbances_from_sample = 0", 1)
-        .replace("from_sample = 48000", "from_sample = 17000", 1)
-        .replace("to_sample = 120000", "to_sample = 20000", 1)
+        .replace("samples = 120000", "samples = 48000", 1)
+        .replace("disturbances_from_sample = 48000", "disturbances_from_sample = 0", 1)
+        .replace("from_sample = 56000", "from_sample = 46000", 1)
+        .replace("to_sample = 120000", "to_sample = 48000", 1)
     )
     a = hddservo.run(toml=text)
     b = hddservo.run(toml=text, seed=2)
     assert a.report["seed"] == 1 and b.report["seed"] == 2
-    assert len(a.truth["seq"]) == 20000
+    assert len(a.truth["seq"]) == 48000
     # The seed draws the runout and the noise; the same seed gives the same run.
     assert not same_bits(a.truth["d_um"], b.truth["d_um"])
     assert same_bits(a.truth["d_um"], hddservo.run(toml=text, seed=1).truth["d_um"])

@@ -30,7 +30,7 @@ fn doctor_file(s: &Scenario, dir: &Path) -> Option<std::path::PathBuf> {
 pub fn servo_args(s: &Scenario, dir: &Path) -> servo_node::node::RunArgs {
     servo_node::node::RunArgs {
         node: servo_node::node::ServoNodeArgs::new(s.instance.clone()),
-        controller_file: s.controller_source.path().map(Path::to_path_buf),
+        controller: (!s.controller_source.is_paper()).then(|| s.controller_source.clone()),
         mode: Some(s.controller.mode),
         // A board behind the bridge applies command k at t_k + Td + D·Ts: tell the servo.
         delay_periods: s.file.bridge.as_ref().map(|b| b.delay_periods),

@@ -213,32 +213,27 @@ pub(super) fn drive(
     base: &Path,
 ) -> Result<(DriveConfig, Source), ScenarioError> {
     let source = Source::parse(&file.drive).resolve(base);
-    let Some(p) = source.path() else {
-        return Ok((DriveConfig::default(), Source::Paper));
-    };
-    let d = DriveConfig::load(p).map_err(|e| ScenarioError::Referenced {
+    let d = DriveConfig::from_source(&source).map_err(|e| ScenarioError::Referenced {
         path: path.to_path_buf(),
         field: "drive",
-        file: p.to_path_buf(),
+        file: PathBuf::from(source.to_string()),
         message: e.to_string(),
     })?;
     Ok((d, source))
 }
 
-/// The controller `"paper"` or the file that `controller` names (relative to `base`).
+/// The controller that `controller` names: built in (`"paper"`, `"adaptive"`, ...:
+/// [`ControllerConfig::BUILTIN`]) or a file (relative to `base`).
 pub(super) fn controller(
     file: &ScenarioFile,
     path: &Path,
     base: &Path,
 ) -> Result<(ControllerConfig, Source), ScenarioError> {
     let source = Source::parse(&file.controller).resolve(base);
-    let Some(p) = source.path() else {
-        return Ok((ControllerConfig::default(), Source::Paper));
-    };
-    let c = ControllerConfig::load(p).map_err(|e| ScenarioError::Referenced {
+    let c = ControllerConfig::from_source(&source).map_err(|e| ScenarioError::Referenced {
         path: path.to_path_buf(),
         field: "controller",
-        file: p.to_path_buf(),
+        file: PathBuf::from(source.to_string()),
         message: e.to_string(),
     })?;
     Ok((c, source))
@@ -279,9 +274,7 @@ pub(super) fn drive_with_safety(
     drive.validate().map_err(|e| ScenarioError::Referenced {
         path: path.to_path_buf(),
         field: "drive",
-        file: drive_source
-            .path()
-            .map_or_else(|| PathBuf::from(Source::PAPER), Path::to_path_buf),
+        file: PathBuf::from(drive_source.to_string()),
         message: format!("with [safety] applied: {e}"),
     })
 }

@@ -322,7 +322,7 @@ pub enum ScenarioError {
         path: PathBuf,
         /// `drive` or `controller`.
         field: &'static str,
-        /// The file it names.
+        /// The file it names (or the built-in name).
         file: PathBuf,
         /// What is wrong with it.
         message: String,
@@ -513,7 +513,7 @@ mod tests {
     fn a_minimal_scenario_takes_the_paper_defaults() {
         let s = parse(MINIMAL).unwrap();
         assert_eq!(s.instance.as_str(), "t");
-        assert_eq!(s.drive_source, Source::Paper);
+        assert_eq!(s.drive_source, Source::paper());
         assert_eq!(s.controller.mode, Mode::Proposed);
         assert_eq!(s.file.seed, 1);
     }

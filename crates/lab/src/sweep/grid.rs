@@ -96,8 +96,9 @@ pub struct SweepFile {
     /// that order (the paper's three, then the decoupled law's cases after theirs).
     #[serde(default)]
     pub modes: Option<Vec<Mode>>,
-    /// Controller files, or `"paper"` for the default controller. Default `["paper"]`.
-    /// Paths are relative to the sweep file.
+    /// Controller files, or built-in names (`"paper"` for the default controller,
+    /// `"tuned"`, `"adaptive"`, ...: servo-node's `ControllerConfig::BUILTIN`). Default
+    /// `["paper"]`. Paths are relative to the sweep file.
     #[serde(default)]
     pub controllers: Option<Vec<String>>,
     /// Drive files, or `"paper"` for the default drive. Default `["paper"]` unless
@@ -586,15 +587,12 @@ fn resolve_controllers(f: &SweepFile) -> Result<Vec<ControllerCase>, GridError> 
     labels
         .into_iter()
         .map(|label| {
-            let config = match Source::parse(&label) {
-                Source::Paper => ControllerConfig::default(),
-                Source::File(p) => ControllerConfig::load(&p)
-                    .and_then(|c| c.validate().map(|()| c))
-                    .map_err(|source| GridError::Controller {
-                        label: label.clone(),
-                        source,
-                    })?,
-            };
+            let config = ControllerConfig::from_source(&Source::parse(&label))
+                .and_then(|c| c.validate().map(|()| c))
+                .map_err(|source| GridError::Controller {
+                    label: label.clone(),
+                    source,
+                })?;
             Ok(ControllerCase { label, config })
         })
         .collect()
@@ -614,13 +612,12 @@ fn resolve_drives(f: &SweepFile) -> Result<(Vec<DriveCase>, Vec<DriveSpec>), Gri
     let mut drives = Vec::new();
     let mut specs = Vec::new();
     for label in drive_labels {
-        let config = match Source::parse(&label) {
-            Source::Paper => DriveConfig::default(),
-            Source::File(p) => DriveConfig::load(&p).map_err(|source| GridError::Drive {
+        let config = DriveConfig::from_source(&Source::parse(&label)).map_err(|source| {
+            GridError::Drive {
                 label: label.clone(),
                 source,
-            })?,
-        };
+            }
+        })?;
         specs.push(DriveSpec {
             label: label.clone(),
             kind: "drive".to_owned(),

@@ -389,9 +389,9 @@ pub fn render_table(rows: &[TunedRow]) -> String {
 /// Arguments of `launch sweep tune`.
 #[derive(clap::Args, Debug)]
 pub struct TuneArgs {
-    /// The controller whose schedule is tuned: `paper` or a controller file (its
-    /// notches, gains and estimator are kept).
-    #[arg(long, default_value = "paper", value_name = "FILE|paper")]
+    /// The controller whose schedule is tuned: a built-in name (`paper`, `adaptive`,
+    /// ...) or a controller file (its notches, gains and estimator are kept).
+    #[arg(long, default_value = "paper", value_name = "NAME|FILE")]
     base: Source,
     /// The family to be robust over (member 0 should be the nominal drive).
     #[arg(
@@ -436,14 +436,8 @@ fn log_lengths(s: &str) -> anyhow::Result<Vec<f64>> {
 /// # Errors
 /// A file that cannot be read or written, a loop that cannot be built.
 pub fn main(a: &TuneArgs) -> anyhow::Result<()> {
-    let base = match &a.base {
-        Source::Paper => ControllerConfig::default(),
-        Source::File(p) => {
-            let c = ControllerConfig::load(p)?;
-            c.validate()?;
-            c
-        }
-    };
+    let base = ControllerConfig::from_source(&a.base)?;
+    base.validate()?;
     let family = DriveFamily::load(&a.family)?;
     let drives = family.members()?.into_iter().map(|m| m.drive).collect();
     let setup = TuneSetup {

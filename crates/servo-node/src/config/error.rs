@@ -25,6 +25,9 @@ pub enum ControllerConfigError {
     /// The error keeps the file, the line and the column.
     #[error("invalid controller config: {0}")]
     Parse(#[from] TomlError),
+    /// A name that is no built-in controller.
+    #[error(transparent)]
+    UnknownBuiltin(#[from] node_runtime::config_file::UnknownBuiltin),
     /// A value is NaN or infinite.
     #[error("{field} = {value} is not finite (allowed: {allowed})")]
     NotFinite {
@@ -106,7 +109,7 @@ impl ControllerConfigError {
     /// Dotted path of the offending field, where the error concerns one.
     pub fn field(&self) -> Option<&str> {
         match self {
-            Self::Io { .. } | Self::Parse(_) => None,
+            Self::Io { .. } | Self::Parse(_) | Self::UnknownBuiltin(_) => None,
             Self::NotFinite { field, .. }
             | Self::OutOfRange { field, .. }
             | Self::TooMany { field, .. }

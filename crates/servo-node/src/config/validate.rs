@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use node_runtime::config_file::{self, LoadError};
+use node_runtime::config_file::{self, LoadError, Source};
 
 use super::error::check;
 use super::*;
@@ -28,6 +28,49 @@ impl ControllerConfig {
             LoadError::Io { path, source } => ControllerConfigError::Io { path, source },
             LoadError::Parse(e) => ControllerConfigError::Parse(e),
         })
+    }
+
+    /// The controller files shipped in `crates/servo-node/controllers/`, built into the
+    /// program by name (what a scenario's `controller`, a sweep's `controllers`,
+    /// `servo-node --controller` and `launch sweep tune --base` accept besides a path):
+    /// `paper` is the [`Default`] (and equals `paper.toml`); each other is its file's text.
+    pub const BUILTIN: [(&'static str, &'static str); 5] = [
+        ("paper", include_str!("../../controllers/paper.toml")),
+        ("tuned", include_str!("../../controllers/tuned.toml")),
+        ("adaptive", include_str!("../../controllers/adaptive.toml")),
+        (
+            "robust-notch",
+            include_str!("../../controllers/robust-notch.toml"),
+        ),
+        (
+            "decoupled",
+            include_str!("../../controllers/decoupled.toml"),
+        ),
+    ];
+
+    /// The built-in controller `name` ([`ControllerConfig::BUILTIN`]), not validated yet.
+    ///
+    /// # Errors
+    /// [`ControllerConfigError::UnknownBuiltin`] (naming the ones there are).
+    pub fn builtin(name: &str) -> Result<Self, ControllerConfigError> {
+        if name == Source::PAPER {
+            return Ok(Self::default());
+        }
+        let text = Source::lookup("controller", name, &Self::BUILTIN)?;
+        let label = format!("<built-in controller {name}>");
+        Ok(config_file::parse_str(text, Some(Path::new(&label)))?)
+    }
+
+    /// The controller a [`Source`] names: built in ([`ControllerConfig::builtin`]) or a
+    /// file ([`ControllerConfig::load`]); not validated yet.
+    ///
+    /// # Errors
+    /// As [`ControllerConfig::builtin`] and [`ControllerConfig::load`].
+    pub fn from_source(source: &Source) -> Result<Self, ControllerConfigError> {
+        match source {
+            Source::Builtin(name) => Self::builtin(name),
+            Source::File(p) => Self::load(p),
+        }
     }
 
     /// Checks every value on its own and against the others. The estimator's stability

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use loop_ipc::{IpcError, TransportError};
+use node_runtime::config_file::Source;
 use node_runtime::{ArgError, ExitCode, TimingMismatch};
 use wire::WireError;
 
@@ -16,10 +17,10 @@ pub enum NodeError {
     #[error(transparent)]
     Arg(#[from] ArgError),
     /// The controller configuration was refused (exit 2).
-    #[error("{}: {source}", controller_origin(.path))]
+    #[error("{}: {source}", controller_origin(.controller))]
     Controller {
-        /// The `--controller` file, if one was given.
-        path: Option<PathBuf>,
+        /// The `--controller` name or file, if one was given.
+        controller: Option<Source>,
         /// What is wrong with it.
         #[source]
         source: ControllerConfigError,
@@ -91,9 +92,9 @@ impl NodeError {
     }
 }
 
-fn controller_origin(path: &Option<PathBuf>) -> String {
-    match path {
-        Some(p) => format!("--controller {}", p.display()),
+fn controller_origin(controller: &Option<Source>) -> String {
+    match controller {
+        Some(c) => format!("--controller {c}"),
         None => "controller".to_string(),
     }
 }

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use host_doctor::{node_verdict, DoctorVerdict};
+use node_runtime::config_file::Source;
 use node_runtime::summary::check_output_path;
 use node_runtime::{ArgError, RtArgs, WaitMode};
 use node_shell::{NodeArgs, TraceArgs};
@@ -25,9 +26,11 @@ pub struct RunArgs {
     /// first sample; `--quiet`).
     #[command(flatten)]
     pub node: ServoNodeArgs,
-    /// Controller parameters (TOML of ControllerConfig); default: the paper's controller.
-    #[arg(long = "controller", value_name = "FILE")]
-    pub controller_file: Option<PathBuf>,
+    /// The controller: a built-in name (paper, tuned, adaptive, robust-notch, decoupled:
+    /// the files of crates/servo-node/controllers/) or a TOML file of ControllerConfig;
+    /// default: the paper's controller.
+    #[arg(long = "controller", value_name = "NAME|FILE")]
+    pub controller: Option<Source>,
     /// Overrides the controller file's mode.
     #[arg(long, value_enum)]
     pub mode: Option<Mode>,
@@ -71,7 +74,7 @@ impl Default for RunArgs {
     fn default() -> Self {
         Self {
             node: ServoNodeArgs::default(),
-            controller_file: None,
+            controller: None,
             mode: None,
             delay_periods: None,
             wait: WaitMode::Spin,
@@ -123,8 +126,8 @@ impl RunArgs {
     /// The flags that parse back to these options (`servo-node run` followed by them).
     pub fn to_args(&self) -> Vec<String> {
         let mut a = self.node.to_args();
-        if let Some(p) = &self.controller_file {
-            a.extend(["--controller".into(), p.display().to_string()]);
+        if let Some(c) = &self.controller {
+            a.extend(["--controller".into(), c.to_string()]);
         }
         if let Some(m) = self.mode {
             a.extend(["--mode".into(), m.as_str().into()]);
@@ -156,11 +159,11 @@ impl RunArgs {
     /// Loads the controller configuration (file or default, mode override), validated.
     pub fn load_config(&self) -> Result<ControllerConfig, NodeError> {
         let err = |source| NodeError::Controller {
-            path: self.controller_file.clone(),
+            controller: self.controller.clone(),
             source,
         };
-        let mut cfg = match &self.controller_file {
-            Some(p) => ControllerConfig::load(p).map_err(err)?,
+        let mut cfg = match &self.controller {
+            Some(c) => ControllerConfig::from_source(c).map_err(err)?,
             None => ControllerConfig::default(),
         };
         if let Some(m) = self.mode {
@@ -206,7 +209,7 @@ mod tests {
                 peer_timeout_s: 0.1,
                 quiet: true,
             },
-            controller_file: Some("c d.toml".into()),
+            controller: Some(Source::File("c d.toml".into())),
             mode: Some(Mode::VcmOnly),
             delay_periods: Some(3),
             wait: WaitMode::Event,
@@ -322,7 +325,7 @@ mod tests {
         };
         assert_eq!(opts.load_config().unwrap().mode, Mode::VcmOnly);
         let opts = RunArgs {
-            controller_file: Some(PathBuf::from("/nonexistent/ctl.toml")),
+            controller: Some(Source::File(PathBuf::from("/nonexistent/ctl.toml"))),
             ..RunArgs::default()
         };
         let e = opts.load_config().unwrap_err();
@@ -330,6 +333,19 @@ mod tests {
         assert!(
             e.to_string()
                 .starts_with("--controller /nonexistent/ctl.toml: "),
+            "{e}"
+        );
+        // A built-in name, and one that is none.
+        let opts = parse(vec!["--controller".into(), "adaptive".into()]);
+        assert_eq!(opts.controller, Some(Source::Builtin("adaptive".into())));
+        assert!(opts.load_config().unwrap().adaptive.enabled);
+        let e = parse(vec!["--controller".into(), "adaptiv".into()])
+            .load_config()
+            .unwrap_err();
+        assert_eq!(e.exit_code(), node_runtime::ExitCode::BadInput);
+        assert!(
+            e.to_string()
+                .starts_with("--controller adaptiv: `adaptiv` is no built-in controller"),
             "{e}"
         );
     }

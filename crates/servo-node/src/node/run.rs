@@ -112,7 +112,7 @@ where
     opts.validate()?;
     let cfg = opts.load_config()?;
     let law = make_law(&cfg).map_err(|source| NodeError::Controller {
-        path: opts.controller_file.clone(),
+        controller: opts.controller.clone(),
         source,
     })?;
     let mut task = ServoTask::with_law(law, &cfg, SEEK_QUEUE_CAPACITY);

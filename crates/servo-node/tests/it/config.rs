@@ -16,6 +16,41 @@ fn the_shipped_paper_toml_equals_the_default() {
 }
 
 #[test]
+fn every_builtin_controller_is_its_shipped_file_and_valid() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    // Every shipped file is built in, under its stem.
+    let mut names: Vec<_> = ControllerConfig::BUILTIN.iter().map(|(n, _)| *n).collect();
+    names.sort_unstable();
+    let stems: Vec<_> = files
+        .iter()
+        .map(|p| p.file_stem().unwrap().to_str().unwrap().to_owned())
+        .collect();
+    assert_eq!(names, stems);
+    for (name, file) in stems.iter().zip(&files) {
+        let built_in = ControllerConfig::from_source(&name.parse().unwrap()).unwrap();
+        assert_eq!(built_in, ControllerConfig::load(file).unwrap(), "{name}");
+        built_in
+            .validate()
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    let e = ControllerConfig::from_source(&"adaptiv".parse().unwrap()).unwrap_err();
+    assert!(matches!(e, ControllerConfigError::UnknownBuiltin(_)), "{e}");
+    assert!(
+        e.to_string().starts_with(
+            "`adaptiv` is no built-in controller (built in: paper, tuned, adaptive, \
+             robust-notch, decoupled)"
+        ),
+        "{e}"
+    );
+}
+
+#[test]
 fn the_shipped_tuned_and_robust_notch_files_change_only_what_they_say() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("controllers");
     // tuned.toml: the paper's controller plus a schedule table.
