@@ -19,8 +19,8 @@
 use dsa_protocol::messages::{FLAG_SAFE_STATE_REQUEST, STATUS_HELD, STATUS_SAFE_STATE};
 use dsa_protocol::{tick_delta, Command, Sample};
 use wire::{
-    PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_LAST, FLAG_LOCKSTEP,
-    SAFE_COAST, SAFE_NONE, SAFE_PARKED,
+    PlantTruth, PositionSample, CLOCK_LOCKSTEP, CLOCK_REALTIME, FLAG_HELD, FLAG_LAST,
+    FLAG_LOCKSTEP, SAFE_COAST, SAFE_NONE, SAFE_PARKED,
 };
 
 use bridge_link::LeakyCounter;
@@ -270,6 +270,10 @@ impl Forwarder {
             .last_sample
             .map(|(prev, prev_loop)| self.truth_of(&prev, &prev_loop, s));
         let mut flags = if self.lockstep { FLAG_LOCKSTEP } else { 0 };
+        if held {
+            // The board's HELD: the same fact as the emulated drive's.
+            flags |= FLAG_HELD;
+        }
         if self.last_seq == Some(seq) {
             flags |= FLAG_LAST;
         }

@@ -65,6 +65,10 @@ pub enum TickFault {
     /// The sample's measured position reaches the servo as NaN (as `plant-node
     /// --inject-nonfinite-sample` sends it).
     NonfiniteSample,
+    /// The servo answers the sample, but its command reaches the drive after the tick
+    /// (a servo preempted between its law and its send): the drive holds the previous
+    /// command and drops this one as late, as over IPC.
+    CommandLate,
 }
 
 /// The servo's and the drive's tasks, coupled in simulated time; the servo runs any
@@ -269,6 +273,19 @@ impl<L: ControlLaw> ClosedLoop<L> {
             }
             TickFault::NonfiniteSample => {
                 let (step, truth) = self.tick_sample(last, [0.0; 2], true);
+                (truth, step.sends().then_some(step.telemetry))
+            }
+            TickFault::CommandLate => {
+                let sample = self.plant.begin_tick(last);
+                let step = self
+                    .servo
+                    .on_sample(&sample, 0, || 0)
+                    .expect("ClosedLoop::new checked the timing the servo checks");
+                let truth = self.plant.end_tick(TickStamps::default());
+                if step.sends() {
+                    let accepted = self.plant.offer(&step.command, 0);
+                    debug_assert!(!accepted, "a command after its tick is late");
+                }
                 (truth, step.sends().then_some(step.telemetry))
             }
         }

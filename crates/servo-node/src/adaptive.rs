@@ -68,6 +68,20 @@
 //!   notches are placed anew. Not within `hold_ms` of a seek (a seek's own transient is
 //!   in the bands).
 //!
+//! # Gaps in the data
+//!
+//! The fit needs the input that acted, and a real-time host misses ticks:
+//!
+//! - a command that came late (the drive held the previous one): the next sample says so
+//!   (`wire::FLAG_HELD`) and [`AdaptiveNotches::held`] puts the held command in its place:
+//!   exact, nothing lost;
+//! - a sample the servo never saw: [`AdaptiveNotches::unseen`] advances the filters with
+//!   the last measurement standing in and the held command, and the fits stop for
+//!   [`AdaptiveNotches::blank_samples`] (8 time constants of the slowest band-pass,
+//!   about 100 samples) while the stand-in's error leaves the band-passes;
+//! - a resynchronisation (a safe output, a restarted drive, a long outage): the fits stop
+//!   as long ([`AdaptiveNotches::gap`]), from each sample of it.
+//!
 //! One [`AdaptiveNotches::observe`] per sample: three to eight biquads and a 5×5 RLS
 //! update per resonance, in fixed-size arrays; no allocation, no branch that grows with
 //! time.
@@ -252,8 +266,17 @@ pub struct AdaptiveNotches {
     fallback: [NotchCascade; 2],
     /// Re-identifications started while following the track.
     reidentifications: u32,
-    /// Commands sent, newest first, per actuator (for the link delay D).
-    sent: [[f64; DELAY_SLOTS]; 2],
+    /// Commands that acted, newest first, per actuator: those sent, with a held one in
+    /// place of each the drive did not apply (for the link delay D, and one more: the
+    /// command a hold repeats).
+    sent: [[f64; DELAY_SLOTS + 1]; 2],
+    /// The last measurement, which stands for an unseen sample's.
+    last_y_um: f64,
+    /// Samples left before the fits update again, after a gap in the data
+    /// ([`AdaptiveNotches::gap`]).
+    blank: usize,
+    /// A gap's blank: 8 time constants of the slowest band-pass.
+    blank_samples: usize,
     delay: usize,
     noise: u64,
     /// Per actuator, its bands' band-passes at unit gain (the excitation goes where the
@@ -302,7 +325,20 @@ impl AdaptiveNotches {
                 used[a] += 1;
             }
         }
+        // The band-passes carry a gap's error for e^(−t/τ), τ = 1/(ζ_b ω_i), ζ_b =
+        // band_pct/100 (their double poles: t·e^(−t/τ), 0.3 % of it left at 8 τ). The
+        // prefilter 1/D̂ does not lengthen it: D̂ ≈ the resonance's A, and A/D̂ ≈ 1 on
+        // the equation error. At the default drive's 4.2 kHz and 12 %: 101 samples.
+        let blank_samples = bands
+            .iter()
+            .flatten()
+            .map(|b| (8.0 / (a.band_pct / 100.0 * 2.0 * PI * b.design_hz * ts)).ceil() as usize)
+            .max()
+            .unwrap_or(0);
         Some(Self {
+            last_y_um: 0.0,
+            blank: 0,
+            blank_samples,
             shaping,
             cfg: a.clone(),
             ts_s: ts,
@@ -317,7 +353,7 @@ impl AdaptiveNotches {
                 NotchCascade::new(&cfg.notches.pzt, ts, cfg.notches.method),
             ],
             reidentifications: 0,
-            sent: [[0.0; DELAY_SLOTS]; 2],
+            sent: [[0.0; DELAY_SLOTS + 1]; 2],
             delay: cfg.timing.delay_periods as usize,
             noise: NOISE_SEED,
         })
@@ -334,7 +370,9 @@ impl AdaptiveNotches {
     pub fn observe(&mut self, y_meas_um: f64, vcm: &mut NotchCascade, pzt: &mut NotchCascade) {
         let u = [self.sent[0][self.delay], self.sent[1][self.delay]];
         let spin_up_ends = self.k + 1 == self.id_samples;
-        let fit = self.identifying();
+        let fit = self.identifying() && self.blank == 0;
+        self.blank = self.blank.saturating_sub(1);
+        self.last_y_um = y_meas_um;
         let mut others = [None; MAX_BANDS];
         for (slot, band) in others.iter_mut().zip(&self.bands) {
             *slot = band
@@ -402,9 +440,43 @@ impl AdaptiveNotches {
     /// The commands this sample sent [V] (after the notches, with the excitation).
     pub fn sent(&mut self, u_vcm_v: f64, u_pzt_v: f64) {
         for (slots, u) in self.sent.iter_mut().zip([u_vcm_v, u_pzt_v]) {
-            slots.copy_within(0..DELAY_SLOTS - 1, 1);
+            slots.copy_within(0..DELAY_SLOTS, 1);
             slots[0] = u;
         }
+    }
+
+    /// The sample about to be observed says that the tick before it did not apply the
+    /// command due at it (`wire::FLAG_HELD`): the drive held the one it applied before.
+    /// The fits take that one as the input of that tick (exact, so nothing is lost).
+    /// Call before [`AdaptiveNotches::observe`].
+    pub fn held(&mut self) {
+        for slots in &mut self.sent {
+            slots[self.delay] = slots[self.delay + 1];
+        }
+    }
+
+    /// A sample the servo never saw (it fell behind; the drive held the last command
+    /// over its tick): the filters advance over it with the last measurement in its
+    /// place and that command, the fits stop for [`AdaptiveNotches::blank_samples`] (the
+    /// band-passes forget the stand-in's error), the spin-up's clock goes on.
+    pub fn unseen(&mut self, vcm: &mut NotchCascade, pzt: &mut NotchCascade) {
+        self.gap();
+        self.observe(self.last_y_um, vcm, pzt);
+        let held = [self.sent[0][0], self.sent[1][0]];
+        self.sent(held[0], held[1]);
+    }
+
+    /// The data has a gap the fits must not see (a resynchronisation: the drive applied
+    /// its safe output, or it restarted, or an outage was too long): the fits stop for
+    /// [`AdaptiveNotches::blank_samples`] from the next sample on.
+    pub fn gap(&mut self) {
+        self.blank = self.blank_samples;
+    }
+
+    /// How many samples the fits stop for after a gap in the data: 8 time constants of
+    /// the slowest band-pass, 1/(ζ_b ω) with ζ_b = `band_pct`/100.
+    pub fn blank_samples(&self) -> usize {
+        self.blank_samples
     }
 
     /// A resonance has shown itself while following the track (its band's detector over

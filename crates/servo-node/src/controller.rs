@@ -401,6 +401,9 @@ impl Controller {
     /// (u_{k−D−1}, u_{k−D}), and D periods later it holds the last one it got: the
     /// unseen sample's slot in flight is that command again.
     pub fn coast(&mut self) {
+        if let Some(a) = self.adaptive.as_mut() {
+            a.unseen(&mut self.notch_vcm, &mut self.notch_pzt);
+        }
         let x = self.estimator.prior();
         let held = self.in_flight.newest();
         let (u_old, u_new) = (self.in_flight.acting(), self.in_flight.taking_effect(&held));
@@ -425,9 +428,25 @@ impl Controller {
         self.estimator
             .set_prior(crate::estimator::State::new(y_um, v_um_per_s, 0.0, 0.0));
         self.in_flight = InFlight::new(self.fixed.cfg.timing.delay_periods);
-        // Memories only: adapted notches stay where the identification put them.
+        // Memories only: adapted notches stay where the identification put them; the
+        // fits skip the data around the gap.
         self.notch_vcm.reset();
         self.notch_pzt.reset();
+        if let Some(a) = self.adaptive.as_mut() {
+            a.gap();
+        }
+    }
+
+    /// The sample about to be stepped says that the drive did not apply the command due
+    /// at the tick before it, and held the previous one (`wire::FLAG_HELD`): the
+    /// adaptive notches' identification takes the held command as that tick's input
+    /// ([`AdaptiveNotches::held`]). The estimator is left as it is: its prediction
+    /// already acted on the command sent, and a held command differs from it by one
+    /// sample's change, which the next measurements correct (as before this flag).
+    pub fn note_held(&mut self) {
+        if let Some(a) = self.adaptive.as_mut() {
+            a.held();
+        }
     }
 
     /// The gains in force.

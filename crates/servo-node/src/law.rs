@@ -90,6 +90,10 @@ pub struct LawInput {
     pub timing: LoopDelay,
     /// The effective delay from this sample to its command's effect, Td + D·Ts [s].
     pub effective_delay_s: f64,
+    /// The tick before this sample did not apply the command due at it: the drive held
+    /// the previous one, or applied its safe output (`wire::FLAG_HELD`). A law that fits
+    /// a model to the commands it sent takes the held one instead.
+    pub held_before: bool,
 }
 
 /// A control law the servo runs: one [`ControlLaw::step`] per accepted sample.
@@ -186,6 +190,9 @@ impl ControlLaw for Controller {
 
     #[inline]
     fn step(&mut self, input: &LawInput) -> ControlOutput {
+        if input.held_before {
+            self.note_held();
+        }
         Controller::step(self, input.y_meas_um)
     }
 

@@ -29,6 +29,8 @@ extern "C" {
 #define HDD_WIRE_FLAG_LAST 1u
 /* PositionSample.flags: the plant waits for command k before tick k+1 */
 #define HDD_WIRE_FLAG_LOCKSTEP 2u
+/* PositionSample.flags: the tick before held the drive's previous command (or its safe output) instead of the one due */
+#define HDD_WIRE_FLAG_HELD 4u
 /* Command.flags: release the plant's latched retract (or parked state) */
 #define HDD_WIRE_CMD_RESET 1u
 /* safe_state: none; the plant applies the commands */
@@ -119,7 +121,7 @@ typedef struct hdd_wire_position_sample {
      * t_k + Td.
      */
     uint32_t td_ns;
-    /* offset 40, 4 bytes: `FLAG_LAST`, `FLAG_LOCKSTEP`. */
+    /* offset 40, 4 bytes: `FLAG_LAST`, `FLAG_LOCKSTEP`, `FLAG_HELD`. */
     uint32_t flags;
     /*
      * offset 44, 4 bytes: The safe output the plant applies at this tick: `SAFE_NONE`

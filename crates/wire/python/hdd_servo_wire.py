@@ -18,6 +18,9 @@ CONTRACT_VERSION = 3
 FLAG_LAST = 1
 # PositionSample.flags: the plant waits for command k before tick k+1
 FLAG_LOCKSTEP = 2
+# PositionSample.flags: the tick before held the drive's previous command (or its safe
+# output) instead of the one due
+FLAG_HELD = 4
 # Command.flags: release the plant's latched retract (or parked state)
 CMD_RESET = 1
 # safe_state: none; the plant applies the commands
@@ -116,7 +119,7 @@ class PositionSample(ctypes.Structure):
         # offset 36, 4 bytes: The plant's computation delay Td, ns: command k is applied
         # at t_k + Td.
         ("td_ns", ctypes.c_uint32),
-        # offset 40, 4 bytes: `FLAG_LAST`, `FLAG_LOCKSTEP`.
+        # offset 40, 4 bytes: `FLAG_LAST`, `FLAG_LOCKSTEP`, `FLAG_HELD`.
         ("flags", ctypes.c_uint32),
         # offset 44, 4 bytes: The safe output the plant applies at this tick:
         # `SAFE_NONE` while it applies the servo's commands (or holds the last one for

@@ -17,7 +17,7 @@
 use crate::messages::{
     Command, Message, PlantTruth, PositionSample, SeekRequest, ServoTelemetry, CLOCK_LOCKSTEP,
     CLOCK_REALTIME, CMD_RESET, CONTRACT_VERSION, EVENT_CRASH_STOP, EVENT_PARKED, EVENT_RECOVERED,
-    EVENT_RESET, EVENT_WATCHDOG_TRIPPED, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL,
+    EVENT_RESET, EVENT_WATCHDOG_TRIPPED, FLAG_HELD, FLAG_LAST, FLAG_LOCKSTEP, MODE_CONVENTIONAL,
     MODE_DECOUPLED, MODE_PROPOSED, MODE_USER, MODE_VCM_ONLY, SAFE_COAST, SAFE_HOLD, SAFE_NONE,
     SAFE_PARKED, SAFE_RETRACT,
 };
@@ -203,6 +203,11 @@ pub const CONSTANTS: &[Constant] = &[
         "FLAG_LOCKSTEP",
         FLAG_LOCKSTEP as u64,
         "PositionSample.flags: the plant waits for command k before tick k+1",
+    ),
+    c(
+        "FLAG_HELD",
+        FLAG_HELD as u64,
+        "PositionSample.flags: the tick before held the drive's previous command (or its safe output) instead of the one due",
     ),
     c(
         "CMD_RESET",

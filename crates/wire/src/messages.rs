@@ -91,6 +91,12 @@ macro_rules! message {
 pub const FLAG_LAST: u32 = 1;
 /// [`PositionSample::flags`]: the plant runs in lockstep (it waits for every command).
 pub const FLAG_LOCKSTEP: u32 = 2;
+/// [`PositionSample::flags`]: the tick before this sample did not apply the command due
+/// at it (none came in time, or it was refused, or a safe output was applied): the drive
+/// held the command it applied before (or its safe output). A servo that fits a model to
+/// the commands it sent (the adaptive notches) takes the held one instead. Added in v3
+/// without a layout change: a servo that does not know this bit ignores it.
+pub const FLAG_HELD: u32 = 4;
 
 message! {
     /// plant → servo, monitor: the measured head position at tick k (t_k = k·Ts).
@@ -107,7 +113,7 @@ message! {
         pub ts_ns: u32,
         /// The plant's computation delay Td, ns: command k is applied at t_k + Td.
         pub td_ns: u32,
-        /// [`FLAG_LAST`], [`FLAG_LOCKSTEP`].
+        /// [`FLAG_LAST`], [`FLAG_LOCKSTEP`], [`FLAG_HELD`].
         pub flags: u32,
         /// The safe output the plant applies at this tick: [`SAFE_NONE`] while it applies
         /// the servo's commands (or holds the last one for fewer than M ticks),

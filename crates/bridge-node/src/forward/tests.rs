@@ -88,6 +88,8 @@ fn a_command_maps_back_to_its_tick_and_late_ones_are_counted() {
         .unwrap();
     let t = next.truth_before.unwrap();
     assert_eq!((t.seq, t.miss, t.round_trip_ns), (0, 1, 900));
+    // And the servo is told, as the emulated drive tells it.
+    assert_eq!(next.sample.flags & wire::FLAG_HELD, wire::FLAG_HELD);
     assert!(t.y_um.is_nan() && t.u_vcm_applied_v.is_nan(), "no physics");
     assert_eq!(t.y_meas_um, 5.0);
 }

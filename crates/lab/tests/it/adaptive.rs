@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use lab::inproc::{ClosedLoop, Trace};
+use lab::inproc::{ClosedLoop, TickFault, Trace};
 use lab::paper::{PaperSetup, TABLE1_LENGTHS_UM};
 use plant_node::family::{EachResonance, Variation};
 use plant_node::DriveConfig;
@@ -80,6 +80,75 @@ fn the_spin_up_places_each_notch_on_its_resonance() {
             let placed = notches_after_spin_up(&run, &ctrl);
             for (notch, truth) in placed.iter().zip(resonances(&d)) {
                 let n = notch.unwrap_or_else(|| panic!("{truth} Hz: not identified"));
+                let bound = if with_runout { 5e-3 } else { 5e-4 };
+                assert!(
+                    (n / truth - 1.0).abs() < bound,
+                    "runout {with_runout}: notch {n} Hz, resonance {truth} Hz"
+                );
+            }
+        }
+    }
+}
+
+/// The misses of a loaded real-time host over a spin-up, at tick `k`: about 1 % of the
+/// commands late (the drive holds the previous one), about 0.5 % of the samples unseen
+/// (the servo coasts over them), a 3-tick outage every 50 ms (under the watchdog's 4)
+/// and a 60-tick one at 0.3 s (the watchdog coasts, the servo resynchronises), as
+/// `launch` measured on the 2-core VM (0.43 % missed, outages to 164 ticks).
+fn loaded_host(k: u64) -> TickFault {
+    // A fixed hash of k: the same pattern on every host.
+    let h = k.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 54; // 0..1024
+    if (12_000..12_060).contains(&k) || k % 2000 < 3 {
+        TickFault::ServoSilent
+    } else if h < 10 {
+        TickFault::CommandLate
+    } else if h < 15 {
+        TickFault::ServoSilent
+    } else {
+        TickFault::None
+    }
+}
+
+#[test]
+fn the_spin_up_places_each_notch_on_its_resonance_through_a_loaded_hosts_misses() {
+    // The drive tells the servo which ticks held its command (FLAG_HELD) and the servo
+    // knows the samples it never saw: the identification fits on the commands that
+    // acted, and stops over an outage. The same bounds as on a host that misses nothing.
+    // Measured: within 0.017 % on the quiet drive and 0.37 % with the runout (no misses:
+    // 0.011 % and 0.23 %). Without the stop over a gap the fit on the +6 % drive left
+    // its band (9328 Hz unplaced); without FLAG_HELD the nominal drive's PZT notch was
+    // 0.15 % off with the runout; with neither, the nominal VCM's 0.57 % on the quiet
+    // drive.
+    let ctrl = controller("adaptive.toml");
+    for d in [
+        drive([0.0; 3], [1.0; 3]),
+        drive([-6.0, 6.0, -6.0], [0.5; 3]),
+        drive([6.0, -6.0, 6.0], [2.0; 3]),
+    ] {
+        for with_runout in [false, true] {
+            let run = if with_runout {
+                d.clone()
+            } else {
+                d.clone().without_disturbances()
+            };
+            let mut cl = ClosedLoop::new(&run, &ctrl, 1).unwrap();
+            let n = ctrl.adaptive.spin_up_samples(cl.ts_s()) as u64;
+            for k in 0..n {
+                cl.step_faulted(false, loaded_host(k));
+            }
+            let c = cl.plant().counts();
+            assert!(c.missed > 400 && c.watchdog_trips == 1, "{c:?}");
+            let a = cl
+                .servo()
+                .controller()
+                .paper()
+                .expect("the paper's controller")
+                .adaptive()
+                .unwrap();
+            for (e, truth) in a.estimates().zip(resonances(&d)) {
+                let n = e
+                    .notch_hz
+                    .unwrap_or_else(|| panic!("{truth} Hz: not identified"));
                 let bound = if with_runout { 5e-3 } else { 5e-4 };
                 assert!(
                     (n / truth - 1.0).abs() < bound,

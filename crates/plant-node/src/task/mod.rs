@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use wire::{
     Command, EventBit, PlantTruth, PositionSample, SafeStateCode, CLOCK_LOCKSTEP, CLOCK_REALTIME,
     CMD_RESET, EVENT_CRASH_STOP, EVENT_PARKED, EVENT_RECOVERED, EVENT_RESET,
-    EVENT_WATCHDOG_TRIPPED, FLAG_LAST, FLAG_LOCKSTEP,
+    EVENT_WATCHDOG_TRIPPED, FLAG_HELD, FLAG_LAST, FLAG_LOCKSTEP,
 };
 
 use crate::{Applied, Drive, Sample, Stop};
@@ -156,6 +156,9 @@ pub struct PlantTask {
     sample: Sample,
     applied: Applied,
     last_answered: Option<u64>,
+    /// The last tick did not apply the command due at it (a miss, or a safe output):
+    /// the next sample carries `FLAG_HELD`.
+    held: bool,
     /// D, whole periods: the command answering sample k acts at tick k + D.
     delay_periods: u32,
     /// Accepted commands by `seq % PIPELINE`, until their tick.
@@ -186,6 +189,7 @@ impl PlantTask {
             sample,
             applied: Applied::default(),
             last_answered: None,
+            held: false,
             delay_periods: 0,
             pending: [Pending::default(); PIPELINE],
             published_ns: [0; PIPELINE],
@@ -320,8 +324,9 @@ impl PlantTask {
     #[inline]
     pub fn begin_tick(&mut self, last: bool) -> PositionSample {
         self.sample = self.drive.sample();
-        let flags =
-            if self.lockstep { FLAG_LOCKSTEP } else { 0 } | if last { FLAG_LAST } else { 0 };
+        let flags = if self.lockstep { FLAG_LOCKSTEP } else { 0 }
+            | if last { FLAG_LAST } else { 0 }
+            | if self.held { FLAG_HELD } else { 0 };
         PositionSample {
             seq: self.k,
             t_s: self.sample.t_s,
@@ -416,6 +421,7 @@ impl PlantTask {
         };
         let c = &mut self.counts;
         let miss = valid.is_none();
+        self.held = miss || safety.action != Action::Apply;
         if miss {
             if command.is_some() {
                 c.rejected += 1;

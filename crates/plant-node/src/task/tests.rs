@@ -32,6 +32,42 @@ fn every_tick_is_answered_or_missed_and_holds_on_a_miss() {
 }
 
 #[test]
+fn the_sample_after_a_held_tick_says_so() {
+    // FLAG_HELD: the tick before did not apply its due command (a miss, a refused one,
+    // the watchdog's safe output); an applied command clears it.
+    let mut p = plant_with(|pr| pr.trip_after_misses = 2);
+    let held = |p: &mut PlantTask, c: Option<Command>| {
+        let s = p.begin_tick(false);
+        if let Some(c) = c {
+            assert!(p.offer(&Command { seq: s.seq, ..c }, 0));
+        }
+        p.end_tick(TickStamps::default());
+        s.flags & FLAG_HELD != 0
+    };
+    assert!(!held(&mut p, Some(cmd(0, 0.2))), "the first sample");
+    assert!(!held(&mut p, None), "tick 0 applied its command");
+    // Tick 2 refuses a NaN: with tick 1's, two misses in a row trip the watchdog.
+    assert!(held(&mut p, Some(cmd(0, f64::NAN))), "tick 1 missed");
+    // Tick 3 refuses another: the drive coasts.
+    let s = p.begin_tick(false);
+    assert!(p.offer(
+        &Command {
+            seq: s.seq,
+            ..cmd(0, f64::NAN)
+        },
+        0
+    ));
+    let t = p.end_tick(TickStamps::default());
+    assert_eq!((s.flags & FLAG_HELD, t.safe_state), (FLAG_HELD, SAFE_COAST));
+    // Tick 4's command recovers the drive and applies at once.
+    assert!(held(&mut p, Some(cmd(0, 0.1))), "tick 3 coasted");
+    assert!(
+        !held(&mut p, Some(cmd(0, 0.1))),
+        "tick 4 applied its command"
+    );
+}
+
+#[test]
 fn commands_for_other_ticks_are_late_or_unexpected() {
     let mut p = plant();
     p.begin_tick(false);

@@ -76,7 +76,7 @@
 //! law.seek(1.0)?;
 //! let timing = cfg.timing.loop_delay();
 //! let input = LawInput { seq: 0, y_meas_um: 0.0, yr_um: 1.0, timing,
-//!     effective_delay_s: timing.effective_delay_s() };
+//!     effective_delay_s: timing.effective_delay_s(), held_before: false };
 //! let out = law.step(&input);
 //! // A 1 µm error: both stages push towards the target, the PZT to its limit.
 //! assert!(out.u_vcm_v > 0.0);

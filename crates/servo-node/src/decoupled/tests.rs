@@ -24,6 +24,7 @@ fn input(cfg: &ControllerConfig, seq: u64, y_meas_um: f64, yr_um: f64) -> LawInp
         yr_um,
         timing,
         effective_delay_s: timing.effective_delay_s(),
+        held_before: false,
     }
 }
 

@@ -56,8 +56,8 @@
 
 use node_runtime::timing::{check_timing, LoopDelay, TimingMismatch};
 use wire::{
-    Command, PositionSample, SeekRequest, ServoTelemetry, CMD_RESET, SAFE_NONE, SAFE_PARKED,
-    SAFE_RETRACT,
+    Command, PositionSample, SeekRequest, ServoTelemetry, CMD_RESET, FLAG_HELD, SAFE_NONE,
+    SAFE_PARKED, SAFE_RETRACT,
 };
 
 use crate::law::{BuiltinLaw, ControlLaw, LawInput};
@@ -381,6 +381,7 @@ impl<L: ControlLaw> ServoTask<L> {
             yr_um: self.controller.reference_um(),
             timing: LoopDelay::from_ns(sample.ts_ns, sample.td_ns, sample.delay_periods),
             effective_delay_s: self.loop_delay.effective_delay_s(),
+            held_before: sample.flags & FLAG_HELD != 0,
         };
         let out = self.controller.step(&input);
         self.link.blind = 0;

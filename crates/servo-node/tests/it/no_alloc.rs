@@ -78,6 +78,7 @@ fn the_decoupled_law_steps_seeks_coasts_and_resyncs_without_allocating() {
                 yr_um: law.reference_um(),
                 timing,
                 effective_delay_s: timing.effective_delay_s(),
+                held_before: false,
             };
             let out = law.step(&input);
             acc += out.u_vcm_v + out.u_pzt_v;
