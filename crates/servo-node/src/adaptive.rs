@@ -410,7 +410,7 @@ impl AdaptiveNotches {
         self.k = self.k.saturating_add(1);
     }
 
-    /// The excitation to add to this sample's commands [V]: uniform white noise of peak
+    /// The excitation to add to this sample's commands \[V\]: uniform white noise of peak
     /// `excitation_*_v` through the actuator's band-passes (unit gain at each band's
     /// centre) during the identification, ramped down over its last quarter; 0 after, and
     /// 0 on the PZT unless `pzt` (VCM-only control sends the PZT nothing).
@@ -437,7 +437,7 @@ impl AdaptiveNotches {
         out
     }
 
-    /// The commands this sample sent [V] (after the notches, with the excitation).
+    /// The commands this sample sent \[V\] (after the notches, with the excitation).
     pub fn sent(&mut self, u_vcm_v: f64, u_pzt_v: f64) {
         for (slots, u) in self.sent.iter_mut().zip([u_vcm_v, u_pzt_v]) {
             slots.copy_within(0..DELAY_SLOTS, 1);

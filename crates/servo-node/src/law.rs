@@ -80,15 +80,15 @@ pub struct LawInput {
     /// The sample's sequence number (consecutive while the servo keeps up; the task has
     /// already coasted the law over any it did not see).
     pub seq: u64,
-    /// The measured head position y = yV + yP at t_k [µm]: finite and within
+    /// The measured head position y = yV + yP at t_k \[µm\]: finite and within
     /// `edge.max_abs_y_um` (the task refuses anything else).
     pub y_meas_um: f64,
-    /// The reference in force at this sample, after its seeks [µm].
+    /// The reference in force at this sample, after its seeks \[µm\].
     pub yr_um: f64,
     /// The loop's timing as the sample carries it (checked against
     /// [`ControlLaw::loop_delay`]): Ts, Td and the link delay D.
     pub timing: LoopDelay,
-    /// The effective delay from this sample to its command's effect, Td + D·Ts [s].
+    /// The effective delay from this sample to its command's effect, Td + D·Ts \[s\].
     pub effective_delay_s: f64,
     /// The tick before this sample did not apply the command due at it: the drive held
     /// the previous one, or applied its safe output (`wire::FLAG_HELD`). A law that fits
@@ -113,7 +113,7 @@ pub trait ControlLaw: Send {
     /// cannot take (non-finite, out of its reach) is refused and changes nothing.
     fn seek(&mut self, yr_um: f64) -> Result<(), SeekError>;
 
-    /// The reference in force [µm].
+    /// The reference in force \[µm\].
     fn reference_um(&self) -> f64;
 
     /// One sample: the two commands (before the drive's amplifiers) and the telemetry.
