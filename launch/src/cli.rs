@@ -107,9 +107,11 @@ enum Cmd {
         /// Drive model (TOML, schema of crates/plant-node/drives/paper.toml); default: the paper's drive.
         #[arg(long, value_name = "FILE")]
         plant: Option<PathBuf>,
-        /// Controller parameters (TOML, schema of crates/servo-node/controllers/paper.toml); default: the paper's.
-        #[arg(long, value_name = "FILE")]
-        controller: Option<PathBuf>,
+        /// The controller: a built-in name (paper, tuned, adaptive, robust-notch,
+        /// decoupled) or a file (TOML, schema of crates/servo-node/controllers/paper.toml);
+        /// default: the paper's.
+        #[arg(long, value_name = "NAME|FILE")]
+        controller: Option<node_runtime::config_file::Source>,
         /// Seed of the drive's runout and noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -287,7 +289,7 @@ fn run_scenario(
 fn paper(
     json: bool,
     plant: Option<PathBuf>,
-    controller: Option<PathBuf>,
+    controller: Option<node_runtime::config_file::Source>,
     seed: u64,
 ) -> anyhow::Result<()> {
     let mut setup = PaperSetup {
@@ -298,9 +300,9 @@ fn paper(
         setup.drive = DriveConfig::load(&p)
             .with_context(|| format!("loading the drive model {}", p.display()))?;
     }
-    if let Some(p) = controller {
-        setup.controller = ControllerConfig::load(&p)
-            .with_context(|| format!("loading the controller {}", p.display()))?;
+    if let Some(c) = controller {
+        setup.controller = ControllerConfig::from_source(&c)
+            .with_context(|| format!("loading the controller {c}"))?;
     }
     let report = reproduce_with(&setup, &crate::law::servo_law().lab)?;
     if json {

@@ -74,8 +74,9 @@ struct RunArgs {
     /// Modes (proposed, conventional, vcm-only, decoupled).
     #[arg(long = "mode", value_delimiter = ',', value_parser = parse_mode_arg, value_name = "MODE")]
     modes: Option<Vec<Mode>>,
-    /// Controller files, or `paper` (repeat for several).
-    #[arg(long = "controller", value_name = "FILE|paper")]
+    /// Controller files, or built-in names (`paper`, `tuned`, `adaptive`,
+    /// `robust-notch`, `decoupled`; repeat for several).
+    #[arg(long = "controller", value_name = "NAME|FILE")]
     controllers: Option<Vec<String>>,
     /// Drive files, or `paper` (repeat for several).
     #[arg(long = "drive", value_name = "FILE|paper")]
