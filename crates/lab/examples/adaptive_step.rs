@@ -52,13 +52,7 @@ fn main() -> anyhow::Result<()> {
         }
         let before = three_sigma_nm(&pes[pes.len() - 8000..]);
         if std::env::var("DEBUG").is_ok() {
-            let a = cl
-                .servo()
-                .controller()
-                .paper()
-                .expect("the paper's controller")
-                .adaptive()
-                .unwrap();
+            let a = cl.adaptive().unwrap();
             let d: Vec<String> = a
                 .estimates()
                 .map(|e| format!("{:.1} nm", e.detector_nm))
@@ -80,13 +74,7 @@ fn main() -> anyhow::Result<()> {
         .apply(&DriveConfig::default())?;
         cl.restart_plant(&moved, 2, 2)?;
         let adaptive = |cl: &ClosedLoop| {
-            let a = cl
-                .servo()
-                .controller()
-                .paper()
-                .expect("the paper's controller")
-                .adaptive()
-                .expect("adaptive.toml enables it");
+            let a = cl.adaptive().expect("adaptive.toml enables it");
             (a.reidentifications(), a.identifying())
         };
         let (mut noticed, mut placed) = (None, None);
@@ -116,10 +104,6 @@ fn main() -> anyhow::Result<()> {
         };
         let tail = three_sigma_nm(&after[after.len() - 8000..]);
         let notch = cl
-            .servo()
-            .controller()
-            .paper()
-            .expect("the paper's controller")
             .adaptive()
             .and_then(|a| a.estimates().nth(slot))
             .and_then(|e| e.notch_hz)

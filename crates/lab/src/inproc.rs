@@ -83,6 +83,15 @@ pub struct ClosedLoop<L: ControlLaw = BuiltinLaw> {
 }
 
 impl ClosedLoop<BuiltinLaw> {
+    /// The adaptive notches' identification of the servo's controller: `None` for the
+    /// decoupled law, or a controller without `adaptive.enabled`.
+    pub fn adaptive(&self) -> Option<&servo_node::adaptive::AdaptiveNotches> {
+        self.servo
+            .controller()
+            .paper()
+            .and_then(Controller::adaptive)
+    }
+
     /// Builds the loop from a drive and a controller configuration (the built-in law of
     /// its `mode`, [`BuiltinLaw::new`]); `seed` seeds every disturbance of the drive. The
     /// two must agree on `ts_s` and `td_s` within 1 ns (`node_runtime::check_timing`, the

@@ -45,13 +45,7 @@ fn notches_after_spin_up(drive: &DriveConfig, ctrl: &ControllerConfig) -> Vec<Op
     let mut cl = ClosedLoop::new(drive, ctrl, 1).unwrap();
     let mut t = Trace::default();
     cl.run_into(ctrl.adaptive.spin_up_samples(cl.ts_s()), &mut t);
-    let a = cl
-        .servo()
-        .controller()
-        .paper()
-        .expect("the paper's controller")
-        .adaptive()
-        .unwrap();
+    let a = cl.adaptive().unwrap();
     a.estimates().map(|e| e.notch_hz).collect()
 }
 
@@ -138,13 +132,7 @@ fn the_spin_up_places_each_notch_on_its_resonance_through_a_loaded_hosts_misses(
             }
             let c = cl.plant().counts();
             assert!(c.missed > 400 && c.watchdog_trips == 1, "{c:?}");
-            let a = cl
-                .servo()
-                .controller()
-                .paper()
-                .expect("the paper's controller")
-                .adaptive()
-                .unwrap();
+            let a = cl.adaptive().unwrap();
             for (e, truth) in a.estimates().zip(resonances(&d)) {
                 let n = e
                     .notch_hz
@@ -224,13 +212,7 @@ fn a_resonance_that_steps_while_following_the_track_is_found_again() {
     cl.restart_plant(&moved, 2, 2).unwrap();
     let mut after = Trace::default();
     cl.run_into((1.0 / ts) as usize, &mut after);
-    let a = cl
-        .servo()
-        .controller()
-        .paper()
-        .expect("the paper's controller")
-        .adaptive()
-        .unwrap();
+    let a = cl.adaptive().unwrap();
     assert_eq!(a.reidentifications(), 1);
     let notch = a.estimates().nth(1).unwrap().notch_hz.unwrap();
     assert!((notch / (6800.0 * 0.97) - 1.0).abs() < 1e-3, "{notch} Hz");
