@@ -109,10 +109,10 @@ fn the_spin_up_places_each_notch_on_its_resonance_through_a_loaded_hosts_misses(
     // knows the samples it never saw: the identification fits on the commands that
     // acted, and stops over an outage. The same bounds as on a host that misses nothing.
     // Measured: within 0.017 % on the quiet drive and 0.37 % with the runout (no misses:
-    // 0.011 % and 0.23 %). Without the stop over a gap the fit on the +6 % drive left
-    // its band (9328 Hz unplaced); without FLAG_HELD the nominal drive's PZT notch was
-    // 0.15 % off with the runout; with neither, the nominal VCM's 0.57 % on the quiet
-    // drive.
+    // 0.011 % and 0.23 %). Before (unseen samples skipped, every command taken as sent)
+    // every notch was 0.2–0.57 % high, on both drives; advancing over the unseen samples
+    // without the stop over a gap left the quiet +6 % drive's 9.3 kHz notch 0.051 % off
+    // (docs/results.md, "Through a loaded host's misses").
     let ctrl = controller("adaptive.toml");
     for d in [
         drive([0.0; 3], [1.0; 3]),
