@@ -108,13 +108,15 @@ fn drive_config(path: Option<&Path>) -> PyResult<DriveConfig> {
     }
 }
 
-/// The controller file at `path` (read, then every value checked, as servo-node's
-/// `--controller` is), or the paper's controller.
+/// The controller that `path` names, a built-in name (`adaptive`, ...) or a file (read,
+/// then every value checked, as servo-node's `--controller` is), or the paper's
+/// controller.
 fn controller_config(path: Option<&Path>) -> PyResult<ControllerConfig> {
     let Some(p) = path else {
         return Ok(ControllerConfig::default());
     };
-    let c = ControllerConfig::load(p).map_err(controller_error)?;
+    let source = node_runtime::config_file::Source::parse(&p.to_string_lossy());
+    let c = ControllerConfig::from_source(&source).map_err(controller_error)?;
     c.validate().map_err(controller_error)?;
     Ok(c)
 }
@@ -126,8 +128,8 @@ fn load_drive(path: PathBuf) -> PyResult<String> {
     to_json(&drive_config(Some(&path))?)
 }
 
-/// Loads and checks a controller file (servo-node's loader and its checks); returns it as
-/// JSON text with every default filled in.
+/// Loads and checks a controller, built in by name or a file (servo-node's loader and its
+/// checks); returns it as JSON text with every default filled in.
 #[pyfunction]
 fn load_controller(path: PathBuf) -> PyResult<String> {
     to_json(&controller_config(Some(&path))?)

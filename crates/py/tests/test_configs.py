@@ -19,6 +19,15 @@ def test_the_shipped_drive_and_controller_files_load_with_every_key():
     assert c["mode"] == "proposed"
 
 
+def test_a_built_in_controller_is_its_shipped_file_and_a_wrong_name_lists_the_names():
+    assert hddservo.load_controller("adaptive") == hddservo.load_controller(
+        CONTROLLERS / "adaptive.toml"
+    )
+    assert hddservo.load_controller("adaptive")["adaptive"]["enabled"] is True
+    with pytest.raises(hddservo.ConfigError, match="built in: paper, tuned, adaptive"):
+        hddservo.load_controller("adaptiv")
+
+
 def test_a_drive_value_out_of_range_names_its_field(tmp_path):
     text = (DRIVES / "paper.toml").read_text().replace("td_s = 10e-6", "td_s = 30e-6", 1)
     bad = tmp_path / "bad.toml"

@@ -21,7 +21,8 @@ PAPER = "paper"
 
 
 def _source(path: Optional[PathLike]) -> Optional[str]:
-    """A drive or controller argument: None or "paper" for the paper's, else a file."""
+    """A drive or controller argument: None or "paper" for the paper's, else a built-in
+    controller's name or a file."""
     if path is None:
         return None
     p = os.fspath(path)
@@ -39,8 +40,10 @@ def load_drive(path: PathLike) -> Dict[str, Any]:
 
 
 def load_controller(path: PathLike) -> Dict[str, Any]:
-    """Loads a controller file (TOML, the schema of
-    crates/servo-node/controllers/paper.toml) with servo-node's loader and checks every
+    """Loads a controller: a built-in name ("paper", "tuned", "adaptive", "robust-notch",
+    "decoupled": the files of crates/servo-node/controllers/, compiled in) or a file
+    (TOML, the schema of crates/servo-node/controllers/paper.toml; a file whose path
+    reads as a name is written "./name"), with servo-node's loader, and checks every
     value as servo-node does at start-up; returns it as a dict, every default filled in.
 
     Raises ConfigError naming the field, the value and the allowed range."""
