@@ -151,14 +151,15 @@ pub struct Controller {
 /// step allocates nothing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct InFlight {
-    u: [Input; node_runtime::MAX_DELAY_PERIODS as usize + 1],
+    /// u_{k−1}, …, u_{k−D−1}, and one more: the command a hold repeats.
+    u: [Input; node_runtime::MAX_DELAY_PERIODS as usize + 2],
     d: usize,
 }
 
 impl InFlight {
     fn new(delay_periods: u32) -> Self {
         Self {
-            u: [Input::zeros(); node_runtime::MAX_DELAY_PERIODS as usize + 1],
+            u: [Input::zeros(); node_runtime::MAX_DELAY_PERIODS as usize + 2],
             d: delay_periods as usize,
         }
     }
@@ -194,7 +195,7 @@ impl InFlight {
     /// u_k was sent: it becomes u[0], the oldest leaves.
     #[inline]
     fn push(&mut self, u: Input) {
-        self.u.copy_within(0..self.d, 1);
+        self.u.copy_within(0..=self.d, 1);
         self.u[0] = u;
     }
 }
@@ -438,12 +439,18 @@ impl Controller {
     }
 
     /// The sample about to be stepped says that the drive did not apply the command due
-    /// at the tick before it, and held the previous one (`wire::FLAG_HELD`): the
-    /// adaptive notches' identification takes the held command as that tick's input
-    /// ([`AdaptiveNotches::held`]). The estimator is left as it is: its prediction
-    /// already acted on the command sent, and a held command differs from it by one
-    /// sample's change, which the next measurements correct (as before this flag).
+    /// at the tick before it, and held the previous one (`wire::FLAG_HELD`). The
+    /// estimator's prior took the command due, u_{k−1−D}, as taking effect at
+    /// t_{k−1} + Td; the held one, u_{k−2−D}, acted instead: x̄_k += Γ_new (u_{k−2−D} −
+    /// u_{k−1−D}), and the held command takes its slot in flight (it is what acts on
+    /// [t_k, t_k + Td), and what a next hold repeats). In the law's terms, before the
+    /// notches, as the estimator's model is. The adaptive notches' identification takes
+    /// the held command as that tick's input too ([`AdaptiveNotches::held`]).
     pub fn note_held(&mut self) {
+        let d = self.in_flight.d;
+        let (sent, held) = (self.in_flight.u[d], self.in_flight.u[d + 1]);
+        self.estimator.correct_taking_effect(&(held - sent));
+        self.in_flight.u[d] = held;
         if let Some(a) = self.adaptive.as_mut() {
             a.held();
         }

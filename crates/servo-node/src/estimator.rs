@@ -273,6 +273,13 @@ impl Estimator {
         self.x_bar = self.zoh.phi * x_hat + self.zoh.gamma_old * u_old + self.zoh.gamma_new * u_new;
     }
 
+    /// The prior estimate x̄_k corrected for a command that did not take effect at the
+    /// last period's t + Td: `du` is what acted minus what the time update took
+    /// (x̄_k += Γ_new du).
+    pub fn correct_taking_effect(&mut self, du: &Input) {
+        self.x_bar += self.zoh.gamma_new * du;
+    }
+
     /// The prior estimate x̄_k for the coming sample.
     pub fn prior(&self) -> State {
         self.x_bar

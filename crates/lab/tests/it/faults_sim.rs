@@ -5,7 +5,8 @@
 //! processes at a random moment of wall-clock time is asserted here to the tick, on any
 //! host, however busy: the watchdog at the M-th missed command, a coasting arm in free
 //! flight, a held arm drifting away, a hot restart of the servo, a restarted drive met
-//! with a resynchronisation, a non-finite sample refused at the servo's edge.
+//! with a resynchronisation, a non-finite sample refused at the servo's edge, a late
+//! command the estimator takes as held.
 //!
 //! The real-time suite (`tests/tests/it/faults.rs`, and `launch faults` with its table)
 //! checks what any host gives the processes: nothing left behind, ticks = answered +
@@ -258,4 +259,39 @@ fn a_faulted_run_is_the_same_to_the_bit_for_the_same_seed() {
     let b = run(&drive, |k, _| silent_from(k, FAULT_AT, SILENT_TICKS));
     assert_eq!(a.truth, b.truth);
     assert_eq!(a.tele, b.tele);
+}
+
+#[test]
+fn a_late_command_leaves_the_estimate_on_the_true_head_position() {
+    // A 2 µm seek on the quiet drive (no noise: the estimate is the truth to the ADC's
+    // 1 nm step) with one command late at tick 2, 4, 6 or 10 of it, where the commands
+    // change fastest: the drive holds the previous one and says so (FLAG_HELD), and the
+    // estimator takes the held command as the one that acted. Measured: the estimate
+    // stays within 1.1 nm of the true position (0.5 nm without a miss); taking the late
+    // command as applied, it was up to 3.2 nm off.
+    let ctrl = ControllerConfig::default();
+    let drive = DriveConfig::default().without_disturbances();
+    let start = 400;
+    let mut worst_nm = 0.0f64;
+    for late_at in [2, 4, 6, 10] {
+        let mut cl = ClosedLoop::new(&drive, &ctrl, 1).unwrap();
+        for k in 0..start + 80 {
+            if k == start {
+                cl.seek(2.0).unwrap();
+            }
+            let fault = if k == start + late_at {
+                TickFault::CommandLate
+            } else {
+                TickFault::None
+            };
+            let (truth, tele) = cl.step_faulted(false, fault);
+            let tele = tele.expect("the servo answers every sample");
+            if k >= start {
+                let e_nm = (tele.yv_hat_um + tele.yp_hat_um - truth.y_um).abs() * 1e3;
+                worst_nm = worst_nm.max(e_nm);
+            }
+        }
+        assert_eq!(cl.plant().counts().late, 1, "tick {late_at}");
+    }
+    assert!(worst_nm < 1.5, "{worst_nm} nm");
 }
