@@ -108,7 +108,7 @@ fn the_spin_up_places_each_notch_on_its_resonance_through_a_loaded_hosts_misses(
     // The drive tells the servo which ticks held its command (FLAG_HELD) and the servo
     // knows the samples it never saw: the identification fits on the commands that
     // acted, and stops over an outage. The same bounds as on a host that misses nothing.
-    // Measured: within 0.017 % on the quiet drive and 0.37 % with the runout (no misses:
+    // Measured: within 0.030 % on the quiet drive and 0.28 % with the runout (no misses:
     // 0.011 % and 0.23 %). Before (unseen samples skipped, every command taken as sent)
     // every notch was 0.2–0.57 % high, on both drives; advancing over the unseen samples
     // without the stop over a gap left the quiet +6 % drive's 9.3 kHz notch 0.051 % off
