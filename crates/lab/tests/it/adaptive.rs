@@ -60,6 +60,13 @@ fn the_spin_up_places_each_notch_on_its_resonance() {
     // half of what the paper's narrow notch tolerates in track following (unstable from
     // −1 %) or better. Before the floor the runout pulled the VCM's notch 1.31 % off.
     let ctrl = controller("adaptive.toml");
+    each_notch_on_its_resonance(|run| notches_after_spin_up(run, &ctrl));
+}
+
+/// Runs `spin_up` (the notches it placed, Hz; None: not placed) on the nominal drive and
+/// two corners of the independent family (±6 %, damping ×0.5 and ×2), each quiet and with
+/// the runout, and holds every notch within 0.05 % (quiet) or 0.5 % of its resonance.
+fn each_notch_on_its_resonance(spin_up: impl Fn(&DriveConfig) -> Vec<Option<f64>>) {
     for d in [
         drive([0.0; 3], [1.0; 3]),
         drive([-6.0, 6.0, -6.0], [0.5; 3]),
@@ -71,7 +78,12 @@ fn the_spin_up_places_each_notch_on_its_resonance() {
             } else {
                 d.clone().without_disturbances()
             };
-            let placed = notches_after_spin_up(&run, &ctrl);
+            let placed = spin_up(&run);
+            assert_eq!(
+                placed.len(),
+                resonances(&d).len(),
+                "one notch per resonance"
+            );
             for (notch, truth) in placed.iter().zip(resonances(&d)) {
                 let n = notch.unwrap_or_else(|| panic!("{truth} Hz: not identified"));
                 let bound = if with_runout { 5e-3 } else { 5e-4 };
@@ -114,37 +126,20 @@ fn the_spin_up_places_each_notch_on_its_resonance_through_a_loaded_hosts_misses(
     // without the stop over a gap left the quiet +6 % drive's 9.3 kHz notch 0.051 % off
     // (docs/results.md, "Through a loaded host's misses").
     let ctrl = controller("adaptive.toml");
-    for d in [
-        drive([0.0; 3], [1.0; 3]),
-        drive([-6.0, 6.0, -6.0], [0.5; 3]),
-        drive([6.0, -6.0, 6.0], [2.0; 3]),
-    ] {
-        for with_runout in [false, true] {
-            let run = if with_runout {
-                d.clone()
-            } else {
-                d.clone().without_disturbances()
-            };
-            let mut cl = ClosedLoop::new(&run, &ctrl, 1).unwrap();
-            let n = ctrl.adaptive.spin_up_samples(cl.ts_s()) as u64;
-            for k in 0..n {
-                cl.step_faulted(false, loaded_host(k));
-            }
-            let c = cl.plant().counts();
-            assert!(c.missed > 400 && c.watchdog_trips == 1, "{c:?}");
-            let a = cl.adaptive().unwrap();
-            for (e, truth) in a.estimates().zip(resonances(&d)) {
-                let n = e
-                    .notch_hz
-                    .unwrap_or_else(|| panic!("{truth} Hz: not identified"));
-                let bound = if with_runout { 5e-3 } else { 5e-4 };
-                assert!(
-                    (n / truth - 1.0).abs() < bound,
-                    "runout {with_runout}: notch {n} Hz, resonance {truth} Hz"
-                );
-            }
+    each_notch_on_its_resonance(|run| {
+        let mut cl = ClosedLoop::new(run, &ctrl, 1).unwrap();
+        let n = ctrl.adaptive.spin_up_samples(cl.ts_s()) as u64;
+        for k in 0..n {
+            cl.step_faulted(false, loaded_host(k));
         }
-    }
+        let c = cl.plant().counts();
+        assert!(c.missed > 400 && c.watchdog_trips == 1, "{c:?}");
+        cl.adaptive()
+            .unwrap()
+            .estimates()
+            .map(|e| e.notch_hz)
+            .collect()
+    });
 }
 
 #[test]
