@@ -41,6 +41,7 @@ mod baselines;
 mod cost;
 mod render;
 
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use monitor::report::{MonitorCost, Summary};
@@ -84,6 +85,11 @@ pub struct BenchArgs {
     /// scenario's); checked as a scenario's `monitor.drain_interval_ms` is.
     #[arg(long, value_name = "MS")]
     pub monitor_drain_ms: Option<u32>,
+    /// The servo's controller: a built-in name (paper, tuned, adaptive, ...) or a file;
+    /// default: the default scenario's (adaptive). `--controller paper` measures the loop
+    /// around the paper's law, 0.06 µs a step, against the adaptive one's 0.17–0.49 µs.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub controller: Option<node_runtime::config_file::Source>,
     /// Print JSON instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -98,6 +104,8 @@ pub struct BenchReport {
     pub machine: String,
     /// Td of the runs, µs.
     pub td_us: f64,
+    /// The servo's controller (its built-in name or its file).
+    pub controller: String,
     /// Whether the baselines and our run can be trusted; the ratios are given only then.
     pub valid: bool,
     /// Why not, one line each (empty when valid).
@@ -303,7 +311,13 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         a.pingpong_seconds
     );
     let exe = std::env::current_exe()?;
-    let scenario = Scenario::default_scenario()?;
+    let mut scenario = Scenario::default_scenario()?;
+    if let Some(c) = &a.controller {
+        // A file named on the command line is relative to the working directory.
+        let mut file = scenario.file.clone();
+        file.controller = c.to_string();
+        scenario = Scenario::from_file(file, Path::new("--controller"), Path::new(""))?;
+    }
     // Every run's scenario is checked before the first measurement.
     bench_scenario(&scenario, a, a.monitor_seconds, true, "check")?;
     let td_ns = (scenario.drive.timing.td_s * 1e9).round() as u64;
@@ -344,7 +358,9 @@ pub fn run_bench(a: &BenchArgs) -> anyhow::Result<BenchReport> {
     } else {
         None
     };
-    Ok(assemble(machine(), td_ns, &f, &pp, ours, monitor_cost))
+    let mut report = assemble(machine(), td_ns, &f, &pp, ours, monitor_cost);
+    report.controller = scenario.controller_source.to_string();
+    Ok(report)
 }
 
 /// The report of what was measured, with ratios only where every baseline and our run
@@ -387,6 +403,7 @@ fn assemble(
     BenchReport {
         machine,
         td_us: td_ns as f64 / 1e3,
+        controller: String::new(),
         valid: v.valid,
         ratios: ours
             .as_ref()

@@ -35,8 +35,8 @@ fn leg(name: &str, raw: &Option<Tails>, ours: &Option<Tails>) -> String {
 /// The table.
 pub fn render(r: &BenchReport) -> String {
     let mut s = format!(
-        "machine: {}\nTd = {} µs, Ts = 25 µs\n\n",
-        r.machine, r.td_us
+        "machine: {}\nTd = {} µs, Ts = 25 µs, controller {}\n\n",
+        r.machine, r.td_us, r.controller
     );
     s.push_str(&format!(
         "{:<34} {:>9} {:>9} {:>9} {:>9} {:>10}\n",

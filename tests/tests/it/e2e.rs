@@ -292,6 +292,7 @@ fn bench_json_has_the_keys_scripts_rely_on_and_no_ratio_from_an_invalid_baseline
     assert!(o.status.success(), "{}", explain(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let at = |path: &str| path.split('.').fold(&r, |v, k| &v[k]).clone();
+    assert_eq!(at("controller"), "adaptive", "the default scenario's");
     let reasons = at("invalid_reasons").to_string();
     let ours_trusted = !at("loop").is_null();
     assert!(
