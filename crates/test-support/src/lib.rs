@@ -3,8 +3,9 @@
 //!
 //! - [`unique_instance`], [`unique_name`]: names no other test (or test run) uses.
 //! - [`Scratch`]: a temporary folder removed on drop.
-//! - [`serial`]: the lock that keeps busy-polling runs of one test binary apart (on a
-//!   2-core machine two at once would only measure each other).
+//! - [`serial`]: the lock that keeps busy-polling runs apart, within a test binary and
+//!   across test processes (on a 2-core machine two at once would only measure each
+//!   other).
 //! - [`next`]: the loop's messages as the next contract version would name them, to check
 //!   that nodes of different versions refuse each other.
 //! - [`alloc`]: a counting global allocator (install it with
@@ -51,8 +52,37 @@ pub fn unique_instance(tag: &str) -> Instance {
 /// Held by each test for its whole length where tests start busy-polling processes or
 /// threads: on a 2-core machine two runs at once would only measure each other. A test
 /// that panicked does not poison it for the others.
-pub fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+///
+/// Within a process it is a mutex; across processes an exclusive lock (`flock`) on
+/// [`SERIAL_LOCK_FILE`] in the temporary folder, so that a runner that starts every
+/// test in a process of its own (`cargo nextest`) keeps them apart as `cargo test`
+/// does. The kernel drops the lock with the process, however it ends; the empty file
+/// stays (removing it could let a waiting test and a new one lock two different files).
+pub fn serial() -> Serial {
+    let guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let path = std::env::temp_dir().join(SERIAL_LOCK_FILE);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("the tests' lock file {}: {e}", path.display()));
+    file.lock()
+        .unwrap_or_else(|e| panic!("locking {}: {e}", path.display()));
+    Serial {
+        _file: file,
+        _guard: guard,
+    }
+}
+
+/// The file whose lock [`serial`] takes across processes, in the temporary folder.
+pub const SERIAL_LOCK_FILE: &str = "hddservo-tests-serial.lock";
+
+/// What [`serial`] holds: released on drop (the file's lock with the file).
+#[derive(Debug)]
+pub struct Serial {
+    _file: std::fs::File,
+    _guard: MutexGuard<'static, ()>,
 }
 
 /// A unique, empty temporary folder, removed (with what is in it) on drop.
