@@ -2,16 +2,14 @@
 //! optional), the command line's overrides, and the resolved [`Plan`] that numbers the
 //! cases.
 //!
-//! One file over 600 lines: the raw file, the overrides and their resolution are one
-//! schema read three ways, and each key's check stands beside its field.
-//!
 //! Case order (the order of `cases.csv`): controller, mode, drive case (a drive file, or
 //! each member of a family), Td, seed, then seek length, the last varying fastest. Case
 //! `i` is the same case whatever the shard that runs it.
 //!
-//! Longer than ~600 lines (about 530 of code, the rest tests) on purpose: the file's
-//! keys, their checks and the plan that numbers the cases are one pass over the sweep
-//! file, and the case numbering that sharding relies on must be read in one place.
+//! Longer than ~600 lines (about 530 of code, the rest tests) on purpose: the raw file,
+//! the overrides and their resolution are one schema read three ways, each key's check
+//! stands beside its field, and the case numbering that sharding relies on must be read
+//! in one place.
 
 use std::path::{Path, PathBuf};
 
